@@ -1,0 +1,44 @@
+# Jupyter Book 1.x configuration. The build (./run book) executes the notebooks with
+# papermill first; jupyter-book itself never executes anything.
+title: "Learning to filter: an executable companion"
+author: "The ddfilter_lite authors, after L. Maurelli (2022)"
+copyright: "2026"
+logo: ""
+only_build_toc_files: true
+
+execute:
+  execute_notebooks: "off"
+
+parse:
+  myst_enable_extensions:
+    - amsmath
+    - colon_fence
+    - deflist
+    - dollarmath
+
+bibtex_bibfiles:
+  - book/references.bib
+
+html:
+  use_issues_button: false
+  use_repository_button: false
+  use_edit_page_button: false
+  home_page_in_navbar: true
+
+sphinx:
+  extra_extensions:
+    - sphinx_exercise
+  config:
+    bibtex_reference_style: author_year
+    # Figures come numbered as in the thesis (their captions say "Figure 2.5c"), so Sphinx
+    # does not number them again.
+    numfig: false
+    # show_figure() emits a MyST {figure} directive as a markdown output.
+    nb_render_markdown_format: myst
+    # Anything a cell prints to stderr (a stray warning) is a build warning, hence an error.
+    nb_output_stderr: warn
+    html_show_copyright: false
+    mathjax3_config:
+      tex:
+        macros:
+          E: "\\mathbb{E}"

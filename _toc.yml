@@ -1,0 +1,12 @@
+# Table of contents: chapters keep the thesis's numbers.
+format: jb-book
+root: book/index
+parts:
+  - caption: "Part I: the filtering problem"
+    chapters:
+      - file: notebooks/ch02_intuition
+  - caption: About this book
+    chapters:
+      - file: book/reproduce
+      - file: notebooks/errata
+      - file: book/references

@@ -1,0 +1,289 @@
+"""Build the book: execute every notebook with papermill, check the figures, run jupyter-book.
+
+Usage (through ``./run book``, which sets up the environment first)::
+
+    python -m ddfilter_lite.build                      # the whole book into ./_build/html
+    python -m ddfilter_lite.build --only ch02_intuition
+    python -m ddfilter_lite.build -p seed 7            # every notebook that declares `seed`
+
+Steps, in order:
+
+1. Stage the book sources (``_config.yml``, ``_toc.yml``, ``book/``) into
+   ``<out>/_build/site``; the committed notebooks are never written to.
+2. Execute each ``notebooks/*.ipynb`` with papermill into ``<out>/_build/site/notebooks``,
+   with the figure folder, notebook name and a fresh run id in the environment, so that
+   :func:`ddfilter_lite.figures.show_figure` saves there and logs every figure.
+3. Check the figures: every figure that ``data/thesis_figures.json`` assigns to an
+   executed notebook, and every figure file the pages refer to, must have been written
+   by this run. Write ``<out>/_build/figure-manifest.json``.
+4. ``jupyter-book build`` with warnings as errors (jupyter-book does not execute
+   anything: ``execute_notebooks: "off"``).
+
+A cell that raises, a missing or stale figure, or a Sphinx warning fails the build with a
+message naming what went wrong.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from . import figures
+
+__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "check_figures", "main"]
+
+FIGURE_REF = re.compile(r"fig-\d+-\d+[a-z]?\.png")
+
+
+class BuildError(RuntimeError):
+    """The book could not be built; the message lists every problem found."""
+
+
+@dataclass
+class NotebookRun:
+    notebook: str
+    seconds: float
+    parameters: dict
+    error: str | None = None
+
+
+@dataclass
+class BuildReport:
+    run_id: str
+    started_at: str
+    site: Path
+    html: Path | None
+    notebooks: list = field(default_factory=list)
+    figures: list = field(default_factory=list)
+
+
+def repo_root():
+    """The repository checkout this package lives in."""
+    return Path(__file__).resolve().parents[1]
+
+
+@contextmanager
+def _environ(**values):
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update({k: str(v) for k, v in values.items()})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _stage(root, site):
+    if site.exists():
+        shutil.rmtree(site)
+    site.mkdir(parents=True)
+    for name in ("_config.yml", "_toc.yml"):
+        src = root / name
+        if not src.is_file():
+            raise BuildError(f"{src} is missing: the book needs it at the top of the repository")
+        shutil.copy2(src, site / name)
+    if (root / "book").is_dir():
+        shutil.copytree(root / "book", site / "book")
+    (site / "notebooks").mkdir()
+    (site / "figures").mkdir()
+
+
+def _warm_up_matplotlib():
+    # A fresh environment builds matplotlib's font cache on first import and says so on
+    # stderr; do it here so no notebook cell prints it (stderr in a cell fails the book).
+    subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True)
+
+
+def execute_notebooks(sources, site, run_id, parameters=None, log=print):
+    """Execute ``sources`` with papermill into ``site/notebooks``; returns a NotebookRun per notebook.
+
+    A notebook whose cell raises is recorded with its error; the others still run.
+    """
+    import papermill as pm
+    from papermill.exceptions import PapermillExecutionError
+
+    parameters = dict(parameters or {})
+    out_dir = site / "notebooks"
+    runs = []
+    for i, src in enumerate(sources, 1):
+        declared = pm.inspect_notebook(str(src))
+        params = {k: v for k, v in parameters.items() if k in declared}
+        log(f"[{i}/{len(sources)}] executing {src.name}" + (f" with {params}" if params else ""))
+        start = time.perf_counter()
+        error = None
+        with _environ(
+            **{
+                figures.ENV_FIGURE_DIR: (site / "figures").resolve(),
+                figures.ENV_FIGURE_URL: "../figures",
+                figures.ENV_NOTEBOOK: src.stem,
+                figures.ENV_RUN_ID: run_id,
+                "MPLBACKEND": "module://matplotlib_inline.backend_inline",
+            }
+        ):
+            try:
+                pm.execute_notebook(
+                    str(src),
+                    str(out_dir / src.name),
+                    parameters=params,
+                    kernel_name="python3",
+                    cwd=str(out_dir),
+                    progress_bar=False,
+                )
+            except PapermillExecutionError as exc:
+                error = f"{src.name}: cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
+            except Exception as exc:  # kernel death, bad notebook file, ...
+                error = f"{src.name}: could not be executed: {type(exc).__name__}: {exc}"
+        seconds = time.perf_counter() - start
+        runs.append(NotebookRun(src.stem, seconds, params, error))
+        log(f"      {'FAILED' if error else 'ok'} in {seconds:.1f} s" + (f": {error}" if error else ""))
+    return runs
+
+
+def check_figures(site, run_id, executed, started):
+    """Problems with the figures of this run (empty list when all is well).
+
+    Parameters
+    ----------
+    site : Path
+        The staged book (figures in ``site/figures``).
+    run_id : str
+        This run's id; records of other runs count as stale.
+    executed : list of str
+        Notebook names executed by this run.
+    started : float
+        ``time.time()`` at the start of the run; older files are stale.
+    """
+    folder = site / "figures"
+    records = {r.file: r for r in figures.read_manifest(folder) if r.run_id == run_id}
+    problems = []
+    for info in figures.figure_registry().values():
+        if info.notebook in executed and info.file not in records:
+            problems.append(f"Fig. {info.figure} ({info.file}) was not written by notebook {info.notebook}")
+    for name, rec in records.items():
+        path = folder / name
+        if not path.is_file():
+            problems.append(f"{name} is in the manifest but not on disk")
+        elif path.stat().st_mtime < started - 1:
+            problems.append(f"{name} is older than this run")
+    referenced = set()
+    for page in list(site.rglob("*.md")) + list((site / "notebooks").glob("*.ipynb")):
+        referenced.update(FIGURE_REF.findall(page.read_text(encoding="utf-8")))
+    for name in sorted(referenced - set(records)):
+        problems.append(f"{name} is shown in the book but was not written by this run (stale or missing)")
+    return problems, list(records.values())
+
+
+def _jupyter_book():
+    exe = Path(sys.executable).with_name("jupyter-book")
+    return [str(exe)] if exe.exists() else [sys.executable, "-c", "from jupyter_book.cli.main import main; main()"]
+
+
+def build_book(root=None, out=None, only=None, parameters=None, html=True, log=print):
+    """Build the book; see the module docstring. Returns a :class:`BuildReport`.
+
+    Parameters
+    ----------
+    root : path, optional
+        Repository with ``_config.yml``, ``_toc.yml``, ``book/``, ``notebooks/``. Default:
+        this checkout.
+    out : path, optional
+        Folder that receives ``_build/`` (default ``root``): ``<out>/_build/html`` is the book.
+    only : list of str, optional
+        Execute only these notebooks (stems); the HTML build then needs ``html=False``
+        unless the table of contents lists no others.
+    parameters : dict, optional
+        Papermill parameters, given to every notebook that declares them.
+    html : bool, default True
+        Run jupyter-book after executing.
+
+    Raises
+    ------
+    BuildError
+        Listing failed cells, figure problems, or the jupyter-book failure.
+    """
+    root = Path(root or repo_root()).resolve()
+    out = Path(out or root).resolve()
+    build = out / "_build"
+    site = build / "site"
+    started = time.time()
+    run_id = uuid.uuid4().hex
+    _stage(root, site)
+    sources = sorted((root / "notebooks").glob("*.ipynb"))
+    if only:
+        unknown = set(only) - {s.stem for s in sources}
+        if unknown:
+            raise BuildError(f"no notebook named {sorted(unknown)} in {root / 'notebooks'}; have {[s.stem for s in sources]}")
+        sources = [s for s in sources if s.stem in set(only)]
+    if not sources:
+        raise BuildError(f"no notebooks found in {root / 'notebooks'}")
+    _warm_up_matplotlib()
+    runs = execute_notebooks(sources, site, run_id, parameters, log)
+    problems = [r.error for r in runs if r.error]
+    fig_problems, records = check_figures(site, run_id, {r.notebook for r in runs}, started)
+    problems += fig_problems
+    report = BuildReport(run_id, datetime.fromtimestamp(started, timezone.utc).isoformat(), site, None, runs, records)
+    manifest = {
+        "run_id": run_id,
+        "started_at": report.started_at,
+        "notebooks": [asdict(r) for r in runs],
+        "figures": [asdict(r) for r in records],
+    }
+    (build / "figure-manifest.json").write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+    if problems:
+        raise BuildError("the book build failed:\n  - " + "\n  - ".join(problems))
+    log(f"{len(records)} figures written by run {run_id[:8]}; manifest in {build / 'figure-manifest.json'}")
+    if html:
+        html_dir = build / "html"
+        if html_dir.exists():
+            shutil.rmtree(html_dir)
+        cmd = _jupyter_book() + ["build", str(site), "--path-output", str(out), "-W", "--keep-going", "--builder", "html"]
+        log("running: jupyter-book build (warnings are errors)")
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0 or not (html_dir / "index.html").is_file():
+            tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-60:])
+            raise BuildError(f"jupyter-book build failed (exit {proc.returncode}):\n{tail}")
+        report.html = html_dir
+        log(f"book built: {html_dir / 'index.html'}")
+    return report
+
+
+def _parse_value(text):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m ddfilter_lite.build", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=None, help="folder receiving _build/ (default: the repository)")
+    parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="execute only these notebooks (implies --no-html)")
+    parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
+                        help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
+    parser.add_argument("--no-html", action="store_true", help="execute and check figures, skip jupyter-book")
+    args = parser.parse_args(argv)
+    params = {name: _parse_value(value) for name, value in args.parameter}
+    try:
+        build_book(out=args.out, only=args.only, parameters=params, html=not (args.no_html or args.only))
+    except BuildError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

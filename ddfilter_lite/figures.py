@@ -1,0 +1,176 @@
+"""Thesis figures: the registry, saving under the thesis number, and the run manifest.
+
+Every figure the book rebuilds is saved by :func:`show_figure` as ``fig-<number>.png``
+(``fig-2-5c.png`` for Fig. 2.5c), and each save appends a record (file, thesis figure,
+notebook, time, run id, checksum) to ``manifest.jsonl`` in the figure folder. The book
+build (:mod:`ddfilter_lite.build`) points the folder at its own output through the
+environment, then checks the manifest: a figure the run did not write fails the build.
+
+Inside the build the figure is shown as a MyST ``{figure}`` directive carrying the
+thesis number and caption from ``data/thesis_figures.json``; in an interactive session
+it is displayed inline and saved under ``./figures``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+from dataclasses import asdict, dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+from . import thesis_data
+
+__all__ = [
+    "ThesisFigure",
+    "FigureRecord",
+    "figure_registry",
+    "figure_filename",
+    "figure_markdown",
+    "figure_dir",
+    "read_manifest",
+    "show_figure",
+    "ENV_FIGURE_DIR",
+    "ENV_FIGURE_URL",
+    "ENV_NOTEBOOK",
+    "ENV_RUN_ID",
+    "MANIFEST_LOG",
+]
+
+ENV_FIGURE_DIR = "DDFILTER_FIGURE_DIR"
+ENV_FIGURE_URL = "DDFILTER_FIGURE_URL"  # path from the executed notebook to the figure folder
+ENV_NOTEBOOK = "DDFILTER_NOTEBOOK"
+ENV_RUN_ID = "DDFILTER_RUN_ID"
+MANIFEST_LOG = "manifest.jsonl"
+
+_NUMBER = re.compile(r"^\d+\.\d+[a-z]?$")
+
+
+@dataclass(frozen=True)
+class ThesisFigure:
+    """One figure of the thesis: number (``"2.5c"``), page, rebuilding notebook, caption."""
+
+    figure: str
+    page: int
+    notebook: str | None
+    caption: str
+
+    @property
+    def file(self):
+        return figure_filename(self.figure)
+
+
+@dataclass(frozen=True)
+class FigureRecord:
+    """One line of the figure manifest."""
+
+    file: str
+    figure: str
+    notebook: str
+    written_at: str
+    run_id: str
+    sha256: str
+
+
+def figure_filename(number):
+    """File name of a thesis figure: ``"2.5c"`` -> ``"fig-2-5c.png"``."""
+    if not isinstance(number, str) or not _NUMBER.match(number):
+        raise ValueError(f"a thesis figure number looks like '2.5c' or '7.14'; got {number!r}")
+    return "fig-" + number.replace(".", "-") + ".png"
+
+
+def figure_registry():
+    """All thesis figures by number, from ``data/thesis_figures.json``."""
+    entries = thesis_data.load("thesis_figures")["figures"]
+    return {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"]) for e in entries}
+
+
+def figure_dir():
+    """Where figures are written: the build's folder, else ``./figures``."""
+    return Path(os.environ.get(ENV_FIGURE_DIR, "figures"))
+
+
+def read_manifest(folder):
+    """The records of ``manifest.jsonl`` in ``folder`` (empty list when absent)."""
+    path = Path(folder) / MANIFEST_LOG
+    if not path.is_file():
+        return []
+    with open(path, encoding="utf-8") as fh:
+        return [FigureRecord(**json.loads(line)) for line in fh if line.strip()]
+
+
+def _in_build():
+    return ENV_FIGURE_DIR in os.environ and ENV_RUN_ID in os.environ
+
+
+def show_figure(fig, number, *, dpi=150):
+    """Save ``fig`` as thesis figure ``number``, record it, and show it with its caption.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    number : str
+        Thesis figure number, e.g. ``"2.5c"``; must be in the registry.
+    dpi : int, default 150
+
+    Returns
+    -------
+    FigureRecord
+        The manifest record written.
+    """
+    registry = figure_registry()
+    if number not in registry:
+        raise KeyError(f"figure {number!r} is not in data/thesis_figures.json; known: {sorted(registry)}")
+    info = registry[number]
+    folder = figure_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / info.file
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    record = FigureRecord(
+        file=info.file,
+        figure=number,
+        notebook=os.environ.get(ENV_NOTEBOOK, "interactive"),
+        written_at=datetime.now(timezone.utc).isoformat(timespec="microseconds"),
+        run_id=os.environ.get(ENV_RUN_ID, "interactive"),
+        sha256=hashlib.sha256(path.read_bytes()).hexdigest(),
+    )
+    with open(folder / MANIFEST_LOG, "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(asdict(record)) + "\n")
+    _display(fig, info)
+    return record
+
+
+def figure_markdown(info, url_prefix):
+    """The MyST figure directive showing ``info`` with its thesis number and caption."""
+    alt = info.caption.replace("\n", " ")
+    return (
+        f"```{{figure}} {url_prefix}/{info.file}\n"
+        f":name: {info.file[:-4]}\n"
+        f":alt: Figure {info.figure}: {alt}\n"
+        f":width: 85%\n\n"
+        f"**Figure {info.figure}** (thesis p. {info.page}). {info.caption}\n"
+        "```\n"
+    )
+
+
+def _display(fig, info):
+    import matplotlib.pyplot as plt
+
+    try:
+        from IPython import get_ipython
+        from IPython.display import Markdown, display
+    except ImportError:  # plain Python: the saved file is the output
+        plt.close(fig)
+        return
+    if get_ipython() is None:
+        plt.close(fig)
+        return
+    if _in_build():
+        plt.close(fig)
+        display(Markdown(figure_markdown(info, os.environ.get(ENV_FIGURE_URL, "../figures"))))
+    else:
+        display(fig)
+        plt.close(fig)
+        display(Markdown(f"**Figure {info.figure}** (thesis p. {info.page}). {info.caption}"))

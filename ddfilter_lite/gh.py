@@ -1,0 +1,322 @@
+"""The g-h filter (complementary, alpha-beta filter) of thesis Chapter 2.
+
+The filter tracks a value ``x`` and its rate of change ``dx`` from noisy readings ``z``
+taken every ``dt``. Each step predicts, then corrects on the residual
+(Algorithm 2.2 of the thesis, Section 2.1):
+
+.. math::
+
+    \\bar x_k &= \\hat x_{k-1} + \\widehat{dx}_{k-1}\\, \\Delta t, \\qquad
+    \\overline{dx}_k = \\widehat{dx}_{k-1}            && \\text{(predict)}\\\\
+    r_k &= z_k - \\bar x_k                                && \\text{(residual)}\\\\
+    \\widehat{dx}_k &= \\overline{dx}_k + h\\, r_k / \\Delta t, \\qquad
+    \\hat x_k = \\bar x_k + g\\, r_k                      && \\text{(correct)}
+
+With ``h = 0`` the rate is never corrected and the filter is Algorithm 2.1 (fixed gain
+rate). Written as a state recursion in ``s_k = [x_k, dx_k]`` the filter is
+
+.. math::
+
+    s_k = (I - K H) F s_{k-1} + K z_k,\\qquad
+    F = \\begin{bmatrix}1 & \\Delta t\\\\ 0 & 1\\end{bmatrix},\\;
+    H = [1\\;\\; 0],\\; K = [g,\\; h/\\Delta t]^\\top,
+
+which is the steady-state Kalman filter of a constant-velocity model in the filter form
+of Eq. (6.18) (Chapter 3 computes the ``(g, h)`` implied by given noise covariances).
+The filter is stable exactly when ``0 < g < 2`` and ``0 < h < 4 - 2 g``; gains outside
+that region are accepted, since teaching shows them, but raise
+:class:`GainRegionWarning`.
+
+Two entry points, as in filterpy: :class:`GHFilter` for one step at a time and
+:func:`gh_filter` for a whole array (evaluated with :func:`scipy.signal.lfilter`).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .recursion import state_recursion
+
+__all__ = [
+    "GainRegionWarning",
+    "GHFilter",
+    "GHResult",
+    "gh_filter",
+    "gh_lag_error",
+    "gh_rmse_grid",
+    "settling_index",
+    "gh_matrices",
+    "in_stability_region",
+]
+
+
+class GainRegionWarning(UserWarning):
+    """The (g, h) pair lies outside the stability region 0 < g < 2, 0 < h < 4 - 2g."""
+
+
+def _finite_scalar(value, name):
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number; got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    return out
+
+
+def _check_dt(dt):
+    dt = _finite_scalar(dt, "dt")
+    if dt <= 0:
+        raise ValueError(f"dt (the time step) must be positive; got {dt}")
+    return dt
+
+
+def in_stability_region(g, h):
+    """Whether the g-h filter with gains ``(g, h)`` is asymptotically stable.
+
+    The eigenvalues of :math:`(I - KH)F` lie strictly inside the unit circle exactly when
+    ``0 < g < 2`` and ``0 < h < 4 - 2 g`` (Jury's test on
+    :math:`\\lambda^2 - (2 - g - h)\\lambda + (1 - g)`).
+    """
+    g = _finite_scalar(g, "g")
+    h = _finite_scalar(h, "h")
+    return 0.0 < g < 2.0 and 0.0 < h < 4.0 - 2.0 * g
+
+
+def _check_gains(g, h, stacklevel):
+    g = _finite_scalar(g, "g")
+    h = _finite_scalar(h, "h")
+    if not in_stability_region(g, h):
+        warnings.warn(
+            f"g = {g:g}, h = {h:g} lie outside the g-h stability region 0 < g < 2, 0 < h < 4 - 2g: "
+            "errors are not damped (h = 0 never corrects the rate, as in Algorithm 2.1)",
+            GainRegionWarning,
+            stacklevel=stacklevel,
+        )
+    return g, h
+
+
+def gh_matrices(g, h, dt=1.0):
+    """Matrices of the g-h filter as the recursion ``s_k = M s_{k-1} + K z_k``.
+
+    Returns
+    -------
+    M : ndarray, shape (2, 2)
+        ``(I - K H) F``, the closed-loop transition of the estimate ``[x, dx]``.
+    K : ndarray, shape (2,)
+        The filter-form gain ``[g, h / dt]`` applied to the residual.
+    F : ndarray, shape (2, 2)
+        The constant-velocity prediction ``[[1, dt], [0, 1]]``.
+    """
+    g = _finite_scalar(g, "g")
+    h = _finite_scalar(h, "h")
+    dt = _check_dt(dt)
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    K = np.array([g, h / dt])
+    H = np.array([[1.0, 0.0]])
+    M = (np.eye(2) - np.outer(K, H)) @ F
+    return M, K, F
+
+
+class GHFilter:
+    """One-step-at-a-time g-h filter (Algorithms 2.1-2.3).
+
+    Parameters
+    ----------
+    x0 : float
+        Initial estimate of the value (Algorithm 2.1's ``initialEstimate``).
+    dx0 : float
+        Initial estimate of its rate of change (the ``gainRate`` of Algorithms 2.1-2.2).
+    g : float
+        Gain on the residual for the value (``scaleFactor`` / ``weightScale``).
+    h : float
+        Gain on the residual for the rate (``rateScale``); ``h = 0`` is Algorithm 2.1.
+    dt : float, default 1.0
+        Time step between readings; must be positive.
+
+    Attributes
+    ----------
+    x, dx : float
+        Current (corrected) estimates.
+    x_prior, dx_prior : float or None
+        Last prediction, ``None`` before the first :meth:`predict`.
+    residual : float or None
+        Last residual ``z - x_prior``.
+
+    Examples
+    --------
+    >>> f = GHFilter(x0=72.7, dx0=1.0, g=0.4, h=1/3)
+    >>> prediction, estimate = f.step(71.8)
+    >>> round(prediction, 10), round(estimate, 10), round(f.dx, 10)
+    (73.7, 72.94, 0.3666666667)
+    """
+
+    def __init__(self, x0, dx0, g, h, dt=1.0):
+        self.g, self.h = _check_gains(g, h, stacklevel=3)
+        self.dt = _check_dt(dt)
+        self.x = _finite_scalar(x0, "x0")
+        self.dx = _finite_scalar(dx0, "dx0")
+        self.x_prior = None
+        self.dx_prior = None
+        self.residual = None
+
+    def predict(self):
+        """Predict the next value from the current estimate; returns the prediction."""
+        self.x_prior = self.x + self.dx * self.dt  # Alg. 2.2, line 1
+        self.dx_prior = self.dx  # Alg. 2.2, line 2
+        return self.x_prior
+
+    def correct(self, z):
+        """Correct the prediction with the reading ``z``; returns the new estimate."""
+        if self.x_prior is None:
+            raise RuntimeError("correct() needs a prediction: call predict() first")
+        z = _finite_scalar(z, "z (the measurement)")
+        self.residual = z - self.x_prior  # Alg. 2.2, line 3
+        self.dx = self.dx_prior + self.h * self.residual / self.dt  # line 4
+        self.x = self.x_prior + self.g * self.residual  # line 5
+        return self.x
+
+    def step(self, z):
+        """Predict, then correct with ``z``; returns ``(prediction, estimate)``."""
+        prediction = self.predict()
+        return prediction, self.correct(z)
+
+
+@dataclass(frozen=True)
+class GHResult:
+    """Output of :func:`gh_filter`: one entry per reading, all shape (N,)."""
+
+    estimates: np.ndarray
+    rates: np.ndarray
+    predictions: np.ndarray
+    residuals: np.ndarray
+
+
+def _check_measurements(z):
+    arr = np.asarray(z, dtype=float)
+    if arr.ndim != 1:
+        raise ValueError(f"z (the measurements) must be a 1-D array of shape (N,); got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError("z (the measurements) is empty: the filter needs at least one reading")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ValueError(f"z (the measurements) must be finite; entries {bad[:5].tolist()} are NaN or inf")
+    return arr
+
+
+def gh_filter(z, x0, dx0, g, h, dt=1.0):
+    """Run the g-h filter over an array of readings.
+
+    Same arguments as :class:`GHFilter`, with ``z`` a 1-D array of ``N`` readings.
+    The recursion ``s_k = M s_{k-1} + K z_k`` (see the module docstring) is evaluated
+    with :func:`scipy.signal.lfilter`.
+
+    Returns
+    -------
+    GHResult
+        ``estimates`` and ``rates`` after each correction, the ``predictions`` made
+        before each reading, and the ``residuals`` ``z - predictions``.
+    """
+    z = _check_measurements(z)
+    g, h = _check_gains(g, h, stacklevel=3)
+    M, K, F = gh_matrices(g, h, dt)
+    s0 = np.array([_finite_scalar(x0, "x0"), _finite_scalar(dx0, "dx0")])
+    # Put s_0 in the input at k = 0 so the zero-state recursion starts from it.
+    v = np.empty((z.size + 1, 2))
+    v[0] = s0
+    v[1:] = np.outer(z, K)
+    s = state_recursion(M, v)
+    predictions = s[:-1] @ F[0]  # x_{k-1} + dt * dx_{k-1}
+    return GHResult(
+        estimates=s[1:, 0].copy(),
+        rates=s[1:, 1].copy(),
+        predictions=predictions,
+        residuals=z - predictions,
+    )
+
+
+def gh_lag_error(g, h, acceleration, dt=1.0):
+    """Steady-state lag of the g-h filter tracking a constant acceleration (noise free).
+
+    A g-h filter models constant velocity; under a constant acceleration ``a`` its error
+    settles (for stable gains) at
+
+    .. math::
+
+        e_{\\text{pred}} = \\frac{a\\,\\Delta t^2}{h}, \\qquad
+        e_{\\text{est}} = (1 - g)\\,\\frac{a\\,\\Delta t^2}{h},
+
+    for the prediction and the corrected estimate (truth minus filter). Derived from the
+    error recursion ``eps_k = (I - K H)(F eps_{k-1} + d)`` with
+    ``d = [a dt^2 / 2, a dt]`` at its fixed point.
+
+    Returns
+    -------
+    dict
+        ``"prediction"`` and ``"estimate"`` lags.
+
+    Raises
+    ------
+    ValueError
+        For gains outside the stability region, where no steady state exists.
+    """
+    g = _finite_scalar(g, "g")
+    h = _finite_scalar(h, "h")
+    a = _finite_scalar(acceleration, "acceleration")
+    dt = _check_dt(dt)
+    if not in_stability_region(g, h):
+        raise ValueError(f"g = {g:g}, h = {h:g} are outside the stability region: the lag grows without bound")
+    pred = a * dt**2 / h
+    return {"prediction": pred, "estimate": (1.0 - g) * pred}
+
+
+def gh_rmse_grid(z, truth, gs, hs, x0, dx0, dt=1.0):
+    """Root-mean-square error of the g-h estimate against ``truth`` on a (g, h) grid.
+
+    Pairs outside the stability region get ``inf`` (they are not run), so the grid's
+    minimum is always a usable filter.
+
+    Returns
+    -------
+    ndarray, shape (len(gs), len(hs))
+    """
+    z = _check_measurements(z)
+    truth = _check_measurements(truth)
+    if truth.shape != z.shape:
+        raise ValueError(f"truth must have the shape of z, {z.shape}; got {truth.shape}")
+    gs = np.asarray(gs, dtype=float)
+    hs = np.asarray(hs, dtype=float)
+    out = np.full((gs.size, hs.size), np.inf)
+    for i, g in enumerate(gs):
+        for j, h in enumerate(hs):
+            if in_stability_region(g, h):
+                est = gh_filter(z, x0, dx0, g, h, dt).estimates
+                out[i, j] = np.sqrt(np.mean((est - truth) ** 2))
+    return out
+
+
+def settling_index(estimates, truth, tol):
+    """First index from which ``|estimates - truth| <= tol`` holds for good.
+
+    Returns
+    -------
+    int or None
+        ``0`` when the estimates are within ``tol`` throughout, ``None`` when the last
+        estimate is still outside.
+    """
+    est = _check_measurements(estimates)
+    tru = _check_measurements(truth)
+    if est.shape != tru.shape:
+        raise ValueError(f"estimates and truth must have the same shape; got {est.shape} and {tru.shape}")
+    tol = _finite_scalar(tol, "tol")
+    if tol < 0:
+        raise ValueError(f"tol must be non-negative; got {tol}")
+    outside = np.flatnonzero(np.abs(est - tru) > tol)
+    if outside.size == 0:
+        return 0
+    last = int(outside[-1])
+    return None if last == est.size - 1 else last + 1

@@ -1,0 +1,89 @@
+"""The book's small plotting vocabulary, shared by every chapter.
+
+One colour per role, the same in every figure: readings blue, predictions red, filter
+estimates and the truth black or dark, admissible regions shaded. Chapter 7's four
+solutions keep the colours of the thesis captions (Baseline blue, Standard QR red,
+Standard QhatRhat yellow, Direct purple). Nothing here runs at import time; every helper
+draws on the axes it is given and returns what it drew.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "COLORS",
+    "SOLUTION_COLORS",
+    "new_figure",
+    "plot_readings",
+    "plot_track",
+    "shade_band",
+]
+
+COLORS = {
+    "reading": "#1f77b4",
+    "prediction": "#d62728",
+    "estimate": "#1f77b4",
+    "truth": "black",
+    "hypothesis": "#d62728",
+    "residual": "black",
+    "band": "#2ca02c",
+}
+
+SOLUTION_COLORS = {
+    "Baseline": "#1f77b4",
+    "Standard QR": "#d62728",
+    "Standard QhatRhat": "#e6b800",
+    "Direct": "#7b3fa0",
+}
+
+
+def new_figure(nrows=1, ncols=1, *, width=6.4, height=3.6, **kwargs):
+    """A figure with a light grid on every axes; returns ``(fig, axes)``.
+
+    ``axes`` is a single Axes for a 1x1 layout, else the array from ``plt.subplots``.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), squeeze=False, **kwargs)
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    return fig, (axes[0, 0] if axes.size == 1 else axes)
+
+
+def plot_readings(ax, t, z, error=None, *, label="readings", color=None, **kwargs):
+    """Readings as dots, with symmetric error bars when ``error`` is given."""
+    t = np.asarray(t, dtype=float)
+    z = np.asarray(z, dtype=float)
+    if t.shape != z.shape:
+        raise ValueError(f"t and z must have the same shape; got {t.shape} and {z.shape}")
+    color = color or COLORS["reading"]
+    if error is None:
+        return ax.plot(t, z, "o", color=color, label=label, **kwargs)
+    return ax.errorbar(t, z, yerr=error, fmt="o", color=color, capsize=4, label=label, **kwargs)
+
+
+def plot_track(ax, t, x, role, *, label=None, **kwargs):
+    """A time series drawn in the style of its ``role`` (a key of :data:`COLORS`)."""
+    if role not in COLORS:
+        raise ValueError(f"role must be one of {sorted(COLORS)}; got {role!r}")
+    styles = {"prediction": dict(ls="none", marker="v"), "truth": dict(ls="-", lw=1.2),
+              "estimate": dict(ls="-", marker="s", ms=4), "hypothesis": dict(ls=":", lw=1.2)}
+    style = {**styles.get(role, dict(ls="-")), **kwargs}
+    return ax.plot(t, x, color=COLORS[role], label=label, **style)
+
+
+def shade_band(ax, lo, hi, *, orientation="horizontal", label=None, **kwargs):
+    """Shade the band ``lo <= value <= hi`` (horizontal: a range of y values)."""
+    if lo > hi:
+        raise ValueError(f"empty band: lo = {lo} > hi = {hi}")
+    style = dict(color=COLORS["band"], alpha=0.25, label=label, **kwargs)
+    if lo == hi:  # a single admissible value: draw it as a line
+        line = ax.axhline if orientation == "horizontal" else ax.axvline
+        if orientation in ("horizontal", "vertical"):
+            return line(lo, color=style["color"], lw=2.5, label=label)
+    if orientation == "horizontal":
+        return ax.axhspan(lo, hi, **style)
+    if orientation == "vertical":
+        return ax.axvspan(lo, hi, **style)
+    raise ValueError(f"orientation must be 'horizontal' or 'vertical'; got {orientation!r}")

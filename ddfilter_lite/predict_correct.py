@@ -1,0 +1,127 @@
+"""The generic predict/correct template of Algorithm 2.3.
+
+Algorithm 2.3 of the thesis names the steps every recursive (Bayesian) filter of the
+book shares:
+
+1. initialize the state and the belief in it;
+2. predict the state at the next step from the system's behaviour and widen the belief
+   by the uncertainty of that prediction;
+3. take a reading with its own belief (accuracy), form the residual, and place the new
+   estimate somewhere along the residual, weighted by the two beliefs.
+
+:class:`PredictCorrect` is that template as a protocol: any object with ``predict()``
+and ``correct(z)`` runs under :func:`run_predict_correct`. The g-h filter
+(:class:`ddfilter_lite.gh.GHFilter`) fixes how far along the residual to go (``g``,
+``h``); :class:`ScalarGaussianFilter` carries the belief as a variance and computes that
+fraction, which is the one-dimensional Kalman filter that Chapter 3 derives in general.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["PredictCorrect", "PredictCorrectRecord", "run_predict_correct", "ScalarGaussianFilter"]
+
+
+@runtime_checkable
+class PredictCorrect(Protocol):
+    """A filter in the predict/correct form of Algorithm 2.3."""
+
+    def predict(self) -> float:
+        """Advance the state one step; return the prediction of the next reading."""
+
+    def correct(self, z: float) -> float:
+        """Blend the prediction with the reading ``z``; return the new estimate."""
+
+
+@dataclass(frozen=True)
+class PredictCorrectRecord:
+    """What :func:`run_predict_correct` records, one entry per reading, shape (N,)."""
+
+    predictions: np.ndarray
+    estimates: np.ndarray
+    residuals: np.ndarray
+
+
+def run_predict_correct(filt, z):
+    """Run any :class:`PredictCorrect` filter over the readings ``z``.
+
+    Parameters
+    ----------
+    filt : PredictCorrect
+        Initialized filter (Algorithm 2.3, initialization lines 1-2). It is advanced in place.
+    z : array_like, shape (N,)
+        Readings, finite, at least one.
+
+    Returns
+    -------
+    PredictCorrectRecord
+    """
+    if not isinstance(filt, PredictCorrect):
+        raise TypeError(f"filt must have predict() and correct(z) methods; got {type(filt).__name__}")
+    z = np.asarray(z, dtype=float)
+    if z.ndim != 1 or z.size == 0:
+        raise ValueError(f"z must be a non-empty 1-D array of shape (N,); got shape {z.shape}")
+    if not np.all(np.isfinite(z)):
+        raise ValueError("z contains NaN or inf readings")
+    predictions = np.empty_like(z)
+    estimates = np.empty_like(z)
+    for k, zk in enumerate(z):
+        predictions[k] = filt.predict()  # predict step, lines 1-2
+        estimates[k] = filt.correct(zk)  # correct step, lines 3-5
+    return PredictCorrectRecord(predictions, estimates, z - predictions)
+
+
+class ScalarGaussianFilter:
+    """Algorithm 2.3 with the belief carried as a Gaussian variance.
+
+    Model: :math:`x_k = x_{k-1} + u\\,\\Delta t + w_k`, :math:`w_k \\sim N(0, q)`, readings
+    :math:`z_k = x_k + v_k`, :math:`v_k \\sim N(0, r)`. Predict: :math:`\\bar x = \\hat x +
+    u\\Delta t`, :math:`\\bar P = P + q`. Correct: :math:`K = \\bar P / (\\bar P + r)`
+    (filter form), :math:`\\hat x = \\bar x + K (z - \\bar x)`, :math:`P = (1 - K)\\bar P`.
+
+    Parameters
+    ----------
+    x0, P0 : float
+        Initial estimate and its variance (``P0 > 0``).
+    q : float
+        Variance added by each prediction (``q >= 0``).
+    r : float
+        Variance of each reading (``r > 0``).
+    u : float, default 0.0
+        Known rate of change (kg/day in the weight example).
+    dt : float, default 1.0
+        Time step, positive.
+    """
+
+    def __init__(self, x0, P0, q, r, u=0.0, dt=1.0):
+        values = {"x0": x0, "P0": P0, "q": q, "r": r, "u": u, "dt": dt}
+        for name, value in values.items():
+            if not math.isfinite(float(value)):
+                raise ValueError(f"{name} must be finite; got {value!r}")
+        if P0 <= 0:
+            raise ValueError(f"P0 (the initial variance) must be positive; got {P0}")
+        if q < 0:
+            raise ValueError(f"q (the process variance) must be non-negative; got {q}")
+        if r <= 0:
+            raise ValueError(f"r (the reading variance) must be positive; got {r}")
+        if dt <= 0:
+            raise ValueError(f"dt (the time step) must be positive; got {dt}")
+        self.x, self.P = float(x0), float(P0)
+        self.q, self.r, self.u, self.dt = float(q), float(r), float(u), float(dt)
+        self.gain = None
+
+    def predict(self):
+        self.x = self.x + self.u * self.dt
+        self.P = self.P + self.q
+        return self.x
+
+    def correct(self, z):
+        self.gain = self.P / (self.P + self.r)  # filter-form gain
+        self.x = self.x + self.gain * (float(z) - self.x)
+        self.P = (1.0 - self.gain) * self.P
+        return self.x

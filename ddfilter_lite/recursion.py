@@ -1,0 +1,109 @@
+"""Vectorized first-order linear recursions.
+
+Every filter of the book, once in steady state, is a linear time-invariant recursion
+
+.. math::
+
+    s_k = M s_{k-1} + v_k, \\qquad k = 0, 1, \\dots, N-1, \\qquad s_{-1} = 0,
+
+(the g-h filter of Chapter 2, the steady-state Kalman filter written as the reference
+equation (6.18)). A Python loop over ``k`` costs microseconds per sample; here the
+recursion is evaluated by :func:`scipy.signal.lfilter`, which runs the same
+difference equation in compiled code. The transfer matrix from ``v`` to ``s`` is
+
+.. math::
+
+    (I - M q^{-1})^{-1} = \\frac{\\sum_{j=0}^{n-1} C_j q^{-j}}{a(q^{-1})},
+    \\qquad C_0 = I,\\quad C_j = M C_{j-1} + c_j I,
+
+with :math:`a(q^{-1}) = 1 + c_1 q^{-1} + \\dots + c_n q^{-n}` the characteristic
+polynomial of ``M`` (Cayley-Hamilton gives :math:`M C_{n-1} + c_n I = 0`). A non-zero
+initial state ``s_0`` is handled by the caller by putting it in ``v_0``.
+
+The polynomial form is accurate for the small state dimensions of the thesis (n <= 6);
+for larger ``n`` the characteristic polynomial becomes ill conditioned and
+:func:`state_recursion` falls back to the loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lfilter
+
+__all__ = ["state_recursion", "state_recursion_loop", "MAX_POLYNOMIAL_ORDER"]
+
+#: Largest state dimension evaluated through the characteristic polynomial.
+MAX_POLYNOMIAL_ORDER = 6
+
+
+def _check(M, v):
+    M = np.asarray(M, dtype=float)
+    v = np.asarray(v, dtype=float)
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise ValueError(f"M must be a square matrix of shape (n, n); got shape {M.shape}")
+    n = M.shape[0]
+    if v.ndim != 2 or v.shape[1] != n:
+        raise ValueError(f"v must have shape (N, {n}) (time first, one column per state); got shape {v.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ValueError("M contains NaN or inf entries")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("v contains NaN or inf entries")
+    return M, v
+
+
+def state_recursion_loop(M, v):
+    """Reference loop for :math:`s_k = M s_{k-1} + v_k`, :math:`s_{-1} = 0`.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+    v : array_like, shape (N, n)
+
+    Returns
+    -------
+    s : ndarray, shape (N, n)
+    """
+    M, v = _check(M, v)
+    s = np.empty_like(v)
+    prev = np.zeros(M.shape[0])
+    for k in range(v.shape[0]):
+        prev = M @ prev + v[k]
+        s[k] = prev
+    return s
+
+
+def state_recursion(M, v):
+    """Evaluate :math:`s_k = M s_{k-1} + v_k`, :math:`s_{-1} = 0`, with ``lfilter``.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        Transition matrix of the recursion.
+    v : array_like, shape (N, n)
+        Input sequence, time first.
+
+    Returns
+    -------
+    s : ndarray, shape (N, n)
+        The state sequence; equal to :func:`state_recursion_loop` up to rounding.
+    """
+    M, v = _check(M, v)
+    n = M.shape[0]
+    if n > MAX_POLYNOMIAL_ORDER or v.shape[0] == 0:
+        return state_recursion_loop(M, v)
+    a = np.real_if_close(np.poly(M))  # [1, c_1, ..., c_n]
+    a = np.asarray(a, dtype=float)
+    C = np.empty((n, n, n))  # C[j] = C_j
+    C[0] = np.eye(n)
+    for j in range(1, n):
+        C[j] = M @ C[j - 1] + a[j] * np.eye(n)
+    s = np.zeros_like(v)
+    for j in range(n):  # input channel
+        col = v[:, j]
+        if not np.any(col):
+            continue
+        for i in range(n):  # state channel
+            b = C[:, i, j]
+            if np.any(b):
+                s[:, i] += lfilter(b, a, col)
+    return s

@@ -1,0 +1,253 @@
+"""The noisy-scales reasoning of thesis Section 2.1, computed rather than drawn.
+
+A reading ``v`` from a scale with maximum error ``e`` says the true weight lies in
+``[v - e, v + e]``. Several readings of one weight admit only the intersection of their
+intervals (Fig. 2.1); readings over several days admit a set of weight paths (Fig. 2.2);
+a hypothesis about the path (constant weight, a straight line) is plausible when it
+passes through every error bar (Fig. 2.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+__all__ = [
+    "Interval",
+    "consistent_interval",
+    "inverse_variance_estimate",
+    "least_squares_line",
+    "slope_standard_error",
+    "line_fits_all_bars",
+    "constant_fits_all_bars",
+    "hypothesis_error_thresholds",
+    "admissible_slope_range",
+    "sample_admissible_paths",
+    "simulate_readings",
+    "running_mean",
+]
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A closed interval ``[lo, hi]``; empty when ``lo > hi``."""
+
+    lo: float
+    hi: float
+
+    @property
+    def empty(self):
+        return self.lo > self.hi
+
+    @property
+    def width(self):
+        return max(self.hi - self.lo, 0.0)
+
+    @property
+    def midpoint(self):
+        if self.empty:
+            raise ValueError(f"the interval [{self.lo:g}, {self.hi:g}] is empty: it has no midpoint")
+        return 0.5 * (self.lo + self.hi)
+
+    def __contains__(self, value):
+        return self.lo <= value <= self.hi
+
+
+def _vector(x, name):
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def _errors(errors, n):
+    e = np.broadcast_to(np.asarray(errors, dtype=float), (n,)) if np.ndim(errors) == 0 else _vector(errors, "errors")
+    if e.shape != (n,):
+        raise ValueError(f"errors must be a scalar or have shape ({n},) like readings; got shape {e.shape}")
+    if not np.all(np.isfinite(e)) or np.any(e < 0):
+        raise ValueError("errors must be finite and non-negative (they are maximum absolute errors)")
+    return e
+
+
+def consistent_interval(readings, errors):
+    """Weights that every reading admits: the intersection of ``[v_i - e_i, v_i + e_i]``.
+
+    Parameters
+    ----------
+    readings : array_like, shape (n,)
+    errors : float or array_like, shape (n,)
+        Maximum absolute error of each reading.
+
+    Returns
+    -------
+    Interval
+        Possibly empty (``Interval.empty``) when the readings contradict their errors.
+
+    Examples
+    --------
+    Fig. 2.1c: scale A reads 80 kg to within 1 kg, scale B reads 90 kg to within 9 kg.
+
+    >>> consistent_interval([80, 90], [1, 9])
+    Interval(lo=81.0, hi=81.0)
+    """
+    v = _vector(readings, "readings")
+    e = _errors(errors, v.size)
+    return Interval(float(np.max(v - e)), float(np.min(v + e)))
+
+
+def inverse_variance_estimate(readings, sigmas):
+    """Combine readings with standard deviations ``sigmas`` by inverse-variance weights.
+
+    The weighted mean is the best linear unbiased combination of independent readings;
+    its standard deviation is ``(sum 1/sigma_i^2)^(-1/2)``, smaller than any single one
+    (the "never throw information away" point of Section 2.1).
+
+    Returns
+    -------
+    mean, std : float
+    """
+    v = _vector(readings, "readings")
+    s = _errors(sigmas, v.size)
+    if np.any(s == 0):
+        raise ValueError("sigmas must be positive for inverse-variance weighting")
+    w = 1.0 / s**2
+    return float(np.sum(w * v) / np.sum(w)), float(np.sum(w) ** -0.5)
+
+
+def least_squares_line(t, y):
+    """Least-squares line ``y ~ intercept + slope * t``; returns ``(intercept, slope)``."""
+    t = _vector(t, "t")
+    y = _vector(y, "y")
+    if t.shape != y.shape:
+        raise ValueError(f"t and y must have the same shape; got {t.shape} and {y.shape}")
+    if t.size < 2 or np.ptp(t) == 0:
+        raise ValueError("a line needs at least two distinct times t")
+    X = np.column_stack([np.ones_like(t), t])
+    (intercept, slope), *_ = np.linalg.lstsq(X, y, rcond=None)
+    return float(intercept), float(slope)
+
+
+def line_fits_all_bars(t, y, error, intercept, slope):
+    """Whether the line passes through every error bar ``[y_i - e, y_i + e]``."""
+    t, y = _vector(t, "t"), _vector(y, "y")
+    e = _errors(error, y.size)
+    return bool(np.all(np.abs(intercept + slope * t - y) <= e))
+
+
+def constant_fits_all_bars(y, error):
+    """Whether some horizontal line (constant weight) passes through every error bar."""
+    y = _vector(y, "y")
+    return not consistent_interval(y, error).empty
+
+
+def hypothesis_error_thresholds(t, y):
+    """Error-bar half-widths at which the two hypotheses of Fig. 2.3 become plausible.
+
+    Returns
+    -------
+    dict
+        ``"least_squares_line"``: the smallest bar through which the least-squares line
+        passes every reading (its largest absolute residual); ``"constant"``: the smallest
+        bar admitting a constant weight (half the range of the readings). For any bar in
+        between, the line fits and no constant does, which is what Fig. 2.3 argues.
+    """
+    t, y = _vector(t, "t"), _vector(y, "y")
+    a, b = least_squares_line(t, y)
+    return {
+        "least_squares_line": float(np.max(np.abs(y - a - b * t))),
+        "constant": float(0.5 * np.ptp(y)),
+    }
+
+
+def admissible_slope_range(t, y, error):
+    """Smallest and largest slope of a straight path inside every error bar (a linear program).
+
+    Returns
+    -------
+    (slope_min, slope_max), ((a_min, b_min), (a_max, b_max))
+        The extreme slopes and the (intercept, slope) of the lines that attain them.
+
+    Raises
+    ------
+    ValueError
+        When no straight line passes through all bars.
+    """
+    t, y = _vector(t, "t"), _vector(y, "y")
+    e = _errors(error, y.size)
+    # |a + b t_i - y_i| <= e_i  as  A_ub [a, b] <= b_ub
+    X = np.column_stack([np.ones_like(t), t])
+    A_ub = np.vstack([X, -X])
+    b_ub = np.concatenate([y + e, -(y - e)])
+    lines = []
+    for sign in (+1.0, -1.0):  # minimise slope, then maximise it
+        res = linprog([0.0, sign], A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * 2, method="highs")
+        if res.status == 2:
+            raise ValueError("no straight line passes through every error bar")
+        if not res.success:
+            raise RuntimeError(f"linear program failed: {res.message}")
+        lines.append((float(res.x[0]), float(res.x[1])))
+    return (lines[0][1], lines[1][1]), tuple(lines)
+
+
+def sample_admissible_paths(readings, errors, n_paths, rng):
+    """Random day-by-day weight paths that every reading admits (Fig. 2.2).
+
+    Each path draws the weight of each day uniformly inside that day's error bar.
+
+    Returns
+    -------
+    ndarray, shape (n_paths, n_days)
+    """
+    v = _vector(readings, "readings")
+    e = _errors(errors, v.size)
+    if int(n_paths) < 1:
+        raise ValueError(f"n_paths must be at least 1; got {n_paths}")
+    return v + e * rng.uniform(-1.0, 1.0, size=(int(n_paths), v.size))
+
+
+def simulate_readings(true_weight, error, n, rng, distribution="uniform"):
+    """Readings of one scale of a fixed weight.
+
+    Parameters
+    ----------
+    true_weight : float
+    error : float
+        ``"uniform"``: maximum absolute error (any value in ``[w - e, w + e]`` equally
+        likely, the assumption Section 2.1 calls unrealistic); ``"gaussian"``: standard
+        deviation.
+    n : int
+        Number of readings, at least 1.
+    rng : numpy.random.Generator
+    distribution : {"uniform", "gaussian"}
+    """
+    if int(n) < 1:
+        raise ValueError(f"n must be at least 1; got {n}")
+    if not np.isfinite(error) or error < 0:
+        raise ValueError(f"error must be finite and non-negative; got {error}")
+    if distribution == "uniform":
+        noise = rng.uniform(-error, error, size=int(n))
+    elif distribution == "gaussian":
+        noise = rng.normal(0.0, error, size=int(n))
+    else:
+        raise ValueError(f"distribution must be 'uniform' or 'gaussian'; got {distribution!r}")
+    return true_weight + noise
+
+
+def running_mean(x):
+    """Mean of the first ``k`` entries, for ``k = 1..N``."""
+    x = _vector(x, "x")
+    return np.cumsum(x) / np.arange(1, x.size + 1)
+
+
+def slope_standard_error(t, y):
+    """Standard error of the least-squares slope, from the residual variance (n - 2 dof)."""
+    t, y = _vector(t, "t"), _vector(y, "y")
+    if t.size < 3:
+        raise ValueError("the slope's standard error needs at least three points")
+    a, b = least_squares_line(t, y)
+    s2 = np.sum((y - a - b * t) ** 2) / (t.size - 2)
+    return float(np.sqrt(s2 / np.sum((t - t.mean()) ** 2)))
