@@ -1,0 +1,174 @@
+"""The book build: every notebook executes, every thesis figure is rebuilt by the run, the HTML builds.
+
+The session fixture runs the same build as ``./run book`` into a temporary folder. The
+failure tests build small fake repositories to show that a raising cell, a figure the run
+did not write, and a Sphinx warning each fail the build.
+"""
+
+import json
+import shutil
+import struct
+import time
+from datetime import datetime
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from ddfilter_lite import build, figures
+
+ROOT = Path(__file__).resolve().parents[1]
+CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
+
+pytestmark = pytest.mark.book
+
+
+@pytest.fixture(scope="session")
+def book(tmp_path_factory):
+    out = tmp_path_factory.mktemp("book")
+    started = time.time()
+    report = build.build_book(out=out, log=lambda *a: None)
+    return report, out, started
+
+
+def png_size(path):
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_html_index_and_chapter_pages_exist(book):
+    report, out, _ = book
+    html = out / "_build" / "html"
+    assert report.html == html
+    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/errata.html",
+                 "book/reproduce.html", "book/references.html"):
+        assert (html / page).is_file(), page
+
+
+def test_manifest_lists_every_chapter_2_figure_written_by_this_run(book):
+    report, out, started = book
+    manifest = json.loads((out / "_build" / "figure-manifest.json").read_text())
+    assert manifest["run_id"] == report.run_id
+    recs = {r["figure"]: r for r in manifest["figures"]}
+    for number in CHAPTER_2:
+        rec = recs[number]
+        assert rec["file"] == figures.figure_filename(number)
+        assert rec["notebook"] == "ch02_intuition"
+        assert rec["run_id"] == report.run_id
+        assert datetime.fromisoformat(rec["written_at"]).timestamp() >= started - 1
+
+
+def test_chapter_2_page_shows_every_figure_with_its_thesis_number(book):
+    _, out, _ = book
+    html = out / "_build" / "html"
+    page = (html / "notebooks" / "ch02_intuition.html").read_text()
+    for number in CHAPTER_2:
+        name = figures.figure_filename(number)
+        assert f'src="../_images/{name}"' in page, number
+        assert f"Figure {number}</strong>" in page, number
+        w, h = png_size(html / "_images" / name)
+        assert w > 300 and h > 200
+
+
+def test_executed_notebooks_have_no_errors_or_stderr(book):
+    report, _, _ = book
+    for nb_path in sorted((report.site / "notebooks").glob("*.ipynb")):
+        nb = nbformat.read(nb_path, as_version=4)
+        for cell in nb.cells:
+            for output in cell.get("outputs", []):
+                assert output["output_type"] != "error", nb_path.name
+                assert not (output["output_type"] == "stream" and output["name"] == "stderr"), (
+                    f"{nb_path.name}: stderr output {output['text'][:200]!r}")
+
+
+def test_exercises_have_folded_solutions(book):
+    _, out, _ = book
+    page = (out / "_build" / "html" / "notebooks" / "ch02_intuition.html").read_text()
+    assert page.count('class="exercise admonition"') >= 3
+    assert page.count('class="solution dropdown admonition"') >= 3
+
+
+def test_errata_values_are_computed(book):
+    _, out, _ = book
+    page = (out / "_build" / "html" / "notebooks" / "errata.html").read_text()
+    assert "(A + B)/2 = 85 kg" in page
+    assert "1 lb/day = 1/2.2 = 0.4545 kg/day" in page
+
+
+def test_committed_notebooks_untouched_by_the_build(book):
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        assert all(c.outputs == [] for c in nb.cells if c.cell_type == "code")
+
+
+# --- the build fails when it should -------------------------------------------------
+
+
+def fake_repo(tmp_path, notebooks, pages=None):
+    root = tmp_path / "repo"
+    (root / "notebooks").mkdir(parents=True)
+    (root / "book").mkdir()
+    shutil.copy(ROOT / "book" / "references.bib", root / "book" / "references.bib")
+    (root / "_config.yml").write_text(
+        "title: t\nexecute:\n  execute_notebooks: 'off'\nbibtex_bibfiles:\n  - book/references.bib\n"
+        "sphinx:\n  config:\n    nb_render_markdown_format: myst\n    nb_output_stderr: warn\n"
+    )
+    chapters = "".join(f"  - file: notebooks/{name}\n" for name in notebooks)
+    (root / "_toc.yml").write_text(f"format: jb-book\nroot: book/index\nchapters:\n{chapters}")
+    (root / "book" / "index.md").write_text((pages or {}).get("index", "# Index\n\nHello.\n"))
+    for name, sources in notebooks.items():
+        nb = nbformat.v4.new_notebook()
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        nb.cells = [nbformat.v4.new_markdown_cell(f"# {name}")] + [nbformat.v4.new_code_cell(s) for s in sources]
+        nbformat.write(nb, root / "notebooks" / f"{name}.ipynb")
+    return root
+
+
+def test_a_raising_cell_fails_the_build_and_names_the_cell(tmp_path):
+    root = fake_repo(tmp_path, {"good": ["x = 1"], "bad": ["y = 2", "raise ValueError('boom')"]})
+    with pytest.raises(build.BuildError, match=r"bad.ipynb: cell \[2\] raised ValueError: boom"):
+        build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
+    manifest = json.loads((tmp_path / "_build" / "figure-manifest.json").read_text())
+    assert [n["error"] is None for n in manifest["notebooks"]] == [False, True]  # sorted: bad, good
+
+
+def test_a_figure_not_written_by_the_run_fails_the_build(tmp_path):
+    show_old = "from IPython.display import Markdown\nMarkdown('![old](../figures/fig-2-1a.png)')"
+    root = fake_repo(tmp_path, {"stale": [show_old]})
+    with pytest.raises(build.BuildError, match="fig-2-1a.png is shown in the book but was not written by this run"):
+        build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
+
+
+def test_a_notebook_that_stops_drawing_its_thesis_figures_fails(tmp_path):
+    root = fake_repo(tmp_path, {"ch02_intuition": ["x = 1"]})
+    with pytest.raises(build.BuildError, match=r"Fig. 2.5c \(fig-2-5c.png\) was not written by notebook ch02_intuition"):
+        build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
+
+
+def test_a_sphinx_warning_fails_the_build(tmp_path):
+    root = fake_repo(tmp_path, {"fine": ["x = 1"]}, pages={"index": "# Index\n\nSee {doc}`no-such-page`.\n"})
+    with pytest.raises(build.BuildError, match="(?s)jupyter-book build failed.*unknown document: 'no-such-page'"):
+        build.build_book(root=root, out=tmp_path, log=lambda *a: None)
+
+
+def test_stderr_in_a_cell_fails_the_build(tmp_path):
+    root = fake_repo(tmp_path, {"noisy": ["import sys\nprint('oops', file=sys.stderr)"]})
+    with pytest.raises(build.BuildError, match="(?s)jupyter-book build failed.*stderr was found in the cell outputs"):
+        build.build_book(root=root, out=tmp_path, log=lambda *a: None)
+
+
+def test_unknown_notebook_in_only_is_an_error(tmp_path):
+    root = fake_repo(tmp_path, {"a": ["x = 1"]})
+    with pytest.raises(build.BuildError, match=r"no notebook named \['b'\]"):
+        build.build_book(root=root, out=tmp_path, only=["b"], html=False, log=lambda *a: None)
+
+
+def test_parameters_reach_only_notebooks_that_declare_them(tmp_path):
+    root = fake_repo(tmp_path, {"a": ["x = 1"]})
+    nb = nbformat.read(root / "notebooks" / "a.ipynb", as_version=4)
+    nb.cells[1].metadata["tags"] = ["parameters"]
+    nb.cells.append(nbformat.v4.new_code_cell("assert x == 5, x"))
+    nbformat.write(nb, root / "notebooks" / "a.ipynb")
+    report = build.build_book(root=root, out=tmp_path, parameters={"x": 5, "unused": 1}, html=False, log=lambda *a: None)
+    assert report.notebooks[0].parameters == {"x": 5}
