@@ -30,9 +30,10 @@ sphinx:
     - sphinx_exercise
   config:
     bibtex_reference_style: author_year
-    # Figures come numbered as in the thesis (their captions say "Figure 2.5c"), so Sphinx
-    # does not number them again.
-    numfig: false
+    # Figures come numbered as in the thesis (their captions say "Figure 2.5c");
+    # book.css hides the sequential number Sphinx adds (sphinx-exercise forces numfig on).
+    html_static_path: ["book/_static"]
+    html_css_files: ["book.css"]
     # show_figure() emits a MyST {figure} directive as a markdown output.
     nb_render_markdown_format: myst
     # Anything a cell prints to stderr (a stray warning) is a build warning, hence an error.
