@@ -5,6 +5,7 @@ parts:
   - caption: "Part I: the filtering problem"
     chapters:
       - file: notebooks/ch02_intuition
+      - file: notebooks/ch03_kalman
   - caption: About this book
     chapters:
       - file: book/reproduce

@@ -43,7 +43,8 @@ from . import figures
 
 __all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "check_figures", "main"]
 
-FIGURE_REF = re.compile(r"fig-\d+-\d+[a-z]?\.png")
+# an image path into the figure folder (prose that names a file does not count)
+FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
 
 
 class BuildError(RuntimeError):

@@ -46,6 +46,7 @@ __all__ = [
     "GHFilter",
     "GHResult",
     "gh_filter",
+    "gh_gains_from_noise",
     "gh_lag_error",
     "gh_rmse_grid",
     "settling_index",
@@ -320,3 +321,30 @@ def settling_index(estimates, truth, tol):
         return 0
     last = int(outside[-1])
     return None if last == est.size - 1 else last + 1
+
+
+def gh_gains_from_noise(accel_std, meas_std, dt=1.0):
+    """The (g, h) of the steady-state Kalman filter of a constant-velocity model.
+
+    Model: position and velocity with a piecewise-constant white acceleration of standard
+    deviation ``accel_std`` over each step (``G = [dt^2/2, dt]``), position readings with
+    noise ``meas_std``. The steady-state filter-form gain (Chapter 3) is ``[g, h/dt]``:
+    the g-h filter *is* this Kalman filter once its gain has settled.
+
+    Returns
+    -------
+    g, h : float
+    """
+    from .kalman import steady_state_kalman
+    from .models import LinearStateSpace
+
+    accel_std = _finite_scalar(accel_std, "accel_std")
+    meas_std = _finite_scalar(meas_std, "meas_std")
+    dt = _check_dt(dt)
+    if accel_std <= 0 or meas_std <= 0:
+        raise ValueError(f"accel_std and meas_std must be positive; got {accel_std}, {meas_std}")
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    G = np.array([[dt**2 / 2], [dt]])
+    model = LinearStateSpace(F, [[1.0, 0.0]], [[accel_std**2]], [[meas_std**2]], G=G)
+    K = steady_state_kalman(model).K
+    return float(K[0, 0]), float(K[1, 0] * dt)

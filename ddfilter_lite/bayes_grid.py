@@ -1,0 +1,89 @@
+"""The Bayesian filtering recursion of Sections 3.2.3-3.2.6, evaluated on a grid.
+
+For a scalar model the prediction (Chapman-Kolmogorov, Eq. 3.45) and the correction
+(Bayes' rule, Eq. 3.47) can be computed numerically for *any* densities by discretizing
+the state on a fine grid:
+
+.. math::
+
+    p(x_{k+1} \\mid Y_k) &= \\int f(x_{k+1} \\mid x_k)\\, p(x_k \\mid Y_k)\\, dx_k,\\\\
+    p(x_k \\mid Y_k) &\\propto g(y_k \\mid x_k)\\, p(x_k \\mid Y_{k-1}).
+
+For the linear Gaussian model these densities are Gaussian and the Kalman filter gives
+their means and variances in closed form (Section 3.2.7); the grid filter is an
+independent computation of the same quantities, and shows the densities themselves
+(Fig. 3.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["GridDensities", "grid_bayes_filter", "gaussian_pdf"]
+
+
+def gaussian_pdf(x, mean, var):
+    """Density of N(mean, var) at ``x``."""
+    if var <= 0:
+        raise ValueError(f"var must be positive; got {var}")
+    return np.exp(-0.5 * (np.asarray(x) - mean) ** 2 / var) / np.sqrt(2 * np.pi * var)
+
+
+@dataclass(frozen=True)
+class GridDensities:
+    """Grid, and per step ``k`` the prior, likelihood and posterior densities, shape (N, n_grid)."""
+
+    grid: np.ndarray
+    prior: np.ndarray
+    likelihood: np.ndarray
+    posterior: np.ndarray
+
+    def moments(self, which="posterior"):
+        """Means and variances of the chosen densities, by numerical integration."""
+        dens = getattr(self, which)
+        dx = self.grid[1] - self.grid[0]
+        mean = dens @ self.grid * dx
+        var = dens @ self.grid**2 * dx - mean**2
+        return mean, var
+
+
+def grid_bayes_filter(a, c, q, r, x0_mean, p0, y, grid):
+    """Grid evaluation of (3.45)/(3.47) for ``x_{k+1} = a x_k + w``, ``y_k = c x_k + v``.
+
+    Parameters
+    ----------
+    a, c : float
+    q, r : float
+        Variances of ``w`` and ``v`` (positive).
+    x0_mean, p0 : float
+        Prior of the state at the first reading.
+    y : array_like, shape (N,)
+    grid : array_like, shape (n,)
+        Evenly spaced, wide enough to hold the densities.
+    """
+    grid = np.asarray(grid, dtype=float)
+    if grid.ndim != 1 or grid.size < 3 or not np.allclose(np.diff(grid), grid[1] - grid[0]):
+        raise ValueError("grid must be an evenly spaced 1-D array of at least 3 points")
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1 or y.size == 0 or not np.all(np.isfinite(y)):
+        raise ValueError(f"y must be a non-empty finite 1-D array; got shape {y.shape}")
+    for name, v in (("q", q), ("r", r), ("p0", p0)):
+        if not v > 0:
+            raise ValueError(f"{name} must be positive; got {v}")
+    dx = grid[1] - grid[0]
+    transition = gaussian_pdf(grid[:, None], a * grid[None, :], q)  # f(x' | x), rows x', cols x
+    n = y.size
+    prior = np.empty((n, grid.size))
+    like = np.empty_like(prior)
+    post = np.empty_like(prior)
+    p = gaussian_pdf(grid, x0_mean, p0)
+    for k in range(n):
+        prior[k] = p
+        like[k] = gaussian_pdf(y[k], c * grid, r)  # g(y_k | x_k) as a function of x_k
+        unnorm = like[k] * p  # Bayes' rule (3.47), numerator
+        evidence = unnorm.sum() * dx  # p(y_k | Y_{k-1})
+        post[k] = unnorm / evidence
+        p = transition @ post[k] * dx  # Chapman-Kolmogorov (3.45)
+    return GridDensities(grid, prior, like, post)

@@ -1,0 +1,410 @@
+"""The discrete-time Kalman filter of thesis Chapter 3 and its steady state (Eq. 6.18).
+
+Time-varying filter (Section 3.2.7), for ``k = 0 .. N-1`` from the prior
+:math:`x_{0|-1} = \\bar x_0`, :math:`P_{0|-1} = P_0`:
+
+.. math::
+
+    e_k &= y_k - C_k x_{k|k-1} - D_k u_k,\\qquad S_k = C_k P_{k|k-1} C_k^\\top + R_k
+        && (3.54)\\\\
+    K_k &= P_{k|k-1} C_k^\\top S_k^{-1}
+        && (3.53)\\\\
+    x_{k|k} &= x_{k|k-1} + K_k e_k
+        && (3.55a)\\\\
+    P_{k|k} &= (I - K_k C_k) P_{k|k-1} (I - K_k C_k)^\\top + K_k R_k K_k^\\top
+        && \\text{(Joseph form of 3.55b)}\\\\
+    x_{k+1|k} &= A_k x_{k|k} + B_k u_k, \\qquad
+    P_{k+1|k} = A_k P_{k|k} A_k^\\top + G_k Q_k G_k^\\top
+        && (3.57)
+
+The gain :math:`K_k` is the **filter form** (it maps the innovation to the *filtered*
+estimate). The thesis prints (3.53) without the inverse of :math:`S_k`; see the errata.
+The covariance update uses the Joseph form, algebraically equal to (3.55b) but symmetric
+and positive semidefinite in floating point for any gain.
+
+Steady state: :math:`P_\\infty` (the prior covariance) solves the DARE (5.27)/(6.17);
+:math:`K_\\infty = P_\\infty C^\\top (C P_\\infty C^\\top + R)^{-1}` (filter form); the
+predictor-form gain of python-control's ``dlqe`` is :math:`A K_\\infty`. The filter is then
+the reference equation (6.18)
+
+.. math::
+
+    \\hat x_{k|k} = \\underbrace{(I - K_\\infty C) A}_{A^{[1]}} \\hat x_{k-1|k-1}
+        + \\underbrace{K_\\infty}_{B_y^{[0]}} y_k
+        + \\underbrace{(I - K_\\infty C) B}_{B_u^{[1]}} u_{k-1},
+
+with parameter :math:`\\theta_0 = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]` (6.21), (6.25):
+:class:`SteadyStateFilter`, the one representation every solution of the thesis ends in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .models import LinearStateSpace, _check_input, check_covariance
+from .recursion import state_recursion
+
+__all__ = [
+    "KalmanFilter",
+    "KalmanResult",
+    "kalman_filter",
+    "filter_form_gain",
+    "SteadyStateKalman",
+    "steady_state_kalman",
+    "SteadyStateFilter",
+    "DetectabilityError",
+    "NoStabilizingSolutionError",
+    "unobservable_modes",
+]
+
+
+class DetectabilityError(ValueError):
+    """(A, C) is unobservable, or undetectable (an unstable mode the output does not see)."""
+
+
+class NoStabilizingSolutionError(ValueError):
+    """The DARE (5.27) has no stabilizing solution for these matrices."""
+
+
+def filter_form_gain(P_prior, C, R):
+    """Filter-form Kalman gain :math:`K = P C^\\top (C P C^\\top + R)^{-1}` (Eq. 3.53, with the inverse).
+
+    Returns
+    -------
+    K : ndarray, shape (nx, ny)
+    S : ndarray, shape (ny, ny)
+        The innovation covariance :math:`C P C^\\top + R` (3.54).
+
+    Raises
+    ------
+    ValueError
+        When ``S`` is not positive definite (the innovation would be degenerate).
+    """
+    P_prior = np.asarray(P_prior, dtype=float)
+    C = np.asarray(C, dtype=float)
+    S = C @ P_prior @ C.T + np.asarray(R, dtype=float)
+    S = 0.5 * (S + S.T)
+    try:
+        factor = sla.cho_factor(S)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            "the innovation covariance C P C' + R is not positive definite: make R positive definite"
+        ) from None
+    K = sla.cho_solve(factor, C @ P_prior).T  # P C' S^-1, using S symmetric
+    return K, S
+
+
+@dataclass(frozen=True)
+class KalmanResult:
+    """Output of :func:`kalman_filter`; time first, ``N`` rows each.
+
+    Attributes
+    ----------
+    x_pred, P_pred : (N, nx), (N, nx, nx)
+        Prior (predicted) means and covariances :math:`x_{k|k-1}`, :math:`P_{k|k-1}`.
+    x_filt, P_filt : (N, nx), (N, nx, nx)
+        Posterior (filtered) means and covariances :math:`x_{k|k}`, :math:`P_{k|k}`.
+    innovations, S : (N, ny), (N, ny, ny)
+        :math:`e_k = y_k - C x_{k|k-1} - D u_k` and their covariances.
+    K : (N, nx, ny)
+        Filter-form gains :math:`K_k`.
+    loglik : float
+        :math:`\\log p(y_0, \\dots, y_{N-1}) = \\sum_k \\log N(e_k; 0, S_k)`.
+    """
+
+    x_pred: np.ndarray
+    P_pred: np.ndarray
+    x_filt: np.ndarray
+    P_filt: np.ndarray
+    innovations: np.ndarray
+    S: np.ndarray
+    K: np.ndarray
+    loglik: float
+
+
+class KalmanFilter:
+    """Step API of the time-varying Kalman filter for a :class:`LinearStateSpace`.
+
+    Method names follow the maths: :meth:`prior_to_filtered` is the correction (3.52)-(3.55),
+    :meth:`filtered_to_prior` the prediction (3.57).
+    """
+
+    def __init__(self, model):
+        if not isinstance(model, LinearStateSpace):
+            raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+        self.model = model
+
+    def prior_to_filtered(self, x_prior, P_prior, y, k=0, u=None):
+        """Correction at step ``k``: returns ``x_filt, P_filt, e, S, K`` (``K`` filter form)."""
+        A, B, C, D, G, Q, R = self.model.at(k)
+        y = np.asarray(y, dtype=float)
+        if y.shape != (self.model.ny,):
+            raise ValueError(f"y must have shape ({self.model.ny},); got {y.shape}")
+        u = np.zeros(self.model.nu) if u is None else np.asarray(u, dtype=float)
+        K, S = filter_form_gain(P_prior, C, R)
+        e = y - C @ x_prior - D @ u  # innovation
+        x_filt = x_prior + K @ e  # (3.55a)
+        IKC = np.eye(self.model.nx) - K @ C
+        P_filt = IKC @ P_prior @ IKC.T + K @ R @ K.T  # Joseph form of (3.55b)
+        return x_filt, 0.5 * (P_filt + P_filt.T), e, S, K
+
+    def filtered_to_prior(self, x_filt, P_filt, k=0, u=None):
+        """Prediction from step ``k`` to ``k + 1`` (3.57): returns ``x_prior, P_prior``."""
+        A, B, C, D, G, Q, R = self.model.at(k)
+        u = np.zeros(self.model.nu) if u is None else np.asarray(u, dtype=float)
+        P = A @ P_filt @ A.T + G @ Q @ G.T
+        return A @ x_filt + B @ u, 0.5 * (P + P.T)
+
+
+def kalman_filter(model, y, u=None):
+    """Run the time-varying Kalman filter over ``y`` from the model's initial condition.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``: the prior of the state at the first measurement.
+    y : array_like, shape (N, ny)
+    u : array_like, shape (N, nu), optional
+
+    Returns
+    -------
+    KalmanResult
+    """
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
+        raise ValueError(f"y must have shape (N, {model.ny}) with N >= 1 (time first); got {y.shape}")
+    if not np.all(np.isfinite(y)):
+        raise ValueError("y contains NaN or inf")
+    n = y.shape[0]
+    if model.n_steps is not None and n > model.n_steps:
+        raise ValueError(f"y has {n} samples but the time-varying matrices cover {model.n_steps}")
+    u = _check_input(model, u, n)
+    x, P = model.require_initial()
+    kf = KalmanFilter(model)
+    nx, ny = model.nx, model.ny
+    out = {name: np.empty(shape) for name, shape in (
+        ("x_pred", (n, nx)), ("P_pred", (n, nx, nx)), ("x_filt", (n, nx)), ("P_filt", (n, nx, nx)),
+        ("innovations", (n, ny)), ("S", (n, ny, ny)), ("K", (n, nx, ny)))}
+    loglik = 0.0
+    for k in range(n):
+        out["x_pred"][k], out["P_pred"][k] = x, P
+        xf, Pf, e, S, K = kf.prior_to_filtered(x, P, y[k], k, u[k])
+        out["x_filt"][k], out["P_filt"][k] = xf, Pf
+        out["innovations"][k], out["S"][k], out["K"][k] = e, S, K
+        _, logdet = np.linalg.slogdet(S)
+        loglik -= 0.5 * (ny * np.log(2 * np.pi) + logdet + e @ np.linalg.solve(S, e))
+        if k + 1 < n:
+            x, P = kf.filtered_to_prior(xf, Pf, k, u[k])
+    return KalmanResult(loglik=float(loglik), **out)
+
+
+def unobservable_modes(A, C, tol=1e-9):
+    """Eigenvalues of ``A`` that ``C`` does not see (PBH test: rank [A - lambda I; C] < nx)."""
+    A = np.asarray(A, dtype=float)
+    C = np.asarray(C, dtype=float)
+    nx = A.shape[0]
+    modes = []
+    for lam in np.linalg.eigvals(A):
+        M = np.vstack([A - lam * np.eye(nx), C.astype(complex)])
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] <= tol * max(1.0, sv[0]):
+            modes.append(complex(lam))
+    return modes
+
+
+@dataclass(frozen=True)
+class SteadyStateKalman:
+    """Steady state of the Kalman filter of a time-invariant model.
+
+    Attributes
+    ----------
+    P_prior : ndarray (nx, nx)
+        :math:`P_\\infty`, the stabilizing solution of the DARE (5.27).
+    P_filt : ndarray (nx, nx)
+        :math:`(I - K_\\infty C) P_\\infty`, the steady filtered covariance.
+    K : ndarray (nx, ny)
+        Filter-form gain :math:`K_\\infty = P_\\infty C^\\top (C P_\\infty C^\\top + R)^{-1}`.
+    K_predictor : ndarray (nx, ny)
+        Predictor-form gain :math:`A K_\\infty` (python-control's ``dlqe`` ``L``).
+    S : ndarray (ny, ny)
+        Steady innovation covariance.
+    filter : SteadyStateFilter
+        The reference equation (6.18) with :math:`\\theta_0` of (6.21).
+    """
+
+    P_prior: np.ndarray
+    P_filt: np.ndarray
+    K: np.ndarray
+    K_predictor: np.ndarray
+    S: np.ndarray
+    filter: "SteadyStateFilter"
+
+
+def steady_state_kalman(model, require_observable=True):
+    """Solve the DARE (5.27)/(6.17) and build the steady-state filter (6.18).
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        Time invariant, with ``R`` positive definite.
+    require_observable : bool, default True
+        Refuse an unobservable ``(A, C)``. With ``False`` only an undetectable pair (an
+        unobservable mode on or outside the unit circle) is refused.
+
+    Raises
+    ------
+    DetectabilityError
+        Unobservable (or, always, undetectable) ``(A, C)``, naming the modes.
+    NoStabilizingSolutionError
+        When the DARE has no stabilizing solution (e.g. an undisturbed mode on the unit circle).
+    ValueError
+        For a time-varying model or a singular ``R``.
+    """
+    if not model.time_invariant:
+        raise ValueError("a steady-state filter needs a time-invariant model; this one has time-varying matrices")
+    A, B, C, D, G, Q, R = model.at(0)
+    check_covariance(R, "R", definite=True)
+    hidden = unobservable_modes(A, C)
+    undetectable = [m for m in hidden if abs(m) >= 1 - 1e-9]
+    if undetectable:
+        raise DetectabilityError(
+            f"(A, C) is not detectable: mode(s) {np.round(undetectable, 6).tolist()} are unstable and unobservable; "
+            "no filter can track them")
+    if hidden and require_observable:
+        raise DetectabilityError(
+            f"(A, C) is not observable: mode(s) {np.round(hidden, 6).tolist()} are invisible in y "
+            "(they are stable, so pass require_observable=False to accept a detectable pair)")
+    GQG = G @ Q @ G.T
+    try:
+        P = sla.solve_discrete_are(A.T, C.T, GQG, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
+    P = 0.5 * (P + P.T)
+    K, S = filter_form_gain(P, C, R)
+    residual = A @ P @ A.T + GQG - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
+    closed = (np.eye(model.nx) - K @ C) @ A
+    rho = np.max(np.abs(np.linalg.eigvals(closed)))
+    if not np.all(np.isfinite(P)) or rho >= 1 - 1e-10 or np.max(np.abs(residual)) > 1e-8 * max(1.0, np.max(np.abs(P))):
+        raise NoStabilizingSolutionError(
+            f"the DARE (5.27) has no stabilizing solution (closed-loop spectral radius {rho:.6g}); "
+            "is every mode on the unit circle driven by process noise?")
+    P_filt = (np.eye(model.nx) - K @ C) @ P
+    flt = SteadyStateFilter(A1=closed, By0=K, Bu1=(np.eye(model.nx) - K @ C) @ B)
+    return SteadyStateKalman(P_prior=P, P_filt=0.5 * (P_filt + P_filt.T), K=K, K_predictor=A @ K, S=S, filter=flt)
+
+
+@dataclass(frozen=True, init=False, eq=False)
+class SteadyStateFilter:
+    """A steady-state linear filter in the reference form (6.18).
+
+    .. math::
+
+        \\hat z_k = A^{[1]} \\hat z_{k-1} + B_y^{[0]} y_k + B_u^{[1]} u_{k-1}
+
+    Parameters
+    ----------
+    A1 : array_like, shape (nz, nz)
+    By0 : array_like, shape (nz, ny)
+    Bu1 : array_like, shape (nz, nu), optional (no input when omitted)
+    """
+
+    A1: np.ndarray
+    By0: np.ndarray
+    Bu1: np.ndarray
+
+    def __init__(self, A1, By0, Bu1=None):
+        A1 = np.asarray(A1, dtype=float)
+        By0 = np.asarray(By0, dtype=float)
+        if A1.ndim != 2 or A1.shape[0] != A1.shape[1]:
+            raise ValueError(f"A1 must be square, shape (nz, nz); got {A1.shape}")
+        nz = A1.shape[0]
+        if By0.ndim != 2 or By0.shape[0] != nz:
+            raise ValueError(f"By0 must have shape ({nz}, ny); got {By0.shape}")
+        Bu1 = np.zeros((nz, 0)) if Bu1 is None else np.asarray(Bu1, dtype=float)
+        if Bu1.ndim != 2 or Bu1.shape[0] != nz:
+            raise ValueError(f"Bu1 must have shape ({nz}, nu); got {Bu1.shape}")
+        for name, m in (("A1", A1), ("By0", By0), ("Bu1", Bu1)):
+            if not np.all(np.isfinite(m)):
+                raise ValueError(f"{name} contains NaN or inf")
+        object.__setattr__(self, "A1", A1)
+        object.__setattr__(self, "By0", By0)
+        object.__setattr__(self, "Bu1", Bu1)
+
+    @property
+    def nz(self):
+        return self.A1.shape[0]
+
+    @property
+    def ny(self):
+        return self.By0.shape[1]
+
+    @property
+    def nu(self):
+        return self.Bu1.shape[1]
+
+    @property
+    def theta(self):
+        """:math:`\\theta = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]`, shape (nz, nz + ny + nu) (Eq. 6.25, transposed)."""
+        return np.hstack([self.A1, self.By0, self.Bu1])
+
+    @classmethod
+    def from_theta(cls, theta, ny, nu=0):
+        """Split a parameter matrix ``[A1, By0, Bu1]`` of shape (nz, nz + ny + nu)."""
+        theta = np.asarray(theta, dtype=float)
+        nz = theta.shape[0]
+        if theta.ndim != 2 or theta.shape[1] != nz + ny + nu:
+            raise ValueError(f"theta must have shape ({nz}, {nz + ny + nu}) = (nz, nz + ny + nu); got {theta.shape}")
+        return cls(theta[:, :nz], theta[:, nz:nz + ny], theta[:, nz + ny:])
+
+    def spectral_radius(self):
+        return float(np.max(np.abs(np.linalg.eigvals(self.A1)))) if self.nz else 0.0
+
+    def is_stable(self):
+        """Whether the filter's own dynamics decay (all eigenvalues of ``A1`` inside the unit circle)."""
+        return self.spectral_radius() < 1.0
+
+    def apply(self, y, u=None, z0=None, u_prev=None):
+        """Filter the data: :math:`\\hat z_k` for ``k = 0 .. N-1`` (vectorized with ``lfilter``).
+
+        Parameters
+        ----------
+        y : array_like, shape (N, ny)
+        u : array_like, shape (N, nu), optional
+        z0 : array_like, shape (nz,), optional
+            :math:`\\hat z_{-1}`, the estimate before the first sample (default zero).
+        u_prev : array_like, shape (nu,), optional
+            :math:`u_{-1}` (default zero).
+
+        Returns
+        -------
+        ndarray, shape (N, nz)
+        """
+        y = np.asarray(y, dtype=float)
+        if y.ndim != 2 or y.shape[1] != self.ny:
+            raise ValueError(f"y must have shape (N, {self.ny}) (time first); got {y.shape}")
+        if not np.all(np.isfinite(y)):
+            raise ValueError("y contains NaN or inf")
+        n = y.shape[0]
+        if self.nu:
+            if u is None:
+                raise ValueError(f"the filter has {self.nu} input(s): pass u of shape ({n}, {self.nu})")
+            u = np.asarray(u, dtype=float)
+            if u.shape != (n, self.nu):
+                raise ValueError(f"u must have shape ({n}, {self.nu}); got {u.shape}")
+            if not np.all(np.isfinite(u)):
+                raise ValueError("u contains NaN or inf")
+        z0 = np.zeros(self.nz) if z0 is None else np.asarray(z0, dtype=float)
+        if z0.shape != (self.nz,):
+            raise ValueError(f"z0 must have shape ({self.nz},); got {z0.shape}")
+        v = y @ self.By0.T
+        v[0] += self.A1 @ z0
+        if self.nu:
+            u_prev = np.zeros(self.nu) if u_prev is None else np.asarray(u_prev, dtype=float)
+            if u_prev.shape != (self.nu,):
+                raise ValueError(f"u_prev must have shape ({self.nu},); got {u_prev.shape}")
+            v[0] += self.Bu1 @ u_prev
+            v[1:] += u[:-1] @ self.Bu1.T
+        return state_recursion(self.A1, v)

@@ -1,0 +1,372 @@
+"""Linear Gaussian state-space models of thesis Chapter 3: definition, validation, simulation.
+
+The model is Eq. (3.1) with the noise assumptions 3.1-3.5 (Eq. 3.11):
+
+.. math::
+
+    x_{k+1} &= A_k x_k + B_k u_k + G_k w_k, \\qquad w_k \\sim N(0, Q_k),\\\\
+    y_k &= C_k x_k + D_k u_k + v_k, \\qquad\\;\\; v_k \\sim N(0, R_k),\\\\
+    x_0 &\\sim N(\\bar x_0, P_0),
+
+with ``w``, ``v`` and ``x_0`` mutually independent and white.
+
+Time convention
+---------------
+Arrays are time first and indexed from the first measurement: row ``k`` of ``x``, ``y``
+and ``u`` holds :math:`x_k`, :math:`y_k`, :math:`u_k` for ``k = 0 .. N-1``. The thesis starts
+its measurements at ``k = 1`` after an unmeasured initial state; shifting its time origin
+by one (as Section 3.1.1 allows) makes :math:`(\\bar x_0, P_0)` here the statistics of the
+state at the first measurement, i.e. the thesis's :math:`x_{1|0}`, :math:`P_{1|0}`.
+
+Time-varying matrices are given as arrays with a leading time axis of length ``N``
+(``A`` of shape ``(N, nx, nx)``); the time-invariant case is a plain 2-D array.
+``G = None`` means the process noise enters every state directly (``G = I``, the thesis's
+assumption from Chapter 5 on); ``B``/``D = None`` means no input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .recursion import state_recursion
+
+__all__ = [
+    "LinearStateSpace",
+    "Trajectory",
+    "simulate",
+    "simulate_many",
+    "propagate_moments",
+    "check_covariance",
+    "random_model",
+]
+
+
+def check_covariance(M, name, *, definite=False, rtol=1e-10):
+    """Validate a covariance matrix: finite, square, symmetric, positive (semi)definite.
+
+    Returns the symmetrized matrix. Raises ``ValueError`` naming ``name``.
+    """
+    M = np.asarray(M, dtype=float)
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise ValueError(f"{name} must be a square matrix; got shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ValueError(f"{name} contains NaN or inf")
+    scale = max(np.max(np.abs(M)), 1e-300)
+    if np.max(np.abs(M - M.T)) > rtol * scale + 1e-300:
+        raise ValueError(f"{name} must be symmetric; largest asymmetry {np.max(np.abs(M - M.T)):.3g}")
+    M = 0.5 * (M + M.T)
+    if M.size:
+        lam = np.linalg.eigvalsh(M)
+        tol = 1e-12 * scale * M.shape[0]
+        if definite and lam[0] <= tol:
+            raise ValueError(f"{name} must be positive definite; smallest eigenvalue {lam[0]:.3g}")
+        if lam[0] < -tol:
+            raise ValueError(f"{name} must be positive semidefinite; smallest eigenvalue {lam[0]:.3g}")
+    return M
+
+
+def _matrix(value, name, rows, cols, n_steps):
+    """A 2-D (time-invariant) or 3-D (time-varying) matrix of the given shape."""
+    arr = np.asarray(value, dtype=float)
+    expect = f"({rows}, {cols})" + (f" or ({n_steps}, {rows}, {cols})" if n_steps else " or (N, rows, cols)")
+    if arr.ndim == 2:
+        if arr.shape != (rows, cols):
+            raise ValueError(f"{name} must have shape {expect}; got {arr.shape}")
+    elif arr.ndim == 3:
+        if arr.shape[1:] != (rows, cols) or (n_steps is not None and arr.shape[0] != n_steps):
+            raise ValueError(f"{name} must have shape {expect}; got {arr.shape}")
+    else:
+        raise ValueError(f"{name} must have shape {expect}; got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+@dataclass(frozen=True, init=False, eq=False)
+class LinearStateSpace:
+    """The linear Gaussian state-space model of Eq. (3.1), validated.
+
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx) or (N, nx, nx)
+    C : array_like, shape (ny, nx) or (N, ny, nx)
+    Q : array_like, shape (nw, nw) or (N, nw, nw)
+        Process noise covariance, symmetric positive semidefinite.
+    R : array_like, shape (ny, ny) or (N, ny, ny)
+        Measurement noise covariance, symmetric positive semidefinite.
+    B : array_like, shape (nx, nu) or (N, nx, nu), optional
+    D : array_like, shape (ny, nu) or (N, ny, nu), optional
+    G : array_like, shape (nx, nw) or (N, nx, nw), optional
+        ``None`` means ``G = I`` (``nw = nx``).
+    x0_mean : array_like, shape (nx,), optional
+        Mean of the state at the first measurement (see the module's time convention).
+    P0 : array_like, shape (nx, nx), optional
+        Its covariance, symmetric positive semidefinite.
+
+    Raises
+    ------
+    ValueError
+        Naming the matrix and the shape expected, or the property (symmetry,
+        semidefiniteness, finiteness) that failed.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    G: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    x0_mean: np.ndarray | None
+    P0: np.ndarray | None
+
+    def __init__(self, A, C, Q, R, B=None, D=None, G=None, x0_mean=None, P0=None):
+        A_ = np.asarray(A, dtype=float)
+        if A_.ndim not in (2, 3) or A_.shape[-1] != A_.shape[-2]:
+            raise ValueError(f"A must be square, shape (nx, nx) or (N, nx, nx); got {A_.shape}")
+        steps = {np.asarray(m).shape[0] for m in (A, B, C, D, G, Q, R) if m is not None and np.ndim(m) == 3}
+        if len(steps) > 1:
+            raise ValueError(f"time-varying matrices must share one length N; got lengths {sorted(steps)}")
+        n_steps = steps.pop() if steps else None
+        nx = A_.shape[-1]
+        C_ = np.asarray(C, dtype=float)
+        if C_.ndim not in (2, 3):
+            raise ValueError(f"C must have shape (ny, {nx}) or (N, ny, {nx}); got {C_.shape}")
+        ny = C_.shape[-2]
+        nu = np.asarray(B).shape[-1] if B is not None else (np.asarray(D).shape[-1] if D is not None else 0)
+        G_ = np.eye(nx) if G is None else G
+        nw = np.asarray(G_).shape[-1]
+        A_ = _matrix(A, "A", nx, nx, n_steps)
+        C_ = _matrix(C, "C", ny, nx, n_steps)
+        B_ = np.zeros((nx, nu)) if B is None else _matrix(B, "B", nx, nu, n_steps)
+        D_ = np.zeros((ny, nu)) if D is None else _matrix(D, "D", ny, nu, n_steps)
+        G_ = _matrix(G_, "G", nx, nw, n_steps)
+        Q_ = _matrix(Q, "Q", nw, nw, n_steps)
+        R_ = _matrix(R, "R", ny, ny, n_steps)
+        Q_ = np.array([check_covariance(q, f"Q[{k}]") for k, q in enumerate(Q_)]) if Q_.ndim == 3 else check_covariance(Q_, "Q")
+        R_ = np.array([check_covariance(r, f"R[{k}]") for k, r in enumerate(R_)]) if R_.ndim == 3 else check_covariance(R_, "R")
+        if x0_mean is not None:
+            x0_mean = np.asarray(x0_mean, dtype=float)
+            if x0_mean.shape != (nx,):
+                raise ValueError(f"x0_mean must have shape ({nx},); got {x0_mean.shape}")
+            if not np.all(np.isfinite(x0_mean)):
+                raise ValueError("x0_mean contains NaN or inf")
+        if P0 is not None:
+            if np.shape(P0) != (nx, nx):
+                raise ValueError(f"P0 must have shape ({nx}, {nx}); got {np.shape(P0)}")
+            P0 = check_covariance(P0, "P0")
+        for name, value in (("A", A_), ("B", B_), ("C", C_), ("D", D_), ("G", G_), ("Q", Q_), ("R", R_),
+                            ("x0_mean", x0_mean), ("P0", P0)):
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_n_steps", n_steps)
+
+    # -- sizes -------------------------------------------------------------------
+    @property
+    def nx(self):
+        return self.A.shape[-1]
+
+    @property
+    def ny(self):
+        return self.C.shape[-2]
+
+    @property
+    def nu(self):
+        return self.B.shape[-1]
+
+    @property
+    def nw(self):
+        return self.G.shape[-1]
+
+    @property
+    def n_steps(self):
+        """Length of the time-varying matrices, ``None`` when time invariant."""
+        return self._n_steps
+
+    @property
+    def time_invariant(self):
+        return self._n_steps is None
+
+    def at(self, k):
+        """The matrices ``(A, B, C, D, G, Q, R)`` in force at step ``k``."""
+        if self._n_steps is not None and not 0 <= k < self._n_steps:
+            raise IndexError(f"step {k} is outside the model's time-varying horizon 0..{self._n_steps - 1}")
+        return tuple(m[k] if m.ndim == 3 else m for m in (self.A, self.B, self.C, self.D, self.G, self.Q, self.R))
+
+    def with_initial(self, x0_mean, P0):
+        """A copy with another initial condition."""
+        return LinearStateSpace(self.A, self.C, self.Q, self.R, self.B, self.D, self.G, x0_mean, P0)
+
+    def require_initial(self):
+        if self.x0_mean is None or self.P0 is None:
+            raise ValueError("this needs the initial condition: build the model with x0_mean and P0 (Eq. 3.7)")
+        return self.x0_mean, self.P0
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One simulated trajectory: ``x`` (N, nx), ``y`` (N, ny), ``u`` (N, nu), noises ``w`` (N, nw), ``v`` (N, ny)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    v: np.ndarray
+
+
+def _check_steps(model, n):
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"the number of steps N must be at least 1; got {n}")
+    if model.n_steps is not None and n > model.n_steps:
+        raise ValueError(f"N = {n} exceeds the horizon of the time-varying matrices ({model.n_steps})")
+    return n
+
+
+def _check_input(model, u, n, lead=()):
+    if model.nu == 0:
+        if u is not None and np.size(u):
+            raise ValueError("u was given but the model has no input (B and D are empty)")
+        return np.zeros(lead + (n, 0))
+    if u is None:
+        raise ValueError(f"the model has {model.nu} input(s): pass u of shape ({n}, {model.nu})")
+    u = np.asarray(u, dtype=float)
+    if u.shape != (n, model.nu):
+        raise ValueError(f"u must have shape ({n}, {model.nu}) (time first); got {u.shape}")
+    if not np.all(np.isfinite(u)):
+        raise ValueError("u contains NaN or inf")
+    return u
+
+
+def _noise(cov, size, rng):
+    """Zero-mean Gaussian draws with covariance ``cov`` (semidefinite allowed)."""
+    n = cov.shape[-1]
+    lam, V = np.linalg.eigh(cov)
+    root = V * np.sqrt(np.clip(lam, 0.0, None))
+    return rng.standard_normal(size + (n,)) @ root.T
+
+
+def simulate(model, n, rng, u=None):
+    """Simulate Eq. (3.1) for ``n`` steps from a draw of the initial state.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0`` set.
+    n : int
+        Number of samples ``N``.
+    rng : numpy.random.Generator
+    u : array_like, shape (N, nu), optional
+        Required when the model has inputs.
+
+    Returns
+    -------
+    Trajectory
+    """
+    n = _check_steps(model, n)
+    u = _check_input(model, u, n)
+    x0_mean, P0 = model.require_initial()
+    x0 = x0_mean + _noise(P0, (), rng)
+    if model.time_invariant:
+        A, B, C, D, G, Q, R = model.at(0)
+        w = _noise(Q, (n,), rng)
+        v = _noise(R, (n,), rng)
+        drive = np.zeros((n, model.nx))
+        drive[0] = x0
+        drive[1:] = u[:-1] @ B.T + w[:-1] @ G.T  # x_{k+1} = A x_k + B u_k + G w_k
+        x = state_recursion(A, drive)
+    else:
+        w = np.empty((n, model.nw))
+        v = np.empty((n, model.ny))
+        x = np.empty((n, model.nx))
+        xk = x0
+        for k in range(n):
+            A, B, C, D, G, Q, R = model.at(k)
+            x[k] = xk
+            w[k] = _noise(Q, (), rng)
+            v[k] = _noise(R, (), rng)
+            xk = A @ xk + B @ u[k] + G @ w[k]
+    if model.time_invariant:
+        y = x @ C.T + u @ D.T + v  # y_k = C x_k + D u_k + v_k
+    else:
+        y = np.array([model.at(k)[2] @ x[k] + model.at(k)[3] @ u[k] + v[k] for k in range(n)])
+    return Trajectory(x=x, y=y, u=u, w=w, v=v)
+
+
+def simulate_many(model, n, n_runs, rng, u=None):
+    """Simulate ``n_runs`` independent trajectories at once (vectorized over runs).
+
+    Returns
+    -------
+    x : ndarray, shape (n_runs, N, nx)
+    y : ndarray, shape (n_runs, N, ny)
+    """
+    n = _check_steps(model, n)
+    u = _check_input(model, u, n)
+    n_runs = int(n_runs)
+    if n_runs < 1:
+        raise ValueError(f"n_runs must be at least 1; got {n_runs}")
+    x0_mean, P0 = model.require_initial()
+    x = np.empty((n_runs, n, model.nx))
+    y = np.empty((n_runs, n, model.ny))
+    xk = x0_mean + _noise(P0, (n_runs,), rng)
+    for k in range(n):
+        A, B, C, D, G, Q, R = model.at(k)
+        x[:, k] = xk
+        y[:, k] = xk @ C.T + u[k] @ D.T + _noise(R, (n_runs,), rng)
+        xk = xk @ A.T + u[k] @ B.T + _noise(Q, (n_runs,), rng) @ G.T
+    return x, y
+
+
+def propagate_moments(model, n, u=None):
+    """Means and covariances of the state and output, Eqs. (3.15)-(3.19).
+
+    .. math::
+
+        \\bar x_{k+1} = A_k \\bar x_k + B_k u_k, \\quad
+        P_{k+1} = A_k P_k A_k^\\top + G_k Q_k G_k^\\top, \\quad
+        \\bar y_k = C_k \\bar x_k + D_k u_k, \\quad
+        \\mathbb{V}[y_k] = C_k P_k C_k^\\top + R_k.
+
+    Returns
+    -------
+    dict of ndarrays
+        ``x_mean`` (N, nx), ``P`` (N, nx, nx), ``y_mean`` (N, ny), ``Vy`` (N, ny, ny).
+    """
+    n = _check_steps(model, n)
+    u = _check_input(model, u, n)
+    xm, P = model.require_initial()
+    out = {"x_mean": np.empty((n, model.nx)), "P": np.empty((n, model.nx, model.nx)),
+           "y_mean": np.empty((n, model.ny)), "Vy": np.empty((n, model.ny, model.ny))}
+    for k in range(n):
+        A, B, C, D, G, Q, R = model.at(k)
+        out["x_mean"][k], out["P"][k] = xm, P
+        out["y_mean"][k] = C @ xm + D @ u[k]  # (3.16c)
+        out["Vy"][k] = C @ P @ C.T + R  # (3.19d)
+        xm = A @ xm + B @ u[k]  # (3.15c)
+        P = A @ P @ A.T + G @ Q @ G.T  # (3.18d)
+    return out
+
+
+def random_model(nx, ny, nu, rng, spectral_radius=0.9, noise_scale=0.1):
+    """A random stable, observable test system (for examples and tests).
+
+    ``A`` has the given spectral radius; ``Q = L L^T * noise_scale`` with ``L`` Gaussian (full
+    rank), ``R`` diagonal in ``[0.1, 1]``; ``x0_mean`` standard normal, ``P0 = I``.
+    """
+    for name, value in (("nx", nx), ("ny", ny)):
+        if int(value) < 1:
+            raise ValueError(f"{name} must be at least 1; got {value}")
+    if int(nu) < 0:
+        raise ValueError(f"nu must be non-negative; got {nu}")
+    if not 0 < spectral_radius:
+        raise ValueError(f"spectral_radius must be positive; got {spectral_radius}")
+    A = rng.normal(size=(nx, nx))
+    A *= spectral_radius / np.max(np.abs(np.linalg.eigvals(A)))
+    C = rng.normal(size=(ny, nx))
+    B = rng.normal(size=(nx, nu)) if nu else None
+    L = rng.normal(size=(nx, nx))
+    Q = noise_scale * L @ L.T
+    R = np.diag(rng.uniform(0.1, 1.0, ny))
+    return LinearStateSpace(A, C, Q, R, B=B, x0_mean=rng.normal(size=nx), P0=np.eye(nx))
