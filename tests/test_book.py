@@ -19,6 +19,7 @@ from ddfilter_lite import build, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
+REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"]}
 
 pytestmark = pytest.mark.book
 
@@ -41,29 +42,31 @@ def test_html_index_and_chapter_pages_exist(book):
     report, out, _ = book
     html = out / "_build" / "html"
     assert report.html == html
-    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/errata.html",
+    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/errata.html",
                  "book/reproduce.html", "book/references.html"):
         assert (html / page).is_file(), page
 
 
-def test_manifest_lists_every_chapter_2_figure_written_by_this_run(book):
+@pytest.mark.parametrize("notebook", sorted(REBUILT))
+def test_manifest_lists_every_figure_written_by_this_run(book, notebook):
     report, out, started = book
     manifest = json.loads((out / "_build" / "figure-manifest.json").read_text())
     assert manifest["run_id"] == report.run_id
     recs = {r["figure"]: r for r in manifest["figures"]}
-    for number in CHAPTER_2:
+    for number in REBUILT[notebook]:
         rec = recs[number]
         assert rec["file"] == figures.figure_filename(number)
-        assert rec["notebook"] == "ch02_intuition"
+        assert rec["notebook"] == notebook
         assert rec["run_id"] == report.run_id
         assert datetime.fromisoformat(rec["written_at"]).timestamp() >= started - 1
 
 
-def test_chapter_2_page_shows_every_figure_with_its_thesis_number(book):
+@pytest.mark.parametrize("notebook", sorted(REBUILT))
+def test_chapter_page_shows_every_figure_with_its_thesis_number(book, notebook):
     _, out, _ = book
     html = out / "_build" / "html"
-    page = (html / "notebooks" / "ch02_intuition.html").read_text()
-    for number in CHAPTER_2:
+    page = (html / "notebooks" / f"{notebook}.html").read_text()
+    for number in REBUILT[notebook]:
         name = figures.figure_filename(number)
         assert f'src="../_images/{name}"' in page, number
         assert f"Figure {number}</strong>" in page, number
@@ -82,11 +85,12 @@ def test_executed_notebooks_have_no_errors_or_stderr(book):
                     f"{nb_path.name}: stderr output {output['text'][:200]!r}")
 
 
-def test_exercises_have_folded_solutions(book):
+@pytest.mark.parametrize("notebook,least", [("ch02_intuition", 3), ("ch03_kalman", 2)])
+def test_exercises_have_folded_solutions(book, notebook, least):
     _, out, _ = book
-    page = (out / "_build" / "html" / "notebooks" / "ch02_intuition.html").read_text()
-    assert page.count('class="exercise admonition"') >= 3
-    assert page.count('class="solution dropdown admonition"') >= 3
+    page = (out / "_build" / "html" / "notebooks" / f"{notebook}.html").read_text()
+    assert page.count('class="exercise admonition"') >= least
+    assert page.count('class="solution dropdown admonition"') >= least
 
 
 def test_errata_values_are_computed(book):
@@ -94,6 +98,7 @@ def test_errata_values_are_computed(book):
     page = (out / "_build" / "html" / "notebooks" / "errata.html").read_text()
     assert "(A + B)/2 = 85 kg" in page
     assert "1 lb/day = 1/2.2 = 0.4545 kg/day" in page
+    assert "K_k = P C&#39;(C P C&#39; + R)^-1" in page or "K_k = P C'(C P C' + R)^-1" in page
 
 
 def test_committed_notebooks_untouched_by_the_build(book):

@@ -1,0 +1,193 @@
+"""The Kalman filter against brute-force Gaussian conditioning, the DARE, python-control, and (6.18)."""
+
+import control
+import numpy as np
+import pytest
+from scipy import stats
+
+from ddfilter_lite.gaussian import condition, stacked_moments, transition_matrix
+from ddfilter_lite.kalman import (
+    DetectabilityError,
+    KalmanFilter,
+    NoStabilizingSolutionError,
+    SteadyStateFilter,
+    filter_form_gain,
+    kalman_filter,
+    steady_state_kalman,
+)
+from ddfilter_lite.models import LinearStateSpace, random_model, simulate
+
+
+def brute_force_posteriors(model, y, u):
+    """x_k | y_0..y_k for every k, by conditioning the stacked joint Gaussian (Appendix A)."""
+    n = y.shape[0]
+    mean, cov = stacked_moments(model, n, u)
+    out = []
+    for k in range(n):
+        idx = n * model.nx + np.arange((k + 1) * model.ny)
+        m, c = condition(mean, cov, idx, y[: k + 1].ravel())
+        sl = slice(k * model.nx, (k + 1) * model.nx)
+        out.append((m[sl], c[sl, sl]))
+    return out, mean, cov
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_posteriors_equal_brute_force_conditioning(seed):
+    rng = np.random.default_rng(seed)
+    model = random_model(3, 2, 1, rng)
+    n = 10
+    u = rng.normal(size=(n, 1))
+    tr = simulate(model, n, rng, u=u)
+    res = kalman_filter(model, tr.y, u)
+    post, mean, cov = brute_force_posteriors(model, tr.y, u)
+    for k, (m, c) in enumerate(post):
+        np.testing.assert_allclose(res.x_filt[k], m, rtol=1e-9, atol=1e-9 * np.max(np.abs(m)))
+        np.testing.assert_allclose(res.P_filt[k], c, rtol=1e-9, atol=1e-9 * np.max(np.abs(c)))
+    iy = slice(n * model.nx, None)
+    brute = stats.multivariate_normal(mean[iy], cov[iy, iy]).logpdf(tr.y.ravel())
+    assert res.loglik == pytest.approx(brute, rel=1e-10)
+
+
+def test_time_varying_model_against_brute_force(rng):
+    n = 8
+    As = np.stack([np.array([[0.9 * np.cos(0.3 * k), 0.2], [-0.1, 0.7]]) for k in range(n)])
+    Cs = np.stack([np.array([[1.0, 0.5 * k / n]]) for k in range(n)])
+    Rs = np.stack([np.array([[0.2 + 0.05 * k]]) for k in range(n)])
+    model = LinearStateSpace(As, Cs, 0.3 * np.eye(2), Rs, x0_mean=[1.0, 0.0], P0=2 * np.eye(2))
+    tr = simulate(model, n, rng)
+    res = kalman_filter(model, tr.y)
+    for k, (m, c) in enumerate(brute_force_posteriors(model, tr.y, None)[0]):
+        np.testing.assert_allclose(res.x_filt[k], m, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(res.P_filt[k], c, rtol=1e-9, atol=1e-12)
+
+
+def test_transition_matrix_eq_3_13():
+    As = np.stack([np.eye(2) * (k + 1) for k in range(4)])
+    m = LinearStateSpace(As, [[1.0, 0.0]], np.eye(2), [[1.0]])
+    np.testing.assert_allclose(transition_matrix(m, 3, 1), As[2] @ As[1])
+    np.testing.assert_allclose(transition_matrix(m, 2, 2), np.eye(2))
+    with pytest.raises(ValueError, match="k >= l"):
+        transition_matrix(m, 1, 2)
+
+
+def test_gain_is_filter_form_with_the_inverse():
+    P = np.array([[2.0, 0.3], [0.3, 1.0]])
+    C = np.array([[1.0, 0.0]])
+    K, S = filter_form_gain(P, C, [[0.5]])
+    np.testing.assert_allclose(K, P @ C.T / (2.0 + 0.5))
+    np.testing.assert_allclose(S, [[2.5]])
+    with pytest.raises(ValueError, match="not positive definite"):
+        filter_form_gain(np.zeros((2, 2)), C, [[0.0]])
+
+
+def test_steady_state_is_the_limit_of_the_time_varying_filter(rng):
+    model = random_model(3, 2, 1, rng).with_initial(np.zeros(3), 50 * np.eye(3))
+    ss = steady_state_kalman(model)
+    n = 200
+    tr = simulate(model, n, rng, u=rng.normal(size=(n, 1)))
+    res = kalman_filter(model, tr.y, tr.u)
+    np.testing.assert_allclose(res.P_pred[-1], ss.P_prior, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res.K[-1], ss.K, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res.P_filt[-1], ss.P_filt, rtol=1e-10, atol=1e-12)
+    # the DARE (5.27) residual
+    A, C, Q, R = model.A, model.C, model.Q, model.R
+    P = ss.P_prior
+    rhs = A @ P @ A.T + Q - A @ P @ C.T @ np.linalg.solve(C @ P @ C.T + R, C @ P @ A.T)
+    np.testing.assert_allclose(rhs, P, rtol=1e-10, atol=1e-12)
+
+
+def test_predictor_gain_matches_python_control_dlqe(rng):
+    model = random_model(4, 2, 0, rng)
+    ss = steady_state_kalman(model)
+    L, P, E = control.dlqe(model.A, model.G, model.C, model.Q, model.R)
+    np.testing.assert_allclose(ss.K_predictor, L, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ss.P_prior, P, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(model.A - L @ model.C)), np.sort_complex(E), atol=1e-9)
+
+
+def test_reference_equation_6_18_equals_the_filter_to_1e_12(rng):
+    model = random_model(3, 2, 2, rng)
+    ss = steady_state_kalman(model)
+    z0, u_prev = rng.normal(size=3), rng.normal(size=2)
+    steady = model.with_initial(model.A @ z0 + model.B @ u_prev, ss.P_prior)
+    n = 3000
+    tr = simulate(steady, n, rng, u=rng.normal(size=(n, 2)))
+    res = kalman_filter(steady, tr.y, tr.u)
+    z = ss.filter.apply(tr.y, tr.u, z0=z0, u_prev=u_prev)
+    np.testing.assert_allclose(z, res.x_filt, rtol=0, atol=1e-12 * np.max(np.abs(res.x_filt)))
+    # theta_0 of Eq. (6.21)
+    IKC = np.eye(3) - ss.K @ model.C
+    np.testing.assert_allclose(ss.filter.theta, np.hstack([IKC @ model.A, ss.K, IKC @ model.B]))
+    assert ss.filter.theta.size == 3 * (3 + 2 + 2)  # n_theta = nx (nx + ny + nu), Eq. (6.26b)
+
+
+def test_steady_state_filter_from_theta_and_validation():
+    f = SteadyStateFilter(np.array([[0.5]]), np.array([[0.4]]))
+    g = SteadyStateFilter.from_theta(f.theta, ny=1)
+    np.testing.assert_array_equal(g.theta, f.theta)
+    assert f.is_stable() and f.nu == 0
+    np.testing.assert_allclose(f.apply(np.ones((3, 1)))[:, 0], [0.4, 0.6, 0.7])
+    with pytest.raises(ValueError, match=r"theta must have shape \(1, 3\)"):
+        SteadyStateFilter.from_theta(np.ones((1, 2)), ny=1, nu=1)
+    with pytest.raises(ValueError, match=r"By0 must have shape \(1, ny\)"):
+        SteadyStateFilter(np.eye(1), np.ones((2, 1)))
+    with pytest.raises(ValueError, match=r"y must have shape \(N, 1\)"):
+        f.apply(np.ones((3, 2)))
+    with pytest.raises(ValueError, match="y contains NaN"):
+        f.apply(np.array([[1.0], [np.nan]]))
+    h = SteadyStateFilter(np.eye(1) * 0.5, np.eye(1), np.eye(1))
+    with pytest.raises(ValueError, match="pass u of shape"):
+        h.apply(np.ones((3, 1)))
+
+
+def test_undetectable_and_unobservable_pairs_are_refused():
+    C = [[0.0, 1.0]]
+    undetectable = LinearStateSpace(np.diag([1.2, 0.5]), C, np.eye(2), [[1.0]])
+    with pytest.raises(DetectabilityError, match=r"not detectable: mode\(s\) \[\(1.2\+0j\)\]"):
+        steady_state_kalman(undetectable)
+    with pytest.raises(DetectabilityError, match="not detectable"):
+        steady_state_kalman(undetectable, require_observable=False)
+    hidden_stable = LinearStateSpace(np.diag([0.9, 0.5]), C, np.eye(2), [[1.0]])
+    with pytest.raises(DetectabilityError, match="not observable.*require_observable=False"):
+        steady_state_kalman(hidden_stable)
+    ss = steady_state_kalman(hidden_stable, require_observable=False)
+    assert ss.filter.is_stable()
+
+
+def test_dare_without_stabilizing_solution_is_refused():
+    # a random walk that no noise drives: the only solution P = 0 leaves the mode at 1
+    walk = LinearStateSpace([[1.0]], [[1.0]], [[0.0]], [[1.0]])
+    with pytest.raises(NoStabilizingSolutionError, match="no stabilizing solution"):
+        steady_state_kalman(walk)
+    rotation = LinearStateSpace([[0.0, -1.0], [1.0, 0.0]], [[1.0, 0.0]], np.zeros((2, 2)), [[1.0]])
+    with pytest.raises(NoStabilizingSolutionError):
+        steady_state_kalman(rotation)
+
+
+def test_steady_state_needs_time_invariance_and_definite_R():
+    tv = LinearStateSpace(np.stack([np.eye(1) * 0.5] * 3), [[1.0]], [[1.0]], [[1.0]])
+    with pytest.raises(ValueError, match="time-invariant"):
+        steady_state_kalman(tv)
+    with pytest.raises(ValueError, match="R must be positive definite"):
+        steady_state_kalman(LinearStateSpace([[0.5]], [[1.0]], [[1.0]], [[0.0]]))
+
+
+def test_filter_input_errors(rng):
+    model = random_model(2, 1, 0, rng)
+    with pytest.raises(ValueError, match=r"y must have shape \(N, 1\)"):
+        kalman_filter(model, np.ones(5))
+    with pytest.raises(ValueError, match="y contains NaN"):
+        kalman_filter(model, np.array([[1.0], [np.nan]]))
+    with pytest.raises(TypeError, match="LinearStateSpace"):
+        KalmanFilter("not a model")
+    with pytest.raises(ValueError, match=r"y must have shape \(1,\)"):
+        KalmanFilter(model).prior_to_filtered(np.zeros(2), np.eye(2), np.zeros(2))
+
+
+def test_joseph_update_equals_eq_3_55b_for_the_optimal_gain(rng):
+    model = random_model(3, 2, 0, rng)
+    P = model.P0 * 3.0
+    xf, Pf, e, S, K = KalmanFilter(model).prior_to_filtered(np.zeros(3), P, np.ones(2))
+    np.testing.assert_allclose(Pf, P - K @ S @ K.T, rtol=1e-12, atol=1e-14)  # (3.55b)
+    np.testing.assert_allclose(Pf, Pf.T, rtol=0, atol=0)
+    assert np.min(np.linalg.eigvalsh(Pf)) > 0
