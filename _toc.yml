@@ -6,6 +6,9 @@ parts:
     chapters:
       - file: notebooks/ch02_intuition
       - file: notebooks/ch03_kalman
+  - caption: "Part II: data-driven filter design"
+    chapters:
+      - file: notebooks/ch05_standard
   - caption: About this book
     chapters:
       - file: book/reproduce

@@ -40,6 +40,8 @@ __all__ = [
     "propagate_moments",
     "check_covariance",
     "random_model",
+    "desired_variable",
+    "stationary_initial",
 ]
 
 
@@ -370,3 +372,36 @@ def random_model(nx, ny, nu, rng, spectral_radius=0.9, noise_scale=0.1):
     Q = noise_scale * L @ L.T
     R = np.diag(rng.uniform(0.1, 1.0, ny))
     return LinearStateSpace(A, C, Q, R, B=B, x0_mean=rng.normal(size=nx), P0=np.eye(nx))
+
+
+def desired_variable(x, Sigma_e, rng):
+    """The noisy measurement of the state available for identification, :math:`z_k = x_k + e_k` (5.2c).
+
+    Parameters
+    ----------
+    x : array_like, shape (N, nx)
+    Sigma_e : array_like, shape (nx, nx)
+        Covariance of the white noise ``e`` (positive semidefinite).
+    rng : numpy.random.Generator
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2:
+        raise ValueError(f"x must have shape (N, nx); got {x.shape}")
+    Sigma_e = np.asarray(Sigma_e, dtype=float)
+    if Sigma_e.shape != (x.shape[1],) * 2:
+        raise ValueError(f"Sigma_e must have shape ({x.shape[1]}, {x.shape[1]}); got {Sigma_e.shape}")
+    Sigma_e = check_covariance(Sigma_e, "Sigma_e")
+    return x + _noise(Sigma_e, (x.shape[0],), rng)
+
+
+def stationary_initial(model):
+    """The model with its stationary initial condition: mean zero, :math:`P_0 = A P_0 A^\\top + GQG^\\top`."""
+    import scipy.linalg as sla
+
+    if not model.time_invariant:
+        raise ValueError("a stationary initial condition needs a time-invariant model")
+    A, _, _, _, G, Q, _ = model.at(0)
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+        raise ValueError("a stationary initial condition needs a stable A (spectral radius < 1)")
+    P0 = sla.solve_discrete_lyapunov(A, G @ Q @ G.T)
+    return model.with_initial(np.zeros(model.nx), 0.5 * (P0 + P0.T))

@@ -1,0 +1,211 @@
+"""Identification of A and C from the desired variable z (thesis Section 5.1).
+
+During identification the state is measured with noise, :math:`z_k = x_k + e_k` (Eq. 5.2c,
+:math:`e_k \\sim N(0, \\Sigma_e)` white). Substituting it into the model gives regressions
+whose regressor is the noisy :math:`z_k` (Eqs. 5.3, 5.12):
+
+.. math::
+
+    z_{k+1} = A z_k + B u_k + \\eta_k,\\quad \\eta_k = e_{k+1} - A e_k + w_k; \\qquad
+    y_k = C z_k + \\kappa_k,\\quad \\kappa_k = v_k - C e_k.
+
+Both noises are correlated with :math:`z_k` (:math:`\\Sigma_{\\eta z} = -A\\Sigma_e`, Eq. 5.7;
+:math:`\\Sigma_{\\kappa z} = -C\\Sigma_e`, Eq. 5.15), so least squares is biased (5.8d),
+(5.16d). The lagged :math:`\\phi_k = z_{k-1}` is uncorrelated with both (5.10), (5.18) and
+serves as an instrument:
+
+.. math::
+
+    \\hat A_{IV} = \\Big(\\sum_k z_{k+1}\\phi_k^\\top\\Big)\\Big(\\sum_k z_k \\phi_k^\\top\\Big)^{-1}
+    \\;(5.11),\\qquad
+    \\hat C_{IV} = \\Big(\\sum_k y_k\\phi_k^\\top\\Big)\\Big(\\sum_k z_k \\phi_k^\\top\\Big)^{-1}\\;(5.19).
+
+Signals are time first: ``z`` (N, nx), ``y`` (N, ny), ``u`` (N, nu), row ``k`` at time ``k``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = [
+    "IdentificationData",
+    "a_least_squares",
+    "a_instrumental",
+    "c_least_squares",
+    "c_instrumental",
+    "least_squares_bias",
+    "InstrumentError",
+    "MAX_CONDITION",
+]
+
+#: Largest condition number accepted for the moment matrix sum z_k phi_k'.
+MAX_CONDITION = 1e10
+
+
+class InstrumentError(ValueError):
+    """The instrument matrix is singular: the data do not excite every direction of z."""
+
+
+@dataclass(frozen=True, init=False, eq=False)
+class IdentificationData:
+    """The identification dataset :math:`D_{ID} = (y, z, u)` of Section 5.1, validated.
+
+    Parameters
+    ----------
+    y : array_like, shape (N, ny)
+    z : array_like, shape (N, nx)
+        Noisy measurements of the state (Eq. 5.2c), available only for identification.
+    u : array_like, shape (N, nu), optional
+    """
+
+    y: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+
+    def __init__(self, y, z, u=None):
+        y = np.asarray(y, dtype=float)
+        z = np.asarray(z, dtype=float)
+        if z.ndim != 2:
+            raise ValueError(f"z must have shape (N, nx) (time first); got {z.shape}")
+        n = z.shape[0]
+        if y.ndim != 2 or y.shape[0] != n:
+            raise ValueError(f"y must have shape ({n}, ny) like z, time first; got {y.shape}")
+        u = np.zeros((n, 0)) if u is None else np.asarray(u, dtype=float)
+        if u.ndim != 2 or u.shape[0] != n:
+            raise ValueError(f"u must have shape ({n}, nu) like z, time first; got {u.shape}")
+        for name, arr in (("y", y), ("z", z), ("u", u)):
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                rows = np.flatnonzero(bad.any(axis=1))[:5].tolist()
+                raise ValueError(f"{name} contains NaN or inf (rows {rows})")
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "z", z)
+        object.__setattr__(self, "u", u)
+
+    @property
+    def n(self):
+        return self.z.shape[0]
+
+    @property
+    def nx(self):
+        return self.z.shape[1]
+
+    @property
+    def ny(self):
+        return self.y.shape[1]
+
+    @property
+    def nu(self):
+        return self.u.shape[1]
+
+
+def _solve_right(num, den, what):
+    """``num @ inv(den)`` with a conditioning check naming ``what``."""
+    cond = np.linalg.cond(den)
+    if not np.isfinite(cond) or cond > MAX_CONDITION:
+        raise InstrumentError(
+            f"{what} is singular or nearly so (condition number {cond:.3g}): z does not excite every "
+            "state direction (constant, too short, or collinear data)")
+    return sla.solve(den.T, num.T).T
+
+
+def _min_samples(data, need):
+    if data.n < need:
+        raise ValueError(f"the estimate needs at least {need} samples; the dataset has N = {data.n}")
+
+
+def _known_input(data, B):
+    if data.nu == 0:
+        if B is not None and np.size(B):
+            raise ValueError("B was given but the dataset has no input u")
+        return np.zeros((data.n, data.nx))
+    if B is None:
+        raise ValueError(f"the dataset has {data.nu} input(s): pass B of shape ({data.nx}, {data.nu}) "
+                         "or use estimate_B=True")
+    B = np.asarray(B, dtype=float)
+    if B.shape != (data.nx, data.nu):
+        raise ValueError(f"B must have shape ({data.nx}, {data.nu}); got {B.shape}")
+    return data.u @ B.T
+
+
+def a_least_squares(data, B=None):
+    """:math:`\\hat A_{LS}` (Eq. 5.8a): regress :math:`z_{k+1} - B u_k` on :math:`z_k`. Biased, see (5.8d)."""
+    _min_samples(data, data.nx + 1)
+    z, bu = data.z, _known_input(data, B)
+    target, reg = z[1:] - bu[:-1], z[:-1]
+    return _solve_right(target.T @ reg, reg.T @ reg, "the regressor matrix sum z_k z_k'")
+
+
+def a_instrumental(data, B=None, estimate_B=False):
+    """:math:`\\hat A_{IV}` with instrument :math:`\\phi_k = z_{k-1}` (Eqs. 5.9-5.11).
+
+    Parameters
+    ----------
+    data : IdentificationData
+    B : array_like, shape (nx, nu), optional
+        Known input matrix (the thesis's Section 7.2 setting); its term is subtracted.
+    estimate_B : bool, default False
+        Estimate ``A`` and ``B`` jointly, with regressor :math:`[z_k; u_k]` and instrument
+        :math:`[z_{k-1}; u_k]` (the input is its own instrument, being independent of the noise).
+
+    Returns
+    -------
+    A : ndarray (nx, nx), or ``(A, B)`` when ``estimate_B``.
+
+    Raises
+    ------
+    InstrumentError
+        When :math:`\\sum z_k\\phi_k^\\top` is singular (z not exciting).
+    """
+    _min_samples(data, data.nx + data.nu + 2)
+    z = data.z
+    if estimate_B:
+        if data.nu == 0:
+            raise ValueError("estimate_B=True needs an input u in the dataset")
+        reg = np.hstack([z[1:-1], data.u[1:-1]])  # [z_k; u_k], k = 1..N-2
+        inst = np.hstack([z[:-2], data.u[1:-1]])  # [z_{k-1}; u_k]
+        theta = _solve_right(z[2:].T @ inst, reg.T @ inst, "the instrument matrix sum [z_k; u_k][z_(k-1); u_k]'")
+        return theta[:, :data.nx], theta[:, data.nx:]
+    bu = _known_input(data, B)
+    target = z[2:] - bu[1:-1]  # z_{k+1} - B u_k, k = 1..N-2
+    reg, inst = z[1:-1], z[:-2]
+    return _solve_right(target.T @ inst, reg.T @ inst, "the instrument matrix sum z_k z_(k-1)'")
+
+
+def c_least_squares(data):
+    """:math:`\\hat C_{LS}` (Eq. 5.16a): regress :math:`y_k` on :math:`z_k`. Biased, see (5.16d)."""
+    _min_samples(data, data.nx + 1)
+    return _solve_right(data.y.T @ data.z, data.z.T @ data.z, "the regressor matrix sum z_k z_k'")
+
+
+def c_instrumental(data):
+    """:math:`\\hat C_{IV}` with instrument :math:`\\phi_k = z_{k-1}` (Eqs. 5.17-5.19)."""
+    _min_samples(data, data.nx + 2)
+    y, z = data.y[1:], data.z
+    return _solve_right(y.T @ z[:-1], z[1:].T @ z[:-1], "the instrument matrix sum z_k z_(k-1)'")
+
+
+def least_squares_bias(A, C, Q, Sigma_e):
+    """Asymptotic bias of :math:`\\hat A_{LS}` and :math:`\\hat C_{LS}` (Eqs. 5.8d, 5.16d, 5.7, 5.15).
+
+    As :math:`N \\to \\infty` the sums in (5.8d) become moments:
+    :math:`\\hat A_{LS} - A \\to \\Sigma_{\\eta z}\\Sigma_z^{-1} = -A\\Sigma_e(P_x + \\Sigma_e)^{-1}` and
+    :math:`\\hat C_{LS} - C \\to -C\\Sigma_e(P_x + \\Sigma_e)^{-1}`, with :math:`P_x` the stationary
+    state covariance (:math:`P_x = A P_x A^\\top + Q`, no input).
+
+    Returns
+    -------
+    bias_A, bias_C : ndarray
+    """
+    A = np.asarray(A, dtype=float)
+    C = np.asarray(C, dtype=float)
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+        raise ValueError("the stationary bias needs a stable A (spectral radius < 1)")
+    Px = sla.solve_discrete_lyapunov(A, np.asarray(Q, dtype=float))
+    Sigma_e = np.asarray(Sigma_e, dtype=float)
+    Sz = Px + Sigma_e
+    shrink = Sigma_e @ np.linalg.inv(Sz)
+    return -A @ shrink, -C @ shrink

@@ -1,0 +1,90 @@
+"""The standard two-step solution (thesis Chapter 5): identify the system, then design a Kalman filter.
+
+1. Identify ``A`` and ``C`` by instrumental variables from the dataset ``(y, z, u)``
+   (Section 5.1, :mod:`ddfilter_lite.identification`); ``B`` is given, as in the thesis's
+   Section 7.2, or estimated jointly by IV on request.
+2. Take the noise covariances as known (**Standard QR**) or estimate them by
+   autocovariance least squares (**Standard QhatRhat**, Section 5.2.1,
+   :mod:`ddfilter_lite.covariance`).
+3. Design the steady-state Kalman filter of the identified model (DARE 5.27) and return it
+   as the reference equation (6.18), a :class:`~ddfilter_lite.kalman.SteadyStateFilter`
+   with :math:`\\hat\\theta_{KF} = [(I - \\hat K\\hat C)\\hat A,\\ \\hat K,\\ (I - \\hat K\\hat C)B]`
+   (Eq. 7.11).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .covariance import DEFAULT_LAGS, ALSResult, autocovariance_least_squares
+from .identification import IdentificationData, a_instrumental, c_instrumental
+from .kalman import SteadyStateFilter, steady_state_kalman
+from .models import LinearStateSpace
+
+__all__ = ["StandardSolution", "standard_solution"]
+
+
+@dataclass(frozen=True)
+class StandardSolution:
+    """Result of :func:`standard_solution`: the filter and every intermediate estimate."""
+
+    filter: SteadyStateFilter
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    als: ALSResult | None
+
+    @property
+    def name(self):
+        return "Standard QR" if self.als is None else "Standard QhatRhat"
+
+
+def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_LAGS, L=None,
+                      q_structure="full", r_structure="full"):
+    """The standard solution from an identification dataset.
+
+    Parameters
+    ----------
+    data : IdentificationData
+    Q, R : array_like, optional
+        Known noise covariances (Standard QR). Both ``None``: estimated by ALS (Standard
+        QhatRhat). Giving only one of them is an error.
+    B : array_like, shape (nx, nu), optional
+        Known input matrix; required when the data have inputs, unless ``estimate_B``.
+    estimate_B : bool, default False
+        Estimate ``B`` jointly with ``A`` by IV.
+    m, L, q_structure, r_structure
+        ALS options, see :func:`ddfilter_lite.covariance.autocovariance_least_squares`.
+
+    Returns
+    -------
+    StandardSolution
+
+    Raises
+    ------
+    ValueError, InstrumentError, DetectabilityError, NoStabilizingSolutionError, ALSSolverError
+        From the steps, with their messages: a solver failure is never returned as an estimate.
+    """
+    if not isinstance(data, IdentificationData):
+        raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
+    if (Q is None) != (R is None):
+        raise ValueError("give both Q and R (Standard QR) or neither (Standard QhatRhat: estimated by ALS)")
+    if estimate_B:
+        A, B = a_instrumental(data, estimate_B=True)
+    else:
+        A = a_instrumental(data, B=B)
+        B = np.zeros((data.nx, 0)) if data.nu == 0 else np.asarray(B, dtype=float)
+    C = c_instrumental(data)
+    als = None
+    if Q is None:
+        als = autocovariance_least_squares(A, C, data.y, L=L, m=m, u=data.u if data.nu else None,
+                                           B=B if data.nu else None, q_structure=q_structure,
+                                           r_structure=r_structure)
+        Q, R = als.Q, als.R
+    model = LinearStateSpace(A, C, Q, R, B=B if data.nu else None)
+    ss = steady_state_kalman(model, require_observable=False)
+    return StandardSolution(filter=ss.filter, A=A, B=B, C=C, Q=np.asarray(Q, float), R=np.asarray(R, float), als=als)
