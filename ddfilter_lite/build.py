@@ -41,7 +41,7 @@ from pathlib import Path
 
 from . import figures
 
-__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "check_figures", "main"]
+__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "check_figures", "merge_stream_outputs", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
@@ -109,6 +109,30 @@ def _warm_up_matplotlib():
     subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True)
 
 
+def merge_stream_outputs(path):
+    """Join consecutive stdout (or stderr) chunks of each cell into one output, in place.
+
+    The kernel flushes a long-running cell's prints in several chunks; the book shows one
+    block per cell instead of a stack of fragments.
+    """
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        merged = []
+        for out in cell.get("outputs", []):
+            prev = merged[-1] if merged else None
+            if (out.output_type == "stream" and prev is not None and prev.output_type == "stream"
+                    and prev.name == out.name):
+                prev.text += out.text
+            else:
+                merged.append(out)
+        cell.outputs = merged
+    nbformat.write(nb, path)
+
+
 def execute_notebooks(sources, site, run_id, parameters=None, log=print):
     """Execute ``sources`` with papermill into ``site/notebooks``; returns a NotebookRun per notebook.
 
@@ -148,6 +172,8 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print):
                 error = f"{src.name}: cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
             except Exception as exc:  # kernel death, bad notebook file, ...
                 error = f"{src.name}: could not be executed: {type(exc).__name__}: {exc}"
+        if (out_dir / src.name).is_file():
+            merge_stream_outputs(out_dir / src.name)
         seconds = time.perf_counter() - start
         runs.append(NotebookRun(src.stem, seconds, params, error))
         log(f"      {'FAILED' if error else 'ok'} in {seconds:.1f} s" + (f": {error}" if error else ""))

@@ -164,6 +164,14 @@ def test_stderr_in_a_cell_fails_the_build(tmp_path):
         build.build_book(root=root, out=tmp_path, log=lambda *a: None)
 
 
+def test_stream_chunks_are_merged(tmp_path):
+    root = fake_repo(tmp_path, {"chunks": ["import sys, time\nfor i in range(3):\n    print(i, flush=True)\n    time.sleep(0.6)"]})
+    report = build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
+    nb = nbformat.read(report.site / "notebooks" / "chunks.ipynb", as_version=4)
+    (out,) = nb.cells[1].outputs
+    assert out.output_type == "stream" and out.text == "0\n1\n2\n"
+
+
 def test_unknown_notebook_in_only_is_an_error(tmp_path):
     root = fake_repo(tmp_path, {"a": ["x = 1"]})
     with pytest.raises(build.BuildError, match=r"no notebook named \['b'\]"):
