@@ -9,6 +9,7 @@ parts:
   - caption: "Part II: data-driven filter design"
     chapters:
       - file: notebooks/ch05_standard
+      - file: notebooks/ch06_direct
   - caption: About this book
     chapters:
       - file: book/reproduce

@@ -18,6 +18,7 @@ __all__ = [
     "plot_readings",
     "plot_track",
     "shade_band",
+    "plot_residual_analysis",
 ]
 
 COLORS = {
@@ -87,3 +88,38 @@ def shade_band(ax, lo, hi, *, orientation="horizontal", label=None, **kwargs):
     if orientation == "vertical":
         return ax.axvspan(lo, hi, **style)
     raise ValueError(f"orientation must be 'horizontal' or 'vertical'; got {orientation!r}")
+
+
+def plot_residual_analysis(analysis, *, residual_names=None, input_names=None, title=None):
+    """Figs. 7.5/7.6 style: residual autocorrelation (left) and residual-input cross-correlation.
+
+    One row per residual component; the first column shows the whiteness test, the others
+    the independence test for each filter input, with the confidence band shaded.
+
+    Returns
+    -------
+    fig, axes
+    """
+    ne = analysis.acf.shape[1]
+    nu = analysis.ccf.shape[2]
+    residual_names = residual_names or [f"e{i + 1}" for i in range(ne)]
+    input_names = input_names or [f"u{j + 1}" for j in range(nu)]
+    fig, axes = new_figure(ne, 1 + nu, width=3.6, height=2.4)
+    band = dict(color="0.85", label=f"{100 * analysis.level:.0f} % bounds")
+    lags_auto = np.arange(analysis.acf.shape[0])
+    for i in range(ne):
+        ax = axes[i, 0]
+        ax.axhspan(-analysis.bound, analysis.bound, **band)
+        ax.vlines(lags_auto[1:], 0, analysis.acf[1:, i], color=COLORS["reading"], lw=2)
+        ax.set_title(f"autocorrelation of {residual_names[i]}", fontsize=9)
+        for j in range(nu):
+            ax = axes[i, 1 + j]
+            ax.axhspan(-analysis.bound, analysis.bound, **band)
+            ax.vlines(analysis.lags, 0, analysis.ccf[:, i, j], color=COLORS["prediction"], lw=2)
+            ax.set_title(f"{residual_names[i]} vs {input_names[j]}", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("lag")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig, axes

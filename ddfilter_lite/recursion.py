@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
-__all__ = ["state_recursion", "state_recursion_loop", "MAX_POLYNOMIAL_ORDER"]
+__all__ = ["state_recursion", "state_recursion_loop", "transfer_coefficients", "MAX_POLYNOMIAL_ORDER"]
 
 #: Largest state dimension evaluated through the characteristic polynomial.
 MAX_POLYNOMIAL_ORDER = 6
@@ -72,6 +72,22 @@ def state_recursion_loop(M, v):
     return s
 
 
+def transfer_coefficients(M):
+    """Numerator matrices ``C[j]`` and denominator ``a`` of :math:`(I - M q^{-1})^{-1}` (module docstring).
+
+    ``C`` has shape (n, n, n) with ``C[j]`` multiplying :math:`q^{-j}`; the transfer function
+    from input channel ``j`` to state ``i`` is ``lfilter(C[:, i, j], a, .)``.
+    """
+    M = np.asarray(M, dtype=float)
+    n = M.shape[0]
+    a = np.asarray(np.real_if_close(np.poly(M)), dtype=float)  # [1, c_1, ..., c_n]
+    C = np.empty((n, n, n))
+    C[0] = np.eye(n)
+    for j in range(1, n):
+        C[j] = M @ C[j - 1] + a[j] * np.eye(n)
+    return C, a
+
+
 def state_recursion(M, v):
     """Evaluate :math:`s_k = M s_{k-1} + v_k`, :math:`s_{-1} = 0`, with ``lfilter``.
 
@@ -91,12 +107,7 @@ def state_recursion(M, v):
     n = M.shape[0]
     if n > MAX_POLYNOMIAL_ORDER or v.shape[0] == 0:
         return state_recursion_loop(M, v)
-    a = np.real_if_close(np.poly(M))  # [1, c_1, ..., c_n]
-    a = np.asarray(a, dtype=float)
-    C = np.empty((n, n, n))  # C[j] = C_j
-    C[0] = np.eye(n)
-    for j in range(1, n):
-        C[j] = M @ C[j - 1] + a[j] * np.eye(n)
+    C, a = transfer_coefficients(M)
     s = np.zeros_like(v)
     for j in range(n):  # input channel
         col = v[:, j]

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["autocovariance", "autocorrelation", "WhitenessResult", "whiteness_test"]
+__all__ = ["autocovariance", "autocorrelation", "WhitenessResult", "whiteness_test", "cross_correlation",
+           "ResidualAnalysis", "residual_analysis"]
 
 
 def _series(e, name="e"):
@@ -96,4 +97,121 @@ def whiteness_test(e, max_lag=20, level=0.95):
         q_statistic=q,
         p_value=stats.chi2.sf(q, df=lags.shape[0]),
         level=level,
+    )
+
+
+def cross_correlation(e, u, max_lag):
+    """Normalized cross-correlation :math:`\\hat r_{e_i u_j}(\\tau)` for ``tau = -max_lag..max_lag``.
+
+    :math:`\\hat R_{eu}(\\tau) = \\frac1N\\sum_k e_{k+\\tau}u_k^\\top`, divided by
+    :math:`\\sqrt{\\hat R_{e_i}(0)\\hat R_{u_j}(0)}`; positive ``tau`` means the residual *follows*
+    the input. Inputs are centred first.
+
+    Returns
+    -------
+    lags : ndarray, shape (2 max_lag + 1,)
+    ccf : ndarray, shape (2 max_lag + 1, ne, nu)
+    """
+    e = _series(e, "e")
+    u = _series(u, "u")
+    n = e.shape[0]
+    if u.shape[0] != n:
+        raise ValueError(f"e and u must have the same length; got {n} and {u.shape[0]}")
+    max_lag = int(max_lag)
+    if not 0 <= max_lag < n:
+        raise ValueError(f"max_lag must be in 0..N-1 = 0..{n - 1}; got {max_lag}")
+    u = u - u.mean(axis=0)
+    scale = np.sqrt(np.outer(np.sum(e**2, axis=0), np.sum(u**2, axis=0))) / n
+    if np.any(scale <= 0):
+        raise ValueError("a residual or input column is identically zero: its correlation is undefined")
+    lags = np.arange(-max_lag, max_lag + 1)
+    ccf = np.empty((lags.size, e.shape[1], u.shape[1]))
+    for i, tau in enumerate(lags):
+        if tau >= 0:
+            ccf[i] = e[tau:].T @ u[: n - tau] / n
+        else:
+            ccf[i] = e[: n + tau].T @ u[-tau:] / n
+    return lags, ccf / scale
+
+
+@dataclass(frozen=True)
+class ResidualAnalysis:
+    """Whiteness and independence tests of residuals, in the style of MATLAB's ``resid`` (Sec. 7.1.6).
+
+    Attributes
+    ----------
+    acf : ndarray (max_lag + 1, ne)
+        Autocorrelation of each residual component, lags ``0..max_lag``.
+    lags : ndarray (2 max_lag + 1,)
+    ccf : ndarray (2 max_lag + 1, ne, nu)
+        Cross-correlation of each residual component with each filter input.
+    bound : float
+        Normal-approximation bound :math:`z_{(1+\\text{level})/2}/\\sqrt{N}`.
+    level : float
+    auto_violations : list of (component, lag)
+        Lags ``>= 1`` where the autocorrelation leaves the bounds.
+    cross_violations : list of (component, input, lag)
+        Every lag, negative ones included.
+    white, independent : ndarray of bool
+        Portmanteau tests at ``1 - level``: per component, and per (component, input) over
+        the lags ``tau >= 0`` only (the residual at or after the input). At negative lags a
+        filter's residual is correlated with its *later* inputs whenever those carry
+        information about an earlier error (for a filter that uses ``y_k``, always), so
+        those lags say nothing about the model; they are reported in
+        :attr:`cross_violations` and shown in the plots.
+    """
+
+    acf: np.ndarray
+    lags: np.ndarray
+    ccf: np.ndarray
+    bound: float
+    level: float
+    auto_violations: list
+    cross_violations: list
+    white: np.ndarray
+    independent: np.ndarray
+
+    @property
+    def causal_violations(self):
+        """Cross-correlation violations at lags ``tau >= 0``."""
+        return [v for v in self.cross_violations if v[2] >= 0]
+
+    def expected_violations(self):
+        """Expected lags outside the bounds per component for white, independent residuals.
+
+        Returns ``(auto, cross_causal)``: for lags ``1..M`` and for lags ``0..M``.
+        """
+        m = self.acf.shape[0] - 1
+        return (1 - self.level) * m, (1 - self.level) * (m + 1)
+
+
+def residual_analysis(e, u, max_lag=25, level=0.99):
+    """Whiteness test of residuals ``e`` and their independence from the filter inputs ``u``.
+
+    Parameters
+    ----------
+    e : array_like, shape (N,) or (N, ne)
+    u : array_like, shape (N,) or (N, nu)
+        The inputs of the filter (for the direct filter: ``y_k`` and ``u_(k-1)``).
+    max_lag : int, default 25
+    level : float, default 0.99
+        Confidence level of the bounds (MATLAB's ``resid`` default).
+    """
+    e = _series(e, "e")
+    u = _series(u, "u")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1); got {level}")
+    n = e.shape[0]
+    acf = autocorrelation(e, max_lag)
+    lags, ccf = cross_correlation(e, u, max_lag)
+    bound = float(stats.norm.ppf(0.5 + level / 2) / np.sqrt(n))
+    auto_v = [(i, int(t)) for t in range(1, max_lag + 1) for i in range(e.shape[1]) if abs(acf[t, i]) > bound]
+    cross_v = [(i, j, int(lags[t])) for t in range(lags.size) for i in range(e.shape[1]) for j in range(u.shape[1])
+               if abs(ccf[t, i, j]) > bound]
+    q_auto = n * np.sum(acf[1:] ** 2, axis=0)
+    q_cross = n * np.sum(ccf[lags >= 0] ** 2, axis=0)
+    return ResidualAnalysis(
+        acf=acf, lags=lags, ccf=ccf, bound=bound, level=level, auto_violations=auto_v, cross_violations=cross_v,
+        white=stats.chi2.sf(q_auto, df=max_lag) > 1 - level,
+        independent=stats.chi2.sf(q_cross, df=max_lag + 1) > 1 - level,
     )

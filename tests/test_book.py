@@ -42,7 +42,7 @@ def test_html_index_and_chapter_pages_exist(book):
     report, out, _ = book
     html = out / "_build" / "html"
     assert report.html == html
-    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch05_standard.html",
+    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
                  "notebooks/errata.html",
                  "book/reproduce.html", "book/references.html"):
         assert (html / page).is_file(), page
@@ -86,7 +86,7 @@ def test_executed_notebooks_have_no_errors_or_stderr(book):
                     f"{nb_path.name}: stderr output {output['text'][:200]!r}")
 
 
-@pytest.mark.parametrize("notebook,least", [("ch02_intuition", 3), ("ch03_kalman", 2), ("ch05_standard", 2)])
+@pytest.mark.parametrize("notebook,least", [("ch02_intuition", 3), ("ch03_kalman", 2), ("ch05_standard", 2), ("ch06_direct", 2)])
 def test_exercises_have_folded_solutions(book, notebook, least):
     _, out, _ = book
     page = (out / "_build" / "html" / "notebooks" / f"{notebook}.html").read_text()

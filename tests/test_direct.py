@@ -1,0 +1,162 @@
+"""The direct solution (Chapter 6): OE and ARX fits, exact Jacobian, stability barrier, residual analysis."""
+
+import numpy as np
+import pytest
+
+from ddfilter_lite import thesis_data
+from ddfilter_lite.direct import (ConvergenceError, fit_arx, fit_oe, oe_jacobian, oe_residuals,
+                                  spectral_radius_gradient)
+from ddfilter_lite.identification import IdentificationData
+from ddfilter_lite.kalman import steady_state_kalman
+from ddfilter_lite.models import LinearStateSpace, desired_variable, random_model, simulate, stationary_initial
+from ddfilter_lite.montecarlo import run_replicas
+from ddfilter_lite.residuals import cross_correlation, residual_analysis
+
+E3 = thesis_data.load("ch07_univariate")["experiments"]["E3"]
+UNI = stationary_initial(LinearStateSpace([[0.8]], [[3.0]], [[E3["Q"]]], [[E3["R"]]]))
+
+
+def dataset(model, n, Sigma_e, rng, u=None):
+    tr = simulate(model, n, rng, u=u)
+    return IdentificationData(tr.y, desired_variable(tr.x, np.atleast_2d(Sigma_e), rng), u)
+
+
+def three_state():
+    rng = np.random.default_rng(3)
+    m = random_model(3, 1, 1, rng, spectral_radius=0.8)
+    return m.with_initial(np.zeros(3), stationary_initial(LinearStateSpace(m.A, m.C, m.Q, m.R)).P0)
+
+
+def test_oe_is_centred_on_theta_0_univariate():
+    # seed 21, 120 datasets of 6000 samples: every parameter within 4 standard errors
+    theta0 = steady_state_kalman(UNI).filter.theta
+    run = run_replicas(lambda rng, i: fit_oe(dataset(UNI, 6000, E3["Sigma_e"], rng)).theta, 120, seed=21,
+                       progress=False)
+    assert run.n_failed == 0
+    th = np.array(run.ok)
+    se = th.std(0, ddof=1) / np.sqrt(len(th))
+    assert np.all(np.abs(th.mean(0) - theta0) < 4 * se)
+
+
+def test_oe_is_centred_on_theta_0_three_states_with_input():
+    model = three_state()
+    theta0 = steady_state_kalman(model).filter.theta
+
+    def one(rng, i):
+        u = rng.normal(size=(2000, 1))
+        return fit_oe(dataset(model, 2000, 0.02 * np.eye(3), rng, u=u)).theta
+
+    run = run_replicas(one, 30, seed=22, progress=False)
+    th = np.array(run.ok)
+    se = th.std(0, ddof=1) / np.sqrt(len(th))
+    assert run.n_failed == 0 and np.all(np.abs(th.mean(0) - theta0) < 4 * se)
+
+
+def test_arx_is_least_squares_and_biased():
+    rng = np.random.default_rng(5)
+    d = dataset(UNI, 50_000, E3["Sigma_e"], rng)
+    arx = fit_arx(d)
+    reg = np.column_stack([d.z[:-1, 0], d.y[1:, 0]])
+    coef, *_ = np.linalg.lstsq(reg, d.z[1:, 0], rcond=None)
+    np.testing.assert_allclose(arx.theta[0], coef, rtol=1e-10)
+    theta0 = steady_state_kalman(UNI).filter.theta[0]
+    assert abs(arx.theta[0, 0] - theta0[0]) > 0.02  # the noisy regressor z_(k-1) biases A1
+    assert abs(fit_oe(d).theta[0, 0] - theta0[0]) < 0.01
+
+
+def test_exact_jacobian_matches_finite_differences(rng):
+    model = three_state()
+    d = dataset(model, 300, 0.02 * np.eye(3), rng, u=rng.normal(size=(300, 1)))
+    theta = steady_state_kalman(model).filter.theta + 0.01 * rng.normal(size=(3, 5))
+    J = oe_jacobian(theta, d)
+    h = 1e-6
+    num = np.empty_like(J)
+    for j in range(theta.size):
+        step = np.zeros(theta.size)
+        step[j] = h
+        num[:, j] = (oe_residuals(theta + step.reshape(3, 5), d).ravel()
+                     - oe_residuals(theta - step.reshape(3, 5), d).ravel()) / (2 * h)
+    np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-7 * np.max(np.abs(num)))
+
+
+def test_spectral_radius_gradient_matches_finite_differences(rng):
+    for A in (rng.normal(size=(3, 3)), np.array([[0.5, -0.8], [0.9, 0.4]])):  # real and complex dominant
+        rho, g = spectral_radius_gradient(A)
+        num = np.empty_like(A)
+        for idx in np.ndindex(A.shape):
+            E = np.zeros_like(A)
+            E[idx] = 1e-7
+            num[idx] = (spectral_radius_gradient(A + E)[0] - spectral_radius_gradient(A - E)[0]) / 2e-7
+        np.testing.assert_allclose(g, num, atol=1e-6)
+
+
+def test_stability_barrier_keeps_the_filter_stable():
+    aero = thesis_data.load("ch07_aerospace")
+    plant = LinearStateSpace(aero["A"], aero["C"], aero["Q"], aero["R"], B=aero["B"], x0_mean=np.zeros(3),
+                             P0=0.1 * np.eye(3))
+    k = np.arange(200)[:, None]
+    unstable_free = 0
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        u = 0.1 * np.sin(2 * np.pi * k * np.arange(1, 8) / 200 + rng.uniform(0, 6, 7)).sum(1, keepdims=True) / 7
+        d = dataset(plant, 200, aero["Sigma_e"], rng, u=u)
+        free = fit_oe(d, stable=False, raise_on_failure=False)
+        kept = fit_oe(d, raise_on_failure=False)
+        unstable_free += not free.stable
+        assert kept.stable and kept.filter.spectral_radius() < 0.9995
+        assert kept.constrained == (kept.filter.spectral_radius() > 0.9995 - 0.004)
+    assert unstable_free >= 1  # the barrier was needed in at least one of these cases
+
+
+def test_bad_input_and_non_convergence(rng):
+    d = dataset(UNI, 300, E3["Sigma_e"], rng)
+    with pytest.raises(ValueError, match="too few samples for the parameter count"):
+        fit_oe(IdentificationData(d.y[:3], d.z[:3]))
+    with pytest.raises(ValueError, match="starting point is unstable"):
+        fit_oe(d, init=[[1.2, 0.3]])
+    with pytest.raises(ValueError, match=r"init must have shape \(1, 2\)"):
+        fit_oe(d, init=[[0.2]])
+    with pytest.raises(ValueError, match=r"y must have shape \(300, ny\)"):
+        IdentificationData(d.y[:-1], d.z)
+    with pytest.raises(ValueError, match="z contains NaN"):
+        IdentificationData(d.y, np.where(np.arange(300)[:, None] == 7, np.nan, d.z))
+    with pytest.raises(ConvergenceError, match="did not converge after 1 evaluations"):
+        fit_oe(d, init=[[0.5, 0.1]], max_nfev=1)
+    fit = fit_oe(d, init=[[0.5, 0.1]], max_nfev=1, raise_on_failure=False)
+    assert "maximum number of function evaluations" in fit.message
+    with pytest.raises(TypeError, match="IdentificationData"):
+        fit_arx((d.y, d.z))
+
+
+def test_residual_bounds_and_rates():
+    rng = np.random.default_rng(8)
+    n, lags = 1000, 20
+    # the bound is the normal approximation z_(0.995) / sqrt(N)
+    ra = residual_analysis(rng.normal(size=n), rng.normal(size=n), max_lag=lags, level=0.99)
+    assert ra.bound == pytest.approx(2.5758293 / np.sqrt(n), rel=1e-6)
+    # white residuals independent of the input: about 1 % of lags outside, over many sequences
+    outside_auto, outside_cross = 0, 0
+    reps = 300
+    for _ in range(reps):
+        r = residual_analysis(rng.normal(size=n), rng.normal(size=n), max_lag=lags)
+        outside_auto += len(r.auto_violations)
+        outside_cross += len(r.causal_violations)
+    for count, m in ((outside_auto, lags), (outside_cross, lags + 1)):
+        rate = count / (reps * m)
+        assert abs(rate - 0.01) < 4 * np.sqrt(0.01 * 0.99 / (reps * m)) + 0.002
+    # a coloured residual is flagged, and so is one driven by the input
+    e = np.convolve(rng.normal(size=n + 1), [1.0, 0.6])[:n]
+    assert not residual_analysis(e, rng.normal(size=n)).white[0]
+    u = rng.normal(size=n)
+    driven = np.r_[0.0, 0.0, u[:-2]] + 0.5 * rng.normal(size=n)
+    res = residual_analysis(driven, u)
+    assert not res.independent[0, 0] and (0, 0, 2) in res.causal_violations
+
+
+def test_cross_correlation_lag_convention():
+    u = np.random.default_rng(1).normal(size=500)
+    e = np.r_[0.0, 0.0, 0.0, u[:-3]]  # e follows u by 3 steps
+    lags, ccf = cross_correlation(e, u, 5)
+    assert lags[np.argmax(ccf[:, 0, 0])] == 3
+    with pytest.raises(ValueError, match="same length"):
+        cross_correlation(e, u[:-1], 5)
