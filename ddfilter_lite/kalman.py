@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .models import LinearStateSpace, _check_input, check_covariance
+from .models import LinearStateSpace, _check_input, check_covariance, check_input
 from .recursion import state_recursion
 
 __all__ = [
@@ -388,14 +388,7 @@ class SteadyStateFilter:
         if not np.all(np.isfinite(y)):
             raise ValueError("y contains NaN or inf")
         n = y.shape[0]
-        if self.nu:
-            if u is None:
-                raise ValueError(f"the filter has {self.nu} input(s): pass u of shape ({n}, {self.nu})")
-            u = np.asarray(u, dtype=float)
-            if u.shape != (n, self.nu):
-                raise ValueError(f"u must have shape ({n}, {self.nu}); got {u.shape}")
-            if not np.all(np.isfinite(u)):
-                raise ValueError("u contains NaN or inf")
+        u = check_input(u, n, self.nu, owner="the filter")
         z0 = np.zeros(self.nz) if z0 is None else np.asarray(z0, dtype=float)
         if z0.shape != (self.nz,):
             raise ValueError(f"z0 must have shape ({self.nz},); got {z0.shape}")

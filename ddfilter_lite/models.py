@@ -39,6 +39,7 @@ __all__ = [
     "simulate_many",
     "propagate_moments",
     "check_covariance",
+    "check_input",
     "random_model",
     "desired_variable",
     "stationary_initial",
@@ -226,19 +227,24 @@ def _check_steps(model, n):
     return n
 
 
-def _check_input(model, u, n, lead=()):
-    if model.nu == 0:
+def check_input(u, n, nu, owner="the model"):
+    """Validate an input sequence: shape ``(n, nu)``, finite; ``None`` is allowed only when ``nu == 0``."""
+    if nu == 0:
         if u is not None and np.size(u):
-            raise ValueError("u was given but the model has no input (B and D are empty)")
-        return np.zeros(lead + (n, 0))
+            raise ValueError(f"u was given but {owner} has no input")
+        return np.zeros((n, 0))
     if u is None:
-        raise ValueError(f"the model has {model.nu} input(s): pass u of shape ({n}, {model.nu})")
+        raise ValueError(f"{owner} has {nu} input(s): pass u of shape ({n}, {nu})")
     u = np.asarray(u, dtype=float)
-    if u.shape != (n, model.nu):
-        raise ValueError(f"u must have shape ({n}, {model.nu}) (time first); got {u.shape}")
+    if u.shape != (n, nu):
+        raise ValueError(f"u must have shape ({n}, {nu}) (time first); got {u.shape}")
     if not np.all(np.isfinite(u)):
         raise ValueError("u contains NaN or inf")
     return u
+
+
+def _check_input(model, u, n):
+    return check_input(u, n, model.nu)
 
 
 def _noise(cov, size, rng):
