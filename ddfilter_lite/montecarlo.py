@@ -6,7 +6,8 @@ replicas run and in whatever order, so results do not depend on how the work is 
 A replica that raises is counted and reported with its error, never dropped silently, and
 never stops the others.
 
-(Parallel execution and resumable storage for the Chapter 7 comparisons build on this.)
+:func:`run_experiment` runs the Chapter 7 replicas in parallel processes (joblib), stores
+finished chunks as ``.npz`` arrays and resumes an interrupted run.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["replica_rngs", "ReplicaRun", "run_replicas"]
+__all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment"]
 
 
 def replica_rngs(seed, n):
@@ -82,3 +83,181 @@ def run_replicas(fn, n, seed, label="replicas", progress=True):
         if progress and ((i + 1) % step == 0 or i + 1 == n):
             print(f"{label}: {i + 1}/{n} done, {len(failures)} failed", file=sys.stdout, flush=True)
     return ReplicaRun(results, failures, time.perf_counter() - start)
+
+
+# --- Chapter 7: parallel, resumable experiment runs ---------------------------------
+
+def _chunk_path(folder, start, stop):
+    return folder / f"replicas_{start:06d}_{stop:06d}.npz"
+
+
+def _run_chunk(experiment, seeds, start, solutions, folder):
+    """Run replicas ``start .. start + len(seeds) - 1`` and store them in one .npz file."""
+    from .experiments import replica_layout, run_replica
+    from .kalman import steady_state_kalman
+
+    baseline = steady_state_kalman(experiment.model).filter
+    layout = replica_layout(experiment)
+    n = len(seeds)
+    arrays = {k: np.full((n,) + shape, np.nan) for k, shape in layout.items()}
+    failed = np.zeros((n, len(solutions)), dtype=bool)
+    messages = np.full((n, len(solutions)), "", dtype="<U300")
+    for i, ss in enumerate(seeds):
+        rng = np.random.default_rng(ss)
+        try:
+            values, failures = run_replica(experiment, rng, baseline=baseline, solutions=solutions)
+        except Exception as exc:  # the simulation itself failed: every solution fails for this replica
+            values, failures = {}, {s: f"{type(exc).__name__}: {exc}" for s in solutions}
+        for k, v in values.items():
+            arrays[k][i] = v
+        for j, sol in enumerate(solutions):
+            if sol in failures:
+                failed[i, j] = True
+                messages[i, j] = failures[sol][:300]
+    path = _chunk_path(folder, start, start + n)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, index=np.arange(start, start + n), failed=failed, messages=messages,
+             solutions=np.array(solutions), **arrays)
+    tmp.replace(path)  # atomic: an interrupted run never leaves a half-written chunk
+    return start, n, int(failed.any(axis=1).sum())
+
+
+@dataclass
+class ExperimentResults:
+    """All replicas of one experiment, loaded from storage.
+
+    ``arrays[name]`` has the replicas on axis 0 (see
+    :func:`ddfilter_lite.experiments.replica_layout`); ``failed[:, j]`` and ``messages[:, j]``
+    say which replicas failed for ``solutions[j]`` and why.
+    """
+
+    experiment: str
+    solutions: tuple
+    arrays: dict
+    failed: np.ndarray
+    messages: np.ndarray
+    seconds: float = 0.0
+
+    @property
+    def n(self):
+        return self.failed.shape[0]
+
+    def fit(self, solution):
+        """NRMSE fits of one solution, shape (n_replicas, nz); NaN where it failed."""
+        return self.arrays[f"fit_{solution.replace(' ', '_')}"]
+
+    def theta(self, solution):
+        return self.arrays[f"theta_{solution.replace(' ', '_')}"]
+
+    def failure_counts(self):
+        """Solution -> {reason (the exception type and its first words): count}."""
+        out = {}
+        for j, sol in enumerate(self.solutions):
+            reasons = {}
+            for msg in self.messages[self.failed[:, j], j]:
+                key = msg.split(":")[0] + (": unstable filter" if "unstable filter" in msg else "")
+                reasons[key] = reasons.get(key, 0) + 1
+            out[sol] = reasons
+        return out
+
+
+def _fingerprint(experiment, seed, solutions):
+    """A key for stored results: the experiment, the seed and the package's own source code."""
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    h.update(repr((experiment.name, experiment.n_id, experiment.n_vl, seed, tuple(solutions))).encode())
+    for arr in (experiment.model.A, experiment.model.C, experiment.model.Q, experiment.model.R, experiment.Sigma_e):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    if experiment.u is not None:
+        h.update(np.ascontiguousarray(experiment.u).tobytes())
+    for src in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(src.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=50, solutions=None,
+                   progress=True, backend=None):
+    """Run (or resume) ``n_mc`` replicas of an experiment in parallel and load the results.
+
+    Replica ``i`` always uses child ``i`` of ``SeedSequence(seed)``, so the results are the
+    same for any ``n_workers`` and any chunking. Finished chunks are stored as ``.npz``
+    files (no pickles) under ``results_dir/<experiment>-<fingerprint>/``; the fingerprint
+    covers the experiment, the seed and the package's source, so changed code never
+    reuses old results, and an interrupted run resumes with the chunks it had finished.
+
+    Parameters
+    ----------
+    experiment : Experiment
+    n_mc : int
+    seed : int
+    results_dir : path
+    n_workers : int, default 1
+        Processes (joblib's loky backend); 1 runs in this process.
+    chunk_size : int, default 50
+    solutions : sequence of str, optional
+        Default: all of :data:`ddfilter_lite.experiments.SOLUTIONS`.
+    progress : bool
+        Print a line per finished chunk (stdout).
+    backend : str, optional
+        A joblib backend name (for example ``"dask"`` inside ``joblib.parallel_config``);
+        default loky processes.
+
+    Returns
+    -------
+    ExperimentResults
+    """
+    from pathlib import Path
+
+    from joblib import Parallel, delayed
+
+    from .experiments import SOLUTIONS
+
+    solutions = tuple(solutions or SOLUTIONS)
+    n_mc = int(n_mc)
+    if n_mc < 1:
+        raise ValueError(f"n_mc must be at least 1; got {n_mc}")
+    folder = Path(results_dir) / f"{experiment.name}-{_fingerprint(experiment, seed, solutions)}"
+    folder.mkdir(parents=True, exist_ok=True)
+    seeds = np.random.SeedSequence(seed).spawn(n_mc)
+    starts = list(range(0, n_mc, chunk_size))
+    todo = [s for s in starts if not _chunk_path(folder, s, min(s + chunk_size, n_mc)).is_file()]
+    done = n_mc - sum(min(s + chunk_size, n_mc) - s for s in todo)
+    if progress and done:
+        print(f"{experiment.name}: resuming, {done} of {n_mc} replicas already stored in {folder.name}", flush=True)
+    start_time = time.perf_counter()
+    if todo:
+        jobs = (delayed(_run_chunk)(experiment, seeds[s:min(s + chunk_size, n_mc)], s, solutions, folder) for s in todo)
+        kwargs = {"n_jobs": n_workers, "return_as": "generator_unordered"}
+        if backend:
+            kwargs["backend"] = backend
+        failed_total = 0
+        for _, n, n_failed in Parallel(**kwargs)(jobs) if n_workers != 1 else (
+                _run_chunk(experiment, seeds[s:min(s + chunk_size, n_mc)], s, solutions, folder) for s in todo):
+            done += n
+            failed_total += n_failed
+            if progress:
+                print(f"{experiment.name}: {done}/{n_mc} replicas, {failed_total} with a failed solution "
+                      f"({time.perf_counter() - start_time:.0f} s)", flush=True)
+    return load_experiment(folder, experiment.name, n_mc, chunk_size, seconds=time.perf_counter() - start_time)
+
+
+def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0):
+    """Load the stored chunks of one run (see :func:`run_experiment`)."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    parts = []
+    for s in range(0, n_mc, chunk_size):
+        path = _chunk_path(folder, s, min(s + chunk_size, n_mc))
+        if not path.is_file():
+            raise FileNotFoundError(f"chunk {path.name} of {name} is missing: run run_experiment to complete it")
+        with np.load(path, allow_pickle=False) as f:
+            parts.append({k: f[k] for k in f.files})
+    solutions = tuple(str(s) for s in parts[0]["solutions"])
+    keys = [k for k in parts[0] if k not in ("index", "failed", "messages", "solutions")]
+    arrays = {k: np.concatenate([p[k] for p in parts]) for k in keys}
+    failed = np.concatenate([p["failed"] for p in parts])
+    messages = np.concatenate([p["messages"] for p in parts])
+    return ExperimentResults(name, solutions, arrays, failed, messages, seconds)

@@ -1,0 +1,190 @@
+"""The experiments of thesis Chapter 7 and one Monte-Carlo replica of them.
+
+An :class:`Experiment` holds the true system, the noise of the desired-variable
+measurement, the sizes of the identification and validation sets and the input. Its
+definitions come from ``data/ch07_univariate.json`` (Section 7.1, Table 7.1; the printed
+noise values are standard deviations, see the errata) and ``data/ch07_aerospace.json``
+(Section 7.2, Eqs. 7.21-7.23; covariance matrices).
+
+:func:`run_replica` is one replica of Section 7.1.2: simulate ``N = N_ID + N_VL`` samples,
+fit every solution of Section 7.1.3 on the identification set, run each filter over the
+outputs and score it on the validation set with the NRMSE fit (7.20) against the true
+state (the "ground truth" the thesis scores against). Every solution ends as a
+:class:`~ddfilter_lite.kalman.SteadyStateFilter` (Eq. 7.7), so one function applies and
+scores them all. A solution that fails (a solver error, a DARE without a stabilizing
+solution, an unstable filter) is recorded as failed with its reason; the others go on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import thesis_data
+from .direct import fit_arx, fit_oe
+from .identification import IdentificationData
+from .kalman import steady_state_kalman
+from .metrics import nrmse_fit, snr
+from .models import LinearStateSpace, desired_variable, simulate, stationary_initial
+from .standard import standard_solution
+
+__all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
+           "run_replica", "replica_layout"]
+
+#: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6).
+SOLUTIONS = ("Baseline", "Standard QR", "Standard QhatRhat", "Direct", "Direct ARX")
+
+
+def multisine(n, n_sinusoids=10, band=(0.0, 1.0), amplitude=0.1, phase_seed=7421):
+    """A periodic multisine of period ``n`` scaled to ``[-amplitude, amplitude]``.
+
+    ``n_sinusoids`` harmonics of ``1/n`` spread evenly over ``band`` (fractions of the Nyquist
+    frequency), with phases drawn once from ``phase_seed``: the same input in every replica,
+    as an identification experiment would use (in the spirit of MATLAB's ``idinput(n, 'sine')``).
+
+    Returns
+    -------
+    ndarray, shape (n, 1)
+    """
+    n = int(n)
+    lo, hi = band
+    if not 0 <= lo < hi <= 1:
+        raise ValueError(f"band must satisfy 0 <= lo < hi <= 1 (fractions of Nyquist); got {band}")
+    harmonics = np.unique(np.round(np.linspace(max(lo * n / 2, 1), hi * n / 2 - 1, n_sinusoids)).astype(int))
+    phases = np.random.default_rng(phase_seed).uniform(0, 2 * np.pi, harmonics.size)
+    k = np.arange(n)[:, None]
+    u = np.sin(2 * np.pi * k * harmonics / n + phases).sum(axis=1)
+    return (amplitude * u / np.max(np.abs(u)))[:, None]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of Chapter 7."""
+
+    name: str
+    model: LinearStateSpace
+    Sigma_e: np.ndarray
+    n_id: int
+    n_vl: int
+    u: np.ndarray | None = field(default=None, repr=False)
+    snr_label: float | None = None
+    source: str = ""
+
+    @property
+    def n(self):
+        return self.n_id + self.n_vl
+
+    def simulate(self, rng):
+        """One realization: trajectory of ``N`` samples and the desired variable on the identification set."""
+        tr = simulate(self.model, self.n, rng, u=self.u)
+        z = desired_variable(tr.x[: self.n_id], self.Sigma_e, rng)
+        return tr, z
+
+
+def univariate_experiment(name):
+    """Experiment ``"E1"`` .. ``"E6"`` of Table 7.1 (noise values read as standard deviations)."""
+    table = thesis_data.load("ch07_univariate")
+    if name not in table["experiments"]:
+        raise KeyError(f"no experiment {name!r}; Table 7.1 has {sorted(table['experiments'])}")
+    e = table["experiments"][name]
+    s = table["system"]
+    model = stationary_initial(LinearStateSpace([[s["A"]]], [[s["C"]]], [[e["Q"] ** 2]], [[e["R"] ** 2]]))
+    return Experiment(name, model, np.array([[e["Sigma_e"] ** 2]]), int(e["N_ID"]), int(table["N_VL"]),
+                      snr_label=float(e["SNR"]), source="Table 7.1 (values read as standard deviations)")
+
+
+def aerospace_experiment():
+    """The multivariate example with input of Section 7.2 (Eqs. 7.21-7.23, covariance matrices)."""
+    d = thesis_data.load("ch07_aerospace")
+    A, B, C = np.array(d["A"]), np.array(d["B"]), np.array(d["C"])
+    Q, R = np.array(d["Q"]), np.array(d["R"])
+    P0 = stationary_initial(LinearStateSpace(A, C, Q, R)).P0
+    model = LinearStateSpace(A, C, Q, R, B=B, x0_mean=np.zeros(3), P0=P0)
+    inp = d["input"]
+    n = int(d["N_ID"]) + int(d["N_VL"])
+    if inp["period"] != n:
+        raise ValueError(f"the multisine period {inp['period']} must equal N = {n} (Section 7.2)")
+    u = multisine(n, inp["n_sinusoids"], tuple(inp["band"]), inp["range"][1], inp["phase_seed"])
+    return Experiment("aerospace", model, np.array(d["Sigma_e"]), int(d["N_ID"]), int(d["N_VL"]), u=u,
+                      source="Eqs. (7.21)-(7.23), read as covariance matrices")
+
+
+def replica_layout(experiment):
+    """Names and shapes of the arrays one replica returns (for preallocated storage)."""
+    nx, ny, nu = experiment.model.nx, experiment.model.ny, experiment.model.nu
+    n_theta = nx * (nx + ny + nu)
+    layout = {"snr_y": (ny,), "snr_z": (nx,), "A": (nx, nx), "C": (ny, nx), "Q": (nx, nx), "R": (ny, ny)}
+    for sol in SOLUTIONS:
+        key = sol.replace(" ", "_")
+        layout[f"fit_{key}"] = (nx,)
+        layout[f"theta_{key}"] = (n_theta,)
+    return layout
+
+
+def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15):
+    """One Monte-Carlo replica: simulate, fit each solution, filter, score (Sections 7.1.2-7.1.7).
+
+    Parameters
+    ----------
+    experiment : Experiment
+    rng : numpy.random.Generator
+    baseline : SteadyStateFilter, optional
+        The Baseline filter (computed from the true model when not given).
+    solutions : sequence of str
+        A subset of :data:`SOLUTIONS`.
+    als_lags : int, default 15
+
+    Returns
+    -------
+    values : dict of ndarray
+        The arrays of :func:`replica_layout`; NaN where a solution failed.
+    failures : dict
+        Solution name -> ``"ErrorType: message"`` for the solutions that failed.
+    """
+    unknown = set(solutions) - set(SOLUTIONS)
+    if unknown:
+        raise ValueError(f"unknown solutions {sorted(unknown)}; choose from {SOLUTIONS}")
+    layout = replica_layout(experiment)
+    values = {k: np.full(shape, np.nan) for k, shape in layout.items()}
+    failures = {}
+    model = experiment.model
+    tr, z = experiment.simulate(rng)
+    n_id = experiment.n_id
+    vl = slice(n_id, None)
+    values["snr_y"] = snr(tr.x[vl] @ model.C.T, tr.v[vl])  # (7.4a) on the validation set
+    values["snr_z"] = snr(tr.x[:n_id], z - tr.x[:n_id])  # (7.4b): e exists on the identification set only
+    u = tr.u if model.nu else None
+    data = IdentificationData(tr.y[:n_id], z, u[:n_id] if u is not None else None)
+    B = model.B if model.nu else None
+
+    def fitters():
+        yield "Baseline", lambda: baseline if baseline is not None else steady_state_kalman(model).filter
+        yield "Standard QR", lambda: _standard(data, model.Q, model.R, B, als_lags, values, qr=True)
+        yield "Standard QhatRhat", lambda: _standard(data, None, None, B, als_lags, values, qr=False)
+        yield "Direct", lambda: fit_oe(data).filter
+        yield "Direct ARX", lambda: fit_arx(data).filter
+
+    for name, make in fitters():
+        if name not in solutions:
+            continue
+        key = name.replace(" ", "_")
+        try:
+            flt = make()
+            if not flt.is_stable():
+                raise ValueError(f"unstable filter: spectral radius of A1 is {flt.spectral_radius():.4f}")
+            z_hat = flt.apply(tr.y, u)  # run over the whole record, score on the validation set (7.19)
+            values[f"theta_{key}"] = flt.theta.ravel()
+            values[f"fit_{key}"] = nrmse_fit(tr.x[vl], z_hat[vl])
+        except Exception as exc:  # recorded, never silent, never fatal to the other solutions
+            failures[name] = f"{type(exc).__name__}: {exc}"
+    return values, failures
+
+
+def _standard(data, Q, R, B, m, values, qr):
+    sol = standard_solution(data, Q=Q, R=R, B=B, m=m)
+    if qr:
+        values["A"], values["C"] = sol.A, sol.C
+    else:
+        values["Q"], values["R"] = sol.Q, sol.R
+    return sol.filter

@@ -1,0 +1,45 @@
+"""Performance measures of Chapter 7: the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["nrmse_fit", "snr"]
+
+
+def _pair(a, b, names):
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.ndim == 1:
+        a = a[:, None]
+    if b.ndim == 1:
+        b = b[:, None]
+    if a.shape != b.shape or a.ndim != 2 or a.shape[0] < 2:
+        raise ValueError(f"{names[0]} and {names[1]} must have the same shape (N, n), N >= 2; got {a.shape} and {b.shape}")
+    return a, b
+
+
+def nrmse_fit(z, z_hat):
+    """NRMSE fit in percent, per component (Eq. 7.20): :math:`100(1 - \\|z - \\hat z\\| / \\|z - \\bar z\\|)`.
+
+    100 is a perfect estimate, 0 is no better than the mean, negative is worse than the mean.
+    Non-finite estimates (a diverging filter) give ``-inf``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    z, z_hat = _pair(z, z_hat, ("z", "z_hat"))
+    spread = np.linalg.norm(z - z.mean(axis=0), axis=0)
+    if np.any(spread == 0):
+        raise ValueError("z is constant in a component: the NRMSE fit is undefined")
+    with np.errstate(invalid="ignore", over="ignore"):
+        err = np.linalg.norm(z - z_hat, axis=0)
+    fit = 100.0 * (1.0 - err / spread)
+    return np.where(np.isfinite(fit), fit, -np.inf)
+
+
+def snr(signal, noise):
+    """Signal-to-noise ratio of Eq. (7.4): mean square of the signal over that of the noise, per component."""
+    s, n = _pair(signal, noise, ("signal", "noise"))
+    return np.mean(s**2, axis=0) / np.mean(n**2, axis=0)
