@@ -10,6 +10,9 @@ parts:
     chapters:
       - file: notebooks/ch05_standard
       - file: notebooks/ch06_direct
+  - caption: "Part III: the comparison"
+    chapters:
+      - file: notebooks/ch07_univariate
   - caption: About this book
     chapters:
       - file: book/reproduce

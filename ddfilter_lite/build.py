@@ -157,6 +157,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print):
                 figures.ENV_NOTEBOOK: src.stem,
                 figures.ENV_RUN_ID: run_id,
                 "MPLBACKEND": "module://matplotlib_inline.backend_inline",
+                "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
             }
         ):
             try:

@@ -243,13 +243,38 @@ class SteadyStateKalman:
     filter: "SteadyStateFilter"
 
 
+def _riccati_iteration(A, C, GQG, R, tol=1e-13, max_iter=100_000):
+    """Fixed point of the prior-covariance recursion, for a singular (semidefinite) ``R``.
+
+    The Schur-based DARE solver needs ``R`` nonsingular; a measurement without noise in some
+    direction is still a valid Kalman problem as long as ``C P C' + R`` stays positive definite.
+    """
+    nx = A.shape[0]
+    P = np.eye(nx) * max(1.0, float(np.trace(GQG)))
+    for _ in range(max_iter):
+        try:
+            K, S = filter_form_gain(P, C, R)
+        except ValueError:
+            raise NoStabilizingSolutionError(
+                "with this semidefinite R the innovation covariance C P C' + R becomes singular: "
+                "the DARE (5.27) has no usable solution") from None
+        P_new = A @ (P - K @ S @ K.T) @ A.T + GQG
+        P_new = 0.5 * (P_new + P_new.T)
+        if np.max(np.abs(P_new - P)) <= tol * max(1.0, np.max(np.abs(P_new))):
+            return P_new
+        P = P_new
+    raise NoStabilizingSolutionError(f"the Riccati recursion did not converge in {max_iter} steps (singular R)")
+
+
 def steady_state_kalman(model, require_observable=True):
     """Solve the DARE (5.27)/(6.17) and build the steady-state filter (6.18).
 
     Parameters
     ----------
     model : LinearStateSpace
-        Time invariant, with ``R`` positive definite.
+        Time invariant. ``R`` may be singular (an estimated ``R`` on its bound, say): the
+        DARE is then solved by iterating the Riccati recursion to its fixed point, as long as
+        ``C P C' + R`` stays positive definite.
     require_observable : bool, default True
         Refuse an unobservable ``(A, C)``. With ``False`` only an undetectable pair (an
         unobservable mode on or outside the unit circle) is refused.
@@ -261,12 +286,13 @@ def steady_state_kalman(model, require_observable=True):
     NoStabilizingSolutionError
         When the DARE has no stabilizing solution (e.g. an undisturbed mode on the unit circle).
     ValueError
-        For a time-varying model or a singular ``R``.
+        For a time-varying model.
     """
     if not model.time_invariant:
         raise ValueError("a steady-state filter needs a time-invariant model; this one has time-varying matrices")
     A, B, C, D, G, Q, R = model.at(0)
-    check_covariance(R, "R", definite=True)
+    R = check_covariance(R, "R")
+    R_definite = R.size == 0 or np.linalg.eigvalsh(R)[0] > 1e-12 * max(1.0, np.max(np.abs(R)))
     hidden = unobservable_modes(A, C)
     undetectable = [m for m in hidden if abs(m) >= 1 - 1e-9]
     if undetectable:
@@ -278,10 +304,13 @@ def steady_state_kalman(model, require_observable=True):
             f"(A, C) is not observable: mode(s) {np.round(hidden, 6).tolist()} are invisible in y "
             "(they are stable, so pass require_observable=False to accept a detectable pair)")
     GQG = G @ Q @ G.T
-    try:
-        P = sla.solve_discrete_are(A.T, C.T, GQG, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
+    if R_definite:
+        try:
+            P = sla.solve_discrete_are(A.T, C.T, GQG, R)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
+    else:
+        P = _riccati_iteration(A, C, GQG, R)
     P = 0.5 * (P + P.T)
     K, S = filter_form_gain(P, C, R)
     residual = A @ P @ A.T + GQG - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P

@@ -19,6 +19,9 @@ __all__ = [
     "plot_track",
     "shade_band",
     "plot_residual_analysis",
+    "boxplot_by_solution",
+    "histogram_by_solution",
+    "legend_for_solutions",
 ]
 
 COLORS = {
@@ -36,6 +39,7 @@ SOLUTION_COLORS = {
     "Standard QR": "#d62728",
     "Standard QhatRhat": "#e6b800",
     "Direct": "#7b3fa0",
+    "Direct ARX": "#8c8c8c",
 }
 
 
@@ -123,3 +127,74 @@ def plot_residual_analysis(analysis, *, residual_names=None, input_names=None, t
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig, axes
+
+
+def boxplot_by_solution(ax, groups, solutions, *, truth=None, positions_per_group=None, group_labels=None,
+                        ylabel=None, width=0.7):
+    """Side-by-side boxplots, one colour per solution (the thesis's Figs. 7.1-7.8 and 7.14).
+
+    Parameters
+    ----------
+    ax : Axes
+    groups : list of dict
+        One dict per group (an experiment, a state): solution -> 1-D array of values.
+        NaNs (failed replicas) are left out of the box.
+    solutions : list of str
+        Which solutions to draw, in order (keys of :data:`SOLUTION_COLORS`).
+    truth : list of float, optional
+        One reference value per group, drawn as a black line across the group.
+    group_labels : list of str, optional
+
+    Returns
+    -------
+    dict
+        The boxplot artists of each solution.
+    """
+    n_sol = len(solutions)
+    artists = {}
+    for j, sol in enumerate(solutions):
+        pos = [g * (n_sol + 1) + j for g in range(len(groups))]
+        data = [np.asarray(grp[sol], dtype=float) for grp in groups]
+        data = [d[np.isfinite(d)] for d in data]
+        bp = ax.boxplot(data, positions=pos, widths=width, patch_artist=True, showfliers=True,
+                        flierprops=dict(marker=".", markersize=3, alpha=0.5))
+        for box in bp["boxes"]:
+            box.set_facecolor(SOLUTION_COLORS[sol])
+            box.set_alpha(0.75)
+        for med in bp["medians"]:
+            med.set_color("black")
+        artists[sol] = bp
+    centres = [g * (n_sol + 1) + (n_sol - 1) / 2 for g in range(len(groups))]
+    if truth is not None:
+        for c, t in zip(centres, truth):
+            ax.hlines(t, c - n_sol / 2, c + n_sol / 2, color="black", lw=1.2, ls="--")
+    ax.set_xticks(centres, group_labels or [str(g + 1) for g in range(len(groups))])
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    return artists
+
+
+def legend_for_solutions(ax, solutions, **kwargs):
+    """A legend with one coloured patch per solution."""
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=SOLUTION_COLORS[s], alpha=0.75, label=s) for s in solutions]
+    return ax.legend(handles=handles, **kwargs)
+
+
+def histogram_by_solution(ax, values, solutions, *, truth=None, bins=40, range_=None):
+    """Overlaid histograms per solution (the thesis's Figs. 7.9-7.13), with the true value marked."""
+    finite = [np.asarray(values[s], dtype=float) for s in solutions]
+    finite = [v[np.isfinite(v)] for v in finite]
+    if range_ is None:
+        allv = np.concatenate(finite) if finite else np.array([0.0])
+        lo, hi = np.percentile(allv, [1, 99]) if allv.size else (0.0, 1.0)
+        if truth is not None:
+            lo, hi = min(lo, truth), max(hi, truth)
+        pad = 0.05 * (hi - lo or 1.0)
+        range_ = (lo - pad, hi + pad)
+    for s, v in zip(solutions, finite):
+        ax.hist(np.clip(v, *range_), bins=bins, range=range_, color=SOLUTION_COLORS[s], alpha=0.55, label=s)
+    if truth is not None:
+        ax.axvline(truth, color="black", lw=1.2, ls="--", label="truth")
+    return range_

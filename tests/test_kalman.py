@@ -164,12 +164,23 @@ def test_dare_without_stabilizing_solution_is_refused():
         steady_state_kalman(rotation)
 
 
-def test_steady_state_needs_time_invariance_and_definite_R():
+def test_steady_state_needs_time_invariance_and_handles_singular_R():
     tv = LinearStateSpace(np.stack([np.eye(1) * 0.5] * 3), [[1.0]], [[1.0]], [[1.0]])
     with pytest.raises(ValueError, match="time-invariant"):
         steady_state_kalman(tv)
-    with pytest.raises(ValueError, match="R must be positive definite"):
-        steady_state_kalman(LinearStateSpace([[0.5]], [[1.0]], [[1.0]], [[0.0]]))
+    # R = 0: the filter trusts the reading fully, P_prior = A^2 q0 + q, K = 1 / C (closed form)
+    ss = steady_state_kalman(LinearStateSpace([[0.5]], [[2.0]], [[1.0]], [[0.0]]))
+    np.testing.assert_allclose(ss.P_prior, [[1.0]], atol=1e-12)
+    np.testing.assert_allclose(ss.K, [[0.5]], atol=1e-12)
+    np.testing.assert_allclose(ss.filter.A1, [[0.0]], atol=1e-12)
+    # singular R against the regular solver with a vanishing R
+    A = np.array([[0.9, 0.2], [0.0, 0.7]])
+    C = np.eye(2)
+    R0 = np.diag([0.0, 0.3])
+    near = steady_state_kalman(LinearStateSpace(A, C, 0.1 * np.eye(2), R0 + np.diag([1e-10, 0.0])))
+    sing = steady_state_kalman(LinearStateSpace(A, C, 0.1 * np.eye(2), R0))
+    np.testing.assert_allclose(sing.P_prior, near.P_prior, atol=1e-8)
+    np.testing.assert_allclose(sing.K, near.K, atol=1e-8)
 
 
 def test_filter_input_errors(rng):

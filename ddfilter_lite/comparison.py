@@ -1,0 +1,75 @@
+"""Summaries and paired comparisons of Monte-Carlo results (Chapter 7's claims, as numbers).
+
+Every replica scores all solutions on the same data, so solutions are compared *paired*:
+the distribution of the per-replica difference of their fits, with the median difference,
+a distribution-free 95 % confidence interval for it (order statistics of the sign test),
+and the Wilcoxon signed-rank p-value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+__all__ = ["summary_rows", "paired_difference", "mean_with_error"]
+
+
+def _clean(x):
+    x = np.asarray(x, dtype=float).ravel()
+    return x[np.isfinite(x)]
+
+
+def summary_rows(results, solutions, component=0):
+    """Per solution: median, quartiles, 5 % quantile of the fit, and failed replicas.
+
+    Returns
+    -------
+    list of tuple
+        ``(solution, median, q1, q3, q05, n_failed)``.
+    """
+    rows = []
+    for j, sol in enumerate(results.solutions):
+        if sol not in solutions:
+            continue
+        fit = _clean(results.fit(sol)[:, component])
+        q05, q1, med, q3 = np.percentile(fit, [5, 25, 50, 75]) if fit.size else (np.nan,) * 4
+        rows.append((sol, med, q1, q3, q05, int(results.failed[:, j].sum())))
+    return rows
+
+
+def paired_difference(a, b, level=0.95):
+    """Median of ``a - b`` over the replicas where both are finite, with a confidence interval.
+
+    Returns
+    -------
+    dict
+        ``median``, ``ci`` (low, high), ``p_wilcoxon``, ``frac_a_better``, ``n``.
+    """
+    a = np.asarray(a, dtype=float).ravel()
+    b = np.asarray(b, dtype=float).ravel()
+    if a.shape != b.shape:
+        raise ValueError(f"a and b must be paired (same shape); got {a.shape} and {b.shape}")
+    ok = np.isfinite(a) & np.isfinite(b)
+    d = np.sort(a[ok] - b[ok])
+    n = d.size
+    if n < 6:
+        raise ValueError(f"too few paired replicas for a comparison: {n}")
+    # sign-test interval: order statistics k and n - k + 1 around the median
+    k = int(stats.binom.ppf((1 - level) / 2, n, 0.5))
+    lo, hi = d[max(k - 1, 0)], d[min(n - k, n - 1)]
+    nonzero = d[d != 0]
+    p = float(stats.wilcoxon(nonzero).pvalue) if nonzero.size >= 6 else 1.0
+    return {"median": float(np.median(d)), "ci": (float(lo), float(hi)), "p_wilcoxon": p,
+            "frac_a_better": float(np.mean(d > 0)), "n": n}
+
+
+def mean_with_error(x, truth=None):
+    """Mean, standard error and (when ``truth`` is given) the standardized bias of finite values."""
+    x = _clean(x)
+    if x.size < 2:
+        raise ValueError("at least two finite values are needed")
+    m, se = float(x.mean()), float(x.std(ddof=1) / np.sqrt(x.size))
+    out = {"mean": m, "se": se, "n": x.size, "sd": float(x.std(ddof=1))}
+    if truth is not None:
+        out["z"] = (m - truth) / se if se > 0 else np.inf
+    return out
