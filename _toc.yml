@@ -13,6 +13,7 @@ parts:
   - caption: "Part III: the comparison"
     chapters:
       - file: notebooks/ch07_univariate
+      - file: notebooks/ch07_multivariate
   - caption: About this book
     chapters:
       - file: book/reproduce

@@ -36,6 +36,7 @@ once per problem shape and reused through ``Parameter`` objects.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -195,6 +196,9 @@ class ALSResult:
         Unconstrained least-squares estimates (5.42); may be indefinite.
     method : str
         ``"nnls"`` or ``"sdp"`` (the constrained path taken).
+    solver_status : str
+        ``"optimal"``, or ``"optimal_inaccurate"`` when the SDP solver stopped short of its
+        tolerances (the estimate is returned, and this says so).
     names : list of str
         The unknowns, ``Q[i,j]`` then ``R[i,j]``.
     rank, n_params : int
@@ -228,6 +232,7 @@ class ALSResult:
     m: int = 0
     n_used: int = 0
     burn_in: int = 0
+    solver_status: str = "optimal"
 
     @property
     def fully_identifiable(self):
@@ -257,11 +262,15 @@ class _CompiledSDP:
         self.design.value = design
         self.b.value = b
         try:
-            self.problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+            with warnings.catch_warnings():
+                # "Solution may be inaccurate" is reported through the status, checked below
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                self.problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
         except cp.error.SolverError as exc:
             raise ALSSolverError(f"the SDP solver failed on the constrained ALS problem (5.44): {exc}") from None
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self.Q.value is None:
             raise ALSSolverError(f"the constrained ALS problem (5.44) was not solved: status {self.problem.status!r}")
+        self.status = self.problem.status
         return np.array(self.Q.value), np.array(self.R.value)
 
 
@@ -365,10 +374,10 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
     diagonal = all(i == j for i, j in q_pairs + r_pairs)
     if method == "auto":
         method = "nnls" if diagonal else "sdp"
-    Q, R = _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method)
+    Q, R, status = _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method)
     return ALSResult(Q=Q, R=R, Q_ls=Q_ls, R_ls=R_ls, method=method, names=names, rank=rank,
                      n_params=len(names), condition=condition, identifiable=identifiable,
-                     design=design, b=b, L=L, m=m, n_used=eps.shape[0], burn_in=burn_in)
+                     design=design, b=b, L=L, m=m, n_used=eps.shape[0], burn_in=burn_in, solver_status=status)
 
 
 def _mask(pairs, n):
@@ -386,12 +395,13 @@ def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
         if not all(i == j for i, j in list(q_pairs) + list(r_pairs)):
             raise ValueError("method='nnls' needs diagonal structures for Q and R (PSD = non-negative)")
         theta, _ = nnls(design / scale, b / scale)
-        return _unpack(theta[:pq], q_pairs, nx), _unpack(theta[pq:], r_pairs, ny)
+        return _unpack(theta[:pq], q_pairs, nx), _unpack(theta[pq:], r_pairs, ny), "optimal"
     if method == "sdp":
         q_mask, r_mask = _mask(q_pairs, nx), _mask(r_pairs, ny)
         key = (design.shape[0], nx, ny, _mask_key(q_mask), _mask_key(r_mask))
         if key not in _SDP_CACHE:
             _SDP_CACHE[key] = _CompiledSDP(design.shape[0], nx, ny, q_pairs, r_pairs, q_mask, r_mask)
-        Q, R = _SDP_CACHE[key].solve(design / scale, b / scale)
-        return 0.5 * (Q + Q.T), 0.5 * (R + R.T)
+        problem = _SDP_CACHE[key]
+        Q, R = problem.solve(design / scale, b / scale)
+        return 0.5 * (Q + Q.T), 0.5 * (R + R.T), problem.status
     raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")

@@ -203,7 +203,7 @@ def spectral_radius_gradient(A):
     return rho, np.real(np.conj(lam[i]) * dlam) / rho
 
 
-def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, max_nfev=200,
+def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, max_nfev=400,
            raise_on_failure=True):
     """OE estimate of the direct filter by nonlinear least squares (Eqs. 6.7, 6.36).
 
@@ -221,7 +221,7 @@ def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, ma
     init : array_like, shape (nx, nx + ny + nu), optional
         Starting parameter; must give a stable ``A1``. Default: the ARX estimate, with its
         ``A1`` scaled into the unit disc if needed.
-    max_nfev : int, default 200
+    max_nfev : int, default 400
     raise_on_failure : bool, default True
         Raise :class:`ConvergenceError` when the optimizer does not converge; with ``False``
         the fit is returned with its message.
@@ -288,7 +288,7 @@ def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, ma
             J = np.vstack([J, barrier(theta)[1].ravel()])
         return J if np.all(np.isfinite(J)) else np.zeros_like(J)
 
-    sol = least_squares(fun, theta0.ravel(), jac=jac, method="trf", max_nfev=max_nfev, x_scale="jac")
+    sol = least_squares(fun, theta0.ravel(), jac=jac, method="dogbox", max_nfev=max_nfev, x_scale="jac")
     theta = _split(sol.x, nx, nphi)
     rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
     constrained = bool(stable and rho > rho_safe)

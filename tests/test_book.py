@@ -19,7 +19,8 @@ from ddfilter_lite import build, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
-REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"]}
+REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"],
+           "ch07_univariate": [f"7.{i}" for i in range(1, 9)], "ch07_multivariate": [f"7.{i}" for i in range(9, 15)]}
 
 pytestmark = pytest.mark.book
 
@@ -43,6 +44,7 @@ def test_html_index_and_chapter_pages_exist(book):
     html = out / "_build" / "html"
     assert report.html == html
     for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
+                 "notebooks/ch07_univariate.html", "notebooks/ch07_multivariate.html",
                  "notebooks/errata.html",
                  "book/reproduce.html", "book/references.html"):
         assert (html / page).is_file(), page

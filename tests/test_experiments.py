@@ -1,0 +1,121 @@
+"""Chapter 7: experiment definitions, one replica step by step, the runner's determinism, failures, resume."""
+
+import os
+
+import numpy as np
+import pytest
+
+import ddfilter_lite.experiments as experiments_mod
+from ddfilter_lite.direct import fit_arx, fit_oe
+from ddfilter_lite.experiments import (SOLUTIONS, aerospace_experiment, multisine, run_replica,
+                                       univariate_experiment)
+from ddfilter_lite.identification import IdentificationData
+from ddfilter_lite.kalman import steady_state_kalman
+from ddfilter_lite.metrics import nrmse_fit, snr
+from ddfilter_lite.montecarlo import replica_rngs, run_experiment
+from ddfilter_lite.standard import standard_solution
+
+
+@pytest.mark.parametrize("name", ["E1", "E3", "E5"])
+def test_realized_snr_matches_the_labels(name):
+    # Table 7.1 read as standard deviations: mean SNR over 30 replicas within 4 standard errors of the label
+    e = univariate_experiment(name)
+    sy, sz = [], []
+    for rng in replica_rngs(31, 30):
+        tr, z = e.simulate(rng)
+        sy.append(snr(tr.x[e.n_id:] @ e.model.C.T, tr.v[e.n_id:])[0])
+        sz.append(snr(tr.x[: e.n_id], z - tr.x[: e.n_id])[0])
+    for s in (np.array(sy), np.array(sz)):
+        assert abs(s.mean() - e.snr_label) < 4 * s.std(ddof=1) / np.sqrt(s.size)
+
+
+def test_experiment_definitions():
+    e6 = univariate_experiment("E6")
+    assert (e6.n_id, e6.n_vl, e6.snr_label) == (200, 4000, 3.0)
+    np.testing.assert_allclose(e6.model.Q, [[0.01]])  # printed 0.1 is a standard deviation
+    aero = aerospace_experiment()
+    assert aero.u.shape == (4200, 1) and aero.model.nu == 1
+    with pytest.raises(KeyError, match="Table 7.1 has"):
+        univariate_experiment("E9")
+
+
+def test_multisine_is_periodic_and_in_range():
+    u = multisine(4200)
+    assert np.isclose(np.max(np.abs(u)), 0.1) and u.shape == (4200, 1)
+    np.testing.assert_allclose(u, multisine(4200))  # the same input in every replica
+    k = np.arange(4200)
+    spectrum = np.abs(np.fft.rfft(u[:, 0]))
+    assert np.sum(spectrum > 1e-6 * spectrum.max()) == 10  # ten harmonics of 1/4200
+    with pytest.raises(ValueError, match="band"):
+        multisine(100, band=(0.5, 0.2))
+    del k
+
+
+def test_nrmse_fit_closed_forms():
+    z = np.sin(np.linspace(0, 10, 200))
+    assert nrmse_fit(z, z)[0] == pytest.approx(100.0)
+    assert nrmse_fit(z, np.full_like(z, z.mean()))[0] == pytest.approx(0.0)
+    assert nrmse_fit(z, z + 0.5 * (z - z.mean()))[0] == pytest.approx(50.0)
+    assert nrmse_fit(z, np.full_like(z, np.inf))[0] == -np.inf
+    with pytest.raises(ValueError, match="constant"):
+        nrmse_fit(np.ones(10), np.ones(10))
+
+
+def test_replica_equals_the_chapter_functions_step_by_step():
+    e = univariate_experiment("E6")
+    values, failures = run_replica(e, replica_rngs(77, 1)[0])
+    assert failures == {}
+    # the same replica by hand, from the same stream
+    tr, z = e.simulate(replica_rngs(77, 1)[0])
+    d = IdentificationData(tr.y[: e.n_id], z)
+    filters = {
+        "Baseline": steady_state_kalman(e.model).filter,
+        "Standard QR": standard_solution(d, Q=e.model.Q, R=e.model.R).filter,
+        "Standard QhatRhat": standard_solution(d).filter,
+        "Direct": fit_oe(d).filter,
+        "Direct ARX": fit_arx(d).filter,
+    }
+    for name, flt in filters.items():
+        key = name.replace(" ", "_")
+        fit = nrmse_fit(tr.x[e.n_id:], flt.apply(tr.y)[e.n_id:])
+        np.testing.assert_allclose(values[f"fit_{key}"], fit, rtol=1e-12)
+        np.testing.assert_allclose(values[f"theta_{key}"], flt.theta.ravel(), rtol=1e-12)
+
+
+def test_results_do_not_depend_on_workers_or_chunks(tmp_path):
+    e = univariate_experiment("E6")
+    one = run_experiment(e, 8, seed=5, results_dir=tmp_path / "a", n_workers=1, chunk_size=8, progress=False)
+    two = run_experiment(e, 8, seed=5, results_dir=tmp_path / "b", n_workers=2, chunk_size=3, progress=False)
+    for key in one.arrays:
+        np.testing.assert_array_equal(one.arrays[key], two.arrays[key])
+    np.testing.assert_array_equal(one.failed, two.failed)
+
+
+def test_failures_are_counted_per_solution(tmp_path, monkeypatch):
+    def broken(data, **kwargs):
+        raise RuntimeError("injected solver failure")
+
+    monkeypatch.setattr(experiments_mod, "fit_oe", broken)
+    res = run_experiment(univariate_experiment("E6"), 4, seed=1, results_dir=tmp_path, n_workers=1, chunk_size=2,
+                         progress=False)
+    counts = res.failure_counts()
+    assert counts["Direct"] == {"RuntimeError": 4}
+    assert all(counts[s] == {} for s in SOLUTIONS if s not in ("Direct", "Standard QhatRhat"))
+    assert np.all(np.isnan(res.fit("Direct"))) and np.all(np.isfinite(res.fit("Baseline")))
+    j = res.solutions.index("Direct")
+    assert all("injected solver failure" in m for m in res.messages[:, j])
+
+
+def test_an_interrupted_run_resumes_without_losing_finished_replicas(tmp_path, capsys):
+    e = univariate_experiment("E6")
+    first = run_experiment(e, 6, seed=3, results_dir=tmp_path, n_workers=1, chunk_size=2, progress=False)
+    (folder,) = list(tmp_path.iterdir())
+    chunks = sorted(folder.glob("replicas_*.npz"))
+    assert len(chunks) == 3
+    kept = {p: os.stat(p).st_mtime_ns for p in chunks[:2]}
+    chunks[2].unlink()  # the run was interrupted before its last chunk
+    again = run_experiment(e, 6, seed=3, results_dir=tmp_path, n_workers=1, chunk_size=2, progress=True)
+    assert "resuming, 4 of 6 replicas already stored" in capsys.readouterr().out
+    assert all(os.stat(p).st_mtime_ns == t for p, t in kept.items())  # finished chunks untouched
+    for key in first.arrays:
+        np.testing.assert_array_equal(first.arrays[key], again.arrays[key])
