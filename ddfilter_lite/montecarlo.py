@@ -178,7 +178,7 @@ def _fingerprint(experiment, seed, solutions):
 
 
 def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=50, solutions=None,
-                   progress=True, backend=None):
+                   progress=True, client=None):
     """Run (or resume) ``n_mc`` replicas of an experiment in parallel and load the results.
 
     Replica ``i`` always uses child ``i`` of ``SeedSequence(seed)``, so the results are the
@@ -200,9 +200,9 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
         Default: all of :data:`ddfilter_lite.experiments.SOLUTIONS`.
     progress : bool
         Print a line per finished chunk (stdout).
-    backend : str, optional
-        A joblib backend name (for example ``"dask"`` inside ``joblib.parallel_config``);
-        default loky processes.
+    client : distributed.Client, optional
+        Run the chunks on a Dask cluster instead (``n_workers`` is then ignored). The seeds
+        travel with the chunks, so the results are the same as on local processes.
 
     Returns
     -------
@@ -228,13 +228,20 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
         print(f"{experiment.name}: resuming, {done} of {n_mc} replicas already stored in {folder.name}", flush=True)
     start_time = time.perf_counter()
     if todo:
-        jobs = (delayed(_run_chunk)(experiment, seeds[s:min(s + chunk_size, n_mc)], s, solutions, folder) for s in todo)
-        kwargs = {"n_jobs": n_workers, "return_as": "generator_unordered"}
-        if backend:
-            kwargs["backend"] = backend
+        stops = {s: min(s + chunk_size, n_mc) for s in todo}
+        if client is not None:
+            from distributed import as_completed
+
+            futures = [client.submit(_run_chunk, experiment, seeds[s:stops[s]], s, solutions, folder, pure=False)
+                       for s in todo]
+            finished = (f.result() for f in as_completed(futures))
+        elif n_workers != 1:
+            jobs = (delayed(_run_chunk)(experiment, seeds[s:stops[s]], s, solutions, folder) for s in todo)
+            finished = Parallel(n_jobs=n_workers, return_as="generator_unordered")(jobs)
+        else:
+            finished = (_run_chunk(experiment, seeds[s:stops[s]], s, solutions, folder) for s in todo)
         failed_total = 0
-        for _, n, n_failed in Parallel(**kwargs)(jobs) if n_workers != 1 else (
-                _run_chunk(experiment, seeds[s:min(s + chunk_size, n_mc)], s, solutions, folder) for s in todo):
+        for _, n, n_failed in finished:
             done += n
             failed_total += n_failed
             if progress:

@@ -119,3 +119,18 @@ def test_an_interrupted_run_resumes_without_losing_finished_replicas(tmp_path, c
     assert all(os.stat(p).st_mtime_ns == t for p, t in kept.items())  # finished chunks untouched
     for key in first.arrays:
         np.testing.assert_array_equal(first.arrays[key], again.arrays[key])
+
+
+def test_identical_results_on_a_local_dask_cluster(tmp_path):
+    # the same runner on a Dask cluster (two worker processes) gives the same numbers as locally
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    e = univariate_experiment("E6")
+    local = run_experiment(e, 6, seed=11, results_dir=tmp_path / "local", n_workers=1, chunk_size=2, progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=50) as cluster, Client(cluster) as client:
+        remote = run_experiment(e, 6, seed=11, results_dir=tmp_path / "dask", chunk_size=2, progress=False,
+                                client=client)
+    for key in local.arrays:
+        np.testing.assert_array_equal(local.arrays[key], remote.arrays[key])

@@ -1,0 +1,147 @@
+"""Benchmark of the Chapter 7 Monte-Carlo study.
+
+Run with ``.venv/bin/python benchmarks/chapter7.py [--full]``. Prints, in one run:
+
+1. seconds per replica per solution (univariate E6 and the multivariate example);
+2. the ratio of a replica's cost to the cost of only simulating its data;
+3. the ratio against a naive implementation of the same replica, measured here: per-step
+   Python loops for the filters and the predictor, a cvxpy problem rebuilt at every ALS
+   call, and finite-difference Jacobians for OE;
+4. with ``--full``: the whole Chapter 7 at full fidelity (6 x 1000 univariate and 1000
+   multivariate replicas) on 2 workers, into a temporary folder.
+
+Not a test: timings depend on the machine.
+"""
+
+import sys
+import tempfile
+import time
+
+import cvxpy as cp
+import numpy as np
+from scipy.optimize import least_squares
+
+from ddfilter_lite.covariance import als_design, default_predictor_gain
+from ddfilter_lite.direct import fit_arx, fit_oe
+from ddfilter_lite.experiments import aerospace_experiment, univariate_experiment
+from ddfilter_lite.identification import IdentificationData, a_instrumental, c_instrumental
+from ddfilter_lite.kalman import steady_state_kalman
+from ddfilter_lite.metrics import nrmse_fit
+from ddfilter_lite.models import LinearStateSpace
+from ddfilter_lite.montecarlo import replica_rngs, run_experiment
+from ddfilter_lite.standard import standard_solution
+
+
+def timed(fn):
+    start = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - start
+
+
+def per_solution(spec, rng):
+    """Times of the steps of one replica (the package's path)."""
+    t = {}
+    (tr, z), t["simulate"] = timed(lambda: spec.simulate(rng))
+    u = tr.u if spec.model.nu else None
+    d = IdentificationData(tr.y[: spec.n_id], z, u[: spec.n_id] if u is not None else None)
+    B = spec.model.B if spec.model.nu else None
+    base, t["Baseline"] = timed(lambda: steady_state_kalman(spec.model).filter)
+    qr, t["Standard QR"] = timed(lambda: standard_solution(d, Q=spec.model.Q, R=spec.model.R, B=B).filter)
+    qh, t["Standard QhatRhat"] = timed(lambda: standard_solution(d, B=B).filter)
+    oe, t["Direct"] = timed(lambda: fit_oe(d, raise_on_failure=False).filter)
+    arx, t["Direct ARX"] = timed(lambda: fit_arx(d).filter)
+    _, t["apply + score (5 filters)"] = timed(
+        lambda: [nrmse_fit(tr.x[spec.n_id:], f.apply(tr.y, u)[spec.n_id:]) for f in (base, qr, qh, oe, arx)])
+    return t
+
+
+def naive_replica(spec, rng):
+    """The same replica with naive building blocks."""
+    tr, z = spec.simulate(rng)
+    n_id, nx, ny = spec.n_id, spec.model.nx, spec.model.ny
+    u = tr.u if spec.model.nu else np.zeros((spec.n, 0))
+    d = IdentificationData(tr.y[:n_id], z, u[:n_id] if spec.model.nu else None)
+    B = spec.model.B if spec.model.nu else np.zeros((nx, 0))
+    A_iv = a_instrumental(d, B=spec.model.B if spec.model.nu else None)
+    C_iv = c_instrumental(d)
+    # ALS with a per-step predictor loop and a fresh cvxpy problem
+    L = default_predictor_gain(A_iv, C_iv)
+    x = np.zeros(nx)
+    eps = np.empty((n_id, ny))
+    for k in range(n_id):
+        eps[k] = d.y[k] - C_iv @ x
+        x = A_iv @ (x + L @ eps[k]) + B @ u[k]
+    m = 15
+    b = np.vstack([eps[t:].T @ eps[: n_id - t] / (n_id - t) for t in range(m)]).ravel(order="F")
+    design = als_design(A_iv, C_iv, L, m)
+    Qv, Rv = cp.Variable((nx, nx), symmetric=True), cp.Variable((ny, ny), symmetric=True)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(design @ cp.hstack([cp.vec(Qv, order="F"), cp.vec(Rv, order="F")])
+                                                 - b)), [Qv >> 0, Rv >> 0])
+    prob.solve(solver=cp.CLARABEL)
+    # OE with a per-step residual loop and finite differences
+    nphi = nx + ny + spec.model.nu
+
+    def residuals(vec):
+        th = vec.reshape(nx, nphi)
+        zz = d.z[0].copy()
+        out = np.empty((n_id - 1, nx))
+        for k in range(1, n_id):
+            zz = th @ np.concatenate([zz, d.y[k], d.u[k - 1]])
+            out[k - 1] = d.z[k] - zz
+        return out.ravel()
+
+    sol = least_squares(residuals, fit_arx(d).theta.ravel(), jac="2-point", max_nfev=400)
+    # the filters, each run one step at a time over the whole record
+    filters = [steady_state_kalman(spec.model).filter,
+               steady_state_kalman(LinearStateSpace(A_iv, C_iv, spec.model.Q, spec.model.R,
+                                                    B=spec.model.B if spec.model.nu else None),
+                                   require_observable=False).filter]
+    theta_oe = sol.x.reshape(nx, nphi)
+    for th in [f.theta for f in filters] + [theta_oe]:
+        zz = np.zeros(nx)
+        out = np.empty((spec.n, nx))
+        for k in range(spec.n):
+            zz = th @ np.concatenate([zz, tr.y[k], u[k - 1] if k else np.zeros(spec.model.nu)])
+            out[k] = zz
+    return sol
+
+
+def report(spec, n_rep):
+    rngs = replica_rngs(2022, n_rep + 2)
+    per_solution(spec, rngs[0])  # warm-up (compiles the cvxpy problem)
+    times = [per_solution(spec, r) for r in rngs[1:n_rep + 1]]
+    mean = {k: np.mean([t[k] for t in times]) for k in times[0]}
+    total = sum(mean.values())
+    print(f"\n{spec.name}: seconds per replica by step (mean of {n_rep})")
+    for k, v in mean.items():
+        print(f"  {k:28s} {1e3 * v:8.2f} ms")
+    print(f"  {'total':28s} {1e3 * total:8.2f} ms; replica / simulation only = {total / mean['simulate']:.1f}x")
+    n_naive = max(1, n_rep // 5)
+    start = time.perf_counter()
+    for r in replica_rngs(7, n_naive):
+        naive_replica(spec, r)
+    naive = (time.perf_counter() - start) / n_naive
+    print(f"  naive replica {1e3 * naive:.0f} ms: naive / package = {naive / total:.1f}x")
+    return total
+
+
+def main():
+    report(univariate_experiment("E6"), 30)
+    report(univariate_experiment("E1"), 10)
+    report(aerospace_experiment(), 20)
+    if "--full" in sys.argv:
+        with tempfile.TemporaryDirectory() as folder:
+            start = time.perf_counter()
+            for name in ("E1", "E2", "E3", "E4", "E5", "E6"):
+                run_experiment(univariate_experiment(name), 1000, seed=[2022, int(name[1:])], results_dir=folder,
+                               n_workers=2, chunk_size=100, progress=False)
+            mid = time.perf_counter()
+            run_experiment(aerospace_experiment(), 1000, seed=[2022, 7], results_dir=folder, n_workers=2,
+                           chunk_size=50, progress=False)
+            end = time.perf_counter()
+        print(f"\nfull Chapter 7 on 2 workers: univariate 6 x 1000 in {mid - start:.0f} s, "
+              f"multivariate 1000 in {end - mid:.0f} s, total {end - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
