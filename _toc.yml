@@ -14,6 +14,7 @@ parts:
     chapters:
       - file: notebooks/ch07_univariate
       - file: notebooks/ch07_multivariate
+      - file: notebooks/ch07_sweep
   - caption: About this book
     chapters:
       - file: book/reproduce

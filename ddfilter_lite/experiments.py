@@ -82,31 +82,50 @@ class Experiment:
         return tr, z
 
 
-def univariate_experiment(name):
-    """Experiment ``"E1"`` .. ``"E6"`` of Table 7.1 (noise values read as standard deviations)."""
+def univariate_experiment(name, n_id=None):
+    """Experiment ``"E1"`` .. ``"E6"`` of Table 7.1 (noise values read as standard deviations).
+
+    ``n_id`` overrides the identification size (for sweeps beyond the thesis's grid); the
+    experiment is then named ``"<name>@N<n_id>"``.
+    """
     table = thesis_data.load("ch07_univariate")
     if name not in table["experiments"]:
         raise KeyError(f"no experiment {name!r}; Table 7.1 has {sorted(table['experiments'])}")
     e = table["experiments"][name]
     s = table["system"]
     model = stationary_initial(LinearStateSpace([[s["A"]]], [[s["C"]]], [[e["Q"] ** 2]], [[e["R"] ** 2]]))
-    return Experiment(name, model, np.array([[e["Sigma_e"] ** 2]]), int(e["N_ID"]), int(table["N_VL"]),
+    size = int(e["N_ID"]) if n_id is None else _size(n_id)
+    label = name if n_id is None else f"{name}@N{size}"
+    return Experiment(label, model, np.array([[e["Sigma_e"] ** 2]]), size, int(table["N_VL"]),
                       snr_label=float(e["SNR"]), source="Table 7.1 (values read as standard deviations)")
 
 
-def aerospace_experiment():
-    """The multivariate example with input of Section 7.2 (Eqs. 7.21-7.23, covariance matrices)."""
+def _size(n_id):
+    n_id = int(n_id)
+    if n_id < 10:
+        raise ValueError(f"n_id must be at least 10 samples; got {n_id}")
+    return n_id
+
+
+def aerospace_experiment(n_id=None):
+    """The multivariate example with input of Section 7.2 (Eqs. 7.21-7.23, covariance matrices).
+
+    ``n_id`` overrides the identification size; the multisine then keeps a period equal to
+    the record length ``n_id + N_VL``, as Section 7.2 prescribes.
+    """
     d = thesis_data.load("ch07_aerospace")
     A, B, C = np.array(d["A"]), np.array(d["B"]), np.array(d["C"])
     Q, R = np.array(d["Q"]), np.array(d["R"])
     P0 = stationary_initial(LinearStateSpace(A, C, Q, R)).P0
     model = LinearStateSpace(A, C, Q, R, B=B, x0_mean=np.zeros(3), P0=P0)
     inp = d["input"]
-    n = int(d["N_ID"]) + int(d["N_VL"])
-    if inp["period"] != n:
+    size = int(d["N_ID"]) if n_id is None else _size(n_id)
+    n = size + int(d["N_VL"])
+    if n_id is None and inp["period"] != n:
         raise ValueError(f"the multisine period {inp['period']} must equal N = {n} (Section 7.2)")
     u = multisine(n, inp["n_sinusoids"], tuple(inp["band"]), inp["range"][1], inp["phase_seed"])
-    return Experiment("aerospace", model, np.array(d["Sigma_e"]), int(d["N_ID"]), int(d["N_VL"]), u=u,
+    label = "aerospace" if n_id is None else f"aerospace@N{size}"
+    return Experiment(label, model, np.array(d["Sigma_e"]), size, int(d["N_VL"]), u=u,
                       source="Eqs. (7.21)-(7.23), read as covariance matrices")
 
 

@@ -45,6 +45,7 @@ def test_html_index_and_chapter_pages_exist(book):
     assert report.html == html
     for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
                  "notebooks/ch07_univariate.html", "notebooks/ch07_multivariate.html",
+                 "notebooks/ch07_sweep.html",
                  "notebooks/errata.html",
                  "book/reproduce.html", "book/references.html"):
         assert (html / page).is_file(), page
