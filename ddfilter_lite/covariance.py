@@ -140,7 +140,7 @@ def innovations(A, C, L, y, u=None, B=None, x0=None):
     C = np.asarray(C, dtype=float)
     L = np.asarray(L, dtype=float)
     y = np.asarray(y, dtype=float)
-    nx, ny = A.shape[0], C.shape[0]
+    nx = A.shape[0]
     A_bar, _ = _check_gain(A, C, L)
     v = np.zeros((y.shape[0], nx))
     v[0] = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float)

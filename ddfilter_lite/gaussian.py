@@ -82,7 +82,7 @@ def stacked_moments(model, n, u=None):
     n = _check_steps(model, n)
     u = _check_input(model, u, n)
     x0_mean, P0 = model.require_initial()
-    nx, ny, nw = model.nx, model.ny, model.nw
+    nx, nw = model.nx, model.nw
     # x = T0 x_0 + Tw w + Tu u   with w = [w_0 .. w_{N-2}], u = [u_0 .. u_{N-1}]
     T0 = np.zeros((n * nx, nx))
     Tw = np.zeros((n * nx, max(n - 1, 0) * nw))
