@@ -8,6 +8,7 @@ parts:
       - file: notebooks/ch03_kalman
   - caption: "Part II: data-driven filter design"
     chapters:
+      - file: notebooks/ch04_lorenz
       - file: notebooks/ch05_standard
       - file: notebooks/ch06_direct
   - caption: "Part III: the comparison"

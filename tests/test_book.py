@@ -19,7 +19,7 @@ from ddfilter_lite import build, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
-REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"],
+REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"], "ch04_lorenz": ["4.4", "4.5"],
            "ch07_univariate": [f"7.{i}" for i in range(1, 9)], "ch07_multivariate": [f"7.{i}" for i in range(9, 15)]}
 
 pytestmark = pytest.mark.book
@@ -43,7 +43,7 @@ def test_html_index_and_chapter_pages_exist(book):
     report, out, _ = book
     html = out / "_build" / "html"
     assert report.html == html
-    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
+    for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch04_lorenz.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
                  "notebooks/ch07_univariate.html", "notebooks/ch07_multivariate.html",
                  "notebooks/ch07_sweep.html",
                  "notebooks/errata.html",
@@ -89,7 +89,8 @@ def test_executed_notebooks_have_no_errors_or_stderr(book):
                     f"{nb_path.name}: stderr output {output['text'][:200]!r}")
 
 
-@pytest.mark.parametrize("notebook,least", [("ch02_intuition", 3), ("ch03_kalman", 2), ("ch05_standard", 2), ("ch06_direct", 2)])
+@pytest.mark.parametrize("notebook,least", [("ch02_intuition", 3), ("ch03_kalman", 2), ("ch04_lorenz", 2), ("ch05_standard", 2),
+                                               ("ch06_direct", 2)])
 def test_exercises_have_folded_solutions(book, notebook, least):
     _, out, _ = book
     page = (out / "_build" / "html" / "notebooks" / f"{notebook}.html").read_text()

@@ -13,7 +13,7 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 
 
 def test_there_are_notebooks():
-    assert {p.stem for p in NOTEBOOKS} >= {"ch02_intuition", "ch03_kalman", "ch05_standard", "ch06_direct", "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata"}
+    assert {p.stem for p in NOTEBOOKS} >= {"ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct", "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata"}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

@@ -1,0 +1,239 @@
+"""The Lorenz-attractor example of thesis Section 4.2.5: the first direct filter, and its model-based rival.
+
+The system is the explicit-Euler discretization (4.26) of the Lorenz equations,
+
+.. math::
+
+    x^1_{k+1} &= (1 - \\tau\\sigma)x^1_k + \\tau\\sigma x^2_k,\\\\
+    x^2_{k+1} &= (1 - \\tau)x^2_k - \\tau x^1_k x^3_k + \\tau\\rho x^1_k,\\\\
+    x^3_{k+1} &= (1 - \\tau\\beta)x^3_k + \\tau x^1_k x^2_k,
+
+measured by :math:`y_k = x^1_k + v_k` (4.26d); the desired variable :math:`z_k = x^2_k x^3_k + e_k`
+(4.26e) is measured only on the identification set. The direct filter (4.31)-(4.35) is a
+one-hidden-layer network on the last ``n`` outputs :math:`Y_k = [y_k, \\dots, y_{k-n+1}]`:
+
+.. math::
+
+    \\hat z_k = \\sum_{i=1}^r \\alpha_i \\tanh(\\beta_i^\\top Y_k - \\lambda_i) + \\zeta .
+
+The thesis prints the activation as :math:`\\sigma(x) = 2/(1 + e^{-2x})` (4.36), which is
+:math:`1 + \\tanh(x)`; the constant shifts only the output bias,
+:math:`\\sum\\alpha_i\\sigma(\\cdot) + \\zeta = \\sum\\alpha_i\\tanh(\\cdot) + (\\zeta + \\sum\\alpha_i)`, so the two
+networks describe the same functions (MATLAB's ``tansig`` is :math:`2/(1 + e^{-2x}) - 1 = \\tanh`).
+
+The model-based alternative is an extended Kalman filter that knows (4.26) and estimates
+:math:`z_k` as :math:`\\hat x^2_{k|k}\\hat x^3_{k|k}`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+__all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "Network",
+           "fit_network", "select_network", "ekf_lorenz"]
+
+#: tau, sigma, rho, beta of Fig. 4.4.
+LORENZ_PARAMETERS = {"tau": 0.01, "sigma": 10.0, "rho": 28.0, "beta": 8.0 / 3.0}
+
+
+def lorenz_step(x, tau=0.01, sigma=10.0, rho=28.0, beta=8.0 / 3.0):
+    """One step of (4.26a)-(4.26c); ``x`` has shape (3,) or (..., 3)."""
+    x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
+    return np.stack([(1 - tau * sigma) * x1 + tau * sigma * x2,
+                     (1 - tau) * x2 - tau * x1 * x3 + tau * rho * x1,
+                     (1 - tau * beta) * x3 + tau * x1 * x2], axis=-1)
+
+
+@dataclass(frozen=True)
+class LorenzData:
+    """A simulated record: states ``x`` (N, 3), output ``y`` (N,), desired ``z`` (N,), noise-free ``z_true``."""
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    z_true: np.ndarray
+
+
+def simulate_lorenz(n, rng, x0=(1.0, 1.0, 1.0), burn_in=1000, sd_v=0.02, sd_e=20.0, **params):
+    """Simulate (4.26) for ``n`` samples after ``burn_in`` discarded steps from ``x0``.
+
+    Noise: :math:`v_k \\sim N(0, 0.02^2)` (4.27), :math:`e_k \\sim N(0, 20^2)` (4.28).
+    """
+    n, burn_in = int(n), int(burn_in)
+    if n < 1 or burn_in < 0:
+        raise ValueError(f"n must be positive and burn_in non-negative; got n = {n}, burn_in = {burn_in}")
+    p = {**LORENZ_PARAMETERS, **params}
+    x = np.asarray(x0, dtype=float)
+    if x.shape != (3,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0 must be a finite vector of shape (3,); got {x0!r}")
+    for _ in range(burn_in):
+        x = lorenz_step(x, **p)
+    xs = np.empty((n, 3))
+    for k in range(n):
+        xs[k] = x
+        x = lorenz_step(x, **p)
+    z_true = xs[:, 1] * xs[:, 2]
+    return LorenzData(xs, xs[:, 0] + sd_v * rng.standard_normal(n), z_true + sd_e * rng.standard_normal(n), z_true)
+
+
+def lag_matrix(y, n_lags):
+    """Rows :math:`Y_k = [y_k, y_{k-1}, \\dots, y_{k-n+1}]` for ``k = n-1 .. N-1``, shape (N - n + 1, n) (4.33)."""
+    y = np.asarray(y, dtype=float)
+    n_lags = int(n_lags)
+    if y.ndim != 1 or y.size < n_lags or n_lags < 1:
+        raise ValueError(f"y must be 1-D with at least n_lags = {n_lags} samples; got shape {y.shape}")
+    return np.column_stack([y[n_lags - 1 - j: y.size - j] for j in range(n_lags)])
+
+
+@dataclass(frozen=True)
+class Network:
+    """A one-hidden-layer tanh network with input and output standardization (Eq. 4.35).
+
+    ``params`` = ``[alpha (r), beta (r x n, row-major), lambda (r), zeta]`` act on standardized
+    inputs :math:`(Y - \\mu_Y)/s_Y` and give a standardized output rescaled by ``(mu_z, s_z)``.
+    """
+
+    params: np.ndarray
+    r: int
+    n_inputs: int
+    mu_in: np.ndarray
+    sd_in: np.ndarray
+    mu_out: float
+    sd_out: float
+
+    @staticmethod
+    def n_params(r, n_inputs):
+        return r * (n_inputs + 2) + 1
+
+    def _split(self, params=None):
+        p = self.params if params is None else params
+        r, n = self.r, self.n_inputs
+        return p[:r], p[r:r + r * n].reshape(r, n), p[r + r * n:2 * r + r * n], p[-1]
+
+    def standardized(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != self.n_inputs:
+            raise ValueError(f"inputs must have shape (N, {self.n_inputs}); got {X.shape}")
+        return (X - self.mu_in) / self.sd_in
+
+    def raw_output(self, Xs, params=None):
+        """Standardized output for standardized inputs ``Xs``."""
+        alpha, beta, lam, zeta = self._split(params)
+        return np.tanh(Xs @ beta.T - lam) @ alpha + zeta
+
+    def jacobian(self, Xs, params=None):
+        """Exact derivative of :meth:`raw_output` with respect to the parameters, shape (N, n_params)."""
+        alpha, beta, lam, zeta = self._split(params)
+        h = np.tanh(Xs @ beta.T - lam)  # (N, r)
+        g = (1 - h**2) * alpha  # d output / d pre-activation
+        d_beta = (g[:, :, None] * Xs[:, None, :]).reshape(Xs.shape[0], -1)
+        return np.hstack([h, d_beta, -g, np.ones((Xs.shape[0], 1))])
+
+    def __call__(self, X):
+        """:math:`\\hat z` for raw regressors ``X`` of shape (N, n_inputs)."""
+        return self.mu_out + self.sd_out * self.raw_output(self.standardized(X))
+
+
+def fit_network(X, z, r, rng, restarts=3, max_nfev=300):
+    """Train a network by nonlinear least squares (Levenberg-Marquardt) with the exact Jacobian.
+
+    Inputs and output are standardized on the training data; each of ``restarts`` seeded
+    random starts is trained and the one with the lowest training cost is kept.
+
+    Returns
+    -------
+    Network, dict
+        The network and a report (cost per restart, evaluations).
+    """
+    X = np.asarray(X, dtype=float)
+    z = np.asarray(z, dtype=float)
+    if X.ndim != 2 or z.shape != (X.shape[0],):
+        raise ValueError(f"X must have shape (N, n) and z shape (N,); got {X.shape} and {z.shape}")
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(z))):
+        raise ValueError("X or z contains NaN or inf")
+    r, n = int(r), X.shape[1]
+    p = Network.n_params(r, n)
+    if X.shape[0] <= p:
+        raise ValueError(f"too few samples ({X.shape[0]}) for a network with {p} parameters")
+    sd_in = X.std(axis=0)
+    sd_in[sd_in == 0] = 1.0
+    template = Network(np.zeros(p), r, n, X.mean(axis=0), sd_in, float(z.mean()), float(z.std() or 1.0))
+    Xs = template.standardized(X)
+    target = (z - template.mu_out) / template.sd_out
+    best, costs, nfev = None, [], 0
+    for _ in range(int(restarts)):
+        start = np.concatenate([rng.normal(0, 1 / np.sqrt(r), r), rng.normal(0, 1 / np.sqrt(n), r * n),
+                                rng.normal(0, 1, r), [0.0]])
+        sol = least_squares(lambda q: template.raw_output(Xs, q) - target, start,
+                            jac=lambda q: template.jacobian(Xs, q), method="lm", max_nfev=max_nfev)
+        costs.append(float(np.mean(sol.fun**2)))
+        nfev += int(sol.nfev)
+        if best is None or costs[-1] < best[0]:
+            best = (costs[-1], sol.x)
+    net = Network(best[1], r, n, template.mu_in, template.sd_in, template.mu_out, template.sd_out)
+    return net, {"costs": costs, "nfev": nfev}
+
+
+def ekf_lorenz(y, sd_v=0.02, q=1e-4, x0=None, P0=None, **params):
+    """Extended Kalman filter for (4.26) from the outputs ``y``; returns :math:`\\hat x_{k|k}` (N, 3).
+
+    ``q`` is a small process-noise variance per state: the model has no process noise, but
+    a filter needs some to keep tracking a chaotic system under linearization error.
+    """
+    p = {**LORENZ_PARAMETERS, **params}
+    tau, sigma, rho, beta = p["tau"], p["sigma"], p["rho"], p["beta"]
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1 or not np.all(np.isfinite(y)):
+        raise ValueError(f"y must be a finite 1-D array; got shape {y.shape}")
+    x = np.array([y[0], 0.0, 0.0]) if x0 is None else np.asarray(x0, dtype=float)
+    P = np.diag([sd_v**2, 100.0, 100.0]) if P0 is None else np.asarray(P0, dtype=float)
+    Q = q * np.eye(3)
+    R = sd_v**2
+    out = np.empty((y.size, 3))
+    H = np.array([1.0, 0.0, 0.0])
+    for k in range(y.size):
+        S = P[0, 0] + R  # correct with y_k = x1 + v
+        K = P[:, 0] / S
+        x = x + K * (y[k] - x[0])
+        IKH = np.eye(3) - np.outer(K, H)
+        P = IKH @ P @ IKH.T + R * np.outer(K, K)
+        out[k] = x
+        x1, x2, x3 = x
+        F = np.array([[1 - tau * sigma, tau * sigma, 0.0],
+                      [tau * (rho - x3), 1 - tau, -tau * x1],
+                      [tau * x2, tau * x1, 1 - tau * beta]])
+        x = lorenz_step(x, **p)
+        P = F @ P @ F.T + Q
+    return out
+
+
+def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev):
+    net, rep = fit_network(X_id, z_id, r, np.random.default_rng(seed), restarts=restarts, max_nfev=max_nfev)
+    return r, net, float(np.mean((net(X_vl) - z_vl) ** 2)), rep
+
+
+def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, max_nfev=150, n_workers=1):
+    """Train one network per ``r`` and select the one with the lowest validation MSE (Section 4.2.5).
+
+    Each ``r`` gets its own seeded generator (child ``r`` of ``SeedSequence(seed)``), so the
+    result does not depend on ``n_workers``.
+
+    Returns
+    -------
+    best : Network
+    table : dict
+        ``r -> (validation MSE, training report)``.
+    """
+    from joblib import Parallel, delayed
+
+    rs = [int(r) for r in rs]
+    seeds = dict(zip(rs, np.random.SeedSequence(seed).spawn(len(rs))))
+    jobs = [delayed(_fit_one)(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev) for r in rs]
+    fits = Parallel(n_jobs=n_workers)(jobs) if n_workers != 1 else [job[0](*job[1], **job[2]) for job in jobs]
+    table = {r: (mse, rep) for r, _, mse, rep in fits}
+    best_r = min(table, key=lambda r: table[r][0])
+    best = next(net for r, net, _, _ in fits if r == best_r)
+    return best, table

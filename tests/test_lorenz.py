@@ -1,0 +1,82 @@
+"""The Lorenz example (Section 4.2.5): simulator, network gradient, trainer, EKF."""
+
+import numpy as np
+import pytest
+
+from ddfilter_lite.lorenz import (Network, ekf_lorenz, fit_network, lag_matrix, lorenz_step, select_network,
+                                  simulate_lorenz)
+
+
+def test_first_steps_by_hand():
+    # x0 = (1, 1, 1), tau = 0.01, sigma = 10, rho = 28, beta = 8/3, no burn-in
+    d = simulate_lorenz(3, np.random.default_rng(0), burn_in=0, sd_v=0.0, sd_e=0.0)
+    x1 = [(1 - 0.1) * 1 + 0.1 * 1, (1 - 0.01) * 1 - 0.01 * 1 * 1 + 0.28 * 1, (1 - 0.08 / 3) * 1 + 0.01 * 1 * 1]
+    np.testing.assert_allclose(d.x[0], [1, 1, 1])
+    np.testing.assert_allclose(d.x[1], x1, rtol=1e-14)
+    np.testing.assert_allclose(d.x[2], lorenz_step(np.array(x1)), rtol=1e-14)
+    np.testing.assert_allclose(d.y, d.x[:, 0])
+    np.testing.assert_allclose(d.z, d.x[:, 1] * d.x[:, 2])
+
+
+def test_noise_levels_and_lag_matrix():
+    d = simulate_lorenz(20_000, np.random.default_rng(1))
+    assert np.std(d.y - d.x[:, 0]) == pytest.approx(0.02, rel=0.03)
+    assert np.std(d.z - d.z_true) == pytest.approx(20.0, rel=0.03)
+    L = lag_matrix(np.arange(6.0), 3)
+    np.testing.assert_array_equal(L[0], [2, 1, 0])
+    assert L.shape == (4, 3)
+    with pytest.raises(ValueError, match="at least n_lags"):
+        lag_matrix(np.arange(2.0), 3)
+
+
+def test_network_jacobian_matches_finite_differences(rng):
+    r, n = 4, 3
+    net = Network(rng.normal(size=Network.n_params(r, n)), r, n, np.zeros(n), np.ones(n), 0.0, 1.0)
+    X = rng.normal(size=(50, n))
+    J = net.jacobian(X)
+    num = np.empty_like(J)
+    for j in range(J.shape[1]):
+        e = np.zeros(J.shape[1])
+        e[j] = 1e-6
+        num[:, j] = (net.raw_output(X, net.params + e) - net.raw_output(X, net.params - e)) / 2e-6
+    np.testing.assert_allclose(J, num, atol=1e-8)
+
+
+def test_trainer_recovers_a_known_networks_output(rng):
+    r, n = 3, 2
+    truth = Network(np.concatenate([[1.5, -1.0, 0.7], rng.normal(size=r * n), rng.normal(size=r), [0.3]]),
+                    r, n, np.zeros(n), np.ones(n), 0.0, 1.0)
+    X = rng.normal(size=(2000, n))
+    z = truth(X)
+    net, rep = fit_network(X, z, r, np.random.default_rng(3), restarts=4, max_nfev=500)
+    Xt = rng.normal(size=(500, n))
+    assert np.sqrt(np.mean((net(Xt) - truth(Xt)) ** 2)) < 1e-3 * np.std(truth(Xt))
+
+
+def test_selection_is_independent_of_workers():
+    d = simulate_lorenz(1200, np.random.default_rng(2))
+    X = lag_matrix(d.y, 3)
+    z = d.z[2:]
+    a, ta = select_network(X[:900], z[:900], X[900:], z[900:], rs=[2, 3], seed=1, max_nfev=30, n_workers=1)
+    b, tb = select_network(X[:900], z[:900], X[900:], z[900:], rs=[2, 3], seed=1, max_nfev=30, n_workers=2)
+    np.testing.assert_array_equal(a.params, b.params)
+    assert {r: v[0] for r, v in ta.items()} == {r: v[0] for r, v in tb.items()}
+
+
+def test_ekf_with_the_exact_model_beats_a_trivial_predictor():
+    d = simulate_lorenz(3000, np.random.default_rng(4))
+    x = ekf_lorenz(d.y)
+    z_ekf = x[1000:, 1] * x[1000:, 2]
+    trivial = np.full(2000, d.z[:1000].mean())
+    assert np.sqrt(np.mean((z_ekf - d.z_true[1000:]) ** 2)) < 0.05 * np.sqrt(np.mean((trivial - d.z_true[1000:]) ** 2))
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="x0 must be a finite vector"):
+        simulate_lorenz(10, np.random.default_rng(0), x0=(1.0, np.nan, 1.0))
+    with pytest.raises(ValueError, match="too few samples"):
+        fit_network(np.ones((5, 2)), np.ones(5), 3, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="NaN"):
+        fit_network(np.full((100, 1), np.nan), np.ones(100), 2, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="finite 1-D"):
+        ekf_lorenz(np.array([1.0, np.inf]))
