@@ -215,6 +215,25 @@ def check_figures(site, run_id, executed, started):
     return problems, list(records.values())
 
 
+def write_run_report(path, runs, run_id):
+    """The runtimes of this run and the package versions, as a Markdown fragment for the Reproduce page."""
+    import platform
+    from importlib import metadata
+
+    lines = [f"Run `{run_id[:8]}` on {platform.system()} {platform.machine()}, Python {platform.python_version()}, "
+             f"{os.cpu_count()} cores.", "", "| notebook | seconds | parameters |", "| --- | --- | --- |"]
+    lines += [f"| {r.notebook} | {r.seconds:.1f} | {r.parameters or 'defaults'} |" for r in runs]
+    lines += ["", "| package | version |", "| --- | --- |"]
+    for name in ("numpy", "scipy", "control", "cvxpy", "clarabel", "matplotlib", "joblib", "papermill",
+                 "jupyter-book", "sphinx-exercise"):
+        try:
+            lines.append(f"| {name} | {metadata.version(name)} |")
+        except metadata.PackageNotFoundError:
+            lines.append(f"| {name} | not installed |")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
 def _jupyter_book():
     exe = Path(sys.executable).with_name("jupyter-book")
     return [str(exe)] if exe.exists() else [sys.executable, "-c", "from jupyter_book.cli.main import main; main()"]
@@ -273,6 +292,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     (build / "figure-manifest.json").write_text(json.dumps(manifest, indent=2), encoding="utf-8")
     if problems:
         raise BuildError("the book build failed:\n  - " + "\n  - ".join(problems))
+    write_run_report(site / "book" / "build_report.md", runs, run_id)
     log(f"{len(records)} figures written by run {run_id[:8]}; manifest in {build / 'figure-manifest.json'}")
     if html:
         html_dir = build / "html"

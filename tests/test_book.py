@@ -98,6 +98,14 @@ def test_exercises_have_folded_solutions(book, notebook, least):
     assert page.count('class="solution dropdown admonition"') >= least
 
 
+def test_reproduce_page_reports_this_runs_runtimes(book):
+    report, out, _ = book
+    page = (out / "_build" / "html" / "book" / "reproduce.html").read_text()
+    assert f"Run <code class=\"docutils literal notranslate\"><span class=\"pre\">{report.run_id[:8]}" in page
+    for run in report.notebooks:
+        assert run.notebook in page
+
+
 def test_errata_values_are_computed(book):
     _, out, _ = book
     page = (out / "_build" / "html" / "notebooks" / "errata.html").read_text()
