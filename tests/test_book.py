@@ -19,7 +19,7 @@ from ddfilter_lite import build, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
-REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"], "ch04_lorenz": ["4.4", "4.5"],
+REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"], "ch04_lorenz": ["4.1", "4.2", "4.3", "4.4", "4.5"],
            "ch07_univariate": [f"7.{i}" for i in range(1, 9)], "ch07_multivariate": [f"7.{i}" for i in range(9, 15)]}
 
 pytestmark = pytest.mark.book
