@@ -19,5 +19,6 @@ parts:
   - caption: About this book
     chapters:
       - file: book/reproduce
+      - file: book/exercises
       - file: notebooks/errata
       - file: book/references

@@ -70,3 +70,13 @@ def test_markdown_table():
     assert text.splitlines() == ["| x | y |", "| --- | --- |", "| 1 | 2.5 |", "| a\\|b | c |"]
     with pytest.raises(ValueError, match="row 0 has 1 entries; expected 2"):
         report.markdown_table([(1,)], ["x", "y"])
+
+
+def test_exercise_index_lists_every_exercise():
+    import re
+
+    labels = set()
+    for path in NOTEBOOKS:
+        labels.update(re.findall(r":label: (ex-[0-9]+-[0-9]+)", path.read_text()))
+    index = (ROOT / "book" / "exercises.md").read_text()
+    assert labels and labels == set(re.findall(r"\{ref\}`(ex-[0-9]+-[0-9]+)`", index))
