@@ -99,18 +99,17 @@ class DirectFit:
         return self.filter.theta
 
 
-def _require_dataset(data):
+def _check_data(data):
+    """Type and size checks; returns the parameters per row of theta, nx + ny + nu."""
     if not isinstance(data, IdentificationData):
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
-
-
-def _check_data(data, n_params_per_row):
-    _require_dataset(data)
+    n_params_per_row = data.nx + data.ny + data.nu
     need = n_params_per_row + 2
     if data.n - 1 < need:
         raise ValueError(
             f"too few samples for the parameter count: each row of theta has {n_params_per_row} parameters, "
             f"the fit uses N - 1 = {data.n - 1} samples, at least {need} are needed")
+    return n_params_per_row
 
 
 def _regressor_inputs(data):
@@ -125,8 +124,7 @@ def fit_arx(data):
     -------
     DirectFit
     """
-    _require_dataset(data)
-    _check_data(data, data.nx + data.ny + data.nu)
+    _check_data(data)
     reg = np.hstack([data.z[:-1], _regressor_inputs(data)])
     target = data.z[1:]
     cond = np.linalg.cond(reg)
@@ -230,10 +228,8 @@ def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, ma
     -------
     DirectFit
     """
-    _require_dataset(data)
+    nphi = _check_data(data)
     nx, ny, nu = data.nx, data.ny, data.nu
-    nphi = nx + ny + nu
-    _check_data(data, nphi)
     if not 0 < rho_max < 1:
         raise ValueError(f"rho_max must be in (0, 1); got {rho_max}")
     if init is None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import block_diag, cho_factor, cho_solve
 
-from .models import _check_input, _check_steps
+from .models import _check_steps, check_input
 
 __all__ = ["condition", "stacked_moments", "transition_matrix"]
 
@@ -80,7 +80,7 @@ def stacked_moments(model, n, u=None):
         States first (block ``k`` is rows ``k nx .. (k+1) nx``), then outputs.
     """
     n = _check_steps(model, n)
-    u = _check_input(model, u, n)
+    u = check_input(u, n, model.nu)
     x0_mean, P0 = model.require_initial()
     nx, nw = model.nx, model.nw
     # x = T0 x_0 + Tw w + Tu u   with w = [w_0 .. w_{N-2}], u = [u_0 .. u_{N-1}]

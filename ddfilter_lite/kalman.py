@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .models import LinearStateSpace, _check_input, check_covariance, check_input
+from .models import LinearStateSpace, check_covariance, check_input
 from .recursion import state_recursion
 
 __all__ = [
@@ -181,7 +181,7 @@ def kalman_filter(model, y, u=None):
     n = y.shape[0]
     if model.n_steps is not None and n > model.n_steps:
         raise ValueError(f"y has {n} samples but the time-varying matrices cover {model.n_steps}")
-    u = _check_input(model, u, n)
+    u = check_input(u, n, model.nu)
     x, P = model.require_initial()
     kf = KalmanFilter(model)
     nx, ny = model.nx, model.ny

@@ -231,8 +231,11 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
 
     rs = [int(r) for r in rs]
     seeds = dict(zip(rs, np.random.SeedSequence(seed).spawn(len(rs))))
-    jobs = [delayed(_fit_one)(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev) for r in rs]
-    fits = Parallel(n_jobs=n_workers)(jobs) if n_workers != 1 else [job[0](*job[1], **job[2]) for job in jobs]
+    args = [(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev) for r in rs]
+    if n_workers == 1:
+        fits = [_fit_one(*a) for a in args]
+    else:
+        fits = Parallel(n_jobs=n_workers)(delayed(_fit_one)(*a) for a in args)
     table = {r: (mse, rep) for r, _, mse, rep in fits}
     best_r = min(table, key=lambda r: table[r][0])
     best = next(net for r, net, _, _ in fits if r == best_r)

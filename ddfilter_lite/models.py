@@ -243,10 +243,6 @@ def check_input(u, n, nu, owner="the model"):
     return u
 
 
-def _check_input(model, u, n):
-    return check_input(u, n, model.nu)
-
-
 def _noise(cov, size, rng):
     """Zero-mean Gaussian draws with covariance ``cov`` (semidefinite allowed)."""
     n = cov.shape[-1]
@@ -273,7 +269,7 @@ def simulate(model, n, rng, u=None):
     Trajectory
     """
     n = _check_steps(model, n)
-    u = _check_input(model, u, n)
+    u = check_input(u, n, model.nu)
     x0_mean, P0 = model.require_initial()
     x0 = x0_mean + _noise(P0, (), rng)
     if model.time_invariant:
@@ -311,7 +307,7 @@ def simulate_many(model, n, n_runs, rng, u=None):
     y : ndarray, shape (n_runs, N, ny)
     """
     n = _check_steps(model, n)
-    u = _check_input(model, u, n)
+    u = check_input(u, n, model.nu)
     n_runs = int(n_runs)
     if n_runs < 1:
         raise ValueError(f"n_runs must be at least 1; got {n_runs}")
@@ -343,7 +339,7 @@ def propagate_moments(model, n, u=None):
         ``x_mean`` (N, nx), ``P`` (N, nx, nx), ``y_mean`` (N, ny), ``Vy`` (N, ny, ny).
     """
     n = _check_steps(model, n)
-    u = _check_input(model, u, n)
+    u = check_input(u, n, model.nu)
     xm, P = model.require_initial()
     out = {"x_mean": np.empty((n, model.nx)), "P": np.empty((n, model.nx, model.nx)),
            "y_mean": np.empty((n, model.ny)), "Vy": np.empty((n, model.ny, model.ny))}
