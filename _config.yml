@@ -26,8 +26,13 @@ html:
   home_page_in_navbar: true
 
 sphinx:
+  local_extensions:
+    book_assets: book/_ext   # drops the inline scripts Sphinx would emit twice
   extra_extensions:
     - sphinx_exercise
+    # MathJax 3.2.2 served from the book itself (copied into _static/mathjax), so
+    # equations render offline and in the browser test; no CDN.
+    - sphinx-mathjax-offline
   config:
     bibtex_reference_style: author_year
     # Figures come numbered as in the thesis (their captions say "Figure 2.5c");
@@ -39,6 +44,11 @@ sphinx:
     # Anything a cell prints to stderr (a stray warning) is a build warning, hence an error.
     nb_output_stderr: warn
     html_show_copyright: false
+    mathjax_path: mathjax/tex-chtml.js
+    # The theme switcher starts on the reader's system preference (light or dark).
+    html_context:
+      default_mode: auto
+    html_favicon: book/_static/favicon.svg
     mathjax3_config:
       tex:
         macros:

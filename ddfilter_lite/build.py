@@ -234,6 +234,42 @@ def write_run_report(path, runs, run_id):
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+def write_downloads(site, sources, log=print):
+    """Offer every notebook for download: source, executed, and the teacher's export.
+
+    Copies the committed notebooks to ``site/downloads/source``, writes the student and
+    teacher sets of :mod:`ddfilter_lite.teaching` to ``site/downloads/student`` and
+    ``site/downloads/teacher``, and writes ``site/book/downloads_table.md``, the table of
+    ``{download}`` links that the Downloads page includes (the executed notebooks are the
+    ones in ``site/notebooks``).
+    """
+    from . import teaching
+
+    folder = site / "downloads"
+    (folder / "source").mkdir(parents=True, exist_ok=True)
+    for src in sources:
+        shutil.copy2(src, folder / "source" / src.name)
+    export = teaching.export_notebooks(folder, [s.stem for s in sources], source_dir=sources[0].parent)
+    exercises = {stem: len(labels) for stem, labels in export.exercises.items()}
+    lines = ["| notebook | source (no outputs) | executed by this build | student (no solutions) | teacher (solutions) |",
+             "| --- | --- | --- | --- | --- |"]
+    for src in sources:
+        name = src.name
+        executed = site / "notebooks" / name
+        row = [f"{{doc}}`{src.stem} <../notebooks/{src.stem}>`", f"{{download}}`{name} <../downloads/source/{name}>`",
+               f"{{download}}`{name} <../notebooks/{name}>`" if executed.is_file() else "not executed"]
+        if exercises.get(src.stem):
+            n = exercises[src.stem]
+            row += [f"{{download}}`{n} exercise{'s' if n > 1 else ''} <../downloads/student/{name}>`",
+                    f"{{download}}`with solutions <../downloads/teacher/{name}>`"]
+        else:
+            row += ["no exercises", "no exercises"]
+        lines.append("| " + " | ".join(row) + " |")
+    (site / "book").mkdir(exist_ok=True)
+    (site / "book" / "downloads_table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    log(f"downloads: {len(sources)} notebooks, {sum(exercises.values())} exercises in the student and teacher sets")
+
+
 def _jupyter_book():
     exe = Path(sys.executable).with_name("jupyter-book")
     return [str(exe)] if exe.exists() else [sys.executable, "-c", "from jupyter_book.cli.main import main; main()"]
@@ -293,6 +329,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     if problems:
         raise BuildError("the book build failed:\n  - " + "\n  - ".join(problems))
     write_run_report(site / "book" / "build_report.md", runs, run_id)
+    write_downloads(site, sources, log)
     log(f"{len(records)} figures written by run {run_id[:8]}; manifest in {build / 'figure-manifest.json'}")
     if html:
         html_dir = build / "html"

@@ -50,12 +50,22 @@ _NUMBER = re.compile(r"^\d+\.\d+[a-z]?$")
 
 @dataclass(frozen=True)
 class ThesisFigure:
-    """One figure of the thesis: number (``"2.5c"``), page, rebuilding notebook, caption."""
+    """One figure of the thesis: number (``"2.5c"``), page, rebuilding notebook, caption.
+
+    ``note`` is set for a figure drawn for this book that the thesis does not have (it
+    says what the figure is drawn from); such figures are numbered in the thesis's scheme.
+    """
 
     figure: str
     page: int
     notebook: str | None
     caption: str
+    note: str | None = None
+
+    @property
+    def source(self):
+        """Where the figure comes from, as shown after its number."""
+        return self.note or f"thesis p. {self.page}"
 
     @property
     def file(self):
@@ -84,7 +94,8 @@ def figure_filename(number):
 def figure_registry():
     """All thesis figures by number, from ``data/thesis_figures.json``."""
     entries = thesis_data.load("thesis_figures")["figures"]
-    return {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"]) for e in entries}
+    return {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"], e.get("note"))
+            for e in entries}
 
 
 def figure_dir():
@@ -150,7 +161,7 @@ def figure_markdown(info, url_prefix):
         f":name: {info.file[:-4]}\n"
         f":alt: Figure {info.figure}: {alt}\n"
         f":width: 85%\n\n"
-        f"**Figure {info.figure}** (thesis p. {info.page}). {info.caption}\n"
+        f"**Figure {info.figure}** ({info.source}). {info.caption}\n"
         "```\n"
     )
 
@@ -173,4 +184,4 @@ def _display(fig, info):
     else:
         display(fig)
         plt.close(fig)
-        display(Markdown(f"**Figure {info.figure}** (thesis p. {info.page}). {info.caption}"))
+        display(Markdown(f"**Figure {info.figure}** ({info.source}). {info.caption}"))

@@ -8,7 +8,6 @@ did not write, and a Sphinx warning each fail the build.
 import json
 import shutil
 import struct
-import time
 from datetime import datetime
 from pathlib import Path
 
@@ -19,18 +18,10 @@ from ddfilter_lite import build, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
-REBUILT = {"ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"], "ch04_lorenz": ["4.1", "4.2", "4.3", "4.4", "4.5"],
+REBUILT = {"ch01_history": ["1.1"], "ch02_intuition": CHAPTER_2, "ch03_kalman": ["3.1", "3.2", "3.3"], "ch04_lorenz": ["4.1", "4.2", "4.3", "4.4", "4.5"],
            "ch07_univariate": [f"7.{i}" for i in range(1, 9)], "ch07_multivariate": [f"7.{i}" for i in range(9, 15)]}
 
 pytestmark = pytest.mark.book
-
-
-@pytest.fixture(scope="session")
-def book(tmp_path_factory):
-    out = tmp_path_factory.mktemp("book")
-    started = time.time()
-    report = build.build_book(out=out, log=lambda *a: None)
-    return report, out, started
 
 
 def png_size(path):

@@ -26,7 +26,7 @@ def test_registry_covers_every_thesis_figure_of_chapter_2():
         assert reg[number].notebook == "ch02_intuition"
         assert reg[number].caption
     # the thesis List of Figures has 2.1-2.5, 3.1-3.3, 4.1-4.5, 7.1-7.14
-    top = {n.rstrip("abc") for n in reg}
+    top = {n.rstrip("abc") for n, f in reg.items() if f.note is None}  # not the figures drawn for the book
     expected = {f"2.{i}" for i in range(1, 6)} | {f"3.{i}" for i in range(1, 4)}
     expected |= {f"4.{i}" for i in range(1, 6)} | {f"7.{i}" for i in range(1, 15)}
     assert top == expected
@@ -53,6 +53,13 @@ def test_figure_markdown_directive():
     text = figures.figure_markdown(info, "../figures")
     assert text.startswith("```{figure} ../figures/fig-2-5c.png\n")
     assert ":name: fig-2-5c" in text and "**Figure 2.5c** (thesis p. 21)" in text
+
+
+def test_a_figure_drawn_for_the_book_says_so_instead_of_a_thesis_page():
+    info = figures.figure_registry()["1.1"]
+    assert info.note and "the thesis has no Figure 1.1" in info.note
+    text = figures.figure_markdown(info, "../figures")
+    assert f"**Figure 1.1** ({info.note})." in text and "thesis p. 14)" not in text
 
 
 def test_registry_file_is_valid_json_with_pages():

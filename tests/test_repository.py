@@ -33,6 +33,22 @@ def test_notebook_has_one_parameters_cell_with_seed(path):
     assert "seed =" in cells[0].source
 
 
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_papermill_sees_every_parameter_the_cell_assigns(path):
+    # papermill silently ignores a line it cannot parse (a comment with "<=" once hid n_lags)
+    import ast
+
+    import papermill as pm
+
+    nb = nbformat.read(path, as_version=4)
+    (cell,) = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assigned = {t.id for node in ast.parse(cell.source).body if isinstance(node, ast.Assign) for t in node.targets
+                if isinstance(t, ast.Name)}
+    assigned |= {e.id for node in ast.parse(cell.source).body if isinstance(node, ast.Assign) for t in node.targets
+                 if isinstance(t, ast.Tuple) for e in t.elts}
+    assert set(pm.inspect_notebook(str(path))) == assigned
+
+
 def test_every_data_file_names_its_source():
     for path in sorted(thesis_data.data_dir().glob("*.json")):
         data = json.loads(path.read_text())
@@ -79,4 +95,4 @@ def test_exercise_index_lists_every_exercise():
     for path in NOTEBOOKS:
         labels.update(re.findall(r":label: (ex-[0-9]+-[0-9]+)", path.read_text()))
     index = (ROOT / "book" / "exercises.md").read_text()
-    assert labels and labels == set(re.findall(r"\{ref\}`(ex-[0-9]+-[0-9]+)`", index))
+    assert labels and labels == set(re.findall(r"\{ref\}`[^`<]*<(ex-[0-9]+-[0-9]+)>`", index))

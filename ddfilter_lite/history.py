@@ -1,0 +1,157 @@
+"""Chapter 1: the historical review of Table 1.1, checked against the thesis's bibliography.
+
+Table 1.1 of the thesis (after Chen, 2003) lists landmark solutions of the stochastic
+filtering problem with their year, the reference that introduced them, the method, the
+kind of solution (exact or approximate) and its scope. ``data/ch01_history.json`` holds
+the table as printed, the bibliography entries its reference numbers point to, and the
+milestones of Sections 1.2-1.4. :func:`check_history` compares the three and reports
+every disagreement (a reference number that names another work, a year the reference
+does not carry, rows out of chronological order); :func:`draw_timeline` draws the table
+and milestones on one time axis.
+"""
+
+from __future__ import annotations
+
+import unicodedata
+from dataclasses import dataclass
+
+from . import thesis_data
+
+__all__ = ["TableRow", "HistoryIssue", "table_1_1", "check_history", "scope_class", "draw_timeline", "SCOPE_COLORS"]
+
+# Scope classes for colouring the timeline, read off the table's "comment" column.
+SCOPE_COLORS = {
+    "linear, stationary": "#1f77b4",
+    "linear, non-stationary": "#2ca02c",
+    "nonlinear": "#d62728",
+}
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """One row of Table 1.1 as printed."""
+
+    authors: str
+    year: int
+    ref: int
+    method: str
+    solution: str
+    comment: str
+
+    @property
+    def exact(self):
+        return self.solution.startswith("exact")
+
+
+@dataclass(frozen=True)
+class HistoryIssue:
+    """A disagreement between Table 1.1 (or the text) and the bibliography."""
+
+    where: str
+    kind: str      # "reference", "year" or "order"
+    detail: str
+
+
+def _fold(text):
+    return unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode().lower()
+
+
+def table_1_1():
+    """The rows of Table 1.1, in the printed order."""
+    return [TableRow(**row) for row in thesis_data.load("ch01_history")["table_1_1"]]
+
+
+def scope_class(row):
+    """``"linear, stationary"``, ``"linear, non-stationary"`` (LQG included) or ``"nonlinear"``."""
+    comment = row.comment.lower()
+    if comment.startswith("nonlinear"):
+        return "nonlinear"
+    if "non-stationary" in comment:
+        return "linear, non-stationary"
+    return "linear, stationary"
+
+
+def check_history(data=None):
+    """Every disagreement of Table 1.1 and the milestones with the bibliography.
+
+    A row's reference must be a work by its first author, carrying the row's year; rows
+    must be in chronological order (the table is called chronological); a milestone's year
+    must be its reference's year.
+
+    Returns
+    -------
+    list of HistoryIssue
+    """
+    data = data or thesis_data.load("ch01_history")
+    bib = {int(k): v for k, v in data["bibliography"].items()}
+    rows = [TableRow(**row) for row in data["table_1_1"]]
+    issues = []
+    for row in rows:
+        where = f"{row.authors} ({row.year}) [{row.ref}]"
+        entry = bib.get(row.ref)
+        if entry is None:
+            issues.append(HistoryIssue(where, "reference", f"[{row.ref}] is not in the transcribed bibliography"))
+            continue
+        first = _fold(row.authors.split("&")[0].split(",")[0].strip())
+        if first not in {_fold(a) for a in entry["authors"]}:
+            right = [k for k, v in bib.items() if first in {_fold(a) for a in v["authors"]} and v["year"] == row.year]
+            hint = f"; the work meant is [{right[0]}] ({', '.join(bib[right[0]]['authors'])} {bib[right[0]]['year']})" if right else ""
+            issues.append(HistoryIssue(where, "reference", f"[{row.ref}] is {', '.join(entry['authors'])} ({entry['year']}), "
+                                                           f"not {row.authors}{hint}"))
+        elif entry["year"] != row.year:
+            issues.append(HistoryIssue(where, "year", f"the table says {row.year}, reference [{row.ref}] is from {entry['year']}"))
+    for before, after in zip(rows, rows[1:]):
+        if after.year < before.year:
+            issues.append(HistoryIssue(f"{after.authors} ({after.year})", "order",
+                                       f"listed after {before.authors} ({before.year}) in a chronological table"))
+    for m in data.get("milestones", []):
+        if m.get("ref") is not None and m["ref"] in bib and bib[m["ref"]]["year"] != m["year"]:
+            issues.append(HistoryIssue(f"Sec. {m['section']}: {m['event']}", "year",
+                                       f"the text says {m['year']}, reference [{m['ref']}] is from {bib[m['ref']]['year']}"))
+    return issues
+
+
+def draw_timeline(ax, data=None):
+    """Table 1.1 and the milestones of Sections 1.2-1.4 on one time axis.
+
+    One line per entry, oldest at the top. Table rows are circles coloured by scope
+    (:data:`SCOPE_COLORS`), filled for an exact solution and open for an approximate
+    one; milestones the text names but the table does not are grey diamonds. The eras
+    of Sections 1.2-1.4 are shaded bands.
+    """
+    import textwrap
+
+    from matplotlib.lines import Line2D
+
+    data = data or thesis_data.load("ch01_history")
+    rows = [TableRow(**row) for row in data["table_1_1"]]
+    items = [(r.year, 0, r) for r in rows] + [(m["year"], 1, m) for m in data.get("milestones", [])]
+    items.sort(key=lambda t: (t[0], t[1]))
+    band_colors = ["#efefef", "#e1eaf6", "#e4f2e4", "#f7e6df"]
+    for era, color in zip(data["eras"], band_colors):
+        ax.axvspan(era["start"], era["end"], color=color, zorder=0)
+        ax.text((era["start"] + era["end"]) / 2, -0.9, textwrap.fill(era["name"], 20), ha="center", va="bottom",
+                fontsize=7.5, color="0.2")
+    for y, (year, is_milestone, item) in enumerate(items):
+        if is_milestone:
+            ax.plot(year, y, "D", ms=6, color="0.45", zorder=3)
+            label, color = f"{item['event']} ({year}, Sec. {item['section']})", "0.3"
+        else:
+            c = SCOPE_COLORS[scope_class(item)]
+            ax.plot(year, y, "o", ms=7.5, color=c, mfc=c if item.exact else "white", mew=1.8, zorder=3)
+            label, color = f"{item.authors} ({year}): {item.method}", "black"
+        left = year > 1965
+        ax.annotate(label, (year, y), xytext=(-8 if left else 8, 0), textcoords="offset points", fontsize=7.5,
+                    va="center", ha="right" if left else "left", color=color, zorder=4)
+    ax.set_xlim(1895, 2002)
+    ax.set_ylim(len(items) - 0.3, -1.2)
+    ax.set_yticks([])
+    ax.set_xlabel("year")
+    for side in ("left", "right", "top"):
+        ax.spines[side].set_visible(False)
+    ax.grid(axis="x", color="white", lw=0.8)
+    handles = [Line2D([], [], ls="", marker="o", ms=7.5, color=c, mfc=c, label=name) for name, c in SCOPE_COLORS.items()]
+    handles += [Line2D([], [], ls="", marker="o", ms=7.5, color="black", mfc="white", label="approximate solution"),
+                Line2D([], [], ls="", marker="D", ms=6, color="0.45", label="named in the text only")]
+    ax.legend(handles=handles, loc="lower left", fontsize=7.5, frameon=True)
+    return ax

@@ -1,0 +1,389 @@
+"""Check the built book in a real browser: headless Chromium driven by Playwright.
+
+Every HTML page of the book is served from a local HTTP server and opened in Chromium.
+On each page the check records a problem when
+
+* the browser logs a console error, a script raises, or a request fails (status >= 400);
+* an image does not load (zero natural size) or has no alt text;
+* an internal link points to a file that is not in the site, or to an anchor that the
+  target page does not define;
+* MathJax has not rendered the page's equations: math left as source, raw TeX such as
+  ``\\(`` or ``\\frac`` visible outside code, or a MathJax error box;
+* an exercise solution is not folded when the page opens, or does not open on click.
+
+Once per site it also checks that the search page finds a word (``"Kalman"``) and that
+the theme switcher toggles dark mode. A screenshot of every page is saved on request.
+
+Usage::
+
+    python -m ddfilter_lite.sitecheck _build/html --screenshots _build/screenshots
+
+The browser is Debian's Chromium (``/usr/bin/chromium``, or ``$DDFILTER_CHROMIUM``);
+``./run test`` installs it when missing. Playwright drives it: no browser is downloaded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import html.parser
+import http.server
+import os
+import re
+import sys
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+__all__ = ["Problem", "SiteReport", "SiteCheckError", "check_site", "serve", "site_pages", "chromium_executable", "main"]
+
+ENV_CHROMIUM = "DDFILTER_CHROMIUM"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+SKIPPED_PAGES = {"genindex.html", "search.html", "py-modindex.html"}
+_REFRESH = re.compile(r"""<meta[^>]+http-equiv=["']refresh["'][^>]+content=["'][^"']*url=([^"']+)["']""", re.I)
+
+# What the page reports about itself once MathJax has finished (or is known absent).
+_PAGE_PROBE = r"""
+async () => {
+  const mj = window.MathJax;
+  if (mj && mj.startup && mj.startup.promise) { await mj.startup.promise; }
+  const main = document.querySelector('main') || document.body;
+  const skip = new Set(['PRE', 'CODE', 'SCRIPT', 'STYLE', 'TEXTAREA', 'MJX-CONTAINER', 'MJX-ASSISTIVE-MML']);
+  const raw = [];
+  const walker = document.createTreeWalker(main, NodeFilter.SHOW_TEXT);
+  const tex = /\\\(|\\\[|\$\$|\\begin\{|\\(frac|hat|mathbf|mathcal|top|sum|left|right|alpha|varepsilon|sigma)\b/;
+  while (walker.nextNode()) {
+    const node = walker.currentNode;
+    let el = node.parentElement, inside = false;
+    while (el && el !== main.parentElement) {
+      if (skip.has(el.tagName) || el.classList.contains('highlight')) { inside = true; break; }
+      el = el.parentElement;
+    }
+    if (!inside && tex.test(node.textContent)) { raw.push(node.textContent.trim().slice(0, 80)); }
+  }
+  // TeX that MathJax could not typeset: an error box, or an undefined macro that the
+  // noundefined extension shows in red.
+  const mathErrors = Array.from(document.querySelectorAll('mjx-merror')).map(e => e.getAttribute('data-mjx-error') || e.textContent);
+  if (mj && mj.startup && mj.startup.document && mj.startup.toMML) {
+    for (const item of mj.startup.document.math) {
+      const mml = mj.startup.toMML(item.root);
+      if (/mathcolor="red"/.test(mml)) { mathErrors.push('undefined macro in ' + item.math.slice(0, 80)); }
+    }
+  }
+  return {
+    images: Array.from(document.images).map(img => ({
+      src: img.getAttribute('src'), ok: img.complete && img.naturalWidth > 0, alt: (img.getAttribute('alt') || '').trim()})),
+    links: Array.from(document.querySelectorAll('a[href]')).map(a => a.href),
+    mathSource: document.querySelectorAll('span.math, div.math').length,
+    mathRendered: document.querySelectorAll('mjx-container').length,
+    mathErrors: mathErrors,
+    rawTex: raw.slice(0, 5),
+    solutions: document.querySelectorAll('div.solution.dropdown').length,
+    unfoldable: Array.from(document.querySelectorAll('div.solution:not(.dropdown)')).map(e => e.id || 'a solution'),
+  };
+}
+"""
+
+
+class SiteCheckError(RuntimeError):
+    """The browser check could not run (no site, no browser)."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with one page: ``kind`` is console, request, image, alt, link,
+    anchor, math, solution, search or theme."""
+
+    page: str
+    kind: str
+    detail: str
+
+    def __str__(self):
+        return f"{self.page}: [{self.kind}] {self.detail}"
+
+
+@dataclass
+class SiteReport:
+    """What :func:`check_site` found."""
+
+    pages: list
+    problems: list = field(default_factory=list)
+    screenshots: list = field(default_factory=list)
+    links_checked: int = 0
+    images_checked: int = 0
+    equations_rendered: int = 0
+    seconds: float = 0.0
+
+    @property
+    def ok(self):
+        return not self.problems
+
+    def kinds(self):
+        return sorted({p.kind for p in self.problems})
+
+    def summary(self):
+        head = (f"{len(self.pages)} pages, {self.images_checked} images, {self.links_checked} internal links, "
+                f"{self.equations_rendered} equations rendered, {len(self.problems)} problems, {self.seconds:.1f} s")
+        return "\n".join([head] + [f"  - {p}" for p in self.problems])
+
+
+def chromium_executable():
+    """The Chromium binary: ``$DDFILTER_CHROMIUM`` or Debian's ``/usr/bin/chromium``."""
+    exe = Path(os.environ.get(ENV_CHROMIUM, "/usr/bin/chromium"))
+    if not exe.is_file():
+        raise SiteCheckError(
+            f"no Chromium at {exe}: install Debian's package (apt-get install chromium; ./run test does it) "
+            f"or set {ENV_CHROMIUM} to a Chromium binary")
+    return str(exe)
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@contextmanager
+def serve(root):
+    """Serve folder ``root`` on a free localhost port; yields the base URL (ending in ``/``)."""
+    handler = functools.partial(_QuietHandler, directory=str(root))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def site_pages(html_dir):
+    """The book's pages (relative paths), without Sphinx's generated index and search pages."""
+    html_dir = Path(html_dir)
+    pages = []
+    for path in sorted(html_dir.rglob("*.html")):
+        rel = path.relative_to(html_dir).as_posix()
+        if rel.split("/")[0] in {"_static", "_sources", "_images", "_downloads"} or rel in SKIPPED_PAGES:
+            continue
+        pages.append(rel)
+    return pages
+
+
+class _Anchors(html.parser.HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.ids = set()
+
+    def handle_starttag(self, tag, attrs):
+        for name, value in attrs:
+            if name == "id" or (tag == "a" and name == "name"):
+                self.ids.add(value)
+
+
+def _anchors(path, cache):
+    if path not in cache:
+        parser = _Anchors()
+        parser.feed(path.read_text(encoding="utf-8", errors="replace"))
+        cache[path] = parser.ids
+    return cache[path]
+
+
+def _check_links(page, links, base, html_dir, cache):
+    problems, checked = [], 0
+    for href in sorted(set(links)):
+        if not href.startswith(base):
+            continue  # another site, mailto:, javascript:
+        parts = urlsplit(href)
+        rel = unquote(parts.path[len(urlsplit(base).path):])
+        target = html_dir / rel
+        if rel == "" or rel.endswith("/"):
+            target = target / "index.html"
+        checked += 1
+        if not target.is_file():
+            problems.append(Problem(page, "link", f"{href[len(base):]} points to {rel or 'index.html'}, which is not in the site"))
+            continue
+        frag = unquote(parts.fragment)
+        if frag and target.suffix == ".html" and frag not in _anchors(target, cache):
+            problems.append(Problem(page, "anchor", f"{href[len(base):]}: {target.name} has no anchor #{frag}"))
+    return problems, checked
+
+
+def _check_solutions(page_obj, page):
+    problems = []
+    solutions = page_obj.locator("div.solution.dropdown")
+    for i in range(solutions.count()):
+        sol = solutions.nth(i)
+        body = sol.locator(":scope > :not(.admonition-title)").first
+        label = sol.get_attribute("id") or f"solution {i + 1}"
+        if body.count() == 0:
+            problems.append(Problem(page, "solution", f"{label} has no content"))
+            continue
+        if body.is_visible():
+            problems.append(Problem(page, "solution", f"{label} is open when the page loads (should be folded)"))
+            continue
+        # the chevron button of the title (the title's own text is a link to the exercise)
+        sol.locator(".admonition-title .toggle-button").first.click()
+        try:
+            body.wait_for(state="visible", timeout=3000)
+        except Exception:
+            problems.append(Problem(page, "solution", f"{label} does not open when its title is clicked"))
+    return problems
+
+
+def _check_search(browser_page, base, term):
+    browser_page.goto(f"{base}search.html?q={term}", wait_until="load")
+    try:
+        browser_page.wait_for_selector("ul.search li", timeout=15000)
+    except Exception:
+        return [Problem("search.html", "search", f"searching for {term!r} listed no page")]
+    hits = browser_page.locator("ul.search li").count()
+    return [] if hits > 0 else [Problem("search.html", "search", f"searching for {term!r} listed no page")]
+
+
+def _check_theme(browser_page, base, page):
+    browser_page.goto(base + page, wait_until="load")
+    button = browser_page.locator("button.theme-switch-button").first
+    if button.count() == 0:
+        return [Problem(page, "theme", "no theme switch button")]
+    seen = set()
+    for _ in range(3):  # the switcher cycles light -> dark -> auto
+        button.click()
+        seen.add(browser_page.evaluate("document.documentElement.dataset.theme"))
+    return [] if "dark" in seen else [Problem(page, "theme", f"theme switcher never selects dark mode (saw {sorted(seen)})")]
+
+
+def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman", site_checks=True,
+               executable=None, timeout_ms=30000):
+    """Open every page of the built book ``html_dir`` in headless Chromium; see the module docstring.
+
+    Parameters
+    ----------
+    html_dir : path
+        The built HTML book (``_build/html``).
+    pages : list of str, optional
+        Pages to open, relative to ``html_dir`` (default: every page but the generated
+        index and search pages).
+    screenshot_dir : path, optional
+        Save a viewport screenshot of every page here, named after the page.
+    search_term : str, default "Kalman"
+        Word the search page must find.
+    site_checks : bool, default True
+        Also check search and the dark-mode switcher.
+    executable : str, optional
+        Chromium binary (default :func:`chromium_executable`).
+
+    Returns
+    -------
+    SiteReport
+
+    Raises
+    ------
+    SiteCheckError
+        When ``html_dir`` has no ``index.html`` or no browser can be started.
+    """
+    from playwright.sync_api import sync_playwright
+
+    html_dir = Path(html_dir).resolve()
+    if not (html_dir / "index.html").is_file():
+        raise SiteCheckError(f"{html_dir} is not a built book (no index.html); build it with ./run book")
+    pages = site_pages(html_dir) if pages is None else list(pages)
+    missing = [p for p in pages if not (html_dir / p).is_file()]
+    if missing:
+        raise SiteCheckError(f"pages not in {html_dir}: {missing}")
+    executable = executable or chromium_executable()
+    if screenshot_dir is not None:
+        screenshot_dir = Path(screenshot_dir)
+        screenshot_dir.mkdir(parents=True, exist_ok=True)
+    report = SiteReport(pages=pages)
+    landing = next((p for p in pages if not _REFRESH.search((html_dir / p).read_text(encoding="utf-8", errors="replace"))),
+                   "index.html")
+    start = time.perf_counter()
+    anchor_cache = {}
+    with serve(html_dir) as base, sync_playwright() as pw:
+        try:
+            browser = pw.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
+        except Exception as exc:
+            raise SiteCheckError(f"could not start Chromium ({executable}): {exc}") from exc
+        try:
+            context = browser.new_context(viewport={"width": 1280, "height": 900})
+            context.set_default_timeout(timeout_ms)
+            for rel in pages:
+                redirect = _REFRESH.search((html_dir / rel).read_text(encoding="utf-8", errors="replace"))
+                if redirect:  # jupyter-book's root index.html forwards to the landing page
+                    target = urlsplit(base + rel)._replace(query="", fragment="").geturl()
+                    target = target.rsplit("/", 1)[0] + "/" + redirect.group(1).strip()
+                    link_problems, checked = _check_links(rel, [target], base, html_dir, anchor_cache)
+                    report.problems += link_problems
+                    report.links_checked += checked
+                    continue
+                page_obj = context.new_page()
+                events = []
+                page_obj.on("console", lambda m, ev=events: ev.append(("console", m.text)) if m.type == "error" else None)
+                page_obj.on("pageerror", lambda exc, ev=events: ev.append(("console", f"script error: {exc}")))
+                page_obj.on("requestfailed", lambda r, ev=events: ev.append(("request", f"{r.url} failed: {r.failure}")))
+                page_obj.on("response", lambda r, ev=events: ev.append(("request", f"{r.url} answered {r.status}"))
+                            if r.status >= 400 else None)
+                page_obj.goto(base + rel, wait_until="load")
+                probe = page_obj.evaluate(_PAGE_PROBE)
+                problems = []
+                for img in probe["images"]:
+                    if not img["ok"]:
+                        problems.append(Problem(rel, "image", f"{img['src']} did not load"))
+                    if not img["alt"]:
+                        problems.append(Problem(rel, "alt", f"{img['src']} has no alt text"))
+                report.images_checked += len(probe["images"])
+                link_problems, checked = _check_links(rel, probe["links"], base, html_dir, anchor_cache)
+                problems += link_problems
+                report.links_checked += checked
+                if probe["mathSource"] and not probe["mathRendered"]:
+                    problems.append(Problem(rel, "math", f"{probe['mathSource']} equations left unrendered (MathJax did not run)"))
+                for err in probe["mathErrors"]:
+                    problems.append(Problem(rel, "math", f"MathJax error: {err}"))
+                for text in probe["rawTex"]:
+                    problems.append(Problem(rel, "math", f"raw TeX visible: {text!r}"))
+                report.equations_rendered += probe["mathRendered"]
+                for label in probe["unfoldable"]:
+                    problems.append(Problem(rel, "solution", f"{label} is not a dropdown: it is shown unfolded"))
+                if probe["solutions"]:
+                    problems += _check_solutions(page_obj, rel)
+                if screenshot_dir is not None:
+                    page_obj.evaluate("window.scrollTo(0, 0)")
+                    shot = screenshot_dir / (rel.replace("/", "__").removesuffix(".html") + ".png")
+                    page_obj.screenshot(path=str(shot))
+                    report.screenshots.append(shot)
+                problems += [Problem(rel, kind, detail) for kind, detail in events]
+                report.problems += problems
+                page_obj.close()
+            if site_checks:
+                page_obj = context.new_page()
+                report.problems += _check_search(page_obj, base, search_term)
+                report.problems += _check_theme(page_obj, base, landing)
+                page_obj.close()
+        finally:
+            browser.close()
+    report.seconds = time.perf_counter() - start
+    return report
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m ddfilter_lite.sitecheck", description=__doc__.splitlines()[0])
+    parser.add_argument("html", type=Path, nargs="?", default=Path("_build/html"), help="the built book (default _build/html)")
+    parser.add_argument("--screenshots", type=Path, default=None, help="folder for a screenshot of every page")
+    parser.add_argument("--page", action="append", default=None, help="check only this page (repeatable)")
+    args = parser.parse_args(argv)
+    try:
+        report = check_site(args.html, pages=args.page, screenshot_dir=args.screenshots)
+    except SiteCheckError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(report.summary())
+    return 0 if report.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,297 @@
+"""The teacher's export: student notebooks without solutions, teacher notebooks with them.
+
+The chapter notebooks write exercises with sphinx-exercise's MyST directives::
+
+    ```{exercise} Choosing g and h
+    :label: ex-2-1
+
+    Simulate each of the three problems ...
+    ```
+
+    ```{solution-start} ex-2-1
+    :class: dropdown
+    ```
+    (markdown and code cells of the solution)
+    ```{solution-end}
+    ```
+
+:func:`export_notebooks` writes two sets of notebooks that open in plain Jupyter:
+
+* **student**: everything between ``{solution-start}`` and ``{solution-end}`` is removed
+  (prose and code cells alike), and an empty code cell headed ``# Exercise 2.1: your
+  answer`` takes its place;
+* **teacher**: the solutions stay, each headed "Solution to Exercise 2.1".
+
+In both, the exercise directives become ordinary markdown ("**Exercise 2.1** (Choosing g
+and h)"), and papermill parameters given to the export (another ``seed`` per student, a
+smaller ``n_mc``) are written into each notebook as papermill's injected-parameters cell.
+``--execute`` runs every exported notebook and reports any that fail.
+
+Usage (``./run export`` sets up the environment first)::
+
+    python -m ddfilter_lite.teaching --out _build/teaching -p seed 7 --execute
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
+
+_EXERCISE = re.compile(r"```\{exercise\}[ \t]*(?P<title>[^\n]*)\n(?P<body>.*?)\n```[ \t]*(?=\n|$)", re.S)
+_SOLUTION_START = re.compile(r"```\{solution-start\}[ \t]*(?P<label>[^\s`]*)[^\n]*\n(?:[ \t]*:[\w-]+:[^\n]*\n)*```[ \t]*(?:\n|$)")
+_SOLUTION_END = re.compile(r"```\{solution-end\}[ \t]*\n```[ \t]*(?:\n|$)")
+_LABEL = re.compile(r"^:label:[ \t]*(\S+)[ \t]*$", re.M)
+_OPTION = re.compile(r"^:[\w-]+:[^\n]*$\n?", re.M)
+
+
+class ExerciseError(ValueError):
+    """A notebook's exercise markup is malformed (unclosed or unmatched solution)."""
+
+
+@dataclass
+class ExportReport:
+    """What :func:`export_notebooks` wrote."""
+
+    out: Path
+    student: list = field(default_factory=list)
+    teacher: list = field(default_factory=list)
+    exercises: dict = field(default_factory=dict)   # notebook stem -> exercise labels
+    solutions: dict = field(default_factory=dict)   # notebook stem -> removed solution texts
+    executed: dict = field(default_factory=dict)    # exported path -> error or None
+
+    def failures(self):
+        return {k: v for k, v in self.executed.items() if v}
+
+
+def _number(label):
+    """``"ex-2-1"`` -> ``"2.1"``; other labels are returned unchanged."""
+    m = re.fullmatch(r"ex-(\d+)-(\d+)", label or "")
+    return f"{m.group(1)}.{m.group(2)}" if m else (label or "?")
+
+
+def _plain_exercise(match):
+    body = match.group("body")
+    label_m = _LABEL.search(body)
+    label = label_m.group(1) if label_m else None
+    text = _OPTION.sub("", body).strip("\n")
+    title = match.group("title").strip()
+    head = f"**Exercise {_number(label)}**" + (f" ({title})" if title else "")
+    return f"{head}\n\n{text}"
+
+
+def _segments(source):
+    """Split markdown ``source`` into ('text'|'start'|'end', text, label) pieces, in order."""
+    pieces, pos = [], 0
+    markers = sorted([(m.start(), m.end(), "start", m.group("label")) for m in _SOLUTION_START.finditer(source)]
+                     + [(m.start(), m.end(), "end", None) for m in _SOLUTION_END.finditer(source)])
+    for start, end, kind, label in markers:
+        pieces.append(("text", source[pos:start], None))
+        pieces.append((kind, source[start:end], label))
+        pos = end
+    pieces.append(("text", source[pos:], None))
+    return pieces
+
+
+def split_notebook(nb, name="notebook"):
+    """The student and teacher versions of notebook ``nb`` (an ``nbformat`` node).
+
+    Returns
+    -------
+    student, teacher : NotebookNode
+    labels : list of str
+        The exercise labels found, in order.
+    removed : list of str
+        The solution texts (markdown and code) left out of the student version.
+
+    Raises
+    ------
+    ExerciseError
+        A solution that starts inside another, ends without starting, or never ends.
+    """
+    import copy
+
+    import nbformat
+
+    student, teacher = copy.deepcopy(nb), copy.deepcopy(nb)
+    student.cells, teacher.cells = [], []
+    labels, removed = [], []
+    inside = None  # label of the open solution
+    for index, cell in enumerate(nb.cells):
+        if cell.cell_type != "markdown":
+            if inside is None:
+                student.cells.append(copy.deepcopy(cell))
+            else:
+                removed.append(cell.source)
+            teacher.cells.append(copy.deepcopy(cell))
+            continue
+        student_text, teacher_text, placeholders = [], [], []
+        for kind, text, label in _segments(cell.source):
+            if kind == "start":
+                if inside is not None:
+                    raise ExerciseError(f"{name}, cell {index}: solution {label!r} starts inside solution {inside!r}")
+                inside = label or "?"
+                teacher_text.append(f"**Solution to Exercise {_number(inside)}**\n")
+            elif kind == "end":
+                if inside is None:
+                    raise ExerciseError(f"{name}, cell {index}: a solution-end without a solution-start")
+                placeholders.append((len(student_text), inside))
+                inside = None
+            else:
+                plain = _EXERCISE.sub(_plain_exercise, text)
+                labels += [(_LABEL.search(m.group("body")) or [None, None])[1] for m in _EXERCISE.finditer(text)]
+                teacher_text.append(plain)
+                if inside is None:
+                    student_text.append(plain)
+                elif text.strip():
+                    removed.append(text)
+        # the student cell is cut where each solution ended: text before, answer cell, text after
+        cut, start = [], 0
+        for at, label in placeholders:
+            cut.append(("md", "".join(student_text[start:at])))
+            cut.append(("answer", label))
+            start = at
+        cut.append(("md", "".join(student_text[start:])))
+        if inside is not None and not cut[-1][1].strip():
+            cut.pop()
+        for kind, value in cut:
+            if kind == "answer":
+                student.cells.append(nbformat.v4.new_code_cell(f"# Exercise {_number(value)}: your answer\n"))
+            elif value.strip():
+                student.cells.append(nbformat.v4.new_markdown_cell(value.strip("\n")))
+        teacher_source = "".join(teacher_text).strip("\n")
+        if teacher_source:
+            teacher.cells.append(nbformat.v4.new_markdown_cell(teacher_source))
+    if inside is not None:
+        raise ExerciseError(f"{name}: solution {inside!r} is never closed by a solution-end")
+    labels = [lab for lab in labels if lab]
+    return student, teacher, labels, removed
+
+
+def _has_exercises(path):
+    return "{exercise}" in Path(path).read_text(encoding="utf-8")
+
+
+def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, include_all=False):
+    """Write ``out/student/*.ipynb`` and ``out/teacher/*.ipynb``.
+
+    Parameters
+    ----------
+    out : path
+        Folder that receives ``student/`` and ``teacher/`` (created, existing files replaced).
+    notebooks : list of str, optional
+        Notebook stems to export. Default: every notebook of ``source_dir`` with exercises
+        (every notebook with ``include_all``).
+    source_dir : path, optional
+        Folder of the chapter notebooks (default: this checkout's ``notebooks/``).
+    parameters : dict, optional
+        Papermill parameters written into every notebook that declares them.
+
+    Returns
+    -------
+    ExportReport
+    """
+    import nbformat
+    import papermill as pm
+    from papermill.parameterize import parameterize_notebook
+
+    from .build import repo_root
+
+    source_dir = Path(source_dir or repo_root() / "notebooks")
+    available = {p.stem: p for p in sorted(source_dir.glob("*.ipynb"))}
+    if notebooks is None:
+        chosen = [p for p in available.values() if include_all or _has_exercises(p)]
+    else:
+        unknown = sorted(set(notebooks) - set(available))
+        if unknown:
+            raise ValueError(f"no notebook named {unknown} in {source_dir}; have {sorted(available)}")
+        chosen = [available[n] for n in notebooks]
+    out = Path(out)
+    report = ExportReport(out=out)
+    for sub in ("student", "teacher"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    for path in chosen:
+        nb = nbformat.read(path, as_version=4)
+        student, teacher, labels, removed = split_notebook(nb, path.name)
+        declared = pm.inspect_notebook(str(path))
+        params = {k: v for k, v in (parameters or {}).items() if k in declared}
+        for sub, version, bucket in (("student", student, report.student), ("teacher", teacher, report.teacher)):
+            if params:
+                version.metadata.setdefault("papermill", {})  # papermill records the parameters here
+                for cell in version.cells:  # and reads the tags of every cell
+                    cell.metadata.setdefault("tags", [])
+                version = parameterize_notebook(version, params, report_mode=False)
+                for cell in version.cells:
+                    if not cell.metadata.get("tags"):
+                        cell.metadata.pop("tags", None)
+            version.metadata.setdefault("ddfilter_lite", {})["export"] = {"set": sub, "source": f"notebooks/{path.name}",
+                                                                          "parameters": params}
+            target = out / sub / path.name
+            nbformat.write(version, target)
+            bucket.append(target)
+        report.exercises[path.stem] = labels
+        report.solutions[path.stem] = removed
+    return report
+
+
+def execute_exported(report, *, log=print):
+    """Execute every notebook of ``report`` in place with papermill; errors go to ``report.executed``."""
+    import papermill as pm
+    from papermill.exceptions import PapermillExecutionError
+
+    paths = report.student + report.teacher
+    for i, path in enumerate(paths, 1):
+        start = time.perf_counter()
+        error = None
+        try:
+            pm.execute_notebook(str(path), str(path), kernel_name="python3", cwd=str(path.parent), progress_bar=False)
+        except PapermillExecutionError as exc:
+            error = f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
+        except Exception as exc:
+            error = f"could not be executed: {type(exc).__name__}: {exc}"
+        report.executed[str(path)] = error
+        log(f"[{i}/{len(paths)}] {path.parent.name}/{path.name}: {'FAILED ' + error if error else 'ok'} "
+            f"({time.perf_counter() - start:.1f} s)")
+    return report
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m ddfilter_lite.teaching", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("_build/teaching"), help="output folder (default _build/teaching)")
+    parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="export only these notebooks (stems)")
+    parser.add_argument("--all", action="store_true", help="export every notebook, also those without exercises")
+    parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
+                        help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
+    parser.add_argument("--execute", action="store_true", help="run every exported notebook and report failures")
+    args = parser.parse_args(argv)
+    params = {}
+    for name, value in args.parameter:
+        try:
+            params[name] = json.loads(value)
+        except json.JSONDecodeError:
+            params[name] = value
+    try:
+        report = export_notebooks(args.out, args.only, parameters=params, include_all=args.all)
+    except (ValueError, ExerciseError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    n_ex = sum(len(v) for v in report.exercises.values())
+    print(f"{len(report.student)} student and {len(report.teacher)} teacher notebooks with {n_ex} exercises "
+          f"in {report.out}/student and {report.out}/teacher")
+    if args.execute:
+        execute_exported(report)
+        failed = report.failures()
+        if failed:
+            print("failed:\n  - " + "\n  - ".join(f"{k}: {v}" for k, v in failed.items()), file=sys.stderr)
+            return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

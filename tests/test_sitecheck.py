@@ -1,0 +1,134 @@
+"""The real-browser check of the built book (headless Chromium through Playwright).
+
+The first test opens every page of the book the session built and requires no problem at
+all. The others break a copy of that site on purpose, one defect at a time, and require
+the check to name the defect: a missing image, a broken link, a broken anchor, MathJax
+missing, a solution that is not folded, a search index that is gone.
+"""
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from ddfilter_lite import sitecheck
+
+ROOT = Path(__file__).resolve().parents[1]
+CHAPTER_PAGES = ["notebooks/ch01_history.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html",
+                 "notebooks/ch04_lorenz.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
+                 "notebooks/ch07_univariate.html", "notebooks/ch07_multivariate.html", "notebooks/ch07_sweep.html"]
+PAGE = "notebooks/ch03_kalman.html"
+
+
+def html_of(book):
+    return book[1] / "_build" / "html"
+
+
+@pytest.mark.book
+def test_every_page_of_the_built_book_passes_in_a_real_browser(book):
+    shots = ROOT / "_build" / "screenshots"
+    report = sitecheck.check_site(html_of(book), screenshot_dir=shots)
+    print(report.summary())
+    assert report.ok, report.summary()
+    assert set(CHAPTER_PAGES) <= set(report.pages)
+    assert {s.name for s in report.screenshots} >= {p.replace("/", "__")[:-5] + ".png" for p in CHAPTER_PAGES}
+    assert all(s.stat().st_size > 10_000 for s in report.screenshots)
+    # the book's own scale: every thesis figure is an image, the chapters are full of equations
+    assert report.images_checked >= 31 and report.equations_rendered >= 300 and report.links_checked >= 300
+
+
+def _break_image(site):
+    (site / "_images" / "fig-3-1.png").unlink()
+    return "image", r"fig-3-1\.png did not load"
+
+
+def _break_link(site):
+    page = site / PAGE
+    page.write_text(page.read_text().replace("<main", '<main><a href="ch99_missing.html">gone</a>', 1))
+    return "link", r"ch99_missing\.html points to notebooks/ch99_missing\.html, which is not in the site"
+
+
+def _break_anchor(site):
+    page = site / PAGE
+    page.write_text(page.read_text().replace("<main", '<main><a href="ch02_intuition.html#no-such-section">x</a>', 1))
+    return "anchor", r"ch02_intuition\.html has no anchor #no-such-section"
+
+
+def _break_math(site):
+    shutil.rmtree(site / "_static" / "mathjax")
+    return "math", r"equations left unrendered|raw TeX visible"
+
+
+def _break_math_macro(site):
+    page = site / PAGE
+    text = page.read_text()
+    new = re.sub(r'<span class="math notranslate nohighlight">\\\((.*?)\\\)</span>',
+                 r'<span class="math notranslate nohighlight">\\(\\undefinedmacro \1\\)</span>', text, count=1)
+    assert new != text
+    page.write_text(new)
+    return "math", r"MathJax error: undefined macro in \\undefinedmacro"
+
+
+def _break_solution(site):
+    page = site / PAGE
+    page.write_text(page.read_text().replace('class="solution dropdown admonition"', 'class="solution admonition"', 1))
+    return "solution", r"is not a dropdown: it is shown unfolded"
+
+
+BREAKS = {"missing image": _break_image, "broken link": _break_link, "broken anchor": _break_anchor,
+          "MathJax missing": _break_math, "TeX error": _break_math_macro, "unfolded solution": _break_solution}
+
+
+@pytest.mark.book
+@pytest.mark.parametrize("defect", list(BREAKS))
+def test_a_broken_copy_of_the_site_fails_the_check(book, tmp_path, defect):
+    site = tmp_path / "html"
+    shutil.copytree(html_of(book), site)
+    kind, message = BREAKS[defect](site)
+    report = sitecheck.check_site(site, pages=[PAGE], site_checks=False)
+    assert not report.ok
+    found = [p for p in report.problems if p.kind == kind and re.search(message, p.detail)]
+    assert found, f"{defect} not reported; got:\n{report.summary()}"
+
+
+@pytest.mark.book
+def test_a_site_without_search_index_fails_the_search_check(book, tmp_path):
+    site = tmp_path / "html"
+    shutil.copytree(html_of(book), site)
+    (site / "searchindex.js").unlink()
+    report = sitecheck.check_site(site, pages=[], site_checks=True)
+    assert [p.kind for p in report.problems if p.page == "search.html"] , report.summary()
+    assert any("searching for 'Kalman' listed no page" in p.detail for p in report.problems)
+
+
+# --- without a browser ----------------------------------------------------------------
+
+
+def test_pages_leave_out_generated_index_and_static_files(tmp_path):
+    for rel in ("index.html", "book/index.html", "genindex.html", "search.html", "_static/x.html", "_sources/a.html"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("<html></html>")
+    assert sitecheck.site_pages(tmp_path) == ["book/index.html", "index.html"]
+
+
+def test_links_and_anchors_are_resolved_against_the_files(tmp_path):
+    (tmp_path / "a.html").write_text('<html><h1 id="top">t</h1><a name="old"></a></html>')
+    base = "http://127.0.0.1:1/"
+    links = [base + "a.html#top", base + "a.html#old", base + "a.html#nope", base + "b.html", "https://example.org/x"]
+    problems, checked = sitecheck._check_links("p.html", links, base, tmp_path, {})
+    assert checked == 4
+    assert sorted((p.kind, p.detail) for p in problems) == [
+        ("anchor", "a.html#nope: a.html has no anchor #nope"),
+        ("link", "b.html points to b.html, which is not in the site")]
+
+
+def test_a_folder_that_is_not_a_built_book_is_refused(tmp_path):
+    with pytest.raises(sitecheck.SiteCheckError, match="is not a built book .no index.html."):
+        sitecheck.check_site(tmp_path)
+
+
+def test_a_missing_browser_is_named(monkeypatch, tmp_path):
+    monkeypatch.setenv(sitecheck.ENV_CHROMIUM, str(tmp_path / "no-chromium"))
+    with pytest.raises(sitecheck.SiteCheckError, match="no Chromium at .*no-chromium.*apt-get install chromium"):
+        sitecheck.chromium_executable()
