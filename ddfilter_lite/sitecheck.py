@@ -334,7 +334,8 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
                 for img in probe["images"]:
                     if not img["ok"]:
                         problems.append(Problem(rel, "image", f"{img['src']} did not load"))
-                    if not img["alt"]:
+                    if not img["alt"] or img["alt"].rsplit("/", 1)[-1] == (img["src"] or "").rsplit("/", 1)[-1]:
+                        # Sphinx falls back to the file name when a notebook gives no alt text
                         problems.append(Problem(rel, "alt", f"{img['src']} has no alt text"))
                 report.images_checked += len(probe["images"])
                 link_problems, checked = _check_links(rel, probe["links"], base, html_dir, anchor_cache)

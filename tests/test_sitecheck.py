@@ -76,7 +76,16 @@ def _break_solution(site):
     return "solution", r"is not a dropdown: it is shown unfolded"
 
 
-BREAKS = {"missing image": _break_image, "broken link": _break_link, "broken anchor": _break_anchor,
+def _break_alt(site):
+    page = site / PAGE
+    text = page.read_text()
+    new = re.sub(r'<img alt="[^"]*" src="([^"]*fig-3-1\.png)"', r'<img alt="\1" src="\1"', text, count=1)
+    assert new != text
+    page.write_text(new)
+    return "alt", r"fig-3-1\.png has no alt text"
+
+
+BREAKS = {"missing image": _break_image, "alt text missing": _break_alt, "broken link": _break_link, "broken anchor": _break_anchor,
           "MathJax missing": _break_math, "TeX error": _break_math_macro, "unfolded solution": _break_solution}
 
 
