@@ -251,19 +251,18 @@ def write_downloads(site, sources, log=print):
         shutil.copy2(src, folder / "source" / src.name)
     export = teaching.export_notebooks(folder, [s.stem for s in sources], source_dir=sources[0].parent)
     exercises = {stem: len(labels) for stem, labels in export.exercises.items()}
-    lines = ["| notebook | source (no outputs) | executed by this build | student (no solutions) | teacher (solutions) |",
-             "| --- | --- | --- | --- | --- |"]
+    lines = ["| notebook | source | executed | student | teacher |", "| --- | --- | --- | --- | --- |"]
     for src in sources:
         name = src.name
         executed = site / "notebooks" / name
-        row = [f"{{doc}}`{src.stem} <../notebooks/{src.stem}>`", f"{{download}}`{name} <../downloads/source/{name}>`",
-               f"{{download}}`{name} <../notebooks/{name}>`" if executed.is_file() else "not executed"]
-        if exercises.get(src.stem):
-            n = exercises[src.stem]
-            row += [f"{{download}}`{n} exercise{'s' if n > 1 else ''} <../downloads/student/{name}>`",
-                    f"{{download}}`with solutions <../downloads/teacher/{name}>`"]
+        row = [f"{{doc}}`{src.stem} <../notebooks/{src.stem}>`", f"{{download}}`source <../downloads/source/{name}>`",
+               f"{{download}}`executed <../notebooks/{name}>`" if executed.is_file() else "not executed"]
+        n = exercises.get(src.stem, 0)
+        if n:
+            row += [f"{{download}}`student <../downloads/student/{name}>` ({n} exercise{'s' if n > 1 else ''})",
+                    f"{{download}}`teacher <../downloads/teacher/{name}>`"]
         else:
-            row += ["no exercises", "no exercises"]
+            row += ["(no exercises)", "(no exercises)"]
         lines.append("| " + " | ".join(row) + " |")
     (site / "book").mkdir(exist_ok=True)
     (site / "book" / "downloads_table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -52,7 +52,9 @@ _REFRESH = re.compile(r"""<meta[^>]+http-equiv=["']refresh["'][^>]+content=["'][
 _PAGE_PROBE = r"""
 async () => {
   const mj = window.MathJax;
-  if (mj && mj.startup && mj.startup.promise) { await mj.startup.promise; }
+  if (mj && mj.startup && mj.startup.promise) {  // typesetting done, or 20 s at most
+    await Promise.race([mj.startup.promise, new Promise(done => setTimeout(done, 20000))]);
+  }
   const main = document.querySelector('main') || document.body;
   const skip = new Set(['PRE', 'CODE', 'SCRIPT', 'STYLE', 'TEXTAREA', 'MJX-CONTAINER', 'MJX-ASSISTIVE-MML']);
   const raw = [];
@@ -300,8 +302,8 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
         screenshot_dir = Path(screenshot_dir)
         screenshot_dir.mkdir(parents=True, exist_ok=True)
     report = SiteReport(pages=pages)
-    landing = next((p for p in pages if not _REFRESH.search((html_dir / p).read_text(encoding="utf-8", errors="replace"))),
-                   "index.html")
+    landing = next(p for p in (pages + site_pages(html_dir) + ["index.html"])
+                   if p == "index.html" or not _REFRESH.search((html_dir / p).read_text(encoding="utf-8", errors="replace")))
     start = time.perf_counter()
     anchor_cache = {}
     with serve(html_dir) as base, sync_playwright() as pw:

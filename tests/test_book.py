@@ -189,3 +189,24 @@ def test_parameters_reach_only_notebooks_that_declare_them(tmp_path):
     nbformat.write(nb, root / "notebooks" / "a.ipynb")
     report = build.build_book(root=root, out=tmp_path, parameters={"x": 5, "unused": 1}, html=False, log=lambda *a: None)
     assert report.notebooks[0].parameters == {"x": 5}
+
+
+def test_downloads_page_offers_every_notebook_in_four_forms(book):
+    _, out, _ = book
+    html = out / "_build" / "html"
+    page = (html / "book" / "downloads.html").read_text()
+    downloads = html / "_downloads"
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        assert f">{nb.stem}<" in page or f"{nb.stem}</span>" in page, f"{nb.stem} missing from the downloads page"
+    files = {p.relative_to(downloads).parts[-1]: [] for p in downloads.rglob("*.ipynb")}
+    for p in downloads.rglob("*.ipynb"):
+        files[p.name].append(nbformat.read(p, as_version=4))
+    # source (no outputs), executed (outputs), and for chapters with exercises student and teacher
+    ch02 = files["ch02_intuition.ipynb"]
+    assert len(ch02) == 4
+    with_outputs = [nb for nb in ch02 if any(c.get("outputs") for c in nb.cells if c.cell_type == "code")]
+    assert len(with_outputs) == 1
+    sets = sorted(nb.metadata.get("ddfilter_lite", {}).get("export", {}).get("set", "-") for nb in ch02)
+    assert sets == ["-", "-", "student", "teacher"]
+    student = [nb for nb in ch02 if nb.metadata.get("ddfilter_lite", {}).get("export", {}).get("set") == "student"][0]
+    assert "{solution-start}" not in "".join(c.source for c in student.cells)
