@@ -228,8 +228,9 @@ def _check_solutions(page_obj, page):
         if body.is_visible():
             problems.append(Problem(page, "solution", f"{label} is open when the page loads (should be folded)"))
             continue
-        # the chevron button of the title (the title's own text is a link to the exercise)
-        sol.locator(".admonition-title .toggle-button").first.click()
+        # where a reader clicks: the title text (book.css keeps its link to the exercise from
+        # swallowing the click)
+        sol.locator(".admonition-title").first.click()
         try:
             body.wait_for(state="visible", timeout=3000)
         except Exception:

@@ -85,8 +85,24 @@ def _break_alt(site):
     return "alt", r"fig-3-1\.png has no alt text"
 
 
-BREAKS = {"missing image": _break_image, "alt text missing": _break_alt, "broken link": _break_link, "broken anchor": _break_anchor,
-          "MathJax missing": _break_math, "TeX error": _break_math_macro, "unfolded solution": _break_solution}
+def _break_title_click(site):
+    css = site / "_static" / "book.css"
+    text = css.read_text()
+    assert "pointer-events: none" in text
+    css.write_text(text.replace("pointer-events: none", "pointer-events: auto"))
+    return "solution", r"does not open when its title is clicked"
+
+
+BREAKS = {
+    "missing image": _break_image,
+    "alt text missing": _break_alt,
+    "broken link": _break_link,
+    "broken anchor": _break_anchor,
+    "MathJax missing": _break_math,
+    "TeX error": _break_math_macro,
+    "unfolded solution": _break_solution,
+    "solution title swallowed by its link": _break_title_click,
+}
 
 
 @pytest.mark.book
