@@ -210,3 +210,19 @@ def test_downloads_page_offers_every_notebook_in_four_forms(book):
     assert sets == ["-", "-", "student", "teacher"]
     student = [nb for nb in ch02 if nb.metadata.get("ddfilter_lite", {}).get("export", {}).get("set") == "student"][0]
     assert "{solution-start}" not in "".join(c.source for c in student.cells)
+
+
+def test_exercises_are_numbered_by_chapter_on_the_pages(book):
+    import re
+
+    _, out, _ = book
+    found = 0
+    for page in (out / "_build" / "html" / "notebooks").glob("*.html"):
+        text = page.read_text()
+        for chapter, n, shown in re.findall(r'id="ex-(\d+)-(\d+)">\s*<p class="admonition-title">'
+                                            r'<span class="caption-number">Exercise ([\d.]+) </span>', text):
+            assert shown == f"{chapter}.{n}", f"{page.name}: ex-{chapter}-{n} is titled Exercise {shown}"
+            found += 1
+        for chapter, n, shown in re.findall(r'href="#ex-(\d+)-(\d+)">\s*Exercise ([\d.]+)', text):
+            assert shown == f"{chapter}.{n}", f"{page.name}: the solution of ex-{chapter}-{n} says Exercise {shown}"
+    assert found >= 19
