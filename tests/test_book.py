@@ -226,3 +226,13 @@ def test_exercises_are_numbered_by_chapter_on_the_pages(book):
         for chapter, n, shown in re.findall(r'href="#ex-(\d+)-(\d+)">\s*Exercise ([\d.]+)', text):
             assert shown == f"{chapter}.{n}", f"{page.name}: the solution of ex-{chapter}-{n} says Exercise {shown}"
     assert found >= 19
+
+
+def test_key_equations_carry_thesis_numbers_and_are_linked(book):
+    _, out, _ = book
+    html = out / "_build" / "html" / "notebooks"
+    ch03 = (html / "ch03_kalman.html").read_text()
+    for label, tag in (("eq-3-1", r"\tag{3.1}"), ("eq-5-27", r"\tag{5.27}"), ("eq-6-18", r"\tag{6.18}")):
+        assert f'id="{label}"' in ch03 and tag in ch03
+    for page in ("ch02_intuition", "ch05_standard", "ch06_direct", "ch07_univariate"):
+        assert 'href="ch03_kalman.html#eq-6-18"' in (html / f"{page}.html").read_text(), page
