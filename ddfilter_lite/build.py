@@ -41,7 +41,8 @@ from pathlib import Path
 
 from . import figures
 
-__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "check_figures", "merge_stream_outputs", "main"]
+__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "run_notebook", "declared_parameters",
+           "check_figures", "merge_stream_outputs", "write_downloads", "parse_parameter_value", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
@@ -133,23 +134,40 @@ def merge_stream_outputs(path):
     nbformat.write(nb, path)
 
 
+def declared_parameters(path, parameters):
+    """The entries of ``parameters`` that notebook ``path`` declares in its ``parameters`` cell."""
+    import papermill as pm
+
+    declared = pm.inspect_notebook(str(path))
+    return {k: v for k, v in (parameters or {}).items() if k in declared}
+
+
+def run_notebook(src, dst, cwd, parameters=None):
+    """Execute notebook ``src`` with papermill into ``dst``; ``None`` when it ran, else what went wrong."""
+    import papermill as pm
+    from papermill.exceptions import PapermillExecutionError
+
+    try:
+        pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3", cwd=str(cwd),
+                            progress_bar=False)
+    except PapermillExecutionError as exc:
+        return f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
+    except Exception as exc:  # kernel death, bad notebook file, ...
+        return f"could not be executed: {type(exc).__name__}: {exc}"
+    return None
+
+
 def execute_notebooks(sources, site, run_id, parameters=None, log=print):
     """Execute ``sources`` with papermill into ``site/notebooks``; returns a NotebookRun per notebook.
 
     A notebook whose cell raises is recorded with its error; the others still run.
     """
-    import papermill as pm
-    from papermill.exceptions import PapermillExecutionError
-
-    parameters = dict(parameters or {})
     out_dir = site / "notebooks"
     runs = []
     for i, src in enumerate(sources, 1):
-        declared = pm.inspect_notebook(str(src))
-        params = {k: v for k, v in parameters.items() if k in declared}
+        params = declared_parameters(src, parameters)
         log(f"[{i}/{len(sources)}] executing {src.name}" + (f" with {params}" if params else ""))
         start = time.perf_counter()
-        error = None
         with _environ(
             **{
                 figures.ENV_FIGURE_DIR: (site / "figures").resolve(),
@@ -160,19 +178,9 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print):
                 "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
             }
         ):
-            try:
-                pm.execute_notebook(
-                    str(src),
-                    str(out_dir / src.name),
-                    parameters=params,
-                    kernel_name="python3",
-                    cwd=str(out_dir),
-                    progress_bar=False,
-                )
-            except PapermillExecutionError as exc:
-                error = f"{src.name}: cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
-            except Exception as exc:  # kernel death, bad notebook file, ...
-                error = f"{src.name}: could not be executed: {type(exc).__name__}: {exc}"
+            error = run_notebook(src, out_dir / src.name, out_dir, params)
+        if error:
+            error = f"{src.name}: {error}"
         if (out_dir / src.name).is_file():
             merge_stream_outputs(out_dir / src.name)
         seconds = time.perf_counter() - start
@@ -345,7 +353,8 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     return report
 
 
-def _parse_value(text):
+def parse_parameter_value(text):
+    """A command-line parameter value: JSON when it parses (``7``, ``[1, 2]``, ``null``), else the text."""
     try:
         return json.loads(text)
     except json.JSONDecodeError:
@@ -360,7 +369,7 @@ def main(argv=None):
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--no-html", action="store_true", help="execute and check figures, skip jupyter-book")
     args = parser.parse_args(argv)
-    params = {name: _parse_value(value) for name, value in args.parameter}
+    params = {name: parse_parameter_value(value) for name, value in args.parameter}
     try:
         build_book(out=args.out, only=args.only, parameters=params, html=not (args.no_html or args.only))
     except BuildError as exc:

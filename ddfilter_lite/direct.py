@@ -55,7 +55,12 @@ from scipy.signal import lfilter
 from .recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
 
 __all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_residuals", "oe_jacobian",
-           "spectral_radius_gradient"]
+           "spectral_radius_gradient", "RHO_MAX", "BARRIER_WIDTH"]
+
+#: Default bound on the spectral radius of an OE filter's ``A1`` (:func:`fit_oe`).
+RHO_MAX = 0.9995
+#: Default width of the zone below :data:`RHO_MAX` where the stability barrier acts.
+BARRIER_WIDTH = 0.004
 
 
 class ConvergenceError(RuntimeError):
@@ -201,7 +206,7 @@ def spectral_radius_gradient(A):
     return rho, np.real(np.conj(lam[i]) * dlam) / rho
 
 
-def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, max_nfev=400,
+def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init=None, max_nfev=400,
            raise_on_failure=True):
     """OE estimate of the direct filter by nonlinear least squares (Eqs. 6.7, 6.36).
 
@@ -212,8 +217,8 @@ def fit_oe(data, stable=True, rho_max=0.9995, barrier_width=0.004, init=None, ma
         Keep :math:`\\rho(A^{[1]}) <` ``rho_max`` with a barrier on the spectral radius (see
         the module docstring). ``False`` returns the unconstrained optimum, stable or not
         (flagged in :attr:`DirectFit.stable`).
-    rho_max : float, default 0.9995
-    barrier_width : float, default 0.004
+    rho_max : float, default :data:`RHO_MAX` (0.9995)
+    barrier_width : float, default :data:`BARRIER_WIDTH` (0.004)
         The barrier acts for :math:`\\rho` in ``(rho_max - barrier_width, rho_max)``; below, the
         fit is the plain OE least-squares fit.
     init : array_like, shape (nx, nx + ny + nu), optional

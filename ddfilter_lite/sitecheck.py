@@ -36,7 +36,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from urllib.parse import unquote, urlsplit
+from urllib.parse import unquote, urljoin, urlsplit
 
 __all__ = ["Problem", "SiteReport", "SiteCheckError", "check_site", "serve", "site_pages", "chromium_executable", "main"]
 
@@ -126,9 +126,6 @@ class SiteReport:
     def ok(self):
         return not self.problems
 
-    def kinds(self):
-        return sorted({p.kind for p in self.problems})
-
     def summary(self):
         head = (f"{len(self.pages)} pages, {self.images_checked} images, {self.links_checked} internal links, "
                 f"{self.equations_rendered} equations rendered, {len(self.problems)} problems, {self.seconds:.1f} s")
@@ -215,6 +212,38 @@ def _check_links(page, links, base, html_dir, cache):
     return problems, checked
 
 
+def _redirects(html_dir, pages):
+    """Page -> target of its meta refresh, for the pages that only forward elsewhere."""
+    found = {}
+    for rel in pages:
+        m = _REFRESH.search((html_dir / rel).read_text(encoding="utf-8", errors="replace"))
+        if m:
+            found[rel] = m.group(1).strip()
+    return found
+
+
+def _page_problems(rel, probe, base, html_dir, anchor_cache, report):
+    """The problems of one page from what :data:`_PAGE_PROBE` returned; updates the report's counts."""
+    problems = []
+    for img in probe["images"]:
+        if not img["ok"]:
+            problems.append(Problem(rel, "image", f"{img['src']} did not load"))
+        if not img["alt"] or img["alt"].rsplit("/", 1)[-1] == (img["src"] or "").rsplit("/", 1)[-1]:
+            # Sphinx falls back to the file name when a notebook gives no alt text
+            problems.append(Problem(rel, "alt", f"{img['src']} has no alt text"))
+    link_problems, checked = _check_links(rel, probe["links"], base, html_dir, anchor_cache)
+    problems += link_problems
+    if probe["mathSource"] and not probe["mathRendered"]:
+        problems.append(Problem(rel, "math", f"{probe['mathSource']} equations left unrendered (MathJax did not run)"))
+    problems += [Problem(rel, "math", f"MathJax error: {err}") for err in probe["mathErrors"]]
+    problems += [Problem(rel, "math", f"raw TeX visible: {text!r}") for text in probe["rawTex"]]
+    problems += [Problem(rel, "solution", f"{label} is not a dropdown: it is shown unfolded") for label in probe["unfoldable"]]
+    report.images_checked += len(probe["images"])
+    report.links_checked += checked
+    report.equations_rendered += probe["mathRendered"]
+    return problems
+
+
 def _check_solutions(page_obj, page):
     problems = []
     solutions = page_obj.locator("div.solution.dropdown")
@@ -241,11 +270,10 @@ def _check_solutions(page_obj, page):
 def _check_search(browser_page, base, term):
     browser_page.goto(f"{base}search.html?q={term}", wait_until="load")
     try:
-        browser_page.wait_for_selector("ul.search li", timeout=15000)
+        browser_page.wait_for_selector("ul.search li", timeout=15000)  # the first result
     except Exception:
         return [Problem("search.html", "search", f"searching for {term!r} listed no page")]
-    hits = browser_page.locator("ul.search li").count()
-    return [] if hits > 0 else [Problem("search.html", "search", f"searching for {term!r} listed no page")]
+    return []
 
 
 def _check_theme(browser_page, base, page):
@@ -303,8 +331,9 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
         screenshot_dir = Path(screenshot_dir)
         screenshot_dir.mkdir(parents=True, exist_ok=True)
     report = SiteReport(pages=pages)
-    landing = next(p for p in (pages + site_pages(html_dir) + ["index.html"])
-                   if p == "index.html" or not _REFRESH.search((html_dir / p).read_text(encoding="utf-8", errors="replace")))
+    everything = site_pages(html_dir)
+    redirects = _redirects(html_dir, set(pages) | set(everything))
+    landing = next((p for p in everything if p not in redirects), "index.html")
     start = time.perf_counter()
     anchor_cache = {}
     with serve(html_dir) as base, sync_playwright() as pw:
@@ -316,53 +345,13 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
             context = browser.new_context(viewport={"width": 1280, "height": 900})
             context.set_default_timeout(timeout_ms)
             for rel in pages:
-                redirect = _REFRESH.search((html_dir / rel).read_text(encoding="utf-8", errors="replace"))
-                if redirect:  # jupyter-book's root index.html forwards to the landing page
-                    target = urlsplit(base + rel)._replace(query="", fragment="").geturl()
-                    target = target.rsplit("/", 1)[0] + "/" + redirect.group(1).strip()
-                    link_problems, checked = _check_links(rel, [target], base, html_dir, anchor_cache)
+                if rel in redirects:  # jupyter-book's root index.html forwards to the landing page
+                    link_problems, checked = _check_links(rel, [urljoin(base + rel, redirects[rel])], base, html_dir,
+                                                          anchor_cache)
                     report.problems += link_problems
                     report.links_checked += checked
                     continue
-                page_obj = context.new_page()
-                events = []
-                page_obj.on("console", lambda m, ev=events: ev.append(("console", m.text)) if m.type == "error" else None)
-                page_obj.on("pageerror", lambda exc, ev=events: ev.append(("console", f"script error: {exc}")))
-                page_obj.on("requestfailed", lambda r, ev=events: ev.append(("request", f"{r.url} failed: {r.failure}")))
-                page_obj.on("response", lambda r, ev=events: ev.append(("request", f"{r.url} answered {r.status}"))
-                            if r.status >= 400 else None)
-                page_obj.goto(base + rel, wait_until="load")
-                probe = page_obj.evaluate(_PAGE_PROBE)
-                problems = []
-                for img in probe["images"]:
-                    if not img["ok"]:
-                        problems.append(Problem(rel, "image", f"{img['src']} did not load"))
-                    if not img["alt"] or img["alt"].rsplit("/", 1)[-1] == (img["src"] or "").rsplit("/", 1)[-1]:
-                        # Sphinx falls back to the file name when a notebook gives no alt text
-                        problems.append(Problem(rel, "alt", f"{img['src']} has no alt text"))
-                report.images_checked += len(probe["images"])
-                link_problems, checked = _check_links(rel, probe["links"], base, html_dir, anchor_cache)
-                problems += link_problems
-                report.links_checked += checked
-                if probe["mathSource"] and not probe["mathRendered"]:
-                    problems.append(Problem(rel, "math", f"{probe['mathSource']} equations left unrendered (MathJax did not run)"))
-                for err in probe["mathErrors"]:
-                    problems.append(Problem(rel, "math", f"MathJax error: {err}"))
-                for text in probe["rawTex"]:
-                    problems.append(Problem(rel, "math", f"raw TeX visible: {text!r}"))
-                report.equations_rendered += probe["mathRendered"]
-                for label in probe["unfoldable"]:
-                    problems.append(Problem(rel, "solution", f"{label} is not a dropdown: it is shown unfolded"))
-                if probe["solutions"]:
-                    problems += _check_solutions(page_obj, rel)
-                if screenshot_dir is not None:
-                    page_obj.evaluate("window.scrollTo(0, 0)")
-                    shot = screenshot_dir / (rel.replace("/", "__").removesuffix(".html") + ".png")
-                    page_obj.screenshot(path=str(shot))
-                    report.screenshots.append(shot)
-                problems += [Problem(rel, kind, detail) for kind, detail in events]
-                report.problems += problems
-                page_obj.close()
+                report.problems += _open_page(context, rel, base, html_dir, anchor_cache, report, screenshot_dir)
             if site_checks:
                 page_obj = context.new_page()
                 report.problems += _check_search(page_obj, base, search_term)
@@ -372,6 +361,29 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
             browser.close()
     report.seconds = time.perf_counter() - start
     return report
+
+
+def _open_page(context, rel, base, html_dir, anchor_cache, report, screenshot_dir):
+    """Open one page in a new tab and return its problems, browser events included."""
+    page_obj = context.new_page()
+    events = []
+    page_obj.on("console", lambda m: events.append(("console", m.text)) if m.type == "error" else None)
+    page_obj.on("pageerror", lambda exc: events.append(("console", f"script error: {exc}")))
+    page_obj.on("requestfailed", lambda r: events.append(("request", f"{r.url} failed: {r.failure}")))
+    page_obj.on("response", lambda r: events.append(("request", f"{r.url} answered {r.status}")) if r.status >= 400 else None)
+    page_obj.goto(base + rel, wait_until="load")
+    probe = page_obj.evaluate(_PAGE_PROBE)
+    problems = _page_problems(rel, probe, base, html_dir, anchor_cache, report)
+    if probe["solutions"]:
+        problems += _check_solutions(page_obj, rel)
+    if screenshot_dir is not None:
+        page_obj.evaluate("window.scrollTo(0, 0)")
+        shot = screenshot_dir / (rel.replace("/", "__").removesuffix(".html") + ".png")
+        page_obj.screenshot(path=str(shot))
+        report.screenshots.append(shot)
+    problems += [Problem(rel, kind, detail) for kind, detail in events]
+    page_obj.close()
+    return problems
 
 
 def main(argv=None):

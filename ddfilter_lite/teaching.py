@@ -35,7 +35,6 @@ Usage (``./run export`` sets up the environment first)::
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import time
@@ -76,10 +75,15 @@ def _number(label):
     return f"{m.group(1)}.{m.group(2)}" if m else (label or "?")
 
 
+def _exercise_label(body):
+    """The ``:label:`` of an exercise directive's body, or None."""
+    m = _LABEL.search(body)
+    return m.group(1) if m else None
+
+
 def _plain_exercise(match):
     body = match.group("body")
-    label_m = _LABEL.search(body)
-    label = label_m.group(1) if label_m else None
+    label = _exercise_label(body)
     text = _OPTION.sub("", body).strip("\n")
     title = match.group("title").strip()
     head = f"**Exercise {_number(label)}**" + (f" ({title})" if title else "")
@@ -145,7 +149,7 @@ def split_notebook(nb, name="notebook"):
                 inside = None
             else:
                 plain = _EXERCISE.sub(_plain_exercise, text)
-                labels += [(_LABEL.search(m.group("body")) or [None, None])[1] for m in _EXERCISE.finditer(text)]
+                labels += [_exercise_label(m.group("body")) for m in _EXERCISE.finditer(text)]
                 teacher_text.append(plain)
                 if inside is None:
                     student_text.append(plain)
@@ -158,8 +162,6 @@ def split_notebook(nb, name="notebook"):
             cut.append(("answer", label))
             start = at
         cut.append(("md", "".join(student_text[start:])))
-        if inside is not None and not cut[-1][1].strip():
-            cut.pop()
         for kind, value in cut:
             if kind == "answer":
                 student.cells.append(nbformat.v4.new_code_cell(f"# Exercise {_number(value)}: your answer\n"))
@@ -172,10 +174,6 @@ def split_notebook(nb, name="notebook"):
         raise ExerciseError(f"{name}: solution {inside!r} is never closed by a solution-end")
     labels = [lab for lab in labels if lab]
     return student, teacher, labels, removed
-
-
-def _has_exercises(path):
-    return "{exercise}" in Path(path).read_text(encoding="utf-8")
 
 
 def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, include_all=False):
@@ -198,29 +196,26 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     ExportReport
     """
     import nbformat
-    import papermill as pm
     from papermill.parameterize import parameterize_notebook
 
-    from .build import repo_root
+    from .build import declared_parameters, repo_root
 
     source_dir = Path(source_dir or repo_root() / "notebooks")
     available = {p.stem: p for p in sorted(source_dir.glob("*.ipynb"))}
-    if notebooks is None:
-        chosen = [p for p in available.values() if include_all or _has_exercises(p)]
-    else:
-        unknown = sorted(set(notebooks) - set(available))
-        if unknown:
-            raise ValueError(f"no notebook named {unknown} in {source_dir}; have {sorted(available)}")
-        chosen = [available[n] for n in notebooks]
+    unknown = sorted(set(notebooks or ()) - set(available))
+    if unknown:
+        raise ValueError(f"no notebook named {unknown} in {source_dir}; have {sorted(available)}")
+    chosen = list(available.values()) if notebooks is None else [available[n] for n in notebooks]
     out = Path(out)
     report = ExportReport(out=out)
     for sub in ("student", "teacher"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     for path in chosen:
         nb = nbformat.read(path, as_version=4)
+        if notebooks is None and not include_all and not any("{exercise}" in c.source for c in nb.cells):
+            continue  # by default only the notebooks that have exercises
         student, teacher, labels, removed = split_notebook(nb, path.name)
-        declared = pm.inspect_notebook(str(path))
-        params = {k: v for k, v in (parameters or {}).items() if k in declared}
+        params = declared_parameters(path, parameters)
         for sub, version, bucket in (("student", student, report.student), ("teacher", teacher, report.teacher)):
             if params:
                 version.metadata.setdefault("papermill", {})  # papermill records the parameters here
@@ -242,19 +237,12 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
 
 def execute_exported(report, *, log=print):
     """Execute every notebook of ``report`` in place with papermill; errors go to ``report.executed``."""
-    import papermill as pm
-    from papermill.exceptions import PapermillExecutionError
+    from .build import run_notebook
 
     paths = report.student + report.teacher
     for i, path in enumerate(paths, 1):
         start = time.perf_counter()
-        error = None
-        try:
-            pm.execute_notebook(str(path), str(path), kernel_name="python3", cwd=str(path.parent), progress_bar=False)
-        except PapermillExecutionError as exc:
-            error = f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
-        except Exception as exc:
-            error = f"could not be executed: {type(exc).__name__}: {exc}"
+        error = run_notebook(path, path, path.parent)
         report.executed[str(path)] = error
         log(f"[{i}/{len(paths)}] {path.parent.name}/{path.name}: {'FAILED ' + error if error else 'ok'} "
             f"({time.perf_counter() - start:.1f} s)")
@@ -270,12 +258,9 @@ def main(argv=None):
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--execute", action="store_true", help="run every exported notebook and report failures")
     args = parser.parse_args(argv)
-    params = {}
-    for name, value in args.parameter:
-        try:
-            params[name] = json.loads(value)
-        except json.JSONDecodeError:
-            params[name] = value
+    from .build import parse_parameter_value
+
+    params = {name: parse_parameter_value(value) for name, value in args.parameter}
     try:
         report = export_notebooks(args.out, args.only, parameters=params, include_all=args.all)
     except (ValueError, ExerciseError) as exc:

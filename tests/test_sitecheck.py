@@ -38,20 +38,26 @@ def test_every_page_of_the_built_book_passes_in_a_real_browser(book):
     assert report.images_checked >= 31 and report.equations_rendered >= 300 and report.links_checked >= 300
 
 
+def _edit(path, pattern, replacement):
+    """Replace the first match of regex ``pattern`` in file ``path``; the file must change."""
+    text = path.read_text()
+    new = re.sub(pattern, replacement, text, count=1)
+    assert new != text, f"{pattern!r} not found in {path.name}"
+    path.write_text(new)
+
+
 def _break_image(site):
     (site / "_images" / "fig-3-1.png").unlink()
     return "image", r"fig-3-1\.png did not load"
 
 
 def _break_link(site):
-    page = site / PAGE
-    page.write_text(page.read_text().replace("<main", '<main><a href="ch99_missing.html">gone</a>', 1))
+    _edit(site / PAGE, "<main", '<main><a href="ch99_missing.html">gone</a>')
     return "link", r"ch99_missing\.html points to notebooks/ch99_missing\.html, which is not in the site"
 
 
 def _break_anchor(site):
-    page = site / PAGE
-    page.write_text(page.read_text().replace("<main", '<main><a href="ch02_intuition.html#no-such-section">x</a>', 1))
+    _edit(site / PAGE, "<main", '<main><a href="ch02_intuition.html#no-such-section">x</a>')
     return "anchor", r"ch02_intuition\.html has no anchor #no-such-section"
 
 
@@ -61,35 +67,23 @@ def _break_math(site):
 
 
 def _break_math_macro(site):
-    page = site / PAGE
-    text = page.read_text()
-    new = re.sub(r'<span class="math notranslate nohighlight">\\\((.*?)\\\)</span>',
-                 r'<span class="math notranslate nohighlight">\\(\\undefinedmacro \1\\)</span>', text, count=1)
-    assert new != text
-    page.write_text(new)
+    _edit(site / PAGE, r'<span class="math notranslate nohighlight">\\\((.*?)\\\)</span>',
+          r'<span class="math notranslate nohighlight">\\(\\undefinedmacro \1\\)</span>')
     return "math", r"MathJax error: undefined macro in \\undefinedmacro"
 
 
 def _break_solution(site):
-    page = site / PAGE
-    page.write_text(page.read_text().replace('class="solution dropdown admonition"', 'class="solution admonition"', 1))
+    _edit(site / PAGE, 'class="solution dropdown admonition"', 'class="solution admonition"')
     return "solution", r"is not a dropdown: it is shown unfolded"
 
 
 def _break_alt(site):
-    page = site / PAGE
-    text = page.read_text()
-    new = re.sub(r'<img alt="[^"]*" src="([^"]*fig-3-1\.png)"', r'<img alt="\1" src="\1"', text, count=1)
-    assert new != text
-    page.write_text(new)
+    _edit(site / PAGE, r'<img alt="[^"]*" src="([^"]*fig-3-1\.png)"', r'<img alt="\1" src="\1"')
     return "alt", r"fig-3-1\.png has no alt text"
 
 
 def _break_title_click(site):
-    css = site / "_static" / "book.css"
-    text = css.read_text()
-    assert "pointer-events: none" in text
-    css.write_text(text.replace("pointer-events: none", "pointer-events: auto"))
+    _edit(site / "_static" / "book.css", "pointer-events: none", "pointer-events: auto")
     return "solution", r"does not open when its title is clicked"
 
 
