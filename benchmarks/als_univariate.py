@@ -15,8 +15,8 @@ import time
 import cvxpy as cp
 import numpy as np
 
-from ddfilter_lite.covariance import als_design, autocovariance_least_squares, default_predictor_gain
-from ddfilter_lite.models import LinearStateSpace, simulate, stationary_initial
+from ddfilter_lite.foundations.models import LinearStateSpace, simulate, stationary_initial
+from ddfilter_lite.standard.covariance import als_design, autocovariance_least_squares, default_predictor_gain
 
 A, C, Q, R = 0.8, 3.0, 0.1, 0.158
 N, M = 6000, 15

@@ -21,15 +21,15 @@ import cvxpy as cp
 import numpy as np
 from scipy.optimize import least_squares
 
-from ddfilter_lite.covariance import als_design, default_predictor_gain
-from ddfilter_lite.direct import fit_arx, fit_oe
-from ddfilter_lite.experiments import aerospace_experiment, univariate_experiment
-from ddfilter_lite.identification import IdentificationData, a_instrumental, c_instrumental
-from ddfilter_lite.kalman import steady_state_kalman
-from ddfilter_lite.metrics import nrmse_fit
-from ddfilter_lite.models import LinearStateSpace
-from ddfilter_lite.montecarlo import replica_rngs, run_experiment
-from ddfilter_lite.standard import standard_solution
+from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
+from ddfilter_lite.comparison.metrics import nrmse_fit
+from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
+from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.foundations.models import LinearStateSpace
+from ddfilter_lite.standard.covariance import als_design, default_predictor_gain
+from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
+from ddfilter_lite.standard.solution import standard_solution
 
 
 def timed(fn):

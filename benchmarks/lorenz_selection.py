@@ -11,7 +11,7 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from ddfilter_lite.lorenz import Network, lag_matrix, select_network, simulate_lorenz
+from ddfilter_lite.direct.lorenz import Network, lag_matrix, select_network, simulate_lorenz
 
 
 def main():

@@ -14,9 +14,15 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ddfilter_lite import thesis_data
-from ddfilter_lite.direct import fit_arx, fit_oe
-from ddfilter_lite.identification import IdentificationData
-from ddfilter_lite.models import LinearStateSpace, desired_variable, random_model, simulate, stationary_initial
+from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.foundations.models import (
+    LinearStateSpace,
+    desired_variable,
+    random_model,
+    simulate,
+    stationary_initial,
+)
+from ddfilter_lite.standard.identification import IdentificationData
 
 
 def naive_oe(d):

@@ -1,18 +1,63 @@
-"""ddfilter_lite: the helper package of the executable companion book to
+"""ddfilter_lite: the science of the executable companion book to
 
 L. Maurelli, *Learning to filtering: a comparison of data-driven solutions to the
 filtering design problem*, PhD thesis, University of Bergamo, 2022.
 
-Modules (one concept each):
+The package follows the thesis. Every solution of the filtering design problem ends as a
+:class:`~ddfilter_lite.foundations.kalman.SteadyStateFilter`, the parameter matrix
+:math:`\\theta = [A_1, B_{y0}, B_{u1}]` of the reference equation (6.18). The package
+imports nothing of the book's tooling (``booktools``: build, figures, export, site check).
 
-- :mod:`~ddfilter_lite.gh` -- the g-h filter, step API and batch (Ch. 2, Algorithms 2.1-2.2)
-- :mod:`~ddfilter_lite.predict_correct` -- the predict/correct template (Algorithm 2.3)
-- :mod:`~ddfilter_lite.scales` -- the noisy-scales reasoning of Section 2.1
-- :mod:`~ddfilter_lite.recursion` -- vectorized linear recursions (``lfilter``)
-- :mod:`~ddfilter_lite.figures` -- thesis figure registry, saving and the run manifest
-- :mod:`~ddfilter_lite.plots` -- the book's plotting vocabulary
-- :mod:`~ddfilter_lite.thesis_data` -- thesis reference values shipped in ``data/``
-- :mod:`~ddfilter_lite.build` -- executes the notebooks and builds the book
+Every public name is re-exported here, so ``from ddfilter_lite import fit_oe`` works.
+
+Modules, by subpackage (one concept each):
+
+- :mod:`~ddfilter_lite.thesis_data` -- the thesis's numbers, shipped in ``data/``
+- :mod:`~ddfilter_lite.history` -- Chapter 1: Table 1.1 checked against the thesis's bibliography
+
+:mod:`~ddfilter_lite.foundations` (Chapters 2-3)
+
+- :mod:`~ddfilter_lite.foundations.gh` -- the g-h filter, step API and batch (Algorithms 2.1-2.2)
+- :mod:`~ddfilter_lite.foundations.predict_correct` -- the predict/correct template (Algorithm 2.3)
+- :mod:`~ddfilter_lite.foundations.scales` -- the noisy-scales reasoning of Section 2.1
+- :mod:`~ddfilter_lite.foundations.scenarios` -- the three tracking problems of Section 2.2, simulated
+- :mod:`~ddfilter_lite.foundations.recursion` -- vectorized first-order linear recursions (``lfilter``)
+- :mod:`~ddfilter_lite.foundations.models` -- linear Gaussian state-space models (Eq. 3.1): validation, simulation
+- :mod:`~ddfilter_lite.foundations.gaussian` -- Gaussian conditioning on the stacked model (Appendix A, Eq. 3.12)
+- :mod:`~ddfilter_lite.foundations.kalman` -- the Kalman filter, its steady state, the reference equation (6.18)
+- :mod:`~ddfilter_lite.foundations.bayes_grid` -- the Bayesian recursion on a grid (Sections 3.2.3-3.2.6)
+- :mod:`~ddfilter_lite.foundations.sampling` -- standard errors of sample moments, for Monte-Carlo checks
+
+:mod:`~ddfilter_lite.standard` (Chapter 5, the standard two-step solution)
+
+- :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C (Section 5.1)
+- :mod:`~ddfilter_lite.standard.covariance` -- Q and R by autocovariance least squares (Section 5.2.1)
+- :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+
+:mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
+
+- :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (Section 6.3)
+- :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)
+- :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
+
+:mod:`~ddfilter_lite.comparison` (Chapter 7)
+
+- :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
+- :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs
+- :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
+- :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 """
 
+from ddfilter_lite import comparison, direct, foundations, history, standard, thesis_data
+from ddfilter_lite.comparison import *  # noqa: F403
+from ddfilter_lite.direct import *  # noqa: F403
+from ddfilter_lite.foundations import *  # noqa: F403
+from ddfilter_lite.history import *  # noqa: F403
+from ddfilter_lite.standard import *  # noqa: F403
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "comparison", "direct", "foundations", "history", "standard", "thesis_data",
+    *foundations.__all__, *standard.__all__, *direct.__all__, *comparison.__all__, *history.__all__,
+]

@@ -6,8 +6,8 @@ kind of solution (exact or approximate) and its scope. ``data/ch01_history.json`
 the table as printed, the bibliography entries its reference numbers point to, and the
 milestones of Sections 1.2-1.4. :func:`check_history` compares the three and reports
 every disagreement (a reference number that names another work, a year the reference
-does not carry, rows out of chronological order); :func:`draw_timeline` draws the table
-and milestones on one time axis.
+does not carry, rows out of chronological order). The timeline that draws them
+(Fig. 1.1) belongs to the book's tooling, ``booktools.chapters.ch01``.
 """
 
 from __future__ import annotations
@@ -15,17 +15,9 @@ from __future__ import annotations
 import unicodedata
 from dataclasses import dataclass
 
-from . import thesis_data
+from ddfilter_lite import thesis_data
 
-__all__ = ["TableRow", "HistoryIssue", "table_1_1", "check_history", "scope_class", "draw_timeline", "SCOPE_COLORS"]
-
-# Scope classes for colouring the timeline, read off the table's "comment" column.
-SCOPE_COLORS = {
-    "linear, stationary": "#1f77b4",
-    "linear, non-stationary": "#2ca02c",
-    "nonlinear": "#d62728",
-}
-
+__all__ = ["TableRow", "HistoryIssue", "table_1_1", "check_history", "scope_class"]
 
 @dataclass(frozen=True)
 class TableRow:
@@ -109,49 +101,3 @@ def check_history(data=None):
             issues.append(HistoryIssue(f"Sec. {m['section']}: {m['event']}", "year",
                                        f"the text says {m['year']}, reference [{m['ref']}] is from {bib[m['ref']]['year']}"))
     return issues
-
-
-def draw_timeline(ax, data=None):
-    """Table 1.1 and the milestones of Sections 1.2-1.4 on one time axis.
-
-    One line per entry, oldest at the top. Table rows are circles coloured by scope
-    (:data:`SCOPE_COLORS`), filled for an exact solution and open for an approximate
-    one; milestones the text names but the table does not are grey diamonds. The eras
-    of Sections 1.2-1.4 are shaded bands.
-    """
-    import textwrap
-
-    from matplotlib.lines import Line2D
-
-    data = data or thesis_data.load("ch01_history")
-    rows = [TableRow(**row) for row in data["table_1_1"]]
-    items = [(r.year, 0, r) for r in rows] + [(m["year"], 1, m) for m in data.get("milestones", [])]
-    items.sort(key=lambda t: (t[0], t[1]))
-    band_colors = ["#efefef", "#e1eaf6", "#e4f2e4", "#f7e6df"]
-    for era, color in zip(data["eras"], band_colors):
-        ax.axvspan(era["start"], era["end"], color=color, zorder=0)
-        ax.text((era["start"] + era["end"]) / 2, -0.9, textwrap.fill(era["name"], 20), ha="center", va="bottom",
-                fontsize=7.5, color="0.2")
-    for y, (year, is_milestone, item) in enumerate(items):
-        if is_milestone:
-            ax.plot(year, y, "D", ms=6, color="0.45", zorder=3)
-            label, color = f"{item['event']} ({year}, Sec. {item['section']})", "0.3"
-        else:
-            c = SCOPE_COLORS[scope_class(item)]
-            ax.plot(year, y, "o", ms=7.5, color=c, mfc=c if item.exact else "white", mew=1.8, zorder=3)
-            label, color = f"{item.authors} ({year}): {item.method}", "black"
-        left = year > 1965
-        ax.annotate(label, (year, y), xytext=(-8 if left else 8, 0), textcoords="offset points", fontsize=7.5,
-                    va="center", ha="right" if left else "left", color=color, zorder=4)
-    ax.set_xlim(1895, 2002)
-    ax.set_ylim(len(items) - 0.3, -1.2)
-    ax.set_yticks([])
-    ax.set_xlabel("year")
-    for side in ("left", "right", "top"):
-        ax.spines[side].set_visible(False)
-    ax.grid(axis="x", color="white", lw=0.8)
-    handles = [Line2D([], [], ls="", marker="o", ms=7.5, color=c, mfc=c, label=name) for name, c in SCOPE_COLORS.items()]
-    handles += [Line2D([], [], ls="", marker="o", ms=7.5, color="black", mfc="white", label="approximate solution"),
-                Line2D([], [], ls="", marker="D", ms=6, color="0.45", label="named in the text only")]
-    ax.legend(handles=handles, loc="lower left", fontsize=7.5, frameon=True)
-    return ax

@@ -9,7 +9,7 @@ from __future__ import annotations
 import copy
 import json
 import os
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 __all__ = ["data_dir", "load"]
@@ -26,7 +26,7 @@ def data_dir():
     return path
 
 
-@lru_cache(maxsize=None)
+@cache
 def _load(path):
     with open(path, encoding="utf-8") as fh:
         return json.load(fh)

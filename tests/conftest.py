@@ -12,7 +12,7 @@ def rng():
 @pytest.fixture(scope="session")
 def book(tmp_path_factory):
     """The whole book, built once per session as ``./run book`` builds it, into a temporary folder."""
-    from ddfilter_lite import build
+    from booktools import build
 
     out = tmp_path_factory.mktemp("book")
     started = time.time()

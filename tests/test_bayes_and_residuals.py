@@ -7,12 +7,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from ddfilter_lite import diagrams, gh  # noqa: E402
-from ddfilter_lite.bayes_grid import grid_bayes_filter  # noqa: E402
-from ddfilter_lite.kalman import kalman_filter  # noqa: E402
-from ddfilter_lite.models import LinearStateSpace, simulate  # noqa: E402
-from ddfilter_lite.residuals import autocovariance, whiteness_test  # noqa: E402
-from ddfilter_lite.sampling import covariance_standard_error, max_normal_bound  # noqa: E402
+from booktools import diagrams  # noqa: E402
+from ddfilter_lite.direct.residuals import autocovariance, whiteness_test  # noqa: E402
+from ddfilter_lite.foundations import gh  # noqa: E402
+from ddfilter_lite.foundations.bayes_grid import grid_bayes_filter  # noqa: E402
+from ddfilter_lite.foundations.kalman import kalman_filter  # noqa: E402
+from ddfilter_lite.foundations.models import LinearStateSpace, simulate  # noqa: E402
+from ddfilter_lite.foundations.sampling import covariance_standard_error, max_normal_bound  # noqa: E402
 
 
 def test_grid_recursion_equals_kalman_moments(rng):

@@ -14,7 +14,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from ddfilter_lite import build, figures
+from booktools import build, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]

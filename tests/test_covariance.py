@@ -3,11 +3,19 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite import covariance, thesis_data
-from ddfilter_lite.covariance import (ALSSolverError, als_design, autocovariance_least_squares,
-                                      default_predictor_gain, innovations, sample_autocovariances, structure_basis)
-from ddfilter_lite.models import LinearStateSpace, random_model, simulate, stationary_initial
-from ddfilter_lite.montecarlo import run_replicas
+from ddfilter_lite import thesis_data
+from ddfilter_lite.comparison.montecarlo import run_replicas
+from ddfilter_lite.foundations.models import LinearStateSpace, random_model, simulate, stationary_initial
+from ddfilter_lite.standard import covariance
+from ddfilter_lite.standard.covariance import (
+    ALSSolverError,
+    als_design,
+    autocovariance_least_squares,
+    default_predictor_gain,
+    innovations,
+    sample_autocovariances,
+    structure_basis,
+)
 
 E3 = thesis_data.load("ch07_univariate")["experiments"]["E3"]
 UNI = stationary_initial(LinearStateSpace([[0.8]], [[3.0]], [[E3["Q"]]], [[E3["R"]]]))

@@ -4,13 +4,25 @@ import numpy as np
 import pytest
 
 from ddfilter_lite import thesis_data
-from ddfilter_lite.direct import (ConvergenceError, fit_arx, fit_oe, oe_jacobian, oe_residuals,
-                                  spectral_radius_gradient)
-from ddfilter_lite.identification import IdentificationData
-from ddfilter_lite.kalman import steady_state_kalman
-from ddfilter_lite.models import LinearStateSpace, desired_variable, random_model, simulate, stationary_initial
-from ddfilter_lite.montecarlo import run_replicas
-from ddfilter_lite.residuals import cross_correlation, residual_analysis
+from ddfilter_lite.comparison.montecarlo import run_replicas
+from ddfilter_lite.direct.fits import (
+    ConvergenceError,
+    fit_arx,
+    fit_oe,
+    oe_jacobian,
+    oe_residuals,
+    spectral_radius_gradient,
+)
+from ddfilter_lite.direct.residuals import cross_correlation, residual_analysis
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.foundations.models import (
+    LinearStateSpace,
+    desired_variable,
+    random_model,
+    simulate,
+    stationary_initial,
+)
+from ddfilter_lite.standard.identification import IdentificationData
 
 E3 = thesis_data.load("ch07_univariate")["experiments"]["E3"]
 UNI = stationary_initial(LinearStateSpace([[0.8]], [[3.0]], [[E3["Q"]]], [[E3["R"]]]))

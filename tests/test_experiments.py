@@ -5,15 +5,20 @@ import os
 import numpy as np
 import pytest
 
-import ddfilter_lite.experiments as experiments_mod
-from ddfilter_lite.direct import fit_arx, fit_oe
-from ddfilter_lite.experiments import (SOLUTIONS, aerospace_experiment, multisine, run_replica,
-                                       univariate_experiment)
-from ddfilter_lite.identification import IdentificationData
-from ddfilter_lite.kalman import steady_state_kalman
-from ddfilter_lite.metrics import nrmse_fit, snr
-from ddfilter_lite.montecarlo import replica_rngs, run_experiment
-from ddfilter_lite.standard import standard_solution
+import ddfilter_lite.comparison.experiments as experiments_mod
+from ddfilter_lite.comparison.experiments import (
+    SOLUTIONS,
+    aerospace_experiment,
+    multisine,
+    run_replica,
+    univariate_experiment,
+)
+from ddfilter_lite.comparison.metrics import nrmse_fit, snr
+from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
+from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.standard.identification import IdentificationData
+from ddfilter_lite.standard.solution import standard_solution
 
 
 @pytest.mark.parametrize("name", ["E1", "E3", "E5"])

@@ -5,8 +5,9 @@ import warnings
 import numpy as np
 import pytest
 
-from ddfilter_lite import gh, thesis_data
-from ddfilter_lite.predict_correct import run_predict_correct
+from ddfilter_lite import thesis_data
+from ddfilter_lite.foundations import gh
+from ddfilter_lite.foundations.predict_correct import run_predict_correct
 
 WEIGHTS = np.array(thesis_data.load("ch02_weights")["readings_kg"])
 

@@ -6,7 +6,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from ddfilter_lite import history, plots, thesis_data  # noqa: E402
+from booktools import plots  # noqa: E402
+from booktools.chapters import ch01  # noqa: E402
+from ddfilter_lite import history, thesis_data  # noqa: E402
 
 
 def test_table_1_1_has_the_printed_rows():
@@ -57,7 +59,7 @@ def test_scope_classes_follow_the_comment_column():
 
 def test_the_timeline_draws_one_marker_per_row_and_milestone():
     fig, ax = plots.new_figure(width=8, height=5)
-    history.draw_timeline(ax)
+    ch01.draw_timeline(ax)
     data = thesis_data.load("ch01_history")
     markers = [ln for ln in ax.lines if ln.get_marker() in ("o", "D")]
     assert len(markers) == len(data["table_1_1"]) + len(data["milestones"])

@@ -4,10 +4,23 @@ import numpy as np
 import pytest
 
 from ddfilter_lite import thesis_data
-from ddfilter_lite.identification import (IdentificationData, InstrumentError, a_instrumental, a_least_squares,
-                                          c_instrumental, c_least_squares, least_squares_bias)
-from ddfilter_lite.models import LinearStateSpace, desired_variable, random_model, simulate, stationary_initial
-from ddfilter_lite.montecarlo import run_replicas
+from ddfilter_lite.comparison.montecarlo import run_replicas
+from ddfilter_lite.foundations.models import (
+    LinearStateSpace,
+    desired_variable,
+    random_model,
+    simulate,
+    stationary_initial,
+)
+from ddfilter_lite.standard.identification import (
+    IdentificationData,
+    InstrumentError,
+    a_instrumental,
+    a_least_squares,
+    c_instrumental,
+    c_least_squares,
+    least_squares_bias,
+)
 
 UNI = thesis_data.load("ch07_univariate")
 E3 = UNI["experiments"]["E3"]

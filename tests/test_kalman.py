@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ddfilter_lite.gaussian import condition, stacked_moments, transition_matrix
-from ddfilter_lite.kalman import (
+from ddfilter_lite.foundations.gaussian import condition, stacked_moments, transition_matrix
+from ddfilter_lite.foundations.kalman import (
     DetectabilityError,
     KalmanFilter,
     NoStabilizingSolutionError,
@@ -15,7 +15,7 @@ from ddfilter_lite.kalman import (
     kalman_filter,
     steady_state_kalman,
 )
-from ddfilter_lite.models import LinearStateSpace, random_model, simulate
+from ddfilter_lite.foundations.models import LinearStateSpace, random_model, simulate
 
 
 def brute_force_posteriors(model, y, u):

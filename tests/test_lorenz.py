@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite.lorenz import (Network, ekf_lorenz, fit_network, lag_matrix, lorenz_step, select_network,
-                                  simulate_lorenz)
+from ddfilter_lite.direct.lorenz import (
+    Network,
+    ekf_lorenz,
+    fit_network,
+    lag_matrix,
+    lorenz_step,
+    select_network,
+    simulate_lorenz,
+)
 
 
 def test_first_steps_by_hand():

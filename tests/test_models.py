@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite.models import LinearStateSpace, propagate_moments, random_model, simulate, simulate_many
-from ddfilter_lite.sampling import covariance_standard_error, max_normal_bound, mean_standard_error, standardized_error
+from ddfilter_lite.foundations.models import LinearStateSpace, propagate_moments, random_model, simulate, simulate_many
+from ddfilter_lite.foundations.sampling import (
+    covariance_standard_error,
+    max_normal_bound,
+    mean_standard_error,
+    standardized_error,
+)
 
 
 def small(**overrides):

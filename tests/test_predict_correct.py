@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite import gh
-from ddfilter_lite.predict_correct import PredictCorrect, ScalarGaussianFilter, run_predict_correct
+from ddfilter_lite.foundations import gh
+from ddfilter_lite.foundations.predict_correct import PredictCorrect, ScalarGaussianFilter, run_predict_correct
 
 
 def test_scalar_gain_converges_to_riccati_fixed_point():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, state_recursion_loop
+from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, state_recursion_loop
 
 
 def random_stable(n, rng, radius=0.95):

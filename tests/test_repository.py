@@ -6,7 +6,8 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from ddfilter_lite import report, thesis_data
+from booktools import report
+from ddfilter_lite import thesis_data
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite import scales, thesis_data
+from ddfilter_lite import thesis_data
+from ddfilter_lite.foundations import scales
 
 SCALES = thesis_data.load("ch02_scales")
 WEIGHTS = thesis_data.load("ch02_weights")
@@ -42,7 +43,7 @@ def test_points_of_section_2_1():
     empty = scales.consistent_interval([80, 90], [1, 1])
     assert empty.empty and empty.width == 0
     with pytest.raises(ValueError, match="is empty"):
-        empty.midpoint
+        _ = empty.midpoint
 
 
 def test_inverse_variance_closed_form():

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from ddfilter_lite import sitecheck
+from booktools import sitecheck
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_PAGES = ["notebooks/ch01_history.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html",

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from ddfilter_lite import thesis_data
-from ddfilter_lite.identification import IdentificationData
-from ddfilter_lite.kalman import steady_state_kalman
-from ddfilter_lite.models import LinearStateSpace, desired_variable, simulate, stationary_initial
-from ddfilter_lite.montecarlo import replica_rngs, run_replicas
-from ddfilter_lite.standard import standard_solution
+from ddfilter_lite.comparison.montecarlo import replica_rngs, run_replicas
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate, stationary_initial
+from ddfilter_lite.standard.identification import IdentificationData
+from ddfilter_lite.standard.solution import standard_solution
 
 E3 = thesis_data.load("ch07_univariate")["experiments"]["E3"]
 UNI = stationary_initial(LinearStateSpace([[0.8]], [[3.0]], [[E3["Q"]]], [[E3["R"]]]))

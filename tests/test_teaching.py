@@ -7,7 +7,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from ddfilter_lite import teaching
+from booktools import teaching
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -116,13 +116,13 @@ def test_both_exported_sets_execute(tmp_path):
 
 
 def test_the_command_line_reports_what_it_wrote(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "ddfilter_lite.teaching", "--out", str(tmp_path), "--only", "ch02_intuition",
+    proc = subprocess.run([sys.executable, "-m", "booktools.teaching", "--out", str(tmp_path), "--only", "ch02_intuition",
                            "-p", "seed", "7"], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert "1 student and 1 teacher notebooks with 4 exercises" in proc.stdout
     nb = nbformat.read(tmp_path / "student" / "ch02_intuition.ipynb", as_version=4)
     assert nb.metadata["ddfilter_lite"]["export"] == {"set": "student", "source": "notebooks/ch02_intuition.ipynb",
                                                       "parameters": {"seed": 7}}
-    bad = subprocess.run([sys.executable, "-m", "ddfilter_lite.teaching", "--out", str(tmp_path), "--only", "nope"],
+    bad = subprocess.run([sys.executable, "-m", "booktools.teaching", "--out", str(tmp_path), "--only", "nope"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "no notebook named ['nope']" in bad.stderr

@@ -4,13 +4,13 @@
    builder has started, and Sphinx 7 then emits each of them twice: the two copies differ
    only in their file name (None in one, "" in the other), so Sphinx's own check for
    repeats misses them. The second ``const THEBE_JS_URL = ...`` is a JavaScript error in
-   every page, which the browser test (``ddfilter_lite.sitecheck``) reports. The first
+   every page, which the browser test (``booktools.sitecheck``) reports. The first
    copy of each script is kept.
 2. sphinx-exercise numbers exercises sequentially through the whole book, so the first
    exercise of Chapter 2 would read "Exercise 3". Every exercise of this book has a label
    ``ex-<chapter>-<n>``; its title, and every link to it that shows its number, are given
    the number ``<chapter>.<n>`` instead (the numbering the student and teacher notebooks
-   of ``ddfilter_lite.teaching`` use).
+   of ``booktools.teaching`` use).
 """
 
 import re

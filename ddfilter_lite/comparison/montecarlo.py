@@ -12,13 +12,16 @@ finished chunks as ``.npz`` arrays and resumes an interrupted run.
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment"]
+__all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment",
+           "science_sources"]
 
 
 def replica_rngs(seed, n):
@@ -93,8 +96,8 @@ def _chunk_path(folder, start, stop):
 
 def _run_chunk(experiment, seeds, start, solutions, folder):
     """Run replicas ``start .. start + len(seeds) - 1`` and store them in one .npz file."""
-    from .experiments import replica_layout, run_replica
-    from .kalman import steady_state_kalman
+    from ddfilter_lite.comparison.experiments import replica_layout, run_replica
+    from ddfilter_lite.foundations.kalman import steady_state_kalman
 
     baseline = steady_state_kalman(experiment.model).filter
     layout = replica_layout(experiment)
@@ -127,7 +130,7 @@ class ExperimentResults:
     """All replicas of one experiment, loaded from storage.
 
     ``arrays[name]`` has the replicas on axis 0 (see
-    :func:`ddfilter_lite.experiments.replica_layout`); ``failed[:, j]`` and ``messages[:, j]``
+    :func:`ddfilter_lite.comparison.experiments.replica_layout`); ``failed[:, j]`` and ``messages[:, j]``
     say which replicas failed for ``solutions[j]`` and why.
     """
 
@@ -161,18 +164,28 @@ class ExperimentResults:
         return out
 
 
-def _fingerprint(experiment, seed, solutions):
-    """A key for stored results: the experiment, the seed and the package's own source code."""
-    import hashlib
-    from pathlib import Path
+def science_sources():
+    """The source files whose code produces the Monte-Carlo numbers: every module of ``ddfilter_lite``.
 
+    The book's tooling (``booktools``: build, figures, export, site check) lives outside the
+    package, so editing it never invalidates stored results.
+    """
+    root = Path(__file__).resolve().parents[1]
+    return sorted(root.rglob("*.py"), key=lambda p: p.relative_to(root).as_posix())
+
+
+def _fingerprint(experiment, seed, solutions):
+    """A key for stored results: the experiment (its arrays), the seed, the solutions and the science code."""
     h = hashlib.sha256()
     h.update(repr((experiment.name, experiment.n_id, experiment.n_vl, seed, tuple(solutions))).encode())
-    for arr in (experiment.model.A, experiment.model.C, experiment.model.Q, experiment.model.R, experiment.Sigma_e):
+    model = experiment.model
+    for arr in (model.A, model.B, model.C, model.Q, model.R, experiment.Sigma_e):
         h.update(np.ascontiguousarray(arr).tobytes())
     if experiment.u is not None:
         h.update(np.ascontiguousarray(experiment.u).tobytes())
-    for src in sorted(Path(__file__).parent.glob("*.py")):
+    root = Path(__file__).resolve().parents[1]
+    for src in science_sources():
+        h.update(src.relative_to(root).as_posix().encode())
         h.update(src.read_bytes())
     return h.hexdigest()[:16]
 
@@ -197,7 +210,7 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
         Processes (joblib's loky backend); 1 runs in this process.
     chunk_size : int, default 50
     solutions : sequence of str, optional
-        Default: all of :data:`ddfilter_lite.experiments.SOLUTIONS`.
+        Default: all of :data:`ddfilter_lite.comparison.experiments.SOLUTIONS`.
     progress : bool
         Print a line per finished chunk (stdout).
     client : distributed.Client, optional
@@ -208,11 +221,9 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     -------
     ExperimentResults
     """
-    from pathlib import Path
-
     from joblib import Parallel, delayed
 
-    from .experiments import SOLUTIONS
+    from ddfilter_lite.comparison.experiments import SOLUTIONS
 
     solutions = tuple(solutions or SOLUTIONS)
     n_mc = int(n_mc)
@@ -252,7 +263,6 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
 
 def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0):
     """Load the stored chunks of one run (see :func:`run_experiment`)."""
-    from pathlib import Path
 
     folder = Path(folder)
     parts = []

@@ -2,9 +2,9 @@
 
 Usage (through ``./run book``, which sets up the environment first)::
 
-    python -m ddfilter_lite.build                      # the whole book into ./_build/html
-    python -m ddfilter_lite.build --only ch02_intuition
-    python -m ddfilter_lite.build -p seed 7            # every notebook that declares `seed`
+    python -m booktools.build                      # the whole book into ./_build/html
+    python -m booktools.build --only ch02_intuition
+    python -m booktools.build -p seed 7            # every notebook that declares `seed`
 
 Steps, in order:
 
@@ -12,7 +12,7 @@ Steps, in order:
    ``<out>/_build/site``; the committed notebooks are never written to.
 2. Execute each ``notebooks/*.ipynb`` with papermill into ``<out>/_build/site/notebooks``,
    with the figure folder, notebook name and a fresh run id in the environment, so that
-   :func:`ddfilter_lite.figures.show_figure` saves there and logs every figure.
+   :func:`booktools.figures.show_figure` saves there and logs every figure.
 3. Check the figures: every figure that ``data/thesis_figures.json`` assigns to an
    executed notebook, and every figure file the pages refer to, must have been written
    by this run. Write ``<out>/_build/figure-manifest.json``.
@@ -36,13 +36,14 @@ import time
 import uuid
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
-from . import figures
+from booktools import execution, figures
+from booktools.execution import declared_parameters, merge_stream_outputs, repo_root, run_notebook
 
-__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks", "run_notebook", "declared_parameters",
-           "check_figures", "merge_stream_outputs", "write_downloads", "parse_parameter_value", "main"]
+__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
+           "check_figures", "write_downloads", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
@@ -70,11 +71,6 @@ class BuildReport:
     figures: list = field(default_factory=list)
 
 
-def repo_root():
-    """The repository checkout this package lives in."""
-    return Path(__file__).resolve().parents[1]
-
-
 @contextmanager
 def _environ(**values):
     old = {k: os.environ.get(k) for k in values}
@@ -99,7 +95,8 @@ def _stage(root, site):
             raise BuildError(f"{src} is missing: the book needs it at the top of the repository")
         shutil.copy2(src, site / name)
     if (root / "book").is_dir():
-        shutil.copytree(root / "book", site / "book")
+        # the tooling package lives in book/ but is not a page of the book
+        shutil.copytree(root / "book", site / "book", ignore=shutil.ignore_patterns("booktools", "__pycache__"))
     (site / "notebooks").mkdir()
     (site / "figures").mkdir()
 
@@ -108,53 +105,6 @@ def _warm_up_matplotlib():
     # A fresh environment builds matplotlib's font cache on first import and says so on
     # stderr; do it here so no notebook cell prints it (stderr in a cell fails the book).
     subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True)
-
-
-def merge_stream_outputs(path):
-    """Join consecutive stdout (or stderr) chunks of each cell into one output, in place.
-
-    The kernel flushes a long-running cell's prints in several chunks; the book shows one
-    block per cell instead of a stack of fragments.
-    """
-    import nbformat
-
-    nb = nbformat.read(path, as_version=4)
-    for cell in nb.cells:
-        if cell.cell_type != "code":
-            continue
-        merged = []
-        for out in cell.get("outputs", []):
-            prev = merged[-1] if merged else None
-            if (out.output_type == "stream" and prev is not None and prev.output_type == "stream"
-                    and prev.name == out.name):
-                prev.text += out.text
-            else:
-                merged.append(out)
-        cell.outputs = merged
-    nbformat.write(nb, path)
-
-
-def declared_parameters(path, parameters):
-    """The entries of ``parameters`` that notebook ``path`` declares in its ``parameters`` cell."""
-    import papermill as pm
-
-    declared = pm.inspect_notebook(str(path))
-    return {k: v for k, v in (parameters or {}).items() if k in declared}
-
-
-def run_notebook(src, dst, cwd, parameters=None):
-    """Execute notebook ``src`` with papermill into ``dst``; ``None`` when it ran, else what went wrong."""
-    import papermill as pm
-    from papermill.exceptions import PapermillExecutionError
-
-    try:
-        pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3", cwd=str(cwd),
-                            progress_bar=False)
-    except PapermillExecutionError as exc:
-        return f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
-    except Exception as exc:  # kernel death, bad notebook file, ...
-        return f"could not be executed: {type(exc).__name__}: {exc}"
-    return None
 
 
 def execute_notebooks(sources, site, run_id, parameters=None, log=print):
@@ -209,7 +159,7 @@ def check_figures(site, run_id, executed, started):
     for info in figures.figure_registry().values():
         if info.notebook in executed and info.file not in records:
             problems.append(f"Fig. {info.figure} ({info.file}) was not written by notebook {info.notebook}")
-    for name, rec in records.items():
+    for name in records:
         path = folder / name
         if not path.is_file():
             problems.append(f"{name} is in the manifest but not on disk")
@@ -246,12 +196,12 @@ def write_downloads(site, sources, log=print):
     """Offer every notebook for download: source, executed, and the teacher's export.
 
     Copies the committed notebooks to ``site/downloads/source``, writes the student and
-    teacher sets of :mod:`ddfilter_lite.teaching` to ``site/downloads/student`` and
+    teacher sets of :mod:`booktools.teaching` to ``site/downloads/student`` and
     ``site/downloads/teacher``, and writes ``site/book/downloads_table.md``, the table of
     ``{download}`` links that the Downloads page includes (the executed notebooks are the
     ones in ``site/notebooks``).
     """
-    from . import teaching
+    from booktools import teaching
 
     folder = site / "downloads"
     (folder / "source").mkdir(parents=True, exist_ok=True)
@@ -325,7 +275,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     problems = [r.error for r in runs if r.error]
     fig_problems, records = check_figures(site, run_id, {r.notebook for r in runs}, started)
     problems += fig_problems
-    report = BuildReport(run_id, datetime.fromtimestamp(started, timezone.utc).isoformat(), site, None, runs, records)
+    report = BuildReport(run_id, datetime.fromtimestamp(started, UTC).isoformat(), site, None, runs, records)
     manifest = {
         "run_id": run_id,
         "started_at": report.started_at,
@@ -353,23 +303,15 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     return report
 
 
-def parse_parameter_value(text):
-    """A command-line parameter value: JSON when it parses (``7``, ``[1, 2]``, ``null``), else the text."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m ddfilter_lite.build", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m booktools.build", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="folder receiving _build/ (default: the repository)")
     parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="execute only these notebooks (implies --no-html)")
     parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--no-html", action="store_true", help="execute and check figures, skip jupyter-book")
     args = parser.parse_args(argv)
-    params = {name: parse_parameter_value(value) for name, value in args.parameter}
+    params = {name: execution.parse_parameter_value(value) for name, value in args.parameter}
     try:
         build_book(out=args.out, only=args.only, parameters=params, html=not (args.no_html or args.only))
     except BuildError as exc:

@@ -47,12 +47,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-
-from .identification import IdentificationData
-from .kalman import SteadyStateFilter
 from scipy.signal import lfilter
 
-from .recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
+from ddfilter_lite.foundations.kalman import SteadyStateFilter
+from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
+from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_residuals", "oe_jacobian",
            "spectral_radius_gradient", "RHO_MAX", "BARRIER_WIDTH"]

@@ -43,7 +43,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import nnls
 
-from .recursion import state_recursion
+from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
     "ALSResult",

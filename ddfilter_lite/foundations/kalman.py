@@ -44,8 +44,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .models import LinearStateSpace, check_covariance, check_input
-from .recursion import state_recursion
+from ddfilter_lite.foundations.models import LinearStateSpace, check_covariance, check_input
+from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
     "KalmanFilter",
@@ -240,7 +240,7 @@ class SteadyStateKalman:
     K: np.ndarray
     K_predictor: np.ndarray
     S: np.ndarray
-    filter: "SteadyStateFilter"
+    filter: SteadyStateFilter
 
 
 def _riccati_iteration(A, C, GQG, R, tol=1e-13, max_iter=100_000):

@@ -10,7 +10,7 @@ noise values are standard deviations, see the errata) and ``data/ch07_aerospace.
 fit every solution of Section 7.1.3 on the identification set, run each filter over the
 outputs and score it on the validation set with the NRMSE fit (7.20) against the true
 state (the "ground truth" the thesis scores against). Every solution ends as a
-:class:`~ddfilter_lite.kalman.SteadyStateFilter` (Eq. 7.7), so one function applies and
+:class:`~ddfilter_lite.foundations.kalman.SteadyStateFilter` (Eq. 7.7), so one function applies and
 scores them all. A solution that fails (a solver error, a DARE without a stabilizing
 solution, an unstable filter) is recorded as failed with its reason; the others go on.
 """
@@ -21,13 +21,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import thesis_data
-from .direct import fit_arx, fit_oe
-from .identification import IdentificationData
-from .kalman import steady_state_kalman
-from .metrics import nrmse_fit, snr
-from .models import LinearStateSpace, desired_variable, simulate, stationary_initial
-from .standard import standard_solution
+from ddfilter_lite import thesis_data
+from ddfilter_lite.comparison.metrics import nrmse_fit, snr
+from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate, stationary_initial
+from ddfilter_lite.standard.identification import IdentificationData
+from ddfilter_lite.standard.solution import standard_solution
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
            "run_replica", "replica_layout"]

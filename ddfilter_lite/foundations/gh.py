@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .recursion import state_recursion
+from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
     "GainRegionWarning",
@@ -335,8 +335,8 @@ def gh_gains_from_noise(accel_std, meas_std, dt=1.0):
     -------
     g, h : float
     """
-    from .kalman import steady_state_kalman
-    from .models import LinearStateSpace
+    from ddfilter_lite.foundations.kalman import steady_state_kalman
+    from ddfilter_lite.foundations.models import LinearStateSpace
 
     accel_std = _finite_scalar(accel_std, "accel_std")
     meas_std = _finite_scalar(meas_std, "meas_std")

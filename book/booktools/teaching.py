@@ -29,7 +29,7 @@ smaller ``n_mc``) are written into each notebook as papermill's injected-paramet
 
 Usage (``./run export`` sets up the environment first)::
 
-    python -m ddfilter_lite.teaching --out _build/teaching -p seed 7 --execute
+    python -m booktools.teaching --out _build/teaching -p seed 7 --execute
 """
 
 from __future__ import annotations
@@ -198,7 +198,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     import nbformat
     from papermill.parameterize import parameterize_notebook
 
-    from .build import declared_parameters, repo_root
+    from booktools.execution import declared_parameters, repo_root
 
     source_dir = Path(source_dir or repo_root() / "notebooks")
     available = {p.stem: p for p in sorted(source_dir.glob("*.ipynb"))}
@@ -237,7 +237,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
 
 def execute_exported(report, *, log=print):
     """Execute every notebook of ``report`` in place with papermill; errors go to ``report.executed``."""
-    from .build import run_notebook
+    from booktools.execution import run_notebook
 
     paths = report.student + report.teacher
     for i, path in enumerate(paths, 1):
@@ -250,7 +250,7 @@ def execute_exported(report, *, log=print):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m ddfilter_lite.teaching", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m booktools.teaching", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("_build/teaching"), help="output folder (default _build/teaching)")
     parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="export only these notebooks (stems)")
     parser.add_argument("--all", action="store_true", help="export every notebook, also those without exercises")
@@ -258,7 +258,7 @@ def main(argv=None):
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--execute", action="store_true", help="run every exported notebook and report failures")
     args = parser.parse_args(argv)
-    from .build import parse_parameter_value
+    from booktools.execution import parse_parameter_value
 
     params = {name: parse_parameter_value(value) for name, value in args.parameter}
     try:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import block_diag, cho_factor, cho_solve
 
-from .models import _check_steps, check_input
+from ddfilter_lite.foundations.models import _check_steps, check_input
 
 __all__ = ["condition", "stacked_moments", "transition_matrix"]
 

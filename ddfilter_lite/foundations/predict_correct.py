@@ -11,7 +11,7 @@ book shares:
 
 :class:`PredictCorrect` is that template as a protocol: any object with ``predict()``
 and ``correct(z)`` runs under :func:`run_predict_correct`. The g-h filter
-(:class:`ddfilter_lite.gh.GHFilter`) fixes how far along the residual to go (``g``,
+(:class:`ddfilter_lite.foundations.gh.GHFilter`) fixes how far along the residual to go (``g``,
 ``h``); :class:`ScalarGaussianFilter` carries the belief as a variance and computes that
 fraction, which is the one-dimensional Kalman filter that Chapter 3 derives in general.
 """

@@ -3,7 +3,7 @@
 Every figure the book rebuilds is saved by :func:`show_figure` as ``fig-<number>.png``
 (``fig-2-5c.png`` for Fig. 2.5c), and each save appends a record (file, thesis figure,
 notebook, time, run id, checksum) to ``manifest.jsonl`` in the figure folder. The book
-build (:mod:`ddfilter_lite.build`) points the folder at its own output through the
+build (:mod:`booktools.build`) points the folder at its own output through the
 environment, then checks the manifest: a figure the run did not write fails the build.
 
 Inside the build the figure is shown as a MyST ``{figure}`` directive carrying the
@@ -18,10 +18,10 @@ import json
 import os
 import re
 from dataclasses import asdict, dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
-from . import thesis_data
+from ddfilter_lite import thesis_data
 
 __all__ = [
     "ThesisFigure",
@@ -143,7 +143,7 @@ def show_figure(fig, number, *, dpi=150):
         file=info.file,
         figure=number,
         notebook=os.environ.get(ENV_NOTEBOOK, "interactive"),
-        written_at=datetime.now(timezone.utc).isoformat(timespec="microseconds"),
+        written_at=datetime.now(UTC).isoformat(timespec="microseconds"),
         run_id=os.environ.get(ENV_RUN_ID, "interactive"),
         sha256=hashlib.sha256(path.read_bytes()).hexdigest(),
     )

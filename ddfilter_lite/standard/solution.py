@@ -1,13 +1,13 @@
 """The standard two-step solution (thesis Chapter 5): identify the system, then design a Kalman filter.
 
 1. Identify ``A`` and ``C`` by instrumental variables from the dataset ``(y, z, u)``
-   (Section 5.1, :mod:`ddfilter_lite.identification`); ``B`` is given, as in the thesis's
+   (Section 5.1, :mod:`ddfilter_lite.standard.identification`); ``B`` is given, as in the thesis's
    Section 7.2, or estimated jointly by IV on request.
 2. Take the noise covariances as known (**Standard QR**) or estimate them by
    autocovariance least squares (**Standard QhatRhat**, Section 5.2.1,
-   :mod:`ddfilter_lite.covariance`).
+   :mod:`ddfilter_lite.standard.covariance`).
 3. Design the steady-state Kalman filter of the identified model (DARE 5.27) and return it
-   as the reference equation (6.18), a :class:`~ddfilter_lite.kalman.SteadyStateFilter`
+   as the reference equation (6.18), a :class:`~ddfilter_lite.foundations.kalman.SteadyStateFilter`
    with :math:`\\hat\\theta_{KF} = [(I - \\hat K\\hat C)\\hat A,\\ \\hat K,\\ (I - \\hat K\\hat C)B]`
    (Eq. 7.11).
 """
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .covariance import DEFAULT_LAGS, ALSResult, autocovariance_least_squares
-from .identification import IdentificationData, a_instrumental, c_instrumental
-from .kalman import SteadyStateFilter, steady_state_kalman
-from .models import LinearStateSpace
+from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
+from ddfilter_lite.foundations.models import LinearStateSpace
+from ddfilter_lite.standard.covariance import DEFAULT_LAGS, ALSResult, autocovariance_least_squares
+from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
 
 __all__ = ["StandardSolution", "standard_solution"]
 
@@ -58,7 +58,7 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
     estimate_B : bool, default False
         Estimate ``B`` jointly with ``A`` by IV.
     m, L, q_structure, r_structure
-        ALS options, see :func:`ddfilter_lite.covariance.autocovariance_least_squares`.
+        ALS options, see :func:`ddfilter_lite.standard.covariance.autocovariance_least_squares`.
 
     Returns
     -------

@@ -16,7 +16,7 @@ the theme switcher toggles dark mode. A screenshot of every page is saved on req
 
 Usage::
 
-    python -m ddfilter_lite.sitecheck _build/html --screenshots _build/screenshots
+    python -m booktools.sitecheck _build/html --screenshots _build/screenshots
 
 The browser is Debian's Chromium (``/usr/bin/chromium``, or ``$DDFILTER_CHROMIUM``);
 ``./run test`` installs it when missing. Playwright drives it: no browser is downloaded.
@@ -387,7 +387,7 @@ def _open_page(context, rel, base, html_dir, anchor_cache, report, screenshot_di
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m ddfilter_lite.sitecheck", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m booktools.sitecheck", description=__doc__.splitlines()[0])
     parser.add_argument("html", type=Path, nargs="?", default=Path("_build/html"), help="the built book (default _build/html)")
     parser.add_argument("--screenshots", type=Path, default=None, help="folder for a screenshot of every page")
     parser.add_argument("--page", action="append", default=None, help="check only this page (repeatable)")

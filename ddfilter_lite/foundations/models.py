@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .recursion import state_recursion
+from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
     "LinearStateSpace",

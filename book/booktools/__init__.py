@@ -1,0 +1,14 @@
+"""booktools: the book's own tooling, built on the science package ``ddfilter_lite``.
+
+It imports the science and is never imported by it. Modules:
+
+- :mod:`~booktools.build` -- executes every notebook with papermill, checks the figures, builds the HTML
+- :mod:`~booktools.execution` -- the papermill helpers the build and the export share
+- :mod:`~booktools.figures` -- the thesis figure registry, saving under the thesis number, the run manifest
+- :mod:`~booktools.plots` -- the book's plotting vocabulary
+- :mod:`~booktools.diagrams` -- block and graph diagrams drawn with matplotlib
+- :mod:`~booktools.report` -- Markdown tables for the pages
+- :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
+- :mod:`~booktools.sitecheck` -- the built book checked in headless Chromium
+- :mod:`~booktools.chapters` -- per-chapter figure functions (one module a chapter)
+"""

@@ -1,0 +1,59 @@
+"""The comparison: Chapter 7 (experiments, Monte-Carlo runner, metrics, paired comparisons).
+
+Modules:
+
+- :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
+- :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs with failure accounting
+- :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
+- :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
+"""
+
+from ddfilter_lite.comparison.experiments import (  # noqa: F401
+    SOLUTIONS,
+    Experiment,
+    aerospace_experiment,
+    multisine,
+    replica_layout,
+    run_replica,
+    univariate_experiment,
+)
+from ddfilter_lite.comparison.metrics import (  # noqa: F401
+    nrmse_fit,
+    snr,
+)
+from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
+    ExperimentResults,
+    ReplicaRun,
+    load_experiment,
+    replica_rngs,
+    run_experiment,
+    run_replicas,
+    science_sources,
+)
+from ddfilter_lite.comparison.paired import (  # noqa: F401
+    mean_with_error,
+    paired_difference,
+    summary_rows,
+)
+
+__all__ = [
+    "SOLUTIONS",
+    "Experiment",
+    "univariate_experiment",
+    "aerospace_experiment",
+    "multisine",
+    "run_replica",
+    "replica_layout",
+    "replica_rngs",
+    "ReplicaRun",
+    "run_replicas",
+    "ExperimentResults",
+    "run_experiment",
+    "load_experiment",
+    "science_sources",
+    "nrmse_fit",
+    "snr",
+    "summary_rows",
+    "paired_difference",
+    "mean_with_error",
+]

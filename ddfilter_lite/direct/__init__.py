@@ -1,0 +1,68 @@
+"""The direct one-step solution: Chapters 4 and 6 (fit the filter itself to the data).
+
+Modules:
+
+- :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (6.18) (Section 6.3)
+- :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
+- :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
+"""
+
+from ddfilter_lite.direct.fits import (  # noqa: F401
+    BARRIER_WIDTH,
+    RHO_MAX,
+    ConvergenceError,
+    DirectFit,
+    fit_arx,
+    fit_oe,
+    oe_jacobian,
+    oe_residuals,
+    spectral_radius_gradient,
+)
+from ddfilter_lite.direct.lorenz import (  # noqa: F401
+    LORENZ_PARAMETERS,
+    LorenzData,
+    Network,
+    ekf_lorenz,
+    fit_network,
+    lag_matrix,
+    lorenz_step,
+    select_network,
+    simulate_lorenz,
+)
+from ddfilter_lite.direct.residuals import (  # noqa: F401
+    ResidualAnalysis,
+    WhitenessResult,
+    autocorrelation,
+    autocovariance,
+    cross_correlation,
+    residual_analysis,
+    whiteness_test,
+)
+
+__all__ = [
+    "DirectFit",
+    "ConvergenceError",
+    "fit_arx",
+    "fit_oe",
+    "oe_residuals",
+    "oe_jacobian",
+    "spectral_radius_gradient",
+    "RHO_MAX",
+    "BARRIER_WIDTH",
+    "autocovariance",
+    "autocorrelation",
+    "WhitenessResult",
+    "whiteness_test",
+    "cross_correlation",
+    "ResidualAnalysis",
+    "residual_analysis",
+    "LORENZ_PARAMETERS",
+    "LorenzData",
+    "lorenz_step",
+    "simulate_lorenz",
+    "lag_matrix",
+    "Network",
+    "fit_network",
+    "select_network",
+    "ekf_lorenz",
+]

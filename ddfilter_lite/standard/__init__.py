@@ -1,0 +1,56 @@
+"""The standard two-step solution: Chapter 5 (identify A and C, estimate Q and R, design the Kalman filter).
+
+Modules:
+
+- :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C from the desired variable (Section 5.1)
+- :mod:`~ddfilter_lite.standard.covariance` -- noise covariances by autocovariance least squares (Section 5.2.1)
+- :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+"""
+
+from ddfilter_lite.standard.covariance import (  # noqa: F401
+    DEFAULT_LAGS,
+    ALSResult,
+    ALSSolverError,
+    als_design,
+    autocovariance_least_squares,
+    default_predictor_gain,
+    innovations,
+    sample_autocovariances,
+    structure_basis,
+)
+from ddfilter_lite.standard.identification import (  # noqa: F401
+    MAX_CONDITION,
+    IdentificationData,
+    InstrumentError,
+    a_instrumental,
+    a_least_squares,
+    c_instrumental,
+    c_least_squares,
+    least_squares_bias,
+)
+from ddfilter_lite.standard.solution import (  # noqa: F401
+    StandardSolution,
+    standard_solution,
+)
+
+__all__ = [
+    "IdentificationData",
+    "a_least_squares",
+    "a_instrumental",
+    "c_least_squares",
+    "c_instrumental",
+    "least_squares_bias",
+    "InstrumentError",
+    "MAX_CONDITION",
+    "ALSResult",
+    "ALSSolverError",
+    "autocovariance_least_squares",
+    "als_design",
+    "innovations",
+    "sample_autocovariances",
+    "structure_basis",
+    "default_predictor_gain",
+    "DEFAULT_LAGS",
+    "StandardSolution",
+    "standard_solution",
+]

@@ -1,0 +1,210 @@
+"""The package's shape: two layers with one direction, no import cycles, a complete index, ruff.
+
+The science package ``ddfilter_lite`` must import nothing of the book (``booktools``,
+papermill, nbformat, jupyter-book, playwright); the tooling imports the science. The
+Monte-Carlo fingerprint covers the science modules only, so an edit of the tooling reuses
+stored replicas and an edit of a science module discards them.
+"""
+
+import ast
+import importlib
+import json
+import pkgutil
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import booktools
+import ddfilter_lite
+
+ROOT = Path(__file__).resolve().parents[1]
+BOOK_ONLY = ("booktools", "papermill", "nbformat", "nbclient", "jupyter_book", "playwright", "sphinx", "myst_nb",
+             "IPython", "matplotlib")
+
+
+def _modules(package):
+    return sorted(m.name for m in pkgutil.walk_packages(package.__path__, package.__name__ + "."))
+
+
+def _imports(path, package_of):
+    """Every module ``path`` imports (module level and inside functions), absolute names."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package_of.split(".")[: len(package_of.split(".")) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module
+            out.add(mod)
+            out.update(f"{mod}.{a.name}" for a in node.names)
+    return out
+
+
+def _graph():
+    graph = {}
+    for package in (ddfilter_lite, booktools):
+        names = [package.__name__] + _modules(package)
+        for name in names:
+            spec = importlib.util.find_spec(name)
+            path = Path(spec.origin)
+            pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+            graph[name] = _imports(path, pkg)
+    known = set(graph)
+    return {k: {m for m in v if m in known and m != k} for k, v in graph.items()}
+
+
+def test_importing_the_science_loads_nothing_of_the_book():
+    code = ("import sys, importlib, pkgutil, ddfilter_lite\n"
+            "for m in pkgutil.walk_packages(ddfilter_lite.__path__, 'ddfilter_lite.'):\n"
+            "    importlib.import_module(m.name)\n"
+            f"bad = sorted(m for m in sys.modules if m.split('.')[0] in {BOOK_ONLY!r})\n"
+            "print(bad)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "[]", f"the science package loads book tooling: {proc.stdout}"
+
+
+def test_the_science_never_imports_the_tooling():
+    for name, deps in _graph().items():
+        if name.startswith("ddfilter_lite"):
+            assert not any(d.startswith("booktools") for d in deps), f"{name} imports {sorted(deps)}"
+
+
+def find_cycle(edges):
+    """One import cycle of the graph ``edges`` (module -> modules it imports) as a list, or None.
+
+    A package imports its own submodules to re-export them, and a submodule's
+    ``from package import x`` goes through the package: those edges between a package and
+    what it contains are not cycles of concepts and are skipped.
+    """
+    edges = {k: {d for d in v if not k.startswith(d + ".") and not d.startswith(k + ".")} for k, v in edges.items()}
+    state, stack = {}, []
+
+    def visit(n):
+        state[n] = "open"
+        stack.append(n)
+        for d in sorted(edges.get(n, ())):
+            if state.get(d) == "open":
+                return stack[stack.index(d):] + [d]
+            if d not in state:
+                found = visit(d)
+                if found:
+                    return found
+        stack.pop()
+        state[n] = "done"
+        return None
+
+    for n in sorted(edges):
+        if n not in state:
+            found = visit(n)
+            if found:
+                return found
+    return None
+
+
+def test_no_import_cycles():
+    cycle = find_cycle(_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_the_cycle_finder_finds_a_hidden_cycle(tmp_path):
+    # the old build <-> teaching cycle was hidden in a function-local import: it must be found
+    (tmp_path / "build.py").write_text("def f():\n    from tools import teaching\n")
+    (tmp_path / "teaching.py").write_text("from tools.build import g\n")
+    edges = {"tools.build": _imports(tmp_path / "build.py", "tools") & {"tools.teaching"},
+             "tools.teaching": _imports(tmp_path / "teaching.py", "tools") & {"tools.build"}}
+    assert find_cycle(edges) == ["tools.build", "tools.teaching", "tools.build"]
+    assert find_cycle({"p": {"p.a"}, "p.a": {"p"}, "p.b": {"p.a"}}) is None
+
+
+@pytest.mark.parametrize("package", [ddfilter_lite, booktools])
+def test_the_package_index_lists_every_module(package):
+    listed = set(re.findall(r":mod:`~?([\w.]+)`", package.__doc__))
+    for sub in _modules(package):
+        mod = importlib.import_module(sub)
+        if hasattr(mod, "__path__"):   # a subpackage lists its own modules
+            listed |= set(re.findall(r":mod:`~?([\w.]+)`", mod.__doc__ or ""))
+    missing = set(_modules(package)) - listed
+    assert not missing, f"{package.__name__}'s docstring does not list {sorted(missing)}"
+    stale = {m for m in listed if m.startswith(package.__name__ + ".")} - set(_modules(package))
+    assert not stale, f"{package.__name__}'s docstring lists modules that do not exist: {sorted(stale)}"
+
+
+def test_every_public_name_is_re_exported_at_the_top():
+    # thesis_data's load() and data_dir() keep their module's name: ddfilter_lite.thesis_data.load
+    for sub in _modules(ddfilter_lite):
+        mod = importlib.import_module(sub)
+        if hasattr(mod, "__path__") or sub == "ddfilter_lite.thesis_data":
+            continue
+        for name in getattr(mod, "__all__", ()):
+            assert getattr(ddfilter_lite, name, None) is getattr(mod, name), f"ddfilter_lite.{name} is not {sub}.{name}"
+    assert ddfilter_lite.fit_oe is importlib.import_module("ddfilter_lite.direct.fits").fit_oe
+
+
+def test_every_science_module_declares_all_with_real_names():
+    for sub in _modules(ddfilter_lite):
+        mod = importlib.import_module(sub)
+        assert hasattr(mod, "__all__"), f"{sub} has no __all__"
+        for name in mod.__all__:
+            assert hasattr(mod, name), f"{sub}.__all__ names {name}, which it does not define"
+
+
+def test_ruff_passes():
+    proc = subprocess.run([str(Path(sys.executable).with_name("ruff")), "check", "--no-cache", "."], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+# -- the Monte-Carlo fingerprint covers the science, not the tooling -------------------------------------------------
+
+_RUN = """
+import dataclasses, json, sys
+from ddfilter_lite.comparison.experiments import univariate_experiment
+from ddfilter_lite.comparison.montecarlo import run_experiment
+import ddfilter_lite
+spec = dataclasses.replace(univariate_experiment("E1", n_id=200), n_vl=100)
+res = run_experiment(spec, 3, seed=11, results_dir=sys.argv[1], chunk_size=3, progress=True,
+                     solutions=("Baseline", "Standard QR"))
+print(json.dumps({"package": ddfilter_lite.__file__, "fit": res.fit("Standard QR").tolist()}))
+"""
+
+
+def _copy_tree(dst):
+    for part in ("ddfilter_lite", "book/booktools", "data"):
+        shutil.copytree(ROOT / part, dst / part, ignore=shutil.ignore_patterns("__pycache__"))
+
+
+def _run_in(tree, results):
+    # the copy is first on the path, so its ddfilter_lite (and its data/) is the one imported
+    env = {"PYTHONPATH": f"{tree}{':'}{tree / 'book'}", "PATH": "/usr/bin:/bin", "PYTHONDONTWRITEBYTECODE": "1"}
+    proc = subprocess.run([sys.executable, "-c", _RUN, str(results)], capture_output=True, text=True, env=env,
+                          cwd=tree)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["package"].startswith(str(tree)), out["package"]
+    return proc.stdout, sorted(p.name for p in results.iterdir())
+
+
+def test_the_fingerprint_covers_the_science_not_the_tooling(tmp_path):
+    tree, results = tmp_path / "tree", tmp_path / "results"
+    _copy_tree(tree)
+    out, folders = _run_in(tree, results)
+    assert "resuming" not in out and len(folders) == 1
+    # an edit of the tooling (the site check, a docstring of the export): the replicas are reused
+    for f in ("book/booktools/sitecheck.py", "book/booktools/teaching.py"):
+        path = tree / f
+        path.write_text(path.read_text() + "\n# an edit of the tooling\n")
+    out, after_tooling = _run_in(tree, results)
+    assert after_tooling == folders and "resuming, 3 of 3 replicas already stored" in out
+    # an edit of a science module, even a comment: the stored replicas are not reused
+    path = tree / "ddfilter_lite" / "direct" / "residuals.py"
+    path.write_text(path.read_text() + "\n# an edit of the science\n")
+    out, after_science = _run_in(tree, results)
+    assert "resuming" not in out and len(after_science) == 2 and folders[0] in after_science
