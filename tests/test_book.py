@@ -182,13 +182,35 @@ def test_unknown_notebook_in_only_is_an_error(tmp_path):
 
 
 def test_parameters_reach_only_notebooks_that_declare_them(tmp_path):
-    root = fake_repo(tmp_path, {"a": ["x = 1"]})
+    root = fake_repo(tmp_path, {"a": ["x = 1"], "b": ["y = 1"]})
+    for name, var, want in (("a", "x", 5), ("b", "y", 2)):
+        nb = nbformat.read(root / "notebooks" / f"{name}.ipynb", as_version=4)
+        nb.cells[1].metadata["tags"] = ["parameters"]
+        nb.cells.append(nbformat.v4.new_code_cell(f"assert {var} == {want}, {var}"))
+        nbformat.write(nb, root / "notebooks" / f"{name}.ipynb")
+    report = build.build_book(root=root, out=tmp_path, parameters={"x": 5, "y": 2}, html=False, log=lambda *a: None)
+    assert [r.parameters for r in report.notebooks] == [{"x": 5}, {"y": 2}]
+
+
+def test_a_parameter_no_notebook_declares_stops_the_build(tmp_path):
+    root = fake_repo(tmp_path, {"a": ["seed = 1"]})
     nb = nbformat.read(root / "notebooks" / "a.ipynb", as_version=4)
     nb.cells[1].metadata["tags"] = ["parameters"]
-    nb.cells.append(nbformat.v4.new_code_cell("assert x == 5, x"))
     nbformat.write(nb, root / "notebooks" / "a.ipynb")
-    report = build.build_book(root=root, out=tmp_path, parameters={"x": 5, "unused": 1}, html=False, log=lambda *a: None)
-    assert report.notebooks[0].parameters == {"x": 5}
+    with pytest.raises(build.BuildError, match=r"parameter seeed declared by none of the selected notebooks \(a\); "
+                                               r"they declare: seed \(a\)"):
+        build.build_book(root=root, out=tmp_path, parameters={"seeed": 3}, html=False, log=lambda *a: None)
+    assert not (tmp_path / "_build" / "site" / "notebooks" / "a.ipynb").exists()   # nothing was executed
+
+
+def test_a_failing_notebook_is_reported_once_not_by_its_missing_figures(tmp_path):
+    # ch02_intuition owns Figs. 2.1a-2.5c in the registry; a raising cell must not list all of them
+    root = fake_repo(tmp_path, {"ch02_intuition": ["raise RuntimeError('no data')"]})
+    with pytest.raises(build.BuildError) as info:
+        build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
+    message = str(info.value)
+    assert "ch02_intuition.ipynb: cell [1] raised RuntimeError: no data" in message
+    assert "was not written" not in message and message.count("\n  - ") == 1
 
 
 def test_downloads_page_offers_every_notebook_in_four_forms(book):

@@ -40,7 +40,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from booktools import execution, figures
-from booktools.execution import declared_parameters, merge_stream_outputs, repo_root, run_notebook
+from booktools.execution import (
+    UnknownParameterError,
+    check_parameters,
+    declared_parameters,
+    merge_stream_outputs,
+    repo_root,
+    run_notebook,
+)
 
 __all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
            "check_figures", "write_downloads", "main"]
@@ -270,10 +277,17 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
         sources = [s for s in sources if s.stem in set(only)]
     if not sources:
         raise BuildError(f"no notebooks found in {root / 'notebooks'}")
+    try:
+        check_parameters(sources, parameters)
+    except UnknownParameterError as exc:
+        raise BuildError(str(exc)) from None
     _warm_up_matplotlib()
     runs = execute_notebooks(sources, site, run_id, parameters, log)
     problems = [r.error for r in runs if r.error]
-    fig_problems, records = check_figures(site, run_id, {r.notebook for r in runs}, started)
+    # a notebook that failed is reported once, by its error; the figures it consequently
+    # did not write are not listed again
+    ran = {r.notebook for r in runs if not r.error}
+    fig_problems, records = check_figures(site, run_id, ran, started)
     problems += fig_problems
     report = BuildReport(run_id, datetime.fromtimestamp(started, UTC).isoformat(), site, None, runs, records)
     manifest = {

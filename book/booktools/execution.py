@@ -11,7 +11,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["repo_root", "declared_parameters", "run_notebook", "parse_parameter_value", "merge_stream_outputs"]
+__all__ = ["repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
+           "parse_parameter_value", "merge_stream_outputs"]
+
+
+class UnknownParameterError(ValueError):
+    """A parameter was given that none of the selected notebooks declares (a typo, most often)."""
 
 
 def repo_root():
@@ -51,14 +56,44 @@ def declared_parameters(path, parameters):
     return {k: v for k, v in (parameters or {}).items() if k in declared}
 
 
+def check_parameters(sources, parameters):
+    """Raise :class:`UnknownParameterError` when a parameter is declared by none of ``sources``.
+
+    A mistyped name (``seeed`` for ``seed``) would otherwise do nothing, silently. The
+    message names the unknown parameters and every parameter the notebooks do declare.
+    """
+    import papermill as pm
+
+    if not parameters:
+        return
+    declared = {}
+    for src in sources:
+        for name in pm.inspect_notebook(str(src)):
+            declared.setdefault(name, []).append(Path(src).stem)
+    unknown = sorted(set(parameters) - set(declared))
+    if unknown:
+        known = ", ".join(f"{name} ({', '.join(stems)})" for name, stems in sorted(declared.items())) or "none"
+        raise UnknownParameterError(
+            f"parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} declared by none of the selected "
+            f"notebooks ({', '.join(Path(s).stem for s in sources)}); they declare: {known}")
+
+
 def run_notebook(src, dst, cwd, parameters=None):
-    """Execute notebook ``src`` with papermill into ``dst``; ``None`` when it ran, else what went wrong."""
+    """Execute notebook ``src`` with papermill into ``dst``; ``None`` when it ran, else what went wrong.
+
+    The kernel talks to papermill over local IPC sockets (files in Jupyter's runtime folder),
+    not TCP ports: nothing listens on the network, and the kernel has no reason to warn that
+    its traffic is unencrypted.
+    """
     import papermill as pm
     from papermill.exceptions import PapermillExecutionError
+    from traitlets.config import Config
 
+    config = Config()
+    config.KernelManager.transport = "ipc"
     try:
         pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3", cwd=str(cwd),
-                            progress_bar=False)
+                            progress_bar=False, config=config)
     except PapermillExecutionError as exc:
         return f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
     except Exception as exc:  # kernel death, bad notebook file, ...

@@ -41,6 +41,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from booktools.execution import (
+    check_parameters,
+    declared_parameters,
+    parse_parameter_value,
+    repo_root,
+    run_notebook,
+)
+
 __all__ = ["ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
 
 _EXERCISE = re.compile(r"```\{exercise\}[ \t]*(?P<title>[^\n]*)\n(?P<body>.*?)\n```[ \t]*(?=\n|$)", re.S)
@@ -198,22 +206,21 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     import nbformat
     from papermill.parameterize import parameterize_notebook
 
-    from booktools.execution import declared_parameters, repo_root
-
     source_dir = Path(source_dir or repo_root() / "notebooks")
     available = {p.stem: p for p in sorted(source_dir.glob("*.ipynb"))}
     unknown = sorted(set(notebooks or ()) - set(available))
     if unknown:
         raise ValueError(f"no notebook named {unknown} in {source_dir}; have {sorted(available)}")
     chosen = list(available.values()) if notebooks is None else [available[n] for n in notebooks]
+    read = {path: nbformat.read(path, as_version=4) for path in chosen}
+    if notebooks is None and not include_all:  # by default only the notebooks that have exercises
+        read = {path: nb for path, nb in read.items() if any("{exercise}" in c.source for c in nb.cells)}
+    check_parameters(list(read), parameters)   # UnknownParameterError (a ValueError) names the typo
     out = Path(out)
     report = ExportReport(out=out)
     for sub in ("student", "teacher"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    for path in chosen:
-        nb = nbformat.read(path, as_version=4)
-        if notebooks is None and not include_all and not any("{exercise}" in c.source for c in nb.cells):
-            continue  # by default only the notebooks that have exercises
+    for path, nb in read.items():
         student, teacher, labels, removed = split_notebook(nb, path.name)
         params = declared_parameters(path, parameters)
         for sub, version, bucket in (("student", student, report.student), ("teacher", teacher, report.teacher)):
@@ -237,7 +244,6 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
 
 def execute_exported(report, *, log=print):
     """Execute every notebook of ``report`` in place with papermill; errors go to ``report.executed``."""
-    from booktools.execution import run_notebook
 
     paths = report.student + report.teacher
     for i, path in enumerate(paths, 1):
@@ -258,7 +264,6 @@ def main(argv=None):
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--execute", action="store_true", help="run every exported notebook and report failures")
     args = parser.parse_args(argv)
-    from booktools.execution import parse_parameter_value
 
     params = {name: parse_parameter_value(value) for name, value in args.parameter}
     try:
