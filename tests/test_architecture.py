@@ -208,3 +208,18 @@ def test_the_fingerprint_covers_the_science_not_the_tooling(tmp_path):
     path.write_text(path.read_text() + "\n# an edit of the science\n")
     out, after_science = _run_in(tree, results)
     assert "resuming" not in out and len(after_science) == 2 and folders[0] in after_science
+
+
+def test_the_readme_architecture_matches_the_tree():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## Architecture"):]
+    section = section[: section.index("\n## ", 4)] if "\n## " in section[4:] else section
+    block = section[section.index("```"):section.index("```", section.index("```") + 3)]
+    subpackages = {m.split(".")[1] for m in _modules(ddfilter_lite) if hasattr(importlib.import_module(m), "__path__")}
+    named = set(re.findall(r"^\s+(\w+)/", block, flags=re.M))
+    assert named == subpackages, f"README names {sorted(named)}; the package has {sorted(subpackages)}"
+    for mod in _modules(booktools):
+        short = mod.split(".")[1]
+        assert re.search(rf"\b{short}\b", block), f"README's architecture does not mention booktools.{short}"
+    for path in re.findall(r"`((?:book|ddfilter_lite|data|notebooks)/[\w./-]+)`", section):
+        assert (ROOT / path.replace("chNN", "ch01")).exists(), f"README's architecture names {path}, which does not exist"
