@@ -24,6 +24,8 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.foundations.recursion` -- vectorized first-order linear recursions (``lfilter``)
 - :mod:`~ddfilter_lite.foundations.models` -- linear Gaussian state-space models (Eq. 3.1): validation, simulation
 - :mod:`~ddfilter_lite.foundations.gaussian` -- Gaussian conditioning on the stacked model (Appendix A, Eq. 3.12)
+- :mod:`~ddfilter_lite.foundations.smoother` -- the Rauch-Tung-Striebel smoother: the state given the whole record
+- :mod:`~ddfilter_lite.foundations.densities` -- Table 3.1: prediction, filtering and smoothing densities, computed
 - :mod:`~ddfilter_lite.foundations.kalman` -- the Kalman filter, its steady state, the reference equation (6.18)
 - :mod:`~ddfilter_lite.foundations.bayes_grid` -- the Bayesian recursion on a grid (Sections 3.2.3-3.2.6)
 - :mod:`~ddfilter_lite.foundations.sampling` -- standard errors of sample moments, for Monte-Carlo checks

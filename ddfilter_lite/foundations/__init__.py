@@ -9,6 +9,8 @@ Modules:
 - :mod:`~ddfilter_lite.foundations.recursion` -- vectorized first-order linear recursions (``lfilter``)
 - :mod:`~ddfilter_lite.foundations.models` -- linear Gaussian state-space models: definition, validation, simulation (Eq. 3.1)
 - :mod:`~ddfilter_lite.foundations.gaussian` -- Gaussian conditioning and the stacked form of the model (Appendix A, Eq. 3.12)
+- :mod:`~ddfilter_lite.foundations.smoother` -- the Rauch-Tung-Striebel smoother: the state given the whole record
+- :mod:`~ddfilter_lite.foundations.densities` -- Table 3.1: prediction, filtering and smoothing densities, computed
 - :mod:`~ddfilter_lite.foundations.kalman` -- the Kalman filter, its steady state and the reference equation (6.18) (Ch. 3)
 - :mod:`~ddfilter_lite.foundations.bayes_grid` -- the Bayesian recursion on a grid (Sections 3.2.3-3.2.6)
 - :mod:`~ddfilter_lite.foundations.sampling` -- standard errors of sample moments, for Monte-Carlo checks
@@ -18,6 +20,11 @@ from ddfilter_lite.foundations.bayes_grid import (  # noqa: F401
     GridDensities,
     gaussian_pdf,
     grid_bayes_filter,
+)
+from ddfilter_lite.foundations.densities import (  # noqa: F401
+    Density,
+    brute_force_density,
+    table_3_1,
 )
 from ddfilter_lite.foundations.gaussian import (  # noqa: F401
     condition,
@@ -96,8 +103,19 @@ from ddfilter_lite.foundations.scenarios import (  # noqa: F401
     SCENARIOS,
     simulate_scenario,
 )
+from ddfilter_lite.foundations.smoother import (  # noqa: F401
+    SmootherResult,
+    joint_smoothing_covariance,
+    rts_smoother,
+)
 
 __all__ = [
+    "SmootherResult",
+    "joint_smoothing_covariance",
+    "rts_smoother",
+    "Density",
+    "brute_force_density",
+    "table_3_1",
     "GainRegionWarning",
     "GHFilter",
     "GHResult",

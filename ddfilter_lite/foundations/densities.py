@@ -1,0 +1,151 @@
+"""Table 3.1 of the thesis computed: the prediction, filtering and smoothing densities.
+
+For the linear Gaussian model (3.1) every density of Table 3.1 is Gaussian. Each is
+computed here twice:
+
+* by recursions: the Kalman filter (:func:`~ddfilter_lite.foundations.kalman.kalman_filter`)
+  forward, the model's moment propagation for predictions, and the Rauch-Tung-Striebel
+  smoother (:func:`~ddfilter_lite.foundations.smoother.rts_smoother`) backward;
+* by brute force: the joint Gaussian of all states and outputs (the stacked form, Eq. 3.12,
+  :func:`~ddfilter_lite.foundations.gaussian.stacked_moments`) conditioned on the outputs
+  that are given (Appendix A.2.2).
+
+The rows, with ``Y_k = (y_0, .., y_k)`` and a record of ``N`` samples (indices ``0 .. N-1``):
+
+==========================  ======================================  =========================
+aim                         density                                 recursion
+==========================  ======================================  =========================
+marginal filtering          p(x_k | Y_k)                            Kalman filter
+joint filtering             p(x_0:k | Y_k)                          smoother on Y_k
+prediction                  p(x_k+1 | Y_k)                          filter, one time update
+fixed-step prediction       p(x_k+T | Y_k), T >= 1                  filter, T time updates
+marginal smoothing          p(x_k | Y_N-1)                          smoother on the record
+joint smoothing             p(x_0:k | Y_N-1)                        smoother on the record
+fixed-lag smoothing         p(x_k-l+1:k | Y_k), 1 <= l <= k + 1     smoother on Y_k
+==========================  ======================================  =========================
+
+The thesis prints the fixed-step condition as ``T > k``; any ``T >= 1`` defines the density
+(see the errata).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ddfilter_lite.foundations.gaussian import condition, stacked_moments
+from ddfilter_lite.foundations.kalman import kalman_filter
+from ddfilter_lite.foundations.models import LinearStateSpace, check_input
+from ddfilter_lite.foundations.smoother import joint_smoothing_covariance, rts_smoother
+
+__all__ = ["Density", "table_3_1", "brute_force_density"]
+
+
+@dataclass(frozen=True)
+class Density:
+    """One Gaussian density of Table 3.1: the states ``x_t`` for ``t`` in ``times`` given ``y_0 .. y_given``.
+
+    ``mean`` stacks the states in the order of ``times``; ``cov`` is their joint covariance.
+    """
+
+    aim: str
+    pdf: str
+    times: tuple
+    given: int
+    mean: np.ndarray
+    cov: np.ndarray
+
+
+def _check(model, y, u, k, T, lag):
+    if not isinstance(model, LinearStateSpace):
+        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 2 or y.shape[1] != model.ny:
+        raise ValueError(f"y must have shape (N, {model.ny}) (time first); got {y.shape}")
+    n = y.shape[0]
+    for name, value in (("k", k), ("T", T), ("lag", lag)):
+        if not isinstance(value, (int, np.integer)):
+            raise TypeError(f"{name} must be an integer; got {value!r}")
+    if not 0 <= k < n - 1:
+        raise ValueError(f"k must satisfy 0 <= k < N - 1 = {n - 1} (smoothing needs samples after k); got {k}")
+    if not 1 <= T or k + T > n - 1:
+        raise ValueError(f"T must satisfy 1 <= T and k + T <= N - 1 = {n - 1}; got T = {T} with k = {k}")
+    if not 1 <= lag <= k + 1:
+        raise ValueError(f"lag must satisfy 1 <= lag <= k + 1 = {k + 1}; got {lag}")
+    return y, check_input(u, n, model.nu)
+
+
+def _predict(model, x, P, start, steps, u):
+    for j in range(start, start + steps):
+        A, B, C, D, G, Q, R = model.at(j)
+        x, P = A @ x + B @ u[j], A @ P @ A.T + G @ Q @ G.T
+    return x, 0.5 * (P + P.T)
+
+
+def table_3_1(model, y, u=None, *, k, T=2, lag=2):
+    """Every density of Table 3.1 at time ``k`` of the record ``y``, by recursions.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``.
+    y : array_like, shape (N, ny)
+    u : array_like, shape (N, nu), optional
+    k : int
+        The present, ``0 <= k < N - 1``.
+    T : int, default 2
+        Horizon of the fixed-step prediction, ``k + T <= N - 1``.
+    lag : int, default 2
+        Window of the fixed-lag smoother, ``1 <= lag <= k + 1``.
+
+    Returns
+    -------
+    list of Density
+        In the order of Table 3.1.
+    """
+    y, u = _check(model, y, u, k, T, lag)
+    n = y.shape[0]
+    now = kalman_filter(model, y[: k + 1], u[: k + 1])
+    upto_k = rts_smoother(model, y[: k + 1], u[: k + 1])
+    whole = rts_smoother(model, y, u)
+    x1, P1 = _predict(model, now.x_filt[k], now.P_filt[k], k, 1, u)
+    xT, PT = _predict(model, now.x_filt[k], now.P_filt[k], k, T, u)
+    window = tuple(range(k - lag + 1, k + 1))
+    last = n - 1
+    return [
+        Density("marginal filtering", "p(x_k | Y_k)", (k,), k, now.x_filt[k], now.P_filt[k]),
+        Density("joint filtering", "p(x_0:k | Y_k)", tuple(range(k + 1)), k, upto_k.x_smooth.ravel(),
+                joint_smoothing_covariance(upto_k, 0, k)),
+        Density("prediction", "p(x_k+1 | Y_k)", (k + 1,), k, x1, P1),
+        Density("fixed-step prediction", f"p(x_k+{T} | Y_k)", (k + T,), k, xT, PT),
+        Density("marginal smoothing", f"p(x_k | Y_{last})", (k,), last, whole.x_smooth[k], whole.P_smooth[k]),
+        Density("joint smoothing", f"p(x_0:k | Y_{last})", tuple(range(k + 1)), last, whole.x_smooth[: k + 1].ravel(),
+                joint_smoothing_covariance(whole, 0, k)),
+        Density("fixed-lag smoothing", f"p(x_k-{lag - 1}:k | Y_k)" if lag > 1 else "p(x_k | Y_k)", window, k,
+                upto_k.x_smooth[window[0]: k + 1].ravel(), joint_smoothing_covariance(upto_k, window[0], k)),
+    ]
+
+
+def brute_force_density(model, y, u, times, given):
+    """The Gaussian of the states at ``times`` given ``y_0 .. y_given``, by conditioning the stacked model.
+
+    Independent of every recursion: the joint mean and covariance of all ``N`` states and
+    outputs are built by stacking (Eq. 3.12), then conditioned (Appendix A.2.2).
+
+    Returns
+    -------
+    mean, cov : ndarray
+    """
+    y = np.asarray(y, dtype=float)
+    n, nx, ny = y.shape[0], model.nx, model.ny
+    if not 0 <= given < n:
+        raise ValueError(f"given must index a sample of y, 0 <= given < {n}; got {given}")
+    if any(not 0 <= t < n for t in times):
+        raise ValueError(f"times must lie in 0 .. {n - 1}; got {tuple(times)}")
+    mean, cov = stacked_moments(model, n, u)
+    observed = n * nx + np.arange((given + 1) * ny)
+    m, c = condition(mean, cov, observed, y[: given + 1].ravel())
+    # condition() returns the other components in their original order: the states first
+    idx = np.concatenate([np.arange(t * nx, (t + 1) * nx) for t in times])
+    return m[idx], c[np.ix_(idx, idx)]

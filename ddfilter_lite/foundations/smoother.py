@@ -1,0 +1,115 @@
+"""The fixed-interval (Rauch-Tung-Striebel) smoother: the state given the whole record.
+
+The Kalman filter of :mod:`~ddfilter_lite.foundations.kalman` gives the filtering density
+:math:`p(x_k \\mid Y_k)`; the smoother gives :math:`p(x_k \\mid Y_N)`, the "marginal smoothing"
+row of the thesis's Table 3.1, by one backward pass over the filter's output
+(Rauch, Tung and Striebel 1965; Särkkä 2013, Theorem 8.2):
+
+.. math::
+
+    J_k &= P_{k|k} A_k^\\top P_{k+1|k}^{-1},\\\\
+    x_{k|N} &= x_{k|k} + J_k (x_{k+1|N} - x_{k+1|k}),\\\\
+    P_{k|N} &= P_{k|k} + J_k (P_{k+1|N} - P_{k+1|k}) J_k^\\top,
+
+for ``k = N-2 .. 0``, from :math:`x_{N-1|N} = x_{N-1|N-1}`. The lag-one cross-covariance
+:math:`\\mathrm{Cov}(x_k, x_{k+1} \\mid Y_N) = J_k P_{k+1|N}` gives, by the Markov property,
+every cross-covariance of the joint smoothing density,
+:math:`\\mathrm{Cov}(x_i, x_j \\mid Y_N) = J_i J_{i+1} \\cdots J_{j-1} P_{j|N}` for ``i < j``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ddfilter_lite.foundations.kalman import KalmanResult, kalman_filter
+
+__all__ = ["SmootherResult", "rts_smoother", "joint_smoothing_covariance"]
+
+
+@dataclass(frozen=True)
+class SmootherResult:
+    """Output of :func:`rts_smoother`; time first, ``N`` rows each.
+
+    Attributes
+    ----------
+    x_smooth, P_smooth : (N, nx), (N, nx, nx)
+        Smoothed means and covariances :math:`x_{k|N}`, :math:`P_{k|N}` (``N`` = the record).
+    J : (N - 1, nx, nx)
+        Smoother gains :math:`J_k = P_{k|k} A_k^\\top P_{k+1|k}^{-1}`.
+    filtered : KalmanResult
+        The forward pass it started from.
+    """
+
+    x_smooth: np.ndarray
+    P_smooth: np.ndarray
+    J: np.ndarray
+    filtered: KalmanResult
+
+
+def rts_smoother(model, y, u=None):
+    """Fixed-interval smoothing of ``y`` under ``model``: :math:`p(x_k \\mid y_0, \\dots, y_{N-1})` for every ``k``.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``, as for :func:`~ddfilter_lite.foundations.kalman.kalman_filter`.
+    y : array_like, shape (N, ny)
+    u : array_like, shape (N, nu), optional
+
+    Returns
+    -------
+    SmootherResult
+    """
+    kf = kalman_filter(model, y, u)      # validates model, y and u
+    n, nx = kf.x_filt.shape
+    xs, Ps = kf.x_filt.copy(), kf.P_filt.copy()
+    J = np.empty((max(n - 1, 0), nx, nx))
+    for k in range(n - 2, -1, -1):
+        A = model.at(k)[0]
+        try:
+            factor = sla.cho_factor(kf.P_pred[k + 1])
+        except np.linalg.LinAlgError:
+            raise ValueError(f"the predicted covariance P_(k+1|k) at k = {k} is singular: the smoother gain "
+                             "J_k = P_(k|k) A' P_(k+1|k)^-1 is undefined (a state without process noise?)") from None
+        J[k] = sla.cho_solve(factor, A @ kf.P_filt[k]).T           # P_(k|k) A' P_(k+1|k)^-1
+        xs[k] = kf.x_filt[k] + J[k] @ (xs[k + 1] - kf.x_pred[k + 1])
+        P = kf.P_filt[k] + J[k] @ (Ps[k + 1] - kf.P_pred[k + 1]) @ J[k].T
+        Ps[k] = 0.5 * (P + P.T)
+    return SmootherResult(xs, Ps, J, kf)
+
+
+def joint_smoothing_covariance(result, first, last):
+    """Covariance of the stacked states ``[x_first; ..; x_last]`` given the whole record.
+
+    Parameters
+    ----------
+    result : SmootherResult
+    first, last : int
+        ``0 <= first <= last < N``.
+
+    Returns
+    -------
+    ndarray, shape ((last - first + 1) nx, (last - first + 1) nx)
+        Block ``(i, j)`` is :math:`\\mathrm{Cov}(x_i, x_j \\mid Y_N)`; for ``i < j`` it is
+        :math:`J_i \\cdots J_{j-1} P_{j|N}`.
+    """
+    if not isinstance(result, SmootherResult):
+        raise TypeError(f"result must be a SmootherResult; got {type(result).__name__}")
+    n, nx = result.x_smooth.shape
+    if not (0 <= first <= last < n):
+        raise ValueError(f"need 0 <= first <= last < N = {n}; got first = {first}, last = {last}")
+    m = last - first + 1
+    cov = np.zeros((m * nx, m * nx))
+    for j in range(first, last + 1):
+        block = result.P_smooth[j]
+        bj = slice((j - first) * nx, (j - first + 1) * nx)
+        cov[bj, bj] = block
+        for i in range(j - 1, first - 1, -1):   # Cov(x_i, x_j) = J_i Cov(x_(i+1), x_j)
+            block = result.J[i] @ block
+            bi = slice((i - first) * nx, (i - first + 1) * nx)
+            cov[bi, bj] = block
+            cov[bj, bi] = block.T
+    return cov
