@@ -34,6 +34,7 @@ Modules, by subpackage (one concept each):
 
 - :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C (Section 5.1)
 - :mod:`~ddfilter_lite.standard.covariance` -- Q and R by autocovariance least squares (Section 5.2.1)
+- :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
 
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
@@ -47,6 +48,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
 - :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
+- :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 """
 

@@ -5,9 +5,16 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
 - :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs with failure accounting
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
+- :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 """
 
+from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
+    CORRELATION_METHODS,
+    CorrelationStudy,
+    correlation_methods_study,
+    two_state_example,
+)
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
     SOLUTIONS,
     Experiment,
@@ -37,6 +44,10 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
 )
 
 __all__ = [
+    "CORRELATION_METHODS",
+    "CorrelationStudy",
+    "correlation_methods_study",
+    "two_state_example",
     "SOLUTIONS",
     "Experiment",
     "univariate_experiment",

@@ -4,6 +4,7 @@ Modules:
 
 - :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C from the desired variable (Section 5.1)
 - :mod:`~ddfilter_lite.standard.covariance` -- noise covariances by autocovariance least squares (Section 5.2.1)
+- :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
 """
 
@@ -17,6 +18,12 @@ from ddfilter_lite.standard.covariance import (  # noqa: F401
     innovations,
     sample_autocovariances,
     structure_basis,
+)
+from ddfilter_lite.standard.icm import (  # noqa: F401
+    ICMResult,
+    icm_from_autocovariances,
+    indirect_correlation_method,
+    innovation_autocovariances,
 )
 from ddfilter_lite.standard.identification import (  # noqa: F401
     MAX_CONDITION,
@@ -34,6 +41,10 @@ from ddfilter_lite.standard.solution import (  # noqa: F401
 )
 
 __all__ = [
+    "ICMResult",
+    "icm_from_autocovariances",
+    "indirect_correlation_method",
+    "innovation_autocovariances",
     "IdentificationData",
     "a_least_squares",
     "a_instrumental",
