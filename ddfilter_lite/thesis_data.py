@@ -1,7 +1,8 @@
 """Reference values transcribed from the thesis, shipped as JSON files in ``data/``.
 
-Each file names its source (section, algorithm, table, page). The folder is found next
-to the package (the repository layout); set ``DDFILTER_DATA_DIR`` to read it elsewhere.
+Each file names its source (section, algorithm, table, page). The folder is, in order:
+``$DDFILTER_DATA_DIR`` when set; ``ddfilter_lite/data`` inside an installed wheel (the wheel
+carries a copy of the repository's ``data/``); ``data/`` next to the package in a checkout.
 """
 
 from __future__ import annotations
@@ -18,12 +19,18 @@ __all__ = ["data_dir", "load"]
 def data_dir():
     """The folder holding the thesis data files."""
     env = os.environ.get("DDFILTER_DATA_DIR")
-    path = Path(env) if env else Path(__file__).resolve().parents[1] / "data"
-    if not path.is_dir():
-        raise FileNotFoundError(
-            f"thesis data folder {path} not found: run from the repository checkout or set DDFILTER_DATA_DIR"
-        )
-    return path
+    if env:
+        path = Path(env)
+        if not path.is_dir():
+            raise FileNotFoundError(f"DDFILTER_DATA_DIR names {path}, which is not a folder")
+        return path
+    here = Path(__file__).resolve().parent
+    for path in (here / "data", here.parent / "data"):   # installed wheel, then repository checkout
+        if path.is_dir() and any(path.glob("*.json")):
+            return path
+    raise FileNotFoundError(
+        f"thesis data not found in {here / 'data'} (installed wheel) or {here.parent / 'data'} (checkout): "
+        "install the ddfilter_lite wheel, run from the repository, or set DDFILTER_DATA_DIR")
 
 
 @cache

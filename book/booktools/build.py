@@ -50,7 +50,7 @@ from booktools.execution import (
 )
 
 __all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
-           "check_figures", "write_downloads", "main"]
+           "check_figures", "write_downloads", "build_wheel", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
@@ -199,6 +199,35 @@ def write_run_report(path, runs, run_id):
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+def build_wheel(root, folder):
+    """Build the book's wheel (``ddfilter_lite``, ``booktools`` and the thesis data) into ``folder``; its path.
+
+    Raises
+    ------
+    BuildError
+        When pip cannot build it, with pip's last lines.
+    """
+    import tempfile
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        # build from a clean copy: setuptools leaves build/ behind, whose stale files could enter a later wheel
+        src = Path(tmp) / "src"
+        ignore = shutil.ignore_patterns("__pycache__", "*.egg-info")
+        for part in ("ddfilter_lite", "book/booktools", "data"):
+            shutil.copytree(Path(root) / part, src / part, ignore=ignore)
+        for name in ("pyproject.toml", "README.md"):
+            shutil.copy2(Path(root) / name, src / name)
+        proc = subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "--no-build-isolation",
+                               "--disable-pip-version-check", "-q", "-w", str(folder)], capture_output=True, text=True)
+    wheels = sorted(folder.glob("ddfilter_lite-*.whl"))
+    if proc.returncode != 0 or not wheels:
+        tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-20:])
+        raise BuildError(f"could not build the ddfilter_lite wheel (exit {proc.returncode}):\n{tail}")
+    return wheels[-1]
+
+
 def write_downloads(site, sources, log=print):
     """Offer every notebook for download: source, executed, and the teacher's export.
 
@@ -212,6 +241,7 @@ def write_downloads(site, sources, log=print):
 
     folder = site / "downloads"
     (folder / "source").mkdir(parents=True, exist_ok=True)
+    wheel = build_wheel(sources[0].parent.parent, folder)
     for src in sources:
         shutil.copy2(src, folder / "source" / src.name)
     export = teaching.export_notebooks(folder, [s.stem for s in sources], source_dir=sources[0].parent)
@@ -229,6 +259,8 @@ def write_downloads(site, sources, log=print):
         else:
             row += ["(no exercises)", "(no exercises)"]
         lines.append("| " + " | ".join(row) + " |")
+    lines += ["", f"The package, with the thesis data, for running these notebooks outside the repository: "
+              f"{{download}}`{wheel.name} <../downloads/{wheel.name}>` (install it with `pip install {wheel.name}`)."]
     (site / "book").mkdir(exist_ok=True)
     (site / "book" / "downloads_table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     log(f"downloads: {len(sources)} notebooks, {sum(exercises.values())} exercises in the student and teacher sets")

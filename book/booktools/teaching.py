@@ -49,7 +49,7 @@ from booktools.execution import (
     run_notebook,
 )
 
-__all__ = ["ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
+__all__ = ["wheel_name", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
 
 _EXERCISE = re.compile(r"```\{exercise\}[ \t]*(?P<title>[^\n]*)\n(?P<body>.*?)\n```[ \t]*(?=\n|$)", re.S)
 _SOLUTION_START = re.compile(r"```\{solution-start\}[ \t]*(?P<label>[^\s`]*)[^\n]*\n(?:[ \t]*:[\w-]+:[^\n]*\n)*```[ \t]*(?:\n|$)")
@@ -184,6 +184,24 @@ def split_notebook(nb, name="notebook"):
     return student, teacher, labels, removed
 
 
+def wheel_name():
+    """File name of the book's wheel (``ddfilter_lite`` with ``booktools`` and the thesis data)."""
+    from importlib import metadata
+
+    return f"ddfilter_lite-{metadata.version('ddfilter_lite')}-py3-none-any.whl"
+
+
+def install_note():
+    """The first cell of every exported notebook: how to run it outside the book's repository."""
+    return (
+        "**Running this notebook.** It needs the book's package `ddfilter_lite` (with the thesis's data and the "
+        "book's plotting helpers `booktools`). Outside a checkout of the book's repository, download "
+        f"`{wheel_name()}` from the book's Downloads page and install it into a Python 3.11 environment:\n\n"
+        f"```bash\npip install {wheel_name()}\n```\n\n"
+        "then open this notebook in Jupyter from any folder. In a checkout, `./run env` sets up `.venv` instead."
+    )
+
+
 def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, include_all=False):
     """Write ``out/student/*.ipynb`` and ``out/teacher/*.ipynb``.
 
@@ -232,6 +250,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
                 for cell in version.cells:
                     if not cell.metadata.get("tags"):
                         cell.metadata.pop("tags", None)
+            version.cells.insert(0, nbformat.v4.new_markdown_cell(install_note()))
             version.metadata.setdefault("ddfilter_lite", {})["export"] = {"set": sub, "source": f"notebooks/{path.name}",
                                                                           "parameters": params}
             target = out / sub / path.name
