@@ -14,6 +14,7 @@ Modules, by subpackage (one concept each):
 
 - :mod:`~ddfilter_lite.thesis_data` -- the thesis's numbers, shipped in ``data/``
 - :mod:`~ddfilter_lite.history` -- Chapter 1: Table 1.1 checked against the thesis's bibliography
+- :mod:`~ddfilter_lite.claims` -- the claims ledger: the thesis's claims as data, judged by rules with named tolerances
 
 :mod:`~ddfilter_lite.foundations` (Chapters 2-3)
 
@@ -48,7 +49,8 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 """
 
-from ddfilter_lite import comparison, direct, foundations, history, standard, thesis_data
+from ddfilter_lite import claims, comparison, direct, foundations, history, standard, thesis_data
+from ddfilter_lite.claims import *  # noqa: F403
 from ddfilter_lite.comparison import *  # noqa: F403
 from ddfilter_lite.direct import *  # noqa: F403
 from ddfilter_lite.foundations import *  # noqa: F403
@@ -58,6 +60,7 @@ from ddfilter_lite.standard import *  # noqa: F403
 __version__ = "0.1.0"
 
 __all__ = [
-    "comparison", "direct", "foundations", "history", "standard", "thesis_data",
+    "claims", "comparison", "direct", "foundations", "history", "standard", "thesis_data",
     *foundations.__all__, *standard.__all__, *direct.__all__, *comparison.__all__, *history.__all__,
+    *claims.__all__,
 ]
