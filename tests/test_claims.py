@@ -1,0 +1,426 @@
+"""The claims ledger: every rule gives each of its verdicts on inputs built for it, the registry in
+data/claims.json is valid, the judge turns findings into the fixed vocabulary, and the ledger reports
+registered claims that a run did not judge."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from ddfilter_lite import claims as cl
+from ddfilter_lite import thesis_data
+from ddfilter_lite.claims import (
+    CENTRED_K,
+    CONFIRMED,
+    CONFIRMED_UNDER_SETTINGS,
+    FEW_POINTS,
+    NOT_TESTABLE,
+    PARTLY,
+    PILE_UP_SHARE,
+    REFUTED,
+    SAME_TOL,
+    VERDICTS,
+    ClaimError,
+)
+
+# -- the rules, one verdict at a time -----------------------------------------------------------------------------------
+
+
+def status(finding):
+    return finding.status
+
+
+def test_same_holds_inside_the_band_and_at_its_edges():
+    assert status(cl.same((-0.3, 0.4))) == "holds"
+    assert status(cl.same((-SAME_TOL, SAME_TOL))) == "holds"          # the edges belong to the band
+    assert status(cl.same((-2.0, 2.0), tol=2.0)) == "holds"
+
+
+def test_same_fails_outside_and_is_undecided_across_the_edge():
+    assert status(cl.same((1.2, 1.9))) == "fails"
+    assert status(cl.same((-3.0, -1.0001))) == "fails"
+    assert status(cl.same((0.5, 1.0001))) == "undecided"               # just past the edge: more replicas decide
+    assert status(cl.same((-1.5, 1.5))) == "undecided"
+
+
+def test_beats_every_verdict():
+    assert status(cl.beats((0.01, 2.0))) == "holds"
+    assert status(cl.beats((0.0, 2.0))) == "undecided"                 # zero is not above zero, band exceeded
+    assert status(cl.beats((-0.4, 0.3))) == "fails"                    # the same, not better
+    assert status(cl.beats((-SAME_TOL, SAME_TOL))) == "fails"
+    assert status(cl.beats((-3.0, -0.1))) == "fails"                   # the other is better
+    assert status(cl.beats((-0.2, 3.0))) == "undecided"
+
+
+def test_beats_any():
+    assert status(cl.beats_any({"E1": (-0.2, 0.2), "multi": (1.0, 3.0)})) == "holds"
+    assert status(cl.beats_any({"E1": (-0.2, 0.2), "E2": (-3.0, -1.0)})) == "fails"
+    assert status(cl.beats_any({"E1": (-0.2, 0.2), "E2": (-0.5, 3.0)})) == "undecided"
+    with pytest.raises(ClaimError, match="non-empty mapping"):
+        cl.beats_any((0.1, 0.2))
+
+
+def test_close_to_at_its_relative_tolerance():
+    assert status(cl.close_to(23.4, 24.0)) == "holds"
+    assert status(cl.close_to(26.4, 24.0)) == "holds"                   # exactly 10 %
+    assert status(cl.close_to(26.41, 24.0)) == "fails"
+    assert status(cl.close_to(24.0, 20.0)) == "fails"                   # 20 % off
+    assert status(cl.close_to(24.0, 20.0, rel_tol=0.25)) == "holds"
+    with pytest.raises(ClaimError, match="non-zero reference"):
+        cl.close_to(0.1, 0.0)
+
+
+def test_matches_equals_and_intervals():
+    assert status(cl.matches(1e-12)) == "holds"
+    assert status(cl.matches(cl.MATCH_ATOL)) == "holds"
+    assert status(cl.matches(2e-8)) == "fails"
+    assert status(cl.matches(5e-7, atol=1e-6)) == "holds"
+    with pytest.raises(ClaimError, match="non-negative"):
+        cl.matches(-1.0)
+    assert status(cl.equals(85.0, 75.0)) == "fails"
+    assert status(cl.equals(15, 15)) == "holds"
+    assert status(cl.equals("E6", "E6")) == "holds"
+    assert status(cl.same_interval((82.0, 88.0), (82, 88))) == "holds"
+    assert status(cl.same_interval((81.0, 83.0), (82, 88))) == "fails"
+    with pytest.raises(ClaimError, match="low <= high"):
+        cl.same_interval((3.0, 1.0), (1, 3))
+
+
+def test_centred_and_biased_at_k_standard_errors():
+    # mean exactly k standard errors from the truth: still centred, not yet biased
+    x = np.array([-1.0, 1.0, -1.0, 1.0])           # mean 0, sd 2/sqrt(3), se 1/sqrt(3)
+    se = x.std(ddof=1) / np.sqrt(x.size)
+    at_k = -CENTRED_K * se
+    assert status(cl.centred(x, at_k)) == "holds"
+    assert status(cl.biased(x, at_k)) == "fails"
+    beyond_k = at_k * 1.001
+    assert status(cl.centred(x, beyond_k)) == "fails"
+    assert status(cl.biased(x, beyond_k)) == "holds"
+    # seeded Monte-Carlo draws: unbiased draws are centred, shifted ones are biased
+    rng = np.random.default_rng(4)
+    draws = rng.normal(0.8, 0.1, size=400)
+    assert status(cl.centred(draws, 0.8)) == "holds"
+    assert status(cl.biased(draws + 0.05, 0.8)) == "holds"
+    # NaN (failed replicas) are dropped, but two finite values are needed
+    assert cl.centred(np.r_[draws, np.nan], 0.8).numbers["n"] == 400
+    with pytest.raises(ClaimError, match="at least 2 finite"):
+        cl.centred([np.nan, 1.0], 1.0)
+
+
+def test_a_rule_applied_part_by_part_says_which_parts_hold():
+    rng = np.random.default_rng(5)
+    good, bad = rng.normal(1.0, 0.1, 300), rng.normal(1.3, 0.1, 300)
+    f = cl.centred({"A": good, "C": bad}, {"A": 1.0, "C": 1.0})
+    assert f.status == "partial" and [p[:2] for p in f.parts] == [("A", "holds"), ("C", "fails")]
+    assert "holds for A" in f.sentence and "not for C" in f.sentence
+    assert cl.centred({"A": good, "C": good}, 1.0).status == "holds"    # a scalar truth serves every part
+    assert cl.centred({"A": bad, "C": bad}, 1.0).status == "fails"
+    with pytest.raises(ClaimError, match="parts of truth"):
+        cl.centred({"A": good}, {"B": 1.0})
+    with pytest.raises(ClaimError, match="has no parts"):
+        cl.centred({}, 1.0)
+    # undecided parts: with a holding part it is partial, with only failing ones it fails
+    assert cl.same({"a": (-0.1, 0.1), "b": (0.5, 1.5)}).status == "partial"
+    assert cl.same({"a": (2.0, 3.0), "b": (0.5, 1.5)}).status == "fails"
+    assert cl.same({"a": (0.5, 1.5), "b": (0.5, 1.5)}).status == "undecided"
+
+
+def test_consistent_with_and_max_z_within():
+    assert status(cl.consistent_with(0.87, 0.05, 1.0)) == "holds"       # -2.6 standard errors
+    assert status(cl.consistent_with(0.80, 0.05, 1.0)) == "fails"       # -4
+    with pytest.raises(ClaimError, match="se must be positive"):
+        cl.consistent_with(1.0, 0.0, 1.0)
+    f = cl.max_z_within(2.0, 1)
+    assert f.status == "holds" and f.numbers["bound"] == pytest.approx(2.5758, abs=1e-4)  # 99 % two-sided, one normal
+    assert status(cl.max_z_within(2.6, 1)) == "fails"
+    assert status(cl.max_z_within(3.5, 100)) == "holds"                 # the bound grows with the number of entries
+
+
+def test_inside_bounds_allows_the_chance_count_of_violations():
+    # 25 lags at 99 % bounds: Binomial(25, 0.01) has its 99 % quantile at 2
+    assert cl.inside_bounds(0, 25).status == "holds"
+    assert cl.inside_bounds(2, 25).numbers["allowed"] == 2
+    assert cl.inside_bounds(2, 25).status == "holds"
+    assert cl.inside_bounds(3, 25).status == "fails"
+    assert cl.inside_bounds(6, 50).status == "fails"
+    with pytest.raises(ClaimError, match="n_outside <= n_lags"):
+        cl.inside_bounds(30, 25)
+
+
+def test_outside_at_exact_partial_and_failing():
+    assert cl.outside_at([1], [1]).status == "holds"
+    assert cl.outside_at([], []).status == "holds"
+    assert cl.outside_at([1, 2], [1]).status == "partial"              # the expected lag and more
+    assert cl.outside_at([1, 2, 3, 4, 5, 6], [-1]).status == "fails"
+    assert cl.outside_at([], [1]).status == "fails"
+    f = cl.outside_at({"e1": [1, 2, 3], "e2": [], "e3": [1]}, {"e1": [1], "e2": [], "e3": [1]})
+    assert f.status == "partial" and [p[1] for p in f.parts] == ["partial", "holds", "holds"]
+
+
+def test_within_beyond_white_and_none_found():
+    assert cl.within(0.02, 0.0333).status == "holds"
+    assert cl.within(-0.0333, 0.0333).status == "holds"                 # the bound itself is inside
+    assert cl.within(0.2, 0.0333).status == "fails"
+    assert cl.beyond(0.2, 0.0333).status == "holds"
+    assert cl.beyond(0.0333, 0.0333).status == "fails"
+    assert cl.white(0.5).status == "holds" and cl.white(cl.WHITE_ALPHA).status == "holds"
+    assert cl.white(0.009).status == "fails"
+    assert cl.not_white(1e-12).status == "holds" and cl.not_white(0.3).status == "fails"
+    assert cl.none_found(0).status == "holds" and cl.none_found(1).status == "fails"
+
+
+def test_comparisons_and_ranges():
+    assert cl.less_than(2.0, 6.0).status == "holds" and cl.less_than(6.0, 6.0).status == "fails"
+    assert cl.greater_than(0.1, 0.0).status == "holds" and cl.greater_than(0.0, 0.0).status == "fails"
+    assert cl.at_least(0.0, 0.0).status == "holds" and cl.at_least(-1e-9, 0.0).status == "fails"
+    assert cl.at_most(6.0, 6.0).status == "holds" and cl.at_most(6.01, 6.0).status == "fails"
+    assert cl.in_range(2, 2, 10).status == "holds" and cl.in_range(10, 2, 10).status == "fails"
+    with pytest.raises(ClaimError, match="low < high"):
+        cl.in_range(1, 3, 3)
+    lo, hi = FEW_POINTS
+    assert cl.a_few_points(lo).status == "holds" and cl.a_few_points(4.2).status == "holds"
+    assert cl.a_few_points(1.3).status == "fails" and cl.a_few_points(hi).status == "fails"
+    assert cl.piles_up(0.41).status == "holds" and cl.piles_up(PILE_UP_SHARE).status == "holds"
+    assert cl.piles_up(0.0).status == "fails"
+    with pytest.raises(ClaimError, match="fraction"):
+        cl.piles_up(41)
+    f = cl.piles_up({"R": 0.41, "Q[0,0]": 0.0})
+    assert f.status == "partial" and "holds for R" in f.sentence
+
+
+def test_monotone_series():
+    assert cl.increasing([0.01, 0.02, 0.05]).status == "holds"
+    assert cl.increasing([0.01, 0.03, 0.02, 0.05]).status == "partial"  # up overall, not at every step
+    assert cl.increasing([0.05, 0.02]).status == "fails"
+    assert cl.increasing([1.0, 1.0]).status == "fails"                  # flat is not increasing
+    assert cl.decreasing([3.0, 2.0, 1.0]).status == "holds"
+    assert cl.decreasing([3.0, 3.5, 1.0]).status == "partial"
+    assert cl.decreasing([1.0, 2.0]).status == "fails"
+    with pytest.raises(ClaimError, match="at least 2 finite"):
+        cl.decreasing([1.0])
+    with pytest.raises(ClaimError, match="at least 2 finite"):
+        cl.decreasing([1.0, np.nan])
+
+
+def test_least_and_greatest():
+    q05 = {"Baseline": 80.0, "Standard QR": 78.0, "Standard QhatRhat": 40.0, "Direct": 77.0}
+    assert cl.least(q05, "Standard QhatRhat").status == "holds"
+    assert cl.least(q05, "Direct").status == "fails"
+    assert cl.greatest(q05, "Baseline").status == "holds"
+    assert cl.greatest({"a": 1.0, "b": 1.0}, "a").status == "fails"     # a tie is not "the largest"
+    with pytest.raises(ClaimError, match="not among"):
+        cl.least(q05, "ARX")
+
+
+def test_bad_numbers_are_named():
+    with pytest.raises(ClaimError, match="value must be a number"):
+        cl.less_than("a lot", 1.0)
+    with pytest.raises(ClaimError, match="must not be NaN"):
+        cl.close_to(np.nan, 1.0)
+    with pytest.raises(ClaimError, match=r"diff_ci must be a \(low, high\) pair"):
+        cl.same(0.5)
+
+
+def test_every_rule_has_a_docstring_and_named_tolerances():
+    for name, rule in cl.RULES.items():
+        assert rule.__doc__, f"rule {name} has no docstring"
+        assert rule.__name__ == name
+
+
+# -- the registry -------------------------------------------------------------------------------------------------------
+
+def registry():
+    return thesis_data.load("claims")
+
+
+def test_the_shipped_registry_is_valid_and_covers_every_chapter():
+    claims = cl.load_claims()
+    assert len(claims) > 50
+    chapters = {c.chapter for c in claims.values()}
+    assert chapters == set(cl.CHAPTERS)
+    assert {c.notebook for c in claims.values()} <= set(cl.NOTEBOOKS)
+    for c in claims.values():
+        assert c.rule in cl.RULES or c.rule == "not_testable", c.id
+        assert c.location, c.id
+
+
+def test_the_registry_has_the_cases_the_issue_names():
+    claims = cl.load_claims()
+    for cid in ("7.1.7-direct-few-samples", "7.1.7-qhatrhat-few-points-lower", "4.2.5-exact-two-step-no-better",
+                "7.2.1-a-c-suffer", "7.2.1-q-r-pile-up-at-zero", "7.2.3-direct-beats-qr", "7.2.2-oe-over-arx",
+                "7.1.6-oe-white", "7.1.6-arx-cross-at-minus-1", "7.2.2-oe-auto-violations", "4.2.5-lorenz-rmse-24",
+                "4.2.4-gamma-as-printed", "4.2.4-p-is-innovation-covariance", "4.2.5-z-among-inputs",
+                "7.2.3-e5-in-multivariate", "6.1-error-variance-name", "conclusion-sdp-unbiased",
+                "7.1.1-table-as-variances"):
+        assert cid in claims, cid
+
+
+def test_the_loader_validates_the_registry():
+    good = registry()
+    cl.claims_from_data(good)                                      # the shipped file passes
+
+    def broken(edit):
+        data = copy.deepcopy(good)
+        edit(data["claims"])
+        return data
+
+    cases = [
+        (lambda cs: cs.append(copy.deepcopy(cs[0])), "used twice"),
+        (lambda cs: cs[0].update(rule="looks_fine"), "unknown rule 'looks_fine'"),
+        (lambda cs: cs[0].update(notebook="ch08_extra"), "notebook 'ch08_extra' is not one of"),
+        (lambda cs: cs[0].update(chapter="9"), "chapter '9' is not one of"),
+        (lambda cs: cs[0].pop("claim"), "lacks the field 'claim'"),
+        (lambda cs: cs[0].update(verdict="confirmed"), "unknown field 'verdict'"),
+        (lambda cs: cs[0].update(rule_args={"tolerance": 3}), "has no parameter"),
+        (lambda cs: cs[0].update(computed={"status": "maybe"}), "computed must be an object"),
+        (lambda cs: cs[0].update(computed={"status": "no"}), "computed.missing"),
+        (lambda cs: cs[0].update(computed={"status": "yes"}), "computed.where"),
+        (lambda cs: cs[0].update(thesis_location={"chapter": 1}), "thesis_location"),
+        (lambda cs: cs[0].update(book_settings="n = 3"), "book_settings"),
+        (lambda cs: cs[0].update(reason="because"), "only a not_testable claim has a reason"),
+    ]
+    for edit, message in cases:
+        with pytest.raises(ClaimError, match=message):
+            cl.claims_from_data(broken(edit))
+    nt = next(i for i, c in enumerate(good["claims"]) if c["rule"] == "not_testable")
+    with pytest.raises(ClaimError, match="must give its reason"):
+        cl.claims_from_data(broken(lambda cs: cs[nt].pop("reason")))
+    with pytest.raises(ClaimError, match="list 'claims'"):
+        cl.claims_from_data({"claims": {}})
+
+
+def test_the_loader_lists_every_problem_at_once():
+    data = copy.deepcopy(registry())
+    data["claims"][0]["rule"] = "nope"
+    data["claims"][1]["notebook"] = "nowhere"
+    with pytest.raises(ClaimError) as err:
+        cl.claims_from_data(data)
+    assert "nope" in str(err.value) and "nowhere" in str(err.value)
+
+
+def test_the_registry_file_is_sourced_and_its_ids_are_unique():
+    raw = json.loads((thesis_data.data_dir() / "claims.json").read_text())
+    assert raw["source"] and raw["description"]
+    ids = [c["id"] for c in raw["claims"]]
+    assert len(ids) == len(set(ids))
+
+
+# -- judging ------------------------------------------------------------------------------------------------------------
+
+def small_registry():
+    data = {"claims": [
+        {"id": "7.1.7-same", "chapter": "7", "thesis_location": {"section": "7.1.7", "figure": "7.7", "page": 95},
+         "claim": "QR and Direct perform the same.", "evidence": "paired interval", "rule": "same",
+         "notebook": "ch07_univariate", "computed": {"status": "yes", "where": "cell 19"}},
+        {"id": "4.2.5-rmse", "chapter": "4", "thesis_location": {"section": "4.2.5", "page": 62},
+         "claim": "The RMSE is 24.", "evidence": "validation RMSE", "rule": "close_to", "rule_args": {"reference": 24.0},
+         "notebook": "ch04_lorenz", "computed": {"status": "yes", "where": "cell 7"},
+         "book_settings": ["n = 3 lags"]},
+        {"id": "7.2.1-pile", "chapter": "7", "thesis_location": {"section": "7.2.1"}, "claim": "Q and R pile up at 0.",
+         "evidence": "shares at zero", "rule": "piles_up", "notebook": "ch07_multivariate",
+         "computed": {"status": "yes", "where": "cell 6"}},
+        {"id": "1.3-hard", "chapter": "1", "thesis_location": {"section": "1.3"}, "claim": "Kalman is easier.",
+         "evidence": "-", "rule": "not_testable", "reason": "a judgement", "notebook": "ch01_history",
+         "computed": {"status": "no", "missing": "nothing"}},
+    ]}
+    return cl.claims_from_data(data)
+
+
+def test_judge_gives_every_verdict_of_the_vocabulary():
+    reg = small_registry()
+    got = {
+        cl.judge("7.1.7-same", {"diff_ci": (-0.3, 0.2)}, claims=reg).verdict,
+        cl.judge("4.2.5-rmse", {"value": 23.4}, claims=reg).verdict,
+        cl.judge("7.2.1-pile", {"share": {"R": 0.41, "Q[0,0]": 0.0}}, claims=reg).verdict,
+        cl.judge("7.1.7-same", {"diff_ci": (1.5, 2.5)}, claims=reg).verdict,
+        cl.judge("1.3-hard", claims=reg).verdict,
+    }
+    assert got == set(VERDICTS)
+
+
+def test_verdicts_carry_their_numbers_settings_and_parts():
+    reg = small_registry()
+    v = cl.judge("4.2.5-rmse", {"value": 23.4}, claims=reg, settings=["capped training"], context={"n_networks": 14})
+    assert v.verdict == CONFIRMED_UNDER_SETTINGS
+    assert v.settings == ("n = 3 lags", "capped training")
+    assert "n = 3 lags" in v.sentence and "capped training" in v.sentence
+    assert v.evidence["value"] == 23.4 and v.evidence["reference"] == 24.0
+    assert v.tolerances == {"rel_tol": cl.CLOSE_REL_TOL}
+    assert v.page == "ch04_lorenz" and v.context == {"n_networks": 14}
+    r = cl.judge("4.2.5-rmse", {"value": 30.0}, claims=reg)
+    assert r.verdict == REFUTED and "under the book's settings" in r.sentence
+    c = cl.judge("7.1.7-same", {"diff_ci": np.array([-0.3, 0.2])}, claims=reg, anchor="fig-7-7")
+    assert c.verdict == CONFIRMED and c.evidence["diff_ci"] == [-0.3, 0.2] and c.anchor == "fig-7-7"
+    p = cl.judge("7.2.1-pile", {"share": {"R": 0.41, "Q[0,0]": 0.0}}, claims=reg)
+    assert p.verdict == PARTLY and "holds for R" in p.sentence and "not for Q[0,0]" in p.sentence
+    assert [x[:2] for x in p.parts] == [("R", "holds"), ("Q[0,0]", "fails")]
+    u = cl.judge("7.1.7-same", {"diff_ci": (0.5, 1.5)}, claims=reg)
+    assert u.verdict == NOT_TESTABLE and "precision" in u.sentence
+    n = cl.judge("1.3-hard", claims=reg)
+    assert n.verdict == NOT_TESTABLE and "a judgement" in n.sentence
+
+
+def test_judge_names_what_it_expected():
+    reg = small_registry()
+    with pytest.raises(ClaimError, match=r"needs evidence \['diff_ci'\]"):
+        cl.judge("7.1.7-same", {}, claims=reg)
+    with pytest.raises(ClaimError, match=r"does not use evidence \['n'\]"):
+        cl.judge("7.1.7-same", {"diff_ci": (0, 0), "n": 1000}, claims=reg)
+    with pytest.raises(ClaimError, match="fixed by the claim's rule_args"):
+        cl.judge("4.2.5-rmse", {"value": 23.4, "reference": 23.4}, claims=reg)
+    with pytest.raises(ClaimError, match="no registered claim '7.1.7-other'"):
+        cl.judge("7.1.7-other", {}, claims=reg)
+    with pytest.raises(ClaimError, match="takes no evidence"):
+        cl.judge("1.3-hard", {"x": 1}, claims=reg)
+
+
+def test_every_shipped_claim_can_be_judged_or_named_untestable():
+    # each testable claim's rule gets exactly the evidence it still needs: the judge's error names it
+    for c in cl.load_claims().values():
+        if c.rule == "not_testable":
+            assert cl.judge(c.id).verdict == NOT_TESTABLE
+            continue
+        with pytest.raises(ClaimError, match="needs evidence") as err:
+            cl.judge(c.id, {})
+        assert c.id in str(err.value)
+
+
+def test_a_shipped_claim_judged_end_to_end():
+    # the thesis's printed average of the two scales (Sec. 2.1): 75 kg against (80 + 90) / 2
+    v = cl.judge("2.1-average-of-two", {"value": (80 + 90) / 2})
+    assert v.verdict == REFUTED and v.evidence == {"value": 85.0, "reference": 75.0}
+
+
+# -- the ledger ---------------------------------------------------------------------------------------------------------
+
+def test_the_ledger_is_written_as_records(tmp_path):
+    reg = small_registry()
+    verdicts = [cl.judge("4.2.5-rmse", {"value": np.float64(23.4)}, claims=reg, anchor="cell-7"),
+                cl.judge("7.1.7-same", {"diff_ci": (-0.3, 0.2)}, claims=reg)]
+    path = cl.write_ledger(verdicts, tmp_path / "_build" / "claims.json", claims=reg)
+    records = json.loads(path.read_text())
+    assert [r["id"] for r in records] == ["7.1.7-same", "4.2.5-rmse"]        # the registry's order
+    need = {"id", "chapter", "thesis_location", "claim", "verdict", "evidence", "page"}
+    assert all(need <= set(r) for r in records)
+    rmse = records[1]
+    assert rmse["thesis_location"] == "Sec. 4.2.5, p. 62" and rmse["verdict"] == CONFIRMED_UNDER_SETTINGS
+    assert rmse["page"] == "ch04_lorenz" and rmse["anchor"] == "cell-7" and rmse["evidence"]["value"] == 23.4
+    assert cl.verdict_counts(records) == {**dict.fromkeys(VERDICTS, 0), CONFIRMED: 1, CONFIRMED_UNDER_SETTINGS: 1}
+    with pytest.raises(ClaimError, match="judged twice"):
+        cl.ledger_records(verdicts + verdicts[:1], claims=reg)
+
+
+def test_unjudged_claims_are_reported():
+    reg = small_registry()
+    v = [cl.judge("7.1.7-same", {"diff_ci": (-0.3, 0.2)}, claims=reg)]
+    assert [c.id for c in cl.unjudged_claims(v, claims=reg)] == ["4.2.5-rmse", "7.2.1-pile", "1.3-hard"]
+    assert [c.id for c in cl.unjudged_claims(v, claims=reg, notebooks=["ch07_univariate", "ch04_lorenz"])] == [
+        "4.2.5-rmse"]
+    assert cl.unjudged_claims(["7.1.7-same", "4.2.5-rmse", "7.2.1-pile", "1.3-hard"], claims=reg) == []
+    with pytest.raises(ClaimError, match="not registered"):
+        cl.unjudged_claims(["7.9-nothing"], claims=reg)
+    with pytest.raises(ClaimError, match="unknown notebooks"):
+        cl.unjudged_claims(v, claims=reg, notebooks=["ch09"])
+    # the shipped registry: a run that judged nothing leaves every claim unjudged
+    assert len(cl.unjudged_claims([])) == len(cl.load_claims())
