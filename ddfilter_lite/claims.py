@@ -55,7 +55,7 @@ __all__ = [
     "none_found", "less_than", "greater_than", "at_least", "at_most", "in_range", "a_few_points", "piles_up",
     "increasing", "decreasing", "least", "greatest",
     "claims_from_data", "load_claims", "judge", "not_testable", "ledger_records", "write_ledger",
-    "unjudged_claims", "verdict_counts",
+    "unjudged_claims", "require_all_judged", "verdict_counts",
 ]
 
 # -- the fixed verdict vocabulary --------------------------------------------------------------------------------------
@@ -293,6 +293,7 @@ def _by_part(arg_names):
                 parts.append((str(key), found.status, found.sentence))
                 numbers[str(key)] = found.numbers
             status, sentence = _combine(parts)
+            sentence += " (" + "; ".join(f"{name}: {text}" for name, _, text in parts) + ")"
             return Finding(status, numbers, sentence, tuple(parts))
 
         rule.__name__, rule.__qualname__, rule.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
@@ -826,19 +827,17 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
     tolerances = {n: c.rule_args.get(n, d) for n, d in optional.items()}
     all_settings = tuple(dict.fromkeys([*c.book_settings, *settings]))
     if found.status == "holds":
-        if all_settings:
-            verdict = CONFIRMED_UNDER_SETTINGS
-            sentence = f"Confirmed under the book's settings ({'; '.join(all_settings)}): {found.sentence}."
-        else:
-            verdict, sentence = CONFIRMED, f"Confirmed: {found.sentence}."
+        verdict = CONFIRMED_UNDER_SETTINGS if all_settings else CONFIRMED
+        lead = "Confirmed under the book's settings" if all_settings else "Confirmed"
+        sentence = f"{lead}: {found.sentence}."
     elif found.status == "partial":
         verdict, sentence = PARTLY, f"Partly: {found.sentence}."
     elif found.status == "fails":
         verdict, sentence = REFUTED, f"Refuted: {found.sentence}."
-        if all_settings:
-            sentence = sentence[:-1] + f" (under the book's settings: {'; '.join(all_settings)})."
     else:
         verdict, sentence = NOT_TESTABLE, f"Not testable here at this precision: {found.sentence}."
+    if all_settings and verdict != NOT_TESTABLE:
+        sentence += f" The book's settings: {'; '.join(all_settings)}."
     return Verdict(c.id, verdict, sentence, _plain({**found.numbers}), c.rule, _plain(tolerances), all_settings,
                    tuple((n, s, t) for n, s, t in found.parts), page or c.notebook, anchor, _plain(context or {}))
 
@@ -911,6 +910,17 @@ def unjudged_claims(judged, claims=None, notebooks=None):
         if bad:
             raise ClaimError(f"unknown notebooks {bad}; known: {list(NOTEBOOKS)}")
     return [c for cid, c in claims.items() if cid not in ids and (notebooks is None or c.notebook in notebooks)]
+
+
+def require_all_judged(judged, claims=None, notebooks=None):
+    """Raise :class:`ClaimError` listing every registered claim a run did not judge (see :func:`unjudged_claims`).
+
+    This is the check a build runs after executing the notebooks: a claim without a verdict is an error.
+    """
+    missing = unjudged_claims(judged, claims, notebooks)
+    if missing:
+        lines = [f"{c.id} ({c.notebook}): {c.claim}" for c in missing]
+        raise ClaimError(f"{len(missing)} registered claim(s) were not judged by this run:\n  " + "\n  ".join(lines))
 
 
 def verdict_counts(verdicts):

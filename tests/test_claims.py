@@ -349,7 +349,7 @@ def test_verdicts_carry_their_numbers_settings_and_parts():
     assert v.tolerances == {"rel_tol": cl.CLOSE_REL_TOL}
     assert v.page == "ch04_lorenz" and v.context == {"n_networks": 14}
     r = cl.judge("4.2.5-rmse", {"value": 30.0}, claims=reg)
-    assert r.verdict == REFUTED and "under the book's settings" in r.sentence
+    assert r.verdict == REFUTED and "The book's settings: n = 3 lags." in r.sentence
     c = cl.judge("7.1.7-same", {"diff_ci": np.array([-0.3, 0.2])}, claims=reg, anchor="fig-7-7")
     assert c.verdict == CONFIRMED and c.evidence["diff_ci"] == [-0.3, 0.2] and c.anchor == "fig-7-7"
     p = cl.judge("7.2.1-pile", {"share": {"R": 0.41, "Q[0,0]": 0.0}}, claims=reg)
@@ -422,5 +422,8 @@ def test_unjudged_claims_are_reported():
         cl.unjudged_claims(["7.9-nothing"], claims=reg)
     with pytest.raises(ClaimError, match="unknown notebooks"):
         cl.unjudged_claims(v, claims=reg, notebooks=["ch09"])
+    with pytest.raises(ClaimError, match=r"3 registered claim\(s\) were not judged(.|\n)*4.2.5-rmse \(ch04_lorenz\)"):
+        cl.require_all_judged(v, claims=reg)
+    cl.require_all_judged(["7.1.7-same", "4.2.5-rmse", "7.2.1-pile", "1.3-hard"], claims=reg)
     # the shipped registry: a run that judged nothing leaves every claim unjudged
     assert len(cl.unjudged_claims([])) == len(cl.load_claims())
