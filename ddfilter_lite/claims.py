@@ -51,6 +51,7 @@ __all__ = [
     "FEW_POINTS", "PILE_UP_SHARE",
     "ClaimError", "Claim", "Finding", "Verdict", "RULES",
     "same", "beats", "beats_any", "close_to", "matches", "equals", "same_interval", "centred", "biased",
+    "median_centred", "median_biased",
     "consistent_with", "max_z_within", "inside_bounds", "outside_at", "within", "beyond", "white", "not_white",
     "none_found", "less_than", "greater_than", "at_least", "at_most", "in_range", "a_few_points", "piles_up",
     "increasing", "decreasing", "least", "greatest",
@@ -433,6 +434,37 @@ def biased(estimates, truth, k=CENTRED_K):
                    f"({'beyond' if ok else 'within'} {k:g}, n = {n['n']})")
 
 
+def _median_ci(estimates, truth, level):
+    x = np.sort(_finite(estimates, "estimates", min_len=6))
+    t = _number(truth, "truth")
+    n = x.size
+    k = int(stats.binom.ppf((1 - level) / 2, n, 0.5))
+    lo, hi = float(x[max(k - 1, 0)]), float(x[min(n - k, n - 1)])
+    return {"median": float(np.median(x)), "median_ci": [lo, hi], "n": int(n), "truth": t, "level": level}, lo <= t <= hi
+
+
+@_by_part(["estimates", "truth"])
+def median_centred(estimates, truth, level=0.95):
+    """Heavy-tailed estimates are centred on the truth in the median sense: the truth lies inside the
+    distribution-free ``level`` interval of their median (order statistics of the sign test)."""
+    n, inside = _median_ci(estimates, truth, level)
+    lo, hi = n["median_ci"]
+    return Finding("holds" if inside else "fails", n,
+                   f"median {_f(n['median'])}, {100 * level:g} % interval [{_f(lo)}, {_f(hi)}] "
+                   f"{'contains' if inside else 'excludes'} the truth {_f(n['truth'])} (n = {n['n']})")
+
+
+@_by_part(["estimates", "truth"])
+def median_biased(estimates, truth, level=0.95):
+    """Heavy-tailed estimates miss the truth in the median sense: the truth lies outside the distribution-free
+    ``level`` interval of their median."""
+    n, inside = _median_ci(estimates, truth, level)
+    lo, hi = n["median_ci"]
+    return Finding("fails" if inside else "holds", n,
+                   f"median {_f(n['median'])}, {100 * level:g} % interval [{_f(lo)}, {_f(hi)}] "
+                   f"{'contains' if inside else 'excludes'} the truth {_f(n['truth'])} (n = {n['n']})")
+
+
 @_by_part(["estimate", "se", "reference"])
 def consistent_with(estimate, se, reference, k=CENTRED_K):
     """One estimate with standard error ``se`` is within ``k`` standard errors of ``reference``."""
@@ -643,7 +675,8 @@ def greatest(values, name):
 
 
 RULES = {f.__name__: f for f in (
-    same, beats, beats_any, close_to, matches, equals, same_interval, centred, biased, consistent_with,
+    same, beats, beats_any, close_to, matches, equals, same_interval, centred, biased, median_centred,
+    median_biased, consistent_with,
     max_z_within, inside_bounds, outside_at, within, beyond, white, not_white, none_found, less_than,
     greater_than, at_least, at_most, in_range, a_few_points, piles_up, increasing, decreasing, least, greatest)}
 """The rules, by id. ``"not_testable"`` is a rule id too: it needs no evidence (see :func:`not_testable`)."""

@@ -427,3 +427,17 @@ def test_unjudged_claims_are_reported():
     cl.require_all_judged(["7.1.7-same", "4.2.5-rmse", "7.2.1-pile", "1.3-hard"], claims=reg)
     # the shipped registry: a run that judged nothing leaves every claim unjudged
     assert len(cl.unjudged_claims([])) == len(cl.load_claims())
+
+
+def test_median_rules_for_heavy_tailed_estimates():
+    rng = np.random.default_rng(7)
+    heavy = 0.99 + 0.05 * rng.standard_cauchy(400)            # the mean is useless, the median is not
+    assert cl.median_centred(heavy, 0.99).status == "holds"
+    assert cl.median_biased(heavy, 0.99).status == "fails"
+    assert cl.median_biased(heavy - 0.3, 0.99).status == "holds"
+    f = cl.median_biased(np.arange(1.0, 21.0), 10.5)           # n = 20: the 95 % interval is [x_6, x_15]
+    assert f.numbers["median_ci"] == [6.0, 15.0] and f.status == "fails"
+    assert cl.median_biased(np.arange(1.0, 21.0), 15.5).status == "holds"
+    assert cl.median_centred(np.arange(1.0, 21.0), 15.0).status == "holds"   # the interval's ends belong to it
+    with pytest.raises(ClaimError, match="at least 6 finite"):
+        cl.median_centred([1.0, 2.0, 3.0], 2.0)
