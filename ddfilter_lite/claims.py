@@ -830,6 +830,19 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
     ClaimError
         For an unknown claim, a missing or unexpected piece of evidence (naming what the rule expects), evidence
         for a not-testable claim, or a rule that cannot use the numbers.
+
+    Examples
+    --------
+    The average of the two scales of Section 2.1, which the thesis prints as 75 kg:
+
+    >>> judge("2.1-average-of-two", {"value": (80 + 90) / 2}).verdict
+    'refuted'
+
+    A paired comparison of Chapter 7, part by part (one interval per rival solution):
+
+    >>> v = judge("7.1.7-baseline-best", {"diff_ci": {"vs QR": (0.1, 0.3), "vs Direct": (0.2, 0.5)}})
+    >>> v.verdict
+    "confirmed under the book's settings"
     """
     c = _claim(claim_id, claims)
     evidence = dict(evidence or {})

@@ -441,3 +441,10 @@ def test_median_rules_for_heavy_tailed_estimates():
     assert cl.median_centred(np.arange(1.0, 21.0), 15.0).status == "holds"   # the interval's ends belong to it
     with pytest.raises(ClaimError, match="at least 6 finite"):
         cl.median_centred([1.0, 2.0, 3.0], 2.0)
+
+
+def test_the_docstring_examples_hold():
+    import doctest
+
+    result = doctest.testmod(cl, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 3 and result.failed == 0
