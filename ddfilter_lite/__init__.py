@@ -14,6 +14,8 @@ Modules, by subpackage (one concept each):
 
 - :mod:`~ddfilter_lite.thesis_data` -- the thesis's numbers, shipped in ``data/``
 - :mod:`~ddfilter_lite.history` -- Chapter 1: Table 1.1 checked against the thesis's bibliography
+- :mod:`~ddfilter_lite._checks` -- (private) the argument validators every module uses: finite scalar,
+  series, matrix of a shape, covariance, symmetrize, spectral radius
 
 :mod:`~ddfilter_lite.foundations` (Chapters 2-3)
 

@@ -138,11 +138,12 @@ def test_the_package_index_lists_every_module(package):
 
 
 def test_every_public_name_is_re_exported_at_the_top():
-    # thesis_data's load() and data_dir() keep their module's name: ddfilter_lite.thesis_data.load
+    # thesis_data's load() and data_dir() keep their module's name: ddfilter_lite.thesis_data.load;
+    # a private module's names (the validators of ddfilter_lite._checks) stay private
     for sub in _modules(ddfilter_lite):
         mod = importlib.import_module(sub)
-        if hasattr(mod, "__path__") or sub == "ddfilter_lite.thesis_data":
-            continue
+        if hasattr(mod, "__path__") or sub == "ddfilter_lite.thesis_data" or sub.rsplit(".", 1)[-1].startswith("_"):
+            continue  # private modules (ddfilter_lite._checks) are not re-exported
         for name in getattr(mod, "__all__", ()):
             assert getattr(ddfilter_lite, name, None) is getattr(mod, name), f"ddfilter_lite.{name} is not {sub}.{name}"
     assert ddfilter_lite.fit_oe is importlib.import_module("ddfilter_lite.direct.fits").fit_oe

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ddfilter_lite import _checks
+
 __all__ = ["nrmse_fit", "snr"]
 
 
 def _pair(a, b, names):
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.ndim == 1:
-        a = a[:, None]
-    if b.ndim == 1:
-        b = b[:, None]
+    # no finiteness check: a diverging filter's estimates are scored (-inf), not rejected
+    a = _checks.series(a, names[0], check_finite=False) if np.ndim(a) in (1, 2) else np.asarray(a, dtype=float)
+    b = _checks.series(b, names[1], check_finite=False) if np.ndim(b) in (1, 2) else np.asarray(b, dtype=float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[0] < 2:
         raise ValueError(f"{names[0]} and {names[1]} must have the same shape (N, n), N >= 2; got {a.shape} and {b.shape}")
     return a, b

@@ -49,6 +49,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.kalman import SteadyStateFilter
 from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
 from ddfilter_lite.standard.identification import IdentificationData
@@ -238,14 +239,14 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         raise ValueError(f"rho_max must be in (0, 1); got {rho_max}")
     if init is None:
         theta0 = fit_arx(data).theta.copy()
-        rho0 = np.max(np.abs(np.linalg.eigvals(theta0[:, :nx])))
+        rho0 = _checks.spectral_radius(theta0[:, :nx])
         if rho0 >= rho_max - barrier_width:
             theta0[:, :nx] *= (rho_max - 1.5 * barrier_width) / rho0
     else:
         theta0 = np.asarray(init, dtype=float)
         if theta0.shape != (nx, nphi):
             raise ValueError(f"init must have shape ({nx}, {nphi}) = (nx, nx + ny + nu); got {theta0.shape}")
-        rho0 = np.max(np.abs(np.linalg.eigvals(theta0[:, :nx])))
+        rho0 = _checks.spectral_radius(theta0[:, :nx])
         if rho0 >= 1:
             raise ValueError(f"the starting point is unstable: its A1 has spectral radius {rho0:.4g} >= 1")
         if stable and rho0 >= rho_max:
@@ -290,7 +291,7 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
 
     sol = least_squares(fun, theta0.ravel(), jac=jac, method="dogbox", max_nfev=max_nfev, x_scale="jac")
     theta = _split(sol.x, nx, nphi)
-    rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
+    rho = _checks.spectral_radius(theta[:, :nx])
     constrained = bool(stable and rho > rho_safe)
     if sol.status <= 0 and raise_on_failure:
         raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")

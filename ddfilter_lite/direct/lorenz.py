@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from ddfilter_lite import _checks
+
 __all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "Network",
            "fit_network", "select_network", "ekf_lorenz"]
 
@@ -152,8 +154,8 @@ def fit_network(X, z, r, rng, restarts=3, max_nfev=300):
     z = np.asarray(z, dtype=float)
     if X.ndim != 2 or z.shape != (X.shape[0],):
         raise ValueError(f"X must have shape (N, n) and z shape (N,); got {X.shape} and {z.shape}")
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(z))):
-        raise ValueError("X or z contains NaN or inf")
+    _checks.finite(X, "X")
+    _checks.finite(z, "z")
     r, n = int(r), X.shape[1]
     p = Network.n_params(r, n)
     if X.shape[0] <= p:

@@ -15,19 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from ddfilter_lite import _checks
+
 __all__ = ["autocovariance", "autocorrelation", "WhitenessResult", "whiteness_test", "cross_correlation",
            "ResidualAnalysis", "residual_analysis"]
 
 
 def _series(e, name="e"):
-    e = np.asarray(e, dtype=float)
-    if e.ndim == 1:
-        e = e[:, None]
-    if e.ndim != 2 or e.shape[0] < 2:
-        raise ValueError(f"{name} must have shape (N,) or (N, n) with N >= 2; got {np.shape(e)}")
-    if not np.all(np.isfinite(e)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return e
+    return _checks.series(e, name, min_rows=2)
 
 
 def autocovariance(e, max_lag):

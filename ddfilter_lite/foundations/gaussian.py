@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import block_diag, cho_factor, cho_solve
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.models import _check_steps, check_input
 
 __all__ = ["condition", "stacked_moments", "transition_matrix"]
@@ -57,7 +58,7 @@ def condition(mean, cov, idx_b, value_b):
     gain = cho_solve(factor, S_ab.T).T
     mean_a = mean[idx_a] + gain @ (value_b - mean[idx_b])
     cov_a = cov[np.ix_(idx_a, idx_a)] - gain @ S_ab.T
-    return mean_a, 0.5 * (cov_a + cov_a.T)
+    return mean_a, _checks.symmetrize(cov_a)
 
 
 def transition_matrix(model, k, l):
@@ -105,4 +106,4 @@ def stacked_moments(model, n, u=None):
     Syy = Cs @ Sxx @ Cs.T + Rs
     mean = np.concatenate([x_mean, y_mean])
     cov = np.block([[Sxx, Sxy], [Sxy.T, Syy]])
-    return mean, 0.5 * (cov + cov.T)
+    return mean, _checks.symmetrize(cov)

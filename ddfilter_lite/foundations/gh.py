@@ -33,12 +33,12 @@ Two entry points, as in filterpy: :class:`GHFilter` for one step at a time and
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
@@ -59,18 +59,8 @@ class GainRegionWarning(UserWarning):
     """The (g, h) pair lies outside the stability region 0 < g < 2, 0 < h < 4 - 2g."""
 
 
-def _finite_scalar(value, name):
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number; got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    return out
-
-
 def _check_dt(dt):
-    dt = _finite_scalar(dt, "dt")
+    dt = _checks.finite_scalar(dt, "dt")
     if dt <= 0:
         raise ValueError(f"dt (the time step) must be positive; got {dt}")
     return dt
@@ -83,14 +73,14 @@ def in_stability_region(g, h):
     ``0 < g < 2`` and ``0 < h < 4 - 2 g`` (Jury's test on
     :math:`\\lambda^2 - (2 - g - h)\\lambda + (1 - g)`).
     """
-    g = _finite_scalar(g, "g")
-    h = _finite_scalar(h, "h")
+    g = _checks.finite_scalar(g, "g")
+    h = _checks.finite_scalar(h, "h")
     return 0.0 < g < 2.0 and 0.0 < h < 4.0 - 2.0 * g
 
 
 def _check_gains(g, h, stacklevel):
-    g = _finite_scalar(g, "g")
-    h = _finite_scalar(h, "h")
+    g = _checks.finite_scalar(g, "g")
+    h = _checks.finite_scalar(h, "h")
     if not in_stability_region(g, h):
         warnings.warn(
             f"g = {g:g}, h = {h:g} lie outside the g-h stability region 0 < g < 2, 0 < h < 4 - 2g: "
@@ -113,8 +103,8 @@ def gh_matrices(g, h, dt=1.0):
     F : ndarray, shape (2, 2)
         The constant-velocity prediction ``[[1, dt], [0, 1]]``.
     """
-    g = _finite_scalar(g, "g")
-    h = _finite_scalar(h, "h")
+    g = _checks.finite_scalar(g, "g")
+    h = _checks.finite_scalar(h, "h")
     dt = _check_dt(dt)
     F = np.array([[1.0, dt], [0.0, 1.0]])
     K = np.array([g, h / dt])
@@ -159,8 +149,8 @@ class GHFilter:
     def __init__(self, x0, dx0, g, h, dt=1.0):
         self.g, self.h = _check_gains(g, h, stacklevel=3)
         self.dt = _check_dt(dt)
-        self.x = _finite_scalar(x0, "x0")
-        self.dx = _finite_scalar(dx0, "dx0")
+        self.x = _checks.finite_scalar(x0, "x0")
+        self.dx = _checks.finite_scalar(dx0, "dx0")
         self.x_prior = None
         self.dx_prior = None
         self.residual = None
@@ -175,7 +165,7 @@ class GHFilter:
         """Correct the prediction with the reading ``z``; returns the new estimate."""
         if self.x_prior is None:
             raise RuntimeError("correct() needs a prediction: call predict() first")
-        z = _finite_scalar(z, "z (the measurement)")
+        z = _checks.finite_scalar(z, "z (the measurement)")
         self.residual = z - self.x_prior  # Alg. 2.2, line 3
         self.dx = self.dx_prior + self.h * self.residual / self.dt  # line 4
         self.x = self.x_prior + self.g * self.residual  # line 5
@@ -204,7 +194,7 @@ def _check_measurements(z):
     if arr.size == 0:
         raise ValueError("z (the measurements) is empty: the filter needs at least one reading")
     bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
+    if bad.size:  # the entries are named: a reading list is short and read by eye
         raise ValueError(f"z (the measurements) must be finite; entries {bad[:5].tolist()} are NaN or inf")
     return arr
 
@@ -225,7 +215,7 @@ def gh_filter(z, x0, dx0, g, h, dt=1.0):
     z = _check_measurements(z)
     g, h = _check_gains(g, h, stacklevel=3)
     M, K, F = gh_matrices(g, h, dt)
-    s0 = np.array([_finite_scalar(x0, "x0"), _finite_scalar(dx0, "dx0")])
+    s0 = np.array([_checks.finite_scalar(x0, "x0"), _checks.finite_scalar(dx0, "dx0")])
     # Put s_0 in the input at k = 0 so the zero-state recursion starts from it.
     v = np.empty((z.size + 1, 2))
     v[0] = s0
@@ -265,9 +255,9 @@ def gh_lag_error(g, h, acceleration, dt=1.0):
     ValueError
         For gains outside the stability region, where no steady state exists.
     """
-    g = _finite_scalar(g, "g")
-    h = _finite_scalar(h, "h")
-    a = _finite_scalar(acceleration, "acceleration")
+    g = _checks.finite_scalar(g, "g")
+    h = _checks.finite_scalar(h, "h")
+    a = _checks.finite_scalar(acceleration, "acceleration")
     dt = _check_dt(dt)
     if not in_stability_region(g, h):
         raise ValueError(f"g = {g:g}, h = {h:g} are outside the stability region: the lag grows without bound")
@@ -313,7 +303,7 @@ def settling_index(estimates, truth, tol):
     tru = _check_measurements(truth)
     if est.shape != tru.shape:
         raise ValueError(f"estimates and truth must have the same shape; got {est.shape} and {tru.shape}")
-    tol = _finite_scalar(tol, "tol")
+    tol = _checks.finite_scalar(tol, "tol")
     if tol < 0:
         raise ValueError(f"tol must be non-negative; got {tol}")
     outside = np.flatnonzero(np.abs(est - tru) > tol)
@@ -338,8 +328,8 @@ def gh_gains_from_noise(accel_std, meas_std, dt=1.0):
     from ddfilter_lite.foundations.kalman import steady_state_kalman
     from ddfilter_lite.foundations.models import LinearStateSpace
 
-    accel_std = _finite_scalar(accel_std, "accel_std")
-    meas_std = _finite_scalar(meas_std, "meas_std")
+    accel_std = _checks.finite_scalar(accel_std, "accel_std")
+    meas_std = _checks.finite_scalar(meas_std, "meas_std")
     dt = _check_dt(dt)
     if accel_std <= 0 or meas_std <= 0:
         raise ValueError(f"accel_std and meas_std must be positive; got {accel_std}, {meas_std}")

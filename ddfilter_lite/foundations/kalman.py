@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.models import LinearStateSpace, check_covariance, check_input
 from ddfilter_lite.foundations.recursion import state_recursion
 
@@ -86,7 +87,7 @@ def filter_form_gain(P_prior, C, R):
     P_prior = np.asarray(P_prior, dtype=float)
     C = np.asarray(C, dtype=float)
     S = C @ P_prior @ C.T + np.asarray(R, dtype=float)
-    S = 0.5 * (S + S.T)
+    S = _checks.symmetrize(S)
     try:
         factor = sla.cho_factor(S)
     except np.linalg.LinAlgError:
@@ -149,14 +150,14 @@ class KalmanFilter:
         x_filt = x_prior + K @ e  # (3.55a)
         IKC = np.eye(self.model.nx) - K @ C
         P_filt = IKC @ P_prior @ IKC.T + K @ R @ K.T  # Joseph form of (3.55b)
-        return x_filt, 0.5 * (P_filt + P_filt.T), e, S, K
+        return x_filt, _checks.symmetrize(P_filt), e, S, K
 
     def filtered_to_prior(self, x_filt, P_filt, k=0, u=None):
         """Prediction from step ``k`` to ``k + 1`` (3.57): returns ``x_prior, P_prior``."""
         A, B, C, D, G, Q, R = self.model.at(k)
         u = np.zeros(self.model.nu) if u is None else np.asarray(u, dtype=float)
         P = A @ P_filt @ A.T + G @ Q @ G.T
-        return A @ x_filt + B @ u, 0.5 * (P + P.T)
+        return A @ x_filt + B @ u, _checks.symmetrize(P)
 
 
 def kalman_filter(model, y, u=None):
@@ -176,8 +177,7 @@ def kalman_filter(model, y, u=None):
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
         raise ValueError(f"y must have shape (N, {model.ny}) with N >= 1 (time first); got {y.shape}")
-    if not np.all(np.isfinite(y)):
-        raise ValueError("y contains NaN or inf")
+    _checks.finite(y, "y")
     n = y.shape[0]
     if model.n_steps is not None and n > model.n_steps:
         raise ValueError(f"y has {n} samples but the time-varying matrices cover {model.n_steps}")
@@ -259,7 +259,7 @@ def _riccati_iteration(A, C, GQG, R, tol=1e-13, max_iter=100_000):
                 "with this semidefinite R the innovation covariance C P C' + R becomes singular: "
                 "the DARE (5.27) has no usable solution") from None
         P_new = A @ (P - K @ S @ K.T) @ A.T + GQG
-        P_new = 0.5 * (P_new + P_new.T)
+        P_new = _checks.symmetrize(P_new)
         if np.max(np.abs(P_new - P)) <= tol * max(1.0, np.max(np.abs(P_new))):
             return P_new
         P = P_new
@@ -311,18 +311,18 @@ def steady_state_kalman(model, require_observable=True):
             raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
     else:
         P = _riccati_iteration(A, C, GQG, R)
-    P = 0.5 * (P + P.T)
+    P = _checks.symmetrize(P)
     K, S = filter_form_gain(P, C, R)
     residual = A @ P @ A.T + GQG - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
     closed = (np.eye(model.nx) - K @ C) @ A
-    rho = np.max(np.abs(np.linalg.eigvals(closed)))
+    rho = _checks.spectral_radius(closed)
     if not np.all(np.isfinite(P)) or rho >= 1 - 1e-10 or np.max(np.abs(residual)) > 1e-8 * max(1.0, np.max(np.abs(P))):
         raise NoStabilizingSolutionError(
             f"the DARE (5.27) has no stabilizing solution (closed-loop spectral radius {rho:.6g}); "
             "is every mode on the unit circle driven by process noise?")
     P_filt = (np.eye(model.nx) - K @ C) @ P
     flt = SteadyStateFilter(A1=closed, By0=K, Bu1=(np.eye(model.nx) - K @ C) @ B)
-    return SteadyStateKalman(P_prior=P, P_filt=0.5 * (P_filt + P_filt.T), K=K, K_predictor=A @ K, S=S, filter=flt)
+    return SteadyStateKalman(P_prior=P, P_filt=_checks.symmetrize(P_filt), K=K, K_predictor=A @ K, S=S, filter=flt)
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -356,8 +356,7 @@ class SteadyStateFilter:
         if Bu1.ndim != 2 or Bu1.shape[0] != nz:
             raise ValueError(f"Bu1 must have shape ({nz}, nu); got {Bu1.shape}")
         for name, m in (("A1", A1), ("By0", By0), ("Bu1", Bu1)):
-            if not np.all(np.isfinite(m)):
-                raise ValueError(f"{name} contains NaN or inf")
+            _checks.finite(m, name)
         object.__setattr__(self, "A1", A1)
         object.__setattr__(self, "By0", By0)
         object.__setattr__(self, "Bu1", Bu1)
@@ -389,7 +388,7 @@ class SteadyStateFilter:
         return cls(theta[:, :nz], theta[:, nz:nz + ny], theta[:, nz + ny:])
 
     def spectral_radius(self):
-        return float(np.max(np.abs(np.linalg.eigvals(self.A1)))) if self.nz else 0.0
+        return _checks.spectral_radius(self.A1) if self.nz else 0.0
 
     def is_stable(self):
         """Whether the filter's own dynamics decay (all eigenvalues of ``A1`` inside the unit circle)."""
@@ -414,8 +413,7 @@ class SteadyStateFilter:
         y = np.asarray(y, dtype=float)
         if y.ndim != 2 or y.shape[1] != self.ny:
             raise ValueError(f"y must have shape (N, {self.ny}) (time first); got {y.shape}")
-        if not np.all(np.isfinite(y)):
-            raise ValueError("y contains NaN or inf")
+        _checks.finite(y, "y")
         n = y.shape[0]
         u = check_input(u, n, self.nu, owner="the filter")
         z0 = np.zeros(self.nz) if z0 is None else np.asarray(z0, dtype=float)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
@@ -51,23 +52,7 @@ def check_covariance(M, name, *, definite=False, rtol=1e-10):
 
     Returns the symmetrized matrix. Raises ``ValueError`` naming ``name``.
     """
-    M = np.asarray(M, dtype=float)
-    if M.ndim != 2 or M.shape[0] != M.shape[1]:
-        raise ValueError(f"{name} must be a square matrix; got shape {M.shape}")
-    if not np.all(np.isfinite(M)):
-        raise ValueError(f"{name} contains NaN or inf")
-    scale = max(np.max(np.abs(M)), 1e-300)
-    if np.max(np.abs(M - M.T)) > rtol * scale + 1e-300:
-        raise ValueError(f"{name} must be symmetric; largest asymmetry {np.max(np.abs(M - M.T)):.3g}")
-    M = 0.5 * (M + M.T)
-    if M.size:
-        lam = np.linalg.eigvalsh(M)
-        tol = 1e-12 * scale * M.shape[0]
-        if definite and lam[0] <= tol:
-            raise ValueError(f"{name} must be positive definite; smallest eigenvalue {lam[0]:.3g}")
-        if lam[0] < -tol:
-            raise ValueError(f"{name} must be positive semidefinite; smallest eigenvalue {lam[0]:.3g}")
-    return M
+    return _checks.covariance(M, name, definite=definite, rtol=rtol)
 
 
 def _matrix(value, name, rows, cols, n_steps):
@@ -82,9 +67,7 @@ def _matrix(value, name, rows, cols, n_steps):
             raise ValueError(f"{name} must have shape {expect}; got {arr.shape}")
     else:
         raise ValueError(f"{name} must have shape {expect}; got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return arr
+    return _checks.finite(arr, name)
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -154,8 +137,7 @@ class LinearStateSpace:
             x0_mean = np.asarray(x0_mean, dtype=float)
             if x0_mean.shape != (nx,):
                 raise ValueError(f"x0_mean must have shape ({nx},); got {x0_mean.shape}")
-            if not np.all(np.isfinite(x0_mean)):
-                raise ValueError("x0_mean contains NaN or inf")
+            _checks.finite(x0_mean, "x0_mean")
         if P0 is not None:
             if np.shape(P0) != (nx, nx):
                 raise ValueError(f"P0 must have shape ({nx}, {nx}); got {np.shape(P0)}")
@@ -238,9 +220,7 @@ def check_input(u, n, nu, owner="the model"):
     u = np.asarray(u, dtype=float)
     if u.shape != (n, nu):
         raise ValueError(f"u must have shape ({n}, {nu}) (time first); got {u.shape}")
-    if not np.all(np.isfinite(u)):
-        raise ValueError("u contains NaN or inf")
-    return u
+    return _checks.finite(u, "u")
 
 
 def _noise(cov, size, rng):
@@ -367,7 +347,7 @@ def random_model(nx, ny, nu, rng, spectral_radius=0.9, noise_scale=0.1):
     if not 0 < spectral_radius:
         raise ValueError(f"spectral_radius must be positive; got {spectral_radius}")
     A = rng.normal(size=(nx, nx))
-    A *= spectral_radius / np.max(np.abs(np.linalg.eigvals(A)))
+    A *= spectral_radius / _checks.spectral_radius(A)
     C = rng.normal(size=(ny, nx))
     B = rng.normal(size=(nx, nu)) if nu else None
     L = rng.normal(size=(nx, nx))
@@ -403,7 +383,7 @@ def stationary_initial(model):
     if not model.time_invariant:
         raise ValueError("a stationary initial condition needs a time-invariant model")
     A, _, _, _, G, Q, _ = model.at(0)
-    if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+    if _checks.spectral_radius(A) >= 1:
         raise ValueError("a stationary initial condition needs a stable A (spectral radius < 1)")
     P0 = sla.solve_discrete_lyapunov(A, G @ Q @ G.T)
-    return model.with_initial(np.zeros(model.nx), 0.5 * (P0 + P0.T))
+    return model.with_initial(np.zeros(model.nx), _checks.symmetrize(P0))

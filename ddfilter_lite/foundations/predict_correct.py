@@ -24,6 +24,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ddfilter_lite import _checks
+
 __all__ = ["PredictCorrect", "PredictCorrectRecord", "run_predict_correct", "ScalarGaussianFilter"]
 
 
@@ -66,8 +68,7 @@ def run_predict_correct(filt, z):
     z = np.asarray(z, dtype=float)
     if z.ndim != 1 or z.size == 0:
         raise ValueError(f"z must be a non-empty 1-D array of shape (N,); got shape {z.shape}")
-    if not np.all(np.isfinite(z)):
-        raise ValueError("z contains NaN or inf readings")
+    _checks.finite(z, "z", suffix=" readings")
     predictions = np.empty_like(z)
     estimates = np.empty_like(z)
     for k, zk in enumerate(z):

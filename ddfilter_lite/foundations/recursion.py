@@ -30,6 +30,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
+from ddfilter_lite import _checks
+
 __all__ = ["state_recursion", "state_recursion_loop", "transfer_coefficients", "MAX_POLYNOMIAL_ORDER"]
 
 #: Largest state dimension evaluated through the characteristic polynomial.
@@ -37,18 +39,12 @@ MAX_POLYNOMIAL_ORDER = 6
 
 
 def _check(M, v):
-    M = np.asarray(M, dtype=float)
+    M = _checks.matrix(M, "M", square=True, check_finite=False)
     v = np.asarray(v, dtype=float)
-    if M.ndim != 2 or M.shape[0] != M.shape[1]:
-        raise ValueError(f"M must be a square matrix of shape (n, n); got shape {M.shape}")
     n = M.shape[0]
     if v.ndim != 2 or v.shape[1] != n:
         raise ValueError(f"v must have shape (N, {n}) (time first, one column per state); got shape {v.shape}")
-    if not np.all(np.isfinite(M)):
-        raise ValueError("M contains NaN or inf entries")
-    if not np.all(np.isfinite(v)):
-        raise ValueError("v contains NaN or inf entries")
-    return M, v
+    return _checks.finite(M, "M", suffix=" entries"), _checks.finite(v, "v", suffix=" entries")
 
 
 def state_recursion_loop(M, v):

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
+from ddfilter_lite import _checks
+
 __all__ = [
     "Interval",
     "consistent_interval",
@@ -55,17 +57,8 @@ class Interval:
         return self.lo <= value <= self.hi
 
 
-def _vector(x, name):
-    arr = np.asarray(x, dtype=float)
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D array; got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return arr
-
-
 def _errors(errors, n):
-    e = np.broadcast_to(np.asarray(errors, dtype=float), (n,)) if np.ndim(errors) == 0 else _vector(errors, "errors")
+    e = np.broadcast_to(np.asarray(errors, dtype=float), (n,)) if np.ndim(errors) == 0 else _checks.vector(errors, "errors")
     if e.shape != (n,):
         raise ValueError(f"errors must be a scalar or have shape ({n},) like readings; got shape {e.shape}")
     if not np.all(np.isfinite(e)) or np.any(e < 0):
@@ -94,7 +87,7 @@ def consistent_interval(readings, errors):
     >>> consistent_interval([80, 90], [1, 9])
     Interval(lo=81.0, hi=81.0)
     """
-    v = _vector(readings, "readings")
+    v = _checks.vector(readings, "readings")
     e = _errors(errors, v.size)
     return Interval(float(np.max(v - e)), float(np.min(v + e)))
 
@@ -110,7 +103,7 @@ def inverse_variance_estimate(readings, sigmas):
     -------
     mean, std : float
     """
-    v = _vector(readings, "readings")
+    v = _checks.vector(readings, "readings")
     s = _errors(sigmas, v.size)
     if np.any(s == 0):
         raise ValueError("sigmas must be positive for inverse-variance weighting")
@@ -120,8 +113,8 @@ def inverse_variance_estimate(readings, sigmas):
 
 def least_squares_line(t, y):
     """Least-squares line ``y ~ intercept + slope * t``; returns ``(intercept, slope)``."""
-    t = _vector(t, "t")
-    y = _vector(y, "y")
+    t = _checks.vector(t, "t")
+    y = _checks.vector(y, "y")
     if t.shape != y.shape:
         raise ValueError(f"t and y must have the same shape; got {t.shape} and {y.shape}")
     if t.size < 2 or np.ptp(t) == 0:
@@ -133,14 +126,14 @@ def least_squares_line(t, y):
 
 def line_fits_all_bars(t, y, error, intercept, slope):
     """Whether the line passes through every error bar ``[y_i - e, y_i + e]``."""
-    t, y = _vector(t, "t"), _vector(y, "y")
+    t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     e = _errors(error, y.size)
     return bool(np.all(np.abs(intercept + slope * t - y) <= e))
 
 
 def constant_fits_all_bars(y, error):
     """Whether some horizontal line (constant weight) passes through every error bar."""
-    y = _vector(y, "y")
+    y = _checks.vector(y, "y")
     return not consistent_interval(y, error).empty
 
 
@@ -155,7 +148,7 @@ def hypothesis_error_thresholds(t, y):
         bar admitting a constant weight (half the range of the readings). For any bar in
         between, the line fits and no constant does, which is what Fig. 2.3 argues.
     """
-    t, y = _vector(t, "t"), _vector(y, "y")
+    t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     a, b = least_squares_line(t, y)
     return {
         "least_squares_line": float(np.max(np.abs(y - a - b * t))),
@@ -176,7 +169,7 @@ def admissible_slope_range(t, y, error):
     ValueError
         When no straight line passes through all bars.
     """
-    t, y = _vector(t, "t"), _vector(y, "y")
+    t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     e = _errors(error, y.size)
     # |a + b t_i - y_i| <= e_i  as  A_ub [a, b] <= b_ub
     X = np.column_stack([np.ones_like(t), t])
@@ -202,7 +195,7 @@ def sample_admissible_paths(readings, errors, n_paths, rng):
     -------
     ndarray, shape (n_paths, n_days)
     """
-    v = _vector(readings, "readings")
+    v = _checks.vector(readings, "readings")
     e = _errors(errors, v.size)
     if int(n_paths) < 1:
         raise ValueError(f"n_paths must be at least 1; got {n_paths}")
@@ -239,13 +232,13 @@ def simulate_readings(true_weight, error, n, rng, distribution="uniform"):
 
 def running_mean(x):
     """Mean of the first ``k`` entries, for ``k = 1..N``."""
-    x = _vector(x, "x")
+    x = _checks.vector(x, "x")
     return np.cumsum(x) / np.arange(1, x.size + 1)
 
 
 def slope_standard_error(t, y):
     """Standard error of the least-squares slope, from the residual variance (n - 2 dof)."""
-    t, y = _vector(t, "t"), _vector(y, "y")
+    t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     if t.size < 3:
         raise ValueError("the slope's standard error needs at least three points")
     a, b = least_squares_line(t, y)

@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import nnls
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
@@ -121,7 +122,7 @@ def default_predictor_gain(A, C):
 
 def _check_gain(A, C, L):
     A_bar = A - A @ L @ C
-    rho = float(np.max(np.abs(np.linalg.eigvals(A_bar))))
+    rho = _checks.spectral_radius(A_bar)
     if rho >= 1.0:
         raise ValueError(
             f"the predictor gain L is not stabilizing: A - A L C has spectral radius {rho:.4g} >= 1 "
@@ -337,8 +338,7 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
     if y.ndim != 2 or y.shape[1] != ny:
         raise ValueError(f"y must have shape (N, {ny}) (time first); got {y.shape}")
     for name, arr in (("A", A), ("C", C), ("y", y)):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} contains NaN or inf")
+        _checks.finite(arr, name)
     m = int(m)
     if m < 1:
         raise ValueError(f"m (the number of lags) must be at least 1; got {m}")
@@ -403,5 +403,5 @@ def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
             _SDP_CACHE[key] = _CompiledSDP(design.shape[0], nx, ny, q_pairs, r_pairs, q_mask, r_mask)
         problem = _SDP_CACHE[key]
         Q, R = problem.solve(design / scale, b / scale)
-        return 0.5 * (Q + Q.T), 0.5 * (R + R.T), problem.status
+        return _checks.symmetrize(Q), _checks.symmetrize(R), problem.status
     raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ddfilter_lite import _checks
+
 __all__ = [
     "IdentificationData",
     "a_least_squares",
@@ -77,10 +79,7 @@ class IdentificationData:
         if u.ndim != 2 or u.shape[0] != n:
             raise ValueError(f"u must have shape ({n}, nu) like z, time first; got {u.shape}")
         for name, arr in (("y", y), ("z", z), ("u", u)):
-            bad = ~np.isfinite(arr)
-            if bad.any():
-                rows = np.flatnonzero(bad.any(axis=1))[:5].tolist()
-                raise ValueError(f"{name} contains NaN or inf (rows {rows})")
+            _checks.finite(arr, name, rows=True)
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "z", z)
         object.__setattr__(self, "u", u)
@@ -202,7 +201,7 @@ def least_squares_bias(A, C, Q, Sigma_e):
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
-    if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+    if _checks.spectral_radius(A) >= 1:
         raise ValueError("the stationary bias needs a stable A (spectral radius < 1)")
     Px = sla.solve_discrete_lyapunov(A, np.asarray(Q, dtype=float))
     Sigma_e = np.asarray(Sigma_e, dtype=float)
