@@ -35,12 +35,14 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C (Section 5.1)
 - :mod:`~ddfilter_lite.standard.covariance` -- Q and R by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+- :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets (model, desired variable, D_ID)
 
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (Section 6.3)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
+- :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
 
 :mod:`~ddfilter_lite.comparison` (Chapter 7)
 

@@ -12,12 +12,14 @@ from ddfilter_lite.comparison.experiments import (  # noqa: F401
     SOLUTIONS,
     Experiment,
     aerospace_experiment,
+    array_name,
     multisine,
     replica_layout,
     run_replica,
     univariate_experiment,
 )
 from ddfilter_lite.comparison.metrics import (  # noqa: F401
+    baseline_fit,
     nrmse_fit,
     snr,
 )
@@ -31,6 +33,7 @@ from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
     science_sources,
 )
 from ddfilter_lite.comparison.paired import (  # noqa: F401
+    columns,
     mean_with_error,
     paired_difference,
     summary_rows,
@@ -44,6 +47,7 @@ __all__ = [
     "multisine",
     "run_replica",
     "replica_layout",
+    "array_name",
     "replica_rngs",
     "ReplicaRun",
     "run_replicas",
@@ -52,8 +56,10 @@ __all__ = [
     "load_experiment",
     "science_sources",
     "nrmse_fit",
+    "baseline_fit",
     "snr",
     "summary_rows",
     "paired_difference",
     "mean_with_error",
+    "columns",
 ]

@@ -25,12 +25,13 @@ from ddfilter_lite import thesis_data
 from ddfilter_lite.comparison.metrics import nrmse_fit, snr
 from ddfilter_lite.direct.fits import fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
-from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate, stationary_initial
+from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
+from ddfilter_lite.standard.datasets import simulate_identification
 from ddfilter_lite.standard.identification import IdentificationData
 from ddfilter_lite.standard.solution import standard_solution
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
-           "run_replica", "replica_layout"]
+           "run_replica", "replica_layout", "array_name"]
 
 #: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6).
 SOLUTIONS = ("Baseline", "Standard QR", "Standard QhatRhat", "Direct", "Direct ARX")
@@ -75,11 +76,15 @@ class Experiment:
     def n(self):
         return self.n_id + self.n_vl
 
+    def identification(self, rng):
+        """One realization by :func:`~ddfilter_lite.standard.datasets.simulate_identification`:
+        the identification set (``N_ID`` samples) and the trajectory of all ``N`` samples."""
+        return simulate_identification(self.model, self.n, self.Sigma_e, rng, u=self.u, n_id=self.n_id)
+
     def simulate(self, rng):
         """One realization: trajectory of ``N`` samples and the desired variable on the identification set."""
-        tr = simulate(self.model, self.n, rng, u=self.u)
-        z = desired_variable(tr.x[: self.n_id], self.Sigma_e, rng)
-        return tr, z
+        data, tr = self.identification(rng)
+        return tr, data.z
 
 
 def univariate_experiment(name, n_id=None):
@@ -129,15 +134,25 @@ def aerospace_experiment(n_id=None):
                       source="Eqs. (7.21)-(7.23), read as covariance matrices")
 
 
+def array_name(kind, solution):
+    """Name of a stored per-solution array: ``array_name("fit", "Standard QR")`` is ``"fit_Standard_QR"``.
+
+    ``kind`` is ``"fit"`` (NRMSE fit per state) or ``"theta"`` (the filter's parameters, flattened).
+    The one place that names them: :func:`replica_layout`, :func:`run_replica` and the stored results use it.
+    """
+    if kind not in ("fit", "theta"):
+        raise ValueError(f"kind must be 'fit' or 'theta'; got {kind!r}")
+    return f"{kind}_{solution.replace(' ', '_')}"
+
+
 def replica_layout(experiment):
     """Names and shapes of the arrays one replica returns (for preallocated storage)."""
     nx, ny, nu = experiment.model.nx, experiment.model.ny, experiment.model.nu
     n_theta = nx * (nx + ny + nu)
     layout = {"snr_y": (ny,), "snr_z": (nx,), "A": (nx, nx), "C": (ny, nx), "Q": (nx, nx), "R": (ny, ny)}
     for sol in SOLUTIONS:
-        key = sol.replace(" ", "_")
-        layout[f"fit_{key}"] = (nx,)
-        layout[f"theta_{key}"] = (n_theta,)
+        layout[array_name("fit", sol)] = (nx,)
+        layout[array_name("theta", sol)] = (n_theta,)
     return layout
 
 
@@ -187,14 +202,11 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     for name, make in fitters():
         if name not in solutions:
             continue
-        key = name.replace(" ", "_")
         try:
-            flt = make()
-            if not flt.is_stable():
-                raise ValueError(f"unstable filter: spectral radius of A1 is {flt.spectral_radius():.4f}")
+            flt = make().require_stable()
             z_hat = flt.apply(tr.y, u)  # run over the whole record, score on the validation set (7.19)
-            values[f"theta_{key}"] = flt.theta.ravel()
-            values[f"fit_{key}"] = nrmse_fit(tr.x[vl], z_hat[vl])
+            values[array_name("theta", name)] = flt.theta.ravel()
+            values[array_name("fit", name)] = nrmse_fit(tr.x[vl], z_hat[vl])
         except Exception as exc:  # recorded, never silent, never fatal to the other solutions
             failures[name] = f"{type(exc).__name__}: {exc}"
     return values, failures

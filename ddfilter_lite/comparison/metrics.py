@@ -1,12 +1,14 @@
-"""Performance measures of Chapter 7: the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)."""
+"""Performance measures of Chapter 7: the NRMSE fit (Eq. 7.20), its closed form for the Baseline, the SNR (Eq. 7.4)."""
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sla
 
 from ddfilter_lite import _checks
+from ddfilter_lite.foundations.kalman import steady_state_kalman
 
-__all__ = ["nrmse_fit", "snr"]
+__all__ = ["nrmse_fit", "baseline_fit", "snr"]
 
 
 def _pair(a, b, names):
@@ -36,6 +38,39 @@ def nrmse_fit(z, z_hat):
         err = np.linalg.norm(z - z_hat, axis=0)
     fit = 100.0 * (1.0 - err / spread)
     return np.where(np.isfinite(fit), fit, -np.inf)
+
+
+def baseline_fit(model):
+    """The NRMSE fit (7.20) the Baseline (the optimal steady-state filter) reaches on a long record, per state.
+
+    On a long stationary record :math:`\\|x - \\hat x\\|^2 / N \\to P` (the filtered error
+    covariance :math:`P_{k|k}` of the steady-state filter) and :math:`\\|x - \\bar x\\|^2 / N \\to \\Pi`
+    (the stationary state covariance, :math:`\\Pi = A \\Pi A^\\top + G Q G^\\top`), so per component
+
+    .. math::
+
+        \\text{fit}_i \\to 100 \\left(1 - \\sqrt{P_{ii} / \\Pi_{ii}}\\right);
+
+    for the univariate example :math:`\\Pi = Q / (1 - A^2)`. A finite validation set scatters
+    around it (and sits slightly below: the square root is concave).
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        Time invariant with a stable ``A``.
+
+    Returns
+    -------
+    ndarray, shape (nx,)
+    """
+    if not model.time_invariant:
+        raise ValueError("the closed-form Baseline fit needs a time-invariant model")
+    A, _, _, _, G, Q, _ = model.at(0)
+    if _checks.spectral_radius(A) >= 1:
+        raise ValueError("the closed-form Baseline fit needs a stable A (a stationary state)")
+    GQG = G @ Q @ G.T
+    Pi = GQG / (1 - A**2) if model.nx == 1 else sla.solve_discrete_lyapunov(A, GQG)
+    return 100 * (1 - np.sqrt(np.diag(steady_state_kalman(model).P_filt) / np.diag(Pi)))
 
 
 def snr(signal, noise):

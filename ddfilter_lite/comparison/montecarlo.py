@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ddfilter_lite.comparison.experiments import array_name
+
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment",
            "science_sources"]
 
@@ -147,18 +149,18 @@ class ExperimentResults:
 
     def fit(self, solution):
         """NRMSE fits of one solution, shape (n_replicas, nz); NaN where it failed."""
-        return self.arrays[f"fit_{solution.replace(' ', '_')}"]
+        return self.arrays[array_name("fit", solution)]
 
     def theta(self, solution):
-        return self.arrays[f"theta_{solution.replace(' ', '_')}"]
+        return self.arrays[array_name("theta", solution)]
 
     def failure_counts(self):
-        """Solution -> {reason (the exception type and its first words): count}."""
+        """Solution -> {reason (the exception type, e.g. ``UnstableFilterError``): count}."""
         out = {}
         for j, sol in enumerate(self.solutions):
             reasons = {}
             for msg in self.messages[self.failed[:, j], j]:
-                key = msg.split(":")[0] + (": unstable filter" if "unstable filter" in msg else "")
+                key = msg.split(":")[0]  # the exception type: stored as "ErrorType: message"
                 reasons[key] = reasons.get(key, 0) + 1
             out[sol] = reasons
         return out

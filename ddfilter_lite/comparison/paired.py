@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-__all__ = ["summary_rows", "paired_difference", "mean_with_error"]
+__all__ = ["summary_rows", "paired_difference", "mean_with_error", "columns"]
 
 
 def _clean(x):
@@ -73,3 +73,20 @@ def mean_with_error(x, truth=None):
     if truth is not None:
         out["z"] = (m - truth) / se if se > 0 else np.inf
     return out
+
+
+def columns(records):
+    """Replica results by name: a list of dicts (one per replica) -> dict of arrays (replicas first).
+
+    ``columns([{"A": 1.0, "C": 2.0}, {"A": 1.5, "C": 2.5}])["A"]`` is ``array([1.0, 1.5])``; every
+    record must have the same names. Lets a study name its results instead of picking columns
+    by position.
+    """
+    records = list(records)
+    if not records:
+        raise ValueError("records is empty: no replica succeeded")
+    names = list(records[0])
+    for i, r in enumerate(records):
+        if list(r) != names:
+            raise ValueError(f"record {i} has names {list(r)}; expected {names}")
+    return {name: np.array([r[name] for r in records]) for name in names}

@@ -5,6 +5,7 @@ Modules:
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (6.18) (Section 6.3)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
+- :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
 """
 
 from ddfilter_lite.direct.fits import (  # noqa: F401
@@ -29,12 +30,17 @@ from ddfilter_lite.direct.lorenz import (  # noqa: F401
     select_network,
     simulate_lorenz,
 )
+from ddfilter_lite.direct.parameters import (  # noqa: F401
+    ParameterCounts,
+    parameter_counts,
+)
 from ddfilter_lite.direct.residuals import (  # noqa: F401
     ResidualAnalysis,
     WhitenessResult,
     autocorrelation,
     autocovariance,
     cross_correlation,
+    oe_residual_autocorrelation,
     residual_analysis,
     whiteness_test,
 )
@@ -56,6 +62,9 @@ __all__ = [
     "cross_correlation",
     "ResidualAnalysis",
     "residual_analysis",
+    "oe_residual_autocorrelation",
+    "ParameterCounts",
+    "parameter_counts",
     "LORENZ_PARAMETERS",
     "LorenzData",
     "lorenz_step",

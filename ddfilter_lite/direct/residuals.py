@@ -16,9 +16,10 @@ import numpy as np
 from scipy import stats
 
 from ddfilter_lite import _checks
+from ddfilter_lite.foundations.kalman import steady_state_kalman
 
 __all__ = ["autocovariance", "autocorrelation", "WhitenessResult", "whiteness_test", "cross_correlation",
-           "ResidualAnalysis", "residual_analysis"]
+           "ResidualAnalysis", "residual_analysis", "oe_residual_autocorrelation"]
 
 
 def _series(e, name="e"):
@@ -210,3 +211,51 @@ def residual_analysis(e, u, max_lag=25, level=0.99):
         white=stats.chi2.sf(q_auto, df=max_lag) > 1 - level,
         independent=stats.chi2.sf(q_cross, df=max_lag + 1) > 1 - level,
     )
+
+
+def oe_residual_autocorrelation(model, Sigma_e, max_lag):
+    """Autocorrelation of the residuals of the optimal direct filter, :math:`\\rho_k = z_k - \\hat z_{k|k}` (Section 6.3).
+
+    At the optimum the OE residual is the filtering error plus the desired-variable noise,
+    :math:`\\rho_k = \\delta_k + e_k`. The error obeys
+    :math:`\\delta_k = A_1 \\delta_{k-1} + (I - K C) w_k - K v_k` with :math:`A_1 = (I - KC)A`
+    and a noise independent of the past, so :math:`E[\\delta_{k+\\tau}\\delta_k^\\top] = A_1^\\tau P`
+    (:math:`P = P_{k|k}` of the steady-state filter), and with :math:`e` white,
+
+    .. math::
+
+        E[\\rho_{k+\\tau}\\rho_k^\\top] = A_1^\\tau P \\;(\\tau \\ge 1), \\qquad P + \\Sigma_e \\;(\\tau = 0):
+
+    the residuals are coloured (the univariate lag-1 value is :math:`A_1 P / (P + \\Sigma_e)`,
+    Exercise 6.2), so a whiteness test on them rejects even the optimal filter.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        The true system (time invariant).
+    Sigma_e : array_like, shape (nx, nx) (or a scalar when ``nx = 1``)
+    max_lag : int
+
+    Returns
+    -------
+    ndarray, shape (max_lag + 1, nx)
+        Per component, the autocorrelations at lags ``0 .. max_lag`` (row 0 is 1), in the
+        layout of :func:`autocorrelation`.
+    """
+    max_lag = int(max_lag)
+    if max_lag < 0:
+        raise ValueError(f"max_lag must be non-negative; got {max_lag}")
+    ss = steady_state_kalman(model)
+    nx = ss.P_filt.shape[0]
+    Se = _checks.covariance(np.atleast_2d(np.asarray(Sigma_e, dtype=float)), "Sigma_e")
+    if Se.shape != (nx, nx):
+        raise ValueError(f"Sigma_e must have shape ({nx}, {nx}); got {Se.shape}")
+    A1, P = ss.filter.A1, ss.P_filt
+    var = np.diag(P + Se)
+    out = np.empty((max_lag + 1, nx))
+    out[0] = 1.0
+    M = np.eye(nx)
+    for tau in range(1, max_lag + 1):
+        M = A1 @ M
+        out[tau] = np.diag(M @ P) / var
+    return out

@@ -58,6 +58,7 @@ __all__ = [
     "SteadyStateFilter",
     "DetectabilityError",
     "NoStabilizingSolutionError",
+    "UnstableFilterError",
     "unobservable_modes",
 ]
 
@@ -68,6 +69,14 @@ class DetectabilityError(ValueError):
 
 class NoStabilizingSolutionError(ValueError):
     """The DARE (5.27) has no stabilizing solution for these matrices."""
+
+
+class UnstableFilterError(ValueError):
+    """A designed or fitted filter is unstable: its ``A1`` has spectral radius at least one.
+
+    Raised by :meth:`SteadyStateFilter.require_stable`; the Monte-Carlo failure accounting
+    counts these failures by their type.
+    """
 
 
 def filter_form_gain(P_prior, C, R):
@@ -393,6 +402,12 @@ class SteadyStateFilter:
     def is_stable(self):
         """Whether the filter's own dynamics decay (all eigenvalues of ``A1`` inside the unit circle)."""
         return self.spectral_radius() < 1.0
+
+    def require_stable(self):
+        """The filter itself if it is stable, else :class:`UnstableFilterError` with its spectral radius."""
+        if not self.is_stable():
+            raise UnstableFilterError(f"unstable filter: spectral radius of A1 is {self.spectral_radius():.4f}")
+        return self
 
     def apply(self, y, u=None, z0=None, u_prev=None):
         """Filter the data: :math:`\\hat z_k` for ``k = 0 .. N-1`` (vectorized with ``lfilter``).

@@ -5,6 +5,7 @@ Modules:
 - :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C from the desired variable (Section 5.1)
 - :mod:`~ddfilter_lite.standard.covariance` -- noise covariances by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+- :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets: model, desired variable, D_ID
 """
 
 from ddfilter_lite.standard.covariance import (  # noqa: F401
@@ -17,6 +18,10 @@ from ddfilter_lite.standard.covariance import (  # noqa: F401
     innovations,
     sample_autocovariances,
     structure_basis,
+)
+from ddfilter_lite.standard.datasets import (  # noqa: F401
+    SimulatedIdentification,
+    simulate_identification,
 )
 from ddfilter_lite.standard.identification import (  # noqa: F401
     MAX_CONDITION,
@@ -53,4 +58,6 @@ __all__ = [
     "DEFAULT_LAGS",
     "StandardSolution",
     "standard_solution",
+    "SimulatedIdentification",
+    "simulate_identification",
 ]
