@@ -25,7 +25,13 @@ from ddfilter_lite.direct.fits import fit_arx, fit_oe
 from ddfilter_lite.direct.parameters import parameter_counts
 from ddfilter_lite.direct.residuals import autocorrelation, oe_residual_autocorrelation
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, UnstableFilterError, steady_state_kalman
-from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, random_model, simulate, stationary_initial
+from ddfilter_lite.foundations.models import (
+    LinearStateSpace,
+    desired_variable,
+    random_model,
+    simulate,
+    stationary_initial,
+)
 from ddfilter_lite.foundations.recursion import transfer_coefficients
 from ddfilter_lite.standard.datasets import simulate_identification
 
