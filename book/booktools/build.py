@@ -46,7 +46,7 @@ __all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
            "check_figures", "write_downloads", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
-FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
+FIGURE_REF = re.compile(r"figures/(fig-b?\d+-\d+[a-z]?\.png)")
 
 
 class BuildError(RuntimeError):

@@ -45,7 +45,8 @@ ENV_NOTEBOOK = "DDFILTER_NOTEBOOK"
 ENV_RUN_ID = "DDFILTER_RUN_ID"
 MANIFEST_LOG = "manifest.jsonl"
 
-_NUMBER = re.compile(r"^\d+\.\d+[a-z]?$")
+# a thesis number ("2.5c", "7.14"), or B<chapter>.<n> for a figure drawn for this book ("B5.1")
+_NUMBER = re.compile(r"^B?\d+\.\d+[a-z]?$")
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,10 @@ class ThesisFigure:
     """One figure of the thesis: number (``"2.5c"``), page, rebuilding notebook, caption.
 
     ``note`` is set for a figure drawn for this book that the thesis does not have (it
-    says what the figure is drawn from); such figures are numbered in the thesis's scheme.
+    says what the figure is drawn from). Such a figure is numbered ``B<chapter>.<n>``
+    (``"B5.1"``: the book's first figure of Chapter 5), so its number cannot be taken for a
+    thesis figure; Fig. 1.1 keeps its number, which the thesis leaves unused. ``page`` is
+    then the thesis page of the section the figure illustrates.
     """
 
     figure: str
@@ -71,6 +75,11 @@ class ThesisFigure:
     def file(self):
         return figure_filename(self.figure)
 
+    @property
+    def book_only(self):
+        """Drawn for this book: the thesis has no figure of that number."""
+        return self.note is not None
+
 
 @dataclass(frozen=True)
 class FigureRecord:
@@ -85,17 +94,21 @@ class FigureRecord:
 
 
 def figure_filename(number):
-    """File name of a thesis figure: ``"2.5c"`` -> ``"fig-2-5c.png"``."""
+    """File name of a figure: ``"2.5c"`` -> ``"fig-2-5c.png"``, ``"B5.1"`` -> ``"fig-b5-1.png"``."""
     if not isinstance(number, str) or not _NUMBER.match(number):
-        raise ValueError(f"a thesis figure number looks like '2.5c' or '7.14'; got {number!r}")
-    return "fig-" + number.replace(".", "-") + ".png"
+        raise ValueError(f"a thesis figure number looks like '2.5c' or '7.14' (a book figure: 'B5.1'); got {number!r}")
+    return "fig-" + number.lower().replace(".", "-") + ".png"
 
 
 def figure_registry():
     """All thesis figures by number, from ``data/thesis_figures.json``."""
     entries = thesis_data.load("thesis_figures")["figures"]
-    return {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"], e.get("note"))
-            for e in entries}
+    out = {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"], e.get("note"))
+           for e in entries}
+    for number, info in out.items():
+        if number.startswith("B") and not info.note:
+            raise ValueError(f"figure {number} is numbered as drawn for this book but has no 'note' saying so")
+    return out
 
 
 def figure_dir():

@@ -1,0 +1,73 @@
+"""Chapter 5's figures: the identification of A and C and the ALS estimates of Q and R.
+
+Each function draws one figure from the chapter's Monte-Carlo results and returns it for
+:func:`booktools.figures.show_figure`. ``runs`` is always ``{N: {name: array over replicas}}``
+(:func:`ddfilter_lite.comparison.paired.columns` of the replicas of one sample size).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from booktools import plots
+from ddfilter_lite.comparison.paired import mean_with_error
+
+__all__ = ["errorbars_by_size", "identification_figure", "als_figure", "constraint_figure"]
+
+
+def errorbars_by_size(ax, runs, name, *, shift=1.0, k=2, **kwargs):
+    """Mean +- ``k`` standard errors of ``runs[N][name]`` against ``N`` (log axis), sizes shifted by ``shift``."""
+    sizes = np.array(sorted(runs))
+    stats = [mean_with_error(runs[n][name]) for n in sizes]
+    ax.errorbar(sizes * shift, [s["mean"] for s in stats], yerr=[k * s["se"] for s in stats], fmt="o", capsize=3,
+                **kwargs)
+    ax.set_xscale("log")
+    ax.set_xlabel("identification samples N")
+
+
+def identification_figure(ident, truth, limit):
+    """Fig. B5.1: LS and IV estimates of A and C against N; ``truth`` and ``limit`` (5.8d) by matrix name."""
+    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
+    for ax, name in zip(axes[0], ("A", "C")):
+        errorbars_by_size(ax, ident, f"{name}_LS", shift=0.97, color=plots.COLORS["prediction"],
+                          label="least squares (5.8)/(5.16)")
+        errorbars_by_size(ax, ident, f"{name}_IV", shift=1.03, color=plots.COLORS["estimate"],
+                          label="instrumental variable (5.11)/(5.19)")
+        ax.axhline(truth[name], color="black", lw=1, label="truth")
+        ax.axhline(limit[name], color=plots.COLORS["prediction"], ls=":", lw=1, label="LS limit from (5.8d)")
+        ax.set_title(f"estimates of {name}", fontsize=10)
+    axes[0, 0].legend(fontsize=7)
+    return fig
+
+
+def als_figure(als_runs, truth):
+    """Fig. B5.2: ALS estimates of Q and R against N, three variants; ``truth`` = {"Q": .., "R": ..}."""
+    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
+    variants = (("true_ls", "unconstrained, true A, C", "0.3", 0.95),
+                ("iv_ls", "unconstrained, A_IV, C_IV", plots.COLORS["estimate"], 1.0),
+                ("constrained", "constrained (5.44), A_IV, C_IV", plots.COLORS["prediction"], 1.05))
+    for ax, name in zip(axes[0], ("Q", "R")):
+        for variant, label, color, shift in variants:
+            errorbars_by_size(ax, als_runs, f"{name}_{variant}", shift=shift, color=color, label=label)
+        ax.axhline(truth[name], color="black", lw=1)
+        ax.set_title(f"ALS estimates of {name} (mean +- 2 s.e.)", fontsize=9)
+    axes[0, 1].legend(fontsize=7)
+    return fig
+
+
+def constraint_figure(e, truth, title):
+    """Fig. B5.3: unconstrained and constrained (Q, R) estimates of one sample size, negatives joined to their projection."""
+    fig, ax = plots.new_figure(width=5.0, height=4.0)
+    ax.scatter(e["Q_iv_ls"], e["R_iv_ls"], s=10, color="0.6", label="unconstrained (5.42)")
+    ax.scatter(e["Q_constrained"], e["R_constrained"], s=10, color=plots.COLORS["prediction"], label="constrained (5.44)")
+    for q_ls, r_ls, q_c, r_c in zip(e["Q_iv_ls"], e["R_iv_ls"], e["Q_constrained"], e["R_constrained"]):
+        if q_ls < 0 or r_ls < 0:
+            ax.plot([q_ls, q_c], [r_ls, r_c], color=plots.COLORS["prediction"], lw=0.5, alpha=0.5)
+    ax.axvline(0, color="black", lw=0.8)
+    ax.axhline(0, color="black", lw=0.8)
+    ax.plot(truth["Q"], truth["R"], "k*", ms=14, label="truth")
+    ax.set_xlabel("Q estimate")
+    ax.set_ylabel("R estimate")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    return fig
