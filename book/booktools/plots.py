@@ -22,6 +22,7 @@ __all__ = [
     "boxplot_by_solution",
     "histogram_by_solution",
     "legend_for_solutions",
+    "errorbars_by_size",
 ]
 
 COLORS = {
@@ -198,3 +199,19 @@ def histogram_by_solution(ax, values, solutions, *, truth=None, bins=40, range_=
     if truth is not None:
         ax.axvline(truth, color="black", lw=1.2, ls="--", label="truth")
     return range_
+
+
+def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
+    """Mean +- ``k`` standard errors (``spread="se"``) or deviations (``"sd"``) against the sample size.
+
+    ``values`` maps a sample size ``N`` to the Monte-Carlo estimates at that size; the sizes
+    are drawn on a log axis, multiplied by ``shift`` (to set several estimators side by side).
+    """
+    from ddfilter_lite.comparison.paired import mean_with_error
+
+    sizes = np.array(sorted(values))
+    stats = [mean_with_error(values[n]) for n in sizes]
+    ax.errorbar(sizes * shift, [st["mean"] for st in stats], yerr=[k * st[spread] for st in stats], fmt="o",
+                capsize=3, **kwargs)
+    ax.set_xscale("log")
+    ax.set_xlabel("identification samples N")

@@ -7,31 +7,22 @@ Each function draws one figure from the chapter's Monte-Carlo results and return
 
 from __future__ import annotations
 
-import numpy as np
-
 from booktools import plots
-from ddfilter_lite.comparison.paired import mean_with_error
 
-__all__ = ["errorbars_by_size", "identification_figure", "als_figure", "constraint_figure"]
+__all__ = ["identification_figure", "als_figure", "constraint_figure"]
 
 
-def errorbars_by_size(ax, runs, name, *, shift=1.0, k=2, **kwargs):
-    """Mean +- ``k`` standard errors of ``runs[N][name]`` against ``N`` (log axis), sizes shifted by ``shift``."""
-    sizes = np.array(sorted(runs))
-    stats = [mean_with_error(runs[n][name]) for n in sizes]
-    ax.errorbar(sizes * shift, [s["mean"] for s in stats], yerr=[k * s["se"] for s in stats], fmt="o", capsize=3,
-                **kwargs)
-    ax.set_xscale("log")
-    ax.set_xlabel("identification samples N")
+def _by_size(runs, name):
+    return {n: runs[n][name] for n in runs}
 
 
 def identification_figure(ident, truth, limit):
     """Fig. B5.1: LS and IV estimates of A and C against N; ``truth`` and ``limit`` (5.8d) by matrix name."""
     fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
     for ax, name in zip(axes[0], ("A", "C")):
-        errorbars_by_size(ax, ident, f"{name}_LS", shift=0.97, color=plots.COLORS["prediction"],
+        plots.errorbars_by_size(ax, _by_size(ident, f"{name}_LS"), shift=0.97, color=plots.COLORS["prediction"],
                           label="least squares (5.8)/(5.16)")
-        errorbars_by_size(ax, ident, f"{name}_IV", shift=1.03, color=plots.COLORS["estimate"],
+        plots.errorbars_by_size(ax, _by_size(ident, f"{name}_IV"), shift=1.03, color=plots.COLORS["estimate"],
                           label="instrumental variable (5.11)/(5.19)")
         ax.axhline(truth[name], color="black", lw=1, label="truth")
         ax.axhline(limit[name], color=plots.COLORS["prediction"], ls=":", lw=1, label="LS limit from (5.8d)")
@@ -48,7 +39,7 @@ def als_figure(als_runs, truth):
                 ("constrained", "constrained (5.44), A_IV, C_IV", plots.COLORS["prediction"], 1.05))
     for ax, name in zip(axes[0], ("Q", "R")):
         for variant, label, color, shift in variants:
-            errorbars_by_size(ax, als_runs, f"{name}_{variant}", shift=shift, color=color, label=label)
+            plots.errorbars_by_size(ax, _by_size(als_runs, f"{name}_{variant}"), shift=shift, color=color, label=label)
         ax.axhline(truth[name], color="black", lw=1)
         ax.set_title(f"ALS estimates of {name} (mean +- 2 s.e.)", fontsize=9)
     axes[0, 1].legend(fontsize=7)
