@@ -1,0 +1,137 @@
+"""Chapter 7's figures: the Monte-Carlo comparisons of the univariate and multivariate examples and the sweeps.
+
+Every function takes the stored results (:class:`ddfilter_lite.comparison.montecarlo.ExperimentResults`,
+by experiment name where there are several) and returns the figure for
+:func:`booktools.figures.show_figure`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from booktools import plots
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+
+__all__ = ["FOUR", "QHAT", "matrix_figure", "theta_figure", "fit_figure", "norms_figure", "element_figure",
+           "state_fit_figure", "input_figure", "sweep_figure"]
+
+#: The four solutions of Section 7.1.3, in the thesis's order (ARX is reported apart).
+FOUR = ["Baseline", "Standard QR", "Standard QhatRhat", "Direct"]
+#: The solution whose A, C, Q, R estimates are stored (the Standard QR solution reuses A and C).
+QHAT = "Standard QhatRhat"
+
+
+def matrix_figure(results, specs, names):
+    """Figs. 7.1/7.2: boxplots of the identified A, C, Q, R per experiment, with the truth dashed."""
+    fig, axes = plots.new_figure(1, 4, width=3.0, height=3.2)
+    for ax, key in zip(axes[0], ("A", "C", "Q", "R")):
+        groups = [{QHAT: results[n].arrays[key][:, 0, 0]} for n in names]
+        truths = [getattr(specs[n].model, key)[0, 0] for n in names]
+        plots.boxplot_by_solution(ax, groups, [QHAT], truth=truths, group_labels=names)
+        ax.set_title(f"estimates of {key}", fontsize=9)
+    plots.legend_for_solutions(axes[0, 0], [QHAT], fontsize=7, loc="lower left")
+    axes[0, 0].text(0.02, 0.98, "dashed: truth (Baseline)", transform=axes[0, 0].transAxes, fontsize=7, va="top")
+    fig.tight_layout()
+    return fig
+
+
+def theta_figure(results, specs, names):
+    """Figs. 7.3/7.4: boxplots of the two filter parameters per experiment, with the Kalman filter's theta_0."""
+    fig, axes = plots.new_figure(1, 2, width=5.2, height=3.4)
+    for j, ax in enumerate(axes[0]):
+        groups = [{s: results[n].theta(s)[:, j] for s in FOUR[1:]} for n in names]
+        th0 = [steady_state_kalman(specs[n].model).filter.theta[0, j] for n in names]
+        plots.boxplot_by_solution(ax, groups, FOUR[1:], truth=th0, group_labels=names)
+        ax.set_title(["theta_1 = A^[1]", "theta_2 = B_y^[0]"][j], fontsize=9)
+    plots.legend_for_solutions(axes[0, 0], FOUR, fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def fit_figure(results, names):
+    """Figs. 7.7/7.8: boxplots of the NRMSE fit of the four solutions per experiment."""
+    fig, ax = plots.new_figure(width=2.2 + 1.4 * len(names), height=3.8)
+    groups = [{s: results[n].fit(s)[:, 0] for s in FOUR} for n in names]
+    lo = min(np.nanpercentile(g[s], 1) for g in groups for s in FOUR)
+    plots.boxplot_by_solution(ax, groups, FOUR, group_labels=names, ylabel="NRMSE fit (%)")
+    ax.set_ylim(max(lo - 3, -50), 100)
+    plots.legend_for_solutions(ax, FOUR, fontsize=7, loc="lower left")
+    return fig
+
+
+def _norm2(M):
+    return np.linalg.norm(M, 2) if np.all(np.isfinite(M)) else np.nan
+
+
+def norms_figure(res, truth):
+    """Fig. 7.9: histograms of the spectral norms of the identified A, C, Q, R (multivariate example)."""
+    fig, axes = plots.new_figure(1, 4, width=3.0, height=3.0)
+    for ax, key in zip(axes[0], ("A", "C", "Q", "R")):
+        vals = np.array([_norm2(M) for M in res.arrays[key]])
+        plots.histogram_by_solution(ax, {QHAT: vals}, [QHAT], truth=_norm2(getattr(truth, key)))
+        ax.set_title(f"||{key}_hat||_2", fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def element_figure(res, truth, key):
+    """Figs. 7.10-7.13: one histogram per element of the identified matrix ``key``."""
+    true_m = getattr(truth, key)
+    rows, cols = true_m.shape
+    fig, axes = plots.new_figure(rows, cols, width=2.6, height=2.2)
+    axes = np.atleast_2d(axes)
+    for i, j in np.ndindex(true_m.shape):
+        ax = axes[i, j]
+        plots.histogram_by_solution(ax, {QHAT: res.arrays[key][:, i, j]}, [QHAT], truth=true_m[i, j])
+        ax.set_title(f"{key}[{i},{j}]", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def state_fit_figure(res, n_states=3):
+    """Fig. 7.14: boxplots of the NRMSE fit of the four solutions per state."""
+    fig, ax = plots.new_figure(width=7.0, height=3.8)
+    groups = [{s: res.fit(s)[:, i] for s in FOUR} for i in range(n_states)]
+    plots.boxplot_by_solution(ax, groups, FOUR, group_labels=[f"state {i + 1}" for i in range(n_states)],
+                              ylabel="NRMSE fit (%)")
+    lo = min(np.nanpercentile(g[s], 2) for g in groups for s in FOUR)
+    ax.set_ylim(max(lo - 5, -100), 100)
+    plots.legend_for_solutions(ax, FOUR, fontsize=7, loc="lower left")
+    return fig
+
+
+def input_figure(spec):
+    """Fig. B7.1: the multisine input, the identification set left of a dashed line."""
+    fig, ax = plots.new_figure(width=6.4, height=2.4)
+    ax.plot(spec.u[:, 0], lw=0.6)
+    ax.axvline(spec.n_id, color="black", ls="--", lw=1)
+    ax.set_xlabel("k")
+    ax.set_title("multisine input (identification set left of the dashed line)", fontsize=9)
+    return fig
+
+
+def sweep_figure(out, component_mean, title, ylim=None):
+    """Figs. B7.3/B7.4: median and quartiles of the fit of the four solutions against N_ID.
+
+    ``out`` is ``{N_ID: ExperimentResults}``; ``component_mean`` reduces a fit array
+    (replicas x states) to one value per replica.
+    """
+    sizes = sorted(out)
+    fig, ax = plots.new_figure(width=6.4, height=4.0)
+    for s in FOUR:
+        fits = [component_mean(out[n].fit(s)) for n in sizes]
+        med = np.array([np.nanmedian(f) for f in fits])
+        q1 = np.array([np.nanpercentile(f, 25) for f in fits])
+        q3 = np.array([np.nanpercentile(f, 75) for f in fits])
+        ax.plot(sizes, med, "o-", color=plots.SOLUTION_COLORS[s], label=s)
+        ax.fill_between(sizes, q1, q3, color=plots.SOLUTION_COLORS[s], alpha=0.15)
+    ax.set_xscale("log")
+    ax.set_xlabel("identification samples N_ID")
+    ax.set_ylabel("NRMSE fit (%), median and quartiles")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    return fig
