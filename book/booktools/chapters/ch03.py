@@ -1,0 +1,108 @@
+"""Chapter 3's figures: the checks of the propagated moments (Fig. B3.1), the schemes of the Bayesian
+network and of the Kalman recursion (Figs. 3.1, 3.3), the grid posterior (Fig. 3.2), the convergence
+to the steady state (Fig. B3.2) and the whiteness of the innovations (Fig. B3.3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from booktools import diagrams, plots
+
+__all__ = ["moments_figure", "network_figure", "posterior_figure", "recursion_figure", "convergence_figure",
+           "whiteness_figure"]
+
+
+def moments_figure(theory, sample_mean, sample_P):
+    """Fig. B3.1: means (3.15) and variances (3.18d) per state, formula as lines, sample as dots."""
+    n_steps, nx = theory["x_mean"].shape
+    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.2)
+    k_axis = np.arange(n_steps)
+    for i in range(nx):
+        axes[0, 0].plot(k_axis, theory["x_mean"][:, i], color=f"C{i}", label=f"(3.15) state {i + 1}")
+        axes[0, 0].plot(k_axis, sample_mean[:, i], "o", color=f"C{i}", ms=3)
+        axes[0, 1].plot(k_axis, theory["P"][:, i, i], color=f"C{i}", label=f"(3.18d) state {i + 1}")
+        axes[0, 1].plot(k_axis, sample_P[:, i, i], "o", color=f"C{i}", ms=3)
+    axes[0, 0].set_title("means: formula (lines), sample (dots)", fontsize=9)
+    axes[0, 1].set_title("variances: formula (lines), sample (dots)", fontsize=9)
+    for ax in axes[0]:
+        ax.set_xlabel("k")
+    axes[0, 1].legend(fontsize=7)
+    return fig
+
+
+def network_figure(n_steps=5):
+    """Fig. 3.1: the hidden Markov chain and its observations as a Bayesian network."""
+    fig, ax = plots.new_figure(width=6.4, height=2.6)
+    ax.grid(False)
+    diagrams.bayesian_network(ax, n_steps=n_steps)
+    ax.text(-0.45, 1.75, r"hidden: $f(x_{k+1}\mid x_k)$", fontsize=9)
+    ax.text(-0.45, -0.55, r"observed: $g(y_k\mid x_k)$", fontsize=9)
+    return fig
+
+
+def posterior_figure(grid, dens, x_true, y):
+    """Fig. 3.2: prior, scaled likelihood and posterior on the grid for the first three steps."""
+    fig, axes = plots.new_figure(1, 3, width=3.4, height=3.0, sharey=True)
+    for j, k in enumerate((0, 1, 2)):
+        ax = axes[0, j]
+        lik = dens.likelihood[k] / (dens.likelihood[k].sum() * (grid[1] - grid[0]))
+        ax.plot(grid, dens.prior[k], color=plots.COLORS["prediction"], label=r"prior $p(x_k\mid Y_{k-1})$")
+        ax.plot(grid, lik, ":", color="0.4", label=r"likelihood $g(y_k\mid x_k)$ (scaled)")
+        ax.fill_between(grid, dens.posterior[k], color=plots.COLORS["estimate"], alpha=0.35,
+                        label=r"posterior $p(x_k\mid Y_k)$")
+        ax.axvline(x_true[k], color="black", lw=0.8, label="true state" if j == 0 else None)
+        ax.set_xlim(-7, 7)
+        ax.set_title(f"k = {k}: predict, then correct with y = {y[k]:.2f}", fontsize=8)
+        ax.set_xlabel("x")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def recursion_figure():
+    """Fig. 3.3: initialize, then correct with each reading and predict, in a loop."""
+    fig, ax = plots.new_figure(width=7.6, height=3.8)
+    ax.grid(False)
+    diagrams.draw_box(ax, (-0.7, 2.2), "initialize\n" + r"$x_{0|-1} = \bar{x}_0$" + "\n" + r"$P_{0|-1} = P_0$",
+                      width=2.6, height=1.3)
+    diagrams.draw_box(ax, (4.4, 2.2), "correct (3.52)-(3.55)\n" + r"$K_k = P_{k|k-1}C^\top S_k^{-1}$" + "\n"
+                      + r"$x_{k|k} = x_{k|k-1} + K_k e_k$" + "\n" + r"$P_{k|k} = P_{k|k-1} - K_k S_k K_k^\top$",
+                      width=4.2, height=1.8, color="#e3f2e1")
+    diagrams.draw_box(ax, (4.4, -0.8), "predict (3.57)\n" + r"$x_{k+1|k} = A x_{k|k} + B u_k$" + "\n"
+                      + r"$P_{k+1|k} = A P_{k|k} A^\top + GQG^\top$", width=4.2, height=1.5, color="#fbe9e7")
+    diagrams.draw_arrow(ax, (0.7, 2.2), (2.2, 2.2), shrink=2)
+    diagrams.draw_arrow(ax, (6.3, 1.2), (6.3, 0.0), rad=-0.7, shrink=2)
+    diagrams.draw_arrow(ax, (2.5, 0.0), (2.5, 1.2), rad=-0.7, shrink=2)
+    ax.text(1.1, 0.6, r"$k \leftarrow k+1$", ha="center", fontsize=9)
+    diagrams.draw_box(ax, (9.8, 2.2), "reading $y_k$", width=1.9, height=0.7, color="white")
+    diagrams.draw_arrow(ax, (8.8, 2.2), (6.6, 2.2), shrink=2)
+    diagrams.draw_box(ax, (9.8, 0.5), "estimate\n" + r"$x_{k|k}$, $P_{k|k}$", width=1.9, height=1.0, color="white")
+    diagrams.draw_arrow(ax, (6.6, 1.6), (8.8, 0.6), shrink=2)
+    ax.set_xlim(-2.2, 11.0)
+    ax.set_ylim(-1.8, 3.4)
+    ax.axis("off")
+    return fig
+
+
+def convergence_figure(gap_P, gap_K):
+    """Fig. B3.2: relative distance of P(k|k-1) and K(k) from their steady-state values."""
+    fig, ax = plots.new_figure(width=5.6, height=3.2)
+    ax.semilogy(gap_P, label=r"$\|P_{k|k-1} - P_\infty\| / \|P_\infty\|$")
+    ax.semilogy(gap_K, label=r"$\|K_k - K_\infty\| / \|K_\infty\|$")
+    ax.set_xlabel("k")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def whiteness_figure(tests):
+    """Fig. B3.3: autocorrelations of the standardized innovations per filter, with the 95 % bounds."""
+    fig, axes = plots.new_figure(1, len(tests), width=4.4, height=3.0, sharey=True)
+    for ax, (name, t) in zip(axes[0], tests.items()):
+        lags = np.arange(1, t.acf.shape[0])
+        for i in range(t.acf.shape[1]):
+            ax.vlines(lags + 0.2 * i, 0, t.acf[1:, i], color=f"C{i}", lw=2, label=f"component {i + 1}")
+        ax.axhspan(-t.bound, t.bound, color="0.85", label="95 % bounds")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("lag")
+    axes[0, 0].set_ylabel("autocorrelation")
+    axes[0, 0].legend(fontsize=7)
+    return fig
