@@ -1,12 +1,14 @@
 """The repository keeps its promises: notebooks without outputs, parameters cells, sourced data, two commands."""
 
+import ast
 import json
+import re
 from pathlib import Path
 
 import nbformat
 import pytest
 
-from booktools import report
+from booktools import build, figures, report
 from ddfilter_lite import thesis_data
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,3 +99,67 @@ def test_exercise_index_lists_every_exercise():
         labels.update(re.findall(r":label: (ex-[0-9]+-[0-9]+)", path.read_text()))
     index = (ROOT / "book" / "exercises.md").read_text()
     assert labels and labels == set(re.findall(r"\{ref\}`[^`<]*<(ex-[0-9]+-[0-9]+)>`", index))
+
+
+# -- thin cells and the figure registry ------------------------------------------------
+
+MAX_CELL_LINES = 20
+FIGURE_NUMBER = re.compile(r"^B?[1-9]\d?\.\d+[a-z]?$")
+# calls that open a figure: the plotting vocabulary, the chapter figure functions, matplotlib itself
+DRAWS = re.compile(r"\bnew_figure\(|\bplot_residual_analysis\(|\bch\d\d\.\w+_figure\(|\bplt\.(figure|subplots)\(")
+
+
+def _code_cells(path):
+    return [(i, c.source) for i, c in enumerate(nbformat.read(path, as_version=4).cells) if c.cell_type == "code"]
+
+
+def _figure_numbers(source):
+    """String constants of a cell that look like figure numbers ("2.5c", "B5.1")."""
+    tree = ast.parse(source)
+    return {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+            and FIGURE_NUMBER.match(n.value)}
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_no_code_cell_is_longer_than_twenty_lines(path):
+    # the study code lives in tested functions (ddfilter_lite) and chapter figure functions (booktools.chapters)
+    long = [(i, len(src.splitlines())) for i, src in _code_cells(path) if len(src.splitlines()) > MAX_CELL_LINES]
+    assert not long, f"{path.name}: code cells (index, lines) over {MAX_CELL_LINES} lines: {long}"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_every_figure_of_a_page_goes_through_the_registry(path):
+    registry = figures.figure_registry()
+    cells = _code_cells(path)
+    for i, src in cells:
+        if DRAWS.search(src):
+            assert "show_figure(" in src, f"{path.name} cell [{i}] draws a figure without show_figure"
+    used = set().union(*(_figure_numbers(src) for i, src in cells if "show_figure" in src or "_figure(" in src))
+    for number in used:
+        assert number in registry, f"{path.name} shows figure {number}, which data/thesis_figures.json lacks"
+        assert registry[number].notebook == path.stem, f"the registry assigns {number} to {registry[number].notebook}"
+    assigned = {n for n, f in registry.items() if f.notebook == path.stem}
+    assert assigned <= used, f"{path.name} never shows {sorted(assigned - used)}, which the registry assigns to it"
+
+
+def test_book_figures_are_numbered_apart_and_say_so():
+    for number, info in figures.figure_registry().items():
+        if number.startswith("B"):
+            assert info.note and info.book_only, number
+            assert figures.figure_filename(number) == "fig-" + number.lower().replace(".", "-") + ".png"
+
+
+def test_an_inline_figure_fails_the_figure_check(tmp_path):
+    nb = nbformat.v4.new_notebook()
+    shown = nbformat.v4.new_code_cell("show_figure(fig, '2.4')")
+    inline = nbformat.v4.new_code_cell("fig, ax = plots.new_figure()")
+    inline.outputs = [nbformat.v4.new_output("display_data", data={"image/png": "iVBORw0KGgo=", "text/plain": "<Figure>"})]
+    nb.cells = [shown, inline]
+    (tmp_path / "notebooks").mkdir()
+    nbformat.write(nb, tmp_path / "notebooks" / "x.ipynb")
+    problems = build.inline_figures(tmp_path, {"x"})
+    assert problems == ["x: cell [1] shows a figure that is not in the registry "
+                        "(draw it through booktools.figures.show_figure)"]
+    inline.outputs = []
+    nbformat.write(nb, tmp_path / "notebooks" / "x.ipynb")
+    assert build.inline_figures(tmp_path, {"x"}) == []

@@ -43,7 +43,7 @@ from booktools import execution, figures
 from booktools.execution import declared_parameters, merge_stream_outputs, repo_root, run_notebook
 
 __all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
-           "check_figures", "write_downloads", "main"]
+           "check_figures", "inline_figures", "write_downloads", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-b?\d+-\d+[a-z]?\.png)")
@@ -170,7 +170,27 @@ def check_figures(site, run_id, executed, started):
         referenced.update(FIGURE_REF.findall(page.read_text(encoding="utf-8")))
     for name in sorted(referenced - set(records)):
         problems.append(f"{name} is shown in the book but was not written by this run (stale or missing)")
+    problems += inline_figures(site, executed)
     return problems, list(records.values())
+
+
+def inline_figures(site, executed):
+    """Figures an executed notebook shows without :func:`booktools.figures.show_figure` (so not in the registry).
+
+    In the build, ``show_figure`` saves the figure and shows a MyST directive; an ``image/png``
+    output is a figure drawn and left open in a cell, which the manifest never sees.
+    """
+    problems = []
+    for name in sorted(executed):
+        path = site / "notebooks" / f"{name}.ipynb"
+        if not path.is_file():
+            continue
+        cells = json.loads(path.read_text(encoding="utf-8"))["cells"]
+        for i, cell in enumerate(cells):
+            if any("image/png" in out.get("data", {}) for out in cell.get("outputs", [])):
+                problems.append(f"{name}: cell [{i}] shows a figure that is not in the registry "
+                                "(draw it through booktools.figures.show_figure)")
+    return problems
 
 
 def write_run_report(path, runs, run_id):
