@@ -18,7 +18,6 @@ fraction, which is the one-dimensional Kalman filter that Chapter 3 derives in g
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -100,10 +99,8 @@ class ScalarGaussianFilter:
     """
 
     def __init__(self, x0, P0, q, r, u=0.0, dt=1.0):
-        values = {"x0": x0, "P0": P0, "q": q, "r": r, "u": u, "dt": dt}
-        for name, value in values.items():
-            if not math.isfinite(float(value)):
-                raise ValueError(f"{name} must be finite; got {value!r}")
+        x0, P0, q, r, u, dt = (_checks.finite_scalar(v, name) for name, v in
+                               (("x0", x0), ("P0", P0), ("q", q), ("r", r), ("u", u), ("dt", dt)))
         if P0 <= 0:
             raise ValueError(f"P0 (the initial variance) must be positive; got {P0}")
         if q < 0:
