@@ -15,6 +15,8 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.thesis_data` -- the thesis's numbers, shipped in ``data/``
 - :mod:`~ddfilter_lite.history` -- Chapter 1: Table 1.1 checked against the thesis's bibliography
 - :mod:`~ddfilter_lite.claims` -- the claims ledger: the thesis's claims as data, judged by rules with named tolerances
+- :mod:`~ddfilter_lite._checks` -- (private) the argument validators every module uses: finite scalar,
+  series, matrix of a shape, covariance, symmetrize, spectral radius
 
 :mod:`~ddfilter_lite.foundations` (Chapters 2-3)
 
@@ -37,12 +39,14 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.standard.covariance` -- Q and R by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+- :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets (model, desired variable, D_ID)
 
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (Section 6.3)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
+- :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
 
 :mod:`~ddfilter_lite.comparison` (Chapter 7)
 

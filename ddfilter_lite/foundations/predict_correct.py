@@ -18,11 +18,12 @@ fraction, which is the one-dimensional Kalman filter that Chapter 3 derives in g
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from ddfilter_lite import _checks
 
 __all__ = ["PredictCorrect", "PredictCorrectRecord", "run_predict_correct", "ScalarGaussianFilter"]
 
@@ -66,8 +67,7 @@ def run_predict_correct(filt, z):
     z = np.asarray(z, dtype=float)
     if z.ndim != 1 or z.size == 0:
         raise ValueError(f"z must be a non-empty 1-D array of shape (N,); got shape {z.shape}")
-    if not np.all(np.isfinite(z)):
-        raise ValueError("z contains NaN or inf readings")
+    _checks.finite(z, "z", suffix=" readings")
     predictions = np.empty_like(z)
     estimates = np.empty_like(z)
     for k, zk in enumerate(z):
@@ -99,10 +99,8 @@ class ScalarGaussianFilter:
     """
 
     def __init__(self, x0, P0, q, r, u=0.0, dt=1.0):
-        values = {"x0": x0, "P0": P0, "q": q, "r": r, "u": u, "dt": dt}
-        for name, value in values.items():
-            if not math.isfinite(float(value)):
-                raise ValueError(f"{name} must be finite; got {value!r}")
+        x0, P0, q, r, u, dt = (_checks.finite_scalar(v, name) for name, v in
+                               (("x0", x0), ("P0", P0), ("q", q), ("r", r), ("u", u), ("dt", dt)))
         if P0 <= 0:
             raise ValueError(f"P0 (the initial variance) must be positive; got {P0}")
         if q < 0:

@@ -6,6 +6,7 @@ Modules:
 - :mod:`~ddfilter_lite.standard.covariance` -- noise covariances by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+- :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets: model, desired variable, D_ID
 """
 
 from ddfilter_lite.standard.covariance import (  # noqa: F401
@@ -18,6 +19,10 @@ from ddfilter_lite.standard.covariance import (  # noqa: F401
     innovations,
     sample_autocovariances,
     structure_basis,
+)
+from ddfilter_lite.standard.datasets import (  # noqa: F401
+    SimulatedIdentification,
+    simulate_identification,
 )
 from ddfilter_lite.standard.icm import (  # noqa: F401
     ICMResult,
@@ -64,4 +69,6 @@ __all__ = [
     "DEFAULT_LAGS",
     "StandardSolution",
     "standard_solution",
+    "SimulatedIdentification",
+    "simulate_identification",
 ]
