@@ -38,6 +38,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C (Section 5.1)
 - :mod:`~ddfilter_lite.standard.covariance` -- Q and R by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
+- :mod:`~ddfilter_lite.standard.subspace` -- N4SID: (A, B, C) and the innovation-form gain from (y, u)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
 - :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets (model, desired variable, D_ID)
 

@@ -5,6 +5,7 @@ Modules:
 - :mod:`~ddfilter_lite.standard.identification` -- IV and LS identification of A and C from the desired variable (Section 5.1)
 - :mod:`~ddfilter_lite.standard.covariance` -- noise covariances by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
+- :mod:`~ddfilter_lite.standard.subspace` -- N4SID: (A, B, C) and the innovation-form gain from (y, u)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
 - :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets: model, desired variable, D_ID
 """
@@ -44,8 +45,18 @@ from ddfilter_lite.standard.solution import (  # noqa: F401
     StandardSolution,
     standard_solution,
 )
+from ddfilter_lite.standard.subspace import (  # noqa: F401
+    SubspaceFilter,
+    SubspaceModel,
+    subspace_filter,
+    subspace_identification,
+)
 
 __all__ = [
+    "SubspaceFilter",
+    "SubspaceModel",
+    "subspace_filter",
+    "subspace_identification",
     "ICMResult",
     "icm_from_autocovariances",
     "indirect_correlation_method",
