@@ -45,6 +45,7 @@ Modules, by subpackage (one concept each):
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (Section 6.3)
+- :mod:`~ddfilter_lite.direct.polynomial` -- a rational direct filter of any order for a scalar z = c2 x
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 - :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)

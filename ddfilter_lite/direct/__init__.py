@@ -3,6 +3,7 @@
 Modules:
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (6.18) (Section 6.3)
+- :mod:`~ddfilter_lite.direct.polynomial` -- a rational direct filter of any order for a scalar z = c2 x
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 - :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
@@ -34,6 +35,13 @@ from ddfilter_lite.direct.parameters import (  # noqa: F401
     ParameterCounts,
     parameter_counts,
 )
+from ddfilter_lite.direct.polynomial import (  # noqa: F401
+    RationalFilter,
+    RationalFit,
+    fit_rational_oe,
+    rational_filter_of,
+    rational_sensitivity,
+)
 from ddfilter_lite.direct.residuals import (  # noqa: F401
     ResidualAnalysis,
     WhitenessResult,
@@ -46,6 +54,11 @@ from ddfilter_lite.direct.residuals import (  # noqa: F401
 )
 
 __all__ = [
+    "RationalFilter",
+    "RationalFit",
+    "fit_rational_oe",
+    "rational_filter_of",
+    "rational_sensitivity",
     "DirectFit",
     "ConvergenceError",
     "fit_arx",

@@ -1,0 +1,241 @@
+"""A direct filter of any order for a scalar desired variable: output-error fit of a rational filter.
+
+When the desired variable is not the whole state, :math:`z_k = C_2x_k` with ``C_2`` a row
+(the thesis's future development 2b), the optimal filter :math:`\\hat z_{k|k} = C_2\\hat x_{k|k}` is
+still the steady-state Kalman filter (6.18), seen through ``C_2``: a rational filter whose
+denominator is :math:`\\det(I - A^{[1]}q^{-1})` (degree ``nx``), whose ``y`` numerator has
+degree ``nx - 1`` and whose ``u`` numerator has delays ``1 .. nx``. A first-order recursion
+in :math:`\\hat z` alone, the structure (6.18) with ``nz = 1``, cannot represent it when
+``nx > 1``. This module fits the rational filter of a chosen order ``n`` directly,
+
+.. math::
+
+    F(q)\\,\\hat z_k = \\sum_{i=1}^{n_y} B_{y,i}(q)\\,y_{i,k} + \\sum_{i=1}^{n_u} B_{u,i}(q)\\,u_{i,k},\\qquad
+    F = 1 + \\sum_{j=1}^{n} f_jq^{-j},\\ B_{y,i} = \\sum_{j=0}^{n-1} b_{ij}q^{-j},\\ B_{u,i} = \\sum_{j=1}^{n} c_{ij}q^{-j},
+
+by output error (the criterion of the thesis's OE, Eq. 6.36), with a trust region that rejects
+any trial step whose denominator has a root on or outside the unit circle, and the exact Jacobian
+:math:`\\partial\\hat z/\\partial b_{ij} = q^{-j}y_i/F`, :math:`\\partial\\hat z/\\partial c_{ij} = q^{-j}u_i/F`,
+:math:`\\partial\\hat z/\\partial f_j = -q^{-j}\\hat z/F` (every one an ``lfilter`` call), started from the
+ARX estimate of the same orders (linear least squares of :math:`z_k` on past ``z`` and the
+inputs). The filter starts at rest and the first ``n`` samples are not scored. With ``n = 1``
+it is the structure (6.18) for a scalar ``z``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from ddfilter_lite import _checks
+
+__all__ = ["RationalFilter", "RationalFit", "fit_rational_oe", "rational_sensitivity", "rational_filter_of"]
+
+
+@dataclass(frozen=True)
+class RationalFilter:
+    """:math:`\\hat z = (B_y/F)\\,y + (B_u/F)\\,u` for a scalar ``z``; coefficients as in the module docstring.
+
+    Attributes
+    ----------
+    f : ndarray, shape (n,)
+        :math:`f_1 .. f_n` (the denominator is ``[1, *f]``).
+    b : ndarray, shape (ny, n)
+        ``y`` numerators, delays ``0 .. n-1``.
+    c : ndarray, shape (nu, n)
+        ``u`` numerators, delays ``1 .. n``.
+    """
+
+    f: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+
+    @property
+    def order(self):
+        return self.f.size
+
+    def poles(self):
+        return np.roots(np.concatenate([[1.0], self.f])) if self.order else np.zeros(0)
+
+    def is_stable(self):
+        return bool(np.all(np.abs(self.poles()) < 1.0))
+
+    def apply(self, y, u=None):
+        """The estimate :math:`\\hat z_k`, ``k = 0 .. N-1``, from rest; shape (N, 1)."""
+        y = np.asarray(y, dtype=float)
+        den = np.concatenate([[1.0], self.f])
+        out = np.zeros(y.shape[0])
+        for i in range(y.shape[1]):
+            out += lfilter(self.b[i], den, y[:, i])
+        if self.c.size:
+            u = np.asarray(u, dtype=float)
+            for i in range(u.shape[1]):
+                out += lfilter(np.concatenate([[0.0], self.c[i]]), den, u[:, i])
+        return out[:, None]
+
+
+@dataclass(frozen=True)
+class RationalFit:
+    """Result of :func:`fit_rational_oe`: the filter, the ARX start, and how the optimizer stopped."""
+
+    filter: RationalFilter
+    start: RationalFilter
+    cost: float
+    optimality: float
+    converged: bool
+    nfev: int
+    message: str
+
+
+def _pack(flt):
+    return np.concatenate([flt.f, flt.b.ravel(), flt.c.ravel()])
+
+
+def _unpack(theta, n, ny, nu):
+    f = theta[:n]
+    b = theta[n: n + ny * n].reshape(ny, n)
+    c = theta[n + ny * n:].reshape(nu, n)
+    return RationalFilter(f, b, c)
+
+
+def _arx(y, z, u, n):
+    """ARX start: z_k on -z_(k-1..k-n), y_(k..k-n+1), u_(k-1..k-n); k = n .. N-1."""
+    N = z.shape[0]
+    cols = [-z[n - j: N - j] for j in range(1, n + 1)]
+    cols += [y[n - j: N - j, i] for i in range(y.shape[1]) for j in range(n)]
+    cols += [u[n - j: N - j, i] for i in range(u.shape[1]) for j in range(1, n + 1)]
+    reg = np.column_stack(cols)
+    theta = np.linalg.lstsq(reg, z[n:], rcond=None)[0]
+    return _unpack(theta, n, y.shape[1], u.shape[1])
+
+
+def _stabilized(flt):
+    """Reflect any denominator root on or outside the unit circle to the inside (a stable start)."""
+    roots = flt.poles()
+    if np.all(np.abs(roots) < 0.999):
+        return flt
+    roots = np.where(np.abs(roots) >= 0.999, 0.99 * roots / np.abs(roots) ** 2 * np.minimum(np.abs(roots), 1.0),
+                     roots)
+    f = np.real(np.poly(roots))[1:]
+    return RationalFilter(f, flt.b, flt.c)
+
+
+def rational_sensitivity(flt, y, u=None):
+    """:math:`\\partial\\hat z_k/\\partial\\theta` of :meth:`RationalFilter.apply`, shape (N, n (1 + ny + nu)).
+
+    Columns in the order ``f_1..f_n``, then ``b`` row by row, then ``c`` row by row (the
+    order of the fitted parameter vector); each is one ``lfilter`` of the module docstring's
+    sensitivities.
+    """
+    y = np.asarray(y, dtype=float)
+    n = flt.order
+    den = np.concatenate([[1.0], flt.f])
+
+    def delayed(x, j):
+        return np.concatenate([np.zeros(j), x[: x.size - j]])
+
+    zf = lfilter([1.0], den, flt.apply(y, u)[:, 0])
+    cols = [-delayed(zf, j) for j in range(1, n + 1)]
+    for i in range(y.shape[1]):
+        yf = lfilter([1.0], den, y[:, i])
+        cols += [delayed(yf, j) for j in range(n)]
+    if flt.c.size:
+        u = np.asarray(u, dtype=float)
+        for i in range(u.shape[1]):
+            uf = lfilter([1.0], den, u[:, i])
+            cols += [delayed(uf, j) for j in range(1, n + 1)]
+    return np.column_stack(cols)
+
+
+def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
+    """Fit the rational direct filter of ``order`` to the scalar desired variable ``z`` by output error.
+
+    Parameters
+    ----------
+    y : array_like, shape (N, ny)
+    z : array_like, shape (N,) or (N, 1)
+        The measured desired variable on the identification set.
+    u : array_like, shape (N, nu), optional
+    order : int, default 1
+        ``n``, the denominator's degree.
+    max_nfev : int, default 200
+
+    Returns
+    -------
+    RationalFit
+        ``converged`` is the optimizer's own test (gradient, step or cost tolerance); ``optimality``
+        is the largest gradient entry at the solution.
+    """
+    y = _checks.series(y, "y")
+    z = np.asarray(z, dtype=float)
+    if z.ndim == 2 and z.shape[1] == 1:
+        z = z[:, 0]
+    if z.ndim != 1 or z.shape[0] != y.shape[0]:
+        raise ValueError(f"z must be a scalar series of {y.shape[0]} samples like y, shape (N,) or (N, 1); "
+                         f"got {np.shape(z)}")
+    if not np.all(np.isfinite(z)):
+        raise ValueError("z contains NaN or inf")
+    u = np.zeros((y.shape[0], 0)) if u is None else _checks.series(u, "u")
+    if u.shape[0] != y.shape[0]:
+        raise ValueError(f"u must have {y.shape[0]} samples like y; got {u.shape[0]}")
+    n = int(order)
+    if n < 1:
+        raise ValueError(f"order must be at least 1; got {order}")
+    ny, nu = y.shape[1], u.shape[1]
+    if y.shape[0] < 10 * n * (1 + ny + nu):
+        raise ValueError(f"too few samples ({y.shape[0]}) for a filter of order {n} with {n * (1 + ny + nu)} "
+                         "coefficients")
+    start = _stabilized(_arx(y, z, u, n))
+
+    scale = max(float(np.std(z)), 1e-12)
+
+    def residuals(theta):
+        flt = _unpack(theta, n, ny, nu)
+        if not flt.is_stable():   # a trial step past the unit circle: a large cost, so the step is rejected
+            return np.full(z.size - n, 1e3 * scale)
+        return z[n:] - flt.apply(y, u)[n:, 0]
+
+    def jacobian(theta):
+        return -rational_sensitivity(_unpack(theta, n, ny, nu), y, u)[n:]
+
+    sol = least_squares(residuals, _pack(start), jac=jacobian, method="trf", max_nfev=max_nfev, x_scale="jac")
+    flt = _unpack(sol.x, n, ny, nu)
+    grad = jacobian(sol.x).T @ sol.fun
+    return RationalFit(flt, start, float(np.mean(sol.fun ** 2)), float(np.max(np.abs(grad))), bool(sol.status > 0),
+                       int(sol.nfev), str(sol.message))
+
+
+def rational_filter_of(steady_filter, c2):
+    """The rational form of ``c2 @`` a steady-state filter (6.18): the optimal filter of ``z = c2 x``.
+
+    Parameters
+    ----------
+    steady_filter : SteadyStateFilter
+        :math:`\\hat x_{k|k} = A_1\\hat x_{k-1|k-1} + B_{y0}y_k + B_{u1}u_{k-1}`.
+    c2 : array_like, shape (nx,)
+
+    Returns
+    -------
+    RationalFilter
+        Of order ``nx``: :math:`F = \\det(I - A_1q^{-1})`, numerators from the transfer functions.
+    """
+    from scipy.signal import ss2tf
+
+    A1 = steady_filter.A1
+    nx = A1.shape[0]
+    c2 = np.asarray(c2, dtype=float).reshape(1, nx)
+    # x_k = A1 x_(k-1) + By0 y_k + Bu1 u_(k-1): in the shift q, x = (I - A1 q^-1)^-1 (By0 y + Bu1 q^-1 u)
+    f = np.real(np.poly(A1))[1:]
+    b = []
+    for i in range(steady_filter.ny):
+        # z = c2 x has, from y_i, the system with D = c2 By0 and one-step state x' = A1 x + A1 By0 y ...
+        num, _ = ss2tf(A1, A1 @ steady_filter.By0[:, [i]], c2, c2 @ steady_filter.By0[:, [i]])
+        b.append(np.real(num[0])[:nx])      # degree nx in q^-1: the last coefficient vanishes
+    c = []
+    for i in range(steady_filter.nu):
+        num, _ = ss2tf(A1, steady_filter.Bu1[:, [i]], c2, np.zeros((1, 1)))
+        c.append(np.real(num[0])[1:])        # delays 1 .. nx
+    return RationalFilter(f, np.array(b).reshape(steady_filter.ny, nx), np.array(c).reshape(steady_filter.nu, nx))
