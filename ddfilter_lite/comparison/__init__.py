@@ -6,6 +6,7 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs with failure accounting
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
+- :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 """
 
@@ -39,6 +40,13 @@ from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
     run_replicas,
     science_sources,
 )
+from ddfilter_lite.comparison.open_questions import (  # noqa: F401
+    delayed,
+    filtered_or_predicted_replica,
+    partial_state_replica,
+    predictor_theta,
+    subspace_filter_scalar,
+)
 from ddfilter_lite.comparison.paired import (  # noqa: F401
     columns,
     mean_with_error,
@@ -47,6 +55,11 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
 )
 
 __all__ = [
+    "delayed",
+    "filtered_or_predicted_replica",
+    "partial_state_replica",
+    "predictor_theta",
+    "subspace_filter_scalar",
     "CORRELATION_METHODS",
     "CorrelationStudy",
     "correlation_methods_study",

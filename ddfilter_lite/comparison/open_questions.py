@@ -1,0 +1,159 @@
+"""Two of the thesis's open questions, as replicas: predicted or filtered estimate, and a partial desired variable.
+
+**Predicted or filtered** (Section 6.2 leaves it open; the thesis fits the filtered estimate).
+The steady-state Kalman filter gives both :math:`\\hat x_{k|k}` (the reference equation (6.18),
+:math:`\\theta_0 = [(I-KC)A,\\ K,\\ (I-KC)B]`, filter-form gain ``K``) and the one-step prediction
+
+.. math::
+
+    \\hat x_{k|k-1} = A(I - KC)\\,\\hat x_{k-1|k-2} + AK\\,y_{k-1} + B\\,u_{k-1},
+    \\qquad \\theta_0^{pred} = [A(I-KC),\\ AK,\\ B],
+
+the same structure with ``y`` delayed one sample and the predictor-form gain ``AK``. A
+direct fit of either is an OE fit (:func:`~ddfilter_lite.direct.fits.fit_oe`) of ``z`` on
+``(y, u)`` or on ``(y delayed, u)``. :func:`filtered_or_predicted_replica` fits both on one
+identification set and scores each against its own optimum: the relative parameter error
+:math:`\\|\\hat\\theta - \\theta_0\\|_F/\\|\\theta_0\\|_F` and the NRMSE fit (7.20) on the validation set.
+
+**A desired variable that is not the whole state** (future development 2b, :math:`z = c_2x`).
+:func:`partial_state_replica` fits the rational direct filter
+(:func:`~ddfilter_lite.direct.polynomial.fit_rational_oe`) of orders ``1 .. nx`` to the scalar
+``z`` and scores each, with the Baseline :math:`c_2\\hat x_{k|k}`, on the validation set. The
+standard solution of the thesis identifies ``A`` by IV from the measured *state*
+(Section 5.1), which a scalar ``z`` does not give; the replica therefore also scores the
+subspace route (:func:`subspace_filter_scalar`, as :func:`~ddfilter_lite.standard.subspace.subspace_filter`: the model from
+``(y, u)`` and the map to ``z`` by regression), which needs no state measurement.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ddfilter_lite.comparison.metrics import nrmse_fit
+from ddfilter_lite.direct.fits import fit_oe
+from ddfilter_lite.direct.polynomial import fit_rational_oe
+from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
+from ddfilter_lite.foundations.models import desired_variable, simulate
+from ddfilter_lite.standard.identification import IdentificationData
+
+__all__ = ["predictor_theta", "delayed", "filtered_or_predicted_replica", "partial_state_replica",
+           "subspace_filter_scalar"]
+
+
+def delayed(y):
+    """``y`` one sample later: row ``k`` is ``y_(k-1)``, row 0 is zero."""
+    y = np.asarray(y, dtype=float)
+    return np.vstack([np.zeros((1, y.shape[1])), y[:-1]])
+
+
+def predictor_theta(model):
+    """The optimal one-step predictor of the state as a SteadyStateFilter on ``(y delayed, u)``.
+
+    :math:`\\theta_0^{pred} = [A(I-KC),\\ AK,\\ B]` with the filter-form gain ``K`` of the DARE.
+    """
+    ss = steady_state_kalman(model)
+    A, C = model.A, model.C
+    IKC = np.eye(model.nx) - ss.K @ C
+    return SteadyStateFilter(A @ IKC, ss.K_predictor, model.B if model.nu else None)
+
+
+def _relative_error(theta, theta0):
+    return float(np.linalg.norm(theta - theta0) / np.linalg.norm(theta0))
+
+
+def filtered_or_predicted_replica(experiment, rng):
+    """One replica: the direct filter fitted on the filtered and on the predicted estimate.
+
+    Returns
+    -------
+    dict
+        ``fit_filtered``, ``fit_predicted`` (per state, NRMSE on the validation set against
+        the true state), ``fit_baseline_filtered``, ``fit_baseline_predicted`` (the two optima),
+        ``theta_error_filtered``, ``theta_error_predicted`` (relative to their own optimum).
+    """
+    model = experiment.model
+    data, tr = experiment.identification(rng)
+    u = tr.u if model.nu else None
+    vl = slice(experiment.n_id, None)
+    filt0 = steady_state_kalman(model).filter
+    pred0 = predictor_theta(model)
+    y_del = delayed(tr.y)
+    filt = fit_oe(data).filter
+    pred = fit_oe(IdentificationData(y_del[: experiment.n_id], data.z, data.u if model.nu else None)).filter
+    for name, flt in (("filtered", filt), ("predicted", pred)):
+        if not flt.is_stable():
+            raise ValueError(f"the {name} direct fit is unstable: spectral radius {flt.spectral_radius():.4f}")
+    x = tr.x[vl]
+    return {
+        "fit_filtered": nrmse_fit(x, filt.apply(tr.y, u)[vl]),
+        "fit_predicted": nrmse_fit(x, pred.apply(y_del, u)[vl]),
+        "fit_baseline_filtered": nrmse_fit(x, filt0.apply(tr.y, u)[vl]),
+        "fit_baseline_predicted": nrmse_fit(x, pred0.apply(y_del, u)[vl]),
+        "theta_error_filtered": _relative_error(filt.theta, filt0.theta),
+        "theta_error_predicted": _relative_error(pred.theta, pred0.theta),
+    }
+
+
+def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
+    """One replica with the desired variable :math:`z = c_2x` (a scalar) instead of the whole state.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        Its system, sizes and input; ``z`` is measured on the identification set with noise of
+        standard deviation ``sigma_z`` (default: that of ``c_2 e`` under the experiment's ``Sigma_e``).
+    c2 : array_like, shape (nx,)
+    orders : sequence of int, optional
+        Orders of the rational direct filter (default ``1 .. nx``).
+
+    Returns
+    -------
+    dict
+        ``fit_baseline``, ``fit_direct_<n>`` for each order, ``fit_subspace`` (NRMSE of the scalar
+        ``z`` on the validation set) and ``converged_<n>``.
+    """
+    model = experiment.model
+    c2 = np.asarray(c2, dtype=float).ravel()
+    if c2.shape != (model.nx,):
+        raise ValueError(f"c2 must have {model.nx} entries (one per state); got shape {c2.shape}")
+    orders = tuple(range(1, model.nx + 1)) if orders is None else tuple(int(o) for o in orders)
+    if sigma_z is None:
+        sigma_z = float(np.sqrt(c2 @ experiment.Sigma_e @ c2))
+    tr = simulate(model, experiment.n, rng, u=experiment.u)
+    n_id = experiment.n_id
+    zt = tr.x @ c2
+    z = zt[:n_id] + desired_variable(np.zeros((n_id, 1)), np.array([[sigma_z**2]]), rng)[:, 0]
+    u = tr.u if model.nu else None
+    vl = slice(n_id, None)
+    truth = zt[vl, None]
+    base = steady_state_kalman(model).filter
+    out = {"fit_baseline": nrmse_fit(truth, (base.apply(tr.y, u) @ c2)[vl, None])[0]}
+    for n in orders:
+        fit = fit_rational_oe(tr.y[:n_id], z, u[:n_id] if u is not None else None, order=n)
+        out[f"fit_direct_{n}"] = nrmse_fit(truth, fit.filter.apply(tr.y, u)[vl])[0]
+        out[f"converged_{n}"] = float(fit.converged)
+    sub = subspace_filter_scalar(tr.y[:n_id], z, u[:n_id] if u is not None else None, model.nx)
+    out["fit_subspace"] = nrmse_fit(truth, sub(tr.y, u)[vl])[0]
+    return out
+
+
+def subspace_filter_scalar(y, z, u, nx):
+    """The subspace route for a scalar ``z``: N4SID model from ``(y, u)``, then ``z ~ h' xi`` by regression.
+
+    Returns a function ``(y, u) -> z_hat`` of shape (N, 1).
+    """
+    from ddfilter_lite.standard.subspace import subspace_identification
+
+    model = subspace_identification(y, u, nx)
+    Kf = model.K_filter
+    A1 = (np.eye(nx) - Kf @ model.C) @ model.A
+    Bu1 = (np.eye(nx) - Kf @ model.C) @ model.B if u is not None else None
+    flt = SteadyStateFilter(A1, Kf, Bu1)
+    xi = flt.apply(y, u)
+    h = np.linalg.lstsq(xi, np.asarray(z, dtype=float).reshape(-1, 1), rcond=None)[0]
+
+    def apply(y_all, u_all):
+        return flt.apply(y_all, u_all) @ h
+
+    return apply
+
