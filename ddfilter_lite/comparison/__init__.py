@@ -7,6 +7,7 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
+- :mod:`~ddfilter_lite.comparison.studies` -- seeded, resumable Monte-Carlo runs of any replica function
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 """
 
@@ -53,8 +54,14 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
     paired_difference,
     summary_rows,
 )
+from ddfilter_lite.comparison.studies import (  # noqa: F401
+    StudyResults,
+    run_study,
+)
 
 __all__ = [
+    "StudyResults",
+    "run_study",
     "delayed",
     "filtered_or_predicted_replica",
     "partial_state_replica",
