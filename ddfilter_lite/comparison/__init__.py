@@ -42,7 +42,9 @@ from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
     science_sources,
 )
 from ddfilter_lite.comparison.open_questions import (  # noqa: F401
+    ESTIMATE_B_SOLUTIONS,
     delayed,
+    estimate_b_replica,
     filtered_or_predicted_replica,
     partial_state_replica,
     predictor_theta,
@@ -60,6 +62,8 @@ from ddfilter_lite.comparison.studies import (  # noqa: F401
 )
 
 __all__ = [
+    "ESTIMATE_B_SOLUTIONS",
+    "estimate_b_replica",
     "StudyResults",
     "run_study",
     "delayed",

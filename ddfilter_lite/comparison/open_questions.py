@@ -1,4 +1,11 @@
-"""Two of the thesis's open questions, as replicas: predicted or filtered estimate, and a partial desired variable.
+"""The thesis's open questions, as replicas: B estimated, predicted or filtered estimate, a partial desired variable.
+
+**B estimated** (future development 1). Chapter 7 gives the standard solutions the true input
+matrix ``B``. :func:`estimate_b_replica` fits, on one identification set, the standard
+solutions with ``B`` known (as in the thesis), with ``B`` estimated jointly with ``A`` by IV
+(Section 5.1), the subspace solution (N4SID from ``(y, u)``: ``A``, ``B``, ``C`` and the Kalman
+gain of the identified innovation form, no ALS; :func:`~ddfilter_lite.standard.subspace.subspace_filter`)
+and the direct solution (which never needs ``B``), and scores every one with the NRMSE fit (7.20).
 
 **Predicted or filtered** (Section 6.2 leaves it open; the thesis fits the filtered estimate).
 The steady-state Kalman filter gives both :math:`\\hat x_{k|k}` (the reference equation (6.18),
@@ -36,8 +43,77 @@ from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kal
 from ddfilter_lite.foundations.models import desired_variable, simulate
 from ddfilter_lite.standard.identification import IdentificationData
 
-__all__ = ["predictor_theta", "delayed", "filtered_or_predicted_replica", "partial_state_replica",
+__all__ = ["ESTIMATE_B_SOLUTIONS", "estimate_b_replica", "predictor_theta", "delayed", "filtered_or_predicted_replica", "partial_state_replica",
            "subspace_filter_scalar"]
+
+
+#: The solutions of :func:`estimate_b_replica`, in its order.
+ESTIMATE_B_SOLUTIONS = ("Baseline", "Standard QR", "Standard QR, B estimated", "Standard QhatRhat, B estimated",
+                        "Standard N4SID", "Direct")
+
+
+def _key(solution):
+    return "fit_" + solution.replace(",", "").replace(" ", "_")
+
+
+def estimate_b_replica(experiment, rng):
+    """One replica of the B-estimated comparison: every solution of :data:`ESTIMATE_B_SOLUTIONS`.
+
+    A solution that fails (an unstable or failed fit) gives NaN fits, and its message is kept
+    in ``failed_<solution>`` (1.0) so that the study counts it.
+
+    Returns
+    -------
+    dict
+        ``fit_<solution>`` (NRMSE per state on the validation set, ``,`` dropped and spaces as
+        ``_``), ``failed_<solution>``, and ``B_iv``, ``B_n4sid`` (the estimated ``B`` in the basis of ``z``).
+    """
+    from ddfilter_lite.standard.solution import standard_solution
+    from ddfilter_lite.standard.subspace import subspace_filter
+
+    model = experiment.model
+    if not model.nu:
+        raise ValueError("the B-estimated comparison needs an experiment with an input")
+    data, tr = experiment.identification(rng)
+    vl = slice(experiment.n_id, None)
+    out = {"B_iv": np.full(model.B.shape, np.nan), "B_n4sid": np.full(model.B.shape, np.nan)}
+
+    def baseline():
+        return steady_state_kalman(model).filter
+
+    def qr_known():
+        return standard_solution(data, Q=model.Q, R=model.R, B=model.B).filter
+
+    def qr_estimated():
+        sol = standard_solution(data, Q=model.Q, R=model.R, estimate_B=True)
+        out["B_iv"] = sol.B
+        return sol.filter
+
+    def qhrh_estimated():
+        return standard_solution(data, estimate_B=True).filter
+
+    def n4sid():
+        sf = subspace_filter(data)
+        out["B_n4sid"] = sf.B
+        return sf.filter
+
+    def direct():
+        return fit_oe(data).filter
+
+    makers = dict(zip(ESTIMATE_B_SOLUTIONS, (baseline, qr_known, qr_estimated, qhrh_estimated, n4sid, direct),
+                      strict=True))
+    for name, make in makers.items():
+        key = _key(name)
+        try:
+            flt = make()
+            if not flt.is_stable():
+                raise ValueError(f"unstable filter: spectral radius {flt.spectral_radius():.4f}")
+            out[key] = nrmse_fit(tr.x[vl], flt.apply(tr.y, tr.u)[vl])
+            out["failed" + key[3:]] = 0.0
+        except Exception:      # counted per solution; the replica goes on
+            out[key] = np.full(model.nx, np.nan)
+            out["failed" + key[3:]] = 1.0
+    return out
 
 
 def delayed(y):
