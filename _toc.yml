@@ -17,6 +17,9 @@ parts:
   - caption: Beyond the thesis
     chapters:
       - file: notebooks/ch07_sweep
+      - file: notebooks/beyond_estimate_b
+      - file: notebooks/beyond_predicted
+      - file: notebooks/beyond_partial_state
   - caption: About this book
     chapters:
       - file: book/reproduce

@@ -25,7 +25,8 @@ REBUILT = {"ch01_history": ["1.1"], "ch02_intuition": CHAPTER_2 + ["B2.1", "B2.2
            "ch05_standard": ["B5.1", "B5.2", "B5.3"], "ch06_direct": ["B6.1", "B6.2", "B6.3"],
            "ch07_univariate": [f"7.{i}" for i in range(1, 9)],
            "ch07_multivariate": [f"7.{i}" for i in range(9, 15)] + ["B7.1", "B7.2"],
-           "ch07_sweep": ["B7.3", "B7.4"]}
+           "ch07_sweep": ["B7.3", "B7.4"], "beyond_estimate_b": ["B8.1", "B8.2"], "beyond_predicted": ["B8.3"],
+           "beyond_partial_state": ["B8.4"]}
 
 pytestmark = pytest.mark.book
 
@@ -42,7 +43,8 @@ def test_html_index_and_chapter_pages_exist(book):
     assert report.html == html
     for page in ("index.html", "notebooks/ch02_intuition.html", "notebooks/ch03_kalman.html", "notebooks/ch04_lorenz.html", "notebooks/ch05_standard.html", "notebooks/ch06_direct.html",
                  "notebooks/ch07_univariate.html", "notebooks/ch07_multivariate.html",
-                 "notebooks/ch07_sweep.html",
+                 "notebooks/ch07_sweep.html", "notebooks/beyond_estimate_b.html", "notebooks/beyond_predicted.html",
+                 "notebooks/beyond_partial_state.html",
                  "notebooks/errata.html",
                  "book/reproduce.html", "book/references.html"):
         assert (html / page).is_file(), page

@@ -11,4 +11,6 @@
 - :mod:`~booktools.chapters.ch06` -- the OE and ARX estimates against N (Fig. B6.1)
 - :mod:`~booktools.chapters.ch07` -- the Monte-Carlo comparisons and sweeps of Chapter 7
   (Figs. 7.1-7.4, 7.7-7.14, B7.1, B7.3, B7.4)
+- :mod:`~booktools.chapters.beyond` -- the pages beyond the thesis: B estimated, predicted or filtered,
+  a desired variable that is not the whole state (Figs. B8.1-B8.4)
 """
