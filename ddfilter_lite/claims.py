@@ -70,7 +70,8 @@ VERDICTS = (CONFIRMED, CONFIRMED_UNDER_SETTINGS, PARTLY, REFUTED, NOT_TESTABLE)
 
 CHAPTERS = ("1", "2", "3", "4", "5", "6", "7", "Conclusion")
 NOTEBOOKS = ("ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct",
-             "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata")
+             "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata",
+             "beyond_estimate_b", "beyond_predicted", "beyond_partial_state")
 COMPUTED_STATUS = ("yes", "partly", "no")
 
 # -- named tolerances --------------------------------------------------------------------------------------------------
