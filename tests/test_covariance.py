@@ -142,15 +142,142 @@ def test_constrained_estimates_are_psd_and_identifiability_is_reported():
     assert (diag.rank, diag.n_params) == (3, 4) and diag.condition == np.inf
 
 
-def test_sdp_problem_is_compiled_once_per_shape(rng):
-    model = random_model(2, 1, 0, rng)
-    tr = simulate(stationary_initial(model), 500, rng)
-    covariance._SDP_CACHE.clear()
+AERO = thesis_data.load("ch07_aerospace")
+AERO_PLANT = stationary_initial(LinearStateSpace(AERO["A"], AERO["C"], AERO["Q"], AERO["R"]))
+FULL_Q = [(i, j) for j in range(3) for i in range(j + 1)]
+
+
+def aerospace_outputs(seed, n=None):
+    return simulate(AERO_PLANT, n or int(AERO["N_ID"]), np.random.default_rng(seed)).y
+
+
+def bits(res):
+    return res.Q.tobytes() + res.R.tobytes()
+
+
+def test_a_solve_does_not_depend_on_what_the_process_solved_before(rng):
+    # solve A, then other data B (and other shapes), then A again: the same bits, rank deficient or not
+    ya, yb = aerospace_outputs(1), aerospace_outputs(2)
+    model = stationary_initial(random_model(2, 2, 0, rng))
+    za, zb = simulate(model, 3000, rng).y, simulate(model, 3000, rng).y
+    first = autocovariance_least_squares(AERO["A"], AERO["C"], ya)
+    first_full = autocovariance_least_squares(model.A, model.C, za)
+    assert first.selection == "min-norm" and first_full.selection == "unique" and first_full.method == "sdp"
     for _ in range(3):
-        autocovariance_least_squares(model.A, model.C, tr.y, m=7)
-    assert len(covariance._SDP_CACHE) == 1
-    autocovariance_least_squares(model.A, model.C, tr.y, m=8)
-    assert len(covariance._SDP_CACHE) == 2
+        autocovariance_least_squares(AERO["A"], AERO["C"], yb)
+        autocovariance_least_squares(AERO["A"], AERO["C"], yb, selection="solver")
+        autocovariance_least_squares(model.A, model.C, zb, m=9)
+    assert bits(autocovariance_least_squares(AERO["A"], AERO["C"], ya)) == bits(first)
+    assert bits(autocovariance_least_squares(model.A, model.C, za)) == bits(first_full)
+    assert not hasattr(covariance, "_SDP_CACHE")
+
+
+def test_identifiable_problems_are_solved_as_5_44_with_no_rule():
+    # the univariate example (NNLS path) and a full 2x2 Q and R (SDP path): selection "unique", the rule
+    # does not change a bit, and a second method (cvxpy's SCS on (5.44) written here) agrees
+    import cvxpy as cp
+
+    tr = simulate(UNI, 150, np.random.default_rng(3))
+    uni = autocovariance_least_squares([[0.8]], [[3.0]], tr.y)
+    assert uni.fully_identifiable and uni.selection == "unique" and uni.method == "nnls"
+    assert bits(autocovariance_least_squares([[0.8]], [[3.0]], tr.y, selection="solver")) == bits(uni)
+    model = stationary_initial(random_model(2, 2, 0, np.random.default_rng(4)))
+    y = simulate(model, 2000, np.random.default_rng(5)).y
+    full = autocovariance_least_squares(model.A, model.C, y)
+    assert full.fully_identifiable and full.selection == "unique" and full.method == "sdp"
+    assert bits(autocovariance_least_squares(model.A, model.C, y, selection="solver")) == bits(full)
+    for res, nx, ny in ((uni, 1, 1), (full, 2, 2)):
+        Q, R = cp.Variable((nx, nx), symmetric=True), cp.Variable((ny, ny), symmetric=True)
+        theta = cp.hstack([Q[i, j] for j in range(nx) for i in range(j + 1)]
+                          + [R[i, j] for j in range(ny) for i in range(j + 1)])
+        scale = np.linalg.norm(res.b)
+        cp.Problem(cp.Minimize(cp.sum_squares(res.design @ theta / scale - res.b / scale)),
+                   [Q >> 0, R >> 0]).solve(solver=cp.SCS, eps_abs=1e-11, eps_rel=1e-11, max_iters=200_000)
+        size = np.linalg.norm(np.r_[res.Q.ravel(), res.R.ravel()])
+        np.testing.assert_allclose(res.Q, Q.value, atol=1e-5 * size)
+        np.testing.assert_allclose(res.R, R.value, atol=1e-5 * size)
+
+
+def penalised_objective(design, b, theta, null, theta_ls):
+    return (np.sum((design @ theta - b) ** 2) / np.sum(b ** 2)
+            + covariance.NULL_PENALTY * np.sum((null.T @ theta) ** 2) / np.sum(theta_ls ** 2))
+
+
+def test_rank_deficient_design_gets_the_min_norm_rule_and_says_so():
+    y = aerospace_outputs(7)
+    res = autocovariance_least_squares(AERO["A"], AERO["C"], y)
+    solver = autocovariance_least_squares(AERO["A"], AERO["C"], y, selection="solver")
+    assert (res.rank, res.n_params, res.selection, solver.selection) == (4, 7, "min-norm", "solver")
+    report = res.identifiability_report()
+    assert "rank 4 for 7 unknowns" in report and "Q[0,0]" in report and "R[0,0]" not in report
+    assert "minimum-norm" in report
+    # the rule stays (to its bound) on the optimal set of (5.44): the ALS objective of the returned point is
+    # the solver's optimum plus at most rho |N' theta|^2 |b|^2 / |theta_LS|^2
+    design, b = res.design, res.b
+    _, null, _, _ = covariance._identifiability(design, res.names)
+    theta_ls = np.linalg.lstsq(design, b, rcond=None)[0]
+    t_rule, t_solver = covariance._theta(res.Q, res.R, FULL_Q, [(0, 0)]), covariance._theta(
+        solver.Q, solver.R, FULL_Q, [(0, 0)])
+    phi = lambda t: np.sum((design @ t - b) ** 2)
+    bound = covariance.NULL_PENALTY * np.sum((null.T @ t_solver) ** 2) * np.sum(b ** 2) / np.sum(theta_ls ** 2)
+    assert phi(t_rule) <= phi(t_solver) + bound + 1e-9 * phi(t_solver)
+    # and has a smaller undetermined part than the solver's point
+    assert np.linalg.norm(null.T @ t_rule) <= np.linalg.norm(null.T @ t_solver) + 1e-9
+    # brute force: no PSD point near it (random directions, shrinking steps) has a lower penalised objective
+    J = lambda t: penalised_objective(design, b, t, null, theta_ls)
+    rng = np.random.default_rng(0)
+    tried = 0
+    for step in (1e-1, 1e-2, 1e-3):
+        for _ in range(300):
+            t = t_rule + step * np.linalg.norm(t_rule) * rng.normal(size=7) / np.sqrt(7)
+            if np.linalg.eigvalsh(covariance._unpack(t[:6], FULL_Q, 3)).min() < 0 or t[6] < 0:
+                continue
+            tried += 1
+            assert J(t) >= J(t_rule) - 1e-9, (step, J(t) - J(t_rule))
+    assert tried >= 100
+
+
+def psd_point_in_row_space(Vr, q_pairs):
+    """The most interior PSD point (largest least eigenvalue) in the span of the rows of ``Vr``, norm <= 1."""
+    import cvxpy as cp
+
+    c, t = cp.Variable(Vr.shape[0]), cp.Variable()
+    theta = Vr.T @ c
+    Q = cp.bmat([[theta[q_pairs.index((min(i, j), max(i, j)))] if (min(i, j), max(i, j)) in q_pairs else 0
+                  for j in range(3)] for i in range(3)])
+    cp.Problem(cp.Maximize(t), [Q - t * np.eye(3) >> 0, theta[-1] >= t, cp.norm(c) <= 1]).solve(solver=cp.CLARABEL)
+    return Vr.T @ c.value
+
+
+def test_rule_returns_the_unconstrained_min_norm_solution_when_it_is_psd():
+    # the rule penalises only the null space: when theta_LS (5.42) is PSD it is the answer, on both paths
+    A, C = np.array(AERO["A"]), np.array(AERO["C"])
+    L = default_predictor_gain(A, C)
+    full = als_design(A, C, L, 15)
+    for q_structure, method in (("full", "sdp"), ("diagonal", "nnls")):
+        Bq, _, q_pairs = structure_basis(q_structure, 3, "Q")
+        design = np.hstack([full[:, :9] @ Bq, full[:, 9:]])
+        U, sv, Vt = np.linalg.svd(design)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        assert rank < design.shape[1]
+        theta_r = psd_point_in_row_space(Vt[:rank], q_pairs)  # a PSD theta with no null-space part
+        assert np.linalg.eigvalsh(covariance._unpack(theta_r[:-1], q_pairs, 3)).min() > 1e-4 and theta_r[-1] > 1e-4
+        off_range = U[:, rank:] @ np.random.default_rng(1).normal(size=U.shape[0] - rank)
+        b = design @ theta_r + 0.1 * np.linalg.norm(design @ theta_r) * off_range / np.linalg.norm(off_range)
+        np.testing.assert_allclose(np.linalg.lstsq(design, b, rcond=None)[0], theta_r, atol=1e-12)
+        Q, R, status, rule = covariance._estimate(design, b, q_pairs, [(0, 0)], 3, 1, method, "min-norm")
+        assert rule == "min-norm" and status == "optimal"
+        np.testing.assert_allclose(covariance._theta(Q, R, q_pairs, [(0, 0)]), theta_r,
+                                   atol=1e-6 * np.linalg.norm(theta_r))
+
+
+def test_diagonal_q_with_rank_deficiency_uses_the_rule_on_the_nnls_path():
+    y = aerospace_outputs(3)
+    res = autocovariance_least_squares(AERO["A"], AERO["C"], y, q_structure="diagonal")
+    assert (res.method, res.rank, res.n_params, res.selection) == ("nnls", 3, 4, "min-norm")
+    assert np.all(np.diag(res.Q) >= 0) and res.R[0, 0] >= 0
+    again = autocovariance_least_squares(AERO["A"], AERO["C"], y, q_structure="diagonal")
+    assert bits(again) == bits(res)
 
 
 def test_solver_failure_is_reported_not_returned(rng, monkeypatch):
@@ -163,10 +290,8 @@ def test_solver_failure_is_reported_not_returned(rng, monkeypatch):
         raise cp.error.SolverError("simulated breakdown")
 
     monkeypatch.setattr(cp.Problem, "solve", broken)
-    covariance._SDP_CACHE.clear()
     with pytest.raises(ALSSolverError, match="simulated breakdown"):
         autocovariance_least_squares(model.A, model.C, tr.y)
-    covariance._SDP_CACHE.clear()
 
 
 @pytest.mark.parametrize(
@@ -179,6 +304,7 @@ def test_solver_failure_is_reported_not_returned(rng, monkeypatch):
         (dict(y=np.ones((500, 1)), L=[[0.1, 0.2]]), r"L must have shape \(1, 1\)"),
         (dict(y=np.ones((500, 1)), m=0), "m .* must be at least 1"),
         (dict(y=np.ones((500, 1)), method="magic"), "method must be"),
+        (dict(y=np.ones((500, 1)), selection="any"), "selection must be one of"),
     ],
 )
 def test_bad_input(kwargs, match):

@@ -13,8 +13,10 @@ finished chunks as ``.npz`` arrays and resumes an interrupted run.
 from __future__ import annotations
 
 import hashlib
+import os
 import sys
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -117,12 +119,29 @@ def _run_chunk(experiment, seeds, start, solutions, folder):
             if sol in failures:
                 failed[i, j] = True
                 messages[i, j] = failures[sol][:300]
-    path = _chunk_path(folder, start, start + n)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, index=np.arange(start, start + n), failed=failed, messages=messages,
-             solutions=np.array(solutions), **arrays)
-    tmp.replace(path)  # atomic: an interrupted run never leaves a half-written chunk
+    _write_atomic(_chunk_path(folder, start, start + n), index=np.arange(start, start + n), failed=failed,
+                  messages=messages, solutions=np.array(solutions), **arrays)
     return start, n, int(failed.any(axis=1).sum())
+
+
+def _write_atomic(path, **arrays):
+    """Store ``arrays`` as ``path`` (.npz) so that the file is either absent or complete.
+
+    The arrays go to a temporary name unique to this process (two runs on one folder never
+    share it), are flushed to disk, and the file is then renamed with :func:`os.replace`,
+    which is atomic: a run killed at any moment (SIGKILL included) leaves at most a stray
+    temporary file, which is never read, and never a truncated chunk.
+    """
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 @dataclass

@@ -27,10 +27,58 @@ unknowns: a basis matrix maps them to the vectorized matrices (a duplication mat
 full structure). The design matrix's rank tells which elements the data determine
 (Section 7.2.1 of the thesis meets a full 3x3 ``Q`` seen through one output).
 
+A unique answer when the data do not decide one. When the design has full column rank the
+objective of (5.44) is strictly convex and its optimum is one point. When it is rank
+deficient (rank ``r < p``; the aerospace example of Section 7.2 has rank 4 for the 7
+unknowns of a full 3x3 ``Q`` and a scalar ``R``), the objective is flat along the null space
+of :math:`\\mathcal A` and the optimal set
+
+.. math::
+
+    \\Theta^* = \\{\\theta:\\ Q(\\theta) \\succeq 0,\\ R(\\theta) \\succeq 0,\\
+    \\|\\mathcal A\\theta - \\hat b\\|^2 = \\Phi^*\\}
+
+is a convex set, not a point: which of its points a solver returns depends on its rounding,
+hence on the machine, the library versions and, for a solver that reuses its previous
+factorization, on what it solved before. The rule used instead (``selection="min-norm"``)
+adds a small penalty on the null-space component of the unknowns,
+
+.. math::
+
+    \\hat\\theta = \\arg\\min_{Q(\\theta)\\succeq 0,\\ R(\\theta)\\succeq 0}\\;
+    \\frac{\\|\\mathcal A\\theta - \\hat b\\|^2}{\\|\\hat b\\|^2}
+    + \\rho\\,\\frac{\\|N^\\top\\theta\\|^2}{\\|\\theta_{LS}\\|^2},
+    \\qquad \\rho = 10^{-6},
+
+where the columns of :math:`N` are an orthonormal basis of the null space of
+:math:`\\mathcal A` (from its SVD; :math:`NN^\\top` does not depend on the basis chosen) and
+:math:`\\theta_{LS}` is the minimum-norm unconstrained solution (5.42). Properties:
+
+* unique: the Hessian :math:`2(\\mathcal A^\\top\\mathcal A/\\|\\hat b\\|^2 + \\rho NN^\\top/\\|\\theta_{LS}\\|^2)`
+  is positive definite, so the problem is strongly convex;
+* directions the data determine are not penalised: when :math:`\\theta_{LS}` is positive
+  semidefinite, :math:`\\hat\\theta = \\theta_{LS}` exactly;
+* near-optimal: its ALS objective exceeds :math:`\\Phi^*` by at most
+  :math:`\\rho\\|N^\\top\\theta_{mn}\\|^2\\|\\hat b\\|^2/\\|\\theta_{LS}\\|^2`, where :math:`\\theta_{mn}` is the
+  point of :math:`\\Theta^*` of least Euclidean norm (the free elements stacked, each
+  off-diagonal element once), and as :math:`\\rho \\to 0` it tends to :math:`\\theta_{mn}`.
+
+In words: among the covariances that fit the autocovariances as well as the data allow,
+the one with the smallest undetermined part. The penalty is a Tikhonov term restricted to
+the null space, in the spirit of the trace penalty that Rajamani and Rawlings's ALS
+offers (a trace penalty alone is linear, so it does not make the optimum unique). When the
+design has full rank nothing changes: the problem solved is (5.44) itself. The result
+says which case applied (:attr:`ALSResult.selection`) next to the identifiability report
+(:meth:`ALSResult.identifiability_report`); ``selection="solver"`` returns the solver's
+point of :math:`\\Theta^*` instead, for comparison.
+
 Solving paths: when both structures are diagonal, positive semidefiniteness is
 non-negativity and the constrained problem is a non-negative least-squares problem
-(:func:`scipy.optimize.nnls`); otherwise a semidefinite programme through cvxpy, compiled
-once per problem shape and reused through ``Parameter`` objects.
+(:func:`scipy.optimize.nnls`); otherwise a semidefinite programme through cvxpy and
+Clarabel. The penalty enters either path as extra rows of the design with target zero.
+No state is kept between solves: each builds its problem anew and the solver starts cold,
+so a solve never depends on what the process solved before (a cvxpy problem kept and
+re-solved hands Clarabel its previous factorization, and the rounding then changes).
 """
 
 from __future__ import annotations
@@ -55,10 +103,28 @@ __all__ = [
     "structure_basis",
     "default_predictor_gain",
     "DEFAULT_LAGS",
+    "NULL_PENALTY",
+    "SELECTIONS",
 ]
 
 #: Default number of lags m (0..m-1) of the innovation autocovariance.
 DEFAULT_LAGS = 15
+
+#: Weight :math:`\\rho` of the null-space penalty of the minimum-norm rule (objective in units
+#: of :math:`\\|\\hat b\\|^2`, unknowns in units of :math:`\\|\\theta_{LS}\\|`). On the aerospace
+#: example it raises the ALS objective by a median 2e-7 and at most 1.4e-4 of its value (40
+#: replicas), far below its sampling noise, and is large enough for the solver to resolve the
+#: unique minimiser (to a median 4e-6 and at most 8e-4 relative to a 1e-13 solve).
+NULL_PENALTY = 1e-6
+
+#: Clarabel's gap and feasibility tolerances; it reports ``"optimal_inaccurate"`` when it stops
+#: between these and :data:`SOLVER_REDUCED_TOL` (the null-space penalty makes the objective
+#: nearly flat in some directions, so the rule needs tight tolerances to be resolved).
+SOLVER_TOL = 1e-12
+SOLVER_REDUCED_TOL = 1e-10
+
+#: The selection rules for a rank-deficient design (see :func:`autocovariance_least_squares`).
+SELECTIONS = ("min-norm", "solver")
 
 
 class ALSSolverError(RuntimeError):
@@ -214,6 +280,11 @@ class ALSResult:
         The predictor gain used (filter form, Eq. 5.28).
     m, n_used, burn_in : int
         Lags, innovations used, and initial innovations discarded.
+    selection : str
+        How the returned point was chosen: ``"unique"`` (the design has full column rank, so
+        (5.44) has one optimum and no rule was needed), ``"min-norm"`` (rank deficient: the
+        minimum-Frobenius-norm point of the optimal set, see the module docstring) or
+        ``"solver"`` (rank deficient, no rule asked for: the solver's point).
     """
 
     Q: np.ndarray
@@ -233,52 +304,60 @@ class ALSResult:
     n_used: int = 0
     burn_in: int = 0
     solver_status: str = "optimal"
+    selection: str = "unique"
 
     @property
     def fully_identifiable(self):
+        """Whether the design has full column rank: the data determine every unknown."""
         return self.rank == self.n_params
 
-
-class _CompiledSDP:
-    """The constrained problem (5.44) for one shape, built once; data enter through Parameters."""
-
-    def __init__(self, n_rows, nx, ny, q_pairs, r_pairs, q_mask, r_mask):
-        import cvxpy as cp
-
-        self.Q = cp.Variable((nx, nx), symmetric=True)
-        self.R = cp.Variable((ny, ny), symmetric=True)
-        theta = cp.hstack([self.Q[i, j] for i, j in q_pairs] + [self.R[i, j] for i, j in r_pairs])
-        self.design = cp.Parameter((n_rows, len(q_pairs) + len(r_pairs)))
-        self.b = cp.Parameter(n_rows)
-        constraints = [self.Q >> 0, self.R >> 0]
-        constraints += [self.Q[i, j] == 0 for i in range(nx) for j in range(i, nx) if not q_mask[i, j]]
-        constraints += [self.R[i, j] == 0 for i in range(ny) for j in range(i, ny) if not r_mask[i, j]]
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.design @ theta - self.b)), constraints)
-        assert self.problem.is_dpp()
-
-    def solve(self, design, b):
-        import cvxpy as cp
-
-        self.design.value = design
-        self.b.value = b
-        try:
-            with warnings.catch_warnings():
-                # "Solution may be inaccurate" is reported through the status, checked below
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                self.problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-        except cp.error.SolverError as exc:
-            raise ALSSolverError(f"the SDP solver failed on the constrained ALS problem (5.44): {exc}") from None
-        if self.problem.status not in ("optimal", "optimal_inaccurate") or self.Q.value is None:
-            raise ALSSolverError(f"the constrained ALS problem (5.44) was not solved: status {self.problem.status!r}")
-        self.status = self.problem.status
-        return np.array(self.Q.value), np.array(self.R.value)
+    def identifiability_report(self):
+        """One line: rank, the unknowns the data do not determine, and the selection rule applied."""
+        free = [nm for nm, ok in self.identifiable.items() if not ok]
+        text = f"ALS design rank {self.rank} for {self.n_params} unknowns"
+        if not free:
+            return text + "; every unknown is identifiable, the constrained optimum is unique"
+        return (text + f"; not determined by the data: {', '.join(free)}; "
+                + {"min-norm": "returned the minimum-norm optimal (Q, R)",
+                   "solver": "returned the solver's optimal point (no selection rule)"}[self.selection])
 
 
-_SDP_CACHE: dict = {}
+def _new_problem(nx, ny, q_pairs, r_pairs):
+    """Fresh cvxpy variables and constraints of (5.44): ``Q, R`` symmetric PSD, fixed zeros outside the structure.
+
+    Built anew for every solve: a problem object kept between solves lets cvxpy hand the
+    solver its previous factorization (a warm start through ``solver.update``), and the
+    rounding of the answer then depends on what the process solved before.
+    """
+    import cvxpy as cp
+
+    Q = cp.Variable((nx, nx), symmetric=True)
+    R = cp.Variable((ny, ny), symmetric=True)
+    theta = cp.hstack([Q[i, j] for i, j in q_pairs] + [R[i, j] for i, j in r_pairs])
+    q_mask, r_mask = _mask(q_pairs, nx), _mask(r_pairs, ny)
+    constraints = [Q >> 0, R >> 0]
+    constraints += [Q[i, j] == 0 for i in range(nx) for j in range(i, nx) if not q_mask[i, j]]
+    constraints += [R[i, j] == 0 for i in range(ny) for j in range(i, ny) if not r_mask[i, j]]
+    return Q, R, theta, constraints
 
 
-def _mask_key(mask):
-    return tuple(map(tuple, np.asarray(mask, dtype=bool)))
+def _clarabel(objective, constraints, what):
+    """Solve one convex problem with Clarabel, cold-started (``warm_start=False``); returns the status."""
+    import cvxpy as cp
+
+    problem = cp.Problem(objective, constraints)
+    try:
+        with warnings.catch_warnings():
+            # "Solution may be inaccurate" is reported through the status, checked below
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            problem.solve(solver=cp.CLARABEL, warm_start=False, tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
+                          tol_feas=SOLVER_TOL, reduced_tol_gap_abs=SOLVER_REDUCED_TOL,
+                          reduced_tol_gap_rel=SOLVER_REDUCED_TOL, reduced_tol_feas=SOLVER_REDUCED_TOL)
+    except cp.error.SolverError as exc:
+        raise ALSSolverError(f"the SDP solver failed on {what}: {exc}") from None
+    if problem.status not in ("optimal", "optimal_inaccurate"):
+        raise ALSSolverError(f"{what} was not solved: status {problem.status!r}")
+    return problem.status
 
 
 def _unpack(theta, pairs, n):
@@ -289,7 +368,8 @@ def _unpack(theta, pairs, n):
 
 
 def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None,
-                                 q_structure="full", r_structure="full", burn_in=None, method="auto"):
+                                 q_structure="full", r_structure="full", burn_in=None, method="auto",
+                                 selection="min-norm"):
     """Estimate Q and R from outputs ``y`` by autocovariance least squares (Section 5.2.1).
 
     Parameters
@@ -312,6 +392,13 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
         the predictor's transient to decay by a factor 1e-6, at most ``N // 10``.
     method : {"auto", "nnls", "sdp"}
         Constrained path: ``"auto"`` takes NNLS when both structures are diagonal.
+    selection : {"min-norm", "solver"}, default "min-norm"
+        What to return when the design is rank deficient and (5.44) has a set of optimal
+        ``(Q, R)``: ``"min-norm"`` the unique solution of (5.44) with the null-space penalty
+        (see the module docstring: the optimal point with the smallest undetermined part,
+        to within the penalty's weight :data:`NULL_PENALTY`); ``"solver"`` whichever optimal
+        point the solver stops at (not a function of the data alone; kept for comparisons).
+        No effect when the design has full column rank.
 
     Returns
     -------
@@ -325,6 +412,8 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
     ALSSolverError
         When the constrained solver fails; no estimate is returned then.
     """
+    if selection not in SELECTIONS:
+        raise ValueError(f"selection must be one of {SELECTIONS}; got {selection!r}")
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -361,23 +450,20 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
     full = als_design(A, C, L, m)
     design = np.hstack([full[:, : nx * nx] @ Bq, full[:, nx * nx:] @ Br])
     names = q_names + r_names
-    # identifiability: rank, conditioning, and which unknowns are orthogonal to the null space
-    U, s, Vt = np.linalg.svd(design, full_matrices=True)
-    tol = 1e-9 * s[0] if s.size and s[0] > 0 else 1e-300
-    rank = int(np.sum(s > tol))
-    null = Vt[rank:].T
-    identifiable = {nm: bool(np.linalg.norm(null[i]) < 1e-6) for i, nm in enumerate(names)}
-    condition = float(s[0] / s[-1]) if rank == len(names) else math.inf
+    rank, null, identifiable, condition = _identifiability(design, names)
     theta_ls = np.linalg.lstsq(design, b, rcond=None)[0]  # (5.42), minimum norm if rank deficient
     pq = len(q_pairs)
     Q_ls, R_ls = _unpack(theta_ls[:pq], q_pairs, nx), _unpack(theta_ls[pq:], r_pairs, ny)
     diagonal = all(i == j for i, j in q_pairs + r_pairs)
     if method == "auto":
         method = "nnls" if diagonal else "sdp"
-    Q, R, status = _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method)
+    if method not in ("nnls", "sdp"):
+        raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
+    Q, R, status, rule = _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection)
     return ALSResult(Q=Q, R=R, Q_ls=Q_ls, R_ls=R_ls, method=method, names=names, rank=rank,
                      n_params=len(names), condition=condition, identifiable=identifiable,
-                     design=design, b=b, L=L, m=m, n_used=eps.shape[0], burn_in=burn_in, solver_status=status)
+                     design=design, b=b, L=L, m=m, n_used=eps.shape[0], burn_in=burn_in, solver_status=status,
+                     selection=rule)
 
 
 def _mask(pairs, n):
@@ -388,8 +474,13 @@ def _mask(pairs, n):
 
 
 def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
-    """Solve (5.44) by the NNLS path (diagonal structures only) or the cached SDP."""
-    scale = max(np.linalg.norm(b), 1e-300)  # an O(1) objective for the solver
+    """Solve (5.44) for ``design, b`` by the NNLS path (diagonal structures only) or the SDP.
+
+    The data are scaled by :math:`\\|\\hat b\\|` so that the solver sees an O(1) objective.
+    """
+    import cvxpy as cp
+
+    scale = max(np.linalg.norm(b), 1e-300)
     pq = len(q_pairs)
     if method == "nnls":
         if not all(i == j for i, j in list(q_pairs) + list(r_pairs)):
@@ -397,11 +488,49 @@ def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
         theta, _ = nnls(design / scale, b / scale)
         return _unpack(theta[:pq], q_pairs, nx), _unpack(theta[pq:], r_pairs, ny), "optimal"
     if method == "sdp":
-        q_mask, r_mask = _mask(q_pairs, nx), _mask(r_pairs, ny)
-        key = (design.shape[0], nx, ny, _mask_key(q_mask), _mask_key(r_mask))
-        if key not in _SDP_CACHE:
-            _SDP_CACHE[key] = _CompiledSDP(design.shape[0], nx, ny, q_pairs, r_pairs, q_mask, r_mask)
-        problem = _SDP_CACHE[key]
-        Q, R = problem.solve(design / scale, b / scale)
-        return 0.5 * (Q + Q.T), 0.5 * (R + R.T), problem.status
+        Q, R, theta, constraints = _new_problem(nx, ny, q_pairs, r_pairs)
+        status = _clarabel(cp.Minimize(cp.sum_squares((design / scale) @ theta - b / scale)), constraints,
+                           "the constrained ALS problem (5.44)")
+        Q, R = np.array(Q.value), np.array(R.value)
+        return 0.5 * (Q + Q.T), 0.5 * (R + R.T), status
     raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
+
+
+def _identifiability(design, names):
+    """Rank, null-space basis, per-unknown identifiability and condition number of the design."""
+    _, sv, Vt = np.linalg.svd(design, full_matrices=True)
+    tol = 1e-9 * sv[0] if sv.size and sv[0] > 0 else 1e-300
+    rank = int(np.sum(sv > tol))
+    null = Vt[rank:].T
+    identifiable = {nm: bool(np.linalg.norm(null[i]) < 1e-6) for i, nm in enumerate(names)}
+    condition = float(sv[0] / sv[-1]) if rank == len(names) else math.inf
+    return rank, null, identifiable, condition
+
+
+def _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection):
+    """The constrained estimate (5.44) with the selection rule; returns ``Q, R, status, rule``."""
+    rank, null, _, _ = _identifiability(design, list(range(design.shape[1])))
+    rule = "unique" if rank == design.shape[1] else selection
+    if rule == "min-norm":  # rank deficient: (5.44) plus the null-space penalty, a strongly convex problem
+        theta_ls = np.linalg.lstsq(design, b, rcond=None)[0]
+        rows = _penalty_rows(design, b, null, theta_ls)
+        design, b = np.vstack([design, rows]), np.concatenate([b, np.zeros(len(rows))])
+    Q, R, status = _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method)
+    return Q, R, status, rule
+
+
+def _theta(Q, R, q_pairs, r_pairs):
+    """The free elements of ``Q`` and ``R`` as one vector (the unknowns of the design)."""
+    return np.array([Q[i, j] for i, j in q_pairs] + [R[i, j] for i, j in r_pairs])
+
+
+def _penalty_rows(design, b, null, theta_ls, rho=NULL_PENALTY):
+    """Rows appended to the design (target 0) that add :math:`\\rho\\|N^\\top\\theta\\|^2/s^2` to the objective.
+
+    The constrained solvers scale design and target by :math:`\\|\\hat b\\|`; these rows are
+    built so that after that scaling the objective is exactly (see the module docstring)
+    :math:`\\|\\mathcal A\\theta - \\hat b\\|^2/\\|\\hat b\\|^2 + \\rho\\|N^\\top\\theta\\|^2/s^2`,
+    :math:`s = \\|\\theta_{LS}\\|`.
+    """
+    s = max(float(np.linalg.norm(theta_ls)), 1e-300)
+    return math.sqrt(rho) * max(np.linalg.norm(b), 1e-300) / s * null.T

@@ -44,7 +44,7 @@ class StandardSolution:
 
 
 def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_LAGS, L=None,
-                      q_structure="full", r_structure="full"):
+                      q_structure="full", r_structure="full", selection="min-norm"):
     """The standard solution from an identification dataset.
 
     Parameters
@@ -57,8 +57,11 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         Known input matrix; required when the data have inputs, unless ``estimate_B``.
     estimate_B : bool, default False
         Estimate ``B`` jointly with ``A`` by IV.
-    m, L, q_structure, r_structure
-        ALS options, see :func:`ddfilter_lite.standard.covariance.autocovariance_least_squares`.
+    m, L, q_structure, r_structure, selection
+        ALS options, see :func:`ddfilter_lite.standard.covariance.autocovariance_least_squares`;
+        ``selection`` is the rule that picks one (Q, R) when the data do not determine them
+        (default ``"min-norm"``, unique; ``als.selection`` and ``als.identifiability_report()``
+        say whether it was needed).
 
     Returns
     -------
@@ -83,7 +86,7 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
     if Q is None:
         als = autocovariance_least_squares(A, C, data.y, L=L, m=m, u=data.u if data.nu else None,
                                            B=B if data.nu else None, q_structure=q_structure,
-                                           r_structure=r_structure)
+                                           r_structure=r_structure, selection=selection)
         Q, R = als.Q, als.R
     model = LinearStateSpace(A, C, Q, R, B=B if data.nu else None)
     ss = steady_state_kalman(model, require_observable=False)
