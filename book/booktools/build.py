@@ -43,7 +43,7 @@ from booktools import execution, figures
 from booktools.execution import declared_parameters, merge_stream_outputs, repo_root, run_notebook
 
 __all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
-           "check_figures", "write_downloads", "main"]
+           "check_figures", "write_downloads", "tool_cache_dirs", "blas_info", "main"]
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-\d+-\d+[a-z]?\.png)")
@@ -101,10 +101,42 @@ def _stage(root, site):
     (site / "figures").mkdir()
 
 
-def _warm_up_matplotlib():
-    # A fresh environment builds matplotlib's font cache on first import and says so on
+def tool_cache_dirs(build_dir):
+    """Where the tools that can change a notebook's output keep their configuration and caches.
+
+    Inside the build folder, one set per Python environment (keyed by the environment
+    stamp ``./run`` writes, else by the interpreter's prefix and matplotlib's version), so
+    that nothing outside the checkout (``~/.cache/matplotlib``, ``~/.config/matplotlib``,
+    ``~/.ipython``, ``~/.jupyter``, ``~/.local/share/jupyter``) can change or break a build,
+    and a replaced environment never reuses a font list that names another environment's
+    fonts. Returns the environment variables to set.
+    """
+    import hashlib
+
+    stamp = Path(sys.prefix) / ".environment.sha256"
+    if stamp.is_file():
+        key = stamp.read_text(encoding="utf-8").strip()[:12]
+    else:
+        from importlib import metadata
+
+        key = hashlib.sha256(f"{sys.prefix}|{metadata.version('matplotlib')}".encode()).hexdigest()[:12]
+    base = Path(build_dir).resolve() / ".cache" / f"env-{key}"
+    return {"MPLCONFIGDIR": base / "matplotlib", "IPYTHONDIR": base / "ipython",
+            "JUPYTER_CONFIG_DIR": base / "jupyter-config", "JUPYTER_DATA_DIR": base / "jupyter-data"}
+
+
+def _tool_environment(build_dir):
+    dirs = tool_cache_dirs(build_dir)
+    for path in dirs.values():
+        path.mkdir(parents=True, exist_ok=True)
+    return dirs
+
+
+def _warm_up_matplotlib(env):
+    # A fresh cache folder makes matplotlib build its font cache on first import, and say so on
     # stderr; do it here so no notebook cell prints it (stderr in a cell fails the book).
-    subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True)
+    subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True,
+                   env={**os.environ, **{k: str(v) for k, v in env.items()}})
 
 
 def execute_notebooks(sources, site, run_id, parameters=None, log=print):
@@ -119,6 +151,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print):
         log(f"[{i}/{len(sources)}] executing {src.name}" + (f" with {params}" if params else ""))
         start = time.perf_counter()
         with _environ(
+            **_tool_environment(site.parent),
             **{
                 figures.ENV_FIGURE_DIR: (site / "figures").resolve(),
                 figures.ENV_FIGURE_URL: "../figures",
@@ -173,14 +206,60 @@ def check_figures(site, run_id, executed, started):
     return problems, list(records.values())
 
 
+def _cpu_model():
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def blas_info():
+    """The BLAS/LAPACK that numpy and scipy use (from their build configuration) and the CPU.
+
+    Returns rows ``(what, value)``. Results are bit-identical only for the same BLAS build on
+    the same kind of CPU: OpenBLAS built with ``DYNAMIC_ARCH`` picks its kernels for the CPU
+    it runs on, so the CPU and the SIMD extensions numpy found are part of the record.
+    """
+    import numpy as np
+    import scipy
+
+    rows = []
+    for name, module in (("numpy", np), ("scipy", scipy)):
+        try:
+            deps = module.show_config(mode="dicts")["Build Dependencies"]
+        except Exception as exc:  # an unusual build: say so rather than fail the report
+            rows.append((f"{name} BLAS", f"unknown ({type(exc).__name__})"))
+            continue
+        for lib in ("blas", "lapack"):
+            info = deps.get(lib, {})
+            text = f"{info.get('name', '?')} {info.get('version', '')}".strip()
+            if info.get("openblas configuration"):
+                text += f" ({info['openblas configuration'].strip()})"
+            rows.append((f"{name} {lib.upper()}", text))
+    simd = np.show_config(mode="dicts").get("SIMD Extensions", {})
+    rows.append(("CPU", _cpu_model()))
+    rows.append(("numpy SIMD found", ", ".join(simd.get("found", [])) or "none"))
+    threads = {k: os.environ[k] for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+               if k in os.environ}
+    rows.append(("BLAS thread settings", ", ".join(f"{k}={v}" for k, v in threads.items()) or "defaults"))
+    return rows
+
+
 def write_run_report(path, runs, run_id):
-    """The runtimes of this run and the package versions, as a Markdown fragment for the Reproduce page."""
+    """The runtimes of this run, the package versions and the BLAS, as a Markdown fragment for the Reproduce page."""
     import platform
     from importlib import metadata
 
     lines = [f"Run `{run_id[:8]}` on {platform.system()} {platform.machine()}, Python {platform.python_version()}, "
              f"{os.cpu_count()} cores.", "", "| notebook | seconds | parameters |", "| --- | --- | --- |"]
     lines += [f"| {r.notebook} | {r.seconds:.1f} | {r.parameters or 'defaults'} |" for r in runs]
+    lines += ["", "| linear algebra | in use |", "| --- | --- |"]
+    lines += [f"| {what} | {value.replace('|', '/')} |" for what, value in blas_info()]
     lines += ["", "| package | version |", "| --- | --- |"]
     for name in ("numpy", "scipy", "control", "cvxpy", "clarabel", "matplotlib", "joblib", "papermill",
                  "jupyter-book", "sphinx-exercise"):
@@ -270,7 +349,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
         sources = [s for s in sources if s.stem in set(only)]
     if not sources:
         raise BuildError(f"no notebooks found in {root / 'notebooks'}")
-    _warm_up_matplotlib()
+    _warm_up_matplotlib(_tool_environment(build))
     runs = execute_notebooks(sources, site, run_id, parameters, log)
     problems = [r.error for r in runs if r.error]
     fig_problems, records = check_figures(site, run_id, {r.notebook for r in runs}, started)
@@ -294,7 +373,8 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
             shutil.rmtree(html_dir)
         cmd = _jupyter_book() + ["build", str(site), "--path-output", str(out), "-W", "--keep-going", "--builder", "html"]
         log("running: jupyter-book build (warnings are errors)")
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        env = {**os.environ, **{k: str(v) for k, v in _tool_environment(build).items()}}
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if proc.returncode != 0 or not (html_dir / "index.html").is_file():
             tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-60:])
             raise BuildError(f"jupyter-book build failed (exit {proc.returncode}):\n{tail}")
