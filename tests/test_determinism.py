@@ -113,8 +113,15 @@ def test_a_run_killed_mid_chunk_resumes_to_the_uninterrupted_results(reference, 
 # --- the build does not depend on the user's caches ------------------------------------
 
 
+PLOT_CELL = (
+    "import matplotlib\nmatplotlib.rcParams['mathtext.fontset'] = 'stix'\n"
+    "matplotlib.rcParams['font.family'] = 'STIXGeneral'\n"
+    "import matplotlib.pyplot as plt\nfig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
+    "ax.set_title(r'$\\hat Q$ and $\\hat R$')\nfig.savefig('plot.png')\n")
+
+
 def tiny_repo(tmp_path):
-    """A one-notebook book that draws a figure with a mathtext (STIX) label, as the chapters do."""
+    """A one-notebook book that draws a figure in the STIX fonts, as the chapters' mathtext does."""
     root = tmp_path / "repo"
     (root / "notebooks").mkdir(parents=True)
     (root / "book").mkdir()
@@ -123,40 +130,41 @@ def tiny_repo(tmp_path):
     (root / "book" / "index.md").write_text("# Index\n")
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    nb.cells = [nbformat.v4.new_markdown_cell("# plot"), nbformat.v4.new_code_cell(
-        "import matplotlib\nmatplotlib.rcParams['mathtext.fontset'] = 'stix'\n"
-        "matplotlib.rcParams['font.family'] = 'STIXGeneral'\n"
-        "import matplotlib.pyplot as plt\nfig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
-        "ax.set_title(r'$\\hat Q$, $\\hat R$')\nfig.savefig('plot.png')\n"
-        "print(matplotlib.get_cachedir())")]
+    nb.cells = [nbformat.v4.new_markdown_cell("# plot"),
+                nbformat.v4.new_code_cell(PLOT_CELL + "print(matplotlib.get_cachedir())")]
     nbformat.write(nb, root / "notebooks" / "plot.ipynb")
     return root
+
+
+def broken_home(tmp_path):
+    """A home whose matplotlib font list lacks the STIX fonts (as one rebuilt while the environment was
+    being replaced), plus a matplotlibrc with bad values."""
+    home = tmp_path / "home"
+    fresh = tmp_path / "fresh-mpl"
+    subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True,
+                   env={**os.environ, "MPLCONFIGDIR": str(fresh)})
+    (fontlist,) = fresh.glob("fontlist-*.json")
+    fonts = json.loads(fontlist.read_text())
+    fonts["ttflist"] = [f for f in fonts["ttflist"] if "STIX" not in f["name"]]
+    (home / ".cache" / "matplotlib").mkdir(parents=True)
+    (home / ".cache" / "matplotlib" / fontlist.name).write_text(json.dumps(fonts))
+    (home / ".config" / "matplotlib").mkdir(parents=True)
+    (home / ".config" / "matplotlib" / "matplotlibrc").write_text("font.family: NoSuchFont\nbackend: NoSuchBackend\n")
+    return home
 
 
 def test_a_broken_user_font_cache_does_not_reach_the_build(tmp_path, monkeypatch):
     from booktools import build
 
-    home = tmp_path / "home"
-    user_cache = home / ".cache" / "matplotlib"
-    user_cache.mkdir(parents=True)
-    import matplotlib
-
-    version = matplotlib.__version__
-    # a font list naming fonts that do not exist (a cache rebuilt by another environment), and garbage
-    missing = {"_version": 390, "_FontManager__default_weight": "normal", "default_size": None,
-               "defaultFamily": {"ttf": "DejaVu Sans", "afm": "Helvetica"}, "afmlist": [],
-               "ttflist": [{"fname": "/nonexistent/STIXGeneral.ttf", "name": "STIXGeneral", "style": "normal",
-                            "variant": "normal", "weight": 400, "stretch": "normal", "size": "scalable",
-                            "__class__": "FontEntry"}]}
-    (user_cache / f"fontlist-v390-{version}.json").write_text(json.dumps(missing))
-    for v in (330, 380, 390, 400):
-        (user_cache / f"fontlist-v{v}.json").write_text("{ this is not json")
-    (home / ".config" / "matplotlib").mkdir(parents=True)
-    (home / ".config" / "matplotlib" / "matplotlibrc").write_text("font.family: NoSuchFont\nbackend: NoSuchBackend\n")
+    home = broken_home(tmp_path)
+    env = {k: v for k, v in os.environ.items() if k not in ("MPLCONFIGDIR", "XDG_CACHE_HOME", "XDG_CONFIG_HOME")}
+    # the control: with the user's caches, the plot prints findfont warnings on stderr (a failed book)
+    control = subprocess.run([sys.executable, "-c", PLOT_CELL], capture_output=True, text=True, cwd=tmp_path,
+                             env={**env, "HOME": str(home), "MPLBACKEND": "agg"})
+    assert "findfont: Font family 'STIXGeneral' not found" in control.stderr, control.stderr
     monkeypatch.setenv("HOME", str(home))
-    monkeypatch.delenv("MPLCONFIGDIR", raising=False)
-    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
-    monkeypatch.delenv("XDG_CONFIG_HOME", raising=False)
+    for name in ("MPLCONFIGDIR", "XDG_CACHE_HOME", "XDG_CONFIG_HOME"):
+        monkeypatch.delenv(name, raising=False)
     root = tiny_repo(tmp_path)
     report = build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
     assert [r.error for r in report.notebooks] == [None]

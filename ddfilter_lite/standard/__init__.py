@@ -9,6 +9,8 @@ Modules:
 
 from ddfilter_lite.standard.covariance import (  # noqa: F401
     DEFAULT_LAGS,
+    NULL_PENALTY,
+    SELECTIONS,
     ALSResult,
     ALSSolverError,
     als_design,
@@ -51,6 +53,8 @@ __all__ = [
     "structure_basis",
     "default_predictor_gain",
     "DEFAULT_LAGS",
+    "NULL_PENALTY",
+    "SELECTIONS",
     "StandardSolution",
     "standard_solution",
 ]
