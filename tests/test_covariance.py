@@ -211,6 +211,9 @@ def test_rank_deficient_design_gets_the_min_norm_rule_and_says_so():
     report = res.identifiability_report()
     assert "rank 4 for 7 unknowns" in report and "Q[0,0]" in report and "R[0,0]" not in report
     assert "minimum-norm" in report
+    # positive semidefinite as a model checks it (an eigenvalue of -1e-13 from the solver is set to zero)
+    assert np.linalg.eigvalsh(res.Q).min() >= -1e-14 * np.abs(res.Q).max() and res.R[0, 0] >= 0
+    LinearStateSpace(AERO["A"], AERO["C"], res.Q, res.R)
     # the rule stays (to its bound) on the optimal set of (5.44): the ALS objective of the returned point is
     # the solver's optimum plus at most rho |N' theta|^2 |b|^2 / |theta_LS|^2
     design, b = res.design, res.b

@@ -117,11 +117,15 @@ DEFAULT_LAGS = 15
 #: unique minimiser (to a median 4e-6 and at most 8e-4 relative to a 1e-13 solve).
 NULL_PENALTY = 1e-6
 
-#: Clarabel's gap and feasibility tolerances; it reports ``"optimal_inaccurate"`` when it stops
-#: between these and :data:`SOLVER_REDUCED_TOL` (the null-space penalty makes the objective
-#: nearly flat in some directions, so the rule needs tight tolerances to be resolved).
-SOLVER_TOL = 1e-12
-SOLVER_REDUCED_TOL = 1e-10
+#: Clarabel's settings, tried in order until one ends optimal: tight tolerances first (the
+#: null-space penalty makes the objective nearly flat in some directions, so the rule needs
+#: them to be resolved; "optimal_inaccurate" then means within 1e-10), then the 1e-10
+#: tolerances with Clarabel's default reduced tolerances.
+SOLVER_ATTEMPTS = (
+    dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12,
+         reduced_tol_gap_abs=1e-10, reduced_tol_gap_rel=1e-10, reduced_tol_feas=1e-10),
+    dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10),
+)
 
 #: The selection rules for a rank-deficient design (see :func:`autocovariance_least_squares`).
 SELECTIONS = ("min-norm", "solver")
@@ -342,22 +346,29 @@ def _new_problem(nx, ny, q_pairs, r_pairs):
 
 
 def _clarabel(objective, constraints, what):
-    """Solve one convex problem with Clarabel, cold-started (``warm_start=False``); returns the status."""
+    """Solve one convex problem with Clarabel, cold-started (``warm_start=False``); returns the status.
+
+    Tries the settings of :data:`SOLVER_ATTEMPTS` in order and keeps the first that ends
+    optimal (or optimal to Clarabel's reduced tolerances: ``"optimal_inaccurate"``). The
+    sequence is fixed, so the answer is still a function of the data alone.
+    """
     import cvxpy as cp
 
-    problem = cp.Problem(objective, constraints)
-    try:
-        with warnings.catch_warnings():
-            # "Solution may be inaccurate" is reported through the status, checked below
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            problem.solve(solver=cp.CLARABEL, warm_start=False, tol_gap_abs=SOLVER_TOL, tol_gap_rel=SOLVER_TOL,
-                          tol_feas=SOLVER_TOL, reduced_tol_gap_abs=SOLVER_REDUCED_TOL,
-                          reduced_tol_gap_rel=SOLVER_REDUCED_TOL, reduced_tol_feas=SOLVER_REDUCED_TOL)
-    except cp.error.SolverError as exc:
-        raise ALSSolverError(f"the SDP solver failed on {what}: {exc}") from None
-    if problem.status not in ("optimal", "optimal_inaccurate"):
-        raise ALSSolverError(f"{what} was not solved: status {problem.status!r}")
-    return problem.status
+    errors = []
+    for settings in SOLVER_ATTEMPTS:
+        problem = cp.Problem(objective, constraints)
+        try:
+            with warnings.catch_warnings():
+                # "Solution may be inaccurate" is reported through the status, checked below
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                problem.solve(solver=cp.CLARABEL, warm_start=False, **settings)
+        except cp.error.SolverError as exc:
+            errors.append(str(exc))
+            continue
+        if problem.status in ("optimal", "optimal_inaccurate"):
+            return problem.status
+        errors.append(f"status {problem.status!r}")
+    raise ALSSolverError(f"the SDP solver failed on {what}: {'; then '.join(errors)}")
 
 
 def _unpack(theta, pairs, n):
@@ -491,9 +502,23 @@ def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
         Q, R, theta, constraints = _new_problem(nx, ny, q_pairs, r_pairs)
         status = _clarabel(cp.Minimize(cp.sum_squares((design / scale) @ theta - b / scale)), constraints,
                            "the constrained ALS problem (5.44)")
-        Q, R = np.array(Q.value), np.array(R.value)
-        return 0.5 * (Q + Q.T), 0.5 * (R + R.T), status
+        return _psd_part(np.array(Q.value)), _psd_part(np.array(R.value)), status
     raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
+
+
+def _psd_part(M):
+    """Symmetrize; if an eigenvalue is negative (by the solver's tolerance), set it to zero.
+
+    An interior-point solver meets ``M >> 0`` only to its tolerance (eigenvalues of -1e-13
+    occur), which a model that checks its covariances rejects. Matrices that are already
+    positive semidefinite are returned unchanged (bit for bit, once symmetric).
+    """
+    M = 0.5 * (M + M.T)
+    w, V = np.linalg.eigh(M)
+    if w.min() >= 0:
+        return M
+    M = (V * np.maximum(w, 0.0)) @ V.T
+    return 0.5 * (M + M.T)
 
 
 def _identifiability(design, names):
