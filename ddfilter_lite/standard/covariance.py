@@ -66,7 +66,7 @@ where the columns of :math:`N` are an orthonormal basis of the null space of
 In words: among the covariances that fit the autocovariances as well as the data allow,
 the one with the smallest undetermined part. The penalty is a Tikhonov term restricted to
 the null space, in the spirit of the trace penalty that Rajamani and Rawlings's ALS
-offers (a trace penalty alone is linear, so it does not make the optimum unique). When the
+offers (a trace penalty alone is linear, so it does not in general make the optimum unique). When the
 design has full rank nothing changes: the problem solved is (5.44) itself. The result
 says which case applied (:attr:`ALSResult.selection`) next to the identifiability report
 (:meth:`ALSResult.identifiability_report`); ``selection="solver"`` returns the solver's
@@ -286,8 +286,9 @@ class ALSResult:
         Lags, innovations used, and initial innovations discarded.
     selection : str
         How the returned point was chosen: ``"unique"`` (the design has full column rank, so
-        (5.44) has one optimum and no rule was needed), ``"min-norm"`` (rank deficient: the
-        minimum-Frobenius-norm point of the optimal set, see the module docstring) or
+        (5.44) has one optimum and no rule was needed), ``"min-norm"`` (rank deficient: (5.44)
+        with the null-space penalty, whose unique solution is the optimal point with the
+        smallest undetermined part; see the module docstring) or
         ``"solver"`` (rank deficient, no rule asked for: the solver's point).
     """
 
@@ -322,7 +323,7 @@ class ALSResult:
         if not free:
             return text + "; every unknown is identifiable, the constrained optimum is unique"
         return (text + f"; not determined by the data: {', '.join(free)}; "
-                + {"min-norm": "returned the minimum-norm optimal (Q, R)",
+                + {"min-norm": "returned the optimal (Q, R) with the smallest undetermined part (minimum-norm rule)",
                    "solver": "returned the solver's optimal point (no selection rule)"}[self.selection])
 
 
