@@ -3,7 +3,7 @@
 Run with ``.venv/bin/python benchmarks/als_univariate.py``. Prints the time per call of
 
 * the package's NNLS path (the one the univariate Chapter 7 experiments use),
-* the package's SDP path (cvxpy problem compiled once, reused through Parameters),
+* the package's SDP path (a fresh cvxpy problem per call, solver cold-started: no state kept),
 * a naive baseline measured in the same run: Python-loop predictor, and a fresh cvxpy
   problem built and solved for every call,
 
@@ -37,7 +37,7 @@ def naive_als(y, L):
 
 
 def timed(fn, repeat):
-    fn()  # warm-up (compiles the cached problem)
+    fn()  # warm-up (imports, first compilation)
     start = time.perf_counter()
     for _ in range(repeat):
         fn()
@@ -53,9 +53,9 @@ def main():
     t_naive = timed(lambda: naive_als(y[:, 0], L), 20)
     print(f"univariate ALS, N = {N}, m = {M}")
     print(f"  package, NNLS path          : {1e3 * t_nnls:8.2f} ms per call")
-    print(f"  package, SDP path (cached)  : {1e3 * t_sdp:8.2f} ms per call")
+    print(f"  package, SDP path           : {1e3 * t_sdp:8.2f} ms per call")
     print(f"  naive (loop + fresh cvxpy)  : {1e3 * t_naive:8.2f} ms per call")
-    print(f"  ratio naive / NNLS = {t_naive / t_nnls:.1f}x, naive / cached SDP = {t_naive / t_sdp:.1f}x")
+    print(f"  ratio naive / NNLS = {t_naive / t_nnls:.1f}x, naive / SDP = {t_naive / t_sdp:.1f}x")
 
 
 if __name__ == "__main__":
