@@ -12,6 +12,8 @@ Modules:
 
 from ddfilter_lite.standard.covariance import (  # noqa: F401
     DEFAULT_LAGS,
+    NULL_PENALTY,
+    SELECTIONS,
     ALSResult,
     ALSSolverError,
     als_design,
@@ -78,6 +80,8 @@ __all__ = [
     "structure_basis",
     "default_predictor_gain",
     "DEFAULT_LAGS",
+    "NULL_PENALTY",
+    "SELECTIONS",
     "StandardSolution",
     "standard_solution",
     "SimulatedIdentification",
