@@ -117,7 +117,7 @@ PLOT_CELL = (
     "import matplotlib\nmatplotlib.rcParams['mathtext.fontset'] = 'stix'\n"
     "matplotlib.rcParams['font.family'] = 'STIXGeneral'\n"
     "import matplotlib.pyplot as plt\nfig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
-    "ax.set_title(r'$\\hat Q$ and $\\hat R$')\nfig.savefig('plot.png')\n")
+    "ax.set_title(r'$\\hat Q$ and $\\hat R$')\nfig.savefig('plot.png')\nplt.close(fig)\n")
 
 
 def tiny_repo(tmp_path):

@@ -341,7 +341,7 @@ def write_downloads(site, sources, log=print):
 
     folder = site / "downloads"
     (folder / "source").mkdir(parents=True, exist_ok=True)
-    wheel = build_wheel(sources[0].parent.parent, folder)
+    wheel = build_wheel(repo_root(), folder)   # the package of this checkout, whatever book is built
     for src in sources:
         shutil.copy2(src, folder / "source" / src.name)
     export = teaching.export_notebooks(folder, [s.stem for s in sources], source_dir=sources[0].parent)
