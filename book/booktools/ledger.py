@@ -96,11 +96,10 @@ class ClaimsPage:
     def markdown(self):
         """The page's rows as MyST: one targeted block per claim, in the registry's order."""
         blocks = []
-        for rec in self.records():
-            settings = f" *The book's settings:* {'; '.join(rec['settings'])}." if rec["settings"] else ""
+        for rec in self.records():   # the verdict's sentence names the book's settings it depends on
             blocks.append(f"({target(rec['id'])})=\n"
                           f"**{rec['thesis_location']}** ({rec['id']}). {_cell(rec['claim'])}\n"
-                          f"*Verdict:* **{rec['verdict']}**. {_cell(rec['sentence'])}{settings}\n")
+                          f"*Verdict:* **{rec['verdict']}**. {_cell(rec['sentence'])}\n")
         return "\n".join(blocks)
 
     def show(self):
