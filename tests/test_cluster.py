@@ -112,3 +112,23 @@ def test_a_worker_killed_mid_run_loses_nothing(tmp_path, cluster):
     assert len(cluster.client.scheduler_info()["workers"]) == 1
     local = run_experiment(spec, n_mc, seed=[5, 1], results_dir=tmp_path / "local", chunk_size=chunk, progress=False)
     _assert_identical(local, result["res"])
+
+
+def test_a_study_on_the_cluster_equals_a_local_run(tmp_path, cluster):
+    from ddfilter_lite.comparison.open_questions import filtered_or_predicted_replica
+    from ddfilter_lite.comparison.studies import cluster_client, run_study
+
+    spec = dataclasses.replace(univariate_experiment("E2"), n_vl=200)
+    local = run_study("fp", filtered_or_predicted_replica, 6, 4, tmp_path / "l", args=(spec,), chunk_size=2,
+                      progress=False)
+    client = cluster_client(cluster.address)
+    try:
+        remote = run_study("fp", filtered_or_predicted_replica, 6, 4, tmp_path / "r", args=(spec,), chunk_size=2,
+                           progress=False, client=client)
+    finally:
+        client.close()
+    for k in local.arrays:
+        np.testing.assert_array_equal(local.arrays[k], remote.arrays[k], err_msg=k)
+    assert cluster_client(None) is None
+    with pytest.raises(ValueError, match="scheduler must be a Dask scheduler address"):
+        cluster_client("localhost")

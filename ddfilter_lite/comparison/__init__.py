@@ -58,6 +58,7 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
 )
 from ddfilter_lite.comparison.studies import (  # noqa: F401
     StudyResults,
+    cluster_client,
     run_study,
 )
 
@@ -65,6 +66,7 @@ __all__ = [
     "ESTIMATE_B_SOLUTIONS",
     "estimate_b_replica",
     "StudyResults",
+    "cluster_client",
     "run_study",
     "delayed",
     "filtered_or_predicted_replica",

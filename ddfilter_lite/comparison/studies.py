@@ -27,7 +27,22 @@ import numpy as np
 
 from ddfilter_lite.comparison.montecarlo import science_sources
 
-__all__ = ["StudyResults", "run_study"]
+__all__ = ["StudyResults", "run_study", "cluster_client"]
+
+
+def cluster_client(scheduler):
+    """A Dask client connected to the existing cluster at ``scheduler`` (``"tcp://host:port"``); None for none.
+
+    The notebooks' ``scheduler`` parameter goes through here: ``None`` (the default) runs the
+    replicas in local processes, an address runs them on that cluster's workers.
+    """
+    if scheduler in (None, ""):
+        return None
+    if not isinstance(scheduler, str) or "://" not in scheduler:
+        raise ValueError(f"scheduler must be a Dask scheduler address such as 'tcp://127.0.0.1:8786'; got {scheduler!r}")
+    from distributed import Client
+
+    return Client(scheduler, timeout=30)
 
 
 @dataclass
@@ -99,7 +114,8 @@ def _run_chunk(replica, args, seeds, start, folder):
     return n, int(failed.sum())
 
 
-def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, chunk_size=50, progress=True):
+def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, chunk_size=50, progress=True,
+              client=None):
     """Run (or resume) ``n_mc`` replicas of ``replica(*args, rng)`` and load them.
 
     Parameters
@@ -119,6 +135,10 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
     chunk_size : int, default 50
     progress : bool
         A line per finished chunk on stdout.
+    client : distributed.Client, optional
+        Run the chunks on a Dask cluster instead (``n_workers`` is then ignored; see
+        :func:`cluster_client`). The seeds travel with the chunks, so the results are the
+        local ones, bit for bit; ``results_dir`` must be a folder every worker can write to.
 
     Returns
     -------
@@ -142,7 +162,13 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
         print(f"{name}: resuming, {done} of {n_mc} replicas already stored in {folder.name}", flush=True)
     t0 = time.perf_counter()
     if todo:
-        if n_workers != 1:
+        if client is not None:
+            from distributed import as_completed
+
+            futures = [client.submit(_run_chunk, replica, args, seeds[s:stops[s]], s, folder, pure=False)
+                       for s in todo]
+            finished = (f.result() for f in as_completed(futures))
+        elif n_workers != 1:
             jobs = (delayed(_run_chunk)(replica, args, seeds[s:stops[s]], s, folder) for s in todo)
             finished = Parallel(n_jobs=n_workers, return_as="generator_unordered")(jobs)
         else:
