@@ -30,11 +30,19 @@ sphinx:
     book_assets: book/_ext   # drops the inline scripts Sphinx would emit twice
   extra_extensions:
     - sphinx_exercise
+    # the ddfilter_lite reference (book/reference.md), generated from the docstrings
+    - sphinx.ext.autodoc
+    - sphinx.ext.napoleon
     # MathJax 3.2.2 served from the book itself (copied into _static/mathjax), so
     # equations render offline and in the browser test; no CDN.
     - sphinx-mathjax-offline
   config:
     bibtex_reference_style: author_year
+    napoleon_numpy_docstring: true
+    napoleon_google_docstring: false
+    napoleon_use_ivar: true        # dataclass attributes once, not also as duplicate objects
+    autodoc_member_order: bysource
+    autodoc_typehints: none        # the numpydoc sections give the types
     # Figures come numbered as in the thesis (their captions say "Figure 2.5c");
     # book.css hides the sequential number Sphinx adds (sphinx-exercise forces numfig on).
     html_static_path: ["book/_static"]

@@ -27,3 +27,6 @@ parts:
       - file: book/exercises
       - file: notebooks/errata
       - file: book/references
+  - caption: Appendix
+    chapters:
+      - file: book/reference

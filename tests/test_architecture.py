@@ -224,3 +224,30 @@ def test_the_readme_architecture_matches_the_tree():
         assert re.search(rf"\b{short}\b", block), f"README's architecture does not mention booktools.{short}"
     for path in re.findall(r"`((?:book|ddfilter_lite|data|notebooks)/[\w./-]+)`", section):
         assert (ROOT / path.replace("chNN", "ch01")).exists(), f"README's architecture names {path}, which does not exist"
+
+
+def test_every_public_name_has_a_docstring_and_the_reference_lists_every_module():
+    import inspect
+
+    reference = (ROOT / "book" / "reference.md").read_text(encoding="utf-8")
+    documented = set(re.findall(r"\.\. automodule:: ([\w.]+)", reference))
+    for sub in _modules(ddfilter_lite):
+        mod = importlib.import_module(sub)
+        if hasattr(mod, "__path__") or sub.rsplit(".", 1)[-1].startswith("_"):
+            continue
+        assert sub in documented, f"book/reference.md does not document {sub}"
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == sub:
+                assert (obj.__doc__ or "").strip(), f"{sub}.{name} has no docstring"
+
+
+def test_the_docstring_examples_run():
+    import doctest
+
+    failed, tried = 0, 0
+    for sub in _modules(ddfilter_lite):
+        mod = importlib.import_module(sub)
+        result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
+        failed, tried = failed + result.failed, tried + result.attempted
+    assert tried > 0 and failed == 0, f"{failed} of {tried} docstring examples failed"

@@ -48,7 +48,7 @@ def standardized_error(sample, truth, standard_error):
 
 
 def max_normal_bound(m, level=0.99):
-    """Value that the largest |Z| of ``m`` independent standard normals stays below with probability ``level``."""
+    """Value that the largest :math:`|Z|` of ``m`` independent standard normals stays below with probability ``level``."""
     m = int(m)
     if m < 1:
         raise ValueError(f"m must be at least 1; got {m}")
