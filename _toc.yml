@@ -19,6 +19,7 @@ parts:
       - file: notebooks/ch07_sweep
   - caption: About this book
     chapters:
+      - file: book/claims_ledger
       - file: book/reproduce
       - file: book/downloads
       - file: book/exercises

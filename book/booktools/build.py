@@ -15,7 +15,9 @@ Steps, in order:
    :func:`booktools.figures.show_figure` saves there and logs every figure.
 3. Check the figures: every figure that ``data/thesis_figures.json`` assigns to an
    executed notebook, and every figure file the pages refer to, must have been written
-   by this run. Write ``<out>/_build/figure-manifest.json``.
+   by this run. Write ``<out>/_build/figure-manifest.json``. Check the claims: every claim
+   that ``data/claims.json`` assigns to an executed notebook must have been judged by it
+   (:mod:`booktools.ledger`). Write ``<out>/_build/claims.json`` and the ledger page's table.
 4. ``jupyter-book build`` with warnings as errors (jupyter-book does not execute
    anything: ``execute_notebooks: "off"``).
 
@@ -39,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from booktools import execution, figures
+from booktools import execution, figures, ledger
 from booktools.execution import (
     UnknownParameterError,
     check_parameters,
@@ -131,6 +133,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print):
                 figures.ENV_FIGURE_URL: "../figures",
                 figures.ENV_NOTEBOOK: src.stem,
                 figures.ENV_RUN_ID: run_id,
+                ledger.ENV_CLAIMS_DIR: (site / "claims").resolve(),
                 "MPLBACKEND": "module://matplotlib_inline.backend_inline",
                 "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
             }
@@ -341,6 +344,11 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     ran = {r.notebook for r in runs if not r.error}
     fig_problems, records = check_figures(site, run_id, ran, started)
     problems += fig_problems
+    # every registered claim of every notebook that ran must have been judged by it
+    claim_records, claim_problems = ledger.collect(site / "claims", ran)
+    problems += claim_problems
+    (build / "claims.json").write_text(json.dumps(claim_records, indent=1, ensure_ascii=False) + "\n",
+                                       encoding="utf-8")
     report = BuildReport(run_id, datetime.fromtimestamp(started, UTC).isoformat(), site, None, runs, records)
     manifest = {
         "run_id": run_id,
@@ -352,6 +360,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     if problems:
         raise BuildError("the book build failed:\n  - " + "\n  - ".join(problems))
     write_run_report(site / "book" / "build_report.md", runs, run_id)
+    (site / "book" / "claims_ledger_table.md").write_text(ledger.ledger_markdown(claim_records), encoding="utf-8")
     write_downloads(site, sources, log)
     log(f"{len(records)} figures written by run {run_id[:8]}; manifest in {build / 'figure-manifest.json'}")
     if html:
