@@ -14,6 +14,7 @@ Modules:
 - :mod:`~ddfilter_lite.foundations.kalman` -- the Kalman filter, its steady state and the reference equation (6.18) (Ch. 3)
 - :mod:`~ddfilter_lite.foundations.bayes_grid` -- the Bayesian recursion on a grid (Sections 3.2.3-3.2.6)
 - :mod:`~ddfilter_lite.foundations.sampling` -- standard errors of sample moments, for Monte-Carlo checks
+- :mod:`~ddfilter_lite.foundations.moment_checks` -- Chapter 3's moment statements checked by Monte-Carlo, any noise shape
 """
 
 from ddfilter_lite.foundations.bayes_grid import (  # noqa: F401
@@ -68,6 +69,12 @@ from ddfilter_lite.foundations.models import (  # noqa: F401
     simulate_many,
     stationary_initial,
 )
+from ddfilter_lite.foundations.moment_checks import (  # noqa: F401
+    NOISE_SHAPES,
+    conditional_mean_mse,
+    moment_checks,
+    simulate_many_noise,
+)
 from ddfilter_lite.foundations.predict_correct import (  # noqa: F401
     PredictCorrect,
     PredictCorrectRecord,
@@ -111,6 +118,10 @@ from ddfilter_lite.foundations.smoother import (  # noqa: F401
 )
 
 __all__ = [
+    "NOISE_SHAPES",
+    "conditional_mean_mse",
+    "moment_checks",
+    "simulate_many_noise",
     "SmootherResult",
     "joint_smoothing_covariance",
     "rts_smoother",

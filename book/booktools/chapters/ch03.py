@@ -1,15 +1,51 @@
 """Chapter 3's figures: the checks of the propagated moments (Fig. B3.1), the schemes of the Bayesian
 network and of the Kalman recursion (Figs. 3.1, 3.3), the grid posterior (Fig. 3.2), the convergence
-to the steady state (Fig. B3.2) and the whiteness of the innovations (Fig. B3.3)."""
+to the steady state (Fig. B3.2) and the whiteness of the innovations (Fig. B3.3); Table 3.1 with every
+density computed twice (:func:`table_3_1_rows`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from booktools import diagrams, plots
+from ddfilter_lite.foundations.densities import brute_force_density, table_3_1
 
 __all__ = ["moments_figure", "network_figure", "posterior_figure", "recursion_figure", "convergence_figure",
-           "whiteness_figure"]
+           "whiteness_figure", "TABLE_3_1_HOW", "table_3_1_rows"]
+
+TABLE_3_1_HOW = {
+    "marginal filtering": "Kalman filter on y_0..y_k",
+    "joint filtering": "RTS smoother on y_0..y_k, joint covariance of x_0..x_k",
+    "prediction": "filter at k, one time update (3.57)",
+    "fixed-step prediction": "filter at k, T time updates (3.15), (3.18d)",
+    "marginal smoothing": "RTS smoother on the whole record",
+    "joint smoothing": "RTS smoother on the whole record, joint covariance of x_0..x_k",
+    "fixed-lag smoothing": "RTS smoother on y_0..y_k, joint covariance of the window",
+}
+"""How :func:`ddfilter_lite.foundations.densities.table_3_1` computes each row of Table 3.1 by recursion."""
+
+
+def table_3_1_rows(model, y, u, *, k, T, lag):
+    """Table 3.1 computed: per density, the recursion and its largest difference from brute force.
+
+    Each density of :func:`~ddfilter_lite.foundations.densities.table_3_1` is compared with
+    :func:`~ddfilter_lite.foundations.densities.brute_force_density` (conditioning of the
+    stacked Gaussian on the same outputs).
+
+    Returns
+    -------
+    rows : list of tuple
+        ``(aim, density, states, given, how, max |mean diff|, max |cov diff|)``.
+    worst : dict
+        ``"mean"`` and ``"cov"``: the largest differences over all rows.
+    """
+    rows = []
+    for d in table_3_1(model, y, u, k=k, T=T, lag=lag):
+        mean, cov = brute_force_density(model, y, u, d.times, d.given)
+        rows.append((d.aim, d.pdf, f"x_{d.times[0]}" + (f"..x_{d.times[-1]}" if len(d.times) > 1 else ""),
+                     f"y_0..y_{d.given}", TABLE_3_1_HOW[d.aim],
+                     float(np.max(np.abs(d.mean - mean))), float(np.max(np.abs(d.cov - cov)))))
+    return rows, {"mean": max(r[5] for r in rows), "cov": max(r[6] for r in rows)}
 
 
 def moments_figure(theory, sample_mean, sample_P):
