@@ -22,6 +22,11 @@ The chapter notebooks write exercises with sphinx-exercise's MyST directives::
   answer`` takes its place;
 * **teacher**: the solutions stay, each headed "Solution to Exercise 2.1".
 
+A cell tagged ``teacher-only`` (:data:`TEACHER_ONLY_TAG`; a cell without exercise markup) is
+left out of the student version: the claims rows of a chapter (``claims.show()``), whose
+verdicts give the exercises' answers away and whose check would fail once the solutions
+that judge some claims are removed.
+
 In both, the exercise directives become ordinary markdown ("**Exercise 2.1** (Choosing g
 and h)"), and papermill parameters given to the export (another ``seed`` per student, a
 smaller ``n_mc``) are written into each notebook as papermill's injected-parameters cell.
@@ -49,7 +54,10 @@ from booktools.execution import (
     run_notebook,
 )
 
-__all__ = ["wheel_name", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
+__all__ = ["TEACHER_ONLY_TAG", "wheel_name", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
+
+TEACHER_ONLY_TAG = "teacher-only"
+"""Cells with this tag stay in the teacher's version only."""
 
 _EXERCISE = re.compile(r"```\{exercise\}[ \t]*(?P<title>[^\n]*)\n(?P<body>.*?)\n```[ \t]*(?=\n|$)", re.S)
 _SOLUTION_START = re.compile(r"```\{solution-start\}[ \t]*(?P<label>[^\s`]*)[^\n]*\n(?:[ \t]*:[\w-]+:[^\n]*\n)*```[ \t]*(?:\n|$)")
@@ -136,6 +144,11 @@ def split_notebook(nb, name="notebook"):
     labels, removed = [], []
     inside = None  # label of the open solution
     for index, cell in enumerate(nb.cells):
+        if TEACHER_ONLY_TAG in cell.metadata.get("tags", []):
+            if _SOLUTION_START.search(cell.source) or _SOLUTION_END.search(cell.source):
+                raise ExerciseError(f"{name}, cell {index}: a {TEACHER_ONLY_TAG!r} cell cannot hold exercise markup")
+            teacher.cells.append(copy.deepcopy(cell))
+            continue
         if cell.cell_type != "markdown":
             if inside is None:
                 student.cells.append(copy.deepcopy(cell))
