@@ -22,6 +22,7 @@ parts:
       - file: notebooks/beyond_partial_state
   - caption: About this book
     chapters:
+      - file: book/claims_ledger
       - file: book/reproduce
       - file: book/downloads
       - file: book/exercises
