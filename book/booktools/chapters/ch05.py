@@ -1,4 +1,4 @@
-"""Chapter 5's figures: the identification of A and C and the ALS estimates of Q and R.
+"""Chapter 5's figures: the identification of A and C, the ALS estimates of Q and R, and ICM against DCM.
 
 Each function draws one figure from the chapter's Monte-Carlo results and returns it for
 :func:`booktools.figures.show_figure`. ``runs`` is always ``{N: {name: array over replicas}}``
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from booktools import plots
 
-__all__ = ["identification_figure", "als_figure", "constraint_figure"]
+__all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure"]
 
 
 def _by_size(runs, name):
@@ -61,4 +61,24 @@ def constraint_figure(e, truth, title):
     ax.set_ylabel("R estimate")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7)
+    return fig
+
+
+def correlation_variance_figure(studies, methods=("ICM", "DCM (ALS, 5.42)")):
+    """Fig. B5.4: variance of each free element of Q and R against N, ICM (solid) and DCM (dashed), one panel per
+    example; ``studies`` maps an example's name to its
+    :class:`~ddfilter_lite.comparison.correlation_methods.CorrelationStudy`."""
+    fig, axes = plots.new_figure(1, len(studies), width=3.4, height=3.4)
+    for ax, (name, st) in zip(axes[0], studies.items()):
+        sizes = list(st.sizes)
+        for j, element in enumerate(st.names):
+            color = f"C{j}"
+            for meth, style, marker in zip(methods, ("-", "--"), ("o", "x")):
+                var = [st.variance(meth, n)[j] for n in sizes]
+                ax.loglog(sizes, var, ls=style, marker=marker, color=color, ms=5, lw=1,
+                          label=f"{element}, {meth.split(' ')[0]}")
+        ax.set_xlabel("record length N")
+        ax.set_title(name, fontsize=9)
+        ax.legend(fontsize=6, ncol=2)
+    axes[0, 0].set_ylabel("variance over the replicas")
     return fig
