@@ -7,6 +7,8 @@ Each function draws one figure from the chapter's Monte-Carlo results and return
 
 from __future__ import annotations
 
+from matplotlib.ticker import NullFormatter
+
 from booktools import plots
 
 __all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure"]
@@ -77,6 +79,8 @@ def correlation_variance_figure(studies, methods=("ICM", "DCM (ALS, 5.42)")):
                 var = [st.variance(meth, n)[j] for n in sizes]
                 ax.loglog(sizes, var, ls=style, marker=marker, color=color, ms=5, lw=1,
                           label=f"{element}, {meth.split(' ')[0]}")
+        ax.set_xticks(sizes, [str(n) for n in sizes])
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("record length N")
         ax.set_title(name, fontsize=9)
         ax.legend(fontsize=6, ncol=2)
