@@ -7,6 +7,7 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
+- :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
 """
 
 from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
@@ -14,6 +15,19 @@ from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
     CorrelationStudy,
     correlation_methods_study,
     two_state_example,
+)
+from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
+    better_solution,
+    estimate_spreads,
+    fit_quantiles,
+    fit_spreads,
+    iqr,
+    median_losses,
+    paired_by_setting,
+    paired_intervals,
+    replicas_for_halfwidth,
+    residual_violation_lags,
+    theta_parts,
 )
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
     SOLUTIONS,
@@ -73,4 +87,15 @@ __all__ = [
     "paired_difference",
     "mean_with_error",
     "columns",
+    "iqr",
+    "estimate_spreads",
+    "fit_quantiles",
+    "fit_spreads",
+    "paired_by_setting",
+    "paired_intervals",
+    "median_losses",
+    "better_solution",
+    "replicas_for_halfwidth",
+    "residual_violation_lags",
+    "theta_parts",
 ]

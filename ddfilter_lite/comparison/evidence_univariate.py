@@ -1,0 +1,177 @@
+"""Evidence for the claims of Section 7.1 and of the N_ID sweep: the numbers the rules of the ledger judge.
+
+Each function reduces stored Monte-Carlo results
+(:class:`~ddfilter_lite.comparison.montecarlo.ExperimentResults`) or one residual analysis
+(:class:`~ddfilter_lite.direct.residuals.ResidualAnalysis`) to the mappings that the rules of
+:mod:`ddfilter_lite.claims` take (``part -> value``), so a chapter page passes them on
+unchanged and a rerun with another seed, replica count or estimator recomputes every verdict.
+
+Fits are the NRMSE fits of Eq. (7.20), in points; a failed replica (NaN) is left out of the
+quantiles and, pairwise, of the paired comparisons (:func:`~ddfilter_lite.comparison.paired.paired_difference`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from ddfilter_lite.comparison.paired import paired_difference
+
+__all__ = ["iqr", "estimate_spreads", "fit_quantiles", "fit_spreads", "paired_by_setting", "paired_intervals",
+           "median_losses", "better_solution", "replicas_for_halfwidth", "residual_violation_lags", "theta_parts"]
+
+
+def _finite(x, name):
+    a = np.asarray(x, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    if a.size < 2:
+        raise ValueError(f"{name} needs at least two finite values; got {a.size}")
+    return a
+
+
+def iqr(x):
+    """Interquartile range ``q75 - q25`` of the finite values of ``x`` (NaN, a failed replica, left out)."""
+    q1, q3 = np.percentile(_finite(x, "x"), [25, 75])
+    return float(q3 - q1)
+
+
+def estimate_spreads(results, names, keys=("A", "C", "Q", "R")):
+    """Interquartile range of each identified scalar ``arrays[key][:, 0, 0]``, experiment by experiment.
+
+    Parameters
+    ----------
+    results : mapping name -> ExperimentResults
+    names : sequence of str
+        The experiments, in the order the series should follow (e.g. falling SNR: E1, E3, E5).
+    keys : sequence of str
+        The stored estimates (Section 7.1.4: A, C, Q, R of the standard solution).
+
+    Returns
+    -------
+    dict
+        ``key -> [iqr of names[0], iqr of names[1], ...]``: the series that the rule ``increasing`` takes.
+    """
+    missing = [n for n in names if n not in results]
+    if missing:
+        raise ValueError(f"names {missing} are not among the results {sorted(results)}")
+    return {key: [iqr(results[n].arrays[key][:, 0, 0]) for n in names] for key in keys}
+
+
+def fit_quantiles(result, solutions, q, component=0):
+    """``solution -> q``-th percentile (0..100) of its fit over the replicas where it did not fail."""
+    if not 0 <= q <= 100:
+        raise ValueError(f"q must be a percentile in [0, 100]; got {q}")
+    return {s: float(np.percentile(_finite(result.fit(s)[:, component], f"fit of {s}"), q)) for s in solutions}
+
+
+def fit_spreads(result, solutions, component=0):
+    """``solution -> interquartile range of its fit`` (the spread of a box of Fig. 7.7)."""
+    return {s: iqr(result.fit(s)[:, component]) for s in solutions}
+
+
+def paired_by_setting(results, a, b, component=0, level=0.95):
+    """Paired comparison of fit ``a - b`` in each setting: ``key -> paired_difference(...)``.
+
+    ``results`` maps a setting (an experiment name, an identification size N_ID) to its
+    ExperimentResults; every replica scores both solutions on the same data, so the per-replica
+    difference of their fits is compared (median and its distribution-free interval).
+    """
+    if not isinstance(results, Mapping) or not results:
+        raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
+    return {key: paired_difference(r.fit(a)[:, component], r.fit(b)[:, component], level=level)
+            for key, r in results.items()}
+
+
+def paired_intervals(results, a, b, component=0, level=0.95):
+    """``key -> (low, high)``: the 95 % intervals of :func:`paired_by_setting`, as the rule ``beats`` takes them."""
+    return {key: d["ci"] for key, d in paired_by_setting(results, a, b, component, level).items()}
+
+
+def median_losses(results, solution, reference="Baseline", component=0):
+    """``key -> median over replicas of (reference - solution)`` fit: what a solution loses to the reference."""
+    return {key: d["median"] for key, d in paired_by_setting(results, reference, solution, component).items()}
+
+
+def better_solution(result, candidates, component=0):
+    """The candidate with the highest median fit (the better standard solution of a setting)."""
+    if len(candidates) < 1:
+        raise ValueError("candidates must name at least one solution")
+    med = {s: float(np.median(_finite(result.fit(s)[:, component], f"fit of {s}"))) for s in candidates}
+    return max(med, key=med.get)
+
+
+def replicas_for_halfwidth(halfwidth, n, target):
+    """Replicas needed for a confidence interval of half-width ``target``, from one of ``halfwidth`` at ``n``.
+
+    The interval of a median shrinks like :math:`1/\\sqrt{n}`, so ``n (halfwidth / target)^2`` replicas
+    bring its half-width to ``target``. Two solutions whose fits differ by ``d`` are told apart (the interval
+    of their paired difference excludes zero) once the half-width is below ``d``.
+
+    Returns
+    -------
+    int
+        Rounded up.
+    """
+    hw, t = float(halfwidth), float(target)
+    n = int(n)
+    if not (math.isfinite(hw) and hw >= 0):
+        raise ValueError(f"halfwidth must be a finite non-negative number; got {halfwidth!r}")
+    if not (math.isfinite(t) and t > 0):
+        raise ValueError(f"target must be a positive number; got {target!r}")
+    if n < 1:
+        raise ValueError(f"n must be a positive replica count; got {n}")
+    return int(math.ceil(n * (hw / t) ** 2))
+
+
+def residual_violation_lags(analysis, component=0, input_index=0):
+    """The lags at which one residual's correlations leave the bounds of a residual analysis.
+
+    Returns
+    -------
+    dict
+        ``auto``: lags ``>= 1`` of the autocorrelation outside; ``cross``: lags ``tau != 0`` of the
+        cross-correlation with input ``input_index`` outside (negative and positive; a positive lag means
+        the residual comes after the input); ``causal``: those of ``cross`` with ``tau > 0``;
+        ``n_auto_lags`` and ``n_cross_lags``: how many lags were tested for each.
+    """
+    n_in = analysis.ccf.shape[2]
+    if not 0 <= component < analysis.acf.shape[1] or not 0 <= input_index < n_in:
+        raise ValueError(f"component must be in 0..{analysis.acf.shape[1] - 1} and input_index in 0..{n_in - 1}; "
+                         f"got {component}, {input_index}")
+    auto = sorted(lag for c, lag in analysis.auto_violations if c == component)
+    cross = sorted(lag for c, j, lag in analysis.cross_violations if c == component and j == input_index and lag)
+    max_lag = analysis.acf.shape[0] - 1
+    return {"auto": auto, "cross": cross, "causal": [lag for lag in cross if lag > 0],
+            "n_auto_lags": max_lag, "n_cross_lags": 2 * max_lag}
+
+
+def theta_parts(results, theta0, names, solutions):
+    """The identified filter parameters (7.18) against the Kalman filter's, part by part.
+
+    Parameters
+    ----------
+    results : mapping name -> ExperimentResults
+    theta0 : mapping name -> sequence
+        The Baseline parameters of each experiment, ``[theta_1, theta_2]`` (the steady-state Kalman
+        filter of the true system, filter form).
+    names, solutions : sequence of str
+
+    Returns
+    -------
+    estimates, truths : dict
+        Keyed ``"<experiment> <solution> theta_<j>"``: the replicas' estimates and the true value, as the
+        rules ``centred`` and ``biased`` take them.
+    """
+    est, truth = {}, {}
+    for n in names:
+        th = np.asarray(theta0[n], dtype=float).ravel()
+        for s in solutions:
+            values = np.asarray(results[n].theta(s), dtype=float).reshape(results[n].n, -1)
+            if values.shape[1] != th.size:
+                raise ValueError(f"{n}: theta of {s} has {values.shape[1]} entries, theta0 has {th.size}")
+            for j in range(th.size):
+                est[f"{n} {s} theta_{j + 1}"] = values[:, j]
+                truth[f"{n} {s} theta_{j + 1}"] = float(th[j])
+    return est, truth

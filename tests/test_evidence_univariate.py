@@ -1,0 +1,124 @@
+"""Evidence of the Section 7.1 and sweep claims: checked against brute force on small fake results."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ddfilter_lite.comparison.evidence_univariate import (
+    better_solution,
+    estimate_spreads,
+    fit_quantiles,
+    fit_spreads,
+    iqr,
+    median_losses,
+    paired_by_setting,
+    paired_intervals,
+    replicas_for_halfwidth,
+    residual_violation_lags,
+    theta_parts,
+)
+from ddfilter_lite.comparison.experiments import array_name
+from ddfilter_lite.comparison.montecarlo import ExperimentResults
+from ddfilter_lite.comparison.paired import paired_difference
+from ddfilter_lite.direct.residuals import residual_analysis
+
+
+def fake(fits, estimates=None, name="E0"):
+    """ExperimentResults with the given fit columns (solution -> values) and A/C/Q/R estimates."""
+    sols = tuple(fits)
+    n = len(next(iter(fits.values())))
+    arrays = {array_name("fit", s): np.asarray(v, float).reshape(n, 1) for s, v in fits.items()}
+    for key, v in (estimates or {}).items():
+        arrays[key] = np.asarray(v, float).reshape(n, 1, 1)
+    failed = np.column_stack([~np.isfinite(np.asarray(v, float)) for v in fits.values()])
+    return ExperimentResults(name, sols, arrays, failed, np.full(failed.shape, "", dtype=object))
+
+
+def test_iqr_is_the_distance_of_the_quartiles_and_skips_failures():
+    x = np.arange(1.0, 102.0)                       # 1..101: quartiles 26 and 76
+    assert iqr(x) == pytest.approx(50.0)
+    assert iqr(np.r_[x, np.nan]) == pytest.approx(50.0)
+    with pytest.raises(ValueError, match="x needs at least two"):
+        iqr([np.nan, 1.0])
+
+
+def test_estimate_spreads_follows_the_order_of_names():
+    rng = np.random.default_rng(0)
+    res = {f"E{i}": fake({"Baseline": rng.normal(size=400)},
+                         {k: s * rng.normal(size=400) for k in "ACQR"}) for i, s in ((1, 1.0), (3, 2.0), (5, 4.0))}
+    out = estimate_spreads(res, ["E1", "E3", "E5"])
+    assert set(out) == set("ACQR")
+    for series in out.values():
+        assert series[0] < series[1] < series[2]
+        # the normal IQR is 1.349 sigma: within Monte-Carlo error at n = 400
+        assert series == pytest.approx([1.349, 2 * 1.349, 4 * 1.349], rel=0.2)
+    with pytest.raises(ValueError, match="names"):
+        estimate_spreads(res, ["E1", "E9"])
+
+
+def test_fit_quantiles_and_spreads_match_numpy_on_finite_values():
+    a = np.array([1.0, 2.0, 3.0, 4.0, np.nan])
+    b = np.array([10.0, 20.0, 30.0, 40.0, 50.0])
+    r = fake({"a": a, "b": b})
+    assert fit_quantiles(r, ["a", "b"], 50) == {"a": 2.5, "b": 30.0}
+    assert fit_spreads(r, ["a", "b"]) == {"a": pytest.approx(1.5), "b": pytest.approx(20.0)}
+    with pytest.raises(ValueError, match="q must be"):
+        fit_quantiles(r, ["a"], 101)
+
+
+def test_paired_by_setting_is_paired_difference_per_key():
+    rng = np.random.default_rng(1)
+    res = {n: fake({"x": rng.normal(size=50) + 1, "y": rng.normal(size=50)}) for n in (50, 200)}
+    out = paired_by_setting(res, "x", "y")
+    for n, r in res.items():
+        assert out[n] == paired_difference(r.fit("x")[:, 0], r.fit("y")[:, 0])
+    assert paired_intervals(res, "x", "y") == {n: d["ci"] for n, d in out.items()}
+    with pytest.raises(ValueError, match="non-empty mapping"):
+        paired_by_setting({}, "x", "y")
+
+
+def test_median_losses_and_the_better_solution():
+    base = np.linspace(90, 91, 21)
+    r = fake({"Baseline": base, "S": base - 2.0, "T": base - 5.0})
+    assert median_losses({"E": r}, "S") == {"E": pytest.approx(2.0)}
+    assert median_losses({"E": r}, "T") == {"E": pytest.approx(5.0)}
+    assert better_solution(r, ["T", "S"]) == "S"
+
+
+def test_replicas_for_halfwidth_scales_with_the_square():
+    assert replicas_for_halfwidth(0.2, 1000, 0.1) == 4000     # halve the half-width: four times the replicas
+    assert replicas_for_halfwidth(0.05, 1000, 0.1) == 250
+    assert replicas_for_halfwidth(0.1, 1000, 0.1) == 1000
+    assert replicas_for_halfwidth(0.1001, 3, 0.1) == math.ceil(3 * 1.001 ** 2)
+    with pytest.raises(ValueError, match="target"):
+        replicas_for_halfwidth(0.1, 10, 0)
+    with pytest.raises(ValueError, match="n must"):
+        replicas_for_halfwidth(0.1, 0, 0.1)
+
+
+def test_residual_violation_lags_on_a_residual_built_to_violate():
+    rng = np.random.default_rng(2)
+    n = 4000
+    u = rng.normal(size=n)
+    e = rng.normal(size=n)
+    e[3:] += 0.5 * u[:-3]                       # the residual follows the input 3 steps later: tau = +3
+    ra = residual_analysis(e, u, max_lag=10)
+    lags = residual_violation_lags(ra)
+    assert 3 in lags["cross"] and 3 in lags["causal"]
+    assert all(lag > 0 for lag in lags["causal"]) and 0 not in lags["cross"]
+    assert lags["n_auto_lags"] == 10 and lags["n_cross_lags"] == 20
+    assert lags["auto"] == sorted(lag for _, lag in ra.auto_violations)
+    with pytest.raises(ValueError, match="input_index"):
+        residual_violation_lags(ra, input_index=1)
+
+
+def test_theta_parts_keys_every_experiment_solution_and_entry():
+    r = fake({"S": np.zeros(4)})
+    r.arrays[array_name("theta", "S")] = np.array([[0.1, 0.2]] * 4)
+    est, truth = theta_parts({"E1": r}, {"E1": [[0.1, 0.25]]}, ["E1"], ["S"])
+    assert sorted(est) == ["E1 S theta_1", "E1 S theta_2"]
+    assert truth == {"E1 S theta_1": 0.1, "E1 S theta_2": 0.25}
+    np.testing.assert_array_equal(est["E1 S theta_2"], [0.2] * 4)
+    with pytest.raises(ValueError, match="theta0 has 3"):
+        theta_parts({"E1": r}, {"E1": [1, 2, 3]}, ["E1"], ["S"])
