@@ -9,6 +9,7 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
 - :mod:`~ddfilter_lite.comparison.studies` -- seeded, resumable Monte-Carlo runs of any replica function
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
+- :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
 """
 
 from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
@@ -16,6 +17,19 @@ from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
     CorrelationStudy,
     correlation_methods_study,
     two_state_example,
+)
+from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
+    better_solution,
+    estimate_spreads,
+    fit_quantiles,
+    fit_spreads,
+    iqr,
+    median_losses,
+    paired_by_setting,
+    paired_intervals,
+    replicas_for_halfwidth,
+    residual_violation_lags,
+    theta_parts,
 )
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
     SOLUTIONS,
@@ -99,4 +113,15 @@ __all__ = [
     "paired_difference",
     "mean_with_error",
     "columns",
+    "iqr",
+    "estimate_spreads",
+    "fit_quantiles",
+    "fit_spreads",
+    "paired_by_setting",
+    "paired_intervals",
+    "median_losses",
+    "better_solution",
+    "replicas_for_halfwidth",
+    "residual_violation_lags",
+    "theta_parts",
 ]
