@@ -229,13 +229,14 @@ def test_the_readme_architecture_matches_the_tree():
 def test_every_public_name_has_a_docstring_and_the_reference_lists_every_module():
     import inspect
 
-    reference = (ROOT / "book" / "reference.md").read_text(encoding="utf-8")
-    documented = set(re.findall(r"\.\. automodule:: ([\w.]+)", reference))
+    from booktools.reference import reference_markdown
+
+    documented = set(re.findall(r"\.\. automodule:: ([\w.]+)", reference_markdown()))
     for sub in _modules(ddfilter_lite):
         mod = importlib.import_module(sub)
         if hasattr(mod, "__path__") or sub.rsplit(".", 1)[-1].startswith("_"):
             continue
-        assert sub in documented, f"book/reference.md does not document {sub}"
+        assert sub in documented, f"the reference appendix does not document {sub}"
         for name in mod.__all__:
             obj = getattr(mod, name)
             if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == sub:

@@ -9,6 +9,7 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.diagrams` -- block and graph diagrams drawn with matplotlib
 - :mod:`~booktools.report` -- Markdown tables for the pages
 - :mod:`~booktools.ledger` -- the claims ledger on the pages: each notebook judges its claims, the build collects them
+- :mod:`~booktools.reference` -- the appendix *The ddfilter_lite reference*, written from the package
 - :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
 - :mod:`~booktools.sitecheck` -- the built book checked in headless Chromium
 - :mod:`~booktools.chapters` -- per-chapter figure functions (one module a chapter)

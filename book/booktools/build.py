@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from booktools import execution, figures, ledger
+from booktools import execution, figures, ledger, reference
 from booktools.execution import (
     UnknownParameterError,
     check_parameters,
@@ -107,6 +107,9 @@ def _stage(root, site):
     if (root / "book").is_dir():
         # the tooling package lives in book/ but is not a page of the book
         shutil.copytree(root / "book", site / "book", ignore=shutil.ignore_patterns("booktools", "__pycache__"))
+    # the appendix is written from the package itself, so no module can be left off
+    (site / "book").mkdir(exist_ok=True)
+    (site / "book" / "reference.md").write_text(reference.reference_markdown(), encoding="utf-8")
     (site / "notebooks").mkdir()
     (site / "figures").mkdir()
 
