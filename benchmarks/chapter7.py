@@ -2,8 +2,11 @@
 
 Run with ``.venv/bin/python benchmarks/chapter7.py [--full]``. Prints, in one run:
 
-1. seconds per replica per solution (univariate E6 and the multivariate example);
-2. the ratio of a replica's cost to the cost of only simulating its data;
+1. seconds per replica per solution (univariate E6, E1 and the multivariate example), with
+   the Baseline computed once per experiment and the IV identification shared by the two
+   standard solutions, as ``run_replica`` does;
+2. the ratio of a replica's cost to the cost of only simulating its data, the median OE
+   fit time, and how many of the OE fits converged with their median optimality;
 3. the ratio against a naive implementation of the same replica, measured here: per-step
    Python loops for the filters and the predictor, a cvxpy problem rebuilt at every ALS
    call, and finite-difference Jacobians for OE;
@@ -25,11 +28,11 @@ from ddfilter_lite.comparison.experiments import aerospace_experiment, univariat
 from ddfilter_lite.comparison.metrics import nrmse_fit
 from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
 from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace
-from ddfilter_lite.standard.covariance import als_design, default_predictor_gain
+from ddfilter_lite.standard.covariance import als_design, autocovariance_least_squares, default_predictor_gain
 from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
-from ddfilter_lite.standard.solution import standard_solution
 
 
 def timed(fn):
@@ -38,21 +41,31 @@ def timed(fn):
     return out, time.perf_counter() - start
 
 
-def per_solution(spec, rng):
-    """Times of the steps of one replica (the package's path)."""
+def per_solution(spec, rng, base):
+    """Times of the steps of one replica (the package's path, as in ``run_replica``).
+
+    The Baseline depends only on the true system: ``base`` is computed once per experiment.
+    The IV identification is shared by the two standard solutions.
+    """
     t = {}
     (tr, z), t["simulate"] = timed(lambda: spec.simulate(rng))
     u = tr.u if spec.model.nu else None
     d = IdentificationData(tr.y[: spec.n_id], z, u[: spec.n_id] if u is not None else None)
     B = spec.model.B if spec.model.nu else None
-    base, t["Baseline"] = timed(lambda: steady_state_kalman(spec.model).filter)
-    qr, t["Standard QR"] = timed(lambda: standard_solution(d, Q=spec.model.Q, R=spec.model.R, B=B).filter)
-    qh, t["Standard QhatRhat"] = timed(lambda: standard_solution(d, B=B).filter)
-    oe, t["Direct"] = timed(lambda: fit_oe(d, raise_on_failure=False).filter)
+    (A, C), t["IV identification (shared)"] = timed(lambda: (a_instrumental(d, B=B), c_instrumental(d)))
+    qr, t["Standard QR"] = timed(lambda: steady_state_kalman(
+        LinearStateSpace(A, C, spec.model.Q, spec.model.R, B=B), require_observable=False).filter)
+
+    def qhat():
+        als = autocovariance_least_squares(A, C, d.y, u=d.u if d.nu else None, B=B)
+        return steady_state_kalman(LinearStateSpace(A, C, als.Q, als.R, B=B), require_observable=False).filter
+
+    qh, t["Standard QhatRhat"] = timed(qhat)
+    oe, t["Direct"] = timed(lambda: fit_oe(d, raise_on_failure=False))
     arx, t["Direct ARX"] = timed(lambda: fit_arx(d).filter)
     _, t["apply + score (5 filters)"] = timed(
-        lambda: [nrmse_fit(tr.x[spec.n_id:], f.apply(tr.y, u)[spec.n_id:]) for f in (base, qr, qh, oe, arx)])
-    return t
+        lambda: [nrmse_fit(tr.x[spec.n_id:], f.apply(tr.y, u)[spec.n_id:]) for f in (base, qr, qh, oe.filter, arx)])
+    return t, oe
 
 
 def naive_replica(spec, rng):
@@ -108,14 +121,22 @@ def naive_replica(spec, rng):
 
 def report(spec, n_rep):
     rngs = replica_rngs(2022, n_rep + 2)
-    per_solution(spec, rngs[0])  # warm-up (compiles the cvxpy problem)
-    times = [per_solution(spec, r) for r in rngs[1:n_rep + 1]]
+    base, t_base = timed(lambda: steady_state_kalman(spec.model).filter)  # once per experiment
+    per_solution(spec, rngs[0], base)  # warm-up (compiles the cvxpy problem and the numba kernel)
+    runs = [per_solution(spec, r, base) for r in rngs[1:n_rep + 1]]
+    times, fits = [t for t, _ in runs], [f for _, f in runs]
     mean = {k: np.mean([t[k] for t in times]) for k in times[0]}
     total = sum(mean.values())
-    print(f"\n{spec.name}: seconds per replica by step (mean of {n_rep})")
+    print(f"\n{spec.name}: seconds per replica by step (mean of {n_rep}; Baseline once per experiment: "
+          f"{1e3 * t_base:.2f} ms)")
     for k, v in mean.items():
         print(f"  {k:28s} {1e3 * v:8.2f} ms")
+    print(f"  {'Direct (OE) fit median':28s} {1e3 * np.median([t['Direct'] for t in times]):8.2f} ms")
     print(f"  {'total':28s} {1e3 * total:8.2f} ms; replica / simulation only = {total / mean['simulate']:.1f}x")
+    n_conv = sum(f.converged for f in fits)
+    print(f"  Direct: {n_conv} of {len(fits)} OE fits converged (relative offset <= {OPTIMALITY_TOL:g}); "
+          f"median optimality {np.median([f.optimality for f in fits]):.2e}, max {max(f.optimality for f in fits):.2e}; "
+          f"median {np.median([f.n_iterations for f in fits]):.0f} evaluations")
     n_naive = max(1, n_rep // 5)
     start = time.perf_counter()
     for r in replica_rngs(7, n_naive):

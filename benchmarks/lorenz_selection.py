@@ -1,7 +1,8 @@
 """Benchmark: the whole r = 2..15 network selection of Section 4.2.5, against a naive trainer.
 
 Run with ``.venv/bin/python benchmarks/lorenz_selection.py``. Times ``select_network`` for
-r = 2..15 (n = 3 lags, 2 restarts, 150 Levenberg-Marquardt evaluations each) on 1 and 2
+r = 2..15 (n = 3 lags, 2 restarts, early stopping on the held-out 20 % of the
+identification set, at most 150 Levenberg-Marquardt evaluations each; prints how each r stopped) on 1 and 2
 workers, and a naive baseline in the same run: the same fits with a finite-difference
 Jacobian (for a few r, scaled to the full range by parameter count). Not a test.
 """
@@ -24,6 +25,7 @@ def main():
         best, table = select_network(X[:cut], z[:cut], X[cut:], z[cut:], rs=range(2, 16), seed=2022, n_workers=workers)
         print(f"selection r = 2..15 on {workers} worker(s): {time.perf_counter() - start:.1f} s; "
               f"best r = {best.r}, validation RMSE {np.sqrt(table[best.r][0]):.2f}")
+        print("  stops: " + ", ".join(f"r={r}: {rep['stop']} ({rep['nfev']} ev)" for r, (_, rep) in table.items()))
     # naive: finite-difference Jacobian, for r = 4, 8, 12, one start each
     rng = np.random.default_rng(0)
     fast, naive = 0.0, 0.0

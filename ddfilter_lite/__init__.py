@@ -37,6 +37,7 @@ Modules, by subpackage (one concept each):
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (Section 6.3)
+- :mod:`~ddfilter_lite.direct.levenberg` -- Levenberg-Marquardt with first-order optimality (relative offset)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 

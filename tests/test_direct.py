@@ -4,15 +4,20 @@ import numpy as np
 import pytest
 
 from ddfilter_lite import thesis_data
+from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
 from ddfilter_lite.comparison.montecarlo import run_replicas
 from ddfilter_lite.direct.fits import (
     ConvergenceError,
+    eigenvalue_moduli_gradient,
     fit_arx,
     fit_oe,
+    oe_evaluate,
     oe_jacobian,
     oe_residuals,
+    oe_start,
     spectral_radius_gradient,
 )
+from ddfilter_lite.direct.levenberg import levenberg_marquardt, relative_offset
 from ddfilter_lite.direct.residuals import cross_correlation, residual_analysis
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.foundations.models import (
@@ -117,6 +122,7 @@ def test_stability_barrier_keeps_the_filter_stable():
         unstable_free += not free.stable
         assert kept.stable and kept.filter.spectral_radius() < 0.9995
         assert kept.constrained == (kept.filter.spectral_radius() > 0.9995 - 0.004)
+        assert kept.converged and kept.optimality <= 1e-6
     assert unstable_free >= 1  # the barrier was needed in at least one of these cases
 
 
@@ -135,7 +141,10 @@ def test_bad_input_and_non_convergence(rng):
     with pytest.raises(ConvergenceError, match="did not converge after 1 evaluations"):
         fit_oe(d, init=[[0.5, 0.1]], max_nfev=1)
     fit = fit_oe(d, init=[[0.5, 0.1]], max_nfev=1, raise_on_failure=False)
-    assert "maximum number of function evaluations" in fit.message
+    assert "evaluation cap of 1 reached" in fit.message
+    assert not fit.converged and fit.optimality > 1e-6  # a forced cap is reported as not converged
+    full = fit_oe(d, init=[[0.5, 0.1]])
+    assert full.converged and full.optimality <= 1e-6
     with pytest.raises(TypeError, match="IdentificationData"):
         fit_arx((d.y, d.z))
 
@@ -172,3 +181,78 @@ def test_cross_correlation_lag_convention():
     assert lags[np.argmax(ccf[:, 0, 0])] == 3
     with pytest.raises(ValueError, match="same length"):
         cross_correlation(e, u[:-1], 5)
+
+
+def test_compiled_kernel_matches_the_lfilter_reference(rng):
+    model = three_state()
+    d = dataset(model, 300, 0.02 * np.eye(3), rng, u=rng.normal(size=(300, 1)))
+    theta = steady_state_kalman(model).filter.theta + 0.01 * rng.normal(size=(3, 5))
+    r, J = oe_evaluate(theta, d)
+    np.testing.assert_allclose(r, oe_residuals(theta, d), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(J, oe_jacobian(theta, d), rtol=1e-9, atol=1e-12 * np.max(np.abs(J)))
+    # the second-order term against finite differences of the Jacobian
+    r, J, S2 = oe_evaluate(theta, d, hessian=True)
+    h = 1e-6
+    num = np.empty_like(S2)
+    for j in range(theta.size):
+        e = np.zeros(theta.size)
+        e[j] = h
+        dJ = (oe_evaluate(theta + e.reshape(3, 5), d)[1] - oe_evaluate(theta - e.reshape(3, 5), d)[1]) / (2 * h)
+        num[j] = r.ravel() @ dJ
+    np.testing.assert_allclose(S2, num, rtol=1e-5, atol=1e-7 * np.max(np.abs(num)))
+
+
+def test_eigenvalue_moduli_gradient_matches_finite_differences(rng):
+    for A in (rng.normal(size=(3, 3)), np.array([[0.5, -0.8], [0.9, 0.4]])):
+        mod, g = eigenvalue_moduli_gradient(A)
+        for idx in np.ndindex(A.shape):
+            E = np.zeros_like(A)
+            E[idx] = 1e-7
+            num = (np.sort(np.abs(np.linalg.eigvals(A + E))) - np.sort(np.abs(np.linalg.eigvals(A - E)))) / 2e-7
+            np.testing.assert_allclose(g[np.argsort(mod)][(slice(None),) + idx], num, atol=1e-6)
+
+
+def test_relative_offset_is_the_gauss_newton_fraction_and_the_solver_reports_it():
+    # linear least squares: one Gauss-Newton step solves it, the offset is zero at the solution
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(50, 3))
+    y = X @ [1.0, -2.0, 0.5] + 0.1 * rng.normal(size=50)
+    r0 = -y
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    expected = np.sqrt(1 - np.sum((y - X @ coef) ** 2) / np.sum(y**2))  # ||P_X y|| / ||y||
+    assert relative_offset(r0, X) == pytest.approx(expected, rel=1e-12)
+    sol = levenberg_marquardt(lambda x, jac: (X @ x - y, X) if jac else X @ x - y, np.zeros(3))
+    assert sol.converged and sol.status == "converged" and sol.optimality <= 1e-6
+    np.testing.assert_allclose(sol.x, coef, rtol=1e-8)
+    capped = levenberg_marquardt(lambda x, jac: (X @ x - y, X) if jac else X @ x - y, np.zeros(3), max_nfev=1)
+    assert not capped.converged and capped.status == "cap"
+
+
+def test_data_only_start_is_consistent_and_better_than_arx():
+    # at large N the pseudo-linear-regression start is close to theta_0, ARX is biased (E3, N = 20000)
+    rng = np.random.default_rng(31)
+    d = dataset(UNI, 20_000, E3["Sigma_e"], rng)
+    theta0 = steady_state_kalman(UNI).filter.theta
+    start = oe_start(d)
+    assert np.max(np.abs(start - theta0)) < 0.01 < np.max(np.abs(fit_arx(d).theta - theta0))
+    fit = fit_oe(d)
+    assert fit.converged and np.max(np.abs(fit.theta - theta0)) < 0.01
+
+
+@pytest.mark.parametrize("name", ["E2", pytest.param("aerospace", marks=pytest.mark.xfail(
+    strict=True, reason="issue 14 open: about 1 in 5 aerospace OE fits stop above the tolerance"))])
+def test_every_direct_fit_of_a_seeded_chapter7_run_converges(name):
+    # 40 seeded replicas of the identification data of Chapter 7: every OE fit reaches the tolerance
+    spec = aerospace_experiment() if name == "aerospace" else univariate_experiment(name)
+
+    def one(rng, i):
+        tr, z = spec.simulate(rng)
+        u = tr.u[: spec.n_id] if spec.model.nu else None
+        fit = fit_oe(IdentificationData(tr.y[: spec.n_id], z, u), raise_on_failure=False)
+        return fit.converged, fit.optimality, fit.stable
+
+    run = run_replicas(one, 40, seed=[2022, 14], progress=False)
+    out = np.array(run.ok)
+    assert run.n_failed == 0 and out[:, 2].all()
+    assert out[:, 0].all(), f"{int((~out[:, 0].astype(bool)).sum())} of 40 fits did not converge"
+    assert np.all(out[:, 1] <= 1e-6)

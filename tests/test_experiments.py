@@ -139,3 +139,29 @@ def test_identical_results_on_a_local_dask_cluster(tmp_path):
                                 client=client)
     for key in local.arrays:
         np.testing.assert_array_equal(local.arrays[key], remote.arrays[key])
+
+
+def test_shared_identification_and_direct_optimality_with_input():
+    # the multivariate replica: the standard filters from the shared IV step equal standard_solution's,
+    # and the Direct fit's optimality is stored next to its filter
+    e = aerospace_experiment()
+    values, failures = run_replica(e, replica_rngs(78, 1)[0])
+    tr, z = e.simulate(replica_rngs(78, 1)[0])
+    d = IdentificationData(tr.y[: e.n_id], z, tr.u[: e.n_id])
+    for name, flt in (("Standard QR", standard_solution(d, Q=e.model.Q, R=e.model.R, B=e.model.B).filter),
+                      ("Standard QhatRhat", standard_solution(d, B=e.model.B).filter)):
+        np.testing.assert_allclose(values[f"theta_{name.replace(' ', '_')}"], flt.theta.ravel(), rtol=1e-10)
+    oe = fit_oe(d, raise_on_failure=False)
+    assert values["optimality_Direct"] == oe.optimality and values["nfev_Direct"] == oe.n_iterations
+    assert ("Direct" in failures) == (not oe.converged)
+    if oe.converged:
+        np.testing.assert_allclose(values["theta_Direct"], oe.theta.ravel(), rtol=1e-12)
+
+
+def test_a_non_converged_direct_fit_is_a_counted_failure(tmp_path, monkeypatch):
+    capped = lambda data, **kw: fit_oe(data, max_nfev=2, **kw)  # noqa: E731
+    monkeypatch.setattr(experiments_mod, "fit_oe", capped)
+    res = run_experiment(univariate_experiment("E6"), 3, seed=2, results_dir=tmp_path, n_workers=1, chunk_size=3,
+                         progress=False)
+    assert res.failure_counts()["Direct"] == {"ConvergenceError": 3}
+    assert np.all(res.arrays["optimality_Direct"] > 1e-6) and np.all(res.arrays["nfev_Direct"] == 2)

@@ -87,3 +87,27 @@ def test_bad_input():
         fit_network(np.full((100, 1), np.nan), np.ones(100), 2, np.random.default_rng(0))
     with pytest.raises(ValueError, match="finite 1-D"):
         ekf_lorenz(np.array([1.0, np.inf]))
+
+
+def test_every_network_reports_how_it_stopped():
+    d = simulate_lorenz(1500, np.random.default_rng(5))
+    X = lag_matrix(d.y, 3)
+    z = d.z[2:]
+    # a cap forced small is reported as the cap, never as converged
+    _, rep = fit_network(X[:1000], z[:1000], 4, np.random.default_rng(1), restarts=1, max_nfev=3)
+    assert rep["stops"] == ["cap"] and rep["stop"] == "cap"
+    # noisy z (sd 20): the held-out error stops improving before the cap
+    _, rep = fit_network(X[:1000], z[:1000], 6, np.random.default_rng(1), restarts=2, max_nfev=2000, patience=5)
+    assert all(s in ("early stop", "converged") for s in rep["stops"]) and rep["nfev"] < 4000
+    # the validation rows choose r only: other validation rows, the same networks
+    a, ta = select_network(X[:1000], z[:1000], X[1000:1200], z[1000:1200], rs=[2, 3], seed=1, max_nfev=200)
+    b, tb = select_network(X[:1000], z[:1000], X[1200:], z[1200:], rs=[2, 3], seed=1, max_nfev=200)
+    for r in (2, 3):
+        assert ta[r][1]["stop"] in ("converged", "early stop", "cap", "stalled")
+        assert ta[r][1]["costs"] == tb[r][1]["costs"]
+    # without a held-out part: trained to convergence (exact network output, no noise)
+    truth = Network(np.r_[1.0, -0.5, 0.3, -0.2, 0.8, 0.4, 0.1, 0.2], 2, 2, np.zeros(2), np.ones(2), 0.0, 1.0)
+    Xt = np.random.default_rng(2).normal(size=(400, 2))
+    _, rep = fit_network(Xt, truth(Xt) + 1e-3 * np.random.default_rng(3).normal(size=400), 2,
+                         np.random.default_rng(4), restarts=3, max_nfev=500, holdout=0.0)
+    assert "converged" in rep["stops"]

@@ -23,11 +23,11 @@ import numpy as np
 
 from ddfilter_lite import thesis_data
 from ddfilter_lite.comparison.metrics import nrmse_fit, snr
-from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate, stationary_initial
-from ddfilter_lite.standard.identification import IdentificationData
-from ddfilter_lite.standard.solution import standard_solution
+from ddfilter_lite.standard.covariance import autocovariance_least_squares
+from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
            "run_replica", "replica_layout"]
@@ -138,6 +138,9 @@ def replica_layout(experiment):
         key = sol.replace(" ", "_")
         layout[f"fit_{key}"] = (nx,)
         layout[f"theta_{key}"] = (n_theta,)
+    layout["optimality_Direct"] = ()  # relative offset of the OE fit (DirectFit.optimality)
+    layout["gradient_Direct"] = ()  # its gradient norm (DirectFit.gradient_norm)
+    layout["nfev_Direct"] = ()  # its residual evaluations
     return layout
 
 
@@ -177,11 +180,27 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     data = IdentificationData(tr.y[:n_id], z, u[:n_id] if u is not None else None)
     B = model.B if model.nu else None
 
+    identified = {}
+
+    def iv():  # A and C by IV, once for both standard solutions (as standard_solution computes them)
+        if "A" not in identified:
+            identified["A"] = a_instrumental(data, B=B)
+            identified["C"] = c_instrumental(data)
+        return identified["A"], identified["C"]
+
+    def direct():
+        fit = fit_oe(data, raise_on_failure=False)
+        values["optimality_Direct"], values["gradient_Direct"] = fit.optimality, fit.gradient_norm
+        values["nfev_Direct"] = fit.n_iterations
+        if not fit.converged:
+            raise ConvergenceError(f"the OE fit did not converge after {fit.n_iterations} evaluations: {fit.message}")
+        return fit.filter
+
     def fitters():
         yield "Baseline", lambda: baseline if baseline is not None else steady_state_kalman(model).filter
-        yield "Standard QR", lambda: _standard(data, model.Q, model.R, B, als_lags, values, qr=True)
-        yield "Standard QhatRhat", lambda: _standard(data, None, None, B, als_lags, values, qr=False)
-        yield "Direct", lambda: fit_oe(data).filter
+        yield "Standard QR", lambda: _standard(iv, model.Q, model.R, B, data, als_lags, values)
+        yield "Standard QhatRhat", lambda: _standard(iv, None, None, B, data, als_lags, values)
+        yield "Direct", direct
         yield "Direct ARX", lambda: fit_arx(data).filter
 
     for name, make in fitters():
@@ -200,10 +219,18 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     return values, failures
 
 
-def _standard(data, Q, R, B, m, values, qr):
-    sol = standard_solution(data, Q=Q, R=R, B=B, m=m)
-    if qr:
-        values["A"], values["C"] = sol.A, sol.C
+def _standard(iv, Q, R, B, data, m, values):
+    """Standard QR (``Q, R`` given) or QhatRhat (``None``: ALS) from the IV estimates ``iv()``.
+
+    The same steps as :func:`ddfilter_lite.standard.solution.standard_solution` (a test checks
+    the filters are equal), with the IV identification shared by the two solutions.
+    """
+    A, C = iv()
+    if Q is None:
+        als = autocovariance_least_squares(A, C, data.y, m=m, u=data.u if data.nu else None, B=B)
+        Q, R = als.Q, als.R
+        values["Q"], values["R"] = Q, R
     else:
-        values["Q"], values["R"] = sol.Q, sol.R
-    return sol.filter
+        values["A"], values["C"] = A, C
+    model = LinearStateSpace(A, C, Q, R, B=B)
+    return steady_state_kalman(model, require_observable=False).filter

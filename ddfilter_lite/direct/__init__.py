@@ -3,20 +3,31 @@
 Modules:
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (6.18) (Section 6.3)
+- :mod:`~ddfilter_lite.direct.levenberg` -- Levenberg-Marquardt with first-order optimality (relative offset)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 """
 
 from ddfilter_lite.direct.fits import (  # noqa: F401
     BARRIER_WIDTH,
+    PLR_ITERATIONS,
     RHO_MAX,
     ConvergenceError,
     DirectFit,
+    eigenvalue_moduli_gradient,
     fit_arx,
     fit_oe,
+    oe_evaluate,
     oe_jacobian,
     oe_residuals,
+    oe_start,
     spectral_radius_gradient,
+)
+from ddfilter_lite.direct.levenberg import (  # noqa: F401
+    OPTIMALITY_TOL,
+    LMResult,
+    levenberg_marquardt,
+    relative_offset,
 )
 from ddfilter_lite.direct.lorenz import (  # noqa: F401
     LORENZ_PARAMETERS,
@@ -44,11 +55,19 @@ __all__ = [
     "ConvergenceError",
     "fit_arx",
     "fit_oe",
+    "oe_start",
+    "oe_evaluate",
     "oe_residuals",
     "oe_jacobian",
     "spectral_radius_gradient",
+    "eigenvalue_moduli_gradient",
     "RHO_MAX",
     "BARRIER_WIDTH",
+    "PLR_ITERATIONS",
+    "LMResult",
+    "levenberg_marquardt",
+    "relative_offset",
+    "OPTIMALITY_TOL",
     "autocovariance",
     "autocorrelation",
     "WhitenessResult",

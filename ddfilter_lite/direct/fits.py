@@ -16,16 +16,20 @@ and one dynamics matrix :math:`A^{[1]}` shared by all outputs (the common denomi
 
 * **OE** (output error, :math:`H = I`, Eq. 6.36): the error is :math:`z_k - \\hat z_k(\\theta)`
   with :math:`\\hat z` produced by the filter's own recursion. A nonlinear least-squares
-  problem, solved here with :func:`scipy.optimize.least_squares` and the exact Jacobian from
-  the sensitivity recursion
+  problem, solved here by Levenberg-Marquardt (:mod:`ddfilter_lite.direct.levenberg`) with the
+  exact Jacobian from the sensitivity recursion
 
   .. math::
 
       \\frac{\\partial\\hat z_k}{\\partial\\theta_{ac}} = A^{[1]}\\frac{\\partial\\hat z_{k-1}}{\\partial\\theta_{ac}}
       + e_a\\,\\Phi_{k,c},
 
-  every recursion evaluated with ``lfilter``. The filter starts from the measured first
-  sample, :math:`\\hat z_{0|0} = z_0` (fixed, not estimated), and is fitted on ``k = 1..N-1``.
+  both recursions run in one compiled loop over time (:func:`oe_evaluate`; :func:`oe_residuals`
+  and :func:`oe_jacobian` evaluate them with ``lfilter`` and are the reference). The filter
+  starts from the measured first sample, :math:`\\hat z_{0|0} = z_0` (fixed, not estimated),
+  and is fitted on ``k = 1..N-1``. The start is data-only (:func:`oe_start`: the best of ARX
+  and a few pseudo-linear-regression iterations), and the fit is declared converged only
+  when its first-order optimality (the relative offset) is below a stated tolerance.
 * **ARX**: linear least squares of :math:`z_k` on :math:`[z_{k-1}; y_k; u_{k-1}]`, the measured
   :math:`z_{k-1}` standing in for the estimate. Its implied noise model :math:`H = 1/A(q)`
   and the noise in the regressor :math:`z_{k-1}` bias it.
@@ -38,7 +42,8 @@ one extra residual, a barrier on the spectral radius,
 :math:`\\rho_{max}`; trial steps past :math:`\\rho_{max}` are rejected by the trust region.
 This plays the role of the constraints the thesis imposed with MATLAB's ``fmincon``.
 Its gradient uses the analytic derivative of the dominant eigenvalue. Every fit reports
-whether the barrier was active and whether the returned filter is stable.
+whether the barrier was active, whether the returned filter is stable, whether it
+converged and the optimality it reached.
 """
 
 from __future__ import annotations
@@ -46,20 +51,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+from numba import njit
 from scipy.signal import lfilter
 
+from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
 from ddfilter_lite.foundations.kalman import SteadyStateFilter
 from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
 from ddfilter_lite.standard.identification import IdentificationData
 
-__all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_residuals", "oe_jacobian",
-           "spectral_radius_gradient", "RHO_MAX", "BARRIER_WIDTH"]
+__all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_start", "oe_evaluate", "oe_residuals",
+           "oe_jacobian", "spectral_radius_gradient", "eigenvalue_moduli_gradient", "RHO_MAX", "BARRIER_WIDTH", "PLR_ITERATIONS"]
 
 #: Default bound on the spectral radius of an OE filter's ``A1`` (:func:`fit_oe`).
 RHO_MAX = 0.9995
 #: Default width of the zone below :data:`RHO_MAX` where the stability barrier acts.
 BARRIER_WIDTH = 0.004
+#: Pseudo-linear-regression iterations tried by :func:`oe_start`.
+PLR_ITERATIONS = 4
 
 
 class ConvergenceError(RuntimeError):
@@ -87,6 +95,15 @@ class DirectFit:
     n_iterations : int
         Function evaluations of the optimizer (0 for ARX).
     message : str
+    converged : bool
+        OE: the first-order optimality test passed (``optimality <= gtol`` of :func:`fit_oe`).
+        ARX: True (a linear least-squares solution is exact).
+    optimality : float
+        OE: relative offset of Bates and Watts at the returned parameter, the gradient in the
+        Gauss-Newton metric, free of units (:mod:`ddfilter_lite.direct.levenberg`); 0 for ARX.
+    gradient_norm : float
+        OE: :math:`\\|\\nabla_\\theta J\\|_\\infty` of the minimized criterion (6.7) per sample
+        (plus the barrier term when active), in the units of the data; 0 for ARX.
     """
 
     filter: SteadyStateFilter
@@ -97,6 +114,9 @@ class DirectFit:
     constrained: bool
     n_iterations: int
     message: str
+    converged: bool = True
+    optimality: float = 0.0
+    gradient_norm: float = 0.0
 
     @property
     def theta(self):
@@ -205,8 +225,190 @@ def spectral_radius_gradient(A):
     return rho, np.real(np.conj(lam[i]) * dlam) / rho
 
 
+
+@njit(cache=True, nogil=True)
+def _oe_kernel(theta, z, w, want_jac, want_hess):  # pragma: no cover - compiled; tested against oe_jacobian
+    """Residuals, sensitivities and the second-order term of the OE recursion in one pass (compiled).
+
+    ``zhat_k = A1 zhat_(k-1) + Bw w_k`` for ``k = 1..N-1`` from ``zhat_0 = z_0``. The
+    sensitivity ``S_k[:, j] = d zhat_k / d theta_j``, ``j = a nphi + c``, obeys
+    ``S_k = A1 S_(k-1) + e_a Phi_(k,c)``; the second sensitivity ``T_k[:, j, l]`` obeys
+    ``T_k = A1 T_(k-1) + e_b S_(k-1)[d, j] [d < nx] + e_a S_(k-1)[c, l] [c < nx]`` for
+    ``l = b nphi + d``. Returns ``r = z - zhat``, ``J = -S`` and ``S2 = -sum_k r_k' T_k``.
+    """
+    nx, nphi = theta.shape
+    n = w.shape[0]
+    nw = w.shape[1]
+    p = nx * nphi
+    r = np.empty((n, nx))
+    J = np.empty((n, nx, p)) if want_jac else np.empty((0, nx, p))
+    S2 = np.zeros((p, p))
+    prev = z[0].copy()
+    phi = np.empty(nphi)
+    S = np.zeros((nx, p))
+    S_new = np.zeros((nx, p))
+    T = np.zeros((nx, p, p)) if want_hess else np.zeros((0, p, p))
+    T_new = np.zeros((nx, p, p)) if want_hess else np.zeros((0, p, p))
+    for k in range(n):
+        for c in range(nx):
+            phi[c] = prev[c]
+        for c in range(nw):
+            phi[nx + c] = w[k, c]
+        for i in range(nx):
+            acc = 0.0
+            for c in range(nphi):
+                acc += theta[i, c] * phi[c]
+            prev[i] = acc
+            r[k, i] = z[k + 1, i] - acc
+        if want_hess:  # uses S = S_(k-1) before it is updated
+            for i in range(nx):
+                for j in range(p):
+                    for m in range(p):
+                        acc = 0.0
+                        for q in range(nx):
+                            acc += theta[i, q] * T[q, j, m]
+                        T_new[i, j, m] = acc
+            for j in range(p):
+                a, c = j // nphi, j % nphi
+                if c < nx:
+                    for m in range(p):
+                        T_new[a, j, m] += S[c, m]
+                        T_new[a, m, j] += S[c, m]
+            for i in range(nx):
+                ri = r[k, i]
+                for j in range(p):
+                    for m in range(p):
+                        T[i, j, m] = T_new[i, j, m]
+                        S2[j, m] -= ri * T_new[i, j, m]
+        if want_jac:
+            for i in range(nx):
+                for j in range(p):
+                    acc = 0.0
+                    for m in range(nx):
+                        acc += theta[i, m] * S[m, j]
+                    S_new[i, j] = acc
+                for c in range(nphi):
+                    S_new[i, i * nphi + c] += phi[c]
+            for i in range(nx):
+                for j in range(p):
+                    S[i, j] = S_new[i, j]
+                    J[k, i, j] = -S_new[i, j]
+    return r, J, S2
+
+
+def oe_evaluate(theta, data, jacobian=True, hessian=False):
+    """OE residuals and, optionally, their exact Jacobian and second-order term in one compiled pass.
+
+    The same residuals and Jacobian as :func:`oe_residuals` and :func:`oe_jacobian` (which
+    evaluate the recursions with ``lfilter`` and are kept as the reference), computed by a
+    numba kernel that runs the filter recursion and its sensitivity recursions (module
+    docstring) in one loop over time. With ``hessian`` it also returns
+    :math:`S_2 = \\sum_k \\sum_i r_{k,i}\\nabla^2 r_{k,i}`, so that :math:`J^\\top J + S_2` is the exact
+    Hessian of half the cost, from the second-order sensitivity recursion.
+
+    Returns
+    -------
+    r : ndarray, shape (N - 1, nx)
+    J : ndarray, shape ((N - 1) nx, nx (nx + ny + nu)), or None when ``jacobian`` is False
+    S2 : ndarray, shape (nx (nx + ny + nu),) * 2; only when ``hessian`` is True
+    """
+    theta = np.ascontiguousarray(theta, dtype=float)
+    hessian = bool(hessian)
+    jacobian = bool(jacobian) or hessian
+    r, J, S2 = _oe_kernel(theta, data.z, _regressor_inputs(data), jacobian, hessian)
+    J = J.reshape(r.size, theta.size) if jacobian else None
+    return (r, J, S2) if hessian else (r, J)
+
+
+def oe_start(data, iterations=PLR_ITERATIONS):
+    """A data-only starting point for :func:`fit_oe`: the best of ARX and pseudo-linear-regression iterates.
+
+    Starting from ARX, each iteration regresses :math:`z_k` on
+    :math:`\\Phi_k(\\theta) = [\\hat z_{k-1}(\\theta);\\ y_k;\\ u_{k-1}]`, the regressor built with the
+    filter's own estimate instead of the measured :math:`z_{k-1}`; a fixed point of the
+    iteration makes the OE residual orthogonal to its regressor, which removes the bias of
+    ARX (the noise of :math:`z_{k-1}` is no longer in the regressor). Each candidate's
+    ``A1`` is scaled into the disc :math:`\\rho \\le` ``rho_max - 1.5 barrier_width`` if needed;
+    the candidate with the lowest OE cost is returned. Uses the data only.
+
+    Returns
+    -------
+    ndarray, shape (nx, nx + ny + nu)
+    """
+    nx = data.nx
+    ext = _regressor_inputs(data)
+    theta = fit_arx(data).theta.copy()
+    best, best_cost = None, np.inf
+    for it in range(int(iterations) + 1):
+        theta = _into_disc(theta, nx, RHO_MAX - 1.5 * BARRIER_WIDTH)
+        r, _ = oe_evaluate(theta, data, jacobian=False)
+        cost = float(np.sum(r**2)) if np.all(np.isfinite(r)) else np.inf
+        if cost < best_cost:
+            best, best_cost = theta.copy(), cost
+        if it == int(iterations) or not np.isfinite(cost):
+            break
+        zhat = data.z[1:] - r
+        phi = np.hstack([np.vstack([data.z[:1], zhat[:-1]]), ext])
+        sol, *_ = np.linalg.lstsq(phi, data.z[1:], rcond=None)
+        theta = sol.T
+    return best
+
+
+def eigenvalue_moduli_gradient(A):
+    """Moduli :math:`|\\lambda_i|` of the eigenvalues of ``A`` and their gradients, shape (n,) and (n, n, n).
+
+    :math:`\\partial\\lambda_i/\\partial A_{ab} = (V^{-1})_{ia}V_{bi}` for simple eigenvalues
+    (``V`` the right eigenvectors), and
+    :math:`\\partial|\\lambda_i|/\\partial A = \\mathrm{Re}(\\bar\\lambda_i\\,\\partial\\lambda_i/\\partial A)/|\\lambda_i|`.
+    """
+    A = np.asarray(A, dtype=float)
+    lam, V = np.linalg.eig(A)
+    Vinv = np.linalg.inv(V)
+    mod = np.abs(lam)
+    dlam = Vinv[:, :, None] * V.T[:, None, :]  # [i, a, b] = Vinv[i, a] V[b, i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grad = np.real(np.conj(lam)[:, None, None] * dlam) / np.where(mod > 0, mod, 1.0)[:, None, None]
+    return mod, grad
+
+
+def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
+    """The stability barrier of :func:`fit_oe`: one residual and its Jacobian row.
+
+    ``b = sqrt(sum_i phi_i)``, ``phi_i = mu t_i^4 / (1 - t_i)``, ``t_i = (|lam_i| - rho_safe)_+ / width``:
+    zero below the band, infinite at ``rho_max``; a symmetric function of the eigenvalues, so its
+    gradient stays finite where two real eigenvalues meet and turn into a complex pair.
+    """
+    A1 = theta[:, :nx]
+    if grad:
+        mod, g = eigenvalue_moduli_gradient(A1)
+    else:
+        mod, g = np.abs(np.linalg.eigvals(A1)), None
+    row = np.zeros((nx, nphi)) if grad else None
+    if np.any(mod >= rho_max):
+        return np.array([np.inf]), (row.reshape(1, -1) if grad else None)
+    act = mod > rho_safe
+    if not np.any(act):
+        return np.zeros(1), (row.reshape(1, -1) if grad else None)
+    width = rho_max - rho_safe
+    t = (mod[act] - rho_safe) / width  # position in the band, 0 .. 1
+    b = float(np.sqrt(mu * np.sum(t**4 / (1 - t))))
+    if not grad:
+        return np.array([b]), None
+    dphi = mu / width * (4 * t**3 / (1 - t) + t**4 / (1 - t) ** 2)
+    row[:, :nx] = np.tensordot(dphi, g[act], axes=1) / (2 * b) if b > 0 else 0.0
+    return np.array([b]), row.reshape(1, -1)
+
+
+def _into_disc(theta, nx, rho_target):
+    rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
+    if rho > rho_target:
+        theta = theta.copy()
+        theta[:, :nx] *= rho_target / rho
+    return theta
+
+
 def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init=None, max_nfev=400,
-           raise_on_failure=True):
+           raise_on_failure=True, gtol=OPTIMALITY_TOL, newton=False):
     """OE estimate of the direct filter by nonlinear least squares (Eqs. 6.7, 6.36).
 
     Parameters
@@ -221,12 +423,18 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         The barrier acts for :math:`\\rho` in ``(rho_max - barrier_width, rho_max)``; below, the
         fit is the plain OE least-squares fit.
     init : array_like, shape (nx, nx + ny + nu), optional
-        Starting parameter; must give a stable ``A1``. Default: the ARX estimate, with its
-        ``A1`` scaled into the unit disc if needed.
+        Starting parameter; must give a stable ``A1``. Default: :func:`oe_start` (data only).
     max_nfev : int, default 400
+        Cap on residual evaluations.
     raise_on_failure : bool, default True
-        Raise :class:`ConvergenceError` when the optimizer does not converge; with ``False``
-        the fit is returned with its message.
+        Raise :class:`ConvergenceError` when the fit does not converge (relative offset above
+        ``gtol``); with ``False`` the fit is returned with ``converged = False`` and its message.
+    gtol : float, default :data:`~ddfilter_lite.direct.levenberg.OPTIMALITY_TOL` (1e-6)
+        Tolerance on the relative offset (first-order optimality, see
+        :mod:`ddfilter_lite.direct.levenberg`).
+    newton : bool, default False
+        Use the exact Hessian (second-order sensitivities) in the damped step; ``False``
+        gives the Gauss-Newton (Levenberg-Marquardt) step.
 
     Returns
     -------
@@ -236,11 +444,11 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     nx, ny, nu = data.nx, data.ny, data.nu
     if not 0 < rho_max < 1:
         raise ValueError(f"rho_max must be in (0, 1); got {rho_max}")
+    if not 0 < barrier_width < rho_max:
+        raise ValueError(f"barrier_width must be in (0, rho_max); got {barrier_width}")
     if init is None:
-        theta0 = fit_arx(data).theta.copy()
-        rho0 = np.max(np.abs(np.linalg.eigvals(theta0[:, :nx])))
-        if rho0 >= rho_max - barrier_width:
-            theta0[:, :nx] *= (rho_max - 1.5 * barrier_width) / rho0
+        theta0 = oe_start(data)
+        theta0 = _into_disc(theta0, nx, rho_max - 1.5 * barrier_width)
     else:
         theta0 = np.asarray(init, dtype=float)
         if theta0.shape != (nx, nphi):
@@ -254,48 +462,44 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     rho_safe = rho_max - barrier_width
     scale = max(float(np.sqrt(np.mean(data.z**2))), 1e-12)
     big = 1e6 * scale
-    cost0 = float(np.sum(oe_residuals(theta0, data) ** 2))
-    mu = cost0 / barrier_width  # barrier weight: comparable to the data cost inside the band
+    newton = bool(newton)
+    r0, _ = oe_evaluate(theta0, data, jacobian=False)
+    mu = float(np.sum(r0**2))  # barrier weight: comparable to the data cost inside the band
 
-    def barrier(theta):
-        """sqrt(b), b = mu (rho - rho_safe)_+^2 / (rho_max - rho): zero below rho_safe, infinite at rho_max."""
-        rho, g = spectral_radius_gradient(theta[:, :nx])
-        if rho <= rho_safe:
-            return 0.0, np.zeros((nx, nphi))
-        if rho >= rho_max:
-            return np.inf, np.zeros((nx, nphi))
-        gap = rho_max - rho
-        value = np.sqrt(mu) * (rho - rho_safe) / np.sqrt(gap)
-        dvalue = np.sqrt(mu) * (1.0 / np.sqrt(gap) + 0.5 * (rho - rho_safe) / gap**1.5)
-        grad = np.zeros((nx, nphi))
-        grad[:, :nx] = dvalue * g
-        return value, grad
+    def barrier(theta, grad):
+        """sqrt(sum_i phi(|lam_i|)): zero below rho_safe, infinite at rho_max (see _eigenvalue_barrier)."""
+        return _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad)
 
-    def fun(vec):
-        theta = _split(vec, nx, nphi)
-        with np.errstate(all="ignore"):
-            r = oe_residuals(theta, data).ravel()
+    def fun(vec, jac):
+        theta = vec.reshape(nx, nphi)
+        if jac:
+            r, J, *S2 = oe_evaluate(theta, data, hessian=newton)
+            S2 = S2[0] if newton else None
+        else:
+            r, J = oe_evaluate(theta, data, jacobian=False)
+        r = r.ravel()
+        if not (np.all(np.isfinite(r)) and np.max(np.abs(r)) < big):
+            r = np.full(r.size + stable, np.inf)  # an infeasible trial step: rejected
+            return (r, np.zeros((r.size, vec.size))) if jac else r
         if stable:
-            r = np.append(r, barrier(theta)[0])
-        ok = np.all(np.isfinite(r)) and np.max(np.abs(r)) < big
-        return r if ok else np.full(r.size, big)  # an infeasible trial step: rejected by the trust region
+            b, db = barrier(theta, jac)
+            r = np.concatenate([r, b])
+            if jac:
+                J = np.vstack([J, db])
+        if not jac:
+            return r
+        return (r, J, S2) if newton else (r, J)
 
-    def jac(vec):
-        theta = _split(vec, nx, nphi)
-        with np.errstate(all="ignore"):
-            J = oe_jacobian(theta, data)
-        if stable:
-            J = np.vstack([J, barrier(theta)[1].ravel()])
-        return J if np.all(np.isfinite(J)) else np.zeros_like(J)
-
-    sol = least_squares(fun, theta0.ravel(), jac=jac, method="dogbox", max_nfev=max_nfev, x_scale="jac")
-    theta = _split(sol.x, nx, nphi)
+    sol = levenberg_marquardt(fun, theta0.ravel(), gtol=gtol, max_nfev=max_nfev)
+    theta = sol.x.reshape(nx, nphi)
+    if not sol.converged and raise_on_failure:
+        raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
     rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
     constrained = bool(stable and rho > rho_safe)
-    if sol.status <= 0 and raise_on_failure:
-        raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
-    res = oe_residuals(theta, data)
+    res = sol.residuals[: (data.n - 1) * nx].reshape(data.n - 1, nx)
     flt = SteadyStateFilter.from_theta(theta, ny, nu)
     message = sol.message + (f" (stability barrier active: rho(A1) = {rho:.4f})" if constrained else "")
+    gradient = 2 * np.max(np.abs(sol.gradient)) / (data.n - 1)
     return DirectFit(flt, "OE", float(np.mean(np.sum(res**2, axis=1))), res, flt.is_stable(), constrained,
-                     int(sol.nfev), message)
+                     int(sol.nfev), message, converged=sol.converged, optimality=sol.optimality,
+                     gradient_norm=float(gradient))

@@ -30,7 +30,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+
+from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
 
 __all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "Network",
            "fit_network", "select_network", "ekf_lorenz"]
@@ -137,16 +138,26 @@ class Network:
         return self.mu_out + self.sd_out * self.raw_output(self.standardized(X))
 
 
-def fit_network(X, z, r, rng, restarts=3, max_nfev=300):
-    """Train a network by nonlinear least squares (Levenberg-Marquardt) with the exact Jacobian.
+def fit_network(X, z, r, rng, restarts=3, max_nfev=300, holdout=0.2, patience=10, gtol=OPTIMALITY_TOL):
+    """Train a network by Levenberg-Marquardt with the exact Jacobian, to a stated stop.
 
-    Inputs and output are standardized on the training data; each of ``restarts`` seeded
-    random starts is trained and the one with the lowest training cost is kept.
+    Inputs and output are standardized on the training data. With ``holdout > 0`` the last
+    ``holdout`` fraction of the rows (in time order: a contiguous tail of the identification
+    set, never the validation set) is held out, the network is trained on the rest and
+    training stops early when the held-out mean squared error has not improved for
+    ``patience`` accepted steps; the parameters with the lowest held-out error are kept.
+    Every restart ends in one of the stops of
+    :func:`~ddfilter_lite.direct.levenberg.levenberg_marquardt`: ``"converged"`` (relative offset
+    at most ``gtol``), ``"early stop"``, ``"cap"`` (``max_nfev`` evaluations) or ``"stalled"``.
+    Of ``restarts`` seeded random starts the one with the lowest held-out error (training
+    error when ``holdout = 0``) is kept.
 
     Returns
     -------
     Network, dict
-        The network and a report (cost per restart, evaluations).
+        The network and a report: ``costs`` (training MSE per restart), ``holdout_mse``,
+        ``stops`` (how each restart stopped), ``stop`` (how the kept one stopped), ``nfev``
+        (total evaluations) and ``optimality`` (relative offset of the kept one).
     """
     X = np.asarray(X, dtype=float)
     z = np.asarray(z, dtype=float)
@@ -154,27 +165,57 @@ def fit_network(X, z, r, rng, restarts=3, max_nfev=300):
         raise ValueError(f"X must have shape (N, n) and z shape (N,); got {X.shape} and {z.shape}")
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(z))):
         raise ValueError("X or z contains NaN or inf")
+    if not 0 <= holdout < 0.5:
+        raise ValueError(f"holdout must be in [0, 0.5) (a fraction of the identification rows); got {holdout}")
     r, n = int(r), X.shape[1]
     p = Network.n_params(r, n)
-    if X.shape[0] <= p:
-        raise ValueError(f"too few samples ({X.shape[0]}) for a network with {p} parameters")
-    sd_in = X.std(axis=0)
+    n_fit = X.shape[0] - int(round(holdout * X.shape[0]))
+    if n_fit <= p:
+        raise ValueError(f"too few samples ({n_fit}) for a network with {p} parameters")
+    Xf, zf = X[:n_fit], z[:n_fit]
+    sd_in = Xf.std(axis=0)
     sd_in[sd_in == 0] = 1.0
-    template = Network(np.zeros(p), r, n, X.mean(axis=0), sd_in, float(z.mean()), float(z.std() or 1.0))
-    Xs = template.standardized(X)
-    target = (z - template.mu_out) / template.sd_out
-    best, costs, nfev = None, [], 0
+    template = Network(np.zeros(p), r, n, Xf.mean(axis=0), sd_in, float(zf.mean()), float(zf.std() or 1.0))
+    Xs = template.standardized(Xf)
+    target = (zf - template.mu_out) / template.sd_out
+    Xh = template.standardized(X[n_fit:])
+    target_h = (z[n_fit:] - template.mu_out) / template.sd_out
+
+    def fun(q, jac):
+        res = template.raw_output(Xs, q) - target
+        return (res, template.jacobian(Xs, q)) if jac else res
+
+    best, costs, held, stops, nfev = None, [], [], [], 0
     for _ in range(int(restarts)):
         start = np.concatenate([rng.normal(0, 1 / np.sqrt(r), r), rng.normal(0, 1 / np.sqrt(n), r * n),
                                 rng.normal(0, 1, r), [0.0]])
-        sol = least_squares(lambda q: template.raw_output(Xs, q) - target, start,
-                            jac=lambda q: template.jacobian(Xs, q), method="lm", max_nfev=max_nfev)
-        costs.append(float(np.mean(sol.fun**2)))
+        track = {"best": np.inf, "x": start, "since": 0}
+
+        def callback(q, cost, track=track):
+            mse = float(np.mean((template.raw_output(Xh, q) - target_h) ** 2))
+            if mse < track["best"]:
+                track.update(best=mse, x=q.copy(), since=0)
+            else:
+                track["since"] += 1
+            return track["since"] >= patience
+
+        sol = levenberg_marquardt(fun, start, gtol=gtol, max_nfev=max_nfev,
+                                  callback=callback if n_fit < X.shape[0] else None)
+        if n_fit < X.shape[0]:
+            callback(sol.x, sol.cost)  # the last iterate competes too
+            x, h = track["x"], track["best"]
+        else:
+            x, h = sol.x, float(np.mean(sol.residuals**2))
+        stop = "early stop" if sol.status == "stopped" else sol.status
+        costs.append(float(np.mean((template.raw_output(Xs, x) - target) ** 2)))
+        held.append(h)
+        stops.append(stop)
         nfev += int(sol.nfev)
-        if best is None or costs[-1] < best[0]:
-            best = (costs[-1], sol.x)
+        if best is None or h < best[0]:
+            best = (h, x, stop, sol.optimality)
     net = Network(best[1], r, n, template.mu_in, template.sd_in, template.mu_out, template.sd_out)
-    return net, {"costs": costs, "nfev": nfev}
+    return net, {"costs": costs, "holdout_mse": held, "stops": stops, "stop": best[2], "nfev": nfev,
+                 "optimality": best[3]}
 
 
 def ekf_lorenz(y, sd_v=0.02, q=1e-4, x0=None, P0=None, **params):
@@ -210,13 +251,20 @@ def ekf_lorenz(y, sd_v=0.02, q=1e-4, x0=None, P0=None, **params):
     return out
 
 
-def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev):
-    net, rep = fit_network(X_id, z_id, r, np.random.default_rng(seed), restarts=restarts, max_nfev=max_nfev)
+def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev, holdout, patience):
+    net, rep = fit_network(X_id, z_id, r, np.random.default_rng(seed), restarts=restarts, max_nfev=max_nfev,
+                           holdout=holdout, patience=patience)
     return r, net, float(np.mean((net(X_vl) - z_vl) ** 2)), rep
 
 
-def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, max_nfev=150, n_workers=1):
+def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, max_nfev=150, n_workers=1,
+                   holdout=0.2, patience=10):
     """Train one network per ``r`` and select the one with the lowest validation MSE (Section 4.2.5).
+
+    Each network is trained by :func:`fit_network` on the identification rows only, with early
+    stopping on their held-out tail (``holdout``, ``patience``); the validation rows choose
+    ``r`` and nothing else. The report of each ``r`` says how its network stopped
+    (``rep["stop"]``: converged, early stop, cap or stalled).
 
     Each ``r`` gets its own seeded generator (child ``r`` of ``SeedSequence(seed)``), so the
     result does not depend on ``n_workers``.
@@ -231,7 +279,7 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
 
     rs = [int(r) for r in rs]
     seeds = dict(zip(rs, np.random.SeedSequence(seed).spawn(len(rs))))
-    args = [(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev) for r in rs]
+    args = [(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev, holdout, patience) for r in rs]
     if n_workers == 1:
         fits = [_fit_one(*a) for a in args]
     else:

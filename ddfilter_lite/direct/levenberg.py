@@ -1,0 +1,195 @@
+"""A Levenberg-Marquardt solver that states how it stopped, for the direct fits (Chapters 4 and 6).
+
+Both direct filters of the book are nonlinear least-squares problems, :math:`\\min_x \\|r(x)\\|^2`:
+the OE fit of the reference equation (6.18) (Eq. 6.36) and the Lorenz network (4.35). The
+solver here is the damped Gauss-Newton method of Levenberg and Marquardt with Marquardt's
+column scaling, the step computed from one SVD of the scaled Jacobian per iteration, so a
+rejected step is retried with a larger damping at the cost of a matrix product. Its
+purpose is that "converged" is a checked statement, not the absence of an error:
+
+**First-order optimality.** At every iterate the solver measures the *relative offset* of
+Bates and Watts (1981),
+
+.. math::
+
+    \\omega(x) = \\frac{\\|P_J\\,r\\|}{\\|r\\|},
+
+the cosine of the angle between the residual vector and the tangent plane of the model
+(:math:`P_J` projects on the column space of the Jacobian ``J``). It is the gradient
+:math:`J^\\top r` measured in the Gauss-Newton metric, :math:`\\omega^2 = g^\\top(J^\\top J)^{-1}g / \\|r\\|^2`,
+and it is free of the units of the data and of the parameters: :math:`\\omega^2` is the
+fraction of the cost a full Gauss-Newton step would still remove. The fit is *converged*
+when :math:`\\omega \\le` ``gtol``; stopping for any other reason (the evaluation cap, a
+step too small to change the cost, a callback) is reported as such. The raw gradient
+:math:`J^\\top r` is reported too.
+
+References: D. M. Bates and D. G. Watts, "A relative offset orthogonality convergence
+criterion for nonlinear least squares", *Technometrics* 23 (1981) 179-183; H. B. Nielsen,
+"Damping parameter in Marquardt's method", IMM-REP-1999-05 (the damping update).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["LMResult", "levenberg_marquardt", "relative_offset", "OPTIMALITY_TOL"]
+
+#: Default tolerance on the relative offset :math:`\omega` (module docstring).
+OPTIMALITY_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class LMResult:
+    """Result of :func:`levenberg_marquardt`.
+
+    Attributes
+    ----------
+    x : ndarray
+        The last accepted iterate (or the one chosen by the callback).
+    residuals : ndarray
+        :math:`r(x)`.
+    cost : float
+        :math:`\\|r(x)\\|^2`.
+    optimality : float
+        Relative offset :math:`\\omega(x)` (module docstring).
+    gradient : ndarray
+        :math:`J^\\top r` at ``x`` (half the gradient of the cost).
+    converged : bool
+        ``optimality <= gtol``.
+    status : str
+        ``"converged"``, ``"cap"`` (``max_nfev`` evaluations used), ``"stalled"`` (no step
+        decreases the cost any more at the working precision) or ``"stopped"`` (the callback).
+    nfev, njev : int
+        Residual and Jacobian evaluations.
+    message : str
+    """
+
+    x: np.ndarray
+    residuals: np.ndarray
+    cost: float
+    optimality: float
+    gradient: np.ndarray
+    converged: bool
+    status: str
+    nfev: int
+    njev: int
+    message: str
+
+
+def relative_offset(r, J):
+    """Relative offset :math:`\\|P_J r\\| / \\|r\\|` of residuals ``r`` and Jacobian ``J`` (module docstring)."""
+    r = np.asarray(r, dtype=float).ravel()
+    J = np.asarray(J, dtype=float)
+    d = np.linalg.norm(J, axis=0)
+    d[d == 0] = 1.0
+    U, s, _ = np.linalg.svd(J / d, full_matrices=False)
+    keep = s > s[0] * max(J.shape) * np.finfo(float).eps if s.size and s[0] > 0 else np.zeros(s.size, bool)
+    nr = np.linalg.norm(r)
+    return float(np.linalg.norm(U[:, keep].T @ r) / nr) if nr > 0 else 0.0
+
+
+def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=None):
+    """Minimize :math:`\\|r(x)\\|^2` by Levenberg-Marquardt, reporting first-order optimality.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x, jac) -> r`` when ``jac`` is False, ``(r, J)`` or ``(r, J, S2)`` when True;
+        ``r`` flattened, ``J`` of shape ``(r.size, x.size)``, and optionally the second-order
+        term :math:`S_2 = \\sum_i r_i \\nabla^2 r_i` of shape ``(x.size, x.size)``: with it the
+        local model uses the exact Hessian :math:`J^\\top J + S_2` (a damped Newton step, shifted
+        to positive definiteness when needed), which converges quadratically on large-residual
+        problems where Gauss-Newton crawls. A non-finite ``r`` marks an infeasible point (the
+        step is rejected and the damping increased).
+    x0 : array_like
+        Starting point; ``fun(x0)`` must be finite.
+    gtol : float, default :data:`OPTIMALITY_TOL`
+        Convergence when the relative offset is at most ``gtol``.
+    max_nfev : int, default 400
+        Cap on residual evaluations (each Jacobian comes with one).
+    callback : callable, optional
+        ``callback(x, cost) -> bool`` after every accepted step; ``True`` stops the solver
+        with status ``"stopped"`` (used for early stopping on held-out data).
+
+    Returns
+    -------
+    LMResult
+    """
+    x = np.array(x0, dtype=float).ravel()
+    max_nfev = int(max_nfev)
+    if max_nfev < 1:
+        raise ValueError(f"max_nfev must be at least 1; got {max_nfev}")
+    if not gtol > 0:
+        raise ValueError(f"gtol must be positive; got {gtol}")
+    out = fun(x, True)
+    r, J, S2 = out if len(out) == 3 else (*out, None)
+    nfev = njev = 1
+    cost = float(r @ r)
+    if not np.isfinite(cost):
+        raise ValueError("the residuals at the starting point are not finite")
+    d = np.zeros(x.size)  # Marquardt scaling: running maximum of the column norms
+    mu, nu = None, 2.0
+    status = None
+    eps = np.finfo(float).eps
+    while True:
+        d = np.maximum(d, np.linalg.norm(J, axis=0))
+        dd = np.where(d > 0, d, 1.0)
+        Js = J / dd
+        U, s, Vt = np.linalg.svd(Js, full_matrices=False)
+        keep = s > s[0] * max(J.shape) * eps if s[0] > 0 else np.zeros(s.size, bool)
+        Ur = U.T @ r
+        omega = float(np.linalg.norm(Ur[keep]) / np.sqrt(cost)) if cost > 0 else 0.0
+        if omega <= gtol:
+            status = "converged"
+            break
+        if nfev >= max_nfev:
+            status = "cap"
+            break
+        if S2 is None:  # Gauss-Newton model: eigenvalues s^2, coordinates U'r
+            lam, V, c = s**2, Vt.T, s * Ur
+        else:  # Newton model: J'J + sum r_i Hess(r_i), scaled
+            lam, V = np.linalg.eigh(Js.T @ Js + S2 / np.outer(dd, dd))
+            c = V.T @ (Js.T @ r)
+            keep = np.ones(lam.size, bool)
+        lam_min = float(np.min(lam[keep])) if keep.any() else 0.0
+        if mu is None:
+            mu = 1e-3 * float(np.max(np.abs(lam)))
+        accepted = False
+        while nfev < max_nfev:
+            shift = mu + max(0.0, -lam_min) * 1.0001
+            f = np.where(keep, 1.0 / (lam + shift), 0.0)
+            step = -(V @ (f * c)) / dd
+            predicted = float(np.sum((c**2 * f**2 * (lam + 2 * shift))[keep]))  # decrease of the model
+            if predicted <= 4 * eps * cost or np.linalg.norm(step) <= eps * (np.linalg.norm(x) + eps):
+                break
+            x_new = x + step
+            r_new = fun(x_new, False)
+            nfev += 1
+            cost_new = float(r_new @ r_new)
+            gain = (cost - cost_new) / predicted if np.isfinite(cost_new) else -1.0
+            if gain > 0:
+                mu *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
+                nu = 2.0
+                accepted = True
+                break
+            mu *= nu
+            nu *= 2.0
+        if not accepted:
+            status = "cap" if nfev >= max_nfev else "stalled"
+            break
+        x = x_new
+        out = fun(x, True)
+        r, J, S2 = out if len(out) == 3 else (*out, None)
+        njev += 1
+        cost = float(r @ r)
+        if callback is not None and callback(x, cost):
+            status = "stopped"
+            omega = relative_offset(r, J)
+            break
+    messages = {"converged": f"converged: relative offset {omega:.2e} <= {gtol:g}",
+                "cap": f"evaluation cap of {max_nfev} reached (relative offset {omega:.2e} > {gtol:g})",
+                "stalled": f"no step decreases the cost at working precision (relative offset {omega:.2e})",
+                "stopped": f"stopped by the callback (relative offset {omega:.2e})"}
+    return LMResult(x, r, cost, omega, J.T @ r, status == "converged", status, nfev, njev, messages[status])
