@@ -11,6 +11,7 @@ from ddfilter_lite.direct.fits import (
     eigenvalue_moduli_gradient,
     fit_arx,
     fit_oe,
+    lyapunov_radius,
     oe_evaluate,
     oe_jacobian,
     oe_residuals,
@@ -121,7 +122,7 @@ def test_stability_barrier_keeps_the_filter_stable():
         kept = fit_oe(d, raise_on_failure=False)
         unstable_free += not free.stable
         assert kept.stable and kept.filter.spectral_radius() < 0.9995
-        assert kept.constrained == (kept.filter.spectral_radius() > 0.9995 - 0.004)
+        assert kept.constrained == (lyapunov_radius(kept.filter.A1) > 0.9995 - 0.004)
         assert kept.converged and kept.optimality <= 1e-6
     assert unstable_free >= 1  # the barrier was needed in at least one of these cases
 
@@ -210,6 +211,25 @@ def test_eigenvalue_moduli_gradient_matches_finite_differences(rng):
             E[idx] = 1e-7
             num = (np.sort(np.abs(np.linalg.eigvals(A + E))) - np.sort(np.abs(np.linalg.eigvals(A - E)))) / 2e-7
             np.testing.assert_allclose(g[np.argsort(mod)][(slice(None),) + idx], num, atol=1e-6)
+
+
+def test_lyapunov_radius_closed_forms_and_gradient(rng):
+    assert lyapunov_radius(np.array([[-0.9]])) == pytest.approx(0.9, rel=1e-12)  # scalar: |a|
+    assert lyapunov_radius(np.array([[0.9996]])) == np.inf  # past rho_max
+    # diagonal: tr P = sum 1 / (1 - (a_i / rho_max)^2)
+    a = np.array([0.99, 0.5, -0.3])
+    tau = np.sum(1 / (1 - (a / 0.9995) ** 2))
+    assert lyapunov_radius(np.diag(a)) == pytest.approx(0.9995 * np.sqrt(1 - 3 / tau), rel=1e-12)
+    # it tends to rho_max with the spectral radius, and its gradient matches finite differences
+    assert lyapunov_radius(np.diag([0.99949, 0.1])) > 0.998
+    A = 0.3 * rng.normal(size=(3, 3))
+    value, g = lyapunov_radius(A, gradient=True)
+    num = np.empty_like(A)
+    for idx in np.ndindex(A.shape):
+        E = np.zeros_like(A)
+        E[idx] = 1e-7
+        num[idx] = (lyapunov_radius(A + E) - lyapunov_radius(A - E)) / 2e-7
+    np.testing.assert_allclose(g, num, atol=1e-7)
 
 
 def test_relative_offset_is_the_gauss_newton_fraction_and_the_solver_reports_it():

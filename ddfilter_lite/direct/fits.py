@@ -60,7 +60,7 @@ from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recu
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_start", "oe_evaluate", "oe_residuals",
-           "oe_jacobian", "spectral_radius_gradient", "eigenvalue_moduli_gradient", "RHO_MAX", "BARRIER_WIDTH", "PLR_ITERATIONS"]
+           "oe_jacobian", "spectral_radius_gradient", "eigenvalue_moduli_gradient", "lyapunov_radius", "RHO_MAX", "BARRIER_WIDTH", "PLR_ITERATIONS"]
 
 #: Default bound on the spectral radius of an OE filter's ``A1`` (:func:`fit_oe`).
 RHO_MAX = 0.9995
@@ -371,31 +371,73 @@ def eigenvalue_moduli_gradient(A):
     return mod, grad
 
 
+def lyapunov_radius(A, rho_max=RHO_MAX, gradient=False):
+    """The Lyapunov radius of ``A`` relative to ``rho_max``, a smooth stand-in for the spectral radius.
+
+    With :math:`M = A/\\rho_{max}` and :math:`P = \\sum_{k\\ge 0} M^k M^{\\top k}` (the solution of
+    :math:`P = M P M^\\top + I`, finite exactly when :math:`\\rho(A) < \\rho_{max}`),
+
+    .. math::
+
+        \\rho_L(A) = \\rho_{max}\\sqrt{1 - n/\\mathrm{tr}\\,P}.
+
+    For a scalar :math:`\\rho_L = |a|`; in general :math:`\\rho_L \\to \\rho_{max}` as
+    :math:`\\rho(A) \\to \\rho_{max}`, and :math:`\\rho_L` is a rational (smooth) function of the entries
+    of ``A`` on the whole stable set, where the spectral radius is not (it has cusps where two
+    eigenvalues meet). Returns ``inf`` when :math:`\\rho(A) \\ge \\rho_{max}`. With ``gradient``, also
+    :math:`\\partial\\rho_L/\\partial A = \\rho_{max}\\,(n/\\mathrm{tr}P^2)\\,X M P / (\\rho_{max}\\sqrt{1 - n/\\mathrm{tr}P})`
+    with :math:`X = M^\\top X M + I`.
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    value, grad = _lyapunov_kernel(A, float(rho_max), bool(gradient))
+    return (value, grad) if gradient else value
+
+
+@njit(cache=True, nogil=True)
+def _lyapunov_kernel(A, rho_max, want_grad):  # pragma: no cover - compiled; tested by finite differences
+    n = A.shape[0]
+    M = A / rho_max
+    K = np.eye(n * n) - np.kron(M, M)
+    grad = np.zeros((n, n))
+    rhs = np.eye(n).copy().reshape(n * n)
+    P = np.linalg.solve(K, rhs).reshape(n, n)
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)) or np.min(np.linalg.eigvalsh(P)) <= 0:  # Lyapunov: P > 0 iff rho(M) < 1
+        return np.inf, grad
+    tau = np.trace(P)
+    if tau <= n:
+        return 0.0, grad
+    value = rho_max * np.sqrt(1 - n / tau)
+    if want_grad:
+        X = np.linalg.solve(K.T.copy(), rhs).reshape(n, n)
+        dvalue_dtau = rho_max * (n / tau**2) / (2 * np.sqrt(1 - n / tau))
+        grad = dvalue_dtau * 2 * (X @ M @ P) / rho_max
+    return value, grad
+
+
 def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
     """The stability barrier of :func:`fit_oe`: one residual and its Jacobian row.
 
-    ``b = sqrt(sum_i phi_i)``, ``phi_i = mu t_i^4 / (1 - t_i)``, ``t_i = (|lam_i| - rho_safe)_+ / width``:
-    zero below the band, infinite at ``rho_max``; a symmetric function of the eigenvalues, so its
-    gradient stays finite where two real eigenvalues meet and turn into a complex pair.
+    ``b = sqrt(mu) t^2 / sqrt(1 - t)``, ``t = (rho_L - rho_safe)_+ / width`` with ``rho_L`` the
+    Lyapunov radius (:func:`lyapunov_radius`): zero below the band, infinite at ``rho_max``,
+    smooth (C^1 with its square C^3) on the whole stable set.
     """
     A1 = theta[:, :nx]
-    if grad:
-        mod, g = eigenvalue_moduli_gradient(A1)
-    else:
-        mod, g = np.abs(np.linalg.eigvals(A1)), None
     row = np.zeros((nx, nphi)) if grad else None
-    if np.any(mod >= rho_max):
+    if grad:
+        rho_l, g = lyapunov_radius(A1, rho_max, gradient=True)
+    else:
+        rho_l, g = lyapunov_radius(A1, rho_max), None
+    if not rho_l < rho_max:
         return np.array([np.inf]), (row.reshape(1, -1) if grad else None)
-    act = mod > rho_safe
-    if not np.any(act):
+    if rho_l <= rho_safe:
         return np.zeros(1), (row.reshape(1, -1) if grad else None)
     width = rho_max - rho_safe
-    t = (mod[act] - rho_safe) / width  # position in the band, 0 .. 1
-    b = float(np.sqrt(mu * np.sum(t**4 / (1 - t))))
+    t = (rho_l - rho_safe) / width
+    b = np.sqrt(mu) * t**2 / np.sqrt(1 - t)
     if not grad:
         return np.array([b]), None
-    dphi = mu / width * (4 * t**3 / (1 - t) + t**4 / (1 - t) ** 2)
-    row[:, :nx] = np.tensordot(dphi, g[act], axes=1) / (2 * b) if b > 0 else 0.0
+    row[:, :nx] = np.sqrt(mu) / width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) * g
     return np.array([b]), row.reshape(1, -1)
 
 
@@ -490,15 +532,16 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
             return r
         return (r, J, S2) if newton else (r, J)
 
-    sol = levenberg_marquardt(fun, theta0.ravel(), gtol=gtol, max_nfev=max_nfev)
+    sol = levenberg_marquardt(fun, theta0.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
     theta = sol.x.reshape(nx, nphi)
     if not sol.converged and raise_on_failure:
         raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
     rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
-    constrained = bool(stable and rho > rho_safe)
+    constrained = bool(stable and lyapunov_radius(theta[:, :nx], rho_max) > rho_safe)
     res = sol.residuals[: (data.n - 1) * nx].reshape(data.n - 1, nx)
     flt = SteadyStateFilter.from_theta(theta, ny, nu)
-    message = sol.message + (f" (stability barrier active: rho(A1) = {rho:.4f})" if constrained else "")
+    message = sol.message + (f" (stability barrier active: rho(A1) = {rho:.4f}, Lyapunov radius "
+                             f"{lyapunov_radius(theta[:, :nx], rho_max):.4f})" if constrained else "")
     gradient = 2 * np.max(np.abs(sol.gradient)) / (data.n - 1)
     return DirectFit(flt, "OE", float(np.mean(np.sum(res**2, axis=1))), res, flt.is_stable(), constrained,
                      int(sol.nfev), message, converged=sol.converged, optimality=sol.optimality,

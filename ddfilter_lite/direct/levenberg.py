@@ -90,7 +90,7 @@ def relative_offset(r, J):
     return float(np.linalg.norm(U[:, keep].T @ r) / nr) if nr > 0 else 0.0
 
 
-def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=None):
+def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=None, normal_equations=False):
     """Minimize :math:`\\|r(x)\\|^2` by Levenberg-Marquardt, reporting first-order optimality.
 
     Parameters
@@ -112,6 +112,11 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
     callback : callable, optional
         ``callback(x, cost) -> bool`` after every accepted step; ``True`` stops the solver
         with status ``"stopped"`` (used for early stopping on held-out data).
+    normal_equations : bool, default False
+        Work with the eigen-decomposition of the scaled :math:`J^\\top J` instead of the SVD of
+        the scaled ``J``: much cheaper for tall Jacobians, at the price of squaring their
+        condition number (directions with eigenvalues below ``1e-14`` of the largest are
+        dropped, in the step and in the relative offset).
 
     Returns
     -------
@@ -137,9 +142,17 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
         d = np.maximum(d, np.linalg.norm(J, axis=0))
         dd = np.where(d > 0, d, 1.0)
         Js = J / dd
-        U, s, Vt = np.linalg.svd(Js, full_matrices=False)
-        keep = s > s[0] * max(J.shape) * eps if s[0] > 0 else np.zeros(s.size, bool)
-        Ur = U.T @ r
+        if normal_equations:
+            lam_g, V_g = np.linalg.eigh(Js.T @ Js)
+            s = np.sqrt(np.clip(lam_g, 0.0, None))
+            keep = lam_g > lam_g[-1] * 1e-14 if lam_g[-1] > 0 else np.zeros(s.size, bool)
+            Vt = V_g.T
+            c_g = V_g.T @ (Js.T @ r)
+            Ur = np.where(keep, c_g / np.where(s > 0, s, 1.0), 0.0)  # the coordinates U'r of the SVD
+        else:
+            U, s, Vt = np.linalg.svd(Js, full_matrices=False)
+            keep = s > s[0] * max(J.shape) * eps if s[0] > 0 else np.zeros(s.size, bool)
+            Ur = U.T @ r
         omega = float(np.linalg.norm(Ur[keep]) / np.sqrt(cost)) if cost > 0 else 0.0
         if omega <= gtol:
             status = "converged"
