@@ -1,6 +1,6 @@
 """Convergence of every Direct (OE) fit of Chapter 7 at full Monte-Carlo size.
 
-Run with ``.venv/bin/python benchmarks/direct_convergence.py [N_MC]`` (default 1000). For
+Run with ``.venv/bin/python benchmarks/direct_convergence.py [N_MC [experiments...]]`` (default 1000, all). For
 each experiment (E1..E6 and the multivariate example) it simulates the identification data
 of every replica from the same seeded streams the Chapter 7 notebooks use
 (``SeedSequence([2022, k])``, ``k`` the experiment number, 7 for the multivariate example:
@@ -37,7 +37,8 @@ def chunk(name, seeds):
 def main():
     n_mc = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
     print(f"Direct (OE) fits, N_MC = {n_mc}, tolerance on the relative offset {OPTIMALITY_TOL:g}")
-    for name, k in [("E1", 1), ("E2", 2), ("E3", 3), ("E4", 4), ("E5", 5), ("E6", 6), ("aerospace", 7)]:
+    names = sys.argv[2:] or ["E1", "E2", "E3", "E4", "E5", "E6", "aerospace"]
+    for name, k in [(nm, 7 if nm == "aerospace" else int(nm[1:])) for nm in names]:
         seeds = np.random.SeedSequence([2022, k]).spawn(n_mc)
         start = time.perf_counter()
         parts = Parallel(n_jobs=2)(delayed(chunk)(name, seeds[i:i + 50]) for i in range(0, n_mc, 50))

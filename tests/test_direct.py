@@ -259,8 +259,7 @@ def test_data_only_start_is_consistent_and_better_than_arx():
     assert fit.converged and np.max(np.abs(fit.theta - theta0)) < 0.01
 
 
-@pytest.mark.parametrize("name", ["E2", pytest.param("aerospace", marks=pytest.mark.xfail(
-    strict=True, reason="issue 14 open: about 1 in 5 aerospace OE fits stop above the tolerance"))])
+@pytest.mark.parametrize("name", ["E2", "aerospace"])
 def test_every_direct_fit_of_a_seeded_chapter7_run_converges(name):
     # 40 seeded replicas of the identification data of Chapter 7: every OE fit reaches the tolerance
     spec = aerospace_experiment() if name == "aerospace" else univariate_experiment(name)

@@ -48,7 +48,7 @@ converged and the optimality it reached.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -449,7 +449,7 @@ def _into_disc(theta, nx, rho_target):
     return theta
 
 
-def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init=None, max_nfev=400,
+def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init=None, max_nfev=2000,
            raise_on_failure=True, gtol=OPTIMALITY_TOL, newton=False):
     """OE estimate of the direct filter by nonlinear least squares (Eqs. 6.7, 6.36).
 
@@ -466,8 +466,9 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         fit is the plain OE least-squares fit.
     init : array_like, shape (nx, nx + ny + nu), optional
         Starting parameter; must give a stable ``A1``. Default: :func:`oe_start` (data only).
-    max_nfev : int, default 400
-        Cap on residual evaluations.
+    max_nfev : int, default 2000
+        Cap on residual evaluations. The median aerospace fit needs about 50; a few in a
+        hundred crawl along a curved valley near the stability band and need up to ~2000.
     raise_on_failure : bool, default True
         Raise :class:`ConvergenceError` when the fit does not converge (relative offset above
         ``gtol``); with ``False`` the fit is returned with ``converged = False`` and its message.
@@ -533,6 +534,10 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         return (r, J, S2) if newton else (r, J)
 
     sol = levenberg_marquardt(fun, theta0.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
+    if sol.status == "stalled" and sol.nfev < max_nfev:  # the normal equations lost precision: go on with the SVD
+        nfev = sol.nfev
+        sol = levenberg_marquardt(fun, sol.x, gtol=gtol, max_nfev=max_nfev - nfev)
+        sol = replace(sol, nfev=sol.nfev + nfev)
     theta = sol.x.reshape(nx, nphi)
     if not sol.converged and raise_on_failure:
         raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
