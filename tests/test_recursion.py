@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, state_recursion_loop
+from ddfilter_lite.foundations.recursion import (
+    MAX_POLYNOMIAL_ORDER,
+    state_recursion,
+    state_recursion_lfilter,
+    state_recursion_loop,
+)
 
 
 def random_stable(n, rng, radius=0.95):
@@ -15,8 +20,9 @@ def random_stable(n, rng, radius=0.95):
 def test_matches_loop(n, rng):
     M = random_stable(n, rng)
     v = rng.normal(size=(5000, n))
-    fast, slow = state_recursion(M, v), state_recursion_loop(M, v)
-    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-11 * np.max(np.abs(slow)))
+    slow = state_recursion_loop(M, v)
+    for fast in (state_recursion(M, v), state_recursion_lfilter(M, v)):  # compiled loop, lfilter
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-11 * np.max(np.abs(slow)))
 
 
 def test_repeated_and_complex_eigenvalues(rng):
@@ -25,6 +31,7 @@ def test_repeated_and_complex_eigenvalues(rng):
     for M in (J, R):
         v = rng.normal(size=(2000, M.shape[0]))
         np.testing.assert_allclose(state_recursion(M, v), state_recursion_loop(M, v), atol=1e-10)
+        np.testing.assert_allclose(state_recursion_lfilter(M, v), state_recursion_loop(M, v), atol=1e-10)
 
 
 def test_initial_state_through_first_input():

@@ -56,7 +56,11 @@ from scipy.signal import lfilter
 
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
 from ddfilter_lite.foundations.kalman import SteadyStateFilter
-from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
+from ddfilter_lite.foundations.recursion import (
+    MAX_POLYNOMIAL_ORDER,
+    state_recursion_lfilter,
+    transfer_coefficients,
+)
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_start", "oe_evaluate", "oe_residuals",
@@ -151,10 +155,10 @@ def fit_arx(data):
     _check_data(data)
     reg = np.hstack([data.z[:-1], _regressor_inputs(data)])
     target = data.z[1:]
-    cond = np.linalg.cond(reg)
+    theta_t, _, _, sv = np.linalg.lstsq(reg, target, rcond=None)
+    cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
     if not np.isfinite(cond) or cond > 1e12:
         raise ValueError(f"the ARX regressor [z_(k-1), y_k, u_(k-1)] is rank deficient (condition {cond:.3g})")
-    theta_t, *_ = np.linalg.lstsq(reg, target, rcond=None)
     theta = theta_t.T
     flt = SteadyStateFilter.from_theta(theta, data.ny, data.nu)
     res = target - reg @ theta_t
@@ -173,7 +177,7 @@ def _predict(theta, data):
     ext = _regressor_inputs(data)
     v = ext @ Bw.T
     v[0] += A1 @ data.z[0]
-    zhat = state_recursion(A1, v)
+    zhat = state_recursion_lfilter(A1, v)
     phi = np.hstack([np.vstack([data.z[:1], zhat[:-1]]), ext])
     return zhat, phi
 
@@ -207,7 +211,7 @@ def oe_jacobian(theta, data):
             for c in range(nphi):
                 forcing = np.zeros((n, nx))
                 forcing[:, a] = phi[:, c]
-                J[:, :, a, c] = -state_recursion(A1, forcing)  # d(z - zhat) / d theta_ac
+                J[:, :, a, c] = -state_recursion_lfilter(A1, forcing)  # d(z - zhat) / d theta_ac
     return J.reshape(n * nx, nx * nphi)
 
 

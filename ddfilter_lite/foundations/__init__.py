@@ -69,6 +69,7 @@ from ddfilter_lite.foundations.predict_correct import (  # noqa: F401
 from ddfilter_lite.foundations.recursion import (  # noqa: F401
     MAX_POLYNOMIAL_ORDER,
     state_recursion,
+    state_recursion_lfilter,
     state_recursion_loop,
     transfer_coefficients,
 )
@@ -127,6 +128,7 @@ __all__ = [
     "SCENARIOS",
     "simulate_scenario",
     "state_recursion",
+    "state_recursion_lfilter",
     "state_recursion_loop",
     "transfer_coefficients",
     "MAX_POLYNOMIAL_ORDER",

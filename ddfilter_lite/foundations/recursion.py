@@ -7,9 +7,10 @@ Every filter of the book, once in steady state, is a linear time-invariant recur
     s_k = M s_{k-1} + v_k, \\qquad k = 0, 1, \\dots, N-1, \\qquad s_{-1} = 0,
 
 (the g-h filter of Chapter 2, the steady-state Kalman filter written as the reference
-equation (6.18)). A Python loop over ``k`` costs microseconds per sample; here the
-recursion is evaluated by :func:`scipy.signal.lfilter`, which runs the same
-difference equation in compiled code. The transfer matrix from ``v`` to ``s`` is
+equation (6.18)). A Python loop over ``k`` costs microseconds per sample;
+:func:`state_recursion` runs the same loop compiled (numba), and
+:func:`state_recursion_lfilter` evaluates it with :func:`scipy.signal.lfilter` through
+the transfer matrix from ``v`` to ``s``,
 
 .. math::
 
@@ -28,9 +29,11 @@ for larger ``n`` the characteristic polynomial becomes ill conditioned and
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from scipy.signal import lfilter
 
-__all__ = ["state_recursion", "state_recursion_loop", "transfer_coefficients", "MAX_POLYNOMIAL_ORDER"]
+__all__ = ["state_recursion", "state_recursion_loop", "state_recursion_lfilter", "transfer_coefficients",
+           "MAX_POLYNOMIAL_ORDER"]
 
 #: Largest state dimension evaluated through the characteristic polynomial.
 MAX_POLYNOMIAL_ORDER = 6
@@ -104,6 +107,16 @@ def state_recursion(M, v):
         The state sequence; equal to :func:`state_recursion_loop` up to rounding.
     """
     M, v = _check(M, v)
+    return _recursion_kernel(np.ascontiguousarray(M), np.ascontiguousarray(v))
+
+
+def state_recursion_lfilter(M, v):
+    """:func:`state_recursion` through the characteristic polynomial and ``lfilter`` (module docstring).
+
+    Kept as a second method for the tests; accurate for ``n <= MAX_POLYNOMIAL_ORDER`` (falls
+    back to the loop beyond).
+    """
+    M, v = _check(M, v)
     n = M.shape[0]
     if n > MAX_POLYNOMIAL_ORDER or v.shape[0] == 0:
         return state_recursion_loop(M, v)
@@ -117,4 +130,22 @@ def state_recursion(M, v):
             b = C[:, i, j]
             if np.any(b):
                 s[:, i] += lfilter(b, a, col)
+    return s
+
+
+@njit(cache=True, nogil=True)
+def _recursion_kernel(M, v):  # pragma: no cover - compiled; tested against state_recursion_loop
+    N, n = v.shape
+    s = np.empty((N, n))
+    prev = np.zeros(n)
+    cur = np.zeros(n)
+    for k in range(N):
+        for i in range(n):
+            acc = v[k, i]
+            for j in range(n):
+                acc += M[i, j] * prev[j]
+            cur[i] = acc
+        for i in range(n):
+            prev[i] = cur[i]
+            s[k, i] = cur[i]
     return s
