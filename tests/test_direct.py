@@ -18,7 +18,7 @@ from ddfilter_lite.direct.fits import (
     oe_start,
     spectral_radius_gradient,
 )
-from ddfilter_lite.direct.levenberg import levenberg_marquardt, relative_offset
+from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt, relative_offset
 from ddfilter_lite.direct.residuals import cross_correlation, residual_analysis
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.foundations.models import (
@@ -123,7 +123,7 @@ def test_stability_barrier_keeps_the_filter_stable():
         unstable_free += not free.stable
         assert kept.stable and kept.filter.spectral_radius() < 0.9995
         assert kept.constrained == (lyapunov_radius(kept.filter.A1) > 0.9995 - 0.004)
-        assert kept.converged and kept.optimality <= 1e-6
+        assert kept.converged and kept.optimality <= OPTIMALITY_TOL
     assert unstable_free >= 1  # the barrier was needed in at least one of these cases
 
 
@@ -143,9 +143,9 @@ def test_bad_input_and_non_convergence(rng):
         fit_oe(d, init=[[0.5, 0.1]], max_nfev=1)
     fit = fit_oe(d, init=[[0.5, 0.1]], max_nfev=1, raise_on_failure=False)
     assert "evaluation cap of 1 reached" in fit.message
-    assert not fit.converged and fit.optimality > 1e-6  # a forced cap is reported as not converged
+    assert not fit.converged and fit.optimality > OPTIMALITY_TOL  # a forced cap is reported as not converged
     full = fit_oe(d, init=[[0.5, 0.1]])
-    assert full.converged and full.optimality <= 1e-6
+    assert full.converged and full.optimality <= OPTIMALITY_TOL
     with pytest.raises(TypeError, match="IdentificationData"):
         fit_arx((d.y, d.z))
 
@@ -242,10 +242,14 @@ def test_relative_offset_is_the_gauss_newton_fraction_and_the_solver_reports_it(
     expected = np.sqrt(1 - np.sum((y - X @ coef) ** 2) / np.sum(y**2))  # ||P_X y|| / ||y||
     assert relative_offset(r0, X) == pytest.approx(expected, rel=1e-12)
     sol = levenberg_marquardt(lambda x, jac: (X @ x - y, X) if jac else X @ x - y, np.zeros(3))
-    assert sol.converged and sol.status == "converged" and sol.optimality <= 1e-6
+    assert sol.converged and sol.status == "converged" and sol.optimality <= OPTIMALITY_TOL
     np.testing.assert_allclose(sol.x, coef, rtol=1e-8)
     capped = levenberg_marquardt(lambda x, jac: (X @ x - y, X) if jac else X @ x - y, np.zeros(3), max_nfev=1)
     assert not capped.converged and capped.status == "cap"
+    assert capped.optimality == pytest.approx(expected, rel=1e-12)
+    normal = levenberg_marquardt(lambda x, jac: (X @ x - y, X) if jac else X @ x - y, np.zeros(3), max_nfev=1,
+                                 normal_equations=True)
+    assert normal.optimality == pytest.approx(expected, rel=1e-9)  # the same measure from X'X
 
 
 def test_data_only_start_is_consistent_and_better_than_arx():
@@ -274,4 +278,4 @@ def test_every_direct_fit_of_a_seeded_chapter7_run_converges(name):
     out = np.array(run.ok)
     assert run.n_failed == 0 and out[:, 2].all()
     assert out[:, 0].all(), f"{int((~out[:, 0].astype(bool)).sum())} of 40 fits did not converge"
-    assert np.all(out[:, 1] <= 1e-6)
+    assert np.all(out[:, 1] <= OPTIMALITY_TOL)

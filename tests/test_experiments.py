@@ -164,4 +164,4 @@ def test_a_non_converged_direct_fit_is_a_counted_failure(tmp_path, monkeypatch):
     res = run_experiment(univariate_experiment("E6"), 3, seed=2, results_dir=tmp_path, n_workers=1, chunk_size=3,
                          progress=False)
     assert res.failure_counts()["Direct"] == {"ConvergenceError": 3}
-    assert np.all(res.arrays["optimality_Direct"] > 1e-6) and np.all(res.arrays["nfev_Direct"] == 2)
+    assert np.all(res.arrays["optimality_Direct"] > 1e-5) and np.all(res.arrays["nfev_Direct"] == 2)

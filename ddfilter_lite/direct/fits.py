@@ -476,7 +476,7 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     raise_on_failure : bool, default True
         Raise :class:`ConvergenceError` when the fit does not converge (relative offset above
         ``gtol``); with ``False`` the fit is returned with ``converged = False`` and its message.
-    gtol : float, default :data:`~ddfilter_lite.direct.levenberg.OPTIMALITY_TOL` (1e-6)
+    gtol : float, default :data:`~ddfilter_lite.direct.levenberg.OPTIMALITY_TOL` (1e-5)
         Tolerance on the relative offset (first-order optimality, see
         :mod:`ddfilter_lite.direct.levenberg`).
     newton : bool, default False

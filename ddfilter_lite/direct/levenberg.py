@@ -36,8 +36,13 @@ import numpy as np
 
 __all__ = ["LMResult", "levenberg_marquardt", "relative_offset", "OPTIMALITY_TOL"]
 
-#: Default tolerance on the relative offset :math:`\omega` (module docstring).
-OPTIMALITY_TOL = 1e-6
+#: Default tolerance on the relative offset :math:`\omega` (module docstring): a full
+#: Gauss-Newton step would remove at most a fraction ``1e-10`` of the cost. Stricter than the
+#: ``1e-3`` Bates and Watts recommend for their measure (which is ``omega`` times
+#: :math:`\sqrt{(N-p)/p}`, about 6 for the multivariate OE fit: ``omega`` about ``1.6e-4``),
+#: and above the floor of working precision met in the worst-conditioned OE fits
+#: (``omega`` about ``1e-6``, where no step decreases the cost any more).
+OPTIMALITY_TOL = 1e-5
 
 
 @dataclass(frozen=True)
@@ -99,9 +104,9 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
         ``fun(x, jac) -> r`` when ``jac`` is False, ``(r, J)`` or ``(r, J, S2)`` when True;
         ``r`` flattened, ``J`` of shape ``(r.size, x.size)``, and optionally the second-order
         term :math:`S_2 = \\sum_i r_i \\nabla^2 r_i` of shape ``(x.size, x.size)``: with it the
-        local model uses the exact Hessian :math:`J^\\top J + S_2` (a damped Newton step, shifted
-        to positive definiteness when needed), which converges quadratically on large-residual
-        problems where Gauss-Newton crawls. A non-finite ``r`` marks an infeasible point (the
+        local model uses the exact Hessian :math:`J^\\top J + S_2` (a damped Newton step) wherever
+        that Hessian is positive definite, and the Gauss-Newton model elsewhere; Newton steps
+        converge quadratically on large-residual problems where Gauss-Newton crawls. A non-finite ``r`` marks an infeasible point (the
         step is rejected and the damping increased).
     x0 : array_like
         Starting point; ``fun(x0)`` must be finite.
@@ -160,12 +165,12 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
         if nfev >= max_nfev:
             status = "cap"
             break
-        if S2 is None:  # Gauss-Newton model: eigenvalues s^2, coordinates U'r
-            lam, V, c = s**2, Vt.T, s * Ur
-        else:  # Newton model: J'J + sum r_i Hess(r_i), scaled
-            lam, V = np.linalg.eigh(Js.T @ Js + S2 / np.outer(dd, dd))
-            c = V.T @ (Js.T @ r)
-            keep = np.ones(lam.size, bool)
+        lam, V, c = s**2, Vt.T, s * Ur  # Gauss-Newton model: eigenvalues s^2, coordinates U'r
+        if S2 is not None:  # Newton model J'J + sum r_i Hess(r_i), where it is positive definite
+            lam_n, V_n = np.linalg.eigh(Js.T @ Js + S2 / np.outer(dd, dd))
+            if lam_n[0] > 1e-12 * lam_n[-1]:
+                lam, V, c = lam_n, V_n, V_n.T @ (Js.T @ r)
+                keep = np.ones(lam.size, bool)
         lam_min = float(np.min(lam[keep])) if keep.any() else 0.0
         if mu is None:
             mu = 1e-3 * float(np.max(np.abs(lam)))
