@@ -10,6 +10,7 @@ Modules:
 
 from ddfilter_lite.direct.fits import (  # noqa: F401
     BARRIER_WIDTH,
+    MAX_STARTS,
     PLR_ITERATIONS,
     RHO_MAX,
     ConvergenceError,
@@ -66,6 +67,7 @@ __all__ = [
     "RHO_MAX",
     "BARRIER_WIDTH",
     "PLR_ITERATIONS",
+    "MAX_STARTS",
     "LMResult",
     "levenberg_marquardt",
     "relative_offset",

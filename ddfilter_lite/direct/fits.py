@@ -64,7 +64,8 @@ from ddfilter_lite.foundations.recursion import (
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_start", "oe_evaluate", "oe_residuals",
-           "oe_jacobian", "spectral_radius_gradient", "eigenvalue_moduli_gradient", "lyapunov_radius", "RHO_MAX", "BARRIER_WIDTH", "PLR_ITERATIONS"]
+           "oe_jacobian", "spectral_radius_gradient", "eigenvalue_moduli_gradient", "lyapunov_radius", "RHO_MAX", "BARRIER_WIDTH", "PLR_ITERATIONS",
+           "MAX_STARTS"]
 
 #: Default bound on the spectral radius of an OE filter's ``A1`` (:func:`fit_oe`).
 RHO_MAX = 0.9995
@@ -72,6 +73,8 @@ RHO_MAX = 0.9995
 BARRIER_WIDTH = 0.004
 #: Pseudo-linear-regression iterations tried by :func:`oe_start`.
 PLR_ITERATIONS = 4
+#: Data-only starts :func:`fit_oe` tries, best first, until one converges.
+MAX_STARTS = 3
 
 
 class ConvergenceError(RuntimeError):
@@ -339,23 +342,29 @@ def oe_start(data, iterations=PLR_ITERATIONS):
     -------
     ndarray, shape (nx, nx + ny + nu)
     """
+    return _start_candidates(data, iterations)[0]
+
+
+def _start_candidates(data, iterations=PLR_ITERATIONS):
+    """ARX and the pseudo-linear-regression iterates (see :func:`oe_start`), by increasing OE cost."""
     nx = data.nx
     ext = _regressor_inputs(data)
     theta = fit_arx(data).theta.copy()
-    best, best_cost = None, np.inf
+    found = []
     for it in range(int(iterations) + 1):
         theta = _into_disc(theta, nx, RHO_MAX - 1.5 * BARRIER_WIDTH)
         r, _ = oe_evaluate(theta, data, jacobian=False)
         cost = float(np.sum(r**2)) if np.all(np.isfinite(r)) else np.inf
-        if cost < best_cost:
-            best, best_cost = theta.copy(), cost
+        if np.isfinite(cost):
+            found.append((cost, it, theta.copy()))
         if it == int(iterations) or not np.isfinite(cost):
             break
         zhat = data.z[1:] - r
         phi = np.hstack([np.vstack([data.z[:1], zhat[:-1]]), ext])
         sol, *_ = np.linalg.lstsq(phi, data.z[1:], rcond=None)
         theta = sol.T
-    return best
+    found.sort(key=lambda c: (c[0], c[1]))
+    return [c[2] for c in found]
 
 
 def eigenvalue_moduli_gradient(A):
@@ -469,9 +478,12 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         The barrier acts for :math:`\\rho` in ``(rho_max - barrier_width, rho_max)``; below, the
         fit is the plain OE least-squares fit.
     init : array_like, shape (nx, nx + ny + nu), optional
-        Starting parameter; must give a stable ``A1``. Default: :func:`oe_start` (data only).
+        Starting parameter; must give a stable ``A1``. Default: the data-only candidates of
+        :func:`oe_start` (ARX and its pseudo-linear-regression iterates), the one of lowest OE
+        cost first; when a fit from it does not converge, the next ones are tried (at most
+        :data:`MAX_STARTS`), and the converged fit of lowest cost is returned.
     max_nfev : int, default 2000
-        Cap on residual evaluations. The median aerospace fit needs about 50; a few in a
+        Cap on residual evaluations per start (:attr:`DirectFit.n_iterations` counts all). The median aerospace fit needs about 50; a few in a
         hundred crawl along a curved valley near the stability band and need up to ~2000.
     raise_on_failure : bool, default True
         Raise :class:`ConvergenceError` when the fit does not converge (relative offset above
@@ -494,8 +506,8 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     if not 0 < barrier_width < rho_max:
         raise ValueError(f"barrier_width must be in (0, rho_max); got {barrier_width}")
     if init is None:
-        theta0 = oe_start(data)
-        theta0 = _into_disc(theta0, nx, rho_max - 1.5 * barrier_width)
+        starts = [_into_disc(t, nx, rho_max - 1.5 * barrier_width) for t in _start_candidates(data)]
+        theta0 = starts[0]
     else:
         theta0 = np.asarray(init, dtype=float)
         if theta0.shape != (nx, nphi):
@@ -506,6 +518,7 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         if stable and rho0 >= rho_max:
             raise ValueError(f"the starting point lies outside the stability barrier: rho(A1) = {rho0:.4g} >= "
                              f"rho_max = {rho_max}")
+        starts = [theta0]
     rho_safe = rho_max - barrier_width
     scale = max(float(np.sqrt(np.mean(data.z**2))), 1e-12)
     big = 1e6 * scale
@@ -537,11 +550,23 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
             return r
         return (r, J, S2) if newton else (r, J)
 
-    sol = levenberg_marquardt(fun, theta0.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
-    if sol.status == "stalled" and sol.nfev < max_nfev:  # the normal equations lost precision: go on with the SVD
-        nfev = sol.nfev
-        sol = levenberg_marquardt(fun, sol.x, gtol=gtol, max_nfev=max_nfev - nfev)
-        sol = replace(sol, nfev=sol.nfev + nfev)
+    def solve(start):
+        sol = levenberg_marquardt(fun, start.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
+        if sol.status == "stalled" and sol.nfev < max_nfev:  # the normal equations lost precision: use the SVD
+            nfev = sol.nfev
+            sol = levenberg_marquardt(fun, sol.x, gtol=gtol, max_nfev=max_nfev - nfev)
+            sol = replace(sol, nfev=sol.nfev + nfev)
+        return sol
+
+    # the best start first; the next data-only starts only if it does not converge (at most MAX_STARTS)
+    tried, used = [], 0
+    for start in starts[:MAX_STARTS]:
+        tried.append(solve(start))
+        used += tried[-1].nfev
+        if tried[-1].converged:
+            break
+    sol = min(tried, key=lambda t: (not t.converged, t.cost))
+    sol = replace(sol, nfev=used)
     theta = sol.x.reshape(nx, nphi)
     if not sol.converged and raise_on_failure:
         raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
