@@ -15,7 +15,7 @@ from ddfilter_lite.comparison.experiments import (
 )
 from ddfilter_lite.comparison.metrics import nrmse_fit, snr
 from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
-from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.fits import MAX_STARTS, fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.standard.identification import IdentificationData
 from ddfilter_lite.standard.solution import standard_solution
@@ -164,4 +164,5 @@ def test_a_non_converged_direct_fit_is_a_counted_failure(tmp_path, monkeypatch):
     res = run_experiment(univariate_experiment("E6"), 3, seed=2, results_dir=tmp_path, n_workers=1, chunk_size=3,
                          progress=False)
     assert res.failure_counts()["Direct"] == {"ConvergenceError": 3}
-    assert np.all(res.arrays["optimality_Direct"] > 1e-5) and np.all(res.arrays["nfev_Direct"] == 2)
+    nfev = res.arrays["nfev_Direct"]  # 2 per data-only start tried
+    assert np.all(res.arrays["optimality_Direct"] > 1e-5) and np.all((nfev >= 2) & (nfev <= 2 * MAX_STARTS))
