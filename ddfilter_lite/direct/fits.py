@@ -36,14 +36,22 @@ and one dynamics matrix :math:`A^{[1]}` shared by all outputs (the common denomi
 
 With few samples the unconstrained OE optimum can sit on or past the unit circle. With
 ``stable=True`` (the default, and what Chapter 7 uses) the least-squares problem carries
-one extra residual, a barrier on the spectral radius,
-:math:`\\sqrt{\\mu}\\,(\\rho - \\rho_s)_+/\\sqrt{\\rho_{max} - \\rho}`, which is zero while
-:math:`\\rho(A^{[1]}) \\le \\rho_s = \\rho_{max} - w` and grows without bound at
-:math:`\\rho_{max}`; trial steps past :math:`\\rho_{max}` are rejected by the trust region.
-This plays the role of the constraints the thesis imposed with MATLAB's ``fmincon``.
-Its gradient uses the analytic derivative of the dominant eigenvalue. Every fit reports
-whether the barrier was active, whether the returned filter is stable, whether it
-converged and the optimality it reached.
+one extra residual, a barrier
+
+.. math::
+
+    b = \\sqrt{\\mu}\\,\\frac{t^2}{\\sqrt{1 - t}}, \\qquad
+    t = \\frac{(\\rho_L(A^{[1]}) - \\rho_s)_+}{\\rho_{max} - \\rho_s}, \\qquad \\rho_s = \\rho_{max} - w,
+
+on the *Lyapunov radius* :math:`\\rho_L` (:func:`lyapunov_radius`), which is zero while
+:math:`\\rho_L \\le \\rho_s` and grows without bound as :math:`\\rho(A^{[1]}) \\to \\rho_{max}`; trial
+steps past :math:`\\rho_{max}` are rejected. :math:`\\rho_L` equals :math:`|a|` for a scalar and
+is a smooth function of :math:`A^{[1]}` on the whole stable set. A barrier on the spectral
+radius itself is not: it has cusps where two eigenvalues meet and turn into a complex
+pair, and the fits that ended there could not pass a first-order optimality test (the
+measured reason for replacing it). This plays the role of the constraints the thesis
+imposed with MATLAB's ``fmincon``. Every fit reports whether the barrier was active,
+whether the returned filter is stable, whether it converged and the optimality it reached.
 """
 
 from __future__ import annotations
@@ -98,7 +106,7 @@ class DirectFit:
     stable : bool
         Whether :math:`\\rho(A^{[1]}) < 1`.
     constrained : bool
-        Whether the stability constraint was active (OE only).
+        Whether the stability barrier was active: Lyapunov radius above ``rho_max - barrier_width`` (OE only).
     n_iterations : int
         Function evaluations of the optimizer (0 for ARX).
     message : str
@@ -470,12 +478,12 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     ----------
     data : IdentificationData
     stable : bool, default True
-        Keep :math:`\\rho(A^{[1]}) <` ``rho_max`` with a barrier on the spectral radius (see
+        Keep :math:`\\rho(A^{[1]}) <` ``rho_max`` with a barrier on the Lyapunov radius (see
         the module docstring). ``False`` returns the unconstrained optimum, stable or not
         (flagged in :attr:`DirectFit.stable`).
     rho_max : float, default :data:`RHO_MAX` (0.9995)
     barrier_width : float, default :data:`BARRIER_WIDTH` (0.004)
-        The barrier acts for :math:`\\rho` in ``(rho_max - barrier_width, rho_max)``; below, the
+        The barrier acts for :math:`\\rho_L` (:func:`lyapunov_radius`) in ``(rho_max - barrier_width, rho_max)``; below, the
         fit is the plain OE least-squares fit.
     init : array_like, shape (nx, nx + ny + nu), optional
         Starting parameter; must give a stable ``A1``. Default: the data-only candidates of
