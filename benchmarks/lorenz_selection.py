@@ -2,7 +2,7 @@
 
 Run with ``.venv/bin/python benchmarks/lorenz_selection.py``. Times ``select_network`` for
 r = 2..15 (n = 3 lags, 2 restarts, early stopping on the held-out 20 % of the
-identification set, at most 500 Levenberg-Marquardt evaluations per start; prints how each r stopped) on 1 and 2
+identification set, at most 1000 Levenberg-Marquardt evaluations per start; prints how each r stopped) on 1 and 2
 workers, and a naive baseline in the same run: the same fits with a finite-difference
 Jacobian (for a few r, scaled to the full range by parameter count). Not a test.
 """

@@ -138,7 +138,7 @@ class Network:
         return self.mu_out + self.sd_out * self.raw_output(self.standardized(X))
 
 
-def fit_network(X, z, r, rng, restarts=3, max_nfev=500, holdout=0.2, patience=10, gtol=OPTIMALITY_TOL):
+def fit_network(X, z, r, rng, restarts=3, max_nfev=1000, holdout=0.2, patience=10, gtol=OPTIMALITY_TOL):
     """Train a network by Levenberg-Marquardt with the exact Jacobian, to a stated stop.
 
     Inputs and output are standardized on the training data. With ``holdout > 0`` the last
@@ -257,7 +257,7 @@ def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev, holdout, patie
     return r, net, float(np.mean((net(X_vl) - z_vl) ** 2)), rep
 
 
-def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, max_nfev=500, n_workers=1,
+def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, max_nfev=1000, n_workers=1,
                    holdout=0.2, patience=10):
     """Train one network per ``r`` and select the one with the lowest validation MSE (Section 4.2.5).
 
