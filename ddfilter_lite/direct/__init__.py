@@ -4,6 +4,7 @@ Modules:
 
 - :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (6.18) (Section 6.3)
 - :mod:`~ddfilter_lite.direct.polynomial` -- a rational direct filter of any order for a scalar z = c2 x
+- :mod:`~ddfilter_lite.direct.levenberg` -- Levenberg-Marquardt with first-order optimality (relative offset)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 - :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
@@ -11,14 +12,26 @@ Modules:
 
 from ddfilter_lite.direct.fits import (  # noqa: F401
     BARRIER_WIDTH,
+    MAX_STARTS,
+    PLR_ITERATIONS,
     RHO_MAX,
     ConvergenceError,
     DirectFit,
+    eigenvalue_moduli_gradient,
     fit_arx,
     fit_oe,
+    lyapunov_radius,
+    oe_evaluate,
     oe_jacobian,
     oe_residuals,
+    oe_start,
     spectral_radius_gradient,
+)
+from ddfilter_lite.direct.levenberg import (  # noqa: F401
+    OPTIMALITY_TOL,
+    LMResult,
+    levenberg_marquardt,
+    relative_offset,
 )
 from ddfilter_lite.direct.lorenz import (  # noqa: F401
     LORENZ_PARAMETERS,
@@ -63,11 +76,21 @@ __all__ = [
     "ConvergenceError",
     "fit_arx",
     "fit_oe",
+    "oe_start",
+    "oe_evaluate",
     "oe_residuals",
     "oe_jacobian",
     "spectral_radius_gradient",
+    "eigenvalue_moduli_gradient",
+    "lyapunov_radius",
     "RHO_MAX",
     "BARRIER_WIDTH",
+    "PLR_ITERATIONS",
+    "MAX_STARTS",
+    "LMResult",
+    "levenberg_marquardt",
+    "relative_offset",
+    "OPTIMALITY_TOL",
     "autocovariance",
     "autocorrelation",
     "WhitenessResult",

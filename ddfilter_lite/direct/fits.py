@@ -16,51 +16,74 @@ and one dynamics matrix :math:`A^{[1]}` shared by all outputs (the common denomi
 
 * **OE** (output error, :math:`H = I`, Eq. 6.36): the error is :math:`z_k - \\hat z_k(\\theta)`
   with :math:`\\hat z` produced by the filter's own recursion. A nonlinear least-squares
-  problem, solved here with :func:`scipy.optimize.least_squares` and the exact Jacobian from
-  the sensitivity recursion
+  problem, solved here by Levenberg-Marquardt (:mod:`ddfilter_lite.direct.levenberg`) with the
+  exact Jacobian from the sensitivity recursion
 
   .. math::
 
       \\frac{\\partial\\hat z_k}{\\partial\\theta_{ac}} = A^{[1]}\\frac{\\partial\\hat z_{k-1}}{\\partial\\theta_{ac}}
       + e_a\\,\\Phi_{k,c},
 
-  every recursion evaluated with ``lfilter``. The filter starts from the measured first
-  sample, :math:`\\hat z_{0|0} = z_0` (fixed, not estimated), and is fitted on ``k = 1..N-1``.
+  both recursions run in one compiled loop over time (:func:`oe_evaluate`; :func:`oe_residuals`
+  and :func:`oe_jacobian` evaluate them with ``lfilter`` and are the reference). The filter
+  starts from the measured first sample, :math:`\\hat z_{0|0} = z_0` (fixed, not estimated),
+  and is fitted on ``k = 1..N-1``. The start is data-only (:func:`oe_start`: the best of ARX
+  and a few pseudo-linear-regression iterations), and the fit is declared converged only
+  when its first-order optimality (the relative offset) is below a stated tolerance.
 * **ARX**: linear least squares of :math:`z_k` on :math:`[z_{k-1}; y_k; u_{k-1}]`, the measured
   :math:`z_{k-1}` standing in for the estimate. Its implied noise model :math:`H = 1/A(q)`
   and the noise in the regressor :math:`z_{k-1}` bias it.
 
 With few samples the unconstrained OE optimum can sit on or past the unit circle. With
 ``stable=True`` (the default, and what Chapter 7 uses) the least-squares problem carries
-one extra residual, a barrier on the spectral radius,
-:math:`\\sqrt{\\mu}\\,(\\rho - \\rho_s)_+/\\sqrt{\\rho_{max} - \\rho}`, which is zero while
-:math:`\\rho(A^{[1]}) \\le \\rho_s = \\rho_{max} - w` and grows without bound at
-:math:`\\rho_{max}`; trial steps past :math:`\\rho_{max}` are rejected by the trust region.
-This plays the role of the constraints the thesis imposed with MATLAB's ``fmincon``.
-Its gradient uses the analytic derivative of the dominant eigenvalue. Every fit reports
-whether the barrier was active and whether the returned filter is stable.
+one extra residual, a barrier
+
+.. math::
+
+    b = \\sqrt{\\mu}\\,\\frac{t^2}{\\sqrt{1 - t}}, \\qquad
+    t = \\frac{(\\rho_L(A^{[1]}) - \\rho_s)_+}{\\rho_{max} - \\rho_s}, \\qquad \\rho_s = \\rho_{max} - w,
+
+on the *Lyapunov radius* :math:`\\rho_L` (:func:`lyapunov_radius`), which is zero while
+:math:`\\rho_L \\le \\rho_s` and grows without bound as :math:`\\rho(A^{[1]}) \\to \\rho_{max}`; trial
+steps past :math:`\\rho_{max}` are rejected. :math:`\\rho_L` equals :math:`|a|` for a scalar and
+is a smooth function of :math:`A^{[1]}` on the whole stable set. A barrier on the spectral
+radius itself is not: it has cusps where two eigenvalues meet and turn into a complex
+pair, and the fits that ended there could not pass a first-order optimality test (the
+measured reason for replacing it). This plays the role of the constraints the thesis
+imposed with MATLAB's ``fmincon``. Every fit reports whether the barrier was active,
+whether the returned filter is stable, whether it converged and the optimality it reached.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import least_squares
+from numba import njit
 from scipy.signal import lfilter
 
 from ddfilter_lite import _checks
+from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
 from ddfilter_lite.foundations.kalman import SteadyStateFilter
-from ddfilter_lite.foundations.recursion import MAX_POLYNOMIAL_ORDER, state_recursion, transfer_coefficients
+from ddfilter_lite.foundations.recursion import (
+    MAX_POLYNOMIAL_ORDER,
+    state_recursion_lfilter,
+    transfer_coefficients,
+)
 from ddfilter_lite.standard.identification import IdentificationData
 
-__all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_residuals", "oe_jacobian",
-           "spectral_radius_gradient", "RHO_MAX", "BARRIER_WIDTH"]
+__all__ = ["DirectFit", "ConvergenceError", "fit_arx", "fit_oe", "oe_start", "oe_evaluate", "oe_residuals",
+           "oe_jacobian", "spectral_radius_gradient", "eigenvalue_moduli_gradient", "lyapunov_radius", "RHO_MAX", "BARRIER_WIDTH", "PLR_ITERATIONS",
+           "MAX_STARTS"]
 
 #: Default bound on the spectral radius of an OE filter's ``A1`` (:func:`fit_oe`).
 RHO_MAX = 0.9995
 #: Default width of the zone below :data:`RHO_MAX` where the stability barrier acts.
 BARRIER_WIDTH = 0.004
+#: Pseudo-linear-regression iterations tried by :func:`oe_start`.
+PLR_ITERATIONS = 4
+#: Data-only starts :func:`fit_oe` tries, best first, until one converges.
+MAX_STARTS = 3
 
 
 class ConvergenceError(RuntimeError):
@@ -84,10 +107,19 @@ class DirectFit:
     stable : bool
         Whether :math:`\\rho(A^{[1]}) < 1`.
     constrained : bool
-        Whether the stability constraint was active (OE only).
+        Whether the stability barrier was active: Lyapunov radius above ``rho_max - barrier_width`` (OE only).
     n_iterations : int
         Function evaluations of the optimizer (0 for ARX).
     message : str
+    converged : bool
+        OE: the first-order optimality test passed (``optimality <= gtol`` of :func:`fit_oe`).
+        ARX: True (a linear least-squares solution is exact).
+    optimality : float
+        OE: relative offset of Bates and Watts at the returned parameter, the gradient in the
+        Gauss-Newton metric, free of units (:mod:`ddfilter_lite.direct.levenberg`); 0 for ARX.
+    gradient_norm : float
+        OE: :math:`\\|\\nabla_\\theta J\\|_\\infty` of the minimized criterion (6.7) per sample
+        (plus the barrier term when active), in the units of the data; 0 for ARX.
     """
 
     filter: SteadyStateFilter
@@ -98,6 +130,9 @@ class DirectFit:
     constrained: bool
     n_iterations: int
     message: str
+    converged: bool = True
+    optimality: float = 0.0
+    gradient_norm: float = 0.0
 
     @property
     def theta(self):
@@ -132,10 +167,10 @@ def fit_arx(data):
     _check_data(data)
     reg = np.hstack([data.z[:-1], _regressor_inputs(data)])
     target = data.z[1:]
-    cond = np.linalg.cond(reg)
+    theta_t, _, _, sv = np.linalg.lstsq(reg, target, rcond=None)
+    cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
     if not np.isfinite(cond) or cond > 1e12:
         raise ValueError(f"the ARX regressor [z_(k-1), y_k, u_(k-1)] is rank deficient (condition {cond:.3g})")
-    theta_t, *_ = np.linalg.lstsq(reg, target, rcond=None)
     theta = theta_t.T
     flt = SteadyStateFilter.from_theta(theta, data.ny, data.nu)
     res = target - reg @ theta_t
@@ -154,7 +189,7 @@ def _predict(theta, data):
     ext = _regressor_inputs(data)
     v = ext @ Bw.T
     v[0] += A1 @ data.z[0]
-    zhat = state_recursion(A1, v)
+    zhat = state_recursion_lfilter(A1, v)
     phi = np.hstack([np.vstack([data.z[:1], zhat[:-1]]), ext])
     return zhat, phi
 
@@ -188,7 +223,7 @@ def oe_jacobian(theta, data):
             for c in range(nphi):
                 forcing = np.zeros((n, nx))
                 forcing[:, a] = phi[:, c]
-                J[:, :, a, c] = -state_recursion(A1, forcing)  # d(z - zhat) / d theta_ac
+                J[:, :, a, c] = -state_recursion_lfilter(A1, forcing)  # d(z - zhat) / d theta_ac
     return J.reshape(n * nx, nx * nphi)
 
 
@@ -206,28 +241,268 @@ def spectral_radius_gradient(A):
     return rho, np.real(np.conj(lam[i]) * dlam) / rho
 
 
-def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init=None, max_nfev=400,
-           raise_on_failure=True):
+
+@njit(cache=True, nogil=True)
+def _oe_kernel(theta, z, w, want_jac, want_hess):  # pragma: no cover - compiled; tested against oe_jacobian
+    """Residuals, sensitivities and the second-order term of the OE recursion in one pass (compiled).
+
+    ``zhat_k = A1 zhat_(k-1) + Bw w_k`` for ``k = 1..N-1`` from ``zhat_0 = z_0``. The
+    sensitivity ``S_k[:, j] = d zhat_k / d theta_j``, ``j = a nphi + c``, obeys
+    ``S_k = A1 S_(k-1) + e_a Phi_(k,c)``; the second sensitivity ``T_k[:, j, l]`` obeys
+    ``T_k = A1 T_(k-1) + e_b S_(k-1)[d, j] [d < nx] + e_a S_(k-1)[c, l] [c < nx]`` for
+    ``l = b nphi + d``. Returns ``r = z - zhat``, ``J = -S`` and ``S2 = -sum_k r_k' T_k``.
+    """
+    nx, nphi = theta.shape
+    n = w.shape[0]
+    nw = w.shape[1]
+    p = nx * nphi
+    r = np.empty((n, nx))
+    J = np.empty((n, nx, p)) if want_jac else np.empty((0, nx, p))
+    S2 = np.zeros((p, p))
+    prev = z[0].copy()
+    phi = np.empty(nphi)
+    S = np.zeros((nx, p))
+    S_new = np.zeros((nx, p))
+    T = np.zeros((nx, p, p)) if want_hess else np.zeros((0, p, p))
+    T_new = np.zeros((nx, p, p)) if want_hess else np.zeros((0, p, p))
+    for k in range(n):
+        for c in range(nx):
+            phi[c] = prev[c]
+        for c in range(nw):
+            phi[nx + c] = w[k, c]
+        for i in range(nx):
+            acc = 0.0
+            for c in range(nphi):
+                acc += theta[i, c] * phi[c]
+            prev[i] = acc
+            r[k, i] = z[k + 1, i] - acc
+        if want_hess:  # uses S = S_(k-1) before it is updated
+            for i in range(nx):
+                for j in range(p):
+                    for m in range(p):
+                        acc = 0.0
+                        for q in range(nx):
+                            acc += theta[i, q] * T[q, j, m]
+                        T_new[i, j, m] = acc
+            for j in range(p):
+                a, c = j // nphi, j % nphi
+                if c < nx:
+                    for m in range(p):
+                        T_new[a, j, m] += S[c, m]
+                        T_new[a, m, j] += S[c, m]
+            for i in range(nx):
+                ri = r[k, i]
+                for j in range(p):
+                    for m in range(p):
+                        T[i, j, m] = T_new[i, j, m]
+                        S2[j, m] -= ri * T_new[i, j, m]
+        if want_jac:
+            for i in range(nx):
+                for j in range(p):
+                    acc = 0.0
+                    for m in range(nx):
+                        acc += theta[i, m] * S[m, j]
+                    S_new[i, j] = acc
+                for c in range(nphi):
+                    S_new[i, i * nphi + c] += phi[c]
+            for i in range(nx):
+                for j in range(p):
+                    S[i, j] = S_new[i, j]
+                    J[k, i, j] = -S_new[i, j]
+    return r, J, S2
+
+
+def oe_evaluate(theta, data, jacobian=True, hessian=False):
+    """OE residuals and, optionally, their exact Jacobian and second-order term in one compiled pass.
+
+    The same residuals and Jacobian as :func:`oe_residuals` and :func:`oe_jacobian` (which
+    evaluate the recursions with ``lfilter`` and are kept as the reference), computed by a
+    numba kernel that runs the filter recursion and its sensitivity recursions (module
+    docstring) in one loop over time. With ``hessian`` it also returns
+    :math:`S_2 = \\sum_k \\sum_i r_{k,i}\\nabla^2 r_{k,i}`, so that :math:`J^\\top J + S_2` is the exact
+    Hessian of half the cost, from the second-order sensitivity recursion.
+
+    Returns
+    -------
+    r : ndarray, shape (N - 1, nx)
+    J : ndarray, shape ((N - 1) nx, nx (nx + ny + nu)), or None when ``jacobian`` is False
+    S2 : ndarray, shape (nx (nx + ny + nu),) * 2; only when ``hessian`` is True
+    """
+    theta = np.ascontiguousarray(theta, dtype=float)
+    hessian = bool(hessian)
+    jacobian = bool(jacobian) or hessian
+    r, J, S2 = _oe_kernel(theta, data.z, _regressor_inputs(data), jacobian, hessian)
+    J = J.reshape(r.size, theta.size) if jacobian else None
+    return (r, J, S2) if hessian else (r, J)
+
+
+def oe_start(data, iterations=PLR_ITERATIONS):
+    """A data-only starting point for :func:`fit_oe`: the best of ARX and pseudo-linear-regression iterates.
+
+    Starting from ARX, each iteration regresses :math:`z_k` on
+    :math:`\\Phi_k(\\theta) = [\\hat z_{k-1}(\\theta);\\ y_k;\\ u_{k-1}]`, the regressor built with the
+    filter's own estimate instead of the measured :math:`z_{k-1}`; a fixed point of the
+    iteration makes the OE residual orthogonal to its regressor, which removes the bias of
+    ARX (the noise of :math:`z_{k-1}` is no longer in the regressor). Each candidate's
+    ``A1`` is scaled into the disc :math:`\\rho \\le` ``rho_max - 1.5 barrier_width`` if needed;
+    the candidate with the lowest OE cost is returned. Uses the data only.
+
+    Returns
+    -------
+    ndarray, shape (nx, nx + ny + nu)
+    """
+    return _start_candidates(data, iterations)[0]
+
+
+def _start_candidates(data, iterations=PLR_ITERATIONS):
+    """ARX and the pseudo-linear-regression iterates (see :func:`oe_start`), by increasing OE cost."""
+    nx = data.nx
+    ext = _regressor_inputs(data)
+    theta = fit_arx(data).theta.copy()
+    found = []
+    for it in range(int(iterations) + 1):
+        theta = _into_disc(theta, nx, RHO_MAX - 1.5 * BARRIER_WIDTH)
+        r, _ = oe_evaluate(theta, data, jacobian=False)
+        cost = float(np.sum(r**2)) if np.all(np.isfinite(r)) else np.inf
+        if np.isfinite(cost):
+            found.append((cost, it, theta.copy()))
+        if it == int(iterations) or not np.isfinite(cost):
+            break
+        zhat = data.z[1:] - r
+        phi = np.hstack([np.vstack([data.z[:1], zhat[:-1]]), ext])
+        sol, *_ = np.linalg.lstsq(phi, data.z[1:], rcond=None)
+        theta = sol.T
+    found.sort(key=lambda c: (c[0], c[1]))
+    return [c[2] for c in found]
+
+
+def eigenvalue_moduli_gradient(A):
+    """Moduli :math:`|\\lambda_i|` of the eigenvalues of ``A`` and their gradients, shape (n,) and (n, n, n).
+
+    :math:`\\partial\\lambda_i/\\partial A_{ab} = (V^{-1})_{ia}V_{bi}` for simple eigenvalues
+    (``V`` the right eigenvectors), and
+    :math:`\\partial|\\lambda_i|/\\partial A = \\mathrm{Re}(\\bar\\lambda_i\\,\\partial\\lambda_i/\\partial A)/|\\lambda_i|`.
+    """
+    A = np.asarray(A, dtype=float)
+    lam, V = np.linalg.eig(A)
+    Vinv = np.linalg.inv(V)
+    mod = np.abs(lam)
+    dlam = Vinv[:, :, None] * V.T[:, None, :]  # [i, a, b] = Vinv[i, a] V[b, i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grad = np.real(np.conj(lam)[:, None, None] * dlam) / np.where(mod > 0, mod, 1.0)[:, None, None]
+    return mod, grad
+
+
+def lyapunov_radius(A, rho_max=RHO_MAX, gradient=False):
+    """The Lyapunov radius of ``A`` relative to ``rho_max``, a smooth stand-in for the spectral radius.
+
+    With :math:`M = A/\\rho_{max}` and :math:`P = \\sum_{k\\ge 0} M^k M^{\\top k}` (the solution of
+    :math:`P = M P M^\\top + I`, finite exactly when :math:`\\rho(A) < \\rho_{max}`),
+
+    .. math::
+
+        \\rho_L(A) = \\rho_{max}\\sqrt{1 - n/\\mathrm{tr}\\,P}.
+
+    For a scalar :math:`\\rho_L = |a|`; in general :math:`\\rho_L \\to \\rho_{max}` as
+    :math:`\\rho(A) \\to \\rho_{max}`, and :math:`\\rho_L` is a rational (smooth) function of the entries
+    of ``A`` on the whole stable set, where the spectral radius is not (it has cusps where two
+    eigenvalues meet). Returns ``inf`` when :math:`\\rho(A) \\ge \\rho_{max}`. With ``gradient``, also
+    :math:`\\partial\\rho_L/\\partial A = \\rho_{max}\\,(n/\\mathrm{tr}P^2)\\,X M P / (\\rho_{max}\\sqrt{1 - n/\\mathrm{tr}P})`
+    with :math:`X = M^\\top X M + I`.
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    value, grad = _lyapunov_kernel(A, float(rho_max), bool(gradient))
+    return (value, grad) if gradient else value
+
+
+@njit(cache=True, nogil=True)
+def _lyapunov_kernel(A, rho_max, want_grad):  # pragma: no cover - compiled; tested by finite differences
+    n = A.shape[0]
+    M = A / rho_max
+    K = np.eye(n * n) - np.kron(M, M)
+    grad = np.zeros((n, n))
+    rhs = np.eye(n).copy().reshape(n * n)
+    P = np.linalg.solve(K, rhs).reshape(n, n)
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)) or np.min(np.linalg.eigvalsh(P)) <= 0:  # Lyapunov: P > 0 iff rho(M) < 1
+        return np.inf, grad
+    tau = np.trace(P)
+    if tau <= n:
+        return 0.0, grad
+    value = rho_max * np.sqrt(1 - n / tau)
+    if want_grad:
+        X = np.linalg.solve(K.T.copy(), rhs).reshape(n, n)
+        dvalue_dtau = rho_max * (n / tau**2) / (2 * np.sqrt(1 - n / tau))
+        grad = dvalue_dtau * 2 * (X @ M @ P) / rho_max
+    return value, grad
+
+
+def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
+    """The stability barrier of :func:`fit_oe`: one residual and its Jacobian row.
+
+    ``b = sqrt(mu) t^2 / sqrt(1 - t)``, ``t = (rho_L - rho_safe)_+ / width`` with ``rho_L`` the
+    Lyapunov radius (:func:`lyapunov_radius`): zero below the band, infinite at ``rho_max``,
+    smooth (C^1 with its square C^3) on the whole stable set.
+    """
+    A1 = theta[:, :nx]
+    row = np.zeros((nx, nphi)) if grad else None
+    if grad:
+        rho_l, g = lyapunov_radius(A1, rho_max, gradient=True)
+    else:
+        rho_l, g = lyapunov_radius(A1, rho_max), None
+    if not rho_l < rho_max:
+        return np.array([np.inf]), (row.reshape(1, -1) if grad else None)
+    if rho_l <= rho_safe:
+        return np.zeros(1), (row.reshape(1, -1) if grad else None)
+    width = rho_max - rho_safe
+    t = (rho_l - rho_safe) / width
+    b = np.sqrt(mu) * t**2 / np.sqrt(1 - t)
+    if not grad:
+        return np.array([b]), None
+    row[:, :nx] = np.sqrt(mu) / width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) * g
+    return np.array([b]), row.reshape(1, -1)
+
+
+def _into_disc(theta, nx, rho_target):
+    rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
+    if rho > rho_target:
+        theta = theta.copy()
+        theta[:, :nx] *= rho_target / rho
+    return theta
+
+
+def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init=None, max_nfev=2000,
+           raise_on_failure=True, gtol=OPTIMALITY_TOL, newton=False):
     """OE estimate of the direct filter by nonlinear least squares (Eqs. 6.7, 6.36).
 
     Parameters
     ----------
     data : IdentificationData
     stable : bool, default True
-        Keep :math:`\\rho(A^{[1]}) <` ``rho_max`` with a barrier on the spectral radius (see
+        Keep :math:`\\rho(A^{[1]}) <` ``rho_max`` with a barrier on the Lyapunov radius (see
         the module docstring). ``False`` returns the unconstrained optimum, stable or not
         (flagged in :attr:`DirectFit.stable`).
     rho_max : float, default :data:`RHO_MAX` (0.9995)
     barrier_width : float, default :data:`BARRIER_WIDTH` (0.004)
-        The barrier acts for :math:`\\rho` in ``(rho_max - barrier_width, rho_max)``; below, the
+        The barrier acts for :math:`\\rho_L` (:func:`lyapunov_radius`) in ``(rho_max - barrier_width, rho_max)``; below, the
         fit is the plain OE least-squares fit.
     init : array_like, shape (nx, nx + ny + nu), optional
-        Starting parameter; must give a stable ``A1``. Default: the ARX estimate, with its
-        ``A1`` scaled into the unit disc if needed.
-    max_nfev : int, default 400
+        Starting parameter; must give a stable ``A1``. Default: the data-only candidates of
+        :func:`oe_start` (ARX and its pseudo-linear-regression iterates), the one of lowest OE
+        cost first; when a fit from it does not converge, the next ones are tried (at most
+        :data:`MAX_STARTS`), and the converged fit of lowest cost is returned.
+    max_nfev : int, default 2000
+        Cap on residual evaluations per start (:attr:`DirectFit.n_iterations` counts all). The median aerospace fit needs about 50; a few in a
+        hundred crawl along a curved valley near the stability band and need up to ~2000.
     raise_on_failure : bool, default True
-        Raise :class:`ConvergenceError` when the optimizer does not converge; with ``False``
-        the fit is returned with its message.
+        Raise :class:`ConvergenceError` when the fit does not converge (relative offset above
+        ``gtol``); with ``False`` the fit is returned with ``converged = False`` and its message.
+    gtol : float, default :data:`~ddfilter_lite.direct.levenberg.OPTIMALITY_TOL` (1e-5)
+        Tolerance on the relative offset (first-order optimality, see
+        :mod:`ddfilter_lite.direct.levenberg`).
+    newton : bool, default False
+        Use the exact Hessian (second-order sensitivities) in the damped step; ``False``
+        gives the Gauss-Newton (Levenberg-Marquardt) step.
 
     Returns
     -------
@@ -237,11 +512,11 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     nx, ny, nu = data.nx, data.ny, data.nu
     if not 0 < rho_max < 1:
         raise ValueError(f"rho_max must be in (0, 1); got {rho_max}")
+    if not 0 < barrier_width < rho_max:
+        raise ValueError(f"barrier_width must be in (0, rho_max); got {barrier_width}")
     if init is None:
-        theta0 = fit_arx(data).theta.copy()
-        rho0 = _checks.spectral_radius(theta0[:, :nx])
-        if rho0 >= rho_max - barrier_width:
-            theta0[:, :nx] *= (rho_max - 1.5 * barrier_width) / rho0
+        starts = [_into_disc(t, nx, rho_max - 1.5 * barrier_width) for t in _start_candidates(data)]
+        theta0 = starts[0]
     else:
         theta0 = np.asarray(init, dtype=float)
         if theta0.shape != (nx, nphi):
@@ -252,51 +527,65 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         if stable and rho0 >= rho_max:
             raise ValueError(f"the starting point lies outside the stability barrier: rho(A1) = {rho0:.4g} >= "
                              f"rho_max = {rho_max}")
+        starts = [theta0]
     rho_safe = rho_max - barrier_width
     scale = max(float(np.sqrt(np.mean(data.z**2))), 1e-12)
     big = 1e6 * scale
-    cost0 = float(np.sum(oe_residuals(theta0, data) ** 2))
-    mu = cost0 / barrier_width  # barrier weight: comparable to the data cost inside the band
+    newton = bool(newton)
+    r0, _ = oe_evaluate(theta0, data, jacobian=False)
+    mu = float(np.sum(r0**2))  # barrier weight: comparable to the data cost inside the band
 
-    def barrier(theta):
-        """sqrt(b), b = mu (rho - rho_safe)_+^2 / (rho_max - rho): zero below rho_safe, infinite at rho_max."""
-        rho, g = spectral_radius_gradient(theta[:, :nx])
-        if rho <= rho_safe:
-            return 0.0, np.zeros((nx, nphi))
-        if rho >= rho_max:
-            return np.inf, np.zeros((nx, nphi))
-        gap = rho_max - rho
-        value = np.sqrt(mu) * (rho - rho_safe) / np.sqrt(gap)
-        dvalue = np.sqrt(mu) * (1.0 / np.sqrt(gap) + 0.5 * (rho - rho_safe) / gap**1.5)
-        grad = np.zeros((nx, nphi))
-        grad[:, :nx] = dvalue * g
-        return value, grad
+    def barrier(theta, grad):
+        """sqrt(sum_i phi(|lam_i|)): zero below rho_safe, infinite at rho_max (see _eigenvalue_barrier)."""
+        return _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad)
 
-    def fun(vec):
-        theta = _split(vec, nx, nphi)
-        with np.errstate(all="ignore"):
-            r = oe_residuals(theta, data).ravel()
+    def fun(vec, jac):
+        theta = vec.reshape(nx, nphi)
+        if jac:
+            r, J, *S2 = oe_evaluate(theta, data, hessian=newton)
+            S2 = S2[0] if newton else None
+        else:
+            r, J = oe_evaluate(theta, data, jacobian=False)
+        r = r.ravel()
+        if not (np.all(np.isfinite(r)) and np.max(np.abs(r)) < big):
+            r = np.full(r.size + stable, np.inf)  # an infeasible trial step: rejected
+            return (r, np.zeros((r.size, vec.size))) if jac else r
         if stable:
-            r = np.append(r, barrier(theta)[0])
-        ok = np.all(np.isfinite(r)) and np.max(np.abs(r)) < big
-        return r if ok else np.full(r.size, big)  # an infeasible trial step: rejected by the trust region
+            b, db = barrier(theta, jac)
+            r = np.concatenate([r, b])
+            if jac:
+                J = np.vstack([J, db])
+        if not jac:
+            return r
+        return (r, J, S2) if newton else (r, J)
 
-    def jac(vec):
-        theta = _split(vec, nx, nphi)
-        with np.errstate(all="ignore"):
-            J = oe_jacobian(theta, data)
-        if stable:
-            J = np.vstack([J, barrier(theta)[1].ravel()])
-        return J if np.all(np.isfinite(J)) else np.zeros_like(J)
+    def solve(start):
+        sol = levenberg_marquardt(fun, start.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
+        if sol.status == "stalled" and sol.nfev < max_nfev:  # the normal equations lost precision: use the SVD
+            nfev = sol.nfev
+            sol = levenberg_marquardt(fun, sol.x, gtol=gtol, max_nfev=max_nfev - nfev)
+            sol = replace(sol, nfev=sol.nfev + nfev)
+        return sol
 
-    sol = least_squares(fun, theta0.ravel(), jac=jac, method="dogbox", max_nfev=max_nfev, x_scale="jac")
-    theta = _split(sol.x, nx, nphi)
-    rho = _checks.spectral_radius(theta[:, :nx])
-    constrained = bool(stable and rho > rho_safe)
-    if sol.status <= 0 and raise_on_failure:
+    # the best start first; the next data-only starts only if it does not converge (at most MAX_STARTS)
+    tried, used = [], 0
+    for start in starts[:MAX_STARTS]:
+        tried.append(solve(start))
+        used += tried[-1].nfev
+        if tried[-1].converged:
+            break
+    sol = min(tried, key=lambda t: (not t.converged, t.cost))
+    sol = replace(sol, nfev=used)
+    theta = sol.x.reshape(nx, nphi)
+    if not sol.converged and raise_on_failure:
         raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
-    res = oe_residuals(theta, data)
+    rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
+    constrained = bool(stable and lyapunov_radius(theta[:, :nx], rho_max) > rho_safe)
+    res = sol.residuals[: (data.n - 1) * nx].reshape(data.n - 1, nx)
     flt = SteadyStateFilter.from_theta(theta, ny, nu)
-    message = sol.message + (f" (stability barrier active: rho(A1) = {rho:.4f})" if constrained else "")
+    message = sol.message + (f" (stability barrier active: rho(A1) = {rho:.4f}, Lyapunov radius "
+                             f"{lyapunov_radius(theta[:, :nx], rho_max):.4f})" if constrained else "")
+    gradient = 2 * np.max(np.abs(sol.gradient)) / (data.n - 1)
     return DirectFit(flt, "OE", float(np.mean(np.sum(res**2, axis=1))), res, flt.is_stable(), constrained,
-                     int(sol.nfev), message)
+                     int(sol.nfev), message, converged=sol.converged, optimality=sol.optimality,
+                     gradient_norm=float(gradient))

@@ -84,6 +84,7 @@ from ddfilter_lite.foundations.predict_correct import (  # noqa: F401
 from ddfilter_lite.foundations.recursion import (  # noqa: F401
     MAX_POLYNOMIAL_ORDER,
     state_recursion,
+    state_recursion_lfilter,
     state_recursion_loop,
     transfer_coefficients,
 )
@@ -157,6 +158,7 @@ __all__ = [
     "SCENARIOS",
     "simulate_scenario",
     "state_recursion",
+    "state_recursion_lfilter",
     "state_recursion_loop",
     "transfer_coefficients",
     "MAX_POLYNOMIAL_ORDER",
