@@ -55,6 +55,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
+- :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata
 """
 
 from ddfilter_lite import claims, comparison, direct, foundations, history, standard, thesis_data

@@ -7,6 +7,8 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
+- :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata: outliers,
+  estimates on the bound, failures counted against the failing solution, the feedback lag sign, constrained ALS bias
 """
 
 from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
@@ -14,6 +16,14 @@ from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
     CorrelationStudy,
     correlation_methods_study,
     two_state_example,
+)
+from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
+    constrained_als_estimates,
+    feedback_loop_cross_violations,
+    norm_outlier_shares,
+    paired_difference_counting_failures,
+    share_at_zero,
+    tukey_outside_share,
 )
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
     SOLUTIONS,
@@ -47,6 +57,12 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
 )
 
 __all__ = [
+    "tukey_outside_share",
+    "norm_outlier_shares",
+    "share_at_zero",
+    "paired_difference_counting_failures",
+    "feedback_loop_cross_violations",
+    "constrained_als_estimates",
     "CORRELATION_METHODS",
     "CorrelationStudy",
     "correlation_methods_study",

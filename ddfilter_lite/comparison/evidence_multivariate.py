@@ -1,0 +1,200 @@
+"""Evidence for the claims of Section 7.2 (the multivariate comparison) and for the errata.
+
+Small functions of Monte-Carlo arrays, each deciding one kind of claim:
+
+- :func:`tukey_outside_share` and :func:`norm_outlier_shares`: how many replicas are
+  outliers (Fig. 7.9's "many outliers, above all in Q and R");
+- :func:`share_at_zero`: how many estimates sit on the positivity bound (Figs. 7.12-7.13);
+- :func:`paired_difference_counting_failures`: the paired comparison of Section 7.2.3 with
+  a failed fit counted *against* the solution that failed, not dropped;
+- :func:`feedback_loop_cross_violations`: which sign of lag of the input-residual
+  cross-correlation reveals feedback (the lag convention of Sections 7.1.6 and 7.2.2);
+- :func:`constrained_als_estimates`: Monte-Carlo of the positivity-constrained ALS estimates
+  against the unconstrained least-squares ones (the Conclusion's "unbiased").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+from ddfilter_lite.direct.residuals import residual_analysis
+from ddfilter_lite.foundations.models import simulate
+from ddfilter_lite.standard.covariance import autocovariance_least_squares
+
+__all__ = ["tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
+           "feedback_loop_cross_violations", "constrained_als_estimates"]
+
+
+def _finite(x, name, min_len=4):
+    a = np.asarray(x, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    if a.size < min_len:
+        raise ValueError(f"{name} needs at least {min_len} finite values; got {a.size}")
+    return a
+
+
+def tukey_outside_share(values, k=1.5):
+    """Share of the finite ``values`` outside Tukey's fences ``[q1 - k IQR, q3 + k IQR]``.
+
+    Parameters
+    ----------
+    values : array_like
+        One number per replica; NaN (a failed replica) is left out.
+    k : float, default 1.5
+        Fence width in interquartile ranges (1.5: the whiskers of a box plot such as Fig. 7.9).
+
+    Returns
+    -------
+    float
+        The fraction in [0, 1].
+    """
+    if not k > 0:
+        raise ValueError(f"k (the fence width in IQRs) must be positive; got {k}")
+    x = _finite(values, "values")
+    q1, q3 = np.percentile(x, [25, 75])
+    iqr = q3 - q1
+    return float(np.mean((x < q1 - k * iqr) | (x > q3 + k * iqr)))
+
+
+def norm_outlier_shares(arrays, keys=("A", "C", "Q", "R"), k=1.5):
+    """Per matrix, the share of replicas whose spectral norm lies outside Tukey's fences (Fig. 7.9).
+
+    Parameters
+    ----------
+    arrays : mapping
+        ``key -> ndarray (n_replicas, r, c)`` of estimated matrices (NaN where a replica failed).
+    keys : sequence of str
+    k : float, default 1.5
+
+    Returns
+    -------
+    dict
+        ``key -> share`` in [0, 1].
+    """
+    out = {}
+    for key in keys:
+        if key not in arrays:
+            raise ValueError(f"arrays has no {key!r}; it has {sorted(arrays)}")
+        stack = np.asarray(arrays[key], dtype=float)
+        if stack.ndim != 3:
+            raise ValueError(f"arrays[{key!r}] must have shape (n_replicas, r, c); got {stack.shape}")
+        ok = np.all(np.isfinite(stack), axis=(1, 2))
+        norms = np.full(stack.shape[0], np.nan)
+        norms[ok] = np.linalg.norm(stack[ok], ord=2, axis=(1, 2))
+        out[key] = tukey_outside_share(norms, k=k)
+    return out
+
+
+def share_at_zero(values, atol=1e-7):
+    """Share of the finite ``values`` with ``|v| < atol``: estimates on the positivity bound."""
+    if not atol > 0:
+        raise ValueError(f"atol must be positive; got {atol}")
+    x = _finite(values, "values", min_len=1)
+    return float(np.mean(np.abs(x) < atol))
+
+
+def paired_difference_counting_failures(a, b, level=0.95):
+    """Median paired difference ``a - b`` with a failed fit counted against the solution that failed.
+
+    The rule: a failed replica of one solution (NaN) counts as fit ``-inf``, the worst possible, so
+    the other solution wins that replica whatever its fit; a replica where both failed is a tie
+    (difference 0). No replica is dropped. The interval is the distribution-free sign-test interval
+    of the median (order statistics), as in :func:`ddfilter_lite.comparison.paired.paired_difference`.
+
+    Returns
+    -------
+    dict
+        ``median``, ``ci`` (low, high; infinite only when failures decide the interval's end),
+        ``frac_a_better``, ``n``, ``failed_a``, ``failed_b``, ``failed_both``.
+    """
+    a = np.asarray(a, dtype=float).ravel()
+    b = np.asarray(b, dtype=float).ravel()
+    if a.shape != b.shape:
+        raise ValueError(f"a and b must be paired (same shape); got {a.shape} and {b.shape}")
+    if np.any(np.isinf(a)) or np.any(np.isinf(b)):
+        raise ValueError("a and b must be fits (finite) or NaN for a failed replica; got inf")
+    fa, fb = np.isnan(a), np.isnan(b)
+    with np.errstate(invalid="ignore"):  # -inf - -inf where both failed: set to a tie below
+        d = np.where(fa, -np.inf, a) - np.where(fb, -np.inf, b)
+    d[fa & fb] = 0.0
+    n = d.size
+    if n < 6:
+        raise ValueError(f"too few paired replicas for a comparison: {n}")
+    d = np.sort(d)
+    k = int(stats.binom.ppf((1 - level) / 2, n, 0.5))
+    lo, hi = d[max(k - 1, 0)], d[min(n - k, n - 1)]
+    return {"median": float(np.median(d)), "ci": (float(lo), float(hi)), "frac_a_better": float(np.mean(d > 0)),
+            "n": n, "failed_a": int(fa.sum()), "failed_b": int(fb.sum()), "failed_both": int((fa & fb).sum())}
+
+
+def feedback_loop_cross_violations(gain=0.5, b=1.0, n=5000, max_lag=20, rng=None, level=0.99):
+    """Which lags of the input-residual cross-correlation show feedback, on a loop where they must.
+
+    The plant :math:`y_k = b\\,u_{k-1} + e_k` (white ``e``) runs in closed loop with the
+    controller :math:`u_k = -g\\,y_{k-1} + r_k` (white reference ``r``): the input reacts to the
+    past output, hence to the past residual. The plant's ``b`` is fitted by least squares (the
+    right structure, consistent here since :math:`u_{k-1}` is independent of :math:`e_k`), and
+    the residual-input cross-correlation is tested with
+    :func:`~ddfilter_lite.direct.residuals.residual_analysis`, whose lag convention is Ljung's:
+    :math:`\\hat R_{eu}(\\tau) = \\frac1N\\sum_k e_{k+\\tau}u_k`, positive ``tau`` = residual after
+    the input.
+
+    Returns
+    -------
+    dict
+        ``negative``, ``positive``, ``zero``: number of lags outside the ``level`` bounds at
+        ``tau < 0`` (residual before the input), ``tau > 0`` and ``tau = 0``; ``b_hat``; ``lags``
+        (the violating lags).
+    """
+    for name, v in (("gain", gain), ("b", b)):
+        if not np.isfinite(v):
+            raise ValueError(f"{name} must be finite; got {v}")
+    if not abs(gain * b) < 1:
+        raise ValueError(f"the loop must be stable: |gain * b| < 1; got gain={gain}, b={b}")
+    if int(n) < 10 * (max_lag + 1):
+        raise ValueError(f"n must be at least 10 (max_lag + 1) = {10 * (max_lag + 1)}; got {n}")
+    rng = np.random.default_rng(rng)
+    n = int(n)
+    e, r = rng.standard_normal(n), rng.standard_normal(n)
+    y, u = np.zeros(n), np.zeros(n)
+    for k in range(1, n):
+        y[k] = b * u[k - 1] + e[k]
+        u[k] = -gain * y[k - 1] + r[k]
+    yk, uk1 = y[1:], u[:-1]
+    b_hat = float(uk1 @ yk / (uk1 @ uk1))
+    resid = yk - b_hat * uk1
+    ra = residual_analysis(resid[:, None], u[1:, None], max_lag=max_lag, level=level)
+    lags = sorted(lag for _, _, lag in ra.cross_violations)
+    return {"negative": sum(lag < 0 for lag in lags), "positive": sum(lag > 0 for lag in lags),
+            "zero": sum(lag == 0 for lag in lags), "b_hat": b_hat, "lags": lags}
+
+
+def constrained_als_estimates(model, n_samples, n_replicas, rng, m=15, burn_in=200):
+    """Monte-Carlo of ALS on the true ``A``, ``C``: constrained (PSD) and unconstrained estimates of Q, R.
+
+    Each replica simulates ``burn_in + n_samples`` outputs of ``model`` (stationary start not
+    required: the first ``burn_in`` are dropped; an input of the model is held at zero) and runs
+    :func:`~ddfilter_lite.standard.covariance.autocovariance_least_squares` with the true ``A``
+    and ``C`` and full Q, R.
+
+    Returns
+    -------
+    dict of ndarray
+        ``Q``, ``R`` (constrained, shape (n_replicas, nx, nx) and (n_replicas, ny, ny)), ``Q_ls``,
+        ``R_ls`` (the unconstrained least-squares solution (5.42)).
+    """
+    n_samples, n_replicas = int(n_samples), int(n_replicas)
+    if n_replicas < 2:
+        raise ValueError(f"n_replicas must be at least 2; got {n_replicas}")
+    if n_samples < 2 * m:
+        raise ValueError(f"n_samples must be at least 2 m = {2 * m}; got {n_samples}")
+    rng = np.random.default_rng(rng)
+    out = {"Q": [], "R": [], "Q_ls": [], "R_ls": []}
+    for _ in range(n_replicas):
+        u = np.zeros((burn_in + n_samples, model.nu)) if model.nu else None
+        y = simulate(model, burn_in + n_samples, rng, u=u).y[burn_in:]
+        res = autocovariance_least_squares(model.A, model.C, y, m=m)
+        for key in out:
+            out[key].append(getattr(res, key))
+    return {key: np.array(v) for key, v in out.items()}
