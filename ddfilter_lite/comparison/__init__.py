@@ -10,6 +10,8 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.studies` -- seeded, resumable Monte-Carlo runs of any replica function
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 - :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
+- :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata: outliers,
+  estimates on the bound, failures counted against the failing solution, the feedback lag sign, constrained ALS bias
 """
 
 from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
@@ -17,6 +19,14 @@ from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
     CorrelationStudy,
     correlation_methods_study,
     two_state_example,
+)
+from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
+    constrained_als_estimates,
+    feedback_loop_cross_violations,
+    norm_outlier_shares,
+    paired_difference_counting_failures,
+    share_at_zero,
+    tukey_outside_share,
 )
 from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
     better_solution,
@@ -87,6 +97,12 @@ __all__ = [
     "partial_state_replica",
     "predictor_theta",
     "subspace_filter_scalar",
+    "tukey_outside_share",
+    "norm_outlier_shares",
+    "share_at_zero",
+    "paired_difference_counting_failures",
+    "feedback_loop_cross_violations",
+    "constrained_als_estimates",
     "CORRELATION_METHODS",
     "CorrelationStudy",
     "correlation_methods_study",
