@@ -21,7 +21,17 @@ __all__ = ["TableRow", "HistoryIssue", "table_1_1", "check_history", "scope_clas
 
 @dataclass(frozen=True)
 class TableRow:
-    """One row of Table 1.1 as printed."""
+    """One row of Table 1.1 as printed.
+
+    Attributes
+    ----------
+    authors : str
+    year : int
+    ref : int
+        The bibliography number the row cites.
+    method, solution, comment : str
+        The method, the kind of solution (``"exact ..."`` or approximate) and its scope.
+    """
 
     authors: str
     year: int
@@ -32,12 +42,23 @@ class TableRow:
 
     @property
     def exact(self):
+        """Whether the row's solution is exact (its ``solution`` starts with ``"exact"``)."""
         return self.solution.startswith("exact")
 
 
 @dataclass(frozen=True)
 class HistoryIssue:
-    """A disagreement between Table 1.1 (or the text) and the bibliography."""
+    """A disagreement between Table 1.1 (or the text) and the bibliography.
+
+    Attributes
+    ----------
+    where : str
+        The row or milestone concerned.
+    kind : str
+        ``"reference"``, ``"year"`` or ``"order"``.
+    detail : str
+        What disagrees.
+    """
 
     where: str
     kind: str      # "reference", "year" or "order"
@@ -49,12 +70,16 @@ def _fold(text):
 
 
 def table_1_1():
-    """The rows of Table 1.1, in the printed order."""
+    """The rows of Table 1.1, in the printed order, as a list of :class:`TableRow`."""
     return [TableRow(**row) for row in thesis_data.load("ch01_history")["table_1_1"]]
 
 
 def scope_class(row):
-    """``"linear, stationary"``, ``"linear, non-stationary"`` (LQG included) or ``"nonlinear"``."""
+    """The scope of a :class:`TableRow`, read off its comment, as a str.
+
+    ``"nonlinear"`` when the comment starts with "nonlinear", ``"linear, non-stationary"``
+    when it mentions "non-stationary" (LQG included), else ``"linear, stationary"``.
+    """
     comment = row.comment.lower()
     if comment.startswith("nonlinear"):
         return "nonlinear"
@@ -70,9 +95,16 @@ def check_history(data=None):
     must be in chronological order (the table is called chronological); a milestone's year
     must be its reference's year.
 
+    Parameters
+    ----------
+    data : dict, optional
+        The content of ``data/ch01_history.json`` (default: loaded with
+        :func:`ddfilter_lite.thesis_data.load`).
+
     Returns
     -------
     list of HistoryIssue
+        Empty when everything agrees.
     """
     data = data or thesis_data.load("ch01_history")
     bib = {int(k): v for k, v in data["bibliography"].items()}

@@ -17,7 +17,13 @@ __all__ = ["data_dir", "load"]
 
 
 def data_dir():
-    """The folder holding the thesis data files."""
+    """The folder holding the thesis data files, as a :class:`pathlib.Path`.
+
+    Raises
+    ------
+    FileNotFoundError
+        When ``$DDFILTER_DATA_DIR`` names no folder, or no data folder is found.
+    """
     env = os.environ.get("DDFILTER_DATA_DIR")
     if env:
         path = Path(env)
@@ -41,6 +47,11 @@ def _load(path):
 
 def load(name):
     """Load ``data/<name>.json`` (e.g. ``load("ch02_weights")``) as a dict.
+
+    Returns
+    -------
+    dict
+        A deep copy: the caller may modify it.
 
     Raises
     ------

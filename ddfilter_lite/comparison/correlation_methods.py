@@ -37,6 +37,10 @@ def two_state_example():
 
     ``A = [[0.9, 0.2], [0, 0.7]]``, ``C = [1, 0]``, ``Q = diag(0.5, 0.3)``, ``R = 1``; started
     in its stationary distribution. The thesis gives no multivariate example for Section 4.2.4.
+
+    Returns
+    -------
+    LinearStateSpace
     """
     return stationary_initial(LinearStateSpace([[0.9, 0.2], [0.0, 0.7]], [[1.0, 0.0]], np.diag([0.5, 0.3]), [[1.0]]))
 
@@ -47,6 +51,18 @@ class CorrelationStudy:
 
     ``estimates[method][N]`` has shape ``(n_mc, p)`` (``NaN`` rows where that method failed),
     in the order of ``names``; ``truth`` holds the true values in the same order.
+
+    Attributes
+    ----------
+    names : list of str
+        The free elements, ``Q[i,j]`` then ``R[i,j]``.
+    truth : ndarray, shape (p,)
+    sizes : tuple of int
+        The record lengths ``N``.
+    estimates : dict
+        Method (one of :data:`CORRELATION_METHODS`) -> ``N`` -> ndarray, shape (n_mc, p).
+    failures : dict
+        Method -> list of ``(N, replica, message)``.
     """
 
     names: list
@@ -56,14 +72,15 @@ class CorrelationStudy:
     failures: dict = field(default_factory=dict)   # method -> list of (N, replica, message)
 
     def variance(self, method, n):
-        """Sample variance of each element over the replicas where ``method`` succeeded."""
+        """Sample variance (``ddof = 1``) of each element over the replicas where ``method`` succeeded, shape ``(p,)``."""
         return np.nanvar(self.estimates[method][n], axis=0, ddof=1)
 
     def bias(self, method, n):
+        """Mean minus truth of each element over the replicas where ``method`` succeeded, shape ``(p,)``."""
         return np.nanmean(self.estimates[method][n], axis=0) - self.truth
 
     def variance_ratio(self, n, numerator="ICM", denominator="DCM (ALS, 5.42)"):
-        """Per element, variance of ``numerator`` over that of ``denominator`` (> 1: the denominator varies less)."""
+        """Per element, variance of ``numerator`` over that of ``denominator`` (> 1: the denominator varies less), shape ``(p,)``."""
         return self.variance(numerator, n) / self.variance(denominator, n)
 
     def variance_ratio_interval(self, n, numerator="ICM", denominator="DCM (ALS, 5.42)", level=0.95, n_boot=2000,
@@ -73,6 +90,11 @@ class CorrelationStudy:
         The two estimates of one replica come from the same record and are strongly
         correlated, so the replicas are resampled as pairs. Returns ``(low, high)``, each of
         shape ``(p,)``; replicas where either method failed are left out.
+
+        Raises
+        ------
+        ValueError
+            With fewer than 10 replicas where both methods succeeded.
         """
         a, b = self.estimates[numerator][n], self.estimates[denominator][n]
         ok = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
@@ -103,9 +125,9 @@ def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_str
     n_mc : int
         Records per length; record ``i`` of length ``N`` uses child ``i`` of ``SeedSequence([*seed, N])``.
     seed : int or sequence of int
-    m : int
+    m : int, default 15
         Lags, the same for both methods.
-    q_structure, r_structure :
+    q_structure, r_structure : "full", "diagonal" or boolean mask, default "full"
         Structures of Q and R (the ICM estimates R in full; its free elements are read off).
     progress : callable, optional
         Called with a line of text after each record length.
@@ -113,6 +135,15 @@ def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_str
     Returns
     -------
     CorrelationStudy
+        A method's failures (ICM: ``ValueError`` or ``LinAlgError``; ALS: any exception, for
+        both of its estimates) are NaN rows, listed in ``failures``.
+
+    Raises
+    ------
+    TypeError
+        When ``model`` is not a LinearStateSpace.
+    ValueError
+        When ``sizes`` is empty or has a length below ``4 m``.
     """
     if not isinstance(model, LinearStateSpace):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")

@@ -26,9 +26,21 @@ def nrmse_fit(z, z_hat):
     100 is a perfect estimate, 0 is no better than the mean, negative is worse than the mean.
     Non-finite estimates (a diverging filter) give ``-inf``.
 
+    Parameters
+    ----------
+    z : array_like, shape (N, n) or (N,)
+        The true desired variable.
+    z_hat : array_like, shape like ``z``
+        Its estimate.
+
     Returns
     -------
     ndarray, shape (n,)
+
+    Raises
+    ------
+    ValueError
+        When the shapes differ, ``N < 2``, or ``z`` is constant in a component.
     """
     z, z_hat = _pair(z, z_hat, ("z", "z_hat"))
     spread = np.linalg.norm(z - z.mean(axis=0), axis=0)
@@ -62,6 +74,12 @@ def baseline_fit(model):
     Returns
     -------
     ndarray, shape (nx,)
+
+    Raises
+    ------
+    ValueError
+        For a time-varying model or an unstable ``A``; the errors of
+        :func:`~ddfilter_lite.foundations.kalman.steady_state_kalman`.
     """
     if not model.time_invariant:
         raise ValueError("the closed-form Baseline fit needs a time-invariant model")
@@ -74,6 +92,21 @@ def baseline_fit(model):
 
 
 def snr(signal, noise):
-    """Signal-to-noise ratio of Eq. (7.4): mean square of the signal over that of the noise, per component."""
+    """Signal-to-noise ratio of Eq. (7.4): mean square of the signal over that of the noise, per component.
+
+    Parameters
+    ----------
+    signal, noise : array_like, shape (N, n) or (N,)
+        E.g. ``C x`` and ``v`` (7.4a), or ``x`` and ``e`` (7.4b).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Raises
+    ------
+    ValueError
+        When the shapes differ or ``N < 2``.
+    """
     s, n = _pair(signal, noise, ("signal", "noise"))
     return np.mean(s**2, axis=0) / np.mean(n**2, axis=0)

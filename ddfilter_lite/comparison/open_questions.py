@@ -59,14 +59,27 @@ def _key(solution):
 def estimate_b_replica(experiment, rng):
     """One replica of the B-estimated comparison: every solution of :data:`ESTIMATE_B_SOLUTIONS`.
 
-    A solution that fails (an unstable or failed fit) gives NaN fits, and its message is kept
-    in ``failed_<solution>`` (1.0) so that the study counts it.
+    A solution that fails (it raises, or its filter is unstable) gives NaN fits and
+    ``failed_<solution> = 1.0`` so that the study counts it; its message is not kept.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        With an input (``nu >= 1``).
+    rng : numpy.random.Generator
 
     Returns
     -------
     dict
-        ``fit_<solution>`` (NRMSE per state on the validation set, ``,`` dropped and spaces as
-        ``_``), ``failed_<solution>``, and ``B_iv``, ``B_n4sid`` (the estimated ``B`` in the basis of ``z``).
+        ``fit_<solution>`` (NRMSE (7.20) per state against the true state on the validation
+        set, shape (nx,); ``,`` dropped and spaces as ``_``), ``failed_<solution>`` (0.0 or
+        1.0), and ``B_iv``, ``B_n4sid`` (the estimated ``B`` in the basis of ``z``; NaN when
+        that solution failed before estimating it).
+
+    Raises
+    ------
+    ValueError
+        When the experiment's model has no input.
     """
     from ddfilter_lite.standard.solution import standard_solution
     from ddfilter_lite.standard.subspace import subspace_filter
@@ -117,7 +130,7 @@ def estimate_b_replica(experiment, rng):
 
 
 def delayed(y):
-    """``y`` one sample later: row ``k`` is ``y_(k-1)``, row 0 is zero."""
+    """``y`` one sample later: row ``k`` is ``y_(k-1)``, row 0 is zero; ``y`` of shape (N, ny), result (N, ny)."""
     y = np.asarray(y, dtype=float)
     return np.vstack([np.zeros((1, y.shape[1])), y[:-1]])
 
@@ -126,6 +139,17 @@ def predictor_theta(model):
     """The optimal one-step predictor of the state as a SteadyStateFilter on ``(y delayed, u)``.
 
     :math:`\\theta_0^{pred} = [A(I-KC),\\ AK,\\ B]` with the filter-form gain ``K`` of the DARE.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        Time invariant.
+
+    Returns
+    -------
+    SteadyStateFilter
+        ``A1 = A(I - KC)``, ``By0 = AK`` (the predictor-form gain), ``Bu1 = B``; applied to
+        :func:`delayed` ``y`` it gives :math:`\\hat x_{k|k-1}`.
     """
     ss = steady_state_kalman(model)
     A, C = model.A, model.C
@@ -140,12 +164,23 @@ def _relative_error(theta, theta0):
 def filtered_or_predicted_replica(experiment, rng):
     """One replica: the direct filter fitted on the filtered and on the predicted estimate.
 
+    Parameters
+    ----------
+    experiment : Experiment
+    rng : numpy.random.Generator
+
     Returns
     -------
     dict
-        ``fit_filtered``, ``fit_predicted`` (per state, NRMSE on the validation set against
-        the true state), ``fit_baseline_filtered``, ``fit_baseline_predicted`` (the two optima),
-        ``theta_error_filtered``, ``theta_error_predicted`` (relative to their own optimum).
+        ``fit_filtered``, ``fit_predicted`` (per state, shape (nx,), NRMSE on the validation
+        set against the true state), ``fit_baseline_filtered``, ``fit_baseline_predicted``
+        (the two optima), ``theta_error_filtered``, ``theta_error_predicted`` (floats,
+        :math:`\\|\\hat\\theta - \\theta_0\\|_F/\\|\\theta_0\\|_F` against their own optimum).
+
+    Raises
+    ------
+    ValueError
+        When either direct fit is unstable (and the errors of the fits).
     """
     model = experiment.model
     data, tr = experiment.identification(rng)
@@ -179,14 +214,23 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
         Its system, sizes and input; ``z`` is measured on the identification set with noise of
         standard deviation ``sigma_z`` (default: that of ``c_2 e`` under the experiment's ``Sigma_e``).
     c2 : array_like, shape (nx,)
+    rng : numpy.random.Generator
     orders : sequence of int, optional
         Orders of the rational direct filter (default ``1 .. nx``).
+    sigma_z : float, optional
+        Standard deviation of the noise of the measured ``z``.
 
     Returns
     -------
     dict
-        ``fit_baseline``, ``fit_direct_<n>`` for each order, ``fit_subspace`` (NRMSE of the scalar
-        ``z`` on the validation set) and ``converged_<n>``.
+        Floats: ``fit_baseline``, ``fit_direct_<n>`` for each order, ``fit_subspace`` (NRMSE
+        (7.20) against the noise-free :math:`c_2 x` on the validation set) and ``converged_<n>``
+        (1.0 or 0.0, the optimizer's own test).
+
+    Raises
+    ------
+    ValueError
+        When ``c2`` does not have ``nx`` entries (and the errors of the fits).
     """
     model = experiment.model
     c2 = np.asarray(c2, dtype=float).ravel()
@@ -216,7 +260,19 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
 def subspace_filter_scalar(y, z, u, nx):
     """The subspace route for a scalar ``z``: N4SID model from ``(y, u)``, then ``z ~ h' xi`` by regression.
 
-    Returns a function ``(y, u) -> z_hat`` of shape (N, 1).
+    Parameters
+    ----------
+    y : array_like, shape (N, ny)
+    z : array_like, shape (N,)
+    u : array_like, shape (N, nu) or None
+    nx : int
+        Order of the identified model.
+
+    Returns
+    -------
+    callable
+        ``(y, u) -> z_hat`` of shape (N, 1): the identified filter (filter-form gain
+        :math:`K_f = A_s^{-1}K_p`) run from rest, mapped by ``h``.
     """
     from ddfilter_lite.standard.subspace import subspace_identification
 

@@ -22,10 +22,21 @@ def _clean(x):
 def summary_rows(results, solutions, component=0):
     """Per solution: median, quartiles, 5 % quantile of the fit, and failed replicas.
 
+    Parameters
+    ----------
+    results : ExperimentResults
+        (:class:`~ddfilter_lite.comparison.montecarlo.ExperimentResults`) or anything with ``solutions``, ``fit(solution)`` (replicas x components) and a boolean
+        ``failed`` (replicas x solutions).
+    solutions : collection of str
+        The solutions to summarize.
+    component : int, default 0
+        The component of the fit.
+
     Returns
     -------
     list of tuple
-        ``(solution, median, q1, q3, q05, n_failed)``.
+        ``(solution, median, q1, q3, q05, n_failed)``, in the order of ``results.solutions``
+        (not of ``solutions``); the statistics are over the finite fits (NaN when there are none).
     """
     rows = []
     for j, sol in enumerate(results.solutions):
@@ -40,10 +51,25 @@ def summary_rows(results, solutions, component=0):
 def paired_difference(a, b, level=0.95):
     """Median of ``a - b`` over the replicas where both are finite, with a confidence interval.
 
+    Parameters
+    ----------
+    a, b : array_like
+        Paired values (flattened), same shape.
+    level : float, default 0.95
+        Confidence level of the sign-test interval.
+
     Returns
     -------
     dict
-        ``median``, ``ci`` (low, high), ``p_wilcoxon``, ``frac_a_better``, ``n``.
+        ``median``; ``ci`` (low, high), the distribution-free interval from order
+        statistics; ``p_wilcoxon``, the Wilcoxon signed-rank p-value of the nonzero
+        differences (1.0 with fewer than 6 of them); ``frac_a_better``, the fraction of
+        replicas with ``a > b``; ``n``, the number of pairs used.
+
+    Raises
+    ------
+    ValueError
+        When the shapes differ or fewer than 6 pairs are finite.
     """
     a = np.asarray(a, dtype=float).ravel()
     b = np.asarray(b, dtype=float).ravel()
@@ -64,7 +90,20 @@ def paired_difference(a, b, level=0.95):
 
 
 def mean_with_error(x, truth=None):
-    """Mean, standard error and (when ``truth`` is given) the standardized bias of finite values."""
+    """Mean, standard error and (when ``truth`` is given) the standardized bias of finite values.
+
+    Returns
+    -------
+    dict
+        ``mean``, ``se`` (the standard deviation over the square root of ``n``), ``n``,
+        ``sd`` (``ddof = 1``) and, with ``truth``, ``z = (mean - truth) / se`` (``inf`` when
+        ``se = 0``).
+
+    Raises
+    ------
+    ValueError
+        With fewer than two finite values.
+    """
     x = _clean(x)
     if x.size < 2:
         raise ValueError("at least two finite values are needed")
@@ -81,6 +120,11 @@ def columns(records):
     ``columns([{"A": 1.0, "C": 2.0}, {"A": 1.5, "C": 2.5}])["A"]`` is ``array([1.0, 1.5])``; every
     record must have the same names. Lets a study name its results instead of picking columns
     by position.
+
+    Raises
+    ------
+    ValueError
+        When ``records`` is empty or the records' names (or their order) differ.
     """
     records = list(records)
     if not records:

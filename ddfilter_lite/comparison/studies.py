@@ -35,6 +35,16 @@ def cluster_client(scheduler):
 
     The notebooks' ``scheduler`` parameter goes through here: ``None`` (the default) runs the
     replicas in local processes, an address runs them on that cluster's workers.
+
+    Returns
+    -------
+    distributed.Client or None
+        ``None`` when ``scheduler`` is ``None`` or ``""``.
+
+    Raises
+    ------
+    ValueError
+        When ``scheduler`` is not a string with ``"://"``.
     """
     if scheduler in (None, ""):
         return None
@@ -47,7 +57,19 @@ def cluster_client(scheduler):
 
 @dataclass
 class StudyResults:
-    """All replicas of one study: ``arrays[key]`` has the replicas on axis 0 (NaN where a replica failed)."""
+    """All replicas of one study: ``arrays[key]`` has the replicas on axis 0 (NaN where a replica failed).
+
+    Attributes
+    ----------
+    name : str
+    arrays : dict of str to ndarray
+        One array per key the replica returned, replicas on axis 0; also ``results[key]``.
+    failed : ndarray of bool, shape (n_mc,)
+    messages : ndarray of str, shape (n_mc,)
+        ``"ExceptionType: message"`` (at most 300 characters) where a replica failed, else ``""``.
+    seconds : float
+        Wall time of this call (stored chunks cost nothing).
+    """
 
     name: str
     arrays: dict
@@ -57,14 +79,16 @@ class StudyResults:
 
     @property
     def n(self):
+        """Number of replicas."""
         return self.failed.size
 
     @property
     def n_failed(self):
+        """Number of replicas that raised."""
         return int(self.failed.sum())
 
     def failure_counts(self):
-        """Exception type -> count."""
+        """Exception type -> count, as a dict of str to int."""
         out = {}
         for msg in self.messages[self.failed]:
             key = msg.split(":")[0]
@@ -143,6 +167,13 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
     Returns
     -------
     StudyResults
+
+    Raises
+    ------
+    ValueError
+        When ``n_mc`` or ``chunk_size`` is below 1.
+    TypeError
+        When ``replica`` is not a module-level function.
     """
     from joblib import Parallel, delayed
 

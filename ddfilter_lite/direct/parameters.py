@@ -41,6 +41,13 @@ def parameter_counts(nx, ny, nu=0):
     Returns
     -------
     ParameterCounts
+        ``shared`` :math:`= n_x(n_x + n_y + n_u)` (6.26b), ``with_fixed``
+        :math:`= n_x(2n_x + n_y + 2n_u)` (6.28b), ``separate`` :math:`= 2n_x^2(n_y + n_u)`.
+
+    Raises
+    ------
+    ValueError
+        For a non-integer, ``nx < 1``, ``ny < 1`` or ``nu < 0``.
     """
     for name, value, low in (("nx", nx, 1), ("ny", ny, 1), ("nu", nu, 0)):
         if int(value) != value or value < low:

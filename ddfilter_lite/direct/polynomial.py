@@ -55,16 +55,26 @@ class RationalFilter:
 
     @property
     def order(self):
+        """The denominator's degree ``n``."""
         return self.f.size
 
     def poles(self):
+        """Roots of the denominator ``[1, *f]`` in ``q`` (an ndarray of ``n`` complex or real values)."""
         return np.roots(np.concatenate([[1.0], self.f])) if self.order else np.zeros(0)
 
     def is_stable(self):
+        """Whether every pole lies strictly inside the unit circle (a bool)."""
         return bool(np.all(np.abs(self.poles()) < 1.0))
 
     def apply(self, y, u=None):
-        """The estimate :math:`\\hat z_k`, ``k = 0 .. N-1``, from rest; shape (N, 1)."""
+        """The estimate :math:`\\hat z_k`, ``k = 0 .. N-1``, from rest; shape (N, 1).
+
+        Parameters
+        ----------
+        y : array_like, shape (N, ny)
+        u : array_like, shape (N, nu), optional
+            Required when the filter has ``u`` numerators.
+        """
         y = np.asarray(y, dtype=float)
         den = np.concatenate([[1.0], self.f])
         out = np.zeros(y.shape[0])
@@ -79,7 +89,25 @@ class RationalFilter:
 
 @dataclass(frozen=True)
 class RationalFit:
-    """Result of :func:`fit_rational_oe`: the filter, the ARX start, and how the optimizer stopped."""
+    """Result of :func:`fit_rational_oe`: the filter, the ARX start, and how the optimizer stopped.
+
+    Attributes
+    ----------
+    filter : RationalFilter
+        The output-error estimate.
+    start : RationalFilter
+        The ARX start (denominator roots reflected inside the unit circle if needed).
+    cost : float
+        Mean squared residual :math:`z_k - \\hat z_k` over the scored samples ``n .. N-1``.
+    optimality : float
+        Largest absolute gradient entry of the half sum of squares at the solution.
+    converged : bool
+        The optimizer's own test (gradient, step or cost tolerance) was met.
+    nfev : int
+        Residual evaluations.
+    message : str
+        The optimizer's message.
+    """
 
     filter: RationalFilter
     start: RationalFilter
@@ -129,6 +157,16 @@ def rational_sensitivity(flt, y, u=None):
     Columns in the order ``f_1..f_n``, then ``b`` row by row, then ``c`` row by row (the
     order of the fitted parameter vector); each is one ``lfilter`` of the module docstring's
     sensitivities.
+
+    Parameters
+    ----------
+    flt : RationalFilter
+    y : array_like, shape (N, ny)
+    u : array_like, shape (N, nu), optional
+
+    Returns
+    -------
+    ndarray, shape (N, n (1 + ny + nu))
     """
     y = np.asarray(y, dtype=float)
     n = flt.order
@@ -167,7 +205,13 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
     -------
     RationalFit
         ``converged`` is the optimizer's own test (gradient, step or cost tolerance); ``optimality``
-        is the largest gradient entry at the solution.
+        is the largest absolute gradient entry at the solution; ``cost`` the mean squared residual.
+
+    Raises
+    ------
+    ValueError
+        For a ``y``, ``z`` or ``u`` of the wrong shape or with NaN or inf, ``order < 1``, or
+        fewer than ``10 n (1 + ny + nu)`` samples.
     """
     y = _checks.series(y, "y")
     z = np.asarray(z, dtype=float)

@@ -31,9 +31,20 @@ def autocovariance(e, max_lag):
 
     The mean is not removed (innovations have zero mean by construction).
 
+    Parameters
+    ----------
+    e : array_like, shape (N,) or (N, n)
+    max_lag : int
+        ``0 <= max_lag < N``.
+
     Returns
     -------
     ndarray, shape (max_lag + 1, n, n)
+
+    Raises
+    ------
+    ValueError
+        For ``N < 2``, NaN or inf, or ``max_lag`` outside ``0 .. N-1``.
     """
     e = _series(e)
     n_samples = e.shape[0]
@@ -49,6 +60,12 @@ def autocorrelation(e, max_lag):
     Returns
     -------
     ndarray, shape (max_lag + 1, n)
+        Row 0 is 1.
+
+    Raises
+    ------
+    ValueError
+        As :func:`autocovariance`, and for a column that is identically zero.
     """
     R = autocovariance(e, max_lag)
     diag = np.einsum("tii->ti", R)
@@ -59,7 +76,22 @@ def autocorrelation(e, max_lag):
 
 @dataclass(frozen=True)
 class WhitenessResult:
-    """Outcome of :func:`whiteness_test` for each column of the sequence."""
+    """Outcome of :func:`whiteness_test` for each column of the sequence.
+
+    Attributes
+    ----------
+    acf : ndarray, shape (max_lag + 1, n)
+        The autocorrelations, row 0 is 1.
+    bound : float
+        :math:`z_{(1+\\text{level})/2}/\\sqrt{N}`, the bound for the lags ``>= 1``.
+    fraction_outside : ndarray, shape (n,)
+        Fraction of the lags ``1 .. max_lag`` outside the bound.
+    q_statistic : ndarray, shape (n,)
+        Portmanteau statistic :math:`N\\sum_{\\tau=1}^{m}\\hat r(\\tau)^2`.
+    p_value : ndarray, shape (n,)
+        Its :math:`\\chi^2_m` upper tail, ``m = max_lag``.
+    level : float
+    """
 
     acf: np.ndarray  # (max_lag + 1, n)
     bound: float  # +- bound for the lags >= 1
@@ -75,7 +107,23 @@ class WhitenessResult:
 
 
 def whiteness_test(e, max_lag=20, level=0.95):
-    """Autocorrelation whiteness test of each column of ``e`` (see the module docstring)."""
+    """Autocorrelation whiteness test of each column of ``e`` (see the module docstring).
+
+    Parameters
+    ----------
+    e : array_like, shape (N,) or (N, n)
+    max_lag : int, default 20
+    level : float, default 0.95
+
+    Returns
+    -------
+    WhitenessResult
+
+    Raises
+    ------
+    ValueError
+        For ``level`` outside (0, 1), ``max_lag < 1``, and as :func:`autocorrelation`.
+    """
     e = _series(e)
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1); got {level}")
@@ -107,6 +155,11 @@ def cross_correlation(e, u, max_lag):
     -------
     lags : ndarray, shape (2 max_lag + 1,)
     ccf : ndarray, shape (2 max_lag + 1, ne, nu)
+
+    Raises
+    ------
+    ValueError
+        For lengths that differ, ``max_lag`` outside ``0 .. N-1``, or a zero column.
     """
     e = _series(e, "e")
     u = _series(u, "u")
@@ -175,7 +228,8 @@ class ResidualAnalysis:
     def expected_violations(self):
         """Expected lags outside the bounds per component for white, independent residuals.
 
-        Returns ``(auto, cross_causal)``: for lags ``1..M`` and for lags ``0..M``.
+        Returns ``(auto, cross_causal)`` (floats): for lags ``1..M`` and for lags ``0..M``
+        (``cross_causal`` per (component, input) pair), ``M = max_lag``.
         """
         m = self.acf.shape[0] - 1
         return (1 - self.level) * m, (1 - self.level) * (m + 1)
@@ -192,6 +246,15 @@ def residual_analysis(e, u, max_lag=25, level=0.99):
     max_lag : int, default 25
     level : float, default 0.99
         Confidence level of the bounds (MATLAB's ``resid`` default).
+
+    Returns
+    -------
+    ResidualAnalysis
+
+    Raises
+    ------
+    ValueError
+        For ``level`` outside (0, 1), and as :func:`autocorrelation` and :func:`cross_correlation`.
     """
     e = _series(e, "e")
     u = _series(u, "u")
@@ -218,7 +281,7 @@ def oe_residual_autocorrelation(model, Sigma_e, max_lag):
 
     At the optimum the OE residual is the filtering error plus the desired-variable noise,
     :math:`\\rho_k = \\delta_k + e_k`. The error obeys
-    :math:`\\delta_k = A_1 \\delta_{k-1} + (I - K C) w_k - K v_k` with :math:`A_1 = (I - KC)A`
+    :math:`\\delta_k = A_1 \\delta_{k-1} + (I - K C) w_{k-1} - K v_k` with :math:`A_1 = (I - KC)A`
     and a noise independent of the past, so :math:`E[\\delta_{k+\\tau}\\delta_k^\\top] = A_1^\\tau P`
     (:math:`P = P_{k|k}` of the steady-state filter), and with :math:`e` white,
 
@@ -235,12 +298,19 @@ def oe_residual_autocorrelation(model, Sigma_e, max_lag):
         The true system (time invariant).
     Sigma_e : array_like, shape (nx, nx) (or a scalar when ``nx = 1``)
     max_lag : int
+        Non-negative.
 
     Returns
     -------
     ndarray, shape (max_lag + 1, nx)
         Per component, the autocorrelations at lags ``0 .. max_lag`` (row 0 is 1), in the
         layout of :func:`autocorrelation`.
+
+    Raises
+    ------
+    ValueError
+        For a negative ``max_lag``, a ``Sigma_e`` that is not an (nx, nx) covariance, and as
+        :func:`~ddfilter_lite.foundations.kalman.steady_state_kalman`.
     """
     max_lag = int(max_lag)
     if max_lag < 0:

@@ -25,7 +25,13 @@ __all__ = ["GridDensities", "grid_bayes_filter", "gaussian_pdf"]
 
 
 def gaussian_pdf(x, mean, var):
-    """Density of N(mean, var) at ``x``."""
+    """Density of N(mean, var) at ``x`` (an ndarray shaped like ``x``).
+
+    Raises
+    ------
+    ValueError
+        When ``var`` is not positive.
+    """
     if var <= 0:
         raise ValueError(f"var must be positive; got {var}")
     return np.exp(-0.5 * (np.asarray(x) - mean) ** 2 / var) / np.sqrt(2 * np.pi * var)
@@ -33,7 +39,18 @@ def gaussian_pdf(x, mean, var):
 
 @dataclass(frozen=True)
 class GridDensities:
-    """Grid, and per step ``k`` the prior, likelihood and posterior densities, shape (N, n_grid)."""
+    """Output of :func:`grid_bayes_filter`.
+
+    Attributes
+    ----------
+    grid : ndarray, shape (n_grid,)
+    prior : ndarray, shape (N, n_grid)
+        Row ``k``: :math:`p(x_k \\mid Y_{k-1})` on the grid (row 0 is the initial prior).
+    likelihood : ndarray, shape (N, n_grid)
+        Row ``k``: :math:`g(y_k \\mid x_k)` as a function of :math:`x_k` (not normalized).
+    posterior : ndarray, shape (N, n_grid)
+        Row ``k``: :math:`p(x_k \\mid Y_k)`, Eq. (3.47).
+    """
 
     grid: np.ndarray
     prior: np.ndarray
@@ -41,7 +58,16 @@ class GridDensities:
     posterior: np.ndarray
 
     def moments(self, which="posterior"):
-        """Means and variances of the chosen densities, by numerical integration."""
+        """Means and variances of the chosen densities, by numerical integration (Riemann sum).
+
+        Parameters
+        ----------
+        which : {"posterior", "prior", "likelihood"}, default "posterior"
+
+        Returns
+        -------
+        mean, var : ndarray, shape (N,)
+        """
         dens = getattr(self, which)
         dx = self.grid[1] - self.grid[0]
         mean = dens @ self.grid * dx
@@ -62,6 +88,17 @@ def grid_bayes_filter(a, c, q, r, x0_mean, p0, y, grid):
     y : array_like, shape (N,)
     grid : array_like, shape (n,)
         Evenly spaced, wide enough to hold the densities.
+
+    Returns
+    -------
+    GridDensities
+        Prior, likelihood and posterior on ``grid`` at every step, shape (N, n) each.
+
+    Raises
+    ------
+    ValueError
+        For a grid that is not evenly spaced 1-D of at least 3 points, an empty or
+        non-finite ``y``, or a non-positive ``q``, ``r`` or ``p0``.
     """
     grid = np.asarray(grid, dtype=float)
     if grid.ndim != 1 or grid.size < 3 or not np.allclose(np.diff(grid), grid[1] - grid[0]):

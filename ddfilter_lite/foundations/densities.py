@@ -46,7 +46,20 @@ __all__ = ["Density", "table_3_1", "brute_force_density"]
 class Density:
     """One Gaussian density of Table 3.1: the states ``x_t`` for ``t`` in ``times`` given ``y_0 .. y_given``.
 
-    ``mean`` stacks the states in the order of ``times``; ``cov`` is their joint covariance.
+    Attributes
+    ----------
+    aim : str
+        The row's name in Table 3.1 (``"marginal filtering"``, ...).
+    pdf : str
+        The density written out, e.g. ``"p(x_k | Y_k)"``.
+    times : tuple of int
+        The state indices, in stacking order.
+    given : int
+        Index of the last output conditioned on.
+    mean : ndarray, shape (len(times) nx,)
+        The states stacked in the order of ``times``.
+    cov : ndarray, shape (len(times) nx, len(times) nx)
+        Their joint covariance.
     """
 
     aim: str
@@ -102,7 +115,16 @@ def table_3_1(model, y, u=None, *, k, T=2, lag=2):
     Returns
     -------
     list of Density
-        In the order of Table 3.1.
+        Seven densities, in the order of Table 3.1 (marginal filtering, joint filtering,
+        prediction, fixed-step prediction, marginal smoothing, joint smoothing, fixed-lag
+        smoothing).
+
+    Raises
+    ------
+    TypeError
+        When ``model`` is not a LinearStateSpace or ``k``, ``T``, ``lag`` are not integers.
+    ValueError
+        For a ``y`` of the wrong shape, or ``k``, ``T``, ``lag`` outside their ranges.
     """
     y, u = _check(model, y, u, k, T, lag)
     n = y.shape[0]
@@ -133,9 +155,27 @@ def brute_force_density(model, y, u, times, given):
     Independent of every recursion: the joint mean and covariance of all ``N`` states and
     outputs are built by stacking (Eq. 3.12), then conditioned (Appendix A.2.2).
 
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``.
+    y : array_like, shape (N, ny)
+    u : array_like, shape (N, nu) or None
+    times : sequence of int
+        State indices in ``0 .. N-1``.
+    given : int
+        Condition on ``y_0 .. y_given``, ``0 <= given < N``.
+
     Returns
     -------
-    mean, cov : ndarray
+    mean : ndarray, shape (len(times) nx,)
+    cov : ndarray, shape (len(times) nx, len(times) nx)
+        The states stacked in the order of ``times``.
+
+    Raises
+    ------
+    ValueError
+        When ``given`` or a time lies outside ``0 .. N-1``.
     """
     y = np.asarray(y, dtype=float)
     n, nx, ny = y.shape[0], model.nx, model.ny

@@ -36,8 +36,14 @@ def condition(mean, cov, idx_b, value_b):
 
     Returns
     -------
-    mean_a, cov_a : ndarray
+    mean_a : ndarray, shape (n - len(idx_b),)
+    cov_a : ndarray, shape (n - len(idx_b), n - len(idx_b))
         Conditional mean and covariance of the other components, in their original order.
+
+    Raises
+    ------
+    ValueError
+        When shapes disagree or the covariance of the observed components is singular.
     """
     mean = np.asarray(mean, dtype=float)
     cov = np.asarray(cov, dtype=float)
@@ -62,7 +68,17 @@ def condition(mean, cov, idx_b, value_b):
 
 
 def transition_matrix(model, k, l):
-    """:math:`\\Phi_{k,l} = A_{k-1} A_{k-2} \\cdots A_l`, :math:`\\Phi_{k,k} = I` (Eq. 3.13)."""
+    """:math:`\\Phi_{k,l} = A_{k-1} A_{k-2} \\cdots A_l`, :math:`\\Phi_{k,k} = I` (Eqs. 3.13a-b).
+
+    Returns
+    -------
+    ndarray, shape (nx, nx)
+
+    Raises
+    ------
+    ValueError
+        When ``k < l``.
+    """
     if k < l:
         raise ValueError(f"Phi_(k,l) needs k >= l; got k = {k}, l = {l}")
     Phi = np.eye(model.nx)
@@ -72,7 +88,15 @@ def transition_matrix(model, k, l):
 
 
 def stacked_moments(model, n, u=None):
-    """Joint mean and covariance of ``[x_0, .., x_{N-1}, y_0, .., y_{N-1}]``, built by stacking.
+    """Joint mean and covariance of ``[x_0, .., x_{N-1}, y_0, .., y_{N-1}]``, built by stacking (Eq. 3.12).
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``.
+    n : int
+        Number of steps ``N``.
+    u : array_like, shape (N, nu), optional
 
     Returns
     -------

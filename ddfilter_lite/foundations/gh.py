@@ -72,6 +72,15 @@ def in_stability_region(g, h):
     The eigenvalues of :math:`(I - KH)F` lie strictly inside the unit circle exactly when
     ``0 < g < 2`` and ``0 < h < 4 - 2 g`` (Jury's test on
     :math:`\\lambda^2 - (2 - g - h)\\lambda + (1 - g)`).
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ValueError
+        When ``g`` or ``h`` is not a finite number.
     """
     g = _checks.finite_scalar(g, "g")
     h = _checks.finite_scalar(h, "h")
@@ -93,6 +102,12 @@ def _check_gains(g, h, stacklevel):
 
 def gh_matrices(g, h, dt=1.0):
     """Matrices of the g-h filter as the recursion ``s_k = M s_{k-1} + K z_k``.
+
+    Parameters
+    ----------
+    g, h : float
+    dt : float, default 1.0
+        Positive.
 
     Returns
     -------
@@ -138,6 +153,16 @@ class GHFilter:
     residual : float or None
         Last residual ``z - x_prior``.
 
+    Raises
+    ------
+    ValueError
+        For non-finite arguments or a non-positive ``dt``.
+
+    Warns
+    -----
+    GainRegionWarning
+        When ``(g, h)`` lies outside the stability region.
+
     Examples
     --------
     >>> f = GHFilter(x0=72.7, dx0=1.0, g=0.4, h=1/3)
@@ -162,7 +187,15 @@ class GHFilter:
         return self.x_prior
 
     def correct(self, z):
-        """Correct the prediction with the reading ``z``; returns the new estimate."""
+        """Correct the prediction with the reading ``z``; returns the new estimate.
+
+        Raises
+        ------
+        RuntimeError
+            When no prediction has been made yet.
+        ValueError
+            For a non-finite ``z``.
+        """
         if self.x_prior is None:
             raise RuntimeError("correct() needs a prediction: call predict() first")
         z = _checks.finite_scalar(z, "z (the measurement)")
@@ -179,7 +212,19 @@ class GHFilter:
 
 @dataclass(frozen=True)
 class GHResult:
-    """Output of :func:`gh_filter`: one entry per reading, all shape (N,)."""
+    """Output of :func:`gh_filter`: one entry per reading, all shape (N,).
+
+    Attributes
+    ----------
+    estimates : ndarray, shape (N,)
+        Corrected values :math:`\\hat x_k`.
+    rates : ndarray, shape (N,)
+        Corrected rates :math:`\\widehat{dx}_k`.
+    predictions : ndarray, shape (N,)
+        Predictions :math:`\\bar x_k`, made before reading ``z_k``.
+    residuals : ndarray, shape (N,)
+        ``z - predictions``.
+    """
 
     estimates: np.ndarray
     rates: np.ndarray
@@ -211,6 +256,17 @@ def gh_filter(z, x0, dx0, g, h, dt=1.0):
     GHResult
         ``estimates`` and ``rates`` after each correction, the ``predictions`` made
         before each reading, and the ``residuals`` ``z - predictions``.
+
+    Raises
+    ------
+    ValueError
+        For an empty, non-finite or not 1-D ``z``, a non-positive ``dt``, or non-finite
+        ``x0``, ``dx0``, ``g``, ``h``.
+
+    Warns
+    -----
+    GainRegionWarning
+        When ``(g, h)`` lies outside the stability region.
     """
     z = _check_measurements(z)
     g, h = _check_gains(g, h, stacklevel=3)
@@ -248,12 +304,13 @@ def gh_lag_error(g, h, acceleration, dt=1.0):
     Returns
     -------
     dict
-        ``"prediction"`` and ``"estimate"`` lags.
+        ``"prediction"`` and ``"estimate"`` lags (floats).
 
     Raises
     ------
     ValueError
-        For gains outside the stability region, where no steady state exists.
+        For gains outside the stability region, where no steady state exists, a
+        non-positive ``dt``, or non-finite arguments.
     """
     g = _checks.finite_scalar(g, "g")
     h = _checks.finite_scalar(h, "h")
@@ -271,9 +328,25 @@ def gh_rmse_grid(z, truth, gs, hs, x0, dx0, dt=1.0):
     Pairs outside the stability region get ``inf`` (they are not run), so the grid's
     minimum is always a usable filter.
 
+    Parameters
+    ----------
+    z, truth : array_like, shape (N,)
+        Readings and the true values.
+    gs, hs : array_like
+        Gains ``g`` (rows) and ``h`` (columns).
+    x0, dx0 : float
+        Initial estimates, as for :func:`gh_filter`.
+    dt : float, default 1.0
+
     Returns
     -------
     ndarray, shape (len(gs), len(hs))
+        Entry ``(i, j)`` is the RMSE of the estimates with ``gs[i], hs[j]``.
+
+    Raises
+    ------
+    ValueError
+        When ``z`` or ``truth`` is empty, non-finite or not 1-D, or their shapes differ.
     """
     z = _check_measurements(z)
     truth = _check_measurements(truth)
@@ -298,6 +371,11 @@ def settling_index(estimates, truth, tol):
     int or None
         ``0`` when the estimates are within ``tol`` throughout, ``None`` when the last
         estimate is still outside.
+
+    Raises
+    ------
+    ValueError
+        When the arrays are empty, non-finite, not 1-D or of different shapes, or ``tol < 0``.
     """
     est = _check_measurements(estimates)
     tru = _check_measurements(truth)
@@ -324,6 +402,12 @@ def gh_gains_from_noise(accel_std, meas_std, dt=1.0):
     Returns
     -------
     g, h : float
+        ``g = K[0]`` and ``h = K[1] dt`` of the filter-form gain ``K``.
+
+    Raises
+    ------
+    ValueError
+        When ``accel_std``, ``meas_std`` or ``dt`` is not positive.
     """
     from ddfilter_lite.foundations.kalman import steady_state_kalman
     from ddfilter_lite.foundations.models import LinearStateSpace

@@ -82,6 +82,13 @@ class UnstableFilterError(ValueError):
 def filter_form_gain(P_prior, C, R):
     """Filter-form Kalman gain :math:`K = P C^\\top (C P C^\\top + R)^{-1}` (Eq. 3.53, with the inverse).
 
+    Parameters
+    ----------
+    P_prior : array_like, shape (nx, nx)
+        The prior covariance :math:`P_{k|k-1}`.
+    C : array_like, shape (ny, nx)
+    R : array_like, shape (ny, ny)
+
     Returns
     -------
     K : ndarray, shape (nx, ny)
@@ -140,6 +147,15 @@ class KalmanFilter:
 
     Method names follow the maths: :meth:`prior_to_filtered` is the correction (3.52)-(3.55),
     :meth:`filtered_to_prior` the prediction (3.57).
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+
+    Raises
+    ------
+    TypeError
+        When ``model`` is not a LinearStateSpace.
     """
 
     def __init__(self, model):
@@ -148,7 +164,34 @@ class KalmanFilter:
         self.model = model
 
     def prior_to_filtered(self, x_prior, P_prior, y, k=0, u=None):
-        """Correction at step ``k``: returns ``x_filt, P_filt, e, S, K`` (``K`` filter form)."""
+        """Correction at step ``k`` (3.54), (3.53), (3.55a), Joseph form of (3.55b).
+
+        Parameters
+        ----------
+        x_prior : array_like, shape (nx,)
+        P_prior : array_like, shape (nx, nx)
+        y : array_like, shape (ny,)
+        k : int, default 0
+            The step whose matrices are used.
+        u : array_like, shape (nu,), optional
+            Default zero.
+
+        Returns
+        -------
+        x_filt : ndarray, shape (nx,)
+        P_filt : ndarray, shape (nx, nx)
+        e : ndarray, shape (ny,)
+            The innovation.
+        S : ndarray, shape (ny, ny)
+            Its covariance.
+        K : ndarray, shape (nx, ny)
+            The filter-form gain.
+
+        Raises
+        ------
+        ValueError
+            For a ``y`` of the wrong shape, or an innovation covariance that is not positive definite.
+        """
         A, B, C, D, G, Q, R = self.model.at(k)
         y = np.asarray(y, dtype=float)
         if y.shape != (self.model.ny,):
@@ -162,7 +205,21 @@ class KalmanFilter:
         return x_filt, _checks.symmetrize(P_filt), e, S, K
 
     def filtered_to_prior(self, x_filt, P_filt, k=0, u=None):
-        """Prediction from step ``k`` to ``k + 1`` (3.57): returns ``x_prior, P_prior``."""
+        """Prediction from step ``k`` to ``k + 1`` (3.57).
+
+        Parameters
+        ----------
+        x_filt : array_like, shape (nx,)
+        P_filt : array_like, shape (nx, nx)
+        k : int, default 0
+        u : array_like, shape (nu,), optional
+            Default zero.
+
+        Returns
+        -------
+        x_prior : ndarray, shape (nx,)
+        P_prior : ndarray, shape (nx, nx)
+        """
         A, B, C, D, G, Q, R = self.model.at(k)
         u = np.zeros(self.model.nu) if u is None else np.asarray(u, dtype=float)
         P = A @ P_filt @ A.T + G @ Q @ G.T
@@ -182,6 +239,14 @@ def kalman_filter(model, y, u=None):
     Returns
     -------
     KalmanResult
+        Prior and filtered moments, innovations, filter-form gains and the log-likelihood.
+
+    Raises
+    ------
+    ValueError
+        For an empty, non-finite or wrongly shaped ``y`` or ``u``, more samples than the
+        time-varying matrices cover, a model without initial condition, or an innovation
+        covariance that is not positive definite.
     """
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
@@ -211,7 +276,13 @@ def kalman_filter(model, y, u=None):
 
 
 def unobservable_modes(A, C, tol=1e-9):
-    """Eigenvalues of ``A`` that ``C`` does not see (PBH test: rank [A - lambda I; C] < nx)."""
+    """Eigenvalues of ``A`` that ``C`` does not see (PBH test: rank [A - lambda I; C] < nx).
+
+    Returns
+    -------
+    list of complex
+        The unobservable eigenvalues (with repetition), empty when ``(A, C)`` is observable.
+    """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
     nx = A.shape[0]
@@ -288,6 +359,12 @@ def steady_state_kalman(model, require_observable=True):
         Refuse an unobservable ``(A, C)``. With ``False`` only an undetectable pair (an
         unobservable mode on or outside the unit circle) is refused.
 
+    Returns
+    -------
+    SteadyStateKalman
+        :math:`P_\\infty`, the filter-form gain ``K`` and the predictor-form gain ``A K``,
+        and the filter (6.18).
+
     Raises
     ------
     DetectabilityError
@@ -346,7 +423,14 @@ class SteadyStateFilter:
     ----------
     A1 : array_like, shape (nz, nz)
     By0 : array_like, shape (nz, ny)
-    Bu1 : array_like, shape (nz, nu), optional (no input when omitted)
+        For a Kalman filter, the filter-form gain :math:`K_\\infty`.
+    Bu1 : array_like, shape (nz, nu), optional
+        No input when omitted (stored as shape (nz, 0)).
+
+    Raises
+    ------
+    ValueError
+        For shapes that do not fit together, or NaN or inf entries.
     """
 
     A1: np.ndarray
@@ -372,14 +456,17 @@ class SteadyStateFilter:
 
     @property
     def nz(self):
+        """Number of estimated components (rows of ``A1``)."""
         return self.A1.shape[0]
 
     @property
     def ny(self):
+        """Number of outputs the filter reads."""
         return self.By0.shape[1]
 
     @property
     def nu(self):
+        """Number of inputs (0 without ``Bu1``)."""
         return self.Bu1.shape[1]
 
     @property
@@ -389,7 +476,13 @@ class SteadyStateFilter:
 
     @classmethod
     def from_theta(cls, theta, ny, nu=0):
-        """Split a parameter matrix ``[A1, By0, Bu1]`` of shape (nz, nz + ny + nu)."""
+        """The filter of a parameter matrix ``[A1, By0, Bu1]`` of shape (nz, nz + ny + nu).
+
+        Raises
+        ------
+        ValueError
+            When ``theta`` does not have that shape.
+        """
         theta = np.asarray(theta, dtype=float)
         nz = theta.shape[0]
         if theta.ndim != 2 or theta.shape[1] != nz + ny + nu:
@@ -397,6 +490,7 @@ class SteadyStateFilter:
         return cls(theta[:, :nz], theta[:, nz:nz + ny], theta[:, nz + ny:])
 
     def spectral_radius(self):
+        """Spectral radius of ``A1`` (0.0 for a filter without state)."""
         return _checks.spectral_radius(self.A1) if self.nz else 0.0
 
     def is_stable(self):
@@ -424,6 +518,12 @@ class SteadyStateFilter:
         Returns
         -------
         ndarray, shape (N, nz)
+            Row ``k`` is :math:`\\hat z_k`.
+
+        Raises
+        ------
+        ValueError
+            For a ``y``, ``u``, ``z0`` or ``u_prev`` of the wrong shape, or non-finite data.
         """
         y = np.asarray(y, dtype=float)
         if y.ndim != 2 or y.shape[1] != self.ny:

@@ -50,7 +50,25 @@ __all__ = [
 def check_covariance(M, name, *, definite=False, rtol=1e-10):
     """Validate a covariance matrix: finite, square, symmetric, positive (semi)definite.
 
-    Returns the symmetrized matrix. Raises ``ValueError`` naming ``name``.
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+    name : str
+        Named in the error message.
+    definite : bool, default False
+        Require positive definiteness instead of semidefiniteness.
+    rtol : float, default 1e-10
+        Relative tolerance of the symmetry and eigenvalue checks.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        The symmetrized matrix.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name`` and the property that failed.
     """
     return _checks.covariance(M, name, definite=definite, rtol=rtol)
 
@@ -150,18 +168,22 @@ class LinearStateSpace:
     # -- sizes -------------------------------------------------------------------
     @property
     def nx(self):
+        """Number of states."""
         return self.A.shape[-1]
 
     @property
     def ny(self):
+        """Number of outputs."""
         return self.C.shape[-2]
 
     @property
     def nu(self):
+        """Number of inputs (0 without ``B`` and ``D``)."""
         return self.B.shape[-1]
 
     @property
     def nw(self):
+        """Size of the process noise ``w`` (columns of ``G``)."""
         return self.G.shape[-1]
 
     @property
@@ -171,19 +193,27 @@ class LinearStateSpace:
 
     @property
     def time_invariant(self):
+        """Whether every matrix is constant (given as a 2-D array)."""
         return self._n_steps is None
 
     def at(self, k):
-        """The matrices ``(A, B, C, D, G, Q, R)`` in force at step ``k``."""
+        """The matrices ``(A, B, C, D, G, Q, R)`` in force at step ``k``, as a tuple of 2-D arrays.
+
+        Raises
+        ------
+        IndexError
+            When ``k`` lies outside the horizon of time-varying matrices.
+        """
         if self._n_steps is not None and not 0 <= k < self._n_steps:
             raise IndexError(f"step {k} is outside the model's time-varying horizon 0..{self._n_steps - 1}")
         return tuple(m[k] if m.ndim == 3 else m for m in (self.A, self.B, self.C, self.D, self.G, self.Q, self.R))
 
     def with_initial(self, x0_mean, P0):
-        """A copy with another initial condition."""
+        """A copy (a new LinearStateSpace) with another initial condition ``x0_mean``, ``P0``."""
         return LinearStateSpace(self.A, self.C, self.Q, self.R, self.B, self.D, self.G, x0_mean, P0)
 
     def require_initial(self):
+        """The initial condition ``(x0_mean, P0)``; ``ValueError`` when the model has none."""
         if self.x0_mean is None or self.P0 is None:
             raise ValueError("this needs the initial condition: build the model with x0_mean and P0 (Eq. 3.7)")
         return self.x0_mean, self.P0
@@ -191,7 +221,18 @@ class LinearStateSpace:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """One simulated trajectory: ``x`` (N, nx), ``y`` (N, ny), ``u`` (N, nu), noises ``w`` (N, nw), ``v`` (N, ny)."""
+    """One simulated trajectory, time first.
+
+    Attributes
+    ----------
+    x : ndarray, shape (N, nx)
+    y : ndarray, shape (N, ny)
+    u : ndarray, shape (N, nu)
+    w : ndarray, shape (N, nw)
+        Process noise; row ``k`` drives :math:`x_{k+1}` (the last row is drawn but not used).
+    v : ndarray, shape (N, ny)
+        Measurement noise.
+    """
 
     x: np.ndarray
     y: np.ndarray
@@ -210,7 +251,18 @@ def _check_steps(model, n):
 
 
 def check_input(u, n, nu, owner="the model"):
-    """Validate an input sequence: shape ``(n, nu)``, finite; ``None`` is allowed only when ``nu == 0``."""
+    """Validate an input sequence: shape ``(n, nu)``, finite; ``None`` is allowed only when ``nu == 0``.
+
+    Returns
+    -------
+    ndarray, shape (n, nu)
+        The input as floats (``np.zeros((n, 0))`` when ``nu == 0``).
+
+    Raises
+    ------
+    ValueError
+        For a missing, unexpected, wrongly shaped or non-finite ``u``, naming ``owner``.
+    """
     if nu == 0:
         if u is not None and np.size(u):
             raise ValueError(f"u was given but {owner} has no input")
@@ -247,6 +299,12 @@ def simulate(model, n, rng, u=None):
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    ValueError
+        For ``n < 1``, ``n`` beyond the time-varying horizon, a bad ``u``, or a model
+        without initial condition.
     """
     n = _check_steps(model, n)
     u = check_input(u, n, model.nu)
@@ -281,6 +339,20 @@ def simulate(model, n, rng, u=None):
 def simulate_many(model, n, n_runs, rng, u=None):
     """Simulate ``n_runs`` independent trajectories at once (vectorized over runs).
 
+    The draws differ from those of :func:`simulate` with the same generator.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``.
+    n : int
+        Samples ``N`` per run.
+    n_runs : int
+        At least 1.
+    rng : numpy.random.Generator
+    u : array_like, shape (N, nu), optional
+        The same input for every run.
+
     Returns
     -------
     x : ndarray, shape (n_runs, N, nx)
@@ -304,7 +376,7 @@ def simulate_many(model, n, n_runs, rng, u=None):
 
 
 def propagate_moments(model, n, u=None):
-    """Means and covariances of the state and output, Eqs. (3.15)-(3.19).
+    """Means and covariances of the state and output, Eqs. (3.15)-(3.19), with the input terms added.
 
     .. math::
 
@@ -334,10 +406,31 @@ def propagate_moments(model, n, u=None):
 
 
 def random_model(nx, ny, nu, rng, spectral_radius=0.9, noise_scale=0.1):
-    """A random stable, observable test system (for examples and tests).
+    """A random stable test system (for examples and tests), observable with probability one.
 
     ``A`` has the given spectral radius; ``Q = L L^T * noise_scale`` with ``L`` Gaussian (full
-    rank), ``R`` diagonal in ``[0.1, 1]``; ``x0_mean`` standard normal, ``P0 = I``.
+    rank with probability one), ``R`` diagonal in ``[0.1, 1]``; ``B`` Gaussian when ``nu > 0``;
+    ``x0_mean`` standard normal, ``P0 = I``; ``G = I``. Observability is not checked.
+
+    Parameters
+    ----------
+    nx, ny : int
+        At least 1.
+    nu : int
+        At least 0.
+    rng : numpy.random.Generator
+    spectral_radius : float, default 0.9
+        Positive.
+    noise_scale : float, default 0.1
+
+    Returns
+    -------
+    LinearStateSpace
+
+    Raises
+    ------
+    ValueError
+        For ``nx < 1``, ``ny < 1``, ``nu < 0`` or a non-positive ``spectral_radius``.
     """
     for name, value in (("nx", nx), ("ny", ny)):
         if int(value) < 1:
@@ -365,6 +458,16 @@ def desired_variable(x, Sigma_e, rng):
     Sigma_e : array_like, shape (nx, nx)
         Covariance of the white noise ``e`` (positive semidefinite).
     rng : numpy.random.Generator
+
+    Returns
+    -------
+    ndarray, shape (N, nx)
+        ``x + e``.
+
+    Raises
+    ------
+    ValueError
+        When ``x`` is not 2-D or ``Sigma_e`` is not an (nx, nx) covariance.
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 2:
@@ -377,7 +480,18 @@ def desired_variable(x, Sigma_e, rng):
 
 
 def stationary_initial(model):
-    """The model with its stationary initial condition: mean zero, :math:`P_0 = A P_0 A^\\top + GQG^\\top`."""
+    """The model with its stationary initial condition: mean zero, :math:`P_0 = A P_0 A^\\top + GQG^\\top`.
+
+    Returns
+    -------
+    LinearStateSpace
+        A copy of ``model`` with ``x0_mean = 0`` and that ``P0``.
+
+    Raises
+    ------
+    ValueError
+        For a time-varying model or an ``A`` of spectral radius at least one.
+    """
     import scipy.linalg as sla
 
     if not model.time_invariant:

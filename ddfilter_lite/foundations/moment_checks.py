@@ -53,15 +53,23 @@ def simulate_many_noise(model, n, n_runs, rng, u=None, noise="laplace"):
     model : LinearStateSpace
         With ``x0_mean`` and ``P0``.
     n, n_runs : int
-        Samples per trajectory and number of trajectories.
+        Samples per trajectory and number of trajectories (``n_runs >= 2``).
     rng : numpy.random.Generator
     u : array_like, shape (n, nu), optional
-    noise : {"gaussian", "uniform", "laplace"}
+    noise : {"gaussian", "uniform", "laplace"}, default "laplace"
 
     Returns
     -------
     x : ndarray, shape (n_runs, n, nx)
     y : ndarray, shape (n_runs, n, ny)
+
+    Raises
+    ------
+    TypeError
+        When ``model`` is not a LinearStateSpace.
+    ValueError
+        For an unknown ``noise``, ``n_runs < 2``, a bad ``n`` or ``u``, or a model without
+        initial condition.
     """
     if not isinstance(model, LinearStateSpace):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
@@ -112,8 +120,15 @@ def moment_checks(model, xs, ys, u=None, pairs=((5, 2), (12, 4), (24, 20)), stan
     Returns
     -------
     dict
-        Moment name -> array of standardized errors, each roughly standard normal when the
-        formulas hold.
+        Moment name (with its equation) -> array of standardized errors, each roughly
+        standard normal when the formulas hold: means (3.15), (3.16), covariances (3.18d),
+        (3.19d), and per pair the cross-covariances (3.22b), (3.23b).
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``standard_errors``, shapes of ``xs`` and ``ys`` that do not match the
+        model, or a pair without ``0 <= l < k < N``.
     """
     if standard_errors not in ("gaussian", "empirical"):
         raise ValueError(f"standard_errors must be 'gaussian' or 'empirical'; got {standard_errors!r}")
@@ -163,8 +178,8 @@ def moment_checks(model, xs, ys, u=None, pairs=((5, 2), (12, 4), (24, 20)), stan
 def conditional_mean_mse(var_x, var_n, n_draws, rng):
     """Mean-square errors of estimators of ``X`` from ``Y = X + N`` (Example 3.1, scalar, zero means).
 
-    The conditional mean is ``E[X | Y] = g Y`` with ``g = var_x / (var_x + var_n)`` (3.26), of
-    mean-square error ``g var_n``. It is compared with the reading itself (``Y``), the prior
+    The conditional mean is ``E[X | Y] = g Y`` with ``g = var_x / (var_x + var_n)`` (Example 3.1,
+    Eqs. 3.27-3.29), of mean-square error ``g var_n``, the least of any estimator (3.26). It is compared with the reading itself (``Y``), the prior
     mean (``0``), linear estimators whose gain is 20 % off (``0.8 g Y`` and ``1.2 g Y``), and a
     nonlinear one (``g Y`` clipped at one prior standard deviation). All are evaluated on the
     same ``n_draws`` draws.
@@ -178,6 +193,11 @@ def conditional_mean_mse(var_x, var_n, n_draws, rng):
         (zero for the conditional mean itself).
     exact : float
         The closed-form MSE ``g var_n`` of the conditional mean.
+
+    Raises
+    ------
+    ValueError
+        For a variance that is not positive and finite, or ``n_draws < 2``.
     """
     for name, v in (("var_x", var_x), ("var_n", var_n)):
         if not np.isfinite(v) or v <= 0:

@@ -41,7 +41,17 @@ class PredictCorrect(Protocol):
 
 @dataclass(frozen=True)
 class PredictCorrectRecord:
-    """What :func:`run_predict_correct` records, one entry per reading, shape (N,)."""
+    """What :func:`run_predict_correct` records, one entry per reading, shape (N,).
+
+    Attributes
+    ----------
+    predictions : ndarray, shape (N,)
+        What ``predict()`` returned before each reading.
+    estimates : ndarray, shape (N,)
+        What ``correct(z_k)`` returned.
+    residuals : ndarray, shape (N,)
+        ``z - predictions``.
+    """
 
     predictions: np.ndarray
     estimates: np.ndarray
@@ -61,6 +71,14 @@ def run_predict_correct(filt, z):
     Returns
     -------
     PredictCorrectRecord
+        The predictions, the estimates and the residuals ``z - predictions``.
+
+    Raises
+    ------
+    TypeError
+        When ``filt`` lacks ``predict()`` or ``correct(z)``.
+    ValueError
+        For an empty, non-1-D or non-finite ``z``.
     """
     if not isinstance(filt, PredictCorrect):
         raise TypeError(f"filt must have predict() and correct(z) methods; got {type(filt).__name__}")
@@ -96,6 +114,18 @@ class ScalarGaussianFilter:
         Known rate of change (kg/day in the weight example).
     dt : float, default 1.0
         Time step, positive.
+
+    Attributes
+    ----------
+    x, P : float
+        Current estimate and its variance.
+    gain : float or None
+        Filter-form gain of the last correction, ``None`` before the first.
+
+    Raises
+    ------
+    ValueError
+        For a non-finite argument, ``P0 <= 0``, ``q < 0``, ``r <= 0`` or ``dt <= 0``.
     """
 
     def __init__(self, x0, P0, q, r, u=0.0, dt=1.0):
@@ -114,11 +144,13 @@ class ScalarGaussianFilter:
         self.gain = None
 
     def predict(self):
+        """Time update :math:`\\bar x = \\hat x + u\\Delta t`, :math:`\\bar P = P + q`; returns :math:`\\bar x`."""
         self.x = self.x + self.u * self.dt
         self.P = self.P + self.q
         return self.x
 
     def correct(self, z):
+        """Measurement update with the reading ``z`` (filter-form gain); returns the new estimate."""
         self.gain = self.P / (self.P + self.r)  # filter-form gain
         self.x = self.x + self.gain * (float(z) - self.x)
         self.P = (1.0 - self.gain) * self.P

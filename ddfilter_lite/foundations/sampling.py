@@ -27,12 +27,49 @@ def _n(n):
 
 
 def mean_standard_error(cov, n):
-    """Standard errors of a sample mean; ``cov`` has shape (..., d, d), result (..., d)."""
+    """Standard errors :math:`\\sqrt{\\Sigma_{ii}/n}` of a sample mean of ``n`` draws.
+
+    Parameters
+    ----------
+    cov : array_like, shape (..., d, d)
+        Covariance of one draw.
+    n : int
+        Number of draws, at least 2.
+
+    Returns
+    -------
+    ndarray, shape (..., d)
+
+    Raises
+    ------
+    ValueError
+        When ``n < 2``.
+    """
     return np.sqrt(np.einsum("...ii->...i", np.asarray(cov, dtype=float)) / _n(n))
 
 
 def covariance_standard_error(cov_aa, cov_bb, cov_ab, n):
-    """Standard errors of the sample cross-covariance of Gaussian ``a`` and ``b`` (Isserlis)."""
+    """Standard errors of the sample cross-covariance of Gaussian ``a`` and ``b`` (Isserlis).
+
+    Parameters
+    ----------
+    cov_aa : array_like, shape (..., da, da)
+    cov_bb : array_like, shape (..., db, db)
+    cov_ab : array_like, shape (..., da, db)
+        Covariances of ``a``, of ``b``, and their cross-covariance.
+    n : int
+        Number of draws, at least 2.
+
+    Returns
+    -------
+    ndarray, shape (..., da, db)
+        Entry ``(i, j)`` is :math:`\\sqrt{(\\Sigma^{aa}_{ii}\\Sigma^{bb}_{jj} + (\\Sigma^{ab}_{ij})^2)/n}`.
+
+    Raises
+    ------
+    ValueError
+        When ``n < 2``.
+    """
     da = np.einsum("...ii->...i", np.asarray(cov_aa, dtype=float))
     db = np.einsum("...ii->...i", np.asarray(cov_bb, dtype=float))
     cov_ab = np.asarray(cov_ab, dtype=float)
@@ -40,7 +77,13 @@ def covariance_standard_error(cov_aa, cov_bb, cov_ab, n):
 
 
 def standardized_error(sample, truth, standard_error):
-    """``(sample - truth) / standard_error``, elementwise."""
+    """``(sample - truth) / standard_error``, elementwise (broadcast), as an ndarray of floats.
+
+    Raises
+    ------
+    ValueError
+        When a standard error is not positive.
+    """
     se = np.asarray(standard_error, dtype=float)
     if np.any(se <= 0):
         raise ValueError("standard errors must be positive")
@@ -48,7 +91,24 @@ def standardized_error(sample, truth, standard_error):
 
 
 def max_normal_bound(m, level=0.99):
-    """Value that the largest :math:`|Z|` of ``m`` independent standard normals stays below with probability ``level``."""
+    """Value that the largest :math:`|Z|` of ``m`` independent standard normals stays below with probability ``level``.
+
+    Parameters
+    ----------
+    m : int
+        Number of standard normals, at least 1.
+    level : float, default 0.99
+
+    Returns
+    -------
+    float
+        :math:`\\Phi^{-1}(1/2 + \\mathrm{level}^{1/m}/2)`.
+
+    Raises
+    ------
+    ValueError
+        When ``m < 1``.
+    """
     m = int(m)
     if m < 1:
         raise ValueError(f"m must be at least 1; got {m}")

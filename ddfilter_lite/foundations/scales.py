@@ -41,14 +41,17 @@ class Interval:
 
     @property
     def empty(self):
+        """Whether ``lo > hi``."""
         return self.lo > self.hi
 
     @property
     def width(self):
+        """``hi - lo``, or 0.0 when empty."""
         return max(self.hi - self.lo, 0.0)
 
     @property
     def midpoint(self):
+        """``(lo + hi) / 2``; ``ValueError`` when the interval is empty."""
         if self.empty:
             raise ValueError(f"the interval [{self.lo:g}, {self.hi:g}] is empty: it has no midpoint")
         return 0.5 * (self.lo + self.hi)
@@ -80,6 +83,11 @@ def consistent_interval(readings, errors):
     Interval
         Possibly empty (``Interval.empty``) when the readings contradict their errors.
 
+    Raises
+    ------
+    ValueError
+        For errors that are negative, not finite, or not shaped like ``readings``.
+
     Examples
     --------
     Fig. 2.1c: scale A reads 80 kg to within 1 kg, scale B reads 90 kg to within 9 kg.
@@ -99,9 +107,20 @@ def inverse_variance_estimate(readings, sigmas):
     its standard deviation is ``(sum 1/sigma_i^2)^(-1/2)``, smaller than any single one
     (the "never throw information away" point of Section 2.1).
 
+    Parameters
+    ----------
+    readings : array_like, shape (n,)
+    sigmas : float or array_like, shape (n,)
+        Positive standard deviations.
+
     Returns
     -------
     mean, std : float
+
+    Raises
+    ------
+    ValueError
+        When a sigma is zero, negative or not finite, or the shapes disagree.
     """
     v = _checks.vector(readings, "readings")
     s = _errors(sigmas, v.size)
@@ -112,7 +131,13 @@ def inverse_variance_estimate(readings, sigmas):
 
 
 def least_squares_line(t, y):
-    """Least-squares line ``y ~ intercept + slope * t``; returns ``(intercept, slope)``."""
+    """Least-squares line ``y ~ intercept + slope * t``; returns ``(intercept, slope)`` as floats.
+
+    Raises
+    ------
+    ValueError
+        When ``t`` and ``y`` differ in shape or ``t`` has fewer than two distinct times.
+    """
     t = _checks.vector(t, "t")
     y = _checks.vector(y, "y")
     if t.shape != y.shape:
@@ -125,14 +150,17 @@ def least_squares_line(t, y):
 
 
 def line_fits_all_bars(t, y, error, intercept, slope):
-    """Whether the line passes through every error bar ``[y_i - e, y_i + e]``."""
+    """Whether the line ``intercept + slope * t`` passes through every error bar ``[y_i - e_i, y_i + e_i]``.
+
+    ``error`` is a scalar or one half-width per reading; returns a bool.
+    """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     e = _errors(error, y.size)
     return bool(np.all(np.abs(intercept + slope * t - y) <= e))
 
 
 def constant_fits_all_bars(y, error):
-    """Whether some horizontal line (constant weight) passes through every error bar."""
+    """Whether some horizontal line (constant weight) passes through every error bar (a bool)."""
     y = _checks.vector(y, "y")
     return not consistent_interval(y, error).empty
 
@@ -168,6 +196,8 @@ def admissible_slope_range(t, y, error):
     ------
     ValueError
         When no straight line passes through all bars.
+    RuntimeError
+        When the linear program fails for another reason.
     """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     e = _errors(error, y.size)
@@ -194,6 +224,11 @@ def sample_admissible_paths(readings, errors, n_paths, rng):
     Returns
     -------
     ndarray, shape (n_paths, n_days)
+
+    Raises
+    ------
+    ValueError
+        For ``n_paths < 1`` or invalid errors.
     """
     v = _checks.vector(readings, "readings")
     e = _errors(errors, v.size)
@@ -215,7 +250,16 @@ def simulate_readings(true_weight, error, n, rng, distribution="uniform"):
     n : int
         Number of readings, at least 1.
     rng : numpy.random.Generator
-    distribution : {"uniform", "gaussian"}
+    distribution : {"uniform", "gaussian"}, default "uniform"
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Raises
+    ------
+    ValueError
+        For ``n < 1``, a negative or non-finite ``error``, or an unknown ``distribution``.
     """
     if int(n) < 1:
         raise ValueError(f"n must be at least 1; got {n}")
@@ -231,13 +275,19 @@ def simulate_readings(true_weight, error, n, rng, distribution="uniform"):
 
 
 def running_mean(x):
-    """Mean of the first ``k`` entries, for ``k = 1..N``."""
+    """Mean of the first ``k`` entries, for ``k = 1..N``; an ndarray of shape (N,)."""
     x = _checks.vector(x, "x")
     return np.cumsum(x) / np.arange(1, x.size + 1)
 
 
 def slope_standard_error(t, y):
-    """Standard error of the least-squares slope, from the residual variance (n - 2 dof)."""
+    """Standard error of the least-squares slope, from the residual variance (n - 2 dof), as a float.
+
+    Raises
+    ------
+    ValueError
+        With fewer than three points.
+    """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     if t.size < 3:
         raise ValueError("the slope's standard error needs at least three points")

@@ -3,7 +3,7 @@
 The thesis argues qualitatively how much a g-h filter should trust its prediction for a
 train (a lot), a thrown ball (about as much as the camera) and a balloon in a hurricane
 (hardly at all). These simulators make the argument testable: each returns the true
-position and noisy readings, and :func:`ddfilter_lite.gh.gh_rmse_grid` finds the gains
+position and noisy readings, and :func:`ddfilter_lite.foundations.gh.gh_rmse_grid` finds the gains
 that track it best.
 """
 
@@ -35,6 +35,12 @@ def simulate_scenario(kind, n, rng, dt=1.0):
     Returns
     -------
     truth, z : ndarray, shape (n,)
+        True positions and noisy readings.
+
+    Raises
+    ------
+    ValueError
+        For ``n < 2``, a non-positive ``dt`` or an unknown ``kind``.
     """
     n = int(n)
     if n < 2:

@@ -62,6 +62,12 @@ def rts_smoother(model, y, u=None):
     Returns
     -------
     SmootherResult
+
+    Raises
+    ------
+    ValueError
+        As :func:`~ddfilter_lite.foundations.kalman.kalman_filter` for bad data, and when a
+        predicted covariance :math:`P_{k+1|k}` is singular (the gain :math:`J_k` is undefined).
     """
     kf = kalman_filter(model, y, u)      # validates model, y and u
     n, nx = kf.x_filt.shape
@@ -95,6 +101,13 @@ def joint_smoothing_covariance(result, first, last):
     ndarray, shape ((last - first + 1) nx, (last - first + 1) nx)
         Block ``(i, j)`` is :math:`\\mathrm{Cov}(x_i, x_j \\mid Y_N)`; for ``i < j`` it is
         :math:`J_i \\cdots J_{j-1} P_{j|N}`.
+
+    Raises
+    ------
+    TypeError
+        When ``result`` is not a SmootherResult.
+    ValueError
+        Unless ``0 <= first <= last < N``.
     """
     if not isinstance(result, SmootherResult):
         raise TypeError(f"result must be a SmootherResult; got {type(result).__name__}")

@@ -154,6 +154,14 @@ def structure_basis(structure, n, name):
     names : list of str
         ``"Q[i,j]"`` for each free element, ``i <= j``.
     pairs : list of (int, int)
+        The ``(i, j)`` of each free element, ``i <= j``, in the order of ``theta``
+        (column by column of the upper triangle).
+
+    Raises
+    ------
+    ValueError
+        For an unknown structure string, or a mask that is not (n, n), not symmetric, or
+        leaves a diagonal element fixed.
     """
     if isinstance(structure, str):
         if structure == "full":
@@ -183,6 +191,17 @@ def default_predictor_gain(A, C):
 
     Any stabilizing ``L`` makes the ALS estimator unbiased (Section 5.2.1); this one is a
     neutral default that needs no knowledge of the true covariances.
+
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+    C : array_like, shape (ny, nx)
+
+    Returns
+    -------
+    L : ndarray, shape (nx, ny)
+        Filter form, :math:`P C^\\top (C P C^\\top + I)^{-1}` with ``P`` the DARE solution;
+        the predictor-form gain of (5.28) is ``A @ L``.
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -203,9 +222,27 @@ def _check_gain(A, C, L):
 def innovations(A, C, L, y, u=None, B=None, x0=None):
     """Innovations :math:`\\epsilon_k = y_k - C\\hat x^-_k` of the predictor (5.28), vectorized.
 
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+    C : array_like, shape (ny, nx)
+    L : array_like, shape (nx, ny)
+        Filter-form gain (the predictor's correction is ``A L``).
+    y : array_like, shape (N, ny)
+    u : array_like, shape (N, nu), optional
+    B : array_like, shape (nx, nu), optional
+        Needed when ``u`` is given.
+    x0 : array_like, shape (nx,), optional
+        :math:`\\hat x^-_0` (default zero).
+
     Returns
     -------
     ndarray, shape (N, ny)
+
+    Raises
+    ------
+    ValueError
+        When ``L`` does not stabilize ``A - A L C``.
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -225,9 +262,16 @@ def innovations(A, C, L, y, u=None, B=None, x0=None):
 def sample_autocovariances(eps, m):
     """:math:`\\hat P_\\epsilon(\\tau) = \\frac{1}{N-\\tau}\\sum_i \\epsilon_{i+\\tau}\\epsilon_i^\\top`, ``tau = 0..m-1`` (5.43).
 
+    Parameters
+    ----------
+    eps : ndarray, shape (N, ny)
+    m : int
+        Number of lags, ``m <= N``.
+
     Returns
     -------
     ndarray, shape (m, ny, ny)
+        Entry ``tau`` is :math:`\\hat P_\\epsilon(\\tau)`.
     """
     n = eps.shape[0]
     return np.array([eps[tau:].T @ eps[: n - tau] / (n - tau) for tau in range(m)])
@@ -242,6 +286,25 @@ def als_design(A, C, L, m):
 
     Its rows are ``vec`` of the stacked autocovariances
     :math:`[P_\\epsilon(0); \\dots; P_\\epsilon(m-1)]` (shape ``(m ny, ny)``), Eq. (5.41).
+
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+    C : array_like, shape (ny, nx)
+    L : array_like, shape (nx, ny)
+        Filter-form gain of the predictor (5.28).
+    m : int
+        Number of lags.
+
+    Returns
+    -------
+    ndarray, shape (m ny ny, nx nx + ny ny)
+        Columns for ``vec Q`` then ``vec R``.
+
+    Raises
+    ------
+    ValueError
+        When ``L`` does not stabilize ``A - A L C``.
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -314,11 +377,11 @@ class ALSResult:
 
     @property
     def fully_identifiable(self):
-        """Whether the design has full column rank: the data determine every unknown."""
+        """Whether the design has full column rank: the data determine every unknown (a bool)."""
         return self.rank == self.n_params
 
     def identifiability_report(self):
-        """One line: rank, the unknowns the data do not determine, and the selection rule applied."""
+        """One line of text (a str): rank, the unknowns the data do not determine, and the selection rule applied."""
         free = [nm for nm, ok in self.identifiable.items() if not ok]
         text = f"ALS design rank {self.rank} for {self.n_params} unknowns"
         if not free:
@@ -420,8 +483,9 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
     Raises
     ------
     ValueError
-        Bad shapes, NaN or inf data, a non-stabilizing ``L``, or fewer samples than the
-        lags need (at least ``2 m`` innovations after the burn-in).
+        Bad shapes, NaN or inf data, a non-stabilizing ``L``, fewer samples than the
+        lags need (at least ``2 m`` innovations after the burn-in), a bad structure, an
+        unknown ``method`` or ``selection``, or ``method="nnls"`` with a non-diagonal structure.
     ALSSolverError
         When the constrained solver fails; no estimate is returned then.
     """

@@ -21,7 +21,15 @@ __all__ = ["SimulatedIdentification", "simulate_identification"]
 
 
 class SimulatedIdentification(NamedTuple):
-    """An identification set and the trajectory it was measured on (unpacks as ``data, trajectory``)."""
+    """An identification set and the trajectory it was measured on (unpacks as ``data, trajectory``).
+
+    Attributes
+    ----------
+    data : IdentificationData
+        ``y``, ``z``, ``u`` on the first ``n_id`` samples.
+    trajectory : Trajectory
+        The whole simulation, ``n`` samples.
+    """
 
     data: IdentificationData
     trajectory: Trajectory
@@ -49,6 +57,14 @@ def simulate_identification(model, n, Sigma_e, rng, u=None, n_id=None):
     SimulatedIdentification
         ``data`` (:class:`~ddfilter_lite.standard.identification.IdentificationData` of ``y``, ``z``
         and ``u`` on samples ``0 .. n_id - 1``) and the whole ``trajectory``.
+
+    Raises
+    ------
+    TypeError
+        When ``model`` is not a LinearStateSpace.
+    ValueError
+        Unless ``1 <= n_id <= n``, and as :func:`~ddfilter_lite.foundations.models.simulate`
+        and :func:`~ddfilter_lite.foundations.models.desired_variable`.
     """
     if not isinstance(model, LinearStateSpace):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")

@@ -82,7 +82,7 @@ class ICMResult:
 
     @property
     def identifiable(self):
-        """Both steps determined: :math:`\\mathcal O` has full column rank and so has the Q design."""
+        """Both steps determined (a bool): :math:`\\mathcal O` has full column rank and so has the Q design."""
         return self.rank_pc == self.PC.shape[0] and self.rank_q == len(self.q_names)
 
 
@@ -115,9 +115,28 @@ def innovation_autocovariances(A, C, Q, R, L, m):
     :math:`\\epsilon_k = C\\delta_k + v_k` directly: :math:`P` from the discrete Lyapunov equation, then
     :math:`E[\\epsilon_{k+\\tau}\\epsilon_k^\\top] = C\\bar A^{\\tau}PC^\\top - C\\bar A^{\\tau-1}ALR`.
 
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+    C : array_like, shape (ny, nx)
+    Q : array_like, shape (nx, nx)
+        Process noise covariance (``G = I``).
+    R : array_like, shape (ny, ny)
+    L : array_like, shape (nx, ny) or None
+        Filter-form gain; ``None`` for
+        :func:`~ddfilter_lite.standard.covariance.default_predictor_gain`.
+    m : int
+        Number of lags.
+
     Returns
     -------
     ndarray, shape (m, ny, ny)
+        Entry ``tau`` is :math:`P_\\epsilon(\\tau)`.
+
+    Raises
+    ------
+    ValueError
+        For bad shapes, NaN or inf, or a non-stabilizing ``L``.
     """
     import scipy.linalg as sla
 
@@ -141,15 +160,23 @@ def icm_from_autocovariances(A, C, L, acf, q_structure="full"):
 
     Parameters
     ----------
-    A, C : array_like
-    L : array_like, shape (nx, ny)
-        The predictor gain the autocovariances belong to.
+    A : array_like, shape (nx, nx)
+    C : array_like, shape (ny, nx)
+    L : array_like, shape (nx, ny) or None
+        The filter-form predictor gain the autocovariances belong to; ``None`` for
+        :func:`~ddfilter_lite.standard.covariance.default_predictor_gain`.
     acf : array_like, shape (m, ny, ny), m >= 2
-    q_structure : "full", "diagonal" or boolean mask
+    q_structure : "full", "diagonal" or boolean mask, default "full"
 
     Returns
     -------
     ICMResult
+        With ``n_used = burn_in = 0`` (no record was filtered).
+
+    Raises
+    ------
+    ValueError
+        For bad shapes, NaN or inf, a non-stabilizing ``L`` or a bad structure.
     """
     A, C, L, A_bar, _ = _matrices(A, C, L)
     nx, ny = A.shape[0], C.shape[0]
@@ -198,7 +225,7 @@ def indirect_correlation_method(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None,
         Lags ``0 .. m-1`` of the sample autocovariance (4.21), ``m >= 2``.
     u, B : optional
         Input and its known matrix, for the predictor.
-    q_structure : "full", "diagonal" or boolean mask
+    q_structure : "full", "diagonal" or boolean mask, default "full"
     burn_in : int, optional
         Initial innovations discarded; default as for ALS (the predictor's transient decays
         by 1e-6, at most ``N // 10``).
@@ -206,6 +233,12 @@ def indirect_correlation_method(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None,
     Returns
     -------
     ICMResult
+
+    Raises
+    ------
+    ValueError
+        For bad shapes, NaN or inf, a non-stabilizing ``L``, ``m < 2``, or fewer than
+        ``2 m`` innovations after the burn-in.
     """
     A, C, L, A_bar, rho = _matrices(A, C, L)
     y = np.asarray(y, dtype=float)

@@ -61,6 +61,12 @@ class IdentificationData:
     z : array_like, shape (N, nx)
         Noisy measurements of the state (Eq. 5.2c), available only for identification.
     u : array_like, shape (N, nu), optional
+        Stored as shape (N, 0) when omitted.
+
+    Raises
+    ------
+    ValueError
+        For shapes that disagree (time first) or NaN or inf samples.
     """
 
     y: np.ndarray
@@ -86,18 +92,22 @@ class IdentificationData:
 
     @property
     def n(self):
+        """Number of samples ``N``."""
         return self.z.shape[0]
 
     @property
     def nx(self):
+        """Size of the desired variable ``z``."""
         return self.z.shape[1]
 
     @property
     def ny(self):
+        """Number of outputs."""
         return self.y.shape[1]
 
     @property
     def nu(self):
+        """Number of inputs (0 without ``u``)."""
         return self.u.shape[1]
 
 
@@ -131,7 +141,25 @@ def _known_input(data, B):
 
 
 def a_least_squares(data, B=None):
-    """:math:`\\hat A_{LS}` (Eq. 5.8a): regress :math:`z_{k+1} - B u_k` on :math:`z_k`. Biased, see (5.8d)."""
+    """:math:`\\hat A_{LS}` (Eq. 5.8a): regress :math:`z_{k+1} - B u_k` on :math:`z_k`. Biased, see (5.8d).
+
+    Parameters
+    ----------
+    data : IdentificationData
+    B : array_like, shape (nx, nu), optional
+        Known input matrix, required when the data have inputs.
+
+    Returns
+    -------
+    ndarray, shape (nx, nx)
+
+    Raises
+    ------
+    ValueError
+        Too few samples, or a missing, unexpected or wrongly shaped ``B``.
+    InstrumentError
+        When :math:`\\sum z_k z_k^\\top` is singular or nearly so.
+    """
     _min_samples(data, data.nx + 1)
     z, bu = data.z, _known_input(data, B)
     target, reg = z[1:] - bu[:-1], z[:-1]
@@ -152,10 +180,14 @@ def a_instrumental(data, B=None, estimate_B=False):
 
     Returns
     -------
-    A : ndarray (nx, nx), or ``(A, B)`` when ``estimate_B``.
+    A : ndarray, shape (nx, nx)
+        Alone, or as the tuple ``(A, B)`` with ``B`` of shape (nx, nu) when ``estimate_B``.
 
     Raises
     ------
+    ValueError
+        Fewer than ``nx + nu + 2`` samples, a missing, unexpected or wrongly shaped ``B``, or
+        ``estimate_B`` without an input.
     InstrumentError
         When :math:`\\sum z_k\\phi_k^\\top` is singular (z not exciting).
     """
@@ -175,13 +207,37 @@ def a_instrumental(data, B=None, estimate_B=False):
 
 
 def c_least_squares(data):
-    """:math:`\\hat C_{LS}` (Eq. 5.16a): regress :math:`y_k` on :math:`z_k`. Biased, see (5.16d)."""
+    """:math:`\\hat C_{LS}` (Eq. 5.16a): regress :math:`y_k` on :math:`z_k`. Biased, see (5.16d).
+
+    Returns
+    -------
+    ndarray, shape (ny, nx)
+
+    Raises
+    ------
+    ValueError
+        With fewer than ``nx + 1`` samples.
+    InstrumentError
+        When :math:`\\sum z_k z_k^\\top` is singular or nearly so.
+    """
     _min_samples(data, data.nx + 1)
     return _solve_right(data.y.T @ data.z, data.z.T @ data.z, "the regressor matrix sum z_k z_k'")
 
 
 def c_instrumental(data):
-    """:math:`\\hat C_{IV}` with instrument :math:`\\phi_k = z_{k-1}` (Eqs. 5.17-5.19)."""
+    """:math:`\\hat C_{IV}` with instrument :math:`\\phi_k = z_{k-1}` (Eqs. 5.17-5.19).
+
+    Returns
+    -------
+    ndarray, shape (ny, nx)
+
+    Raises
+    ------
+    ValueError
+        With fewer than ``nx + 2`` samples.
+    InstrumentError
+        When :math:`\\sum z_k\\phi_k^\\top` is singular or nearly so.
+    """
     _min_samples(data, data.nx + 2)
     y, z = data.y[1:], data.z
     return _solve_right(y.T @ z[:-1], z[1:].T @ z[:-1], "the instrument matrix sum z_k z_(k-1)'")
@@ -193,11 +249,25 @@ def least_squares_bias(A, C, Q, Sigma_e):
     As :math:`N \\to \\infty` the sums in (5.8d) become moments:
     :math:`\\hat A_{LS} - A \\to \\Sigma_{\\eta z}\\Sigma_z^{-1} = -A\\Sigma_e(P_x + \\Sigma_e)^{-1}` and
     :math:`\\hat C_{LS} - C \\to -C\\Sigma_e(P_x + \\Sigma_e)^{-1}`, with :math:`P_x` the stationary
-    state covariance (:math:`P_x = A P_x A^\\top + Q`, no input).
+    state covariance (:math:`P_x = A P_x A^\\top + Q`, no input, ``G = I``).
+
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+        Stable.
+    C : array_like, shape (ny, nx)
+    Q : array_like, shape (nx, nx)
+    Sigma_e : array_like, shape (nx, nx)
 
     Returns
     -------
-    bias_A, bias_C : ndarray
+    bias_A : ndarray, shape (nx, nx)
+    bias_C : ndarray, shape (ny, nx)
+
+    Raises
+    ------
+    ValueError
+        When ``A`` has spectral radius at least one.
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)

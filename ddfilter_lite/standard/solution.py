@@ -28,7 +28,21 @@ __all__ = ["StandardSolution", "standard_solution"]
 
 @dataclass(frozen=True)
 class StandardSolution:
-    """Result of :func:`standard_solution`: the filter and every intermediate estimate."""
+    """Result of :func:`standard_solution`: the filter and every intermediate estimate.
+
+    Attributes
+    ----------
+    filter : SteadyStateFilter
+        The steady-state Kalman filter (6.18) of the identified model; its ``By0`` is the
+        filter-form gain :math:`\\hat K`.
+    A, B, C : ndarray
+        The identified (``B``: given or IV-estimated) system matrices; ``B`` is (nx, 0)
+        without input.
+    Q, R : ndarray
+        The covariances used: given (Standard QR) or the constrained ALS estimate.
+    als : ALSResult or None
+        The ALS result, ``None`` for Standard QR.
+    """
 
     filter: SteadyStateFilter
     A: np.ndarray
@@ -40,6 +54,7 @@ class StandardSolution:
 
     @property
     def name(self):
+        """``"Standard QR"`` or ``"Standard QhatRhat"``."""
         return "Standard QR" if self.als is None else "Standard QhatRhat"
 
 
@@ -69,6 +84,8 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
 
     Raises
     ------
+    TypeError
+        When ``data`` is not an IdentificationData.
     ValueError, InstrumentError, DetectabilityError, NoStabilizingSolutionError, ALSSolverError
         From the steps, with their messages: a solver failure is never returned as an estimate.
     """

@@ -80,11 +80,15 @@ class SubspaceModel:
 
     @property
     def nx(self):
+        """The model order."""
         return self.A.shape[0]
 
     @property
     def K_filter(self):
-        """Filter-form gain :math:`K_f = A^{-1}K_p`, the gain of the filtered estimate (needs ``A`` invertible)."""
+        """Filter-form gain :math:`K_f = A^{-1}K_p`, shape (nx, ny), the gain of the filtered estimate.
+
+        Raises ``ValueError`` when ``A`` is singular.
+        """
         try:
             return np.linalg.solve(self.A, self.K_pred)
         except np.linalg.LinAlgError:
@@ -182,7 +186,18 @@ def subspace_identification(y, u, nx, block_rows=None):
 
 @dataclass(frozen=True)
 class SubspaceFilter:
-    """Result of :func:`subspace_filter`: the filter in the desired variable's basis and its pieces."""
+    """Result of :func:`subspace_filter`: the filter in the desired variable's basis and its pieces.
+
+    Attributes
+    ----------
+    filter : SteadyStateFilter
+        The reference equation (6.18) in the basis of ``z``: ``A1`` :math:`= H(I - K_fC_s)A_sH^{-1}`,
+        ``By0`` :math:`= HK_f` (filter form), ``Bu1`` :math:`= H(I - K_fC_s)B_s`.
+    model : SubspaceModel
+        The identified innovation form, in its own basis.
+    H : ndarray, shape (nx, nx)
+        The change of basis, :math:`z_k \\approx H\\hat\\xi_{k|k}`.
+    """
 
     filter: SteadyStateFilter
     model: SubspaceModel
@@ -195,10 +210,12 @@ class SubspaceFilter:
 
     @property
     def B(self):
+        """The identified ``B`` in the desired variable's basis, :math:`HB_s`."""
         return self.H @ self.model.B
 
     @property
     def C(self):
+        """The identified ``C`` in the desired variable's basis, :math:`C_sH^{-1}`."""
         return self.model.C @ np.linalg.inv(self.H)
 
 
@@ -216,6 +233,14 @@ def subspace_filter(data, block_rows=None):
     -------
     SubspaceFilter
         ``.filter`` is the reference equation (6.18) in the basis of ``z``.
+
+    Raises
+    ------
+    TypeError
+        When ``data`` is not an IdentificationData.
+    ValueError
+        As :func:`subspace_identification`, when ``A_s`` is singular (no filter-form gain), or
+        when the regression of ``z`` on the identified state is rank deficient.
     """
     if not isinstance(data, IdentificationData):
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
