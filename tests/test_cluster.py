@@ -58,6 +58,7 @@ class LoopbackCluster:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+                p.wait()
 
 
 @pytest.fixture
@@ -132,3 +133,21 @@ def test_a_study_on_the_cluster_equals_a_local_run(tmp_path, cluster):
     assert cluster_client(None) is None
     with pytest.raises(ValueError, match="scheduler must be a Dask scheduler address"):
         cluster_client("localhost")
+
+
+def test_the_chapter_7_notebook_runs_on_the_cluster_with_the_local_results(tmp_path, cluster):
+    # ./run book --only ch07_univariate -p scheduler tcp://127.0.0.1:PORT -p n_mc N, as the Reproduce page says
+    from booktools import build
+
+    params = {"scheduler": cluster.address, "n_mc": 8}
+    report = build.build_book(out=tmp_path, only=["ch07_univariate"], parameters=params, html=False,
+                              log=lambda *a: None)
+    assert [r.error for r in report.notebooks] == [None]
+    assert report.notebooks[0].parameters == params
+    stored = tmp_path / "_build" / "montecarlo"
+    for name in ("E1", "E2"):
+        remote = run_experiment(univariate_experiment(name), 8, seed=[2022, int(name[1:])], results_dir=stored,
+                                chunk_size=100, progress=False)    # reused from the cluster's chunks
+        local = run_experiment(univariate_experiment(name), 8, seed=[2022, int(name[1:])],
+                               results_dir=tmp_path / "local", chunk_size=100, progress=False)
+        _assert_identical(local, remote)
