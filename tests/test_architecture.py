@@ -204,6 +204,11 @@ def test_the_fingerprint_covers_the_science_not_the_tooling(tmp_path):
         path.write_text(path.read_text() + "\n# an edit of the tooling\n")
     out, after_tooling = _run_in(tree, results)
     assert after_tooling == folders and "resuming, 3 of 3 replicas already stored" in out
+    # an edit of a module that only judges stored numbers (the claims' rules): reused as well
+    path = tree / "ddfilter_lite" / "claims.py"
+    path.write_text(path.read_text() + "\n# an edit of a rule's docstring\n")
+    out, after_rules = _run_in(tree, results)
+    assert after_rules == folders and "resuming" in out
     # an edit of a science module, even a comment: the stored replicas are not reused
     path = tree / "ddfilter_lite" / "direct" / "residuals.py"
     path.write_text(path.read_text() + "\n# an edit of the science\n")

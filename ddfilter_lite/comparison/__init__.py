@@ -57,8 +57,10 @@ from ddfilter_lite.comparison.metrics import (  # noqa: F401
     snr,
 )
 from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
+    NOT_IN_REPLICAS,
     ExperimentResults,
     ReplicaRun,
+    hash_science_sources,
     load_experiment,
     replica_rngs,
     run_experiment,
@@ -120,6 +122,8 @@ __all__ = [
     "run_replicas",
     "ExperimentResults",
     "run_experiment",
+    "NOT_IN_REPLICAS",
+    "hash_science_sources",
     "load_experiment",
     "science_sources",
     "nrmse_fit",

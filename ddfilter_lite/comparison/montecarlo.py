@@ -25,7 +25,7 @@ import numpy as np
 from ddfilter_lite.comparison.experiments import array_name
 
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment",
-           "science_sources"]
+           "science_sources", "hash_science_sources", "NOT_IN_REPLICAS"]
 
 
 def replica_rngs(seed, n):
@@ -185,14 +185,30 @@ class ExperimentResults:
         return out
 
 
+#: Modules of the package that never run inside a replica: they judge or summarize stored
+#: numbers (the claims ledger's rules, the evidence of the pages), so editing them keeps the results.
+NOT_IN_REPLICAS = ("claims.py", "comparison/evidence_*.py")
+
+
 def science_sources():
-    """The source files whose code produces the Monte-Carlo numbers: every module of ``ddfilter_lite``.
+    """The source files whose code produces the Monte-Carlo numbers: the modules of ``ddfilter_lite``.
 
     The book's tooling (``booktools``: build, figures, export, site check) lives outside the
-    package, so editing it never invalidates stored results.
+    package, and the modules of :data:`NOT_IN_REPLICAS` only read stored results, so editing
+    either never invalidates stored results.
     """
     root = Path(__file__).resolve().parents[1]
-    return sorted(root.rglob("*.py"), key=lambda p: p.relative_to(root).as_posix())
+    skip = {p for pattern in NOT_IN_REPLICAS for p in root.glob(pattern)}
+    return sorted((p for p in root.rglob("*.py") if p not in skip), key=lambda p: p.relative_to(root).as_posix())
+
+
+def hash_science_sources(h):
+    """Feed every file of :func:`science_sources` (its path in the package and its bytes) into hash ``h``."""
+    root = Path(__file__).resolve().parents[1]
+    for src in science_sources():
+        h.update(src.relative_to(root).as_posix().encode())
+        h.update(src.read_bytes())
+    return h
 
 
 def _fingerprint(experiment, seed, solutions):
@@ -204,11 +220,7 @@ def _fingerprint(experiment, seed, solutions):
         h.update(np.ascontiguousarray(arr).tobytes())
     if experiment.u is not None:
         h.update(np.ascontiguousarray(experiment.u).tobytes())
-    root = Path(__file__).resolve().parents[1]
-    for src in science_sources():
-        h.update(src.relative_to(root).as_posix().encode())
-        h.update(src.read_bytes())
-    return h.hexdigest()[:16]
+    return hash_science_sources(h).hexdigest()[:16]
 
 
 def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=50, solutions=None,

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ddfilter_lite.comparison.montecarlo import science_sources
+from ddfilter_lite.comparison.montecarlo import hash_science_sources
 
 __all__ = ["StudyResults", "run_study", "cluster_client"]
 
@@ -103,11 +103,7 @@ def _fingerprint(name, replica, args, seed):
     h = hashlib.sha256()
     h.update(repr((name, replica.__module__, replica.__qualname__, seed)).encode())
     h.update(pickle.dumps(args, protocol=4))
-    root = Path(__file__).resolve().parents[1]
-    for src in science_sources():
-        h.update(src.relative_to(root).as_posix().encode())
-        h.update(src.read_bytes())
-    return h.hexdigest()[:16]
+    return hash_science_sources(h).hexdigest()[:16]
 
 
 def _chunk_path(folder, start, stop):
