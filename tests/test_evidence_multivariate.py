@@ -79,3 +79,17 @@ def test_constrained_als_is_biased_where_the_unconstrained_is_not():
     assert z > 4
     assert np.all(r >= 0) and np.mean(r == 0) > 0.1
     assert r_ls.mean() < r.mean()
+
+
+def test_the_selection_rule_effect_compares_both_picks_on_the_same_data():
+    from ddfilter_lite.comparison.evidence_multivariate import selection_rule_effect
+    from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
+
+    # identifiable (univariate): the two selections are the same estimate
+    uni = selection_rule_effect(univariate_experiment("E1"), 3, seed=1)
+    np.testing.assert_allclose(uni["min-norm"]["fit"], uni["solver"]["fit"], rtol=1e-6)
+    # rank deficient (multivariate): both are reported, replica by replica, failures counted
+    multi = selection_rule_effect(aerospace_experiment(), 4, seed=2)
+    for rec in multi.values():
+        assert rec["fit"].shape == (4, 3) and rec["failed"].shape == (4,)
+        assert np.all(np.isnan(rec["trace_q"]) == rec["failed"])

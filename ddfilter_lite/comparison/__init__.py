@@ -25,6 +25,7 @@ from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
     feedback_loop_cross_violations,
     norm_outlier_shares,
     paired_difference_counting_failures,
+    selection_rule_effect,
     share_at_zero,
     tukey_outside_share,
 )
@@ -105,6 +106,7 @@ __all__ = [
     "paired_difference_counting_failures",
     "feedback_loop_cross_violations",
     "constrained_als_estimates",
+    "selection_rule_effect",
     "CORRELATION_METHODS",
     "CorrelationStudy",
     "correlation_methods_study",

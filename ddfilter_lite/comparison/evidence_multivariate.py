@@ -22,7 +22,7 @@ from ddfilter_lite.direct.residuals import residual_analysis
 from ddfilter_lite.foundations.models import simulate
 from ddfilter_lite.standard.covariance import autocovariance_least_squares
 
-__all__ = ["tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
+__all__ = ["selection_rule_effect", "tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
            "feedback_loop_cross_violations", "constrained_als_estimates"]
 
 
@@ -198,3 +198,48 @@ def constrained_als_estimates(model, n_samples, n_replicas, rng, m=15, burn_in=2
         for key in out:
             out[key].append(getattr(res, key))
     return {key: np.array(v) for key, v in out.items()}
+
+
+def selection_rule_effect(experiment, n_replicas, seed):
+    """Standard QhatRhat with the ALS selection rule against the solver's own pick, on the same data.
+
+    Where the ALS design is rank deficient (the multivariate example), ``selection="min-norm"``
+    (the package's rule, unique) and ``selection="solver"`` (whichever optimal point a cold
+    solver returns) can give different (Q, R) on the same identification set. Each replica
+    fits both on one record of ``experiment`` and scores them on its validation set.
+
+    Parameters
+    ----------
+    experiment : Experiment
+    n_replicas : int
+    seed : int or sequence of int
+
+    Returns
+    -------
+    dict
+        Per selection (``"min-norm"``, ``"solver"``): ``fit`` (n_replicas, nx) NRMSE fits, NaN
+        where the fit failed; ``failed`` (n_replicas,) bool; ``trace_q`` (n_replicas,) the trace of
+        Q_hat, NaN where it failed.
+    """
+    from ddfilter_lite.comparison.metrics import nrmse_fit
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+    from ddfilter_lite.standard.solution import standard_solution
+
+    n = int(n_replicas)
+    out = {s: {"fit": np.full((n, experiment.model.nx), np.nan), "failed": np.zeros(n, bool),
+               "trace_q": np.full(n, np.nan)} for s in ("min-norm", "solver")}
+    B = experiment.model.B if experiment.model.nu else None
+    for i, rng in enumerate(replica_rngs(seed, n)):
+        data, tr = experiment.identification(rng)
+        vl = slice(experiment.n_id, None)
+        for sel, rec in out.items():
+            try:
+                sol = standard_solution(data, B=B, selection=sel)
+                flt = sol.filter
+                if not flt.is_stable():
+                    raise ValueError("unstable filter")
+                rec["fit"][i] = nrmse_fit(tr.x[vl], flt.apply(tr.y, tr.u if B is not None else None)[vl])
+                rec["trace_q"][i] = float(np.trace(sol.Q))
+            except Exception:   # counted: the Riccati equation may have no stabilizing solution
+                rec["failed"][i] = True
+    return out
