@@ -32,7 +32,8 @@ print(nbformat.read(sys.argv[1] + "/out.ipynb", 4).cells[0].outputs[0].text, end
 
 @pytest.mark.parametrize("how", ["book", "tcp"])
 def test_the_book_starts_kernels_that_do_not_warn(tmp_path, how):
-    proc = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path), how], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path), how], capture_output=True, text=True,
+                          cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().endswith("42")
     if how == "book":

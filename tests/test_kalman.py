@@ -202,3 +202,23 @@ def test_joseph_update_equals_eq_3_55b_for_the_optimal_gain(rng):
     np.testing.assert_allclose(Pf, P - K @ S @ K.T, rtol=1e-12, atol=1e-14)  # (3.55b)
     np.testing.assert_allclose(Pf, Pf.T, rtol=0, atol=0)
     assert np.min(np.linalg.eigvalsh(Pf)) > 0
+
+
+def test_a_singular_r_dare_is_solved_on_the_pencil_and_agrees_with_the_riccati_fixed_point(monkeypatch):
+    from ddfilter_lite.foundations import kalman as K
+
+    # the multivariate example with R_hat = 0 and a rank-one Q_hat, as ALS returns it
+    A = np.array([[0.9418, 0.0, 0.0], [0.0, 0.9783, 0.0], [0.0, 0.0, 0.0654]])
+    A = A + np.array([[0.0, 0.01, 0.0], [0.3, 0.0, 0.02], [0.0, 0.0, 0.0]])   # every mode seen through C
+    C = np.array([[0.0, 3.0, 0.0]])
+    q = np.array([0.2, 0.1, 0.05])
+    model = LinearStateSpace(A, C, np.outer(q, q) + 1e-3 * np.eye(3), [[0.0]])
+    fast = steady_state_kalman(model)
+    iterated = K._riccati_iteration(A, C, model.Q, model.R)
+    np.testing.assert_allclose(fast.P_prior, iterated, atol=1e-9)
+    # when the pencil solver fails, the iteration takes over with the same answer
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("pencil")
+    monkeypatch.setattr(K.sla, "solve_discrete_are", broken)
+    fallback = steady_state_kalman(model)
+    np.testing.assert_allclose(fallback.P_prior, iterated, atol=1e-12)

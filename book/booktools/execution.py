@@ -9,6 +9,8 @@ two imports the other.
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from pathlib import Path
 
 __all__ = ["repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
@@ -92,8 +94,11 @@ def run_notebook(src, dst, cwd, parameters=None):
     config = Config()
     config.KernelManager.transport = "ipc"
     try:
-        pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3", cwd=str(cwd),
-                            progress_bar=False, config=config)
+        # the sockets live in a folder of their own, removed afterwards (by default they land in cwd)
+        with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
+            config.KernelManager.ip = os.path.join(sockets, "kernel")
+            pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3", cwd=str(cwd),
+                                progress_bar=False, config=config)
     except PapermillExecutionError as exc:
         return f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
     except Exception as exc:  # kernel death, bad notebook file, ...

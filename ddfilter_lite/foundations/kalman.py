@@ -346,6 +346,31 @@ def _riccati_iteration(A, C, GQG, R, tol=1e-13, max_iter=100_000):
     raise NoStabilizingSolutionError(f"the Riccati recursion did not converge in {max_iter} steps (singular R)")
 
 
+def _singular_dare(A, C, GQG, R):
+    """The DARE with a singular ``R``: the QZ-based solver first, the Riccati iteration when it fails.
+
+    scipy's ``solve_discrete_are`` works on the extended symplectic pencil, which does not
+    invert ``R``, and is some hundred times faster than iterating the recursion near a pole
+    of modulus close to one. Its answer is accepted only when it is a finite, positive
+    semidefinite, stabilizing solution with ``C P C' + R`` positive definite and a small
+    residual; otherwise the fixed point of the recursion (:func:`_riccati_iteration`) is used.
+    """
+    try:
+        P = _checks.symmetrize(sla.solve_discrete_are(A.T, C.T, GQG, R))
+    except (np.linalg.LinAlgError, ValueError):
+        return _riccati_iteration(A, C, GQG, R)
+    scale = max(1.0, float(np.max(np.abs(P)))) if np.all(np.isfinite(P)) else np.inf
+    if np.isfinite(scale) and np.linalg.eigvalsh(P)[0] >= -1e-10 * scale:
+        S = C @ P @ C.T + R
+        if np.linalg.eigvalsh(S)[0] > 1e-12 * max(1.0, float(np.max(np.abs(S)))):
+            K = np.linalg.solve(S, C @ P).T
+            residual = A @ (P - K @ S @ K.T) @ A.T + GQG - P
+            if (np.max(np.abs(residual)) <= 1e-10 * scale
+                    and _checks.spectral_radius((np.eye(A.shape[0]) - K @ C) @ A) < 1 - 1e-10):
+                return P
+    return _riccati_iteration(A, C, GQG, R)
+
+
 def steady_state_kalman(model, require_observable=True):
     """Solve the DARE (5.27)/(6.17) and build the steady-state filter (6.18).
 
@@ -353,8 +378,9 @@ def steady_state_kalman(model, require_observable=True):
     ----------
     model : LinearStateSpace
         Time invariant. ``R`` may be singular (an estimated ``R`` on its bound, say): the
-        DARE is then solved by iterating the Riccati recursion to its fixed point, as long as
-        ``C P C' + R`` stays positive definite.
+        DARE is then solved on its symplectic pencil (which does not invert ``R``), checked,
+        and, should that fail, by iterating the Riccati recursion to its fixed point, as long
+        as ``C P C' + R`` stays positive definite.
     require_observable : bool, default True
         Refuse an unobservable ``(A, C)``. With ``False`` only an undetectable pair (an
         unobservable mode on or outside the unit circle) is refused.
@@ -396,7 +422,7 @@ def steady_state_kalman(model, require_observable=True):
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
     else:
-        P = _riccati_iteration(A, C, GQG, R)
+        P = _singular_dare(A, C, GQG, R)
     P = _checks.symmetrize(P)
     K, S = filter_form_gain(P, C, R)
     residual = A @ P @ A.T + GQG - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
