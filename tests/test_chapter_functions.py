@@ -176,8 +176,9 @@ def test_an_unstable_filter_is_a_typed_failure_counted_by_type(tmp_path, monkeyp
         unstable.require_stable()
     assert SteadyStateFilter([[0.5]], [[0.1]]).require_stable().is_stable()
 
-    class Fit:
+    class Fit:   # a converged fit whose filter is unstable
         filter = unstable
+        converged, optimality, gradient_norm, n_iterations = True, 0.0, 0.0, 1
 
     monkeypatch.setattr(experiments_mod, "fit_oe", lambda data, **kw: Fit())
     res = run_experiment(univariate_experiment("E6"), 3, seed=2, results_dir=tmp_path, n_workers=1, chunk_size=3,

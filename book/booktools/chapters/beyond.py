@@ -63,11 +63,12 @@ def predicted_rows(results):
     rows = []
     for name, res in results.items():
         ef, ep = res["theta_error_filtered"], res["theta_error_predicted"]
-        lf = np.nanmean(res["fit_baseline_filtered"] - res["fit_filtered"], axis=1)
-        lp = np.nanmean(res["fit_baseline_predicted"] - res["fit_predicted"], axis=1)
+        # a failed replica is a row of NaN: row means keep it NaN, the medians leave it out
+        lf = np.mean(res["fit_baseline_filtered"] - res["fit_filtered"], axis=1)
+        lp = np.mean(res["fit_baseline_predicted"] - res["fit_predicted"], axis=1)
         rows.append((name, f"{np.nanmedian(ef):.3f}", f"{np.nanmedian(ep):.3f}", f"{np.nanmedian(lf):.2f}",
-                     f"{np.nanmedian(lp):.2f}", f"{np.nanmedian(np.nanmean(res['fit_filtered'], axis=1)):.1f}",
-                     f"{np.nanmedian(np.nanmean(res['fit_predicted'], axis=1)):.1f}", res.n_failed))
+                     f"{np.nanmedian(lp):.2f}", f"{np.nanmedian(np.mean(res['fit_filtered'], axis=1)):.1f}",
+                     f"{np.nanmedian(np.mean(res['fit_predicted'], axis=1)):.1f}", res.n_failed))
     return markdown_table(rows, ["experiment", "theta error, filtered", "theta error, predicted",
                                  "loss to its optimum, filtered", "loss to its optimum, predicted",
                                  "fit, filtered", "fit, predicted", "failed replicas"])
