@@ -276,11 +276,7 @@ def subspace_filter_scalar(y, z, u, nx):
     """
     from ddfilter_lite.standard.subspace import subspace_identification
 
-    model = subspace_identification(y, u, nx)
-    Kf = model.K_filter
-    A1 = (np.eye(nx) - Kf @ model.C) @ model.A
-    Bu1 = (np.eye(nx) - Kf @ model.C) @ model.B if u is not None else None
-    flt = SteadyStateFilter(A1, Kf, Bu1)
+    flt = subspace_identification(y, u, nx).steady_filter()
     xi = flt.apply(y, u)
     h = np.linalg.lstsq(xi, np.asarray(z, dtype=float).reshape(-1, 1), rcond=None)[0]
 

@@ -83,6 +83,12 @@ class SubspaceModel:
         """The model order."""
         return self.A.shape[0]
 
+    def steady_filter(self):
+        """The reference equation (6.18) of this model in its own basis (filter-form gain ``K_filter``)."""
+        Kf = self.K_filter
+        IKC = np.eye(self.nx) - Kf @ self.C
+        return SteadyStateFilter(IKC @ self.A, Kf, IKC @ self.B if self.B.shape[1] else None)
+
     @property
     def K_filter(self):
         """Filter-form gain :math:`K_f = A^{-1}K_p`, shape (nx, ny), the gain of the filtered estimate.
@@ -246,13 +252,11 @@ def subspace_filter(data, block_rows=None):
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
     u = data.u if data.nu else None
     model = subspace_identification(data.y, u, data.nx, block_rows)
-    Kf = model.K_filter
-    nx = model.nx
-    A1 = (np.eye(nx) - Kf @ model.C) @ model.A
-    Bu1 = (np.eye(nx) - Kf @ model.C) @ model.B if data.nu else None
-    xi = SteadyStateFilter(A1, Kf, Bu1).apply(data.y, u)        # filtered state, identified basis
+    base = model.steady_filter()
+    A1, Kf, Bu1 = base.A1, base.By0, base.Bu1 if data.nu else None
+    xi = base.apply(data.y, u)        # filtered state, identified basis
     H = np.linalg.lstsq(xi, data.z, rcond=None)[0].T             # z_k ~ H xi_k
-    if np.linalg.matrix_rank(H) < nx:
+    if np.linalg.matrix_rank(H) < model.nx:
         raise ValueError("the regression of z on the identified state is rank deficient: no change of basis")
     Hinv = np.linalg.inv(H)
     flt = SteadyStateFilter(H @ A1 @ Hinv, H @ Kf, H @ Bu1 if data.nu else None)
