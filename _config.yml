@@ -30,7 +30,7 @@ sphinx:
     book_assets: book/_ext   # drops the inline scripts Sphinx would emit twice
   extra_extensions:
     - sphinx_exercise
-    # the ddfilter_lite reference (book/reference.md), generated from the docstrings
+    # the ddfilter_lite reference (book/reference*.md), generated from the docstrings
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon
     # MathJax 3.2.2 served from the book itself (copied into _static/mathjax), so

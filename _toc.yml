@@ -31,3 +31,9 @@ parts:
   - caption: Appendix
     chapters:
       - file: book/reference
+        sections:
+          - file: book/reference_package
+          - file: book/reference_foundations
+          - file: book/reference_standard
+          - file: book/reference_direct
+          - file: book/reference_comparison

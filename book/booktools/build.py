@@ -109,7 +109,8 @@ def _stage(root, site):
         shutil.copytree(root / "book", site / "book", ignore=shutil.ignore_patterns("booktools", "__pycache__"))
     # the appendix is written from the package itself, so no module can be left off
     (site / "book").mkdir(exist_ok=True)
-    (site / "book" / "reference.md").write_text(reference.reference_markdown(), encoding="utf-8")
+    for page, text in reference.reference_pages().items():
+        (site / f"{page}.md").write_text(text, encoding="utf-8")
     (site / "notebooks").mkdir()
     (site / "figures").mkdir()
 

@@ -1,8 +1,10 @@
 """The appendix *The ddfilter_lite reference*, written by the build from the package itself.
 
-The page lists every module of the science package, grouped as the package is, and lets
-Sphinx autodoc render each module's public names from their docstrings. It is generated at
-every build (into the staged site), so a new module can never be left off.
+The appendix is an index page and one page per group of the package (the top-level modules,
+then ``foundations``, ``standard``, ``direct`` and ``comparison``); Sphinx autodoc renders each
+module's public names from their docstrings. It is generated at every build (into the staged
+site), so a new module can never be left off. One page per group keeps every page small enough
+for a browser to lay out quickly (one page for the whole package was 0.9 MB of HTML).
 """
 
 from __future__ import annotations
@@ -10,11 +12,14 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-__all__ = ["SECTIONS", "reference_modules", "reference_markdown"]
+__all__ = ["SECTIONS", "INDEX_PAGE", "reference_modules", "reference_pages", "reference_markdown"]
 
 #: The subpackages in the thesis's order, with their section titles.
 SECTIONS = {"foundations": "Foundations (Chapters 2-3)", "standard": "The standard solution (Chapter 5)",
             "direct": "The direct solution (Chapters 4 and 6)", "comparison": "The comparison (Chapter 7 and beyond)"}
+#: The appendix's index page, relative to the book's root (without suffix), as ``_toc.yml`` names it.
+INDEX_PAGE = "book/reference"
+_TOP = "package"
 
 
 def reference_modules():
@@ -30,16 +35,33 @@ def reference_modules():
     return out
 
 
-def reference_markdown():
-    """The page's MyST source."""
-    lines = ["# The ddfilter_lite reference", "",
+def _page_names():
+    """``{section title: page path}`` in the order of :func:`reference_modules`."""
+    keys = [_TOP, *SECTIONS]
+    return {title: f"{INDEX_PAGE}_{key}" for key, title in zip(keys, reference_modules())}
+
+
+def reference_pages():
+    """``{page path without suffix: MyST source}``: the index page first, then one page per group."""
+    modules = reference_modules()
+    names = _page_names()
+    index = ["# The ddfilter_lite reference", "",
              "Every public function and class of the science package, generated from its docstrings",
-             "(Sphinx autodoc with napoleon's numpy style). The package re-exports every name at the top,",
-             "so `from ddfilter_lite import fit_oe` works; the entries below sit in the module that defines",
-             "them. Equation numbers refer to the thesis. Examples marked `>>>` run as doctests in",
-             "`./run test`.", ""]
-    for title, modules in reference_modules().items():
-        lines += [f"## {title}", ""]
-        for name in modules:
-            lines += ["```{eval-rst}", f".. automodule:: {name}", "   :members:", "```", ""]
-    return "\n".join(lines)
+             "(Sphinx autodoc with napoleon's numpy style), one page per part of the package. The package",
+             "re-exports every name at the top, so `from ddfilter_lite import fit_oe` works; each entry",
+             "sits in the module that defines it. Equation numbers refer to the thesis. Examples marked",
+             "`>>>` run as doctests in `./run test`.", ""]
+    pages = {}
+    for title, mods in modules.items():
+        page = names[title]
+        index.append(f"- [{title}]({page.rsplit('/', 1)[-1]}.md): " + ", ".join(f"`{m.rsplit('.', 1)[-1]}`" for m in mods))
+        body = [f"# {title}", ""]
+        for name in mods:
+            body += ["```{eval-rst}", f".. automodule:: {name}", "   :members:", "```", ""]
+        pages[page] = "\n".join(body)
+    return {INDEX_PAGE: "\n".join(index) + "\n", **pages}
+
+
+def reference_markdown():
+    """Every page's MyST source joined (what the appendix documents, for checks)."""
+    return "\n".join(reference_pages().values())

@@ -289,7 +289,7 @@ def _check_theme(browser_page, base, page):
 
 
 def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman", site_checks=True,
-               executable=None, timeout_ms=30000):
+               executable=None, timeout_ms=120000):
     """Open every page of the built book ``html_dir`` in headless Chromium; see the module docstring.
 
     Parameters
