@@ -10,6 +10,7 @@ from ddfilter_lite.comparison.experiments import (
     SOLUTIONS,
     aerospace_experiment,
     multisine,
+    refilter,
     run_replica,
     univariate_experiment,
 )
@@ -166,3 +167,47 @@ def test_a_non_converged_direct_fit_is_a_counted_failure(tmp_path, monkeypatch):
     assert res.failure_counts()["Direct"] == {"ConvergenceError": 3}
     nfev = res.arrays["nfev_Direct"]  # 2 per data-only start tried
     assert np.all(res.arrays["optimality_Direct"] > 1e-5) and np.all((nfev >= 2) & (nfev <= 2 * MAX_STARTS))
+
+
+def test_variants_name_what_changed_and_reject_bad_settings():
+    e = aerospace_experiment()
+    assert (e.direct_barrier, e.filter_start) == (True, "record") and e.variant() is e
+    v = e.variant(direct_barrier=False, filter_start="validation")
+    assert v.name == "aerospace[no barrier, start N_ID]" and not v.direct_barrier
+    assert v.model is e.model and v.n_id == e.n_id
+    with pytest.raises(ValueError, match="filter_start must be one of"):
+        e.variant(filter_start="k=N_ID")
+
+
+def test_validation_start_runs_the_filter_from_zero_at_n_id():
+    # (7.19b)/(7.24b): the estimate at k = N_ID uses only y_{N_ID} and u_{N_ID - 1}, from z_hat = 0
+    e = aerospace_experiment().variant(filter_start="validation")
+    values, failures = run_replica(e, replica_rngs(79, 1)[0], solutions=("Baseline", "Direct ARX"))
+    assert failures == {}
+    tr, _ = e.simulate(replica_rngs(79, 1)[0])
+    flt = steady_state_kalman(e.model).filter
+    z, n_id = np.zeros(3), e.n_id
+    est = []
+    for k in range(n_id, e.n):  # the reference recursion (6.18), one step at a time
+        z = flt.A1 @ z + flt.By0 @ tr.y[k] + flt.Bu1 @ tr.u[k - 1]
+        est.append(z)
+    np.testing.assert_allclose(values["fit_Baseline"], nrmse_fit(tr.x[n_id:], np.array(est)), rtol=1e-10)
+    record, _ = run_replica(aerospace_experiment(), replica_rngs(79, 1)[0], solutions=("Baseline",))
+    assert np.all(values["fit_Baseline"] < record["fit_Baseline"])  # the transient of a cold start costs fit
+
+
+def test_refilter_rescores_the_stored_filters_as_a_run_of_the_variant_would(tmp_path):
+    e = univariate_experiment("E6")
+    res = run_experiment(e, 6, seed=11, results_dir=tmp_path, chunk_size=6, progress=False)
+    same = refilter(e, res, seed=11, filter_start="record")
+    for sol in res.solutions:  # the stored filters applied as stored: the stored fits, bit for bit
+        np.testing.assert_array_equal(same.fit(sol), res.fit(sol))
+    moved = refilter(e, res, seed=11, filter_start="validation")
+    direct = run_experiment(e.variant(filter_start="validation"), 6, seed=11, results_dir=tmp_path, chunk_size=6,
+                            progress=False)
+    assert moved.experiment == direct.experiment == "E6[start N_ID]"
+    for sol in res.solutions:
+        np.testing.assert_allclose(moved.fit(sol), direct.fit(sol), rtol=1e-12)
+    np.testing.assert_array_equal(moved.failed, res.failed)
+    with pytest.raises(ValueError, match="not those of the stored run"):
+        refilter(e, res, seed=12, filter_start="validation")

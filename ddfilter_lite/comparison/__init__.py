@@ -43,11 +43,13 @@ from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
     theta_parts,
 )
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
+    FILTER_STARTS,
     SOLUTIONS,
     Experiment,
     aerospace_experiment,
     array_name,
     multisine,
+    refilter,
     replica_layout,
     run_replica,
     univariate_experiment,

@@ -17,24 +17,27 @@ solution, an unstable filter) is recorded as failed with its reason; the others 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ddfilter_lite import thesis_data
 from ddfilter_lite.comparison.metrics import nrmse_fit, snr
 from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
-from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
 from ddfilter_lite.standard.covariance import autocovariance_least_squares
 from ddfilter_lite.standard.datasets import simulate_identification
 from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
-           "run_replica", "replica_layout", "array_name"]
+           "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS"]
 
 #: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6).
 SOLUTIONS = ("Baseline", "Standard QR", "Standard QhatRhat", "Direct", "Direct ARX")
+#: Where the filters start: over the whole record (the book's default, scored on the validation
+#: set), or at ``k = N_ID`` from a zero estimate, as (7.19b) and (7.24b) write them.
+FILTER_STARTS = ("record", "validation")
 
 
 def multisine(n, n_sinusoids=10, band=(0.0, 1.0), amplitude=0.1, phase_seed=7421):
@@ -61,7 +64,13 @@ def multisine(n, n_sinusoids=10, band=(0.0, 1.0), amplitude=0.1, phase_seed=7421
 
 @dataclass(frozen=True)
 class Experiment:
-    """One experiment of Chapter 7."""
+    """One experiment of Chapter 7.
+
+    Two settings are the book's choices, not the thesis's, and can be changed with
+    :meth:`variant`: ``direct_barrier`` (the OE fit of the Direct solution keeps its filter
+    stable with the barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`; the thesis's fit has
+    none) and ``filter_start`` (one of :data:`FILTER_STARTS`).
+    """
 
     name: str
     model: LinearStateSpace
@@ -71,10 +80,35 @@ class Experiment:
     u: np.ndarray | None = field(default=None, repr=False)
     snr_label: float | None = None
     source: str = ""
+    direct_barrier: bool = True
+    filter_start: str = "record"
+
+    def __post_init__(self):
+        if self.filter_start not in FILTER_STARTS:
+            raise ValueError(f"filter_start must be one of {FILTER_STARTS}; got {self.filter_start!r}")
+        if not isinstance(self.direct_barrier, (bool, np.bool_)):
+            raise ValueError(f"direct_barrier must be True or False; got {self.direct_barrier!r}")
 
     @property
     def n(self):
         return self.n_id + self.n_vl
+
+    def variant(self, direct_barrier=None, filter_start=None):
+        """The same experiment (same data for the same seed) with other settings of the book's choices.
+
+        The name gains a suffix naming what changed, e.g. ``"aerospace[no barrier]"`` or
+        ``"aerospace[start N_ID]"``, so stored results of the variants never mix.
+        """
+        changes, tags = {}, []
+        if direct_barrier is not None and bool(direct_barrier) != self.direct_barrier:
+            changes["direct_barrier"] = bool(direct_barrier)
+            tags.append("barrier" if direct_barrier else "no barrier")
+        if filter_start is not None and filter_start != self.filter_start:
+            changes["filter_start"] = filter_start
+            tags.append("start N_ID" if filter_start == "validation" else "start 0")
+        if not changes:
+            return self
+        return replace(self, name=f"{self.name}[{', '.join(tags)}]", **changes)
 
     def identification(self, rng):
         """One realization by :func:`~ddfilter_lite.standard.datasets.simulate_identification`:
@@ -204,7 +238,7 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
         return identified["A"], identified["C"]
 
     def direct():
-        fit = fit_oe(data, raise_on_failure=False)
+        fit = fit_oe(data, stable=experiment.direct_barrier, raise_on_failure=False)
         values["optimality_Direct"], values["gradient_Direct"] = fit.optimality, fit.gradient_norm
         values["nfev_Direct"] = fit.n_iterations
         if not fit.converged:
@@ -223,12 +257,74 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
             continue
         try:
             flt = make().require_stable()
-            z_hat = flt.apply(tr.y, u)  # run over the whole record, score on the validation set (7.19)
             values[array_name("theta", name)] = flt.theta.ravel()
-            values[array_name("fit", name)] = nrmse_fit(tr.x[vl], z_hat[vl])
+            values[array_name("fit", name)] = _score(experiment, flt, tr, u)
         except Exception as exc:  # recorded, never silent, never fatal to the other solutions
             failures[name] = f"{type(exc).__name__}: {exc}"
     return values, failures
+
+
+def _score(experiment, flt, tr, u):
+    """NRMSE fit (7.20) on the validation set of the filter ``flt`` applied as ``experiment.filter_start`` says."""
+    n_id = experiment.n_id
+    vl = slice(n_id, None)
+    if experiment.filter_start == "record":  # over the whole record, scored on the validation set
+        z_hat = flt.apply(tr.y, u)[vl]
+    else:  # from zero at k = N_ID, on the validation data only (7.19b, 7.24b); the input before it is known
+        z_hat = flt.apply(tr.y[vl], None if u is None else u[vl], u_prev=None if u is None else u[n_id - 1])
+    return nrmse_fit(tr.x[vl], z_hat)
+
+
+def refilter(experiment, results, seed, filter_start):
+    """The stored filters of a run scored again with another start of the filters.
+
+    Replica ``i`` is simulated again from child ``i`` of ``SeedSequence(seed)`` (the data of
+    :func:`~ddfilter_lite.comparison.montecarlo.run_experiment`), and every solution's stored
+    filter :math:`\theta` (Eq. 6.18) is applied as ``filter_start`` says and scored. Nothing is
+    fitted again, so the filters are exactly those of the run; failed solutions stay failed.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        The experiment of the run.
+    results : ExperimentResults
+        Its stored results (:func:`~ddfilter_lite.comparison.montecarlo.run_experiment`).
+    seed : int or sequence of int
+        The seed of the run.
+    filter_start : str
+        One of :data:`FILTER_STARTS`.
+
+    Returns
+    -------
+    ExperimentResults
+        A copy of ``results`` named after the variant, with the fit arrays recomputed.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``filter_start``, or when the re-simulated data are not those of the run
+        (another seed or experiment: the stored signal-to-noise ratios do not match).
+    """
+    variant = experiment.variant(filter_start=filter_start)
+    model = experiment.model
+    nx, ny, nu = model.nx, model.ny, model.nu
+    arrays = {k: v.copy() for k, v in results.arrays.items()}
+    seeds = np.random.SeedSequence(seed).spawn(results.n)
+    for i, ss in enumerate(seeds):
+        tr, _ = experiment.simulate(np.random.default_rng(ss))
+        snr_y = snr(tr.x[experiment.n_id:] @ model.C.T, tr.v[experiment.n_id:])
+        stored = results.arrays["snr_y"][i]
+        if np.all(np.isfinite(stored)) and not np.allclose(snr_y, stored, rtol=1e-12, atol=0):
+            raise ValueError(f"replica {i}: the data simulated from seed {seed!r} are not those of the stored run "
+                             f"{results.experiment!r} (SNR {snr_y} against {stored}); pass the run's seed and experiment")
+        u = tr.u if nu else None
+        for sol in results.solutions:
+            theta = results.arrays[array_name("theta", sol)][i]
+            if not np.all(np.isfinite(theta)):
+                continue
+            flt = SteadyStateFilter.from_theta(theta.reshape(nx, nx + ny + nu), ny, nu)
+            arrays[array_name("fit", sol)][i] = _score(variant, flt, tr, u)
+    return replace(results, experiment=variant.name, arrays=arrays, seconds=0.0)
 
 
 def _standard(iv, Q, R, B, data, m, values):

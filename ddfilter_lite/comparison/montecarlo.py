@@ -214,7 +214,8 @@ def hash_science_sources(h):
 def _fingerprint(experiment, seed, solutions):
     """A key for stored results: the experiment (its arrays), the seed, the solutions and the science code."""
     h = hashlib.sha256()
-    h.update(repr((experiment.name, experiment.n_id, experiment.n_vl, seed, tuple(solutions))).encode())
+    h.update(repr((experiment.name, experiment.n_id, experiment.n_vl, seed, tuple(solutions),
+                   experiment.direct_barrier, experiment.filter_start)).encode())
     model = experiment.model
     for arr in (model.A, model.B, model.C, model.Q, model.R, experiment.Sigma_e):
         h.update(np.ascontiguousarray(arr).tobytes())
