@@ -11,6 +11,7 @@ from ddfilter_lite.comparison.evidence_multivariate import (
     paired_difference_counting_failures,
     share_at_zero,
     tukey_outside_share,
+    verdict_under_choices,
 )
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
@@ -93,3 +94,34 @@ def test_the_selection_rule_effect_compares_both_picks_on_the_same_data():
     for rec in multi.values():
         assert rec["fit"].shape == (4, 3) and rec["failed"].shape == (4,)
         assert np.all(np.isnan(rec["trace_q"]) == rec["failed"])
+
+
+def _results(name, fits, snr_seed=0):
+    from ddfilter_lite.comparison.montecarlo import ExperimentResults
+
+    n = next(iter(fits.values())).shape[0]
+    arrays = {f"fit_{s.replace(' ', '_')}": f for s, f in fits.items()}
+    arrays["snr_y"] = np.random.default_rng(snr_seed).uniform(1, 2, (n, 1))
+    failed = np.array([np.isnan(f).any(axis=1) for f in fits.values()]).T
+    return ExperimentResults(name, tuple(fits), arrays, failed, np.full(failed.shape, ""))
+
+
+def test_verdict_under_choices_pairs_runs_of_the_same_replicas():
+    rng = np.random.default_rng(3)
+    n = 60
+    qr = rng.normal(50, 5, (n, 3))
+    direct = qr + rng.normal(1.0, 0.5, (n, 3))
+    direct[:4] = np.nan  # four failed Direct fits
+    base = _results("base", {"Direct": direct, "Standard QR": qr})
+    alone = _results("no barrier", {"Direct": qr + 2.0})  # another run of Direct alone, same replicas
+    out = verdict_under_choices("Direct", "Standard QR", {"base": (base, base), "no barrier": (alone, base)})
+    drop, count = out["base"]["failed replicas dropped"], out["base"]["failures counted against the failing solution"]
+    by_hand = paired_difference(direct.mean(axis=1), qr.mean(axis=1))  # the rule-one result is paired_difference's
+    assert drop == by_hand and drop["n"] == n - 4
+    assert count["n"] == n and count["failed_a"] == 4 and count["ci"][0] < drop["ci"][0]
+    assert out["no barrier"]["failed replicas dropped"]["median"] == pytest.approx(2.0)
+    other_data = _results("other", {"Direct": qr}, snr_seed=1)
+    with pytest.raises(ValueError, match="not run on the base run's data"):
+        verdict_under_choices("Direct", "Standard QR", {"x": (other_data, base)})
+    with pytest.raises(ValueError, match="has no solution 'Standard QR'"):
+        verdict_under_choices("Direct", "Standard QR", {"x": (alone, alone)})

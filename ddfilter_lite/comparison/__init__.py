@@ -21,6 +21,7 @@ from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
     two_state_example,
 )
 from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
+    FAILURE_RULES,
     constrained_als_estimates,
     feedback_loop_cross_violations,
     norm_outlier_shares,
@@ -28,6 +29,7 @@ from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
     selection_rule_effect,
     share_at_zero,
     tukey_outside_share,
+    verdict_under_choices,
 )
 from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
     better_solution,
@@ -109,6 +111,8 @@ __all__ = [
     "feedback_loop_cross_violations",
     "constrained_als_estimates",
     "selection_rule_effect",
+    "FAILURE_RULES",
+    "verdict_under_choices",
     "CORRELATION_METHODS",
     "CorrelationStudy",
     "correlation_methods_study",
@@ -121,6 +125,8 @@ __all__ = [
     "run_replica",
     "replica_layout",
     "array_name",
+    "FILTER_STARTS",
+    "refilter",
     "replica_rngs",
     "ReplicaRun",
     "run_replicas",

@@ -7,6 +7,8 @@ Small functions of Monte-Carlo arrays, each deciding one kind of claim:
 - :func:`share_at_zero`: how many estimates sit on the positivity bound (Figs. 7.12-7.13);
 - :func:`paired_difference_counting_failures`: the paired comparison of Section 7.2.3 with
   a failed fit counted *against* the solution that failed, not dropped;
+- :func:`verdict_under_choices`: that comparison under each of the book's choices (failure
+  rule, stability barrier, start of the filters), on runs of the same replicas;
 - :func:`feedback_loop_cross_violations`: which sign of lag of the input-residual
   cross-correlation reveals feedback (the lag convention of Sections 7.1.6 and 7.2.2);
 - :func:`constrained_als_estimates`: Monte-Carlo of the positivity-constrained ALS estimates
@@ -18,11 +20,12 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.direct.residuals import residual_analysis
 from ddfilter_lite.foundations.models import simulate
 from ddfilter_lite.standard.covariance import autocovariance_least_squares
 
-__all__ = ["selection_rule_effect", "tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
+__all__ = ["FAILURE_RULES", "verdict_under_choices", "selection_rule_effect", "tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
            "feedback_loop_cross_violations", "constrained_als_estimates"]
 
 
@@ -92,6 +95,63 @@ def share_at_zero(values, atol=1e-7):
         raise ValueError(f"atol must be positive; got {atol}")
     x = _finite(values, "values", min_len=1)
     return float(np.mean(np.abs(x) < atol))
+
+
+#: The two rules for a replica where a solution failed, as the pages name them.
+FAILURE_RULES = ("failed replicas dropped", "failures counted against the failing solution")
+
+
+def _same_replicas(base, other, name):
+    """Raise unless ``other`` holds the same replicas (same data) as ``base``: paired comparisons need it."""
+    if other.n != base.n:
+        raise ValueError(f"setting {name!r} has {other.n} replicas, the base run {base.n}: they cannot be paired")
+    a, b = base.arrays["snr_y"], other.arrays["snr_y"]
+    if not np.array_equal(a, b, equal_nan=True):
+        raise ValueError(f"setting {name!r} was not run on the base run's data (its SNRs differ): run it with the "
+                         "same experiment and seed")
+
+
+def verdict_under_choices(a, b, settings, level=0.95):
+    """Paired mean-fit difference, solution ``a`` minus solution ``b``, under every setting and failure rule.
+
+    Parameters
+    ----------
+    a, b : str
+        Solution names (e.g. ``"Direct"``, ``"Standard QR"``).
+    settings : dict
+        Setting name -> ``(results_a, results_b)``: the
+        :class:`~ddfilter_lite.comparison.montecarlo.ExperimentResults` that hold ``a`` and ``b``
+        under that setting. The two may be different runs (e.g. a run of the Direct fit alone
+        without its barrier, paired with the base run's Standard QR), but must hold the same
+        replicas: the same simulated data, checked by their stored signal-to-noise ratios.
+    level : float, default 0.95
+
+    Returns
+    -------
+    dict
+        ``{setting: {rule: result}}`` for each rule of :data:`FAILURE_RULES`: ``result`` is
+        :func:`~ddfilter_lite.comparison.paired.paired_difference` of the replicas where both
+        have a fit (rule one) or :func:`paired_difference_counting_failures` (rule two), of the
+        fit averaged over the state components.
+
+    Raises
+    ------
+    ValueError
+        When a setting's two runs do not hold the same replicas, or a solution is missing.
+    """
+    if not settings:
+        raise ValueError("settings must name at least one setting -> (results_a, results_b)")
+    out = {}
+    for name, (res_a, res_b) in settings.items():
+        _same_replicas(res_a, res_b, name)
+        for res, sol in ((res_a, a), (res_b, b)):
+            if sol not in res.solutions:
+                raise ValueError(f"setting {name!r}: the run {res.experiment!r} has no solution {sol!r} "
+                                 f"(it has {list(res.solutions)})")
+        fa, fb = np.mean(res_a.fit(a), axis=1), np.mean(res_b.fit(b), axis=1)
+        out[name] = {FAILURE_RULES[0]: paired_difference(fa, fb, level=level),
+                     FAILURE_RULES[1]: paired_difference_counting_failures(fa, fb, level=level)}
+    return out
 
 
 def paired_difference_counting_failures(a, b, level=0.95):
