@@ -94,7 +94,7 @@ def test_bad_input_is_named():
 def test_the_study_is_seeded_and_complete():
     model = two_state_example()
     a = correlation_methods_study(model, (200, 400), 12, seed=3, q_structure="diagonal")
-    b = correlation_methods_study(model, (400,), 12, seed=3, q_structure="diagonal")
+    b = correlation_methods_study(model, (400,), 12, seed=3, q_structure="diagonal", n_workers=2)  # any workers
     assert a.names == ["Q[0,0]", "Q[1,1]", "R[0,0]"]
     for meth in CORRELATION_METHODS:
         assert a.estimates[meth][200].shape == (12, 3)

@@ -66,3 +66,22 @@ def test_failed_replicas_are_counted_not_dropped():
     assert run.n_failed == 3 and [i for i, _ in run.failures] == [1, 5, 9]
     assert run.results[1] is None and run.ok == [0, 2, 3, 4, 6, 7, 8]
     assert "3 failed (ValueError: 3)" in run.summary()
+
+
+def test_replicas_do_not_depend_on_the_number_of_workers(capsys):
+    offset = 3.0  # a closure, as a notebook cell writes one
+
+    def fn(rng, i):
+        if i % 7 == 3:
+            raise ValueError(f"bad replica {i}")
+        return float(rng.normal() + offset), i
+
+    one = run_replicas(fn, 23, seed=[4, 2], progress=False)
+    two = run_replicas(fn, 23, seed=[4, 2], n_workers=2, label="two")
+    assert two.results == one.results and two.failures == one.failures == [(3, "ValueError: bad replica 3"),
+                                                                            (10, "ValueError: bad replica 10"),
+                                                                            (17, "ValueError: bad replica 17")]
+    assert one.results[0][0] == replica_rngs([4, 2], 1)[0].normal() + offset
+    assert "two: 23/23 done, 3 failed" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="n_workers must be at least 1"):
+        run_replicas(fn, 3, seed=0, n_workers=0)

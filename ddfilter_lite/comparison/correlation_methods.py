@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ddfilter_lite.comparison.montecarlo import replica_rngs
+from ddfilter_lite.comparison.montecarlo import run_replicas
 from ddfilter_lite.foundations.models import LinearStateSpace, simulate, stationary_initial
 from ddfilter_lite.standard.covariance import (
     DEFAULT_LAGS,
@@ -112,8 +112,28 @@ def _free(Q, R, q_pairs, r_pairs):
     return np.array([Q[i, j] for i, j in q_pairs] + [R[i, j] for i, j in r_pairs])
 
 
+def _one_record(model, n, rng, L, m, q_structure, r_structure, q_pairs, r_pairs):
+    """One record of :func:`correlation_methods_study`: ``{method: free elements}`` and ``{method: failure}``."""
+    A, C = model.A, model.C
+    y = simulate(model, n, rng).y
+    rows, failed = {}, {}
+    try:
+        icm = indirect_correlation_method(A, C, y, L=L, m=m, q_structure=q_structure)
+        rows["ICM"] = _free(icm.Q, icm.R, q_pairs, r_pairs)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        failed["ICM"] = f"{type(exc).__name__}: {exc}"
+    try:
+        als = autocovariance_least_squares(A, C, y, L=L, m=m, q_structure=q_structure, r_structure=r_structure)
+        rows["DCM (ALS, 5.42)"] = _free(als.Q_ls, als.R_ls, q_pairs, r_pairs)
+        rows["DCM (ALS, 5.44)"] = _free(als.Q, als.R, q_pairs, r_pairs)
+    except Exception as exc:   # a solver failure of the constrained path, counted with its message
+        for meth in CORRELATION_METHODS[1:]:
+            failed[meth] = f"{type(exc).__name__}: {exc}"
+    return rows, failed
+
+
 def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_structure="full", r_structure="full",
-                              progress=None):
+                              progress=None, n_workers=1):
     """ICM against DCM on ``n_mc`` seeded records of each length in ``sizes``.
 
     Parameters
@@ -131,6 +151,9 @@ def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_str
         Structures of Q and R (the ICM estimates R in full; its free elements are read off).
     progress : callable, optional
         Called with a line of text after each record length.
+    n_workers : int, default 1
+        Processes for the records (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`);
+        the results are the same for any number.
 
     Returns
     -------
@@ -153,27 +176,22 @@ def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_str
     seed = list(np.atleast_1d(seed).astype(int))
     _, q_names, q_pairs = structure_basis(q_structure, model.nx, "Q")
     _, r_names, r_pairs = structure_basis(r_structure, model.ny, "R")
-    A, C = model.A, model.C
-    L = default_predictor_gain(A, C)
+    L = default_predictor_gain(model.A, model.C)
     p = len(q_pairs) + len(r_pairs)
     estimates = {meth: {} for meth in CORRELATION_METHODS}
     failures = {meth: [] for meth in CORRELATION_METHODS}
     for n in sizes:
         arrays = {meth: np.full((n_mc, p), np.nan) for meth in CORRELATION_METHODS}
-        for i, rng in enumerate(replica_rngs(seed + [n], n_mc)):
-            y = simulate(model, n, rng).y
-            try:
-                icm = indirect_correlation_method(A, C, y, L=L, m=m, q_structure=q_structure)
-                arrays["ICM"][i] = _free(icm.Q, icm.R, q_pairs, r_pairs)
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                failures["ICM"].append((n, i, f"{type(exc).__name__}: {exc}"))
-            try:
-                als = autocovariance_least_squares(A, C, y, L=L, m=m, q_structure=q_structure, r_structure=r_structure)
-                arrays["DCM (ALS, 5.42)"][i] = _free(als.Q_ls, als.R_ls, q_pairs, r_pairs)
-                arrays["DCM (ALS, 5.44)"][i] = _free(als.Q, als.R, q_pairs, r_pairs)
-            except Exception as exc:   # a solver failure of the constrained path, counted with its message
-                for meth in CORRELATION_METHODS[1:]:
-                    failures[meth].append((n, i, f"{type(exc).__name__}: {exc}"))
+        run = run_replicas(lambda rng, i, n=n: _one_record(model, n, rng, L, m, q_structure, r_structure, q_pairs,
+                                                           r_pairs), n_mc, seed + [n], progress=False,
+                           n_workers=n_workers)
+        lost = dict(run.failures)  # the record itself failed (its simulation): every method fails on it
+        for i, result in enumerate(run.results):
+            rows, failed = result if result is not None else ({}, dict.fromkeys(CORRELATION_METHODS, lost.get(i)))
+            for meth, row in rows.items():
+                arrays[meth][i] = row
+            for meth, msg in failed.items():
+                failures[meth].append((n, i, msg))
         for meth in CORRELATION_METHODS:
             estimates[meth][n] = arrays[meth]
         if progress:

@@ -63,33 +63,70 @@ class ReplicaRun:
         return text
 
 
-def run_replicas(fn, n, seed, label="replicas", progress=True):
+def _replica_block(fn, seeds, start):
+    """Replicas ``start .. start + len(seeds) - 1`` of :func:`run_replicas`: (results, failures)."""
+    results, failures = [], []
+    for i, ss in enumerate(seeds, start):
+        try:
+            results.append(fn(np.random.default_rng(ss), i))
+        except Exception as exc:  # counted and reported, never silent
+            results.append(None)
+            failures.append((i, f"{type(exc).__name__}: {exc}"))
+    return start, results, failures
+
+
+def run_replicas(fn, n, seed, label="replicas", progress=True, n_workers=1):
     """Run ``fn(rng, i)`` for replicas ``i = 0..n-1``, each with its own seeded generator.
+
+    Replica ``i`` always draws from child ``i`` of ``SeedSequence(seed)`` (:func:`replica_rngs`),
+    so the results are the same for any ``n_workers``.
 
     Parameters
     ----------
     fn : callable
-        ``fn(rng, i) -> result``; an exception marks the replica as failed.
+        ``fn(rng, i) -> result``; an exception marks the replica as failed. With
+        ``n_workers > 1`` it must be picklable by cloudpickle (functions and lambdas defined in
+        a notebook are).
     n : int
-    seed : int
+    seed : int or sequence of int
     label : str
         Shown in the progress line.
     progress : bool, default True
         Print one progress line to stdout at about every 10 % (not stderr: the book treats
         stderr as a warning).
+    n_workers : int, default 1
+        Processes (joblib's loky backend); 1 runs in this process.
+
+    Returns
+    -------
+    ReplicaRun
     """
-    rngs = replica_rngs(seed, n)
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"the number of replicas must be at least 1; got {n}")
+    n_workers = int(n_workers)
+    if n_workers < 1:
+        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+    seeds = np.random.SeedSequence(seed).spawn(n)
     results, failures = [None] * n, []
     start = time.perf_counter()
-    step = max(1, n // 10)
-    for i, rng in enumerate(rngs):
-        try:
-            results[i] = fn(rng, i)
-        except Exception as exc:  # counted and reported, never silent
-            failures.append((i, f"{type(exc).__name__}: {exc}"))
-        if progress and ((i + 1) % step == 0 or i + 1 == n):
-            print(f"{label}: {i + 1}/{n} done, {len(failures)} failed", file=sys.stdout, flush=True)
-    return ReplicaRun(results, failures, time.perf_counter() - start)
+    size = max(1, n // 10) if n_workers == 1 else max(1, -(-n // (4 * n_workers)))
+    blocks = [(s, seeds[s:s + size]) for s in range(0, n, size)]
+    if n_workers == 1:
+        finished = (_replica_block(fn, ss, s) for s, ss in blocks)
+    else:
+        from joblib import Parallel, delayed
+
+        finished = Parallel(n_jobs=n_workers, return_as="generator_unordered")(
+            delayed(_replica_block)(fn, ss, s) for s, ss in blocks)
+    done = 0
+    for s, block, fails in finished:
+        results[s:s + len(block)] = block
+        failures += fails
+        done += len(block)
+        if progress:
+            print(f"{label}: {done}/{n} done, {len(failures)} failed", file=sys.stdout, flush=True)
+    return ReplicaRun(results, sorted(failures), time.perf_counter() - start)
 
 
 # --- Chapter 7: parallel, resumable experiment runs ---------------------------------
