@@ -31,6 +31,12 @@ def gaussian_pdf(x, mean, var):
     ------
     ValueError
         When ``var`` is not positive.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print(np.round(gaussian_pdf([0.0, 1.0], 0.0, 1.0), 6), round(1 / np.sqrt(2 * np.pi), 6))
+    [0.398942 0.241971] 0.398942
     """
     if var <= 0:
         raise ValueError(f"var must be positive; got {var}")
@@ -50,6 +56,16 @@ class GridDensities:
         Row ``k``: :math:`g(y_k \\mid x_k)` as a function of :math:`x_k` (not normalized).
     posterior : ndarray, shape (N, n_grid)
         Row ``k``: :math:`p(x_k \\mid Y_k)`, Eq. (3.47).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dens = grid_bayes_filter(1.0, 1.0, 1.0, 1.0, 2.0, 1.0, [1.0], np.linspace(-8, 8, 801))
+    >>> dens.prior.shape, dens.posterior.shape
+    ((1, 801), (1, 801))
+    >>> mean, var = dens.moments("prior")
+    >>> print(np.round(mean, 6), np.round(var, 6))
+    [2.] [1.]
     """
 
     grid: np.ndarray
@@ -99,6 +115,19 @@ def grid_bayes_filter(a, c, q, r, x0_mean, p0, y, grid):
     ValueError
         For a grid that is not evenly spaced 1-D of at least 3 points, an empty or
         non-finite ``y``, or a non-positive ``q``, ``r`` or ``p0``.
+
+    Examples
+    --------
+    The grid reproduces the Kalman filter: from the prior ``N(0, 1)`` a reading ``y = 1`` with
+    unit noise gives the posterior ``N(1/2, 1/2)``, and the prediction with ``q = 1`` has variance 3/2.
+
+    >>> import numpy as np
+    >>> dens = grid_bayes_filter(1.0, 1.0, 1.0, 1.0, 0.0, 1.0, [1.0, 0.0], np.linspace(-8, 8, 801))
+    >>> mean, var = dens.moments()
+    >>> print(np.round(mean[0], 6), np.round(var[0], 6))
+    0.5 0.5
+    >>> print(np.round(dens.moments("prior")[1], 6))
+    [1.  1.5]
     """
     grid = np.asarray(grid, dtype=float)
     if grid.ndim != 1 or grid.size < 3 or not np.allclose(np.diff(grid), grid[1] - grid[0]):

@@ -60,6 +60,15 @@ class Density:
         The states stacked in the order of ``times``.
     cov : ndarray, shape (len(times) nx, len(times) nx)
         Their joint covariance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, table_3_1
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> d = table_3_1(model, np.zeros((3, 1)), k=1, T=1, lag=1)[0]
+    >>> d.aim, d.pdf, d.times, d.given, np.round(d.cov, 6)
+    ('marginal filtering', 'p(x_k | Y_k)', (1,), 1, array([[0.6]]))
     """
 
     aim: str
@@ -125,6 +134,23 @@ def table_3_1(model, y, u=None, *, k, T=2, lag=2):
         When ``model`` is not a LinearStateSpace or ``k``, ``T``, ``lag`` are not integers.
     ValueError
         For a ``y`` of the wrong shape, or ``k``, ``T``, ``lag`` outside their ranges.
+
+    Examples
+    --------
+    Each density computed by the recursions equals the one found by conditioning the
+    stacked Gaussian (:func:`brute_force_density`):
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, random_model
+    >>> model = random_model(2, 1, 0, np.random.default_rng(1))
+    >>> y = np.random.default_rng(2).normal(size=(6, 1))
+    >>> rows = table_3_1(model, y, k=3, T=2, lag=2)
+    >>> [d.pdf for d in rows]
+    ['p(x_k | Y_k)', 'p(x_0:k | Y_k)', 'p(x_k+1 | Y_k)', 'p(x_k+2 | Y_k)', 'p(x_k | Y_5)', 'p(x_0:k | Y_5)', 'p(x_k-1:k | Y_k)']
+    >>> all(np.allclose(d.cov, brute_force_density(model, y, None, d.times, d.given)[1]) for d in rows)
+    True
+    >>> all(np.allclose(d.mean, brute_force_density(model, y, None, d.times, d.given)[0]) for d in rows)
+    True
     """
     y, u = _check(model, y, u, k, T, lag)
     n = y.shape[0]
@@ -176,6 +202,19 @@ def brute_force_density(model, y, u, times, given):
     ------
     ValueError
         When ``given`` or a time lies outside ``0 .. N-1``.
+
+    Examples
+    --------
+    Given ``y_0 = 1`` of a state ``x_0 ~ N(0, 1)`` read with unit noise, ``x_0`` has mean 1/2
+    and variance 1/2; the state one step later has variance ``1/2 + Q``:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> mean, cov = brute_force_density(model, np.array([[1.0], [0.0]]), None, [0, 1], 0)
+    >>> print(np.round(mean, 6), np.round(cov, 6))
+    [0.5 0.5] [[0.5 0.5]
+     [0.5 1.5]]
     """
     y = np.asarray(y, dtype=float)
     n, nx, ny = y.shape[0], model.nx, model.ny

@@ -44,6 +44,16 @@ def condition(mean, cov, idx_b, value_b):
     ------
     ValueError
         When shapes disagree or the covariance of the observed components is singular.
+
+    Examples
+    --------
+    Unit variances with correlation 0.8, given the second component equals 1: mean 0.8 and
+    variance :math:`1 - 0.8^2`.
+
+    >>> import numpy as np
+    >>> m, c = condition([0.0, 0.0], [[1.0, 0.8], [0.8, 1.0]], [1], [1.0])
+    >>> print(np.round(m, 6), np.round(c, 6))
+    [0.8] [[0.36]]
     """
     mean = np.asarray(mean, dtype=float)
     cov = np.asarray(cov, dtype=float)
@@ -78,6 +88,13 @@ def transition_matrix(model, k, l):
     ------
     ValueError
         When ``k < l``.
+
+    Examples
+    --------
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    >>> print(transition_matrix(model, 3, 0).round(6), transition_matrix(model, 2, 2))
+    [[0.729]] [[1.]]
     """
     if k < l:
         raise ValueError(f"Phi_(k,l) needs k >= l; got k = {k}, l = {l}")
@@ -103,6 +120,19 @@ def stacked_moments(model, n, u=None):
     mean : ndarray, shape (N (nx + ny),)
     cov : ndarray, shape (N (nx + ny), N (nx + ny))
         States first (block ``k`` is rows ``k nx .. (k+1) nx``), then outputs.
+
+    Examples
+    --------
+    A random walk with unit variances: ``Var(x_k) = 1 + k``, ``Cov(x_0, x_1) = 1``, ``y = x + v``.
+
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> mean, cov = stacked_moments(model, 2)
+    >>> print(cov)
+    [[1. 1. 1. 1.]
+     [1. 2. 1. 2.]
+     [1. 1. 2. 1.]
+     [1. 2. 1. 3.]]
     """
     n = _check_steps(model, n)
     u = check_input(u, n, model.nu)

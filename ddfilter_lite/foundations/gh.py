@@ -56,7 +56,19 @@ __all__ = [
 
 
 class GainRegionWarning(UserWarning):
-    """The (g, h) pair lies outside the stability region 0 < g < 2, 0 < h < 4 - 2g."""
+    """The (g, h) pair lies outside the stability region 0 < g < 2, 0 < h < 4 - 2g.
+
+    Examples
+    --------
+    ``h = 0`` never corrects the rate (Algorithm 2.1), outside the stability region:
+
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = gh_filter([1.0, 2.0], 0.0, 0.0, g=0.5, h=0.0)
+    >>> [w.category.__name__ for w in caught]
+    ['GainRegionWarning']
+    """
 
 
 def _check_dt(dt):
@@ -81,6 +93,11 @@ def in_stability_region(g, h):
     ------
     ValueError
         When ``g`` or ``h`` is not a finite number.
+
+    Examples
+    --------
+    >>> in_stability_region(0.5, 0.2), in_stability_region(1.0, 2.5), in_stability_region(0.5, 0.0)
+    (True, False, False)
     """
     g = _checks.finite_scalar(g, "g")
     h = _checks.finite_scalar(h, "h")
@@ -117,6 +134,18 @@ def gh_matrices(g, h, dt=1.0):
         The filter-form gain ``[g, h / dt]`` applied to the residual.
     F : ndarray, shape (2, 2)
         The constant-velocity prediction ``[[1, dt], [0, 1]]``.
+
+    Examples
+    --------
+    The eigenvalues of ``M`` are the roots of :math:`\\lambda^2 - (2 - g - h)\\lambda + (1 - g)`:
+
+    >>> import numpy as np
+    >>> M, K, F = gh_matrices(0.5, 0.2)
+    >>> print(M, K)
+    [[ 0.5  0.5]
+     [-0.2  0.8]] [0.5 0.2]
+    >>> print(np.round(np.sort_complex(np.linalg.eigvals(M)), 6), np.round(np.sort_complex(np.roots([1, -1.3, 0.5])), 6))
+    [0.65-0.278388j 0.65+0.278388j] [0.65-0.278388j 0.65+0.278388j]
     """
     g = _checks.finite_scalar(g, "g")
     h = _checks.finite_scalar(h, "h")
@@ -224,6 +253,12 @@ class GHResult:
         Predictions :math:`\\bar x_k`, made before reading ``z_k``.
     residuals : ndarray, shape (N,)
         ``z - predictions``.
+
+    Examples
+    --------
+    >>> res = gh_filter([1.0, 2.0, 3.0], x0=0.0, dx0=1.0, g=0.5, h=0.2)
+    >>> print(res.predictions, res.residuals, res.estimates)
+    [1. 2. 3.] [0. 0. 0.] [1. 2. 3.]
     """
 
     estimates: np.ndarray
@@ -267,6 +302,17 @@ def gh_filter(z, x0, dx0, g, h, dt=1.0):
     -----
     GainRegionWarning
         When ``(g, h)`` lies outside the stability region.
+
+    Examples
+    --------
+    The batch run equals the step-by-step filter:
+
+    >>> import numpy as np
+    >>> z = np.random.default_rng(0).normal(size=20) + np.arange(20.0)
+    >>> res = gh_filter(z, x0=0.0, dx0=1.0, g=0.4, h=0.1)
+    >>> f = GHFilter(x0=0.0, dx0=1.0, g=0.4, h=0.1)
+    >>> bool(np.allclose(res.estimates, [f.step(zk)[1] for zk in z]))
+    True
     """
     z = _check_measurements(z)
     g, h = _check_gains(g, h, stacklevel=3)
@@ -311,6 +357,14 @@ def gh_lag_error(g, h, acceleration, dt=1.0):
     ValueError
         For gains outside the stability region, where no steady state exists, a
         non-positive ``dt``, or non-finite arguments.
+
+    Examples
+    --------
+    A unit acceleration with ``h = 0.2`` leaves the prediction :math:`1/0.2 = 5` behind:
+
+    >>> lag = gh_lag_error(0.5, 0.2, acceleration=1.0)
+    >>> round(lag["prediction"], 6), round(lag["estimate"], 6)
+    (5.0, 2.5)
     """
     g = _checks.finite_scalar(g, "g")
     h = _checks.finite_scalar(h, "h")
@@ -347,6 +401,16 @@ def gh_rmse_grid(z, truth, gs, hs, x0, dx0, dt=1.0):
     ------
     ValueError
         When ``z`` or ``truth`` is empty, non-finite or not 1-D, or their shapes differ.
+
+    Examples
+    --------
+    Noise-free readings on a ramp are tracked exactly; ``g = 2.5`` is unstable and not run:
+
+    >>> import numpy as np
+    >>> truth = np.arange(10.0)
+    >>> print(gh_rmse_grid(truth, truth, gs=[0.5, 2.5], hs=[0.2], x0=-1.0, dx0=1.0))
+    [[ 0.]
+     [inf]]
     """
     z = _check_measurements(z)
     truth = _check_measurements(truth)
@@ -376,6 +440,13 @@ def settling_index(estimates, truth, tol):
     ------
     ValueError
         When the arrays are empty, non-finite, not 1-D or of different shapes, or ``tol < 0``.
+
+    Examples
+    --------
+    >>> settling_index([5.0, 3.0, 1.5, 1.1, 0.9], truth=[1.0] * 5, tol=0.5)
+    2
+    >>> print(settling_index([1.0, 3.0], truth=[1.0, 1.0], tol=0.5))
+    None
     """
     est = _check_measurements(estimates)
     tru = _check_measurements(truth)
@@ -408,6 +479,16 @@ def gh_gains_from_noise(accel_std, meas_std, dt=1.0):
     ------
     ValueError
         When ``accel_std``, ``meas_std`` or ``dt`` is not positive.
+
+    Examples
+    --------
+    The steady-state gains of this model satisfy Kalata's relations
+    :math:`h = 2(2 - g) - 4\\sqrt{1 - g}` and :math:`h^2/(1 - g) = \\lambda^2` with the tracking
+    index :math:`\\lambda = \\sigma_a \\Delta t^2 / \\sigma_m` (here 1):
+
+    >>> g, h = gh_gains_from_noise(accel_std=1.0, meas_std=1.0)
+    >>> print(round(g, 6), round(h, 6), round(2 * (2 - g) - 4 * (1 - g) ** 0.5, 6), round(h**2 / (1 - g), 6))
+    0.75 0.5 0.5 1.0
     """
     from ddfilter_lite.foundations.kalman import steady_state_kalman
     from ddfilter_lite.foundations.models import LinearStateSpace

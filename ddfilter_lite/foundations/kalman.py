@@ -64,11 +64,37 @@ __all__ = [
 
 
 class DetectabilityError(ValueError):
-    """(A, C) is unobservable, or undetectable (an unstable mode the output does not see)."""
+    """(A, C) is unobservable, or undetectable (an unstable mode the output does not see).
+
+    Examples
+    --------
+    A second random walk that the output never sees cannot be tracked:
+
+    >>> from ddfilter_lite.foundations import LinearStateSpace, steady_state_kalman
+    >>> model = LinearStateSpace(A=[[1.0, 0.0], [0.0, 1.0]], C=[[1.0, 0.0]], Q=[[1.0, 0.0], [0.0, 1.0]], R=[[1.0]])
+    >>> try:
+    ...     steady_state_kalman(model)
+    ... except DetectabilityError as exc:
+    ...     print(type(exc).__name__, "is a ValueError:", isinstance(exc, ValueError))
+    DetectabilityError is a ValueError: True
+    """
 
 
 class NoStabilizingSolutionError(ValueError):
-    """The DARE (5.27) has no stabilizing solution for these matrices."""
+    """The DARE (5.27) has no stabilizing solution for these matrices.
+
+    Examples
+    --------
+    A random walk without process noise: :math:`P_\\infty = 0`, the gain is zero and the
+    filter keeps the unit pole.
+
+    >>> from ddfilter_lite.foundations import LinearStateSpace, steady_state_kalman
+    >>> try:
+    ...     steady_state_kalman(LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[0.0]], R=[[1.0]]))
+    ... except NoStabilizingSolutionError:
+    ...     print("no stabilizing solution")
+    no stabilizing solution
+    """
 
 
 class UnstableFilterError(ValueError):
@@ -76,6 +102,15 @@ class UnstableFilterError(ValueError):
 
     Raised by :meth:`SteadyStateFilter.require_stable`; the Monte-Carlo failure accounting
     counts these failures by their type.
+
+    Examples
+    --------
+    >>> from ddfilter_lite.foundations import SteadyStateFilter
+    >>> try:
+    ...     SteadyStateFilter(A1=[[1.5]], By0=[[1.0]]).require_stable()
+    ... except UnstableFilterError as exc:
+    ...     print(exc)
+    unstable filter: spectral radius of A1 is 1.5000
     """
 
 
@@ -99,6 +134,14 @@ def filter_form_gain(P_prior, C, R):
     ------
     ValueError
         When ``S`` is not positive definite (the innovation would be degenerate).
+
+    Examples
+    --------
+    With prior variance 2 and reading variance 1 the gain is 2 / (2 + 1):
+
+    >>> K, S = filter_form_gain([[2.0]], [[1.0]], [[1.0]])
+    >>> print(np.round(K, 4), S)
+    [[0.6667]] [[3.]]
     """
     P_prior = np.asarray(P_prior, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -130,6 +173,18 @@ class KalmanResult:
         Filter-form gains :math:`K_k`.
     loglik : float
         :math:`\\log p(y_0, \\dots, y_{N-1}) = \\sum_k \\log N(e_k; 0, S_k)`.
+
+    Examples
+    --------
+    One reading ``y_0 = 0`` of ``N(0, P0 + R) = N(0, 2)``: the log-likelihood is
+    ``-log(2 pi 2) / 2``.
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, kalman_filter
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> res = kalman_filter(model, np.zeros((1, 1)))
+    >>> print(round(res.loglik, 6), round(-0.5 * np.log(4 * np.pi), 6))
+    -1.265512 -1.265512
     """
 
     x_pred: np.ndarray
@@ -156,6 +211,19 @@ class KalmanFilter:
     ------
     TypeError
         When ``model`` is not a LinearStateSpace.
+
+    Examples
+    --------
+    One correction and one prediction of a random walk with unit variances:
+
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    >>> kf = KalmanFilter(model)
+    >>> x, P, e, S, K = kf.prior_to_filtered([0.0], [[1.0]], [1.0])
+    >>> print(x, P, K)
+    [0.5] [[0.5]] [[0.5]]
+    >>> print(*kf.filtered_to_prior(x, P))
+    [0.5] [[1.5]]
     """
 
     def __init__(self, model):
@@ -247,6 +315,19 @@ def kalman_filter(model, y, u=None):
         For an empty, non-finite or wrongly shaped ``y`` or ``u``, more samples than the
         time-varying matrices cover, a model without initial condition, or an innovation
         covariance that is not positive definite.
+
+    Examples
+    --------
+    For a random walk with ``Q = R = P0 = 1`` the gains are ratios of Fibonacci numbers,
+    1/2, 3/5, 8/13, 21/34, tending to :math:`(\\sqrt 5 - 1)/2`:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> y = np.random.default_rng(0).normal(size=(4, 1))
+    >>> res = kalman_filter(model, y)
+    >>> print(np.round(res.K[:, 0, 0], 4), np.round([1 / 2, 3 / 5, 8 / 13, 21 / 34], 4))
+    [0.5    0.6    0.6154 0.6176] [0.5    0.6    0.6154 0.6176]
     """
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
@@ -282,6 +363,13 @@ def unobservable_modes(A, C, tol=1e-9):
     -------
     list of complex
         The unobservable eigenvalues (with repetition), empty when ``(A, C)`` is observable.
+
+    Examples
+    --------
+    >>> unobservable_modes([[0.5, 0.0], [0.0, 0.9]], [[1.0, 0.0]])
+    [(0.9+0j)]
+    >>> unobservable_modes([[0.5, 0.0], [0.0, 0.9]], [[1.0, 1.0]])
+    []
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -313,6 +401,19 @@ class SteadyStateKalman:
         Steady innovation covariance.
     filter : SteadyStateFilter
         The reference equation (6.18) with :math:`\\theta_0` of (6.21).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, steady_state_kalman
+    >>> ss = steady_state_kalman(LinearStateSpace(A=[[0.5]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> P = (0.25 + np.sqrt(0.25**2 + 4)) / 2  # root of P**2 - P/4 - 1 = 0, the scalar DARE
+    >>> print(np.round(ss.P_prior, 6), round(P, 6))
+    [[1.132782]] 1.132782
+    >>> print(np.round(ss.K_predictor, 6), np.round(0.5 * ss.K, 6))
+    [[0.265564]] [[0.265564]]
+    >>> print(np.round(ss.filter.A1, 6), np.round((1 - ss.K) * 0.5, 6))
+    [[0.234436]] [[0.234436]]
     """
 
     P_prior: np.ndarray
@@ -399,6 +500,19 @@ def steady_state_kalman(model, require_observable=True):
         When the DARE has no stabilizing solution (e.g. an undisturbed mode on the unit circle).
     ValueError
         For a time-varying model.
+
+    Examples
+    --------
+    A random walk with ``Q = R = 1``: the DARE :math:`P = P - P^2/(P + 1) + 1` gives
+    :math:`P_\\infty = (1 + \\sqrt 5)/2` and :math:`K_\\infty = P_\\infty/(P_\\infty + 1) = (\\sqrt 5 - 1)/2`.
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> ss = steady_state_kalman(LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> print(np.round(ss.P_prior, 6), round((1 + np.sqrt(5)) / 2, 6))
+    [[1.618034]] 1.618034
+    >>> print(np.round(ss.K, 6), round((np.sqrt(5) - 1) / 2, 6))
+    [[0.618034]] 0.618034
     """
     if not model.time_invariant:
         raise ValueError("a steady-state filter needs a time-invariant model; this one has time-varying matrices")
@@ -457,6 +571,17 @@ class SteadyStateFilter:
     ------
     ValueError
         For shapes that do not fit together, or NaN or inf entries.
+
+    Examples
+    --------
+    With ``A1 = By0 = 1/2`` a constant reading 1 is approached as :math:`1 - 2^{-(k+1)}`:
+
+    >>> import numpy as np
+    >>> flt = SteadyStateFilter(A1=[[0.5]], By0=[[0.5]])
+    >>> print(flt.apply(np.ones((4, 1))).ravel())
+    [0.5    0.75   0.875  0.9375]
+    >>> print(flt.theta, flt.is_stable())
+    [[0.5 0.5]] True
     """
 
     A1: np.ndarray

@@ -69,6 +69,16 @@ def check_covariance(M, name, *, definite=False, rtol=1e-10):
     ------
     ValueError
         Naming ``name`` and the property that failed.
+
+    Examples
+    --------
+    >>> check_covariance([[1.0, 0.5], [0.5, 1.0]], "S")
+    array([[1. , 0.5],
+           [0.5, 1. ]])
+    >>> check_covariance([[1.0, 2.0], [2.0, 1.0]], "S")
+    Traceback (most recent call last):
+        ...
+    ValueError: S ...
     """
     return _checks.covariance(M, name, definite=definite, rtol=rtol)
 
@@ -114,6 +124,16 @@ class LinearStateSpace:
     ValueError
         Naming the matrix and the shape expected, or the property (symmetry,
         semidefiniteness, finiteness) that failed.
+
+    Examples
+    --------
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[0.5]], x0_mean=[0.0], P0=[[1.0]])
+    >>> model.nx, model.ny, model.nu, model.nw, model.time_invariant
+    (1, 1, 0, 1, True)
+    >>> LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[-1.0]], R=[[0.5]])
+    Traceback (most recent call last):
+        ...
+    ValueError: Q ...
     """
 
     A: np.ndarray
@@ -232,6 +252,17 @@ class Trajectory:
         Process noise; row ``k`` drives :math:`x_{k+1}` (the last row is drawn but not used).
     v : ndarray, shape (N, ny)
         Measurement noise.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[0.5]], x0_mean=[0.0], P0=[[1.0]])
+    >>> tr = simulate(model, 5, np.random.default_rng(0))
+    >>> tr.x.shape, tr.y.shape, tr.u.shape
+    ((5, 1), (5, 1), (5, 0))
+    >>> bool(np.allclose(tr.y, tr.x + tr.v))
+    True
     """
 
     x: np.ndarray
@@ -262,6 +293,15 @@ def check_input(u, n, nu, owner="the model"):
     ------
     ValueError
         For a missing, unexpected, wrongly shaped or non-finite ``u``, naming ``owner``.
+
+    Examples
+    --------
+    >>> check_input(None, 3, 0).shape
+    (3, 0)
+    >>> check_input(None, 3, 1)
+    Traceback (most recent call last):
+        ...
+    ValueError: the model has 1 input(s): pass u of shape (3, 1)
     """
     if nu == 0:
         if u is not None and np.size(u):
@@ -305,6 +345,19 @@ def simulate(model, n, rng, u=None):
     ValueError
         For ``n < 1``, ``n`` beyond the time-varying horizon, a bad ``u``, or a model
         without initial condition.
+
+    Examples
+    --------
+    The simulated trajectory satisfies the model equations exactly:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[2.0]], Q=[[1.0]], R=[[0.5]], x0_mean=[0.0], P0=[[1.0]])
+    >>> tr = simulate(model, 50, np.random.default_rng(0))
+    >>> bool(np.allclose(tr.x[1:], 0.9 * tr.x[:-1] + tr.w[:-1]))
+    True
+    >>> bool(np.allclose(tr.y, 2.0 * tr.x + tr.v))
+    True
     """
     n = _check_steps(model, n)
     u = check_input(u, n, model.nu)
@@ -357,6 +410,20 @@ def simulate_many(model, n, n_runs, rng, u=None):
     -------
     x : ndarray, shape (n_runs, N, nx)
     y : ndarray, shape (n_runs, N, ny)
+
+    Examples
+    --------
+    Started from the stationary variance :math:`1/(1 - 0.9^2)`, every sample keeps it:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[0.5]], x0_mean=[0.0], P0=[[1 / 0.19]])
+    >>> x, y = simulate_many(model, 3, 20000, np.random.default_rng(0))
+    >>> x.shape, y.shape
+    ((20000, 3, 1), (20000, 3, 1))
+    >>> var = x[:, :, 0].var(axis=0)  # standard error about 5.26 * (2 / 20000) ** 0.5 = 0.05
+    >>> print(np.round(var, 2), round(1 / 0.19, 2), bool(np.all(np.abs(var - 1 / 0.19) < 0.2)))
+    [5.22 5.22 5.22] 5.26 True
     """
     n = _check_steps(model, n)
     u = check_input(u, n, model.nu)
@@ -389,6 +456,15 @@ def propagate_moments(model, n, u=None):
     -------
     dict of ndarrays
         ``x_mean`` (N, nx), ``P`` (N, nx, nx), ``y_mean`` (N, ny), ``Vy`` (N, ny, ny).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.5]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[4.0], P0=[[0.0]])
+    >>> m = propagate_moments(model, 3)
+    >>> print(m["x_mean"].ravel(), m["P"].ravel(), m["Vy"].ravel())
+    [4. 2. 1.] [0.   1.   1.25] [1.   2.   2.25]
     """
     n = _check_steps(model, n)
     u = check_input(u, n, model.nu)
@@ -431,6 +507,15 @@ def random_model(nx, ny, nu, rng, spectral_radius=0.9, noise_scale=0.1):
     ------
     ValueError
         For ``nx < 1``, ``ny < 1``, ``nu < 0`` or a non-positive ``spectral_radius``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> model = random_model(3, 2, 1, np.random.default_rng(0), spectral_radius=0.8)
+    >>> model.nx, model.ny, model.nu
+    (3, 2, 1)
+    >>> round(float(np.max(np.abs(np.linalg.eigvals(model.A)))), 10)
+    0.8
     """
     for name, value in (("nx", nx), ("ny", ny)):
         if int(value) < 1:
@@ -468,6 +553,13 @@ def desired_variable(x, Sigma_e, rng):
     ------
     ValueError
         When ``x`` is not 2-D or ``Sigma_e`` is not an (nx, nx) covariance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = desired_variable(np.zeros((10000, 1)), [[0.25]], np.random.default_rng(0))
+    >>> z.shape, round(float(z.std()), 2)
+    ((10000, 1), 0.5)
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 2:
@@ -491,6 +583,17 @@ def stationary_initial(model):
     ------
     ValueError
         For a time-varying model or an ``A`` of spectral radius at least one.
+
+    Examples
+    --------
+    The stationary variance of :math:`x_{k+1} = 0.9 x_k + w_k`, :math:`w_k \\sim N(0, 1)`, is
+    :math:`1/(1 - 0.81)`:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> print(model.x0_mean, np.round(model.P0, 6), round(1 / 0.19, 6))
+    [0.] [[5.263158]] 5.263158
     """
     import scipy.linalg as sla
 

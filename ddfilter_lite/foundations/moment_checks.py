@@ -70,6 +70,17 @@ def simulate_many_noise(model, n, n_runs, rng, u=None, noise="laplace"):
     ValueError
         For an unknown ``noise``, ``n_runs < 2``, a bad ``n`` or ``u``, or a model without
         initial condition.
+
+    Examples
+    --------
+    Uniform noise with the model's covariances: ``Var(y_0) = P0 + R = 2``, and the noise is bounded.
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.5]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> x, y = simulate_many_noise(model, 2, 20000, np.random.default_rng(0), noise="uniform")
+    >>> round(float(y[:, 0, 0].var()), 1), bool(np.abs(x[:, 0, 0]).max() <= 3 ** 0.5)
+    (2.0, True)
     """
     if not isinstance(model, LinearStateSpace):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
@@ -129,6 +140,22 @@ def moment_checks(model, xs, ys, u=None, pairs=((5, 2), (12, 4), (24, 20)), stan
     ValueError
         For an unknown ``standard_errors``, shapes of ``xs`` and ``ys`` that do not match the
         model, or a pair without ``0 <= l < k < N``.
+
+    Examples
+    --------
+    Laplace noise keeps every moment formula; with distribution-free standard errors the
+    standardized errors stay small:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.5]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> x, y = simulate_many_noise(model, 4, 5000, np.random.default_rng(0), noise="laplace")
+    >>> z = moment_checks(model, x, y, pairs=((3, 1),), standard_errors="empirical")
+    >>> list(z)[:2]
+    ['state means (3.15)', 'output means (3.16)']
+    >>> worst = max(float(np.abs(v).max()) for v in z.values())
+    >>> worst < 4.0
+    True
     """
     if standard_errors not in ("gaussian", "empirical"):
         raise ValueError(f"standard_errors must be 'gaussian' or 'empirical'; got {standard_errors!r}")
@@ -198,6 +225,15 @@ def conditional_mean_mse(var_x, var_n, n_draws, rng):
     ------
     ValueError
         For a variance that is not positive and finite, or ``n_draws < 2``.
+
+    Examples
+    --------
+    With unit variances the gain is 1/2 and the conditional mean's MSE is 1/2, the least of all:
+
+    >>> import numpy as np
+    >>> mse, se, exact = conditional_mean_mse(1.0, 1.0, 20000, np.random.default_rng(0))
+    >>> exact, round(mse["conditional mean"], 2), min(mse, key=mse.get)
+    (0.5, 0.5, 'conditional mean')
     """
     for name, v in (("var_x", var_x), ("var_n", var_n)):
         if not np.isfinite(v) or v <= 0:

@@ -30,7 +30,18 @@ __all__ = ["PredictCorrect", "PredictCorrectRecord", "run_predict_correct", "Sca
 
 @runtime_checkable
 class PredictCorrect(Protocol):
-    """A filter in the predict/correct form of Algorithm 2.3."""
+    """A filter in the predict/correct form of Algorithm 2.3.
+
+    Examples
+    --------
+    Any object with ``predict()`` and ``correct(z)`` qualifies:
+
+    >>> from ddfilter_lite.foundations import GHFilter, ScalarGaussianFilter
+    >>> isinstance(GHFilter(0.0, 0.0, 0.5, 0.2), PredictCorrect)
+    True
+    >>> isinstance(ScalarGaussianFilter(0.0, 1.0, 1.0, 1.0), PredictCorrect), isinstance(3.0, PredictCorrect)
+    (True, False)
+    """
 
     def predict(self) -> float:
         """Advance the state one step; return the prediction of the next reading."""
@@ -51,6 +62,13 @@ class PredictCorrectRecord:
         What ``correct(z_k)`` returned.
     residuals : ndarray, shape (N,)
         ``z - predictions``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = run_predict_correct(ScalarGaussianFilter(0.0, 1.0, 0.0, 1.0), [2.0, 1.0])
+    >>> bool(np.allclose(rec.residuals, np.array([2.0, 1.0]) - rec.predictions))
+    True
     """
 
     predictions: np.ndarray
@@ -79,6 +97,17 @@ def run_predict_correct(filt, z):
         When ``filt`` lacks ``predict()`` or ``correct(z)``.
     ValueError
         For an empty, non-1-D or non-finite ``z``.
+
+    Examples
+    --------
+    With ``q = 0`` and ``P0 = r`` the estimate after ``k`` readings is the mean of the prior
+    guess and the ``k`` readings:
+
+    >>> import numpy as np
+    >>> z = np.array([2.0, 4.0, 6.0])
+    >>> rec = run_predict_correct(ScalarGaussianFilter(x0=0.0, P0=1.0, q=0.0, r=1.0), z)
+    >>> print(np.round(rec.estimates, 6), np.round(np.cumsum(z) / np.arange(2, 5), 6))
+    [1. 2. 3.] [1. 2. 3.]
     """
     if not isinstance(filt, PredictCorrect):
         raise TypeError(f"filt must have predict() and correct(z) methods; got {type(filt).__name__}")
@@ -126,6 +155,20 @@ class ScalarGaussianFilter:
     ------
     ValueError
         For a non-finite argument, ``P0 <= 0``, ``q < 0``, ``r <= 0`` or ``dt <= 0``.
+
+    Examples
+    --------
+    With ``q = r = 1`` the posterior variance settles where :math:`P = (P + 1)/(P + 2)`,
+    :math:`P = (\\sqrt 5 - 1)/2`, and the gain equals it:
+
+    >>> import numpy as np
+    >>> f = ScalarGaussianFilter(x0=0.0, P0=1.0, q=1.0, r=1.0)
+    >>> f.predict(), round(f.correct(1.0), 6), round(f.gain, 6)
+    (0.0, 0.666667, 0.666667)
+    >>> for z in range(20):
+    ...     _ = f.predict(), f.correct(z)
+    >>> round(f.gain, 6), round(f.P, 6), round(float(np.sqrt(5) - 1) / 2, 6)
+    (0.618034, 0.618034, 0.618034)
     """
 
     def __init__(self, x0, P0, q, r, u=0.0, dt=1.0):

@@ -61,6 +61,12 @@ def state_recursion_loop(M, v):
     Returns
     -------
     s : ndarray, shape (N, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print(state_recursion_loop([[0.5]], np.ones((4, 1))).ravel())
+    [1.    1.5   1.75  1.875]
     """
     M, v = _check(M, v)
     s = np.empty_like(v)
@@ -76,6 +82,14 @@ def transfer_coefficients(M):
 
     ``C`` has shape (n, n, n) with ``C[j]`` multiplying :math:`q^{-j}`; the transfer function
     from input channel ``j`` to state ``i`` is ``lfilter(C[:, i, j], a, .)``.
+
+    Examples
+    --------
+    For a scalar ``M = m`` the transfer function is :math:`1/(1 - m q^{-1})`:
+
+    >>> C, a = transfer_coefficients([[0.5]])
+    >>> print(C.ravel(), a)
+    [1.] [ 1.  -0.5]
     """
     M = np.asarray(M, dtype=float)
     n = M.shape[0]
@@ -101,6 +115,17 @@ def state_recursion(M, v):
     -------
     s : ndarray, shape (N, n)
         The state sequence; equal to :func:`state_recursion_loop` up to rounding.
+
+    Examples
+    --------
+    With ``M = 1/2`` and unit inputs, :math:`s_k = 2 - 2^{-k}`:
+
+    >>> import numpy as np
+    >>> print(state_recursion([[0.5]], np.ones((4, 1))).ravel())
+    [1.    1.5   1.75  1.875]
+    >>> M, v = [[0.9, 0.2], [-0.1, 0.7]], np.random.default_rng(0).normal(size=(50, 2))
+    >>> bool(np.allclose(state_recursion(M, v), state_recursion_loop(M, v)))
+    True
     """
     M, v = _check(M, v)
     return _recursion_kernel(np.ascontiguousarray(M), np.ascontiguousarray(v))
@@ -111,6 +136,13 @@ def state_recursion_lfilter(M, v):
 
     Kept as a second method for the tests; accurate for ``n <= MAX_POLYNOMIAL_ORDER`` (falls
     back to the loop beyond).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> M, v = [[0.9, 0.2], [-0.1, 0.7]], np.random.default_rng(0).normal(size=(50, 2))
+    >>> bool(np.allclose(state_recursion_lfilter(M, v), state_recursion_loop(M, v)))
+    True
     """
     M, v = _check(M, v)
     n = M.shape[0]

@@ -44,6 +44,11 @@ def mean_standard_error(cov, n):
     ------
     ValueError
         When ``n < 2``.
+
+    Examples
+    --------
+    >>> print(mean_standard_error([[4.0, 0.0], [0.0, 9.0]], 100))
+    [0.2 0.3]
     """
     return np.sqrt(np.einsum("...ii->...i", np.asarray(cov, dtype=float)) / _n(n))
 
@@ -69,6 +74,14 @@ def covariance_standard_error(cov_aa, cov_bb, cov_ab, n):
     ------
     ValueError
         When ``n < 2``.
+
+    Examples
+    --------
+    Independent unit-variance ``a`` and ``b``: the sample covariance has standard error
+    :math:`\\sqrt{1/n}`.
+
+    >>> print(covariance_standard_error([[1.0]], [[1.0]], [[0.0]], 100))
+    [[0.1]]
     """
     da = np.einsum("...ii->...i", np.asarray(cov_aa, dtype=float))
     db = np.einsum("...ii->...i", np.asarray(cov_bb, dtype=float))
@@ -83,6 +96,11 @@ def standardized_error(sample, truth, standard_error):
     ------
     ValueError
         When a standard error is not positive.
+
+    Examples
+    --------
+    >>> print(np.round(standardized_error([1.1, 0.9], 1.0, 0.05), 6))
+    [ 2. -2.]
     """
     se = np.asarray(standard_error, dtype=float)
     if np.any(se <= 0):
@@ -108,6 +126,15 @@ def max_normal_bound(m, level=0.99):
     ------
     ValueError
         When ``m < 1``.
+
+    Examples
+    --------
+    For one standard normal and level 0.95 this is the familiar 1.96:
+
+    >>> round(max_normal_bound(1, level=0.95), 4)
+    1.96
+    >>> max_normal_bound(100) > max_normal_bound(10)
+    True
     """
     m = int(m)
     if m < 1:

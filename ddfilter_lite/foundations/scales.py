@@ -34,7 +34,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Interval:
-    """A closed interval ``[lo, hi]``; empty when ``lo > hi``."""
+    """A closed interval ``[lo, hi]``; empty when ``lo > hi``.
+
+    Examples
+    --------
+    >>> iv = Interval(79.0, 81.0)
+    >>> iv.width, iv.midpoint, 80.5 in iv, Interval(2.0, 1.0).empty
+    (2.0, 80.0, True, True)
+    """
 
     lo: float
     hi: float
@@ -121,6 +128,14 @@ def inverse_variance_estimate(readings, sigmas):
     ------
     ValueError
         When a sigma is zero, negative or not finite, or the shapes disagree.
+
+    Examples
+    --------
+    Two readings of equal accuracy: their mean, with the standard deviation divided by :math:`\\sqrt 2`:
+
+    >>> mean, std = inverse_variance_estimate([80.0, 82.0], [1.0, 1.0])
+    >>> mean, round(std, 6), round(2 ** -0.5, 6)
+    (81.0, 0.707107, 0.707107)
     """
     v = _checks.vector(readings, "readings")
     s = _errors(sigmas, v.size)
@@ -137,6 +152,12 @@ def least_squares_line(t, y):
     ------
     ValueError
         When ``t`` and ``y`` differ in shape or ``t`` has fewer than two distinct times.
+
+    Examples
+    --------
+    >>> a, b = least_squares_line([0.0, 1.0, 2.0], [1.0, 3.0, 5.0])
+    >>> round(a, 10), round(b, 10)
+    (1.0, 2.0)
     """
     t = _checks.vector(t, "t")
     y = _checks.vector(y, "y")
@@ -153,6 +174,13 @@ def line_fits_all_bars(t, y, error, intercept, slope):
     """Whether the line ``intercept + slope * t`` passes through every error bar ``[y_i - e_i, y_i + e_i]``.
 
     ``error`` is a scalar or one half-width per reading; returns a bool.
+
+    Examples
+    --------
+    >>> line_fits_all_bars([0, 1, 2], [0.0, 1.2, 2.0], 0.1, intercept=0.0, slope=1.0)
+    False
+    >>> line_fits_all_bars([0, 1, 2], [0.0, 1.2, 2.0], 0.25, intercept=0.0, slope=1.0)
+    True
     """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     e = _errors(error, y.size)
@@ -160,7 +188,13 @@ def line_fits_all_bars(t, y, error, intercept, slope):
 
 
 def constant_fits_all_bars(y, error):
-    """Whether some horizontal line (constant weight) passes through every error bar (a bool)."""
+    """Whether some horizontal line (constant weight) passes through every error bar (a bool).
+
+    Examples
+    --------
+    >>> constant_fits_all_bars([80.0, 82.0], 1.0), constant_fits_all_bars([80.0, 82.0], 0.5)
+    (True, False)
+    """
     y = _checks.vector(y, "y")
     return not consistent_interval(y, error).empty
 
@@ -175,6 +209,15 @@ def hypothesis_error_thresholds(t, y):
         passes every reading (its largest absolute residual); ``"constant"``: the smallest
         bar admitting a constant weight (half the range of the readings). For any bar in
         between, the line fits and no constant does, which is what Fig. 2.3 argues.
+
+    Examples
+    --------
+    For ``y = [0, 1, 1, 2]`` the least-squares line ``0.1 + 0.6 t`` misses by at most 0.3;
+    a constant needs half the range, 1:
+
+    >>> th = hypothesis_error_thresholds([0, 1, 2, 3], [0.0, 1.0, 1.0, 2.0])
+    >>> round(th["least_squares_line"], 6), round(th["constant"], 6)
+    (0.3, 1.0)
     """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     a, b = least_squares_line(t, y)
@@ -198,6 +241,15 @@ def admissible_slope_range(t, y, error):
         When no straight line passes through all bars.
     RuntimeError
         When the linear program fails for another reason.
+
+    Examples
+    --------
+    Two bars of half-width 1/2 at ``t = 0`` and ``t = 1`` around 0 and 2 admit slopes from
+    1.5 - 0.5 = 1 to 2.5 + 0.5 = 3:
+
+    >>> (lo, hi), lines = admissible_slope_range([0.0, 1.0], [0.0, 2.0], 0.5)
+    >>> round(lo, 6), round(hi, 6)
+    (1.0, 3.0)
     """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     e = _errors(error, y.size)
@@ -229,6 +281,13 @@ def sample_admissible_paths(readings, errors, n_paths, rng):
     ------
     ValueError
         For ``n_paths < 1`` or invalid errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> paths = sample_admissible_paths([80.0, 81.0, 80.5], 1.0, 4, np.random.default_rng(0))
+    >>> paths.shape, bool(np.all(np.abs(paths - [80.0, 81.0, 80.5]) <= 1.0))
+    ((4, 3), True)
     """
     v = _checks.vector(readings, "readings")
     e = _errors(errors, v.size)
@@ -260,6 +319,13 @@ def simulate_readings(true_weight, error, n, rng, distribution="uniform"):
     ------
     ValueError
         For ``n < 1``, a negative or non-finite ``error``, or an unknown ``distribution``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = simulate_readings(80.0, 1.0, 1000, np.random.default_rng(0))
+    >>> bool(np.all(np.abs(z - 80.0) <= 1.0)), round(float(z.mean()), 1)
+    (True, 80.0)
     """
     if int(n) < 1:
         raise ValueError(f"n must be at least 1; got {n}")
@@ -275,7 +341,13 @@ def simulate_readings(true_weight, error, n, rng, distribution="uniform"):
 
 
 def running_mean(x):
-    """Mean of the first ``k`` entries, for ``k = 1..N``; an ndarray of shape (N,)."""
+    """Mean of the first ``k`` entries, for ``k = 1..N``; an ndarray of shape (N,).
+
+    Examples
+    --------
+    >>> print(running_mean([1.0, 2.0, 3.0, 6.0]))
+    [1.  1.5 2.  3. ]
+    """
     x = _checks.vector(x, "x")
     return np.cumsum(x) / np.arange(1, x.size + 1)
 
@@ -287,6 +359,14 @@ def slope_standard_error(t, y):
     ------
     ValueError
         With fewer than three points.
+
+    Examples
+    --------
+    For ``y = [0, 1, 1, 2]`` at ``t = 0..3`` the residuals are ``[-0.1, 0.3, -0.3, 0.1]``: residual
+    variance 0.2 / 2 over :math:`\\sum (t - \\bar t)^2 = 5`:
+
+    >>> round(slope_standard_error([0, 1, 2, 3], [0.0, 1.0, 1.0, 2.0]), 6), round((0.1 / 5) ** 0.5, 6)
+    (0.141421, 0.141421)
     """
     t, y = _checks.vector(t, "t"), _checks.vector(y, "y")
     if t.size < 3:

@@ -41,6 +41,15 @@ def simulate_scenario(kind, n, rng, dt=1.0):
     ------
     ValueError
         For ``n < 2``, a non-positive ``dt`` or an unknown ``kind``.
+
+    Examples
+    --------
+    The train is read with noise of standard deviation 10:
+
+    >>> import numpy as np
+    >>> truth, z = simulate_scenario("train", 2000, np.random.default_rng(0))
+    >>> truth.shape, z.shape, round(float(np.std(z - truth)), 0)
+    ((2000,), (2000,), 10.0)
     """
     n = int(n)
     if n < 2:

@@ -41,6 +41,15 @@ class SmootherResult:
         Smoother gains :math:`J_k = P_{k|k} A_k^\\top P_{k+1|k}^{-1}`.
     filtered : KalmanResult
         The forward pass it started from.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, rts_smoother
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> res = rts_smoother(model, np.zeros((2, 1)))
+    >>> res.x_smooth.shape, res.J.shape, round(float(res.J[0, 0, 0]), 6)
+    ((2, 1), (1, 1, 1), 0.333333)
     """
 
     x_smooth: np.ndarray
@@ -68,6 +77,23 @@ def rts_smoother(model, y, u=None):
     ValueError
         As :func:`~ddfilter_lite.foundations.kalman.kalman_filter` for bad data, and when a
         predicted covariance :math:`P_{k+1|k}` is singular (the gain :math:`J_k` is undefined).
+
+    Examples
+    --------
+    A random walk with unit variances and two readings. The smoothed variance of
+    ``x_0`` agrees with conditioning the joint Gaussian directly; the last sample's is the
+    filtered one:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, brute_force_density
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> y = np.array([[1.0], [2.0]])
+    >>> res = rts_smoother(model, y)
+    >>> print(np.round(res.P_smooth.ravel(), 6), np.round(res.filtered.P_filt.ravel(), 6))
+    [0.4 0.6] [0.5 0.6]
+    >>> mean, cov = brute_force_density(model, y, None, [0], 1)
+    >>> print(np.round(res.x_smooth[0], 6), np.round(mean, 6), np.round(cov, 6))
+    [0.8] [0.8] [[0.4]]
     """
     kf = kalman_filter(model, y, u)      # validates model, y and u
     n, nx = kf.x_filt.shape
@@ -108,6 +134,19 @@ def joint_smoothing_covariance(result, first, last):
         When ``result`` is not a SmootherResult.
     ValueError
         Unless ``0 <= first <= last < N``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, brute_force_density, rts_smoother
+    >>> model = LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> y = np.array([[1.0], [2.0]])
+    >>> print(np.round(joint_smoothing_covariance(rts_smoother(model, y), 0, 1), 6))
+    [[0.4 0.2]
+     [0.2 0.6]]
+    >>> print(np.round(brute_force_density(model, y, None, [0, 1], 1)[1], 6))
+    [[0.4 0.2]
+     [0.2 0.6]]
     """
     if not isinstance(result, SmootherResult):
         raise TypeError(f"result must be a SmootherResult; got {type(result).__name__}")
