@@ -133,7 +133,15 @@ SELECTIONS = ("min-norm", "solver")
 
 
 class ALSSolverError(RuntimeError):
-    """The constrained least-squares solver did not return an optimal solution."""
+    """The constrained least-squares solver did not return an optimal solution.
+
+    Examples
+    --------
+    A solver failure is raised, never returned as an estimate; it is a RuntimeError:
+
+    >>> issubclass(ALSSolverError, RuntimeError)
+    True
+    """
 
 
 def structure_basis(structure, n, name):
@@ -162,6 +170,16 @@ def structure_basis(structure, n, name):
     ValueError
         For an unknown structure string, or a mask that is not (n, n), not symmetric, or
         leaves a diagonal element fixed.
+
+    Examples
+    --------
+    >>> basis, names, pairs = structure_basis("full", 2, "Q")
+    >>> basis.shape, names, pairs
+    ((4, 3), ['Q[0,0]', 'Q[0,1]', 'Q[1,1]'], [(0, 0), (0, 1), (1, 1)])
+    >>> print(basis @ [1.0, 0.5, 2.0])  # vec of [[1, 0.5], [0.5, 2]]
+    [1.  0.5 0.5 2. ]
+    >>> structure_basis("diagonal", 2, "R")[1]
+    ['R[0,0]', 'R[1,1]']
     """
     if isinstance(structure, str):
         if structure == "full":
@@ -202,6 +220,15 @@ def default_predictor_gain(A, C):
     L : ndarray, shape (nx, ny)
         Filter form, :math:`P C^\\top (C P C^\\top + I)^{-1}` with ``P`` the DARE solution;
         the predictor-form gain of (5.28) is ``A @ L``.
+
+    Examples
+    --------
+    For a random walk read once per step (``A = C = 1``) the gain is that of ``Q = R = 1``,
+    :math:`(\\sqrt 5 - 1)/2`:
+
+    >>> import numpy as np
+    >>> print(np.round(default_predictor_gain([[1.0]], [[1.0]]), 6), round(float(np.sqrt(5) - 1) / 2, 6))
+    [[0.618034]] 0.618034
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -243,6 +270,15 @@ def innovations(A, C, L, y, u=None, B=None, x0=None):
     ------
     ValueError
         When ``L`` does not stabilize ``A - A L C``.
+
+    Examples
+    --------
+    With ``A = 0.9`` and ``L = 0.5`` the predictor's first prediction after reading 1 is
+    ``0.9 * 0.5 * 1``:
+
+    >>> import numpy as np
+    >>> print(innovations([[0.9]], [[1.0]], [[0.5]], np.array([[1.0], [0.0]])).ravel())
+    [ 1.   -0.45]
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -272,6 +308,12 @@ def sample_autocovariances(eps, m):
     -------
     ndarray, shape (m, ny, ny)
         Entry ``tau`` is :math:`\\hat P_\\epsilon(\\tau)`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print(sample_autocovariances(np.array([[1.0], [-1.0], [1.0], [-1.0]]), 2).ravel())
+    [ 1. -1.]
     """
     n = eps.shape[0]
     return np.array([eps[tau:].T @ eps[: n - tau] / (n - tau) for tau in range(m)])
@@ -305,6 +347,19 @@ def als_design(A, C, L, m):
     ------
     ValueError
         When ``L`` does not stabilize ``A - A L C``.
+
+    Examples
+    --------
+    The design maps the true ``[vec Q; vec R]`` onto the population autocovariances of the
+    innovations, computed independently from the error system's Lyapunov equation:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.standard import innovation_autocovariances
+    >>> A, C, L = [[0.9]], [[1.0]], [[0.3]]
+    >>> design = als_design(A, C, L, 4)
+    >>> acf = innovation_autocovariances(A, C, [[2.0]], [[0.5]], L, 4)
+    >>> bool(np.allclose(design @ [2.0, 0.5], acf.ravel()))
+    True
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
@@ -354,6 +409,18 @@ class ALSResult:
         with the null-space penalty, whose unique solution is the optimal point with the
         smallest undetermined part; see the module docstring) or
         ``"solver"`` (rank deficient, no rule asked for: the solver's point).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> y = simulate(model, 5000, np.random.default_rng(0)).y
+    >>> res = autocovariance_least_squares([[0.9]], [[1.0]], y, q_structure="diagonal", r_structure="diagonal")
+    >>> res.names, res.method, res.fully_identifiable, res.selection
+    (['Q[0,0]', 'R[0,0]'], 'nnls', True, 'unique')
+    >>> res.identifiability_report()
+    'ALS design rank 2 for 2 unknowns; every unknown is identifiable, the constrained optimum is unique'
     """
 
     Q: np.ndarray
@@ -488,6 +555,18 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
         unknown ``method`` or ``selection``, or ``method="nnls"`` with a non-diagonal structure.
     ALSSolverError
         When the constrained solver fails; no estimate is returned then.
+
+    Examples
+    --------
+    The scalar model ``A = 0.9``, ``C = 1`` with ``Q = 1`` and ``R = 1``, 50 000 outputs:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> y = simulate(model, 50000, np.random.default_rng(0)).y
+    >>> res = autocovariance_least_squares([[0.9]], [[1.0]], y)
+    >>> print(np.round(res.Q, 1), np.round(res.R, 1))
+    [[1.]] [[1.]]
     """
     if selection not in SELECTIONS:
         raise ValueError(f"selection must be one of {SELECTIONS}; got {selection!r}")

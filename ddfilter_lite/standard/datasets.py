@@ -29,6 +29,15 @@ class SimulatedIdentification(NamedTuple):
         ``y``, ``z``, ``u`` on the first ``n_id`` samples.
     trajectory : Trajectory
         The whole simulation, ``n`` samples.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> data, trajectory = simulate_identification(model, 100, 0.5, np.random.default_rng(0), n_id=60)
+    >>> data.n, trajectory.x.shape
+    (60, (100, 1))
     """
 
     data: IdentificationData
@@ -65,6 +74,17 @@ def simulate_identification(model, n, Sigma_e, rng, u=None, n_id=None):
     ValueError
         Unless ``1 <= n_id <= n``, and as :func:`~ddfilter_lite.foundations.models.simulate`
         and :func:`~ddfilter_lite.foundations.models.desired_variable`.
+
+    Examples
+    --------
+    The desired variable is the state plus white noise of covariance ``Sigma_e``:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> data, tr = simulate_identification(model, 20000, 0.25, np.random.default_rng(0))
+    >>> bool(np.allclose(data.y, tr.y)), round(float(np.std(data.z - tr.x)), 2)
+    (True, 0.5)
     """
     if not isinstance(model, LinearStateSpace):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")

@@ -67,6 +67,14 @@ class ICMResult:
     L : ndarray
         Filter-form predictor gain used (4.17).
     m, n_used, burn_in : int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> acf = innovation_autocovariances([[0.9]], [[1.0]], [[2.0]], [[0.5]], None, 5)
+    >>> res = icm_from_autocovariances([[0.9]], [[1.0]], None, acf)
+    >>> res.q_names, res.m, res.rank_pc, res.rank_q
+    (['Q[0,0]'], 5, 1, 1)
     """
 
     Q: np.ndarray
@@ -137,6 +145,18 @@ def innovation_autocovariances(A, C, Q, R, L, m):
     ------
     ValueError
         For bad shapes, NaN or inf, or a non-stabilizing ``L``.
+
+    Examples
+    --------
+    With the Kalman gain as ``L`` the innovations are white: every lag but zero vanishes,
+    and lag zero is the innovation variance :math:`C P_\\infty C^\\top + R`:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, steady_state_kalman
+    >>> ss = steady_state_kalman(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> acf = innovation_autocovariances([[0.9]], [[1.0]], [[1.0]], [[1.0]], ss.K, 4)
+    >>> bool(np.allclose(acf[1:], 0.0, atol=1e-12)), round(float(acf[0, 0, 0]), 6), round(float(ss.S[0, 0]), 6)
+    (True, 2.4839, 2.4839)
     """
     import scipy.linalg as sla
 
@@ -177,6 +197,16 @@ def icm_from_autocovariances(A, C, L, acf, q_structure="full"):
     ------
     ValueError
         For bad shapes, NaN or inf, a non-stabilizing ``L`` or a bad structure.
+
+    Examples
+    --------
+    From the population autocovariances the method returns the true covariances:
+
+    >>> import numpy as np
+    >>> acf = innovation_autocovariances([[0.9]], [[1.0]], [[2.0]], [[0.5]], None, 5)
+    >>> res = icm_from_autocovariances([[0.9]], [[1.0]], None, acf)
+    >>> print(np.round(res.Q, 8), np.round(res.R, 8), res.identifiable)
+    [[2.]] [[0.5]] True
     """
     A, C, L, A_bar, _ = _matrices(A, C, L)
     nx, ny = A.shape[0], C.shape[0]
@@ -239,6 +269,16 @@ def indirect_correlation_method(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None,
     ValueError
         For bad shapes, NaN or inf, a non-stabilizing ``L``, ``m < 2``, or fewer than
         ``2 m`` innovations after the burn-in.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> y = simulate(model, 50000, np.random.default_rng(0)).y
+    >>> res = indirect_correlation_method([[0.9]], [[1.0]], y)
+    >>> print(np.round(res.Q, 1), np.round(res.R, 1), res.n_used + res.burn_in)
+    [[1.]] [[1.]] 50000
     """
     A, C, L, A_bar, rho = _matrices(A, C, L)
     y = np.asarray(y, dtype=float)

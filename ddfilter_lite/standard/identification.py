@@ -48,7 +48,19 @@ MAX_CONDITION = 1e10
 
 
 class InstrumentError(ValueError):
-    """The instrument matrix is singular: the data do not excite every direction of z."""
+    """The instrument matrix is singular: the data do not excite every direction of z.
+
+    Examples
+    --------
+    A desired variable that never moves excites no direction:
+
+    >>> import numpy as np
+    >>> try:
+    ...     a_instrumental(IdentificationData(y=np.ones((50, 1)), z=np.zeros((50, 1))))
+    ... except InstrumentError as exc:
+    ...     print(type(exc).__name__, isinstance(exc, ValueError))
+    InstrumentError True
+    """
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -67,6 +79,13 @@ class IdentificationData:
     ------
     ValueError
         For shapes that disagree (time first) or NaN or inf samples.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> data = IdentificationData(y=np.zeros((100, 2)), z=np.zeros((100, 3)))
+    >>> data.n, data.nx, data.ny, data.nu
+    (100, 3, 2, 0)
     """
 
     y: np.ndarray
@@ -159,6 +178,21 @@ def a_least_squares(data, B=None):
         Too few samples, or a missing, unexpected or wrongly shaped ``B``.
     InstrumentError
         When :math:`\\sum z_k z_k^\\top` is singular or nearly so.
+
+    Examples
+    --------
+    The scalar model ``A = 0.9``, ``C = 1``, ``Q = R = 1`` with state noise ``Sigma_e = 1``: the
+    stationary state variance is :math:`P_x = 1/(1 - 0.81)` and least squares shrinks both
+    estimates by :math:`\\Sigma_e/(P_x + \\Sigma_e)`.
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> bias_A, _ = least_squares_bias([[0.9]], [[1.0]], [[1.0]], [[1.0]])
+    >>> print(np.round(a_least_squares(data), 2), np.round(0.9 + bias_A, 2))
+    [[0.76]] [[0.76]]
     """
     _min_samples(data, data.nx + 1)
     z, bu = data.z, _known_input(data, B)
@@ -190,6 +224,18 @@ def a_instrumental(data, B=None, estimate_B=False):
         ``estimate_B`` without an input.
     InstrumentError
         When :math:`\\sum z_k\\phi_k^\\top` is singular (z not exciting).
+
+    Examples
+    --------
+    The instrument removes the bias of least squares (compare :func:`a_least_squares`):
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> print(np.round(a_instrumental(data), 2), np.round(a_least_squares(data), 2))  # truth 0.9
+    [[0.91]] [[0.76]]
     """
     _min_samples(data, data.nx + data.nu + 2)
     z = data.z
@@ -219,6 +265,21 @@ def c_least_squares(data):
         With fewer than ``nx + 1`` samples.
     InstrumentError
         When :math:`\\sum z_k z_k^\\top` is singular or nearly so.
+
+    Examples
+    --------
+    The scalar model ``A = 0.9``, ``C = 1``, ``Q = R = 1`` with state noise ``Sigma_e = 1``: the
+    stationary state variance is :math:`P_x = 1/(1 - 0.81)` and least squares shrinks both
+    estimates by :math:`\\Sigma_e/(P_x + \\Sigma_e)`.
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> _, bias_C = least_squares_bias([[0.9]], [[1.0]], [[1.0]], [[1.0]])
+    >>> print(np.round(c_least_squares(data), 2), np.round(1.0 + bias_C, 2))
+    [[0.84]] [[0.84]]
     """
     _min_samples(data, data.nx + 1)
     return _solve_right(data.y.T @ data.z, data.z.T @ data.z, "the regressor matrix sum z_k z_k'")
@@ -237,6 +298,16 @@ def c_instrumental(data):
         With fewer than ``nx + 2`` samples.
     InstrumentError
         When :math:`\\sum z_k\\phi_k^\\top` is singular or nearly so.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> print(np.round(c_instrumental(data), 2), np.round(c_least_squares(data), 2))
+    [[1.]] [[0.84]]
     """
     _min_samples(data, data.nx + 2)
     y, z = data.y[1:], data.z
@@ -268,6 +339,16 @@ def least_squares_bias(A, C, Q, Sigma_e):
     ------
     ValueError
         When ``A`` has spectral radius at least one.
+
+    Examples
+    --------
+    For ``A = 0.9``, ``C = 1``, ``Q = 1``, ``Sigma_e = 1``: :math:`P_x = 1/0.19` and the shrink
+    factor is :math:`\\Sigma_e/(P_x + \\Sigma_e) = 0.19/1.19`:
+
+    >>> import numpy as np
+    >>> bias_A, bias_C = least_squares_bias([[0.9]], [[1.0]], [[1.0]], [[1.0]])
+    >>> print(np.round(bias_A, 6), np.round(bias_C, 6), round(-0.9 * 0.19 / 1.19, 6), round(-0.19 / 1.19, 6))
+    [[-0.143697]] [[-0.159664]] -0.143697 -0.159664
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)

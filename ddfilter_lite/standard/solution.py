@@ -42,6 +42,17 @@ class StandardSolution:
         The covariances used: given (Standard QR) or the constrained ALS estimate.
     als : ALSResult or None
         The ALS result, ``None`` for Standard QR.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> sol = standard_solution(data, Q=[[1.0]], R=[[1.0]])
+    >>> sol.name, sol.als is None, sol.filter.theta.shape
+    ('Standard QR', True, (1, 2))
     """
 
     filter: SteadyStateFilter
@@ -88,6 +99,23 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         When ``data`` is not an IdentificationData.
     ValueError, InstrumentError, DetectabilityError, NoStabilizingSolutionError, ALSSolverError
         From the steps, with their messages: a solver failure is never returned as an estimate.
+
+    Examples
+    --------
+    With enough data the identified filter approaches the true steady-state Kalman filter
+    (``By0`` is the gain, ``A1 = (1 - K) A``):
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> from ddfilter_lite.foundations import steady_state_kalman
+    >>> sol = standard_solution(data)
+    >>> sol.name
+    'Standard QhatRhat'
+    >>> print(np.round(sol.filter.theta, 2), np.round(steady_state_kalman(model).filter.theta, 2))
+    [[0.37 0.59]] [[0.36 0.6 ]]
     """
     if not isinstance(data, IdentificationData):
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")

@@ -65,6 +65,19 @@ class SubspaceModel:
     singular_values : ndarray
         Of the oblique projection :math:`\\mathcal O_i`, largest first: their drop tells the order.
     block_rows : int
+
+    Examples
+    --------
+    The state basis is arbitrary, but the pole and the Markov parameter ``C B`` are not:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[0.5]], R=[[0.5]]))
+    >>> u = np.random.default_rng(1).normal(size=(5000, 1))
+    >>> tr = simulate(model, 5000, np.random.default_rng(0), u=u)
+    >>> sm = subspace_identification(tr.y, u, 1)
+    >>> sm.nx, sm.block_rows, round(float(sm.A[0, 0]), 1), round(float((sm.C @ sm.B)[0, 0]), 1)
+    (1, 10, 0.9, 1.0)
     """
 
     A: np.ndarray
@@ -148,6 +161,17 @@ def subspace_identification(y, u, nx, block_rows=None):
     ValueError
         Bad shapes, NaN or inf, too few samples, or an identified model whose Riccati
         equation has no stabilizing solution.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[0.5]], R=[[0.5]]))
+    >>> u = np.random.default_rng(1).normal(size=(5000, 1))
+    >>> tr = simulate(model, 5000, np.random.default_rng(0), u=u)
+    >>> sm = subspace_identification(tr.y, u, 1)
+    >>> print(np.round(np.abs(np.linalg.eigvals(sm.A)), 1), np.round(sm.C @ sm.B, 1))  # truth 0.9 and C B = 1
+    [0.9] [[1.]]
     """
     y = _series(y, "y")
     n, ny = y.shape
@@ -203,6 +227,18 @@ class SubspaceFilter:
         The identified innovation form, in its own basis.
     H : ndarray, shape (nx, nx)
         The change of basis, :math:`z_k \\approx H\\hat\\xi_{k|k}`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[0.5]], R=[[0.5]]))
+    >>> u = np.random.default_rng(1).normal(size=(5000, 1))
+    >>> tr = simulate(model, 5000, np.random.default_rng(0), u=u)
+    >>> from ddfilter_lite.standard import IdentificationData
+    >>> sf = subspace_filter(IdentificationData(tr.y, tr.x + 0.1 * np.random.default_rng(2).normal(size=(5000, 1)), u))
+    >>> round(float(sf.A[0, 0]), 1), round(float(sf.B[0, 0]), 1), round(float(sf.C[0, 0]), 1)
+    (0.9, 1.0, 1.0)
     """
 
     filter: SteadyStateFilter
@@ -247,6 +283,21 @@ def subspace_filter(data, block_rows=None):
     ValueError
         As :func:`subspace_identification`, when ``A_s`` is singular (no filter-form gain), or
         when the regression of ``z`` on the identified state is rank deficient.
+
+    Examples
+    --------
+    Compared with the Kalman filter of the true model:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[0.5]], R=[[0.5]]))
+    >>> u = np.random.default_rng(1).normal(size=(5000, 1))
+    >>> tr = simulate(model, 5000, np.random.default_rng(0), u=u)
+    >>> from ddfilter_lite.foundations import steady_state_kalman
+    >>> from ddfilter_lite.standard import IdentificationData
+    >>> sf = subspace_filter(IdentificationData(tr.y, tr.x + 0.1 * np.random.default_rng(2).normal(size=(5000, 1)), u))
+    >>> print(np.round(sf.filter.theta, 2), np.round(steady_state_kalman(model).filter.theta, 2))
+    [[0.38 0.58 0.4 ]] [[0.36 0.6  0.4 ]]
     """
     if not isinstance(data, IdentificationData):
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
