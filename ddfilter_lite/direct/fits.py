@@ -87,7 +87,22 @@ MAX_STARTS = 3
 
 
 class ConvergenceError(RuntimeError):
-    """The direct-filter optimization did not converge."""
+    """The direct-filter optimization did not converge.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> from ddfilter_lite.direct import fit_oe
+    >>> try:
+    ...     fit_oe(data, max_nfev=1)
+    ... except ConvergenceError as exc:
+    ...     print(type(exc).__name__, isinstance(exc, RuntimeError))
+    ConvergenceError True
+    """
 
 
 @dataclass(frozen=True)
@@ -120,6 +135,17 @@ class DirectFit:
     gradient_norm : float
         OE: :math:`\\|\\nabla_\\theta J\\|_\\infty` of the minimized criterion (6.7) per sample
         (plus the barrier term when active), in the units of the data; 0 for ARX.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> fit = fit_arx(data)
+    >>> fit.structure, fit.residuals.shape, fit.stable, fit.converged, fit.theta.shape
+    ('ARX', (4999, 1), True, True, (1, 2))
     """
 
     filter: SteadyStateFilter
@@ -163,6 +189,19 @@ def fit_arx(data):
     Returns
     -------
     DirectFit
+
+    Examples
+    --------
+    ARX regresses on the noisy ``z_(k-1)`` and is biased; OE (:func:`fit_oe`) is not
+    (compare the Kalman filter's :math:`\\theta_0`):
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> print(np.round(fit_arx(data).theta, 2), np.round(steady_state_kalman(model).filter.theta, 2))
+    [[0.21 0.69]] [[0.36 0.6 ]]
     """
     _check_data(data)
     reg = np.hstack([data.z[:-1], _regressor_inputs(data)])
@@ -195,7 +234,18 @@ def _predict(theta, data):
 
 
 def oe_residuals(theta, data):
-    """OE residuals :math:`z_k - \\hat z_k(\\theta)`, ``k = 1..N-1``, shape (N - 1, nx)."""
+    """OE residuals :math:`z_k - \\hat z_k(\\theta)`, ``k = 1..N-1``, shape (N - 1, nx).
+
+    Examples
+    --------
+    A filter that copies its output (``A1 = 0``, ``By0 = 1``) leaves no residual when ``z = y``:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.standard import IdentificationData
+    >>> y = np.random.default_rng(0).normal(size=(10, 1))
+    >>> print(np.abs(oe_residuals([[0.0, 1.0]], IdentificationData(y, y))).max())
+    0.0
+    """
     zhat, _ = _predict(np.asarray(theta, dtype=float), data)
     return data.z[1:] - zhat
 
@@ -206,6 +256,21 @@ def oe_jacobian(theta, data):
     Returns
     -------
     ndarray, shape ((N - 1) nx, nx (nx + ny + nu))
+
+    Examples
+    --------
+    The Jacobian agrees with central finite differences:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> theta, h = np.array([[0.4, 0.5]]), 1e-6
+    >>> J = oe_jacobian(theta, data)
+    >>> fd = (oe_residuals(theta + [[h, 0]], data) - oe_residuals(theta - [[h, 0]], data)).ravel() / (2 * h)
+    >>> J.shape, bool(np.allclose(J[:, 0], fd, rtol=1e-5, atol=1e-7))
+    ((4999, 2), True)
     """
     theta = np.asarray(theta, dtype=float)
     nx, nphi = theta.shape
@@ -228,7 +293,18 @@ def oe_jacobian(theta, data):
 
 
 def spectral_radius_gradient(A):
-    """:math:`\\rho(A)` and its gradient :math:`\\partial\\rho/\\partial A` (simple dominant eigenvalue)."""
+    """:math:`\\rho(A)` and its gradient :math:`\\partial\\rho/\\partial A` (simple dominant eigenvalue).
+
+    Examples
+    --------
+    For a diagonal matrix the radius is the largest ``|a_ii|`` and moves with its sign:
+
+    >>> import numpy as np
+    >>> rho, grad = spectral_radius_gradient(np.diag([0.5, -0.8]))
+    >>> print(round(rho, 6), np.round(grad, 6) + 0.0)
+    0.8 [[ 0.  0.]
+     [ 0. -1.]]
+    """
     lam, V = np.linalg.eig(A)
     i = int(np.argmax(np.abs(lam)))
     rho = float(np.abs(lam[i]))
@@ -327,6 +403,20 @@ def oe_evaluate(theta, data, jacobian=True, hessian=False):
     r : ndarray, shape (N - 1, nx)
     J : ndarray, shape ((N - 1) nx, nx (nx + ny + nu)), or None when ``jacobian`` is False
     S2 : ndarray, shape (nx (nx + ny + nu),) * 2; only when ``hessian`` is True
+
+    Examples
+    --------
+    The compiled pass agrees with the ``lfilter`` reference:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> theta = np.array([[0.4, 0.5]])
+    >>> r, J = oe_evaluate(theta, data)
+    >>> bool(np.allclose(r, oe_residuals(theta, data))), bool(np.allclose(J, oe_jacobian(theta, data)))
+    (True, True)
     """
     theta = np.ascontiguousarray(theta, dtype=float)
     hessian = bool(hessian)
@@ -350,6 +440,17 @@ def oe_start(data, iterations=PLR_ITERATIONS):
     Returns
     -------
     ndarray, shape (nx, nx + ny + nu)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> theta0 = oe_start(data)
+    >>> theta0.shape, bool(np.max(np.abs(theta0[:, :1])) < 1)
+    ((1, 2), True)
     """
     return _start_candidates(data, iterations)[0]
 
@@ -382,6 +483,14 @@ def eigenvalue_moduli_gradient(A):
     :math:`\\partial\\lambda_i/\\partial A_{ab} = (V^{-1})_{ia}V_{bi}` for simple eigenvalues
     (``V`` the right eigenvectors), and
     :math:`\\partial|\\lambda_i|/\\partial A = \\mathrm{Re}(\\bar\\lambda_i\\,\\partial\\lambda_i/\\partial A)/|\\lambda_i|`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mod, grad = eigenvalue_moduli_gradient(np.diag([0.5, -0.8]))
+    >>> print(np.round(mod, 6), np.round(grad[1], 6) + 0.0)
+    [0.5 0.8] [[ 0.  0.]
+     [ 0. -1.]]
     """
     A = np.asarray(A, dtype=float)
     lam, V = np.linalg.eig(A)
@@ -409,6 +518,17 @@ def lyapunov_radius(A, rho_max=RHO_MAX, gradient=False):
     eigenvalues meet). Returns ``inf`` when :math:`\\rho(A) \\ge \\rho_{max}`. With ``gradient``, also
     :math:`\\partial\\rho_L/\\partial A = \\rho_{max}\\,(n/\\mathrm{tr}P^2)\\,X M P / (\\rho_{max}\\sqrt{1 - n/\\mathrm{tr}P})`
     with :math:`X = M^\\top X M + I`.
+
+    Examples
+    --------
+    For a scalar the Lyapunov radius is :math:`|a|`; at or past ``rho_max`` it is infinite:
+
+    >>> round(lyapunov_radius([[-0.7]]), 10), lyapunov_radius([[1.2]])
+    (0.7, inf)
+    >>> import numpy as np
+    >>> A = np.array([[0.5, 1.0], [0.0, 0.5]])
+    >>> bool(max(abs(np.linalg.eigvals(A))) <= lyapunov_radius(A) < 1)
+    True
     """
     A = np.ascontiguousarray(A, dtype=float)
     value, grad = _lyapunov_kernel(A, float(rho_max), bool(gradient))
@@ -507,6 +627,21 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     Returns
     -------
     DirectFit
+
+    Examples
+    --------
+    With enough data the OE fit approaches the Kalman filter's :math:`\\theta_0` (6.21):
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 2.0, np.random.default_rng(0))
+    >>> fit = fit_oe(data)
+    >>> fit.converged, fit.stable, fit.constrained, fit.optimality <= 1e-5
+    (True, True, False, True)
+    >>> print(np.round(fit.theta, 2), np.round(steady_state_kalman(model).filter.theta, 2))
+    [[0.36 0.61]] [[0.36 0.6 ]]
     """
     nphi = _check_data(data)
     nx, ny, nu = data.nx, data.ny, data.nu

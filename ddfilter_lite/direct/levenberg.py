@@ -69,6 +69,17 @@ class LMResult:
     nfev, njev : int
         Residual and Jacobian evaluations.
     message : str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> def line(x, jac):  # residuals of y = x0 + x1 t through three points
+    ...     t, y = np.array([0.0, 1.0, 2.0]), np.array([1.0, 2.0, 4.0])
+    ...     r = x[0] + x[1] * t - y
+    ...     return (r, np.column_stack([np.ones(3), t])) if jac else r
+    >>> res = levenberg_marquardt(line, [0.0, 0.0])
+    >>> res.status, res.converged, np.round(res.x, 6), round(res.cost, 6)
+    ('converged', True, array([0.833333, 1.5     ]), 0.166667)
     """
 
     x: np.ndarray
@@ -84,7 +95,17 @@ class LMResult:
 
 
 def relative_offset(r, J):
-    """Relative offset :math:`\\|P_J r\\| / \\|r\\|` of residuals ``r`` and Jacobian ``J`` (module docstring)."""
+    """Relative offset :math:`\\|P_J r\\| / \\|r\\|` of residuals ``r`` and Jacobian ``J`` (module docstring).
+
+    Examples
+    --------
+    The cosine of the angle between the residual and the Jacobian's column space:
+
+    >>> round(relative_offset([1.0, 1.0], [[1.0], [0.0]]), 6), round(0.5 ** 0.5, 6)
+    (0.707107, 0.707107)
+    >>> relative_offset([0.0, 1.0], [[1.0], [0.0]])
+    0.0
+    """
     r = np.asarray(r, dtype=float).ravel()
     J = np.asarray(J, dtype=float)
     d = np.linalg.norm(J, axis=0)
@@ -126,6 +147,18 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
     Returns
     -------
     LMResult
+
+    Examples
+    --------
+    Rosenbrock's function as residuals :math:`r = [10(x_1 - x_0^2),\\ 1 - x_0]`, minimum at ``(1, 1)``:
+
+    >>> import numpy as np
+    >>> def rosenbrock(x, jac):
+    ...     r = np.array([10 * (x[1] - x[0] ** 2), 1 - x[0]])
+    ...     return (r, np.array([[-20 * x[0], 10.0], [-1.0, 0.0]])) if jac else r
+    >>> res = levenberg_marquardt(rosenbrock, [-1.2, 1.0])
+    >>> res.status, np.round(res.x, 6), res.cost < 1e-20
+    ('converged', array([1., 1.]), True)
     """
     x = np.array(x0, dtype=float).ravel()
     max_nfev = int(max_nfev)

@@ -42,7 +42,16 @@ LORENZ_PARAMETERS = {"tau": 0.01, "sigma": 10.0, "rho": 28.0, "beta": 8.0 / 3.0}
 
 
 def lorenz_step(x, tau=0.01, sigma=10.0, rho=28.0, beta=8.0 / 3.0):
-    """One step of (4.26a)-(4.26c); ``x`` has shape (3,) or (..., 3)."""
+    """One step of (4.26a)-(4.26c); ``x`` has shape (3,) or (..., 3).
+
+    Examples
+    --------
+    The origin is a fixed point of (4.26):
+
+    >>> import numpy as np
+    >>> print(lorenz_step(np.zeros(3)) + 0.0, lorenz_step(np.ones((5, 3))).shape)
+    [0. 0. 0.] (5, 3)
+    """
     x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
     return np.stack([(1 - tau * sigma) * x1 + tau * sigma * x2,
                      (1 - tau) * x2 - tau * x1 * x3 + tau * rho * x1,
@@ -51,7 +60,15 @@ def lorenz_step(x, tau=0.01, sigma=10.0, rho=28.0, beta=8.0 / 3.0):
 
 @dataclass(frozen=True)
 class LorenzData:
-    """A simulated record: states ``x`` (N, 3), output ``y`` (N,), desired ``z`` (N,), noise-free ``z_true``."""
+    """A simulated record: states ``x`` (N, 3), output ``y`` (N,), desired ``z`` (N,), noise-free ``z_true``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> d = simulate_lorenz(50, np.random.default_rng(0), burn_in=100)
+    >>> d.x.shape, d.y.shape, d.z.shape, bool(np.allclose(d.z_true, d.x[:, 1] * d.x[:, 2]))
+    ((50, 3), (50,), (50,), True)
+    """
 
     x: np.ndarray
     y: np.ndarray
@@ -63,6 +80,15 @@ def simulate_lorenz(n, rng, x0=(1.0, 1.0, 1.0), burn_in=1000, sd_v=0.02, sd_e=20
     """Simulate (4.26) for ``n`` samples after ``burn_in`` discarded steps from ``x0``.
 
     Noise: :math:`v_k \\sim N(0, 0.02^2)` (4.27), :math:`e_k \\sim N(0, 20^2)` (4.28).
+
+    Examples
+    --------
+    The output is the first state with noise of standard deviation ``sd_v``:
+
+    >>> import numpy as np
+    >>> d = simulate_lorenz(2000, np.random.default_rng(0), burn_in=100)
+    >>> round(float(np.std(d.y - d.x[:, 0])), 3), round(float(np.std(d.z - d.z_true)), 0)
+    (0.02, 20.0)
     """
     n, burn_in = int(n), int(burn_in)
     if n < 1 or burn_in < 0:
@@ -82,7 +108,15 @@ def simulate_lorenz(n, rng, x0=(1.0, 1.0, 1.0), burn_in=1000, sd_v=0.02, sd_e=20
 
 
 def lag_matrix(y, n_lags):
-    """Rows :math:`Y_k = [y_k, y_{k-1}, \\dots, y_{k-n+1}]` for ``k = n-1 .. N-1``, shape (N - n + 1, n) (4.33)."""
+    """Rows :math:`Y_k = [y_k, y_{k-1}, \\dots, y_{k-n+1}]` for ``k = n-1 .. N-1``, shape (N - n + 1, n) (4.33).
+
+    Examples
+    --------
+    >>> print(lag_matrix([1.0, 2.0, 3.0, 4.0], 2))
+    [[2. 1.]
+     [3. 2.]
+     [4. 3.]]
+    """
     y = np.asarray(y, dtype=float)
     n_lags = int(n_lags)
     if y.ndim != 1 or y.size < n_lags or n_lags < 1:
@@ -96,6 +130,17 @@ class Network:
 
     ``params`` = ``[alpha (r), beta (r x n, row-major), lambda (r), zeta]`` act on standardized
     inputs :math:`(Y - \\mu_Y)/s_Y` and give a standardized output rescaled by ``(mu_z, s_z)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Network.n_params(3, 2)  # alpha (3), beta (3 x 2), lambda (3), zeta
+    13
+    >>> X = np.random.default_rng(0).normal(size=(100, 2))
+    >>> net, rep = fit_network(X, X[:, 0] - X[:, 1], r=2, rng=np.random.default_rng(1), restarts=1, max_nfev=50,
+    ...                        holdout=0.0)
+    >>> net(X).shape, net.r, net.n_inputs
+    ((100,), 2, 2)
     """
 
     params: np.ndarray
@@ -159,6 +204,17 @@ def fit_network(X, z, r, rng, restarts=3, max_nfev=1000, holdout=0.2, patience=1
         The network and a report: ``costs`` (training MSE per restart), ``holdout_mse``,
         ``stops`` (how each restart stopped), ``stop`` (how the kept one stopped), ``nfev``
         (total evaluations) and ``optimality`` (relative offset of the kept one).
+
+    Examples
+    --------
+    A smooth target of two regressors is learnt to a small error:
+
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).uniform(-1, 1, size=(400, 2))
+    >>> z = np.tanh(X[:, 0] + 0.5 * X[:, 1])
+    >>> net, rep = fit_network(X, z, r=2, rng=np.random.default_rng(1), restarts=2)
+    >>> bool(np.mean((net(X) - z) ** 2) < 1e-4), sorted(rep)[:3]
+    (True, ['costs', 'holdout_mse', 'nfev'])
     """
     X = np.asarray(X, dtype=float)
     z = np.asarray(z, dtype=float)
@@ -224,6 +280,16 @@ def ekf_lorenz(y, sd_v=0.02, q=1e-4, x0=None, P0=None, **params):
 
     ``q`` is a small process-noise variance per state: the model has no process noise, but
     a filter needs some to keep tracking a chaotic system under linearization error.
+
+    Examples
+    --------
+    From the noisy first state alone, the filter tracks all three states:
+
+    >>> import numpy as np
+    >>> d = simulate_lorenz(1000, np.random.default_rng(0), burn_in=100)
+    >>> x_hat = ekf_lorenz(d.y)
+    >>> x_hat.shape, bool(np.sqrt(np.mean((x_hat[500:] - d.x[500:]) ** 2)) < 1.0)
+    ((1000, 3), True)
     """
     p = {**LORENZ_PARAMETERS, **params}
     tau, sigma, rho, beta = p["tau"], p["sigma"], p["rho"], p["beta"]
@@ -275,6 +341,15 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
     best : Network
     table : dict
         ``r -> (validation MSE, training report)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).uniform(-1, 1, size=(300, 2))
+    >>> z = np.tanh(2 * X[:, 0]) * X[:, 1]
+    >>> best, table = select_network(X[:200], z[:200], X[200:], z[200:], rs=[1, 4], restarts=1, max_nfev=200)
+    >>> sorted(table), best.r == min(table, key=lambda r: table[r][0])
+    ([1, 4], True)
     """
     from joblib import Parallel, delayed
 

@@ -18,7 +18,14 @@ __all__ = ["ParameterCounts", "parameter_counts"]
 
 
 class ParameterCounts(NamedTuple):
-    """Parameter counts of the direct filter with ``nx`` states, ``ny`` outputs, ``nu`` inputs."""
+    """Parameter counts of the direct filter with ``nx`` states, ``ny`` outputs, ``nu`` inputs.
+
+    Examples
+    --------
+    >>> counts = parameter_counts(1, 1)
+    >>> counts.shared, counts.with_fixed, counts.separate
+    (2, 3, 2)
+    """
 
     shared: int
     """Free entries of theta = [A1, By0, Bu1], one denominator det(I - A1 q^-1) shared (6.26)."""
@@ -48,6 +55,14 @@ def parameter_counts(nx, ny, nu=0):
     ------
     ValueError
         For a non-integer, ``nx < 1``, ``ny < 1`` or ``nu < 0``.
+
+    Examples
+    --------
+    Three states, one output, one input: :math:`3(3 + 1 + 1) = 15`, :math:`3(6 + 1 + 2) = 27`,
+    :math:`2 \\cdot 3^2 (1 + 1) = 36`:
+
+    >>> parameter_counts(3, 1, 1)
+    ParameterCounts(shared=15, with_fixed=27, separate=36)
     """
     for name, value, low in (("nx", nx, 1), ("ny", ny, 1), ("nu", nu, 0)):
         if int(value) != value or value < low:

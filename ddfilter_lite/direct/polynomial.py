@@ -47,6 +47,17 @@ class RationalFilter:
         ``y`` numerators, delays ``0 .. n-1``.
     c : ndarray, shape (nu, n)
         ``u`` numerators, delays ``1 .. n``.
+
+    Examples
+    --------
+    :math:`\\hat z = 0.5/(1 - 0.5 q^{-1})\\, y` on a constant reading approaches 1:
+
+    >>> import numpy as np
+    >>> flt = RationalFilter(f=np.array([-0.5]), b=np.array([[0.5]]), c=np.zeros((0, 1)))
+    >>> flt.order, flt.poles(), flt.is_stable()
+    (1, array([0.5]), True)
+    >>> print(flt.apply(np.ones((4, 1))).ravel())
+    [0.5    0.75   0.875  0.9375]
     """
 
     f: np.ndarray
@@ -107,6 +118,17 @@ class RationalFit:
         Residual evaluations.
     message : str
         The optimizer's message.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 0.5, np.random.default_rng(0))
+    >>> fit = fit_rational_oe(data.y, data.z, order=1)
+    >>> fit.converged, fit.filter.order, fit.start.order
+    (True, 1, 1)
     """
 
     filter: RationalFilter
@@ -167,6 +189,18 @@ def rational_sensitivity(flt, y, u=None):
     Returns
     -------
     ndarray, shape (N, n (1 + ny + nu))
+
+    Examples
+    --------
+    The estimate is linear in ``b``, so its derivative with respect to ``b`` is the filter
+    output divided by ``b``:
+
+    >>> import numpy as np
+    >>> flt = RationalFilter(f=np.array([-0.5]), b=np.array([[2.0]]), c=np.zeros((0, 1)))
+    >>> y = np.random.default_rng(0).normal(size=(20, 1))
+    >>> S = rational_sensitivity(flt, y)
+    >>> S.shape, bool(np.allclose(S[:, 1], flt.apply(y)[:, 0] / 2.0))
+    ((20, 2), True)
     """
     y = np.asarray(y, dtype=float)
     n = flt.order
@@ -212,6 +246,21 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
     ValueError
         For a ``y``, ``z`` or ``u`` of the wrong shape or with NaN or inf, ``order < 1``, or
         fewer than ``10 n (1 + ny + nu)`` samples.
+
+    Examples
+    --------
+    For a scalar state the rational filter of order 1 is the reference equation (6.18):
+    ``f_1 = -A1`` and ``b = By0``, close to the Kalman filter's:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 5000, 0.5, np.random.default_rng(0))
+    >>> fit = fit_rational_oe(data.y, data.z, order=1)
+    >>> kf = rational_filter_of(steady_state_kalman(model).filter, [1.0])
+    >>> print(np.round(fit.filter.f, 2), np.round(kf.f, 2), np.round(fit.filter.b, 2), np.round(kf.b, 2))
+    [-0.37] [-0.36] [[0.6]] [[0.6]]
     """
     y = _checks.series(y, "y")
     z = np.asarray(z, dtype=float)
@@ -265,6 +314,18 @@ def rational_filter_of(steady_filter, c2):
     -------
     RationalFilter
         Of order ``nx``: :math:`F = \\det(I - A_1q^{-1})`, numerators from the transfer functions.
+
+    Examples
+    --------
+    The rational form gives the same estimates as the state form:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import SteadyStateFilter
+    >>> sf = SteadyStateFilter(A1=[[0.5, 0.1], [0.0, 0.3]], By0=[[1.0], [0.5]])
+    >>> y = np.random.default_rng(0).normal(size=(30, 1))
+    >>> rf = rational_filter_of(sf, [1.0, 2.0])
+    >>> rf.order, bool(np.allclose(rf.apply(y)[:, 0], sf.apply(y) @ [1.0, 2.0]))
+    (2, True)
     """
     from scipy.signal import ss2tf
 

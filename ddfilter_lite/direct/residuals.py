@@ -45,6 +45,11 @@ def autocovariance(e, max_lag):
     ------
     ValueError
         For ``N < 2``, NaN or inf, or ``max_lag`` outside ``0 .. N-1``.
+
+    Examples
+    --------
+    >>> print(autocovariance([1.0, -1.0, 1.0, -1.0], 1).ravel())  # R(1) = -3/4: three products over N = 4
+    [ 1.   -0.75]
     """
     e = _series(e)
     n_samples = e.shape[0]
@@ -66,6 +71,16 @@ def autocorrelation(e, max_lag):
     ------
     ValueError
         As :func:`autocovariance`, and for a column that is identically zero.
+
+    Examples
+    --------
+    An AR(1) sequence :math:`e_k = 0.8 e_{k-1} + w_k` has autocorrelation :math:`0.8^\\tau`:
+
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> e = lfilter([1.0], [1.0, -0.8], np.random.default_rng(0).normal(size=100000))
+    >>> print(np.round(autocorrelation(e, 2).ravel(), 2), [1.0, 0.8, 0.64])
+    [1.   0.8  0.64] [1.0, 0.8, 0.64]
     """
     R = autocovariance(e, max_lag)
     diag = np.einsum("tii->ti", R)
@@ -91,6 +106,13 @@ class WhitenessResult:
     p_value : ndarray, shape (n,)
         Its :math:`\\chi^2_m` upper tail, ``m = max_lag``.
     level : float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> res = whiteness_test(np.random.default_rng(0).normal(size=(1000, 2)), max_lag=10)
+    >>> res.acf.shape, round(res.bound, 4), res.white
+    ((11, 2), 0.062, array([ True,  True]))
     """
 
     acf: np.ndarray  # (max_lag + 1, n)
@@ -123,6 +145,16 @@ def whiteness_test(e, max_lag=20, level=0.95):
     ------
     ValueError
         For ``level`` outside (0, 1), ``max_lag < 1``, and as :func:`autocorrelation`.
+
+    Examples
+    --------
+    White noise passes, the AR(1) sequence built from it does not:
+
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> w = np.random.default_rng(0).normal(size=1000)
+    >>> whiteness_test(w).white, whiteness_test(lfilter([1.0], [1.0, -0.5], w)).white
+    (array([ True]), array([False]))
     """
     e = _series(e)
     if not 0 < level < 1:
@@ -160,6 +192,16 @@ def cross_correlation(e, u, max_lag):
     ------
     ValueError
         For lengths that differ, ``max_lag`` outside ``0 .. N-1``, or a zero column.
+
+    Examples
+    --------
+    A residual that repeats the input one step later, :math:`e_k = u_{k-1}`, peaks at lag +1:
+
+    >>> import numpy as np
+    >>> u = np.random.default_rng(0).normal(size=1001)
+    >>> lags, ccf = cross_correlation(u[:-1], u[1:], 2)
+    >>> lags, np.round(ccf[:, 0, 0], 1) + 0.0
+    (array([-2, -1,  0,  1,  2]), array([0., 0., 0., 1., 0.]))
     """
     e = _series(e, "e")
     u = _series(u, "u")
@@ -208,6 +250,14 @@ class ResidualAnalysis:
         information about an earlier error (for a filter that uses ``y_k``, always), so
         those lags say nothing about the model; they are reported in
         :attr:`cross_violations` and shown in the plots.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> ra = residual_analysis(rng.normal(size=2000), rng.normal(size=2000), max_lag=10)
+    >>> ra.white, ra.independent, ra.acf.shape, ra.ccf.shape
+    (array([ True]), array([[ True]]), (11, 1), (21, 1, 1))
     """
 
     acf: np.ndarray
@@ -255,6 +305,18 @@ def residual_analysis(e, u, max_lag=25, level=0.99):
     ------
     ValueError
         For ``level`` outside (0, 1), and as :func:`autocorrelation` and :func:`cross_correlation`.
+
+    Examples
+    --------
+    Residuals that still contain the input fail the independence test:
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.normal(size=2000)
+    >>> e = rng.normal(size=2000) + 0.5 * np.concatenate([[0.0], u[:-1]])
+    >>> ra = residual_analysis(e, u, max_lag=10)
+    >>> ra.independent, (0, 0, 1) in ra.causal_violations
+    (array([[False]]), True)
     """
     e = _series(e, "e")
     u = _series(u, "u")
@@ -311,6 +373,19 @@ def oe_residual_autocorrelation(model, Sigma_e, max_lag):
     ValueError
         For a negative ``max_lag``, a ``Sigma_e`` that is not an (nx, nx) covariance, and as
         :func:`~ddfilter_lite.foundations.kalman.steady_state_kalman`.
+
+    Examples
+    --------
+    The univariate lag-1 value is :math:`A_1 P/(P + \\Sigma_e)` with :math:`P = P_{k|k}`:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, steady_state_kalman
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    >>> ss = steady_state_kalman(model)
+    >>> A1, P = ss.filter.A1[0, 0], ss.P_filt[0, 0]
+    >>> rho = oe_residual_autocorrelation(model, 0.5, 2)
+    >>> print(np.round(rho.ravel(), 6), round(float(A1 * P / (P + 0.5)), 6))
+    [1.       0.197247 0.071469] 0.197247
     """
     max_lag = int(max_lag)
     if max_lag < 0:
