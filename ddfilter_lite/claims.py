@@ -97,7 +97,16 @@ PILE_UP_SHARE = 0.2
 
 
 class ClaimError(ValueError):
-    """A claim, a rule or the evidence for it is not what the ledger expects."""
+    """A claim, a rule or the evidence for it is not what the ledger expects.
+
+    Examples
+    --------
+    >>> try:
+    ...     judge("no-such-claim", {})
+    ... except ClaimError as exc:
+    ...     print(type(exc).__name__, isinstance(exc, ValueError))
+    ClaimError True
+    """
 
 
 # -- records -----------------------------------------------------------------------------------------------------------
@@ -130,6 +139,12 @@ class Claim:
         Why the claim is not testable here (``rule == "not_testable"`` only).
     note : str or None
         Anything a reader of the verdict should know.
+
+    Examples
+    --------
+    >>> c = load_claims()["2.1-average-of-two"]
+    >>> c.chapter, c.rule, c.notebook
+    ('2', 'equals', 'ch02_intuition')
     """
 
     id: str
@@ -163,6 +178,12 @@ class Finding:
 
     ``numbers`` are the deciding numbers, ``sentence`` says what decided, and ``parts`` lists
     ``(name, status, sentence)`` for a rule applied part by part.
+
+    Examples
+    --------
+    >>> f = less_than(3.0, 4.0)
+    >>> f.status, f.sentence, f.numbers
+    ('holds', '3 is less than 4', {'value': 3.0, 'reference': 4.0})
     """
 
     status: str
@@ -173,7 +194,14 @@ class Finding:
 
 @dataclass(frozen=True)
 class Verdict:
-    """A judged claim: the verdict, the numbers that decided it and a sentence saying how."""
+    """A judged claim: the verdict, the numbers that decided it and a sentence saying how.
+
+    Examples
+    --------
+    >>> v = judge("2.1-average-of-two", {"value": (80 + 90) / 2})
+    >>> v.claim_id, v.verdict, v.rule
+    ('2.1-average-of-two', 'refuted', 'equals')
+    """
 
     claim_id: str
     verdict: str
@@ -313,6 +341,13 @@ def same(diff_ci, tol=SAME_TOL):
     """Two solutions perform the same: the 95 % interval of their paired difference lies inside ``+-tol``.
 
     Fails when the interval lies wholly outside the band, is undecided when it overlaps the band's edge.
+
+    Examples
+    --------
+    >>> same((-0.4, 0.6)).status, same((1.5, 2.5)).status, same((0.5, 1.5)).status
+    ('holds', 'fails', 'undecided')
+    >>> same((-0.4, 0.6)).sentence
+    'the interval [-0.4, 0.6] lies inside +-1'
     """
     lo, hi = _interval(diff_ci, "diff_ci")
     numbers = {"diff_ci": [lo, hi], "tol": tol}
@@ -331,6 +366,13 @@ def beats(diff_ci, tol=SAME_TOL):
 
     Fails when it lies below zero, or straddles zero inside ``+-tol`` (the two are then the same); undecided
     when it straddles zero and reaches beyond ``+-tol``.
+
+    Examples
+    --------
+    >>> beats((0.2, 0.9)).status, beats((-0.3, 0.4)).status, beats((-3.0, 4.0)).status
+    ('holds', 'fails', 'undecided')
+    >>> beats({"E1": (0.2, 0.9), "E2": (-0.9, -0.2)}).status
+    'partial'
     """
     lo, hi = _interval(diff_ci, "diff_ci")
     numbers = {"diff_ci": [lo, hi], "tol": tol}
@@ -345,7 +387,14 @@ def beats(diff_ci, tol=SAME_TOL):
 
 
 def beats_any(diff_cis, tol=SAME_TOL):
-    """In at least one of several settings (a mapping ``setting -> interval``) the first solution beats the second."""
+    """In at least one of several settings (a mapping ``setting -> interval``) the first solution beats the second.
+
+    Examples
+    --------
+    >>> f = beats_any({"E1": (-0.5, 0.5), "E2": (0.3, 1.2)})
+    >>> f.status, f.sentence
+    ('holds', 'beats in E2')
+    """
     if not isinstance(diff_cis, Mapping) or not diff_cis:
         raise ClaimError(f"diff_cis must be a non-empty mapping setting -> (low, high); got {diff_cis!r}")
     found = beats(diff_cis, tol=tol)
@@ -361,7 +410,15 @@ def beats_any(diff_cis, tol=SAME_TOL):
 
 @_by_part(["value", "reference"])
 def close_to(value, reference, rel_tol=CLOSE_REL_TOL):
-    """``value`` is within ``rel_tol`` (relative) of the non-zero ``reference``."""
+    """``value`` is within ``rel_tol`` (relative) of the non-zero ``reference``.
+
+    Examples
+    --------
+    >>> close_to(10.5, 10.0).status, close_to(12.0, 10.0).status
+    ('holds', 'fails')
+    >>> close_to(10.5, 10.0).sentence
+    '10.5 is 5.0 % from 10, within 10 %'
+    """
     v, r = _number(value, "value"), _number(reference, "reference")
     if r == 0:
         raise ClaimError("close_to needs a non-zero reference; use within() for a value near zero")
@@ -374,7 +431,13 @@ def close_to(value, reference, rel_tol=CLOSE_REL_TOL):
 
 @_by_part(["max_abs_diff"])
 def matches(max_abs_diff, atol=MATCH_ATOL):
-    """Two computations of one quantity agree: their largest absolute difference is at most ``atol``."""
+    """Two computations of one quantity agree: their largest absolute difference is at most ``atol``.
+
+    Examples
+    --------
+    >>> matches(1e-12).status, matches(1e-3).status
+    ('holds', 'fails')
+    """
     d = _number(max_abs_diff, "max_abs_diff")
     if d < 0:
         raise ClaimError(f"max_abs_diff must be non-negative; got {d}")
@@ -385,7 +448,13 @@ def matches(max_abs_diff, atol=MATCH_ATOL):
 
 @_by_part(["value", "reference"])
 def equals(value, reference):
-    """``value`` equals ``reference`` exactly (counts, sizes, years; floats to 1e-12 relative)."""
+    """``value`` equals ``reference`` exactly (counts, sizes, years; floats to 1e-12 relative).
+
+    Examples
+    --------
+    >>> equals(3, 3.0).status, equals("a", "b").status
+    ('holds', 'fails')
+    """
     if isinstance(value, str) or isinstance(reference, str):
         ok = value == reference
     else:
@@ -397,7 +466,13 @@ def equals(value, reference):
 
 @_by_part(["interval", "reference"])
 def same_interval(interval, reference, atol=MATCH_ATOL):
-    """An interval ``(low, high)`` has the ends of ``reference`` to within ``atol``."""
+    """An interval ``(low, high)`` has the ends of ``reference`` to within ``atol``.
+
+    Examples
+    --------
+    >>> same_interval((81.0, 81.0), (81.0, 81.0 + 1e-12)).status
+    'holds'
+    """
     lo, hi = _interval(interval, "interval")
     rlo, rhi = _interval(reference, "reference")
     ok = abs(lo - rlo) <= atol and abs(hi - rhi) <= atol
@@ -415,7 +490,15 @@ def _mean_z(estimates, truth):
 
 @_by_part(["estimates", "truth"])
 def centred(estimates, truth, k=CENTRED_K):
-    """Estimates are centred on the truth: their mean is within ``k`` standard errors of it."""
+    """Estimates are centred on the truth: their mean is within ``k`` standard errors of it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).normal(1.0, 0.1, size=400)
+    >>> centred(x, 1.0).status, centred(x, 1.1).status
+    ('holds', 'fails')
+    """
     n = _mean_z(estimates, truth)
     n["k"] = k
     ok = abs(n["z"]) <= k
@@ -426,7 +509,15 @@ def centred(estimates, truth, k=CENTRED_K):
 
 @_by_part(["estimates", "truth"])
 def biased(estimates, truth, k=CENTRED_K):
-    """Estimates are biased: their mean is more than ``k`` standard errors from the truth."""
+    """Estimates are biased: their mean is more than ``k`` standard errors from the truth.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).normal(1.0, 0.1, size=400)
+    >>> biased(x, 1.1).status, biased(x, 1.0).status
+    ('holds', 'fails')
+    """
     n = _mean_z(estimates, truth)
     n["k"] = k
     ok = abs(n["z"]) > k
@@ -447,7 +538,15 @@ def _median_ci(estimates, truth, level):
 @_by_part(["estimates", "truth"])
 def median_centred(estimates, truth, level=0.95):
     """Heavy-tailed estimates are centred on the truth in the median sense: the truth lies inside the
-    distribution-free ``level`` interval of their median (order statistics of the sign test)."""
+    distribution-free ``level`` interval of their median (order statistics of the sign test).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_cauchy(size=400)
+    >>> median_centred(x, 0.0).status, median_centred(x, 1.0).status
+    ('holds', 'fails')
+    """
     n, inside = _median_ci(estimates, truth, level)
     lo, hi = n["median_ci"]
     return Finding("holds" if inside else "fails", n,
@@ -458,7 +557,15 @@ def median_centred(estimates, truth, level=0.95):
 @_by_part(["estimates", "truth"])
 def median_biased(estimates, truth, level=0.95):
     """Heavy-tailed estimates miss the truth in the median sense: the truth lies outside the distribution-free
-    ``level`` interval of their median."""
+    ``level`` interval of their median.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_cauchy(size=400)
+    >>> median_biased(x, 1.0).status, median_biased(x, 0.0).status
+    ('holds', 'fails')
+    """
     n, inside = _median_ci(estimates, truth, level)
     lo, hi = n["median_ci"]
     return Finding("fails" if inside else "holds", n,
@@ -468,7 +575,13 @@ def median_biased(estimates, truth, level=0.95):
 
 @_by_part(["estimate", "se", "reference"])
 def consistent_with(estimate, se, reference, k=CENTRED_K):
-    """One estimate with standard error ``se`` is within ``k`` standard errors of ``reference``."""
+    """One estimate with standard error ``se`` is within ``k`` standard errors of ``reference``.
+
+    Examples
+    --------
+    >>> consistent_with(1.02, 0.01, 1.0).status, consistent_with(1.05, 0.01, 1.0).status
+    ('holds', 'fails')
+    """
     e, s, r = _number(estimate, "estimate"), _number(se, "se"), _number(reference, "reference")
     if s <= 0:
         raise ClaimError(f"se must be positive; got {s}")
@@ -480,7 +593,17 @@ def consistent_with(estimate, se, reference, k=CENTRED_K):
 
 @_by_part(["max_abs_z", "n_entries"])
 def max_z_within(max_abs_z, n_entries, level=CHANCE_LEVEL):
-    """The largest of ``n_entries`` standardized errors stays below the ``level`` bound for that many normals."""
+    """The largest of ``n_entries`` standardized errors stays below the ``level`` bound for that many normals.
+
+    Examples
+    --------
+    The 99 % bound for the largest of 100 standard normals is about 3.9:
+
+    >>> max_z_within(3.5, 100).status, max_z_within(4.5, 100).status
+    ('holds', 'fails')
+    >>> max_z_within(3.5, 100).sentence
+    'largest |z| 3.50 <= 3.89, the 99 % bound for 100 normals'
+    """
     z = _number(max_abs_z, "max_abs_z")
     n = int(_number(n_entries, "n_entries"))
     bound = max_normal_bound(n, level)
@@ -495,6 +618,13 @@ def inside_bounds(n_outside, n_lags, alpha=RESIDUAL_ALPHA, level=CHANCE_LEVEL):
 
     With ``n_lags`` tested lags and bounds of level ``1 - alpha``, the count of lags outside is allowed up to the
     ``level`` quantile of Binomial(``n_lags``, ``alpha``).
+
+    Examples
+    --------
+    Of 25 lags tested at 99 % bounds, chance allows a few outside, not ten:
+
+    >>> inside_bounds(1, 25).status, inside_bounds(10, 25).status
+    ('holds', 'fails')
     """
     out, n = int(_number(n_outside, "n_outside")), int(_number(n_lags, "n_lags"))
     if n < 1 or not 0 <= out <= n:
@@ -510,6 +640,11 @@ def outside_at(lags_outside, expected):
     """The lags outside the bounds are exactly the ``expected`` ones.
 
     Partial when the expected lags are among those outside with others besides, or only some of them are outside.
+
+    Examples
+    --------
+    >>> outside_at([1], [1]).status, outside_at([1, 5], [1]).status, outside_at([3], [1]).status
+    ('holds', 'partial', 'fails')
     """
     got = sorted({int(v) for v in lags_outside})
     want = sorted({int(v) for v in expected})
@@ -526,7 +661,13 @@ def outside_at(lags_outside, expected):
 
 @_by_part(["value", "bound"])
 def within(value, bound):
-    """``|value| <= bound`` (a correlation inside its confidence bound, a value near zero)."""
+    """``|value| <= bound`` (a correlation inside its confidence bound, a value near zero).
+
+    Examples
+    --------
+    >>> within(-0.03, 0.05).status, within(0.08, 0.05).status
+    ('holds', 'fails')
+    """
     v, b = _number(value, "value"), _number(bound, "bound")
     ok = abs(v) <= b
     return Finding("holds" if ok else "fails", {"value": v, "bound": b},
@@ -535,7 +676,13 @@ def within(value, bound):
 
 @_by_part(["value", "bound"])
 def beyond(value, bound):
-    """``|value| > bound`` (a correlation outside its confidence bound)."""
+    """``|value| > bound`` (a correlation outside its confidence bound).
+
+    Examples
+    --------
+    >>> beyond(0.08, 0.05).status, beyond(-0.03, 0.05).status
+    ('holds', 'fails')
+    """
     v, b = _number(value, "value"), _number(bound, "bound")
     ok = abs(v) > b
     return Finding("holds" if ok else "fails", {"value": v, "bound": b},
@@ -544,7 +691,13 @@ def beyond(value, bound):
 
 @_by_part(["p_value"])
 def white(p_value, alpha=WHITE_ALPHA):
-    """A sequence passes a whiteness (portmanteau) test: its p-value is at least ``alpha``."""
+    """A sequence passes a whiteness (portmanteau) test: its p-value is at least ``alpha``.
+
+    Examples
+    --------
+    >>> white(0.4).status, white(0.001).status
+    ('holds', 'fails')
+    """
     p = _number(p_value, "p_value")
     ok = p >= alpha
     return Finding("holds" if ok else "fails", {"p_value": p, "alpha": alpha},
@@ -553,7 +706,13 @@ def white(p_value, alpha=WHITE_ALPHA):
 
 @_by_part(["p_value"])
 def not_white(p_value, alpha=WHITE_ALPHA):
-    """A sequence fails a whiteness (portmanteau) test: its p-value is below ``alpha``."""
+    """A sequence fails a whiteness (portmanteau) test: its p-value is below ``alpha``.
+
+    Examples
+    --------
+    >>> not_white(0.001).status, not_white(0.4).status
+    ('holds', 'fails')
+    """
     p = _number(p_value, "p_value")
     ok = p < alpha
     return Finding("holds" if ok else "fails", {"p_value": p, "alpha": alpha},
@@ -562,7 +721,13 @@ def not_white(p_value, alpha=WHITE_ALPHA):
 
 @_by_part(["count"])
 def none_found(count):
-    """A check finds nothing: ``count == 0`` (disagreements, violations)."""
+    """A check finds nothing: ``count == 0`` (disagreements, violations).
+
+    Examples
+    --------
+    >>> none_found(0).status, none_found(2).sentence
+    ('holds', '2 found')
+    """
     c = int(_number(count, "count"))
     return Finding("holds" if c == 0 else "fails", {"count": c}, f"{c} found")
 
@@ -576,31 +741,61 @@ def _compare(value, reference, op, word):
 
 @_by_part(["value", "reference"])
 def less_than(value, reference):
-    """``value < reference``."""
+    """``value < reference``.
+
+    Examples
+    --------
+    >>> less_than(1.0, 2.0).status, less_than(2.0, 2.0).status
+    ('holds', 'fails')
+    """
     return _compare(value, reference, lambda a, b: a < b, "less than")
 
 
 @_by_part(["value", "reference"])
 def greater_than(value, reference):
-    """``value > reference``."""
+    """``value > reference``.
+
+    Examples
+    --------
+    >>> greater_than(3.0, 2.0).status, greater_than(2.0, 2.0).status
+    ('holds', 'fails')
+    """
     return _compare(value, reference, lambda a, b: a > b, "greater than")
 
 
 @_by_part(["value", "reference"])
 def at_least(value, reference):
-    """``value >= reference``."""
+    """``value >= reference``.
+
+    Examples
+    --------
+    >>> at_least(2.0, 2.0).status, at_least(1.0, 2.0).status
+    ('holds', 'fails')
+    """
     return _compare(value, reference, lambda a, b: a >= b, "at least")
 
 
 @_by_part(["value", "reference"])
 def at_most(value, reference):
-    """``value <= reference``."""
+    """``value <= reference``.
+
+    Examples
+    --------
+    >>> at_most(2.0, 2.0).status, at_most(3.0, 2.0).status
+    ('holds', 'fails')
+    """
     return _compare(value, reference, lambda a, b: a <= b, "at most")
 
 
 @_by_part(["value"])
 def in_range(value, low, high):
-    """``low <= value < high``."""
+    """``low <= value < high``.
+
+    Examples
+    --------
+    >>> in_range(2.0, 2.0, 3.0).status, in_range(3.0, 2.0, 3.0).status
+    ('holds', 'fails')
+    """
     v, lo, hi = _number(value, "value"), _number(low, "low"), _number(high, "high")
     if lo >= hi:
         raise ClaimError(f"in_range needs low < high; got {lo}, {hi}")
@@ -611,14 +806,28 @@ def in_range(value, low, high):
 
 @_by_part(["value"])
 def a_few_points(value, low=FEW_POINTS[0], high=FEW_POINTS[1]):
-    """A difference of fit is "a few points": ``low <= value < high`` (defaults :data:`FEW_POINTS`)."""
+    """A difference of fit is "a few points": ``low <= value < high`` (defaults :data:`FEW_POINTS`).
+
+    Examples
+    --------
+    >>> a_few_points(3.5).status, a_few_points(0.5).status
+    ('holds', 'fails')
+    >>> a_few_points(3.5).sentence
+    '3.5 is in [2, 6) fit points'
+    """
     found = in_range(value, low, high)
     return Finding(found.status, found.numbers, found.sentence + " fit points")
 
 
 @_by_part(["share"])
 def piles_up(share, threshold=PILE_UP_SHARE):
-    """Estimates pile up on a bound: the ``share`` of them sitting on it is at least ``threshold``."""
+    """Estimates pile up on a bound: the ``share`` of them sitting on it is at least ``threshold``.
+
+    Examples
+    --------
+    >>> piles_up(0.35).status, piles_up(0.05).sentence
+    ('holds', '5 % on the bound (less than 20 %)')
+    """
     s = _number(share, "share")
     if not 0 <= s <= 1:
         raise ClaimError(f"share must be a fraction in [0, 1]; got {s}")
@@ -642,13 +851,25 @@ def _monotone(series, sign, word):
 
 @_by_part(["series"])
 def increasing(series):
-    """A series increases at every step (partial when it only rises from first to last)."""
+    """A series increases at every step (partial when it only rises from first to last).
+
+    Examples
+    --------
+    >>> increasing([1, 2, 3]).status, increasing([1, 3, 2, 4]).status, increasing([3, 2, 1]).status
+    ('holds', 'partial', 'fails')
+    """
     return _monotone(series, 1, "increasing")
 
 
 @_by_part(["series"])
 def decreasing(series):
-    """A series decreases at every step (partial when it only falls from first to last)."""
+    """A series decreases at every step (partial when it only falls from first to last).
+
+    Examples
+    --------
+    >>> decreasing([3, 2, 1]).status, decreasing([1, 2, 3]).status
+    ('holds', 'fails')
+    """
     return _monotone(series, -1, "decreasing")
 
 
@@ -666,12 +887,25 @@ def _extreme(values, name, pick, word):
 
 
 def least(values, name):
-    """``values[name]`` is strictly the smallest of ``values`` (a mapping name -> number)."""
+    """``values[name]`` is strictly the smallest of ``values`` (a mapping name -> number).
+
+    Examples
+    --------
+    >>> f = least({"Baseline": 1.0, "Direct": 2.0, "Standard QR": 1.5}, "Baseline")
+    >>> f.status, f.sentence
+    ('holds', 'Baseline 1 is the smallest of Baseline 1, Direct 2, Standard QR 1.5')
+    """
     return _extreme(values, name, lambda v, o: all(v < x for x in o), "smallest")
 
 
 def greatest(values, name):
-    """``values[name]`` is strictly the largest of ``values`` (a mapping name -> number)."""
+    """``values[name]`` is strictly the largest of ``values`` (a mapping name -> number).
+
+    Examples
+    --------
+    >>> greatest({"Baseline": 80.0, "Direct": 78.0}, "Baseline").status
+    'holds'
+    """
     return _extreme(values, name, lambda v, o: all(v > x for x in o), "largest")
 
 
@@ -754,6 +988,23 @@ def claims_from_data(data):
     ClaimError
         Listing every problem: missing or unknown fields, duplicate ids, unknown chapters, rules or notebooks,
         rule arguments the rule does not take.
+
+    Examples
+    --------
+    >>> record = {"id": "2.1-demo", "chapter": "2", "thesis_location": {"section": "2.1"},
+    ...           "claim": "The mean of two readings is below 90 kg.", "evidence": "the mean",
+    ...           "rule": "less_than", "rule_args": {"reference": 90}, "notebook": "ch02_intuition",
+    ...           "computed": {"status": "yes", "where": "the scales section"}}
+    >>> claims = claims_from_data({"claims": [record]})
+    >>> list(claims), claims["2.1-demo"].location
+    (['2.1-demo'], 'Sec. 2.1')
+    >>> judge("2.1-demo", {"value": 85.0}, claims=claims).verdict
+    'confirmed'
+    >>> try:
+    ...     claims_from_data({"claims": [dict(record, rule="no_such_rule")]})
+    ... except ClaimError as exc:
+    ...     print("rejected")
+    rejected
     """
     if not isinstance(data, Mapping) or not isinstance(data.get("claims"), list):
         raise ClaimError("a claims file must be an object with a list 'claims'")
@@ -777,7 +1028,14 @@ def claims_from_data(data):
 
 
 def load_claims(name="claims"):
-    """The registered claims of ``data/<name>.json``, validated, as a dict id -> :class:`Claim`."""
+    """The registered claims of ``data/<name>.json``, validated, as a dict id -> :class:`Claim`.
+
+    Examples
+    --------
+    >>> claims = load_claims()
+    >>> all(isinstance(c, Claim) for c in claims.values()), "2.1-average-of-two" in claims
+    (True, True)
+    """
     return claims_from_data(thesis_data.load(name))
 
 
@@ -794,7 +1052,14 @@ def _claim(claim_id, claims):
 
 
 def not_testable(claim_id, reason=None, *, claims=None, page=None, anchor=None):
-    """The verdict *not testable here* for a claim, with the record's reason (or ``reason``)."""
+    """The verdict *not testable here* for a claim, with the record's reason (or ``reason``).
+
+    Examples
+    --------
+    >>> c = next(c for c in load_claims().values() if c.rule == "not_testable")
+    >>> not_testable(c.id).verdict
+    'not testable here'
+    """
     c = _claim(claim_id, claims)
     why = reason or c.reason
     if not why:
@@ -901,6 +1166,12 @@ def ledger_records(verdicts, claims=None):
     ------
     ClaimError
         When a verdict names an unregistered claim or one claim is judged twice.
+
+    Examples
+    --------
+    >>> records = ledger_records([judge("2.1-average-of-two", {"value": (80 + 90) / 2})])
+    >>> len(records), records[0]["id"], records[0]["verdict"]
+    (1, '2.1-average-of-two', 'refuted')
     """
     claims = load_claims() if claims is None else claims
     by_id = {}
@@ -923,7 +1194,17 @@ def ledger_records(verdicts, claims=None):
 
 
 def write_ledger(verdicts, path, claims=None):
-    """Write :func:`ledger_records` to ``path`` as JSON (a list of records); returns the path."""
+    """Write :func:`ledger_records` to ``path`` as JSON (a list of records); returns the path.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = write_ledger([judge("2.1-average-of-two", {"value": 85.0})], Path(folder) / "ledger.json")
+    ...     print(json.loads(path.read_text())[0]["verdict"])
+    refuted
+    """
     path = Path(path)
     records = ledger_records(verdicts, claims)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -945,6 +1226,15 @@ def unjudged_claims(judged, claims=None, notebooks=None):
     -------
     list of Claim
         Empty when every registered claim was judged; a build fails on a non-empty list.
+
+    Examples
+    --------
+    >>> claims = load_claims()
+    >>> left = unjudged_claims(["2.1-average-of-two"])
+    >>> len(left) == len(claims) - 1, "2.1-average-of-two" in [c.id for c in left]
+    (True, False)
+    >>> unjudged_claims(list(claims))
+    []
     """
     claims = load_claims() if claims is None else claims
     ids = {v.claim_id if isinstance(v, Verdict) else str(v) for v in judged}
@@ -963,6 +1253,15 @@ def require_all_judged(judged, claims=None, notebooks=None):
     """Raise :class:`ClaimError` listing every registered claim a run did not judge (see :func:`unjudged_claims`).
 
     This is the check a build runs after executing the notebooks: a claim without a verdict is an error.
+
+    Examples
+    --------
+    >>> require_all_judged(list(load_claims()))
+    >>> try:
+    ...     require_all_judged([])
+    ... except ClaimError:
+    ...     print("a claim without a verdict is an error")
+    a claim without a verdict is an error
     """
     missing = unjudged_claims(judged, claims, notebooks)
     if missing:
@@ -971,7 +1270,13 @@ def require_all_judged(judged, claims=None, notebooks=None):
 
 
 def verdict_counts(verdicts):
-    """How many verdicts of each kind, in the order of :data:`VERDICTS` (zeros included)."""
+    """How many verdicts of each kind, in the order of :data:`VERDICTS` (zeros included).
+
+    Examples
+    --------
+    >>> verdict_counts([judge("2.1-average-of-two", {"value": 85.0})])
+    {'confirmed': 0, "confirmed under the book's settings": 0, 'partly': 0, 'refuted': 1, 'not testable here': 0}
+    """
     counts = dict.fromkeys(VERDICTS, 0)
     for v in verdicts:
         counts[v.verdict if isinstance(v, Verdict) else v["verdict"]] += 1

@@ -31,6 +31,12 @@ class TableRow:
         The bibliography number the row cites.
     method, solution, comment : str
         The method, the kind of solution (``"exact ..."`` or approximate) and its scope.
+
+    Examples
+    --------
+    >>> row = TableRow("Kalman", 1960, 1, "Kalman filter", "exact", "linear, non-stationary")
+    >>> row.exact, scope_class(row)
+    (True, 'linear, non-stationary')
     """
 
     authors: str
@@ -58,6 +64,20 @@ class HistoryIssue:
         ``"reference"``, ``"year"`` or ``"order"``.
     detail : str
         What disagrees.
+
+    Examples
+    --------
+    A synthetic table whose second row is out of order and carries a year its reference does not:
+
+    >>> data = {"bibliography": {"1": {"authors": ["Kalman"], "year": 1960}, "2": {"authors": ["Wiener"], "year": 1949}},
+    ...         "table_1_1": [{"authors": "Kalman", "year": 1960, "ref": 1, "method": "Kalman filter",
+    ...                        "solution": "exact", "comment": "linear, non-stationary"},
+    ...                       {"authors": "Wiener", "year": 1942, "ref": 2, "method": "Wiener filter",
+    ...                        "solution": "exact", "comment": "linear, stationary"}]}
+    >>> for issue in check_history(data):
+    ...     print(issue.kind, "|", issue.where, "|", issue.detail)
+    year | Wiener (1942) [2] | the table says 1942, reference [2] is from 1949
+    order | Wiener (1942) | listed after Kalman (1960) in a chronological table
     """
 
     where: str
@@ -70,7 +90,14 @@ def _fold(text):
 
 
 def table_1_1():
-    """The rows of Table 1.1, in the printed order, as a list of :class:`TableRow`."""
+    """The rows of Table 1.1, in the printed order, as a list of :class:`TableRow`.
+
+    Examples
+    --------
+    >>> rows = table_1_1()
+    >>> all(isinstance(r, TableRow) for r in rows), len(rows) > 0
+    (True, True)
+    """
     return [TableRow(**row) for row in thesis_data.load("ch01_history")["table_1_1"]]
 
 
@@ -79,6 +106,13 @@ def scope_class(row):
 
     ``"nonlinear"`` when the comment starts with "nonlinear", ``"linear, non-stationary"``
     when it mentions "non-stationary" (LQG included), else ``"linear, stationary"``.
+
+    Examples
+    --------
+    >>> scope_class(TableRow("Kalman", 1960, 1, "Kalman filter", "exact", "linear, non-stationary"))
+    'linear, non-stationary'
+    >>> scope_class(TableRow("X", 1970, 3, "EKF", "approximate", "nonlinear, non-Gaussian"))
+    'nonlinear'
     """
     comment = row.comment.lower()
     if comment.startswith("nonlinear"):
@@ -105,6 +139,20 @@ def check_history(data=None):
     -------
     list of HistoryIssue
         Empty when everything agrees.
+
+    Examples
+    --------
+    >>> data = {"bibliography": {"1": {"authors": ["Kalman"], "year": 1960}, "2": {"authors": ["Wiener"], "year": 1949}},
+    ...         "table_1_1": [{"authors": "Kalman", "year": 1960, "ref": 1, "method": "Kalman filter",
+    ...                        "solution": "exact", "comment": "linear, non-stationary"},
+    ...                       {"authors": "Wiener", "year": 1942, "ref": 2, "method": "Wiener filter",
+    ...                        "solution": "exact", "comment": "linear, stationary"}]}
+    >>> [(i.kind, i.where) for i in check_history(data)]
+    [('year', 'Wiener (1942) [2]'), ('order', 'Wiener (1942)')]
+    >>> data["table_1_1"] = data["table_1_1"][::-1]
+    >>> data["table_1_1"][0]["year"] = 1949
+    >>> check_history(data)
+    []
     """
     data = data or thesis_data.load("ch01_history")
     bib = {int(k): v for k, v in data["bibliography"].items()}

@@ -23,6 +23,11 @@ def data_dir():
     ------
     FileNotFoundError
         When ``$DDFILTER_DATA_DIR`` names no folder, or no data folder is found.
+
+    Examples
+    --------
+    >>> sorted(p.name for p in data_dir().glob("ch07_*.json"))
+    ['ch07_aerospace.json', 'ch07_univariate.json']
     """
     env = os.environ.get("DDFILTER_DATA_DIR")
     if env:
@@ -57,6 +62,19 @@ def load(name):
     ------
     FileNotFoundError
         Naming the missing file and the files that exist.
+
+    Examples
+    --------
+    >>> table = load("ch07_univariate")
+    >>> isinstance(table, dict), "system" in table
+    (True, True)
+    >>> table["system"] = None  # a deep copy: the next load is unchanged
+    >>> load("ch07_univariate")["system"] is None
+    False
+    >>> load("no_such_file")
+    Traceback (most recent call last):
+        ...
+    FileNotFoundError: no thesis data file 'no_such_file.json'; available: [...]
     """
     path = data_dir() / f"{name}.json"
     if not path.is_file():
