@@ -41,6 +41,12 @@ def two_state_example():
     Returns
     -------
     LinearStateSpace
+
+    Examples
+    --------
+    >>> model = two_state_example()
+    >>> model.nx, model.ny, model.P0.shape
+    (2, 1, (2, 2))
     """
     return stationary_initial(LinearStateSpace([[0.9, 0.2], [0.0, 0.7]], [[1.0, 0.0]], np.diag([0.5, 0.3]), [[1.0]]))
 
@@ -63,6 +69,17 @@ class CorrelationStudy:
         Method (one of :data:`CORRELATION_METHODS`) -> ``N`` -> ndarray, shape (n_mc, p).
     failures : dict
         Method -> list of ``(N, replica, message)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> st = correlation_methods_study(model, [500], 4, 0, m=5)
+    >>> st.names, st.truth, st.estimates["ICM"][500].shape
+    (['Q[0,0]', 'R[0,0]'], array([1., 1.]), (4, 2))
+    >>> st.variance("ICM", 500).shape, st.bias("DCM (ALS, 5.42)", 500).shape
+    ((2,), (2,))
     """
 
     names: list
@@ -144,6 +161,18 @@ def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_str
         When ``model`` is not a LinearStateSpace.
     ValueError
         When ``sizes`` is empty or has a length below ``4 m``.
+
+    Examples
+    --------
+    The variance of the ICM estimates over that of the unconstrained ALS ones, per element (for this
+    scalar system both methods solve the same, exactly determined, equations: ratio 1):
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> st = correlation_methods_study(model, [2000], 20, 0, m=10)
+    >>> list(st.estimates), np.round(st.variance_ratio(2000), 2)
+    (['ICM', 'DCM (ALS, 5.42)', 'DCM (ALS, 5.44)'], array([1., 1.]))
     """
     if not isinstance(model, LinearStateSpace):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")

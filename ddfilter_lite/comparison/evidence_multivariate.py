@@ -48,6 +48,13 @@ def tukey_outside_share(values, k=1.5):
     -------
     float
         The fraction in [0, 1].
+
+    Examples
+    --------
+    One value of seven lies far outside the fences:
+
+    >>> round(tukey_outside_share([1.0, 2.0, 2.0, 3.0, 3.0, 4.0, 40.0]), 6), round(1 / 7, 6)
+    (0.142857, 0.142857)
     """
     if not k > 0:
         raise ValueError(f"k (the fence width in IQRs) must be positive; got {k}")
@@ -71,6 +78,14 @@ def norm_outlier_shares(arrays, keys=("A", "C", "Q", "R"), k=1.5):
     -------
     dict
         ``key -> share`` in [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.ones((10, 2, 2))
+    >>> A[0] *= 50.0
+    >>> norm_outlier_shares({"A": A, "C": np.ones((10, 1, 2))}, keys=("A", "C"))
+    {'A': 0.1, 'C': 0.0}
     """
     out = {}
     for key in keys:
@@ -87,7 +102,13 @@ def norm_outlier_shares(arrays, keys=("A", "C", "Q", "R"), k=1.5):
 
 
 def share_at_zero(values, atol=1e-7):
-    """Share of the finite ``values`` with ``|v| < atol``: estimates on the positivity bound."""
+    """Share of the finite ``values`` with ``|v| < atol``: estimates on the positivity bound.
+
+    Examples
+    --------
+    >>> share_at_zero([0.0, 1e-9, 0.3, 0.5])
+    0.5
+    """
     if not atol > 0:
         raise ValueError(f"atol must be positive; got {atol}")
     x = _finite(values, "values", min_len=1)
@@ -107,6 +128,17 @@ def paired_difference_counting_failures(a, b, level=0.95):
     dict
         ``median``, ``ci`` (low, high; infinite only when failures decide the interval's end),
         ``frac_a_better``, ``n``, ``failed_a``, ``failed_b``, ``failed_both``.
+
+    Examples
+    --------
+    A failed replica of ``b`` (NaN) counts as a win for ``a``, whatever ``a``'s fit:
+
+    >>> import numpy as np
+    >>> a = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    >>> b = np.array([2.0, 2.0, 2.0, np.nan, np.nan, np.nan, np.nan])
+    >>> d = paired_difference_counting_failures(a, b)
+    >>> d["median"], d["frac_a_better"], d["failed_b"], d["n"]
+    (inf, 0.5714285714285714, 4, 7)
     """
     a = np.asarray(a, dtype=float).ravel()
     b = np.asarray(b, dtype=float).ravel()
@@ -146,6 +178,14 @@ def feedback_loop_cross_violations(gain=0.5, b=1.0, n=5000, max_lag=20, rng=None
         ``negative``, ``positive``, ``zero``: number of lags outside the ``level`` bounds at
         ``tau < 0`` (residual before the input), ``tau > 0`` and ``tau = 0``; ``b_hat``; ``lags``
         (the violating lags).
+
+    Examples
+    --------
+    In closed loop the input follows the residual: violations at negative lags, none at positive ones:
+
+    >>> out = feedback_loop_cross_violations(n=2000, rng=0)
+    >>> out["negative"] > 0, out["positive"], round(out["b_hat"], 1)
+    (True, 0, 1.0)
     """
     for name, v in (("gain", gain), ("b", b)):
         if not np.isfinite(v):
@@ -183,6 +223,15 @@ def constrained_als_estimates(model, n_samples, n_replicas, rng, m=15, burn_in=2
     dict of ndarray
         ``Q``, ``R`` (constrained, shape (n_replicas, nx, nx) and (n_replicas, ny, ny)), ``Q_ls``,
         ``R_ls`` (the unconstrained least-squares solution (5.42)).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> est = constrained_als_estimates(model, 2000, 3, np.random.default_rng(0))
+    >>> est["Q"].shape, est["R_ls"].shape, bool(np.all(est["Q"] >= 0) and np.all(est["R"] >= 0))
+    ((3, 1, 1), (3, 1, 1), True)
     """
     n_samples, n_replicas = int(n_samples), int(n_replicas)
     if n_replicas < 2:
@@ -220,6 +269,19 @@ def selection_rule_effect(experiment, n_replicas, seed):
         Per selection (``"min-norm"``, ``"solver"``): ``fit`` (n_replicas, nx) NRMSE fits, NaN
         where the fit failed; ``failed`` (n_replicas,) bool; ``trace_q`` (n_replicas,) the trace of
         Q_hat, NaN where it failed.
+
+    Examples
+    --------
+    With a full-rank ALS design (this scalar example) both selections give the same filter:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> out = selection_rule_effect(experiment, 2, 0)
+    >>> sorted(out), bool(np.allclose(out["min-norm"]["fit"], out["solver"]["fit"]))
+    (['min-norm', 'solver'], True)
     """
     from ddfilter_lite.comparison.metrics import nrmse_fit
     from ddfilter_lite.comparison.montecarlo import replica_rngs

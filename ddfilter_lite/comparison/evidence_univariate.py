@@ -32,7 +32,14 @@ def _finite(x, name):
 
 
 def iqr(x):
-    """Interquartile range ``q75 - q25`` of the finite values of ``x`` (NaN, a failed replica, left out)."""
+    """Interquartile range ``q75 - q25`` of the finite values of ``x`` (NaN, a failed replica, left out).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> iqr([1.0, 2.0, 3.0, 4.0, 5.0, np.nan])
+    2.0
+    """
     q1, q3 = np.percentile(_finite(x, "x"), [25, 75])
     return float(q3 - q1)
 
@@ -52,6 +59,16 @@ def estimate_spreads(results, names, keys=("A", "C", "Q", "R")):
     -------
     dict
         ``key -> [iqr of names[0], iqr of names[1], ...]``: the series that the rule ``increasing`` takes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> def stored(spread):
+    ...     a = np.linspace(-spread, spread, 5).reshape(5, 1, 1)
+    ...     return ExperimentResults("demo", (), {"A": a, "C": 2 * a}, np.zeros((5, 0), bool), np.zeros((5, 0), str))
+    >>> estimate_spreads({"E1": stored(1.0), "E3": stored(2.0)}, ["E1", "E3"], keys=("A", "C"))
+    {'A': [1.0, 2.0], 'C': [2.0, 4.0]}
     """
     missing = [n for n in names if n not in results]
     if missing:
@@ -60,14 +77,38 @@ def estimate_spreads(results, names, keys=("A", "C", "Q", "R")):
 
 
 def fit_quantiles(result, solutions, q, component=0):
-    """``solution -> q``-th percentile (0..100) of its fit over the replicas where it did not fail."""
+    """``solution -> q``-th percentile (0..100) of its fit over the replicas where it did not fail.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> {s: round(v, 1) for s, v in fit_quantiles(res, ["Baseline", "Direct"], 50).items()}
+    {'Baseline': 79.9, 'Direct': 78.1}
+    """
     if not 0 <= q <= 100:
         raise ValueError(f"q must be a percentile in [0, 100]; got {q}")
     return {s: float(np.percentile(_finite(result.fit(s)[:, component], f"fit of {s}"), q)) for s in solutions}
 
 
 def fit_spreads(result, solutions, component=0):
-    """``solution -> interquartile range of its fit`` (the spread of a box of Fig. 7.7)."""
+    """``solution -> interquartile range of its fit`` (the spread of a box of Fig. 7.7).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> {s: round(v, 2) for s, v in fit_spreads(res, ["Baseline", "Direct"]).items()}
+    {'Baseline': 1.01, 'Direct': 0.94}
+    """
     return {s: iqr(result.fit(s)[:, component]) for s in solutions}
 
 
@@ -77,6 +118,20 @@ def paired_by_setting(results, a, b, component=0, level=0.95):
     ``results`` maps a setting (an experiment name, an identification size N_ID) to its
     ExperimentResults; every replica scores both solutions on the same data, so the per-replica
     difference of their fits is compared (median and its distribution-free interval).
+
+    Examples
+    --------
+    The Direct fits sit about 2 points below the Baseline's in every replica of this synthetic run:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> d = paired_by_setting({"demo": res}, "Baseline", "Direct")["demo"]
+    >>> round(d["median"], 1), d["frac_a_better"], d["n"]
+    (1.8, 1.0, 40)
     """
     if not isinstance(results, Mapping) or not results:
         raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
@@ -85,17 +140,54 @@ def paired_by_setting(results, a, b, component=0, level=0.95):
 
 
 def paired_intervals(results, a, b, component=0, level=0.95):
-    """``key -> (low, high)``: the 95 % intervals of :func:`paired_by_setting`, as the rule ``beats`` takes them."""
+    """``key -> (low, high)``: the 95 % intervals of :func:`paired_by_setting`, as the rule ``beats`` takes them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> lo, hi = paired_intervals({"demo": res}, "Baseline", "Direct")["demo"]
+    >>> bool(1.0 < lo < 2.0 < hi < 3.0)
+    True
+    """
     return {key: d["ci"] for key, d in paired_by_setting(results, a, b, component, level).items()}
 
 
 def median_losses(results, solution, reference="Baseline", component=0):
-    """``key -> median over replicas of (reference - solution)`` fit: what a solution loses to the reference."""
+    """``key -> median over replicas of (reference - solution)`` fit: what a solution loses to the reference.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> {k: round(v, 1) for k, v in median_losses({"demo": res}, "Direct").items()}
+    {'demo': 1.8}
+    """
     return {key: d["median"] for key, d in paired_by_setting(results, reference, solution, component).items()}
 
 
 def better_solution(result, candidates, component=0):
-    """The candidate with the highest median fit (the better standard solution of a setting)."""
+    """The candidate with the highest median fit (the better standard solution of a setting).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> better_solution(res, ["Baseline", "Direct"])
+    'Baseline'
+    """
     if len(candidates) < 1:
         raise ValueError("candidates must name at least one solution")
     med = {s: float(np.median(_finite(result.fit(s)[:, component], f"fit of {s}"))) for s in candidates}
@@ -113,6 +205,13 @@ def replicas_for_halfwidth(halfwidth, n, target):
     -------
     int
         Rounded up.
+
+    Examples
+    --------
+    Halving the half-width takes four times the replicas:
+
+    >>> replicas_for_halfwidth(2.0, 100, 1.0)
+    400
     """
     hw, t = float(halfwidth), float(target)
     n = int(n)
@@ -135,6 +234,19 @@ def residual_violation_lags(analysis, component=0, input_index=0):
         cross-correlation with input ``input_index`` outside (negative and positive; a positive lag means
         the residual comes after the input); ``causal``: those of ``cross`` with ``tau > 0``;
         ``n_auto_lags`` and ``n_cross_lags``: how many lags were tested for each.
+
+    Examples
+    --------
+    A residual that repeats the input one step later violates the cross-correlation bound at lag +1:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.direct import residual_analysis
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.normal(size=2000)
+    >>> e = rng.normal(size=2000) + 0.5 * np.r_[0.0, u[:-1]]
+    >>> lags = residual_violation_lags(residual_analysis(e, u, max_lag=10))
+    >>> lags["causal"], lags["n_auto_lags"], lags["n_cross_lags"]
+    ([1], 10, 20)
     """
     n_in = analysis.ccf.shape[2]
     if not 0 <= component < analysis.acf.shape[1] or not 0 <= input_index < n_in:
@@ -163,6 +275,16 @@ def theta_parts(results, theta0, names, solutions):
     estimates, truths : dict
         Keyed ``"<experiment> <solution> theta_<j>"``: the replicas' estimates and the true value, as the
         rules ``centred`` and ``biased`` take them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> theta = np.array([[0.35, 0.61], [0.37, 0.59]])
+    >>> res = ExperimentResults("E1", ("Direct",), {"theta_Direct": theta}, np.zeros((2, 1), bool), np.zeros((2, 1), str))
+    >>> est, truth = theta_parts({"E1": res}, {"E1": [0.36, 0.6]}, ["E1"], ["Direct"])
+    >>> sorted(est), truth["E1 Direct theta_1"], est["E1 Direct theta_2"]
+    (['E1 Direct theta_1', 'E1 Direct theta_2'], 0.36, array([0.61, 0.59]))
     """
     est, truth = {}, {}
     for n in names:

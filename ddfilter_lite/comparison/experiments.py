@@ -50,6 +50,13 @@ def multisine(n, n_sinusoids=10, band=(0.0, 1.0), amplitude=0.1, phase_seed=7421
     Returns
     -------
     ndarray, shape (n, 1)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u = multisine(200)
+    >>> u.shape, round(float(np.max(np.abs(u))), 10), bool(np.allclose(multisine(200), u))
+    ((200, 1), 0.1, True)
     """
     n = int(n)
     lo, hi = band
@@ -70,6 +77,19 @@ class Experiment:
     :meth:`variant`: ``direct_barrier`` (the OE fit of the Direct solution keeps its filter
     stable with the barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`; the thesis's fit has
     none) and ``filter_start`` (one of :data:`FILTER_STARTS`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> experiment.n, experiment.variant(direct_barrier=False).name
+    (600, 'demo[no barrier]')
+    >>> tr, z = experiment.simulate(np.random.default_rng(0))
+    >>> tr.x.shape, z.shape
+    ((600, 1), (300, 1))
     """
 
     name: str
@@ -126,6 +146,14 @@ def univariate_experiment(name, n_id=None):
 
     ``n_id`` overrides the identification size (for sweeps beyond the thesis's grid); the
     experiment is then named ``"<name>@N<n_id>"``.
+
+    Examples
+    --------
+    >>> e = univariate_experiment("E1")
+    >>> e.name, e.model.nx, e.n == e.n_id + e.n_vl
+    ('E1', 1, True)
+    >>> univariate_experiment("E1", n_id=200).name
+    'E1@N200'
     """
     table = thesis_data.load("ch07_univariate")
     if name not in table["experiments"]:
@@ -151,6 +179,12 @@ def aerospace_experiment(n_id=None):
 
     ``n_id`` overrides the identification size; the multisine then keeps a period equal to
     the record length ``n_id + N_VL``, as Section 7.2 prescribes.
+
+    Examples
+    --------
+    >>> e = aerospace_experiment()
+    >>> (e.model.nx, e.model.ny, e.model.nu), e.u.shape == (e.n, 1)
+    ((3, 1, 1), True)
     """
     d = thesis_data.load("ch07_aerospace")
     A, B, C = np.array(d["A"]), np.array(d["B"]), np.array(d["C"])
@@ -173,6 +207,11 @@ def array_name(kind, solution):
 
     ``kind`` is ``"fit"`` (NRMSE fit per state) or ``"theta"`` (the filter's parameters, flattened).
     The one place that names them: :func:`replica_layout`, :func:`run_replica` and the stored results use it.
+
+    Examples
+    --------
+    >>> array_name("fit", "Standard QR"), array_name("theta", "Direct ARX")
+    ('fit_Standard_QR', 'theta_Direct_ARX')
     """
     if kind not in ("fit", "theta"):
         raise ValueError(f"kind must be 'fit' or 'theta'; got {kind!r}")
@@ -180,7 +219,19 @@ def array_name(kind, solution):
 
 
 def replica_layout(experiment):
-    """Names and shapes of the arrays one replica returns (for preallocated storage)."""
+    """Names and shapes of the arrays one replica returns (for preallocated storage).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> layout = replica_layout(experiment)
+    >>> layout["fit_Baseline"], layout["theta_Direct"], layout["Q"]
+    ((1,), (2,), (1, 1))
+    """
     nx, ny, nu = experiment.model.nx, experiment.model.ny, experiment.model.nu
     n_theta = nx * (nx + ny + nu)
     layout = {"snr_y": (ny,), "snr_z": (nx,), "A": (nx, nx), "C": (ny, nx), "Q": (nx, nx), "R": (ny, ny)}
@@ -212,6 +263,23 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
         The arrays of :func:`replica_layout`; NaN where a solution failed.
     failures : dict
         Solution name -> ``"ErrorType: message"`` for the solutions that failed.
+
+    Examples
+    --------
+    Every solution is fitted and scored on one record; the Baseline is the true model's filter:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> values, failures = run_replica(experiment, np.random.default_rng(0))
+    >>> failures
+    {}
+    >>> sorted(k for k in values if k.startswith("fit_"))
+    ['fit_Baseline', 'fit_Direct', 'fit_Direct_ARX', 'fit_Standard_QR', 'fit_Standard_QhatRhat']
+    >>> bool(values["fit_Baseline"][0] > 0)
+    True
     """
     unknown = set(solutions) - set(SOLUTIONS)
     if unknown:
@@ -280,7 +348,7 @@ def refilter(experiment, results, seed, filter_start):
 
     Replica ``i`` is simulated again from child ``i`` of ``SeedSequence(seed)`` (the data of
     :func:`~ddfilter_lite.comparison.montecarlo.run_experiment`), and every solution's stored
-    filter :math:`\theta` (Eq. 6.18) is applied as ``filter_start`` says and scored. Nothing is
+    filter :math:`\\theta` (Eq. 6.18) is applied as ``filter_start`` says and scored. Nothing is
     fitted again, so the filters are exactly those of the run; failed solutions stay failed.
 
     Parameters
@@ -304,6 +372,23 @@ def refilter(experiment, results, seed, filter_start):
     ValueError
         For an unknown ``filter_start``, or when the re-simulated data are not those of the run
         (another seed or experiment: the stored signal-to-noise ratios do not match).
+
+    Examples
+    --------
+    The filters of a stored run scored again from a zero estimate at ``k = N_ID``:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> import tempfile
+    >>> from ddfilter_lite.comparison import run_experiment
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     res = run_experiment(experiment, 2, 1, folder, solutions=("Baseline", "Direct ARX"), progress=False)
+    ...     again = refilter(experiment, res, 1, "validation")
+    >>> again.experiment, again.fit("Baseline").shape, bool(np.all(np.isfinite(again.fit("Baseline"))))
+    ('demo[start N_ID]', (2, 1), True)
     """
     variant = experiment.variant(filter_start=filter_start)
     model = experiment.model

@@ -41,6 +41,15 @@ def nrmse_fit(z, z_hat):
     ------
     ValueError
         When the shapes differ, ``N < 2``, or ``z`` is constant in a component.
+
+    Examples
+    --------
+    A perfect estimate scores 100, the mean 0:
+
+    >>> import numpy as np
+    >>> z = np.array([1.0, 2.0, 3.0, 4.0])
+    >>> print(nrmse_fit(z, z), nrmse_fit(z, np.full(4, z.mean())), np.round(nrmse_fit(z, z + 0.5), 4))
+    [100.] [0.] [55.2786]
     """
     z, z_hat = _pair(z, z_hat, ("z", "z_hat"))
     spread = np.linalg.norm(z - z.mean(axis=0), axis=0)
@@ -80,6 +89,18 @@ def baseline_fit(model):
     ValueError
         For a time-varying model or an unstable ``A``; the errors of
         :func:`~ddfilter_lite.foundations.kalman.steady_state_kalman`.
+
+    Examples
+    --------
+    The closed form against the Kalman filter run over a long simulated record:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial, steady_state_kalman
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> tr = simulate(model, 100000, np.random.default_rng(0))
+    >>> x_hat = steady_state_kalman(model).filter.apply(tr.y)
+    >>> print(np.round(baseline_fit(model), 1), np.round(nrmse_fit(tr.x, x_hat), 1))
+    [66.3] [66.3]
     """
     if not model.time_invariant:
         raise ValueError("the closed-form Baseline fit needs a time-invariant model")
@@ -107,6 +128,12 @@ def snr(signal, noise):
     ------
     ValueError
         When the shapes differ or ``N < 2``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print(snr([[2.0], [-2.0]], [[1.0], [1.0]]))
+    [4.]
     """
     s, n = _pair(signal, noise, ("signal", "noise"))
     return np.mean(s**2, axis=0) / np.mean(n**2, axis=0)

@@ -29,7 +29,16 @@ __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "r
 
 
 def replica_rngs(seed, n):
-    """``n`` independent generators for replicas ``0..n-1`` of a run seeded by ``seed``."""
+    """``n`` independent generators for replicas ``0..n-1`` of a run seeded by ``seed``.
+
+    Examples
+    --------
+    The same seed gives the same generators; replicas are independent streams:
+
+    >>> a, b = replica_rngs(7, 2), replica_rngs(7, 2)
+    >>> a[0].random() == b[0].random(), a[1].random() == b[0].random()
+    (True, False)
+    """
     n = int(n)
     if n < 1:
         raise ValueError(f"the number of replicas must be at least 1; got {n}")
@@ -38,7 +47,18 @@ def replica_rngs(seed, n):
 
 @dataclass
 class ReplicaRun:
-    """Results of :func:`run_replicas`: ``results[i]`` is ``None`` where replica ``i`` failed."""
+    """Results of :func:`run_replicas`: ``results[i]`` is ``None`` where replica ``i`` failed.
+
+    Examples
+    --------
+    >>> def draw(rng, i):
+    ...     if i == 2:
+    ...         raise ValueError("replica 2 fails")
+    ...     return rng.normal()
+    >>> run = run_replicas(draw, 4, seed=0, progress=False)
+    >>> run.n_failed, len(run.ok), run.failures
+    (1, 3, [(2, 'ValueError: replica 2 fails')])
+    """
 
     results: list
     failures: list = field(default_factory=list)  # (index, "ExceptionType: message")
@@ -77,6 +97,15 @@ def run_replicas(fn, n, seed, label="replicas", progress=True):
     progress : bool, default True
         Print one progress line to stdout at about every 10 % (not stderr: the book treats
         stderr as a warning).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> run = run_replicas(lambda rng, i: rng.normal(), 200, seed=0, progress=False)
+    >>> run.n_failed, round(float(np.mean(run.ok)), 1)
+    (0, 0.0)
+    >>> run_replicas(lambda rng, i: rng.normal(), 3, seed=0, progress=False).results == run.results[:3]
+    True
     """
     rngs = replica_rngs(seed, n)
     results, failures = [None] * n, []
@@ -153,6 +182,16 @@ class ExperimentResults:
     ``arrays[name]`` has the replicas on axis 0 (see
     :func:`ddfilter_lite.comparison.experiments.replica_layout`); ``failed[:, j]`` and ``messages[:, j]``
     say which replicas failed for ``solutions[j]`` and why.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> failed = np.array([[False, False], [False, True]])
+    >>> messages = np.array([["", ""], ["", "UnstableFilterError: spectral radius 1.2"]])
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), {"fit_Baseline": np.ones((2, 1)),
+    ...                         "fit_Direct": np.array([[0.5], [np.nan]])}, failed, messages)
+    >>> res.n, res.fit("Direct").shape, res.failure_counts()
+    (2, (2, 1), {'Baseline': {}, 'Direct': {'UnstableFilterError': 1}})
     """
 
     experiment: str
@@ -196,6 +235,12 @@ def science_sources():
     The book's tooling (``booktools``: build, figures, export, site check) lives outside the
     package, and the modules of :data:`NOT_IN_REPLICAS` only read stored results, so editing
     either never invalidates stored results.
+
+    Examples
+    --------
+    >>> names = [p.name for p in science_sources()]
+    >>> "kalman.py" in names, "claims.py" in names
+    (True, False)
     """
     root = Path(__file__).resolve().parents[1]
     skip = {p for pattern in NOT_IN_REPLICAS for p in root.glob(pattern)}
@@ -203,7 +248,15 @@ def science_sources():
 
 
 def hash_science_sources(h):
-    """Feed every file of :func:`science_sources` (its path in the package and its bytes) into hash ``h``."""
+    """Feed every file of :func:`science_sources` (its path in the package and its bytes) into hash ``h``.
+
+    Examples
+    --------
+    >>> import hashlib
+    >>> a = hash_science_sources(hashlib.sha256()).hexdigest()
+    >>> a == hash_science_sources(hashlib.sha256()).hexdigest(), len(a)
+    (True, 64)
+    """
     root = Path(__file__).resolve().parents[1]
     for src in science_sources():
         h.update(src.relative_to(root).as_posix().encode())
@@ -254,6 +307,22 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     Returns
     -------
     ExperimentResults
+
+    Examples
+    --------
+    A second call reuses the stored chunks and returns the same numbers:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     res = run_experiment(experiment, 4, 1, folder, chunk_size=2, solutions=("Baseline", "Direct ARX"), progress=False)
+    ...     again = run_experiment(experiment, 4, 1, folder, chunk_size=2, solutions=("Baseline", "Direct ARX"), progress=False)
+    >>> res.n, res.solutions, bool(np.array_equal(res.fit("Direct ARX"), again.fit("Direct ARX")))
+    (4, ('Baseline', 'Direct ARX'), True)
     """
     from joblib import Parallel, delayed
 
@@ -296,7 +365,24 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
 
 
 def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0):
-    """Load the stored chunks of one run (see :func:`run_experiment`)."""
+    """Load the stored chunks of one run (see :func:`run_experiment`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     res = run_experiment(experiment, 2, 1, folder, solutions=("Baseline",), progress=False)
+    ...     stored = next(Path(folder).iterdir())
+    ...     loaded = load_experiment(stored, "demo", 2, 50)
+    >>> bool(np.array_equal(loaded.fit("Baseline"), res.fit("Baseline")))
+    True
+    """
 
     folder = Path(folder)
     parts = []

@@ -80,6 +80,19 @@ def estimate_b_replica(experiment, rng):
     ------
     ValueError
         When the experiment's model has no input.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment, multisine
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=400, n_vl=400, u=multisine(800, amplitude=1.0))
+    >>> out = estimate_b_replica(experiment, np.random.default_rng(0))
+    >>> sorted(k for k in out if k.startswith("fit_"))
+    ['fit_Baseline', 'fit_Direct', 'fit_Standard_N4SID', 'fit_Standard_QR', 'fit_Standard_QR_B_estimated', 'fit_Standard_QhatRhat_B_estimated']
+    >>> out["B_iv"].shape
+    (1, 1)
     """
     from ddfilter_lite.standard.solution import standard_solution
     from ddfilter_lite.standard.subspace import subspace_filter
@@ -130,7 +143,14 @@ def estimate_b_replica(experiment, rng):
 
 
 def delayed(y):
-    """``y`` one sample later: row ``k`` is ``y_(k-1)``, row 0 is zero; ``y`` of shape (N, ny), result (N, ny)."""
+    """``y`` one sample later: row ``k`` is ``y_(k-1)``, row 0 is zero; ``y`` of shape (N, ny), result (N, ny).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print(delayed(np.array([[1.0], [2.0], [3.0]])).ravel())
+    [0. 1. 2.]
+    """
     y = np.asarray(y, dtype=float)
     return np.vstack([np.zeros((1, y.shape[1])), y[:-1]])
 
@@ -150,6 +170,17 @@ def predictor_theta(model):
     SteadyStateFilter
         ``A1 = A(I - KC)``, ``By0 = AK`` (the predictor-form gain), ``Bu1 = B``; applied to
         :func:`delayed` ``y`` it gives :math:`\\hat x_{k|k-1}`.
+
+    Examples
+    --------
+    The predictor's gain is the predictor-form gain ``A K`` of the DARE; for the scalar random walk
+    with unit variances that is :math:`(\\sqrt 5 - 1)/2`:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> pred = predictor_theta(LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> print(np.round(pred.theta, 6), round(float(np.sqrt(5) - 1) / 2, 6))
+    [[0.381966 0.618034]] 0.618034
     """
     ss = steady_state_kalman(model)
     A, C = model.A, model.C
@@ -181,6 +212,19 @@ def filtered_or_predicted_replica(experiment, rng):
     ------
     ValueError
         When either direct fit is unstable (and the errors of the fits).
+
+    Examples
+    --------
+    The filtered estimate (which reads ``y_k``) beats the one-step prediction:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment, multisine
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=400, n_vl=400, u=multisine(800, amplitude=1.0))
+    >>> out = filtered_or_predicted_replica(experiment, np.random.default_rng(0))
+    >>> bool(out["fit_filtered"][0] > out["fit_predicted"][0]), sorted(out)[:2]
+    (True, ['fit_baseline_filtered', 'fit_baseline_predicted'])
     """
     model = experiment.model
     data, tr = experiment.identification(rng)
@@ -231,6 +275,17 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
     ------
     ValueError
         When ``c2`` does not have ``nx`` entries (and the errors of the fits).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import Experiment, multisine
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=400, n_vl=400, u=multisine(800, amplitude=1.0))
+    >>> out = partial_state_replica(experiment, [1.0], np.random.default_rng(0), sigma_z=0.5)
+    >>> sorted(out)
+    ['converged_1', 'fit_baseline', 'fit_direct_1', 'fit_subspace']
     """
     model = experiment.model
     c2 = np.asarray(c2, dtype=float).ravel()
@@ -273,6 +328,17 @@ def subspace_filter_scalar(y, z, u, nx):
     callable
         ``(y, u) -> z_hat`` of shape (N, 1): the identified filter (filter-form gain
         :math:`K_f = A_s^{-1}K_p`) run from rest, mapped by ``h``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> u = np.random.default_rng(1).normal(size=(2000, 1))
+    >>> tr = simulate(model, 2000, np.random.default_rng(0), u=u)
+    >>> estimate = subspace_filter_scalar(tr.y, tr.x[:, 0], u, 1)
+    >>> estimate(tr.y, u).shape
+    (2000, 1)
     """
     from ddfilter_lite.standard.subspace import subspace_identification
 

@@ -37,6 +37,19 @@ def summary_rows(results, solutions, component=0):
     list of tuple
         ``(solution, median, q1, q3, q05, n_failed)``, in the order of ``results.solutions``
         (not of ``solutions``); the statistics are over the finite fits (NaN when there are none).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> base = 80 + rng.normal(size=(40, 1))
+    >>> arrays = {"fit_Baseline": base, "fit_Direct": base - 2 + 0.5 * rng.normal(size=(40, 1))}
+    >>> res = ExperimentResults("demo", ("Baseline", "Direct"), arrays, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> for sol, med, q1, q3, q05, n_failed in summary_rows(res, ["Baseline", "Direct"]):
+    ...     print(sol, round(med, 1), n_failed)
+    Baseline 79.9 0
+    Direct 78.1 0
     """
     rows = []
     for j, sol in enumerate(results.solutions):
@@ -70,6 +83,16 @@ def paired_difference(a, b, level=0.95):
     ------
     ValueError
         When the shapes differ or fewer than 6 pairs are finite.
+
+    Examples
+    --------
+    Differences of +1 in 30 pairs and -1 in 10: the median is 1, and the interval excludes zero:
+
+    >>> import numpy as np
+    >>> a, b = np.r_[np.full(30, 1.0), np.full(10, -1.0)], np.zeros(40)
+    >>> d = paired_difference(a, b)
+    >>> d["median"], d["ci"], d["frac_a_better"], d["n"]
+    (1.0, (1.0, 1.0), 0.75, 40)
     """
     a = np.asarray(a, dtype=float).ravel()
     b = np.asarray(b, dtype=float).ravel()
@@ -103,6 +126,13 @@ def mean_with_error(x, truth=None):
     ------
     ValueError
         With fewer than two finite values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = mean_with_error([1.0, 2.0, 3.0, np.nan], truth=2.0)
+    >>> out["mean"], round(out["se"], 6), out["n"], out["z"], round(float(1 / np.sqrt(3)), 6)
+    (2.0, 0.57735, 3, 0.0, 0.57735)
     """
     x = _clean(x)
     if x.size < 2:
@@ -125,6 +155,12 @@ def columns(records):
     ------
     ValueError
         When ``records`` is empty or the records' names (or their order) differ.
+
+    Examples
+    --------
+    >>> cols = columns([{"A": 1.0, "C": 2.0}, {"A": 1.5, "C": 2.5}])
+    >>> cols["A"], cols["C"]
+    (array([1. , 1.5]), array([2. , 2.5]))
     """
     records = list(records)
     if not records:

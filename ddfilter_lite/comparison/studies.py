@@ -45,6 +45,15 @@ def cluster_client(scheduler):
     ------
     ValueError
         When ``scheduler`` is not a string with ``"://"``.
+
+    Examples
+    --------
+    >>> print(cluster_client(None))
+    None
+    >>> cluster_client("localhost")
+    Traceback (most recent call last):
+        ...
+    ValueError: scheduler must be a Dask scheduler address such as 'tcp://127.0.0.1:8786'; got 'localhost'
     """
     if scheduler in (None, ""):
         return None
@@ -69,6 +78,14 @@ class StudyResults:
         ``"ExceptionType: message"`` (at most 300 characters) where a replica failed, else ``""``.
     seconds : float
         Wall time of this call (stored chunks cost nothing).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sr = StudyResults("demo", {"x": np.array([1.0, np.nan])}, np.array([False, True]),
+    ...                   np.array(["", "ValueError: no"]))
+    >>> sr.n, sr.n_failed, sr.failure_counts(), float(sr["x"][0])
+    (2, 1, {'ValueError': 1}, 1.0)
     """
 
     name: str
@@ -170,6 +187,17 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
         When ``n_mc`` or ``chunk_size`` is below 1.
     TypeError
         When ``replica`` is not a module-level function.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> def mean_of_draws(n, rng):
+    ...     return {"mean": rng.normal(size=n).mean()}
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     res = run_study("demo", mean_of_draws, 100, 0, folder, args=(400,), progress=False)
+    >>> res.n, res.n_failed, res["mean"].shape, round(float(np.std(res["mean"])), 2), round(float(1 / np.sqrt(400)), 2)
+    (100, 0, (100,), 0.05, 0.05)
     """
     from joblib import Parallel, delayed
 
