@@ -273,9 +273,35 @@ def test_every_public_name_has_a_docstring_and_the_reference_lists_every_module(
 def test_the_docstring_examples_run():
     import doctest
 
-    failed, tried = 0, 0
+    failed, tried, where = 0, 0, []
     for sub in _modules(ddfilter_lite):
         mod = importlib.import_module(sub)
         result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
         failed, tried = failed + result.failed, tried + result.attempted
-    assert tried > 0 and failed == 0, f"{failed} of {tried} docstring examples failed"
+        where += [sub] if result.failed else []
+    assert tried > 0 and failed == 0, f"{failed} of {tried} docstring examples failed, in {where} (doctest's report above)"
+
+
+def test_every_public_function_and_class_has_an_example():
+    """Each function and class a module of ddfilter_lite defines and lists in ``__all__`` shows a ``>>>`` example.
+
+    Constants and data (anything neither a function nor a class) need none; names a module
+    re-exports from another are checked where they are defined. The examples run in
+    :func:`test_the_docstring_examples_run`.
+    """
+    import inspect
+
+    checked, missing = 0, []
+    for sub in _modules(ddfilter_lite):
+        mod = importlib.import_module(sub)
+        if hasattr(mod, "__path__") or sub.rsplit(".", 1)[-1].startswith("_"):
+            continue
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == sub:
+                checked += 1
+                if ">>>" not in (obj.__doc__ or ""):
+                    missing.append(f"{sub}.{name}")
+    assert checked > 0, "found no public function or class to check"
+    assert not missing, (f"{len(missing)} of {checked} public functions and classes have no >>> example in their "
+                         f"docstring (add an Examples section): {missing}")
