@@ -11,6 +11,8 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.ledger` -- the claims ledger on the pages: each notebook judges its claims, the build collects them
 - :mod:`~booktools.reference` -- the appendix *The ddfilter_lite reference*, written from the package
 - :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
+- :mod:`~booktools.answers` -- graded answers: answer cells, their capture, the student's self-check
+- :mod:`~booktools.grading` -- the grading command: submitted student notebooks against the teacher's answers
 - :mod:`~booktools.sitecheck` -- the built book checked in headless Chromium
 - :mod:`~booktools.chapters` -- per-chapter figure functions (one module a chapter)
 """

@@ -46,6 +46,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from booktools import answers as _answers
 from booktools.execution import (
     check_parameters,
     declared_parameters,
@@ -142,6 +143,7 @@ def split_notebook(nb, name="notebook"):
     student, teacher = copy.deepcopy(nb), copy.deepcopy(nb)
     student.cells, teacher.cells = [], []
     labels, removed = [], []
+    specs = {}  # label -> the answers its solution's answer cell defines
     inside = None  # label of the open solution
     for index, cell in enumerate(nb.cells):
         if TEACHER_ONLY_TAG in cell.metadata.get("tags", []):
@@ -154,6 +156,11 @@ def split_notebook(nb, name="notebook"):
                 student.cells.append(copy.deepcopy(cell))
             else:
                 removed.append(cell.source)
+                label = _answers.answer_label(cell)
+                if label is not None:
+                    if label != inside:
+                        raise ExerciseError(f"{name}, cell {index}: answer cell {label!r} inside solution {inside!r}")
+                    specs[label] = _answers.answer_specs(cell)
             teacher.cells.append(copy.deepcopy(cell))
             continue
         student_text, teacher_text, placeholders = [], [], []
@@ -185,7 +192,7 @@ def split_notebook(nb, name="notebook"):
         cut.append(("md", "".join(student_text[start:])))
         for kind, value in cut:
             if kind == "answer":
-                student.cells.append(nbformat.v4.new_code_cell(f"# Exercise {_number(value)}: your answer\n"))
+                student.cells += _answer_cells(value, specs.get(value))
             elif value.strip():
                 student.cells.append(nbformat.v4.new_markdown_cell(value.strip("\n")))
         teacher_source = "".join(teacher_text).strip("\n")
@@ -195,6 +202,20 @@ def split_notebook(nb, name="notebook"):
         raise ExerciseError(f"{name}: solution {inside!r} is never closed by a solution-end")
     labels = [lab for lab in labels if lab]
     return student, teacher, labels, removed
+
+
+def _answer_cells(label, specs):
+    """The student's answer cell for exercise ``label`` (and its self-check when the answers are named)."""
+    import nbformat
+
+    head = f"# Exercise {_number(label)}: your answer\n"
+    if not specs:
+        return [nbformat.v4.new_code_cell(head)]
+    body = "".join(f"{name} = None\n" for name in specs)
+    meta = {"tags": [_answers.ANSWER_TAG + label], "ddfilter_lite": {"answers": specs}}
+    check = nbformat.v4.new_code_cell(_answers.self_check_source(label),
+                                      metadata={"tags": [_answers.SELF_CHECK_TAG], "ddfilter_lite": {"self_check": label}})
+    return [nbformat.v4.new_code_cell(head + body, metadata=meta), check]
 
 
 def wheel_name():
@@ -275,12 +296,26 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
 
 
 def execute_exported(report, *, log=print):
-    """Execute every notebook of ``report`` in place with papermill; errors go to ``report.executed``."""
+    """Execute every notebook of ``report`` in place; errors go to ``report.executed``.
 
-    paths = report.student + report.teacher
+    The teacher notebooks run first, with their answers captured
+    (:func:`booktools.answers.execute_captured`); the student notebooks' self-check cells then
+    receive the digests of those answers, and run with papermill.
+    """
+    import nbformat
+
+    paths = report.teacher + report.student
     for i, path in enumerate(paths, 1):
         start = time.perf_counter()
-        error = run_notebook(path, path, path.parent)
+        if path in report.teacher:
+            prepared, specs = _answers.prepare(nbformat.read(path, as_version=4))
+            values, errors = _answers.execute_captured(prepared, path.parent, keep=path)
+            error = "; ".join(f"cell [{c}] raised {e}: {v}" for c, e, v in errors) or None
+            student = report.out / "student" / path.name
+            if student.exists():
+                nbformat.write(_answers.fill_self_checks(nbformat.read(student, as_version=4), values, specs), student)
+        else:
+            error = run_notebook(path, path, path.parent)
         report.executed[str(path)] = error
         log(f"[{i}/{len(paths)}] {path.parent.name}/{path.name}: {'FAILED ' + error if error else 'ok'} "
             f"({time.perf_counter() - start:.1f} s)")

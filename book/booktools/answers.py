@@ -1,0 +1,329 @@
+"""Graded answers: answer cells a grader can find, their values captured, the student's self-check.
+
+An exercise's answer lives in named variables (or a function the student writes). The
+solution's code cell that defines them carries the tag ``answer:ex-2-1`` and, in its
+metadata, the specification of each answer::
+
+    "metadata": {"tags": ["answer:ex-2-1"],
+                 "ddfilter_lite": {"answers": {"best_g": {"tol": 0.02},
+                                               "verdict": {},
+                                               "lag": {"probe": [[0.4, 0.5, 0.2, 1.0]], "tol": 1e-9}}}}
+
+* a number or an array is right within the absolute tolerance ``tol`` (default 0: exact);
+* a string (a verdict) is right when it equals the reference, ignoring case and spaces;
+* an answer with ``probe`` is a function: it is called with each argument list of ``probe``
+  and its results are compared with those of the teacher's function.
+
+:func:`capture` runs in the notebook's kernel (the grader inserts a cell calling it after each
+answer cell) and displays the encoded values under :data:`CAPTURE_MIME`; :func:`is_right`
+compares them outside the kernel. The student's self-check (:func:`self_check`) knows the
+reference only as salted PBKDF2 digests of the reference quantized to steps of ``tol / 2``
+(strings normalized first): it accepts a value within ``tol / 2`` of the reference, rejects one
+farther than ``tol`` (the grader accepts up to ``tol``), and prints neither value. A digest of
+a short verdict or a small integer can be inverted by trying values; the self-check hides the
+answer from reading, and the grader never relies on it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import secrets
+
+__all__ = ["ANSWER_TAG", "SELF_CHECK_TAG", "CAPTURE_TAG", "CAPTURE_MIME", "answer_label", "answer_specs", "encode",
+           "is_right", "capture", "capture_source", "self_check_source", "check_data", "self_check", "prepare", "captured",
+           "cell_errors", "execute_captured", "fill_self_checks"]
+
+ANSWER_TAG = "answer:"
+"""Prefix of the tag of an answer cell: ``answer:ex-2-1``."""
+SELF_CHECK_TAG = "self-check"
+"""Tag of the student's self-check cells (the grader removes them)."""
+CAPTURE_TAG = "grader-capture"
+"""Tag of the cells the grader inserts to read the answers."""
+CAPTURE_MIME = "application/vnd.ddfilter-answers+json"
+"""MIME type of the captured answers in a cell's outputs."""
+
+_ITERATIONS = 20_000
+
+
+def answer_label(cell):
+    """The exercise label of an answer cell (``"ex-2-1"``), or None for any other cell."""
+    for tag in cell.get("metadata", {}).get("tags", []):
+        if tag.startswith(ANSWER_TAG):
+            return tag[len(ANSWER_TAG):]
+    return None
+
+
+def answer_specs(cell):
+    """The answers an answer cell defines: ``{name: {"tol": ..., "probe": ...}}`` (in order)."""
+    specs = cell.get("metadata", {}).get("ddfilter_lite", {}).get("answers")
+    if answer_label(cell) is not None and not specs:
+        raise ValueError(f"answer cell {answer_label(cell)!r} has no metadata ddfilter_lite.answers naming its variables")
+    return dict(specs or {})
+
+
+def encode(value, spec=None):
+    """``value`` as JSON data: numbers, strings, booleans, nested lists; ``{"missing": ...}`` when unset.
+
+    With ``spec["probe"]``, ``value`` must be a function: the result is the list of its
+    encoded results for each argument list of the probe.
+    """
+    import numpy as np
+
+    spec = spec or {}
+    if value is None or value is Ellipsis:
+        return {"missing": "not answered"}
+    if "probe" in spec:
+        if not callable(value):
+            return {"missing": f"expected a function, got {type(value).__name__}"}
+        out = []
+        for args in spec["probe"]:
+            try:
+                out.append(encode(value(*args)))
+            except Exception as exc:  # the student's function raised
+                out.append({"missing": f"raised {type(exc).__name__}: {exc}"})
+        return out
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else {"nonfinite": repr(value)}
+    if isinstance(value, dict):
+        return {str(k): encode(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [encode(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
+    return {"missing": f"cannot grade a {type(value).__name__}"}
+
+
+def _normal(text):
+    return " ".join(text.split()).casefold()
+
+
+def is_right(student, reference, tol=0.0):
+    """Whether encoded ``student`` matches encoded ``reference`` within absolute ``tol``."""
+    if isinstance(reference, bool) or isinstance(student, bool):
+        return isinstance(student, bool) and isinstance(reference, bool) and student == reference
+    if isinstance(reference, float):
+        return isinstance(student, float) and abs(student - reference) <= tol * (1 + 1e-9) + 1e-12
+    if isinstance(reference, str):
+        return isinstance(student, str) and _normal(student) == _normal(reference)
+    if isinstance(reference, list):
+        return (isinstance(student, list) and len(student) == len(reference)
+                and all(is_right(s, r, tol) for s, r in zip(student, reference)))
+    if isinstance(reference, dict) and "missing" not in reference:
+        return (isinstance(student, dict) and set(student) == set(reference)
+                and all(is_right(student[k], reference[k], tol) for k in reference))
+    return student == reference and "missing" not in reference  # nonfinite values
+
+
+def capture(label, namespace, specs):
+    """Display the encoded answers ``specs`` of exercise ``label`` found in ``namespace`` (run in the kernel)."""
+    from IPython.display import display
+
+    values = {name: encode(namespace.get(name), spec) for name, spec in specs.items()}
+    display({CAPTURE_MIME: {"label": label, "values": values}}, raw=True)
+
+
+def capture_source(label, specs):
+    """Source of the cell the grader inserts after answer cell ``label``."""
+    return (f"import booktools.answers as _ddfilter_answers\n"
+            f"_ddfilter_answers.capture({label!r}, globals(), {json.dumps(specs)})")
+
+
+def self_check_source(label, data=None):
+    """Source of the student's self-check cell; ``data`` from :func:`check_data` (None: not yet computed)."""
+    if data is None:
+        return (f"from booktools.answers import self_check\n"
+                f"self_check({label!r}, globals(), None)  # the check data come with ./run export --execute")
+    return f"from booktools.answers import self_check\nself_check({label!r}, globals(), {json.dumps(data)})"
+
+
+def _digest(text, salt):
+    return hashlib.pbkdf2_hmac("sha256", text.encode(), salt.encode(), _ITERATIONS).hex()[:24]
+
+
+def _quantized(value, tol):
+    """The candidate keys of an encoded scalar: the reference's key is one of the student's."""
+    if isinstance(value, bool):
+        return [f"b:{value}"]
+    if isinstance(value, str):
+        return [f"s:{_normal(value)}"]
+    if isinstance(value, float):
+        if tol <= 0:
+            return [f"f:{value!r}"]
+        q = round(value / (tol / 2))
+        return [f"q:{q + d}" for d in (0, -1, 1)]
+    return [f"x:{json.dumps(value, sort_keys=True)}"]
+
+
+def _digests(reference, tol, salt):
+    if isinstance(reference, list):
+        return [_digests(r, tol, salt) for r in reference]
+    return _digest(_quantized(reference, tol)[0], salt)
+
+
+def check_data(references, specs):
+    """The self-check data of one exercise: per answer a salt, its tolerance and digests of the reference."""
+    data = {}
+    for name, spec in specs.items():
+        salt = secrets.token_hex(8)
+        tol = float(spec.get("tol", 0.0))
+        data[name] = {"salt": salt, "tol": tol, "digest": _digests(references[name], tol, salt)}
+        if "probe" in spec:
+            data[name]["probe"] = spec["probe"]
+    return data
+
+
+def _matches(student, digest, tol, salt):
+    if isinstance(digest, list):
+        return (isinstance(student, list) and len(student) == len(digest)
+                and all(_matches(s, d, tol, salt) for s, d in zip(student, digest)))
+    if isinstance(student, (list, dict)) and not (isinstance(student, dict) and "nonfinite" in student):
+        return False
+    return any(_digest(key, salt) == digest for key in _quantized(student, tol))
+
+
+def self_check(label, namespace, data):
+    """Tell the student whether each answer of exercise ``label`` is right, without showing the reference."""
+    number = label.removeprefix("ex-").replace("-", ".")
+    if data is None:
+        print(f"Exercise {number}: no self-check data in this notebook (the export was not executed).")
+        return None
+    verdicts = {}
+    for name, item in data.items():
+        spec = {"probe": item["probe"]} if "probe" in item else {}
+        value = encode(namespace.get(name), spec)
+        if isinstance(value, dict) and "missing" in value:
+            verdicts[name] = f"{value['missing']}"
+        else:
+            verdicts[name] = "right" if _matches(value, item["digest"], item["tol"], item["salt"]) else "not right yet"
+    print(f"Exercise {number}: " + "; ".join(f"{name} {v}" for name, v in verdicts.items()))
+    return verdicts
+
+
+def prepare(nb):
+    """A copy of notebook ``nb`` ready for grading: self-checks removed, a capture cell after each answer cell.
+
+    Returns
+    -------
+    nb : NotebookNode
+    specs : dict
+        ``{label: {name: spec}}`` of the answer cells found, in order.
+    """
+    import copy
+
+    import nbformat
+
+    out = copy.deepcopy(nb)
+    out.cells, specs = [], {}
+    for cell in nb.cells:
+        if SELF_CHECK_TAG in cell.get("metadata", {}).get("tags", []):
+            continue
+        out.cells.append(copy.deepcopy(cell))
+        label = answer_label(cell)
+        if label is not None and cell.cell_type == "code":
+            specs[label] = answer_specs(cell)
+            out.cells.append(nbformat.v4.new_code_cell(capture_source(label, specs[label]),
+                                                       metadata={"tags": [CAPTURE_TAG]}))
+    return out, specs
+
+
+def captured(nb):
+    """``{label: {name: encoded value}}`` read from the capture cells' outputs of an executed notebook."""
+    values = {}
+    for cell in nb.cells:
+        if CAPTURE_TAG not in cell.get("metadata", {}).get("tags", []):
+            continue
+        for output in cell.get("outputs", []):
+            data = output.get("data", {}).get(CAPTURE_MIME)
+            if data:
+                data = json.loads(data) if isinstance(data, str) else data
+                values[data["label"]] = data["values"]
+    return values
+
+
+def cell_errors(nb):
+    """``[(cell index, ename, evalue)]`` of the notebook's own cells that raised (capture cells excluded)."""
+    errors, index = [], 0
+    for cell in nb.cells:
+        if CAPTURE_TAG in cell.get("metadata", {}).get("tags", []):
+            continue
+        index += 1
+        for output in cell.get("outputs", []):
+            if output.get("output_type") == "error":
+                errors.append((index, output.get("ename", "?"), str(output.get("evalue", ""))[:200]))
+    return errors
+
+
+def execute_captured(nb, cwd, *, timeout=600, keep=None):
+    """Execute ``nb`` (from :func:`prepare`) in a fresh kernel; every cell has ``timeout`` seconds.
+
+    A cell that raises does not stop the run; a cell that runs out of time is interrupted
+    (reported as ``TimeoutError``) and the run goes on with the next cell.
+
+    Parameters
+    ----------
+    nb : NotebookNode
+        Executed in place.
+    cwd : path
+        Working folder of the kernel.
+    timeout : float
+        Seconds per cell.
+    keep : path, optional
+        Where to write the executed notebook, capture cells removed.
+
+    Returns
+    -------
+    values : dict
+        :func:`captured` of the executed notebook.
+    errors : list
+        :func:`cell_errors`, plus ``(0, "KernelError", ...)`` when the kernel could not run.
+    """
+    import os
+    import tempfile
+
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellTimeoutError, DeadKernelError
+    from traitlets.config import Config
+
+    config = Config()
+    config.KernelManager.transport = "ipc"
+    errors = []
+    with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
+        config.KernelManager.ip = os.path.join(sockets, "kernel")
+        client = NotebookClient(nb, timeout=timeout, kernel_name="python3", allow_errors=True,
+                                interrupt_on_timeout=True, resources={"metadata": {"path": str(cwd)}}, config=config)
+        try:
+            client.execute()
+        except (CellTimeoutError, DeadKernelError) as exc:
+            errors.append((0, type(exc).__name__, str(exc)[:200]))
+        except Exception as exc:  # kernel start failure and the like
+            errors.append((0, "KernelError", f"{type(exc).__name__}: {exc}"[:200]))
+    for cell in nb.cells:  # an interrupted cell's KeyboardInterrupt is the time limit
+        for output in cell.get("outputs", []):
+            if output.get("output_type") == "error" and output.get("ename") == "KeyboardInterrupt":
+                output["ename"], output["evalue"] = "TimeoutError", f"the cell ran longer than {timeout} s"
+    errors = cell_errors(nb) + errors
+    values = captured(nb)
+    if keep is not None:
+        kept = nbformat.from_dict(dict(nb))
+        kept.cells = [c for c in nb.cells if CAPTURE_TAG not in c.get("metadata", {}).get("tags", [])]
+        nbformat.write(kept, keep)
+    return values, errors
+
+
+def fill_self_checks(nb, references, specs):
+    """Write the check data of ``references`` (``{label: {name: value}}``) into ``nb``'s self-check cells, in place."""
+    for cell in nb.cells:
+        if SELF_CHECK_TAG not in cell.get("metadata", {}).get("tags", []):
+            continue
+        label = cell.metadata.get("ddfilter_lite", {}).get("self_check")
+        ref = references.get(label)
+        if ref is None or any(isinstance(v, dict) and "missing" in v for v in ref.values()):
+            continue
+        cell.source = self_check_source(label, check_data(ref, specs[label]))
+    return nb

@@ -1,0 +1,209 @@
+"""The grading command: a folder of submitted student notebooks, graded against the teacher's answers.
+
+For each submitted notebook (``SUBMISSIONS/alice/ch02_intuition.ipynb``, or
+``SUBMISSIONS/alice_ch02_intuition.ipynb`` for a flat folder; the student is the first folder,
+else the file name), :func:`grade_submissions`
+
+1. reads the chapter and the parameters (the student's ``seed``) the export wrote into the
+   notebook's metadata;
+2. computes the reference: the teacher's notebook of that chapter, exported again for those
+   parameters, executed with its answers captured (:mod:`booktools.answers`), once for each
+   chapter and parameter set (kept in ``OUT/references``);
+3. executes the submission in a fresh kernel, every cell limited to ``timeout`` seconds, with
+   its self-check cells removed and a capture cell inserted after each answer cell: the
+   grader's comparison never runs in the student's kernel, so editing a self-check gains
+   nothing;
+4. gives each exercise the share of its answers that match the reference within their
+   tolerance.
+
+A notebook that is not valid JSON, a cell that raises and a cell that hangs are reported in the
+row of the notebook; the other exercises and notebooks are graded all the same. It writes
+``OUT/grades.csv`` (one row per student, notebook and exercise), ``OUT/summary.md`` and the
+executed submissions in ``OUT/executed/``.
+
+Usage (``./run grade`` sets up the environment first)::
+
+    python -m booktools.grading SUBMISSIONS --out _build/grades --timeout 600
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from booktools import answers
+from booktools.execution import repo_root
+from booktools.teaching import export_notebooks
+
+__all__ = ["Grade", "reference_answers", "grade_notebook", "grade_submissions", "write_report", "main"]
+
+
+@dataclass
+class Grade:
+    """The grade of one submitted notebook."""
+
+    student: str
+    path: str
+    notebook: str = "?"
+    parameters: dict = field(default_factory=dict)
+    points: dict = field(default_factory=dict)    # label -> points (0..1)
+    details: dict = field(default_factory=dict)   # label -> what was right or wrong
+    status: str = "ok"
+
+    @property
+    def total(self):
+        return round(sum(self.points.values()), 2)
+
+
+def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=1800):
+    """The teacher's answers ``{label: {name: value}}`` and specs of notebook ``stem`` for ``parameters``.
+
+    Raises
+    ------
+    RuntimeError
+        The teacher's notebook could not compute an answer (the grading would be meaningless).
+    """
+    import nbformat
+
+    key = hashlib.sha256(json.dumps([stem, parameters], sort_keys=True).encode()).hexdigest()[:16]
+    stored = Path(cache) / f"{stem}-{key}.json" if cache else None
+    if stored is not None and stored.exists():
+        data = json.loads(stored.read_text())
+        return data["values"], data["specs"]
+    with tempfile.TemporaryDirectory(prefix="ddfilter-reference-") as tmp:
+        report = export_notebooks(tmp, [stem], source_dir=source_dir, parameters=parameters)
+        path = report.teacher[0]
+        prepared, specs = answers.prepare(nbformat.read(path, as_version=4))
+        values, errors = answers.execute_captured(prepared, path.parent, timeout=timeout)
+    missing = [label for label in specs if label not in values]
+    if missing or errors:
+        raise RuntimeError(f"the teacher's {stem} with {parameters} did not compute {missing or 'every answer'}: {errors}")
+    if stored is not None:
+        stored.parent.mkdir(parents=True, exist_ok=True)
+        stored.write_text(json.dumps({"stem": stem, "parameters": parameters, "values": values, "specs": specs}))
+    return values, specs
+
+
+def _student_of(path, root):
+    rel = Path(path).relative_to(root)
+    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def _guess_stem(path, known):
+    return next((s for s in sorted(known, key=len, reverse=True) if s in Path(path).stem), None)
+
+
+def grade_notebook(path, root, *, out, timeout=600, source_dir=None):
+    """Grade one submitted notebook; never raises for a bad submission (see :class:`Grade`)."""
+    import nbformat
+
+    source_dir = Path(source_dir or repo_root() / "notebooks")
+    grade = Grade(student=_student_of(path, root), path=str(Path(path).relative_to(root)))
+    try:
+        nb = nbformat.read(path, as_version=4)
+        export = nb.metadata.get("ddfilter_lite", {}).get("export", {})
+        grade.notebook = Path(export.get("source", "")).stem or "?"
+        grade.parameters = dict(export.get("parameters") or {})
+    except Exception as exc:  # not JSON, not a notebook
+        nb, grade.status = None, f"not a valid notebook ({type(exc).__name__}: {str(exc)[:120]})"
+        grade.notebook = _guess_stem(path, [p.stem for p in source_dir.glob("*.ipynb")]) or "?"
+    if grade.notebook == "?" or not (source_dir / f"{grade.notebook}.ipynb").exists():
+        grade.status = grade.status if nb is None else "not a notebook of the teacher's export"
+        return grade
+    try:
+        refs, specs = reference_answers(grade.notebook, grade.parameters, cache=Path(out) / "references",
+                                        source_dir=source_dir)
+    except RuntimeError as exc:  # the teacher's side failed: say so, grade the others
+        grade.status = f"no reference: {exc}"[:300]
+        return grade
+    grade.points = dict.fromkeys(specs, 0.0)
+    grade.details = dict.fromkeys(specs, "not graded")
+    if nb is None:
+        return grade
+    prepared, found = answers.prepare(nb)
+    keep = Path(out) / "executed" / grade.path
+    keep.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    values, errors = answers.execute_captured(prepared, keep.parent, timeout=timeout, keep=keep)
+    problems = [f"cell {c} raised {e}: {v}" if c else f"{e}: {v}" for c, e, v in errors]
+    grade.status = "; ".join(problems) if problems else f"ok ({time.perf_counter() - start:.0f} s)"
+    for label, names in specs.items():
+        got = values.get(label)
+        if got is None:
+            grade.details[label] = "answer cell missing" if label not in found else "answer cell not reached"
+            continue
+        right = [n for n, spec in names.items()
+                 if answers.is_right(got.get(n), refs[label][n], float(spec.get("tol", 0.0)))]
+        wrong = [n if not isinstance(got.get(n), dict) else f"{n} ({got[n].get('missing', 'not a value')})"
+                 for n in names if n not in right]
+        grade.points[label] = round(len(right) / len(names), 2)
+        grade.details[label] = "right" if not wrong else "wrong: " + ", ".join(wrong)
+    return grade
+
+
+def grade_submissions(submissions, out, *, timeout=600, source_dir=None, log=print):
+    """Grade every ``*.ipynb`` under ``submissions``; write the CSV and the summary into ``out``.
+
+    Returns
+    -------
+    list of Grade
+    """
+    submissions, out = Path(submissions), Path(out)
+    if not submissions.is_dir():
+        raise ValueError(f"submissions={str(submissions)!r} is not a folder of student notebooks")
+    paths = sorted(p for p in submissions.rglob("*.ipynb") if ".ipynb_checkpoints" not in p.parts)
+    out.mkdir(parents=True, exist_ok=True)
+    grades = []
+    for i, path in enumerate(paths, 1):
+        grade = grade_notebook(path, submissions, out=out, timeout=timeout, source_dir=source_dir)
+        grades.append(grade)
+        log(f"[{i}/{len(paths)}] {grade.path}: {grade.total}/{len(grade.points)} points, {grade.status}")
+    write_report(grades, out)
+    return grades
+
+
+def write_report(grades, out):
+    """Write ``out/grades.csv`` and ``out/summary.md``."""
+    out = Path(out)
+    with open(out / "grades.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["student", "file", "notebook", "seed", "exercise", "points", "max_points", "detail", "status"])
+        for g in grades:
+            seed = g.parameters.get("seed", "default")
+            for label in g.points or {"-": 0}:
+                w.writerow([g.student, g.path, g.notebook, seed, label, g.points.get(label, 0), 1 if g.points else 0,
+                            g.details.get(label, ""), g.status])
+    lines = ["# Grades", "", "| student | notebook | seed | points | status |", "| --- | --- | --- | --- | --- |"]
+    for g in grades:
+        lines.append(f"| {g.student} | {g.notebook} | {g.parameters.get('seed', 'default')} | "
+                     f"{g.total} / {len(g.points)} | {g.status.replace('|', '/')} |")
+    for g in grades:
+        lines += ["", f"## {g.student}: {g.path}", ""]
+        lines += [f"- {label}: {g.points[label]} ({g.details[label]})" for label in g.points] or [f"- {g.status}"]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m booktools.grading", description=__doc__.splitlines()[0])
+    parser.add_argument("submissions", type=Path, help="folder of submitted student notebooks")
+    parser.add_argument("--out", type=Path, default=Path("_build/grades"), help="output folder (default _build/grades)")
+    parser.add_argument("--timeout", type=float, default=600, help="seconds any one cell may run (default 600)")
+    args = parser.parse_args(argv)
+    try:
+        grades = grade_submissions(args.submissions, args.out, timeout=args.timeout)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"graded {len(grades)} notebooks: {args.out}/grades.csv, {args.out}/summary.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,219 @@
+"""The grading command: teacher's set full marks, untouched student set zero, and every kind of bad submission.
+
+A toy chapter (a parameters cell, three exercises answered by a number, a verdict and a
+function) is exported like the book's; its answers depend on ``seed``, so each submission is
+graded against the teacher's answers for its own seed. One real chapter (Chapter 1) checks
+that the book's own exercises grade: the teacher's notebook full marks, the student's zero.
+"""
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from booktools import answers, grading, teaching
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TOY_CELLS = [
+    ("code", "# Parameters (papermill)\nseed = 2022", {"tags": ["parameters"]}),
+    ("code", "import numpy as np", {}),
+    ("markdown", "## Exercises\n\n```{exercise} A draw\n:label: ex-9-1\n\nDraw `x = "
+                 "np.random.default_rng([seed, 91]).normal()`.\n```\n\n```{solution-start} ex-9-1\n:class: dropdown\n```",
+     {}),
+    ("code", "x = np.random.default_rng([seed, 91]).normal()",
+     {"tags": ["answer:ex-9-1"], "ddfilter_lite": {"answers": {"x": {"tol": 1e-6}}}}),
+    ("markdown", "```{solution-end}\n```\n\n```{exercise} A verdict\n:label: ex-9-2\n\nIs `x` positive? Set "
+                 "`verdict` to \"yes\" or \"no\" and `n_big` to the number of draws above 1 of 100.\n```\n\n"
+                 "```{solution-start} ex-9-2\n:class: dropdown\n```", {}),
+    ("code", "verdict = 'yes' if x > 0 else 'no'\nn_big = int(np.sum(np.random.default_rng([seed, 92]).normal(size=100) > 1))",
+     {"tags": ["answer:ex-9-2"], "ddfilter_lite": {"answers": {"verdict": {}, "n_big": {}}}}),
+    ("markdown", "```{solution-end}\n```\n\n```{exercise} A function\n:label: ex-9-3\n\nWrite `shift(a)`, "
+                 "returning `a + x`.\n```\n\n```{solution-start} ex-9-3\n:class: dropdown\n```", {}),
+    ("code", "def shift(a):\n    return a + x",
+     {"tags": ["answer:ex-9-3"], "ddfilter_lite": {"answers": {"shift": {"probe": [[0.0], [2.5]], "tol": 1e-9}}}}),
+    ("markdown", "```{solution-end}\n```", {}),
+    ("code", "print('the end')", {}),
+]
+
+
+def toy_source(folder):
+    nb = nbformat.v4.new_notebook()
+    make = {"code": nbformat.v4.new_code_cell, "markdown": nbformat.v4.new_markdown_cell}
+    nb.cells = [make[kind](src, metadata=meta) for kind, src, meta in TOY_CELLS]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    folder.mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, folder / "toy.ipynb")
+    return folder
+
+
+def answer_cell(nb, label):
+    return next(c for c in nb.cells if answers.answer_label(c) == label)
+
+
+def test_the_student_version_names_the_answers_and_carries_a_self_check(tmp_path):
+    report = teaching.export_notebooks(tmp_path / "out", source_dir=toy_source(tmp_path / "src"), parameters={"seed": 5})
+    student = nbformat.read(report.student[0], as_version=4)
+    cell = answer_cell(student, "ex-9-2")
+    assert cell.source == "# Exercise 9.2: your answer\nn_big = None\nverdict = None\n"  # nbformat sorts the names
+    assert cell.metadata["ddfilter_lite"]["answers"] == {"verdict": {}, "n_big": {}}
+    checks = [c for c in student.cells if answers.SELF_CHECK_TAG in c.metadata.get("tags", [])]
+    assert [c.metadata["ddfilter_lite"]["self_check"] for c in checks] == ["ex-9-1", "ex-9-2", "ex-9-3"]
+    assert "np.random.default_rng([seed, 91]).normal()`" in "".join(c.source for c in student.cells)
+    assert "x = np.random" not in "".join(c.source for c in student.cells if c.cell_type == "code")
+
+
+def test_the_self_check_tells_right_from_wrong_without_the_reference():
+    specs = {"x": {"tol": 0.01}, "v": {}, "arr": {"tol": 0.1}, "f": {"probe": [[1.0]], "tol": 1e-9}}
+    refs = {"x": 3.14159, "v": "Yes", "arr": [1.0, 2.0], "f": [2.0]}
+    data = answers.check_data(refs, specs)
+    assert "3.14" not in json.dumps(data) and "Yes" not in json.dumps(data)
+    right = answers.self_check("ex-1-1", {"x": 3.143, "v": " yes ", "arr": [1.04, 1.96], "f": lambda a: 2 * a}, data)
+    assert right == {"x": "right", "v": "right", "arr": "right", "f": "right"}
+    wrong = answers.self_check("ex-1-1", {"x": 3.16, "v": "no", "arr": [1.0, 2.3], "f": lambda a: a}, data)
+    assert set(wrong.values()) == {"not right yet"}
+    assert answers.self_check("ex-1-1", {}, data)["x"] == "not answered"
+    # the self-check is never more lenient than the grader: right there means within tol here
+    for value in (3.14159 + d for d in (-0.012, -0.009, -0.004, 0.0, 0.004, 0.009, 0.012)):
+        said = answers.self_check("ex-1-1", {"x": value}, {"x": data["x"]})["x"] == "right"
+        assert not said or answers.is_right(value, refs["x"], 0.01)
+        assert said or abs(value - refs["x"]) > 0.005
+
+
+@pytest.fixture(scope="module")
+def toy_submissions(tmp_path_factory):
+    """Exports for two seeds, and submissions: teacher's (full), untouched, wrong, raising, hanging, corrupt."""
+    tmp = tmp_path_factory.mktemp("toy")
+    src = toy_source(tmp / "src")
+    subs = tmp / "submissions"
+    for seed in (5, 6):
+        report = teaching.export_notebooks(tmp / f"seed{seed}", source_dir=src, parameters={"seed": seed})
+        for who, path in (("teacher", report.teacher[0]), ("untouched", report.student[0])):
+            (subs / f"{who}{seed}").mkdir(parents=True)
+            shutil.copy(path, subs / f"{who}{seed}" / "toy.ipynb")
+    student = nbformat.read(subs / "untouched5" / "toy.ipynb", as_version=4)
+
+    def variant(name, edits):
+        nb = nbformat.from_dict(json.loads(json.dumps(student)))
+        for label, source in edits.items():
+            answer_cell(nb, label).source = source
+        (subs / name).mkdir()
+        nbformat.write(nb, subs / name / "toy.ipynb")
+        return nb
+
+    variant("wrong", {"ex-9-1": "x = np.random.default_rng([seed, 91]).normal()",   # right
+                      "ex-9-2": "verdict = 'perhaps'\nn_big = -1",                   # wrong
+                      "ex-9-3": "def shift(a):\n    return a - x"})                  # wrong
+    hacked = variant("hacked", {"ex-9-1": "x = 0.0"})   # and the self-check cell rewritten to say "right"
+    for cell in hacked.cells:
+        if answers.SELF_CHECK_TAG in cell.metadata.get("tags", []):
+            cell.source = "print('right')\nx = np.random.default_rng([seed, 91]).normal()"
+    nbformat.write(hacked, subs / "hacked" / "toy.ipynb")
+    variant("raising", {"ex-9-1": "x = np.random.default_rng([seed, 91]).normal()",
+                        "ex-9-2": "raise ValueError('I give up')",
+                        "ex-9-3": "def shift(a):\n    return a + x"})
+    variant("hanging", {"ex-9-1": "import time\ntime.sleep(600)",
+                        "ex-9-3": "x = np.random.default_rng([seed, 91]).normal()\ndef shift(a):\n    return a + x"})
+    (subs / "corrupt").mkdir()
+    (subs / "corrupt" / "toy.ipynb").write_text('{"cells": [ this is not JSON')
+    out = tmp / "grades"
+    grades = grading.grade_submissions(subs, out, timeout=8, source_dir=src, log=lambda *a: None)
+    return {g.student: g for g in grades}, out
+
+
+def test_the_teachers_set_scores_full_marks_for_each_seed(toy_submissions):
+    grades, _ = toy_submissions
+    for seed in (5, 6):
+        g = grades[f"teacher{seed}"]
+        assert g.parameters == {"seed": seed} and g.status.startswith("ok")
+        assert g.points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}
+
+
+def test_the_untouched_student_set_scores_zero(toy_submissions):
+    grades, _ = toy_submissions
+    for seed in (5, 6):
+        g = grades[f"untouched{seed}"]
+        assert g.total == 0 and len(g.points) == 3 and g.status.startswith("ok")
+        assert "not answered" in g.details["ex-9-1"]
+
+
+def test_wrong_answers_lose_their_points_and_right_ones_keep_them(toy_submissions):
+    g = toy_submissions[0]["wrong"]
+    assert g.points == {"ex-9-1": 1.0, "ex-9-2": 0.0, "ex-9-3": 0.0}
+    assert g.details["ex-9-2"] == "wrong: n_big, verdict"
+
+
+def test_editing_the_self_check_gains_nothing(toy_submissions):
+    g = toy_submissions[0]["hacked"]
+    assert g.points["ex-9-1"] == 0.0
+
+
+def test_a_raising_cell_costs_only_its_exercise(toy_submissions):
+    g = toy_submissions[0]["raising"]
+    assert g.points == {"ex-9-1": 1.0, "ex-9-2": 0.0, "ex-9-3": 1.0}
+    assert "raised ValueError: I give up" in g.status
+
+
+def test_a_hanging_cell_is_stopped_by_the_time_limit(toy_submissions):
+    g = toy_submissions[0]["hanging"]
+    assert "TimeoutError" in g.status
+    assert g.points == {"ex-9-1": 0.0, "ex-9-2": 0.0, "ex-9-3": 1.0}
+
+
+def test_a_corrupt_file_is_graded_zero_and_named(toy_submissions):
+    g = toy_submissions[0]["corrupt"]
+    assert g.status.startswith("not a valid notebook") and g.notebook == "toy"
+    assert g.points == {"ex-9-1": 0.0, "ex-9-2": 0.0, "ex-9-3": 0.0}
+
+
+def test_the_csv_and_the_summary_list_every_student_and_exercise(toy_submissions):
+    grades, out = toy_submissions
+    with open(out / "grades.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 * len(grades)
+    assert {r["student"] for r in rows} == set(grades)
+    teacher = [r for r in rows if r["student"] == "teacher6"]
+    assert [float(r["points"]) for r in teacher] == [1.0] * 3 and {r["seed"] for r in teacher} == {"6"}
+    summary = (out / "summary.md").read_text()
+    assert "| teacher5 | toy | 5 | 3.0 / 3 |" in summary and "not a valid notebook" in summary
+
+
+def test_the_command_line_rejects_a_missing_folder(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "booktools.grading", str(tmp_path / "nope")], capture_output=True,
+                          text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "is not a folder of student notebooks" in proc.stderr
+
+
+def test_every_chapter_has_three_graded_exercises():
+    chapters = {}
+    for path in sorted((ROOT / "notebooks").glob("ch0*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        student, _, labels, _ = teaching.split_notebook(nb, path.name)
+        graded = [answers.answer_label(c) for c in student.cells if answers.answer_label(c)]
+        assert graded == labels, f"{path.name}: exercises {labels}, answer cells {graded}"
+        for c in student.cells:
+            if answers.answer_label(c):
+                assert answers.answer_specs(c), path.name
+        chapters.setdefault(path.stem[:4], []).extend(labels)
+    assert sorted(chapters) == [f"ch0{i}" for i in range(1, 8)]
+    for ch, labels in chapters.items():
+        assert len(labels) >= 3, f"{ch} has {len(labels)} exercises"
+
+
+@pytest.mark.parametrize("stem, params", [("ch01_history", {"seed": 7})])
+def test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(tmp_path, stem, params):
+    report = teaching.export_notebooks(tmp_path / "export", [stem], parameters=params)
+    subs = tmp_path / "subs"
+    for who, path in (("teacher", report.teacher[0]), ("student", report.student[0])):
+        (subs / who).mkdir(parents=True)
+        shutil.copy(path, subs / who / path.name)
+    grades = {g.student: g for g in grading.grade_submissions(subs, tmp_path / "grades", timeout=300,
+                                                              log=lambda *a: None)}
+    n = len(report.exercises[stem])
+    assert grades["teacher"].total == n, grades["teacher"].details
+    assert grades["student"].total == 0 and len(grades["student"].points) == n
