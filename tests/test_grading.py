@@ -205,7 +205,7 @@ def test_every_chapter_has_three_graded_exercises():
         assert len(labels) >= 3, f"{ch} has {len(labels)} exercises"
 
 
-@pytest.mark.parametrize("stem, params", [("ch01_history", {"seed": 7})])
+@pytest.mark.parametrize("stem, params", [("ch01_history", {"seed": 7}), ("ch02_intuition", {"seed": 7, "n_readings": 500})])
 def test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(tmp_path, stem, params):
     report = teaching.export_notebooks(tmp_path / "export", [stem], parameters=params)
     subs = tmp_path / "subs"
