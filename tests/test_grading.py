@@ -217,3 +217,17 @@ def test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_studen
     n = len(report.exercises[stem])
     assert grades["teacher"].total == n, grades["teacher"].details
     assert grades["student"].total == 0 and len(grades["student"].points) == n
+
+
+@pytest.mark.book
+@pytest.mark.parametrize("stem, params", [
+    ("ch02_intuition", {"seed": 7, "n_readings": 500}),
+    ("ch03_kalman", {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000}),
+    ("ch04_lorenz", {"seed": 7, "neurons": [2, 3], "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20}),
+    ("ch05_standard", {"seed": 7, "n_mc": 12, "sample_sizes": [200, 1000], "icm_mc": 12, "icm_sizes": [250, 1000]}),
+    ("ch06_direct", {"seed": 7, "n_mc": 12, "sample_sizes": [200, 1000]}),
+    ("ch07_univariate", {"seed": 7, "n_mc": 12}),
+    ("ch07_multivariate", {"seed": 7, "n_mc": 12, "n_selection": 12}),
+])
+def test_every_chapter_grades_full_for_the_teacher(tmp_path, stem, params):
+    test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(tmp_path, stem, params)

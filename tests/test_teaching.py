@@ -91,8 +91,10 @@ def test_the_export_of_the_book_leaves_no_solution_text_in_the_student_set(tmp_p
         text = all_text(student)
         for marker in ("{solution-start}", "{solution-end}", "Solution to Exercise", ":class: dropdown"):
             assert marker not in text, f"{marker!r} left in student/{path.name}"
-        answers = [c for c in student.cells if c.cell_type == "code" and c.source.endswith(": your answer\n")]
+        answers = [c for c in student.cells if c.cell_type == "code" and c.source.startswith("# Exercise ")
+                   and ": your answer\n" in c.source]
         assert len(answers) == n_exercises
+        assert all(any(t.startswith("answer:") for t in c.metadata.get("tags", [])) for c in answers)
         # every line of a solution: the student set holds only its copies outside the solutions
         source_text, removed_text, teacher_text = all_text(source), "\n".join(report.solutions[path.stem]), all_text(teacher)
         for line in {ln for ln in removed_text.splitlines() if len(ln.strip()) > 25}:
