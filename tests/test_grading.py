@@ -8,6 +8,7 @@ that the book's own exercises grade: the teacher's notebook full marks, the stud
 
 import csv
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -231,3 +232,25 @@ def test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_studen
 ])
 def test_every_chapter_grades_full_for_the_teacher(tmp_path, stem, params):
     test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(tmp_path, stem, params)
+
+
+def test_the_executed_export_gives_the_student_a_self_check_that_works(tmp_path):
+    report = teaching.export_notebooks(tmp_path / "out", source_dir=toy_source(tmp_path / "src"), parameters={"seed": 5})
+    teaching.execute_exported(report, log=lambda *a: None)
+    assert report.failures() == {}
+    student = nbformat.read(report.student[0], as_version=4)
+    checks = [c for c in student.cells if answers.SELF_CHECK_TAG in c.metadata.get("tags", [])]
+    assert all("digest" in c.source and "None)" not in c.source for c in checks)
+    printed = "".join(o.get("text", "") for c in checks for o in c.outputs)
+    assert "Exercise 9.1: x not answered" in printed
+    teacher = nbformat.read(report.teacher[0], as_version=4)
+    x = next(o for c in teacher.cells if answers.answer_label(c) == "ex-9-1" for o in [c.source])
+    assert not any(answers.CAPTURE_TAG in c.metadata.get("tags", []) for c in teacher.cells)
+    answer_cell(student, "ex-9-1").source = x                           # the right answer
+    answer_cell(student, "ex-9-2").source = "verdict = 'maybe'\nn_big = 3"   # a wrong one
+    prepared = nbformat.from_dict(json.loads(json.dumps(student)))
+    answers.execute_captured(prepared, tmp_path, timeout=60)
+    out = "".join(o.get("text", "") for c in prepared.cells if answers.SELF_CHECK_TAG in c.metadata.get("tags", [])
+                  for o in c.outputs)
+    assert "Exercise 9.1: x right" in out and "verdict not right yet" in out
+    assert not re.search(r"\d", re.sub(r"Exercise 9\.\d", "", out)), out   # no number of the reference shown
