@@ -21,6 +21,13 @@ row of the notebook; the other exercises and notebooks are graded all the same. 
 ``OUT/grades.csv`` (one row per student, notebook and exercise), ``OUT/summary.md`` and the
 executed submissions in ``OUT/executed/``.
 
+Why not nbgrader or otter-grader: both install beside the pinned stack, and nbgrader's SQLite
+gradebook works offline, but each wants its own assignment format (nbgrader's solution markers
+and checksummed test cells in a course folder, otter's ``# BEGIN QUESTION`` cells and, by
+default, Docker) in place of the book's sphinx-exercise directives and export, and neither
+computes a reference per student's seed outside the student's kernel. The pieces this needs
+(tagged answer cells, a capture cell, a comparison, a table) are a few hundred lines here.
+
 Usage (``./run grade`` sets up the environment first)::
 
     python -m booktools.grading SUBMISSIONS --out _build/grades --timeout 600
