@@ -221,8 +221,7 @@ def test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_studen
 
 
 @pytest.mark.book
-@pytest.mark.parametrize("stem, params", [
-    ("ch02_intuition", {"seed": 7, "n_readings": 500}),
+@pytest.mark.parametrize("stem, params", [  # ch01 and ch02 are graded by the test above
     ("ch03_kalman", {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000}),
     ("ch04_lorenz", {"seed": 7, "neurons": [2, 3], "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20}),
     ("ch05_standard", {"seed": 7, "n_mc": 12, "sample_sizes": [200, 1000], "icm_mc": 12, "icm_sizes": [250, 1000]}),
