@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+from pathlib import Path
 
-__all__ = ["SECTIONS", "INDEX_PAGE", "reference_modules", "reference_pages", "reference_markdown"]
+__all__ = ["SECTIONS", "INDEX_PAGE", "LINKS_TAG", "reference_modules", "reference_pages", "reference_markdown",
+           "used_names", "links_markdown", "sync_links"]
 
 #: The subpackages in the thesis's order, with their section titles.
 SECTIONS = {"foundations": "Foundations (Chapters 2-3)", "standard": "The standard solution (Chapter 5)",
@@ -65,3 +67,85 @@ def reference_pages():
 def reference_markdown():
     """Every page's MyST source joined (what the appendix documents, for checks)."""
     return "\n".join(reference_pages().values())
+
+
+# -- links from the chapter pages to the reference ------------------------------------------------------------------
+
+#: Tag of the markdown cell of a chapter notebook that links to the package functions it uses.
+LINKS_TAG = "package-links"
+
+
+def used_names(nb):
+    """The public functions and classes of ``ddfilter_lite`` a notebook imports, as ``{full name: kind}``.
+
+    ``kind`` is ``"func"`` or ``"class"``; the full name is where the object is defined
+    (``ddfilter_lite.direct.fits.fit_oe``), which is where the reference documents it.
+    Constants and modules are left out: the reference documents them in their module.
+    """
+    import ast
+    import inspect
+
+    found = {}
+    for cell in nb["cells"]:
+        if cell["cell_type"] != "code":
+            continue
+        source = "".join(cell["source"]) if isinstance(cell["source"], list) else cell["source"]
+        try:
+            tree = ast.parse("\n".join(line for line in source.splitlines() if not line.lstrip().startswith(("%", "!"))))
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "ddfilter_lite":
+                mod = importlib.import_module(node.module)
+                for alias in node.names:
+                    obj = getattr(mod, alias.name, None)
+                    if inspect.isfunction(obj) or inspect.isclass(obj):
+                        if obj.__module__.split(".")[0] == "ddfilter_lite":
+                            found[f"{obj.__module__}.{obj.__qualname__}"] = "class" if inspect.isclass(obj) else "func"
+    return dict(sorted(found.items()))
+
+
+def links_markdown(names):
+    """The markdown of the links cell for ``{full name: kind}`` (:func:`used_names`)."""
+    if not names:
+        return ""
+    roles = ", ".join(f"{{py:{kind}}}`~{name}`" for name, kind in names.items())
+    return ("The package functions and classes this page calls, each linked to its entry in the\n"
+            f"{{doc}}`reference </{INDEX_PAGE}>`: {roles}.\n")
+
+
+def sync_links(notebook_paths, check=False):
+    """Write (or, with ``check``, only compare) the links cell of each notebook; returns the paths out of date.
+
+    The cell is the markdown cell tagged :data:`LINKS_TAG`, placed after the notebook's first
+    cell when it is missing.
+    """
+    import json
+
+    stale = []
+    for path in notebook_paths:
+        path = Path(path)
+        nb = json.loads(path.read_text(encoding="utf-8"))
+        text = links_markdown(used_names(nb))
+        cells = [c for c in nb["cells"] if LINKS_TAG in c.get("metadata", {}).get("tags", [])]
+        current = "".join(cells[0]["source"]) if cells else None
+        if current == text or (not text and current is None):
+            continue
+        stale.append(path)
+        if check:
+            continue
+        if cells:
+            cells[0]["source"] = text.splitlines(keepends=True)
+        else:
+            nb["cells"].insert(1, {"cell_type": "markdown", "id": "package-links",
+                                   "metadata": {"tags": [LINKS_TAG]}, "source": text.splitlines(keepends=True)})
+        path.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+    return stale
+
+
+if __name__ == "__main__":
+    import sys
+
+    paths = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
+    out = sync_links(paths, check="--check" in sys.argv)
+    print("\n".join(f"{'out of date' if '--check' in sys.argv else 'updated'}: {p.name}" for p in out) or "links up to date")
