@@ -463,6 +463,57 @@ def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
     return np.array([b]), row.reshape(1, -1)
 
 
+BARRIER_CURVATURE = True
+BARRIER_NEWTON = True
+
+
+def _lyapunov_radius_hessian(A, rho_max):
+    """Lyapunov radius, its gradient and its Hessian with respect to the entries of ``A`` (row-major)."""
+    n = A.shape[0]
+    M = A / rho_max
+    Kinv = np.linalg.inv(np.eye(n * n) - np.kron(M, M))
+    eye = np.eye(n).reshape(-1)
+    P = (Kinv @ eye).reshape(n, n)
+    P = 0.5 * (P + P.T)
+    X = (Kinv.T @ eye).reshape(n, n)
+    X = 0.5 * (X + X.T)
+    tau = np.trace(P)
+    s = np.sqrt(1 - n / tau)
+    G = 2 * X @ M @ P  # d tau / d M
+    H = np.empty((n * n, n * n))
+    for f in range(n * n):
+        F = np.zeros(n * n)
+        F[f] = 1.0
+        F = F.reshape(n, n)
+        dP = (Kinv @ (F @ P @ M.T + M @ P @ F.T).reshape(-1)).reshape(n, n)
+        dX = (Kinv.T @ (F.T @ X @ M + M.T @ X @ F).reshape(-1)).reshape(n, n)
+        H[f] = (2 * (dX @ M @ P + X @ F @ P + X @ M @ dP)).reshape(-1)
+    h1 = rho_max * n / (2 * tau**2 * s)
+    h2 = rho_max * n / 2 * (-2 / (tau**3 * s) - n / (2 * tau**4 * s**3))
+    g = G.reshape(-1)
+    return rho_max * s, h1 * G / rho_max, (h2 * np.outer(g, g) + h1 * H) / rho_max**2
+
+
+def _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max):
+    """The barrier residual, its Jacobian row and its second-order term ``b Hess(b)`` (None when zero)."""
+    b, row = _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, True)
+    if not (np.isfinite(b[0]) and b[0] > 0):
+        return b, row, None
+    A1 = theta[:, :nx]
+    rho_l, g, h = _lyapunov_radius_hessian(A1, rho_max)
+    width = rho_max - rho_safe
+    t = (rho_l - rho_safe) / width
+    c = np.sqrt(mu)
+    d1 = c * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) / width
+    d2 = c * (2 / np.sqrt(1 - t) + 2 * t / (1 - t) ** 1.5 + 0.75 * t**2 / (1 - t) ** 2.5) / width**2
+    gv = g.reshape(-1)
+    hb_a = b[0] * (d2 * np.outer(gv, gv) + d1 * h)
+    idx = (np.arange(nx)[:, None] * nphi + np.arange(nx)[None, :]).reshape(-1)  # A1's entries in theta
+    hb = np.zeros((nx * nphi, nx * nphi))
+    hb[np.ix_(idx, idx)] = hb_a
+    return b, row, hb
+
+
 def _into_disc(theta, nx, rho_target):
     rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
     if rho > rho_target:
@@ -541,9 +592,12 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
 
     def fun(vec, jac):
         theta = vec.reshape(nx, nphi)
+        S2 = None
         if jac:
-            r, J, *S2 = oe_evaluate(theta, data, hessian=newton)
-            S2 = S2[0] if newton else None
+            # the exact Hessian where the barrier acts (see the notes of fit_oe), Gauss-Newton elsewhere
+            second = newton or (stable and BARRIER_NEWTON and lyapunov_radius(theta[:, :nx], rho_max) > rho_safe)
+            r, J, *S2 = oe_evaluate(theta, data, hessian=second)
+            S2 = S2[0] if second else None
         else:
             r, J = oe_evaluate(theta, data, jacobian=False)
         r = r.ravel()
@@ -551,13 +605,17 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
             r = np.full(r.size + stable, np.inf)  # an infeasible trial step: rejected
             return (r, np.zeros((r.size, vec.size))) if jac else r
         if stable:
-            b, db = barrier(theta, jac)
-            r = np.concatenate([r, b])
             if jac:
+                b, db, hb = _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max)
+                if hb is not None and BARRIER_CURVATURE:  # the barrier's own curvature, b * Hess(b)
+                    S2 = hb if S2 is None else S2 + hb
                 J = np.vstack([J, db])
+            else:
+                b, _ = barrier(theta, False)
+            r = np.concatenate([r, b])
         if not jac:
             return r
-        return (r, J, S2) if newton else (r, J)
+        return (r, J, S2) if S2 is not None else (r, J)
 
     def solve(start):
         sol = levenberg_marquardt(fun, start.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
