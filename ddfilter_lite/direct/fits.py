@@ -243,21 +243,24 @@ def spectral_radius_gradient(A):
 
 
 @njit(cache=True, nogil=True)
-def _oe_kernel(theta, z, w, want_jac, want_hess):  # pragma: no cover - compiled; tested against oe_jacobian
+def _oe_kernel(theta, z, w, want_jac, want_hess, extra=0):  # pragma: no cover - compiled; tested against oe_jacobian
     """Residuals, sensitivities and the second-order term of the OE recursion in one pass (compiled).
 
     ``zhat_k = A1 zhat_(k-1) + Bw w_k`` for ``k = 1..N-1`` from ``zhat_0 = z_0``. The
     sensitivity ``S_k[:, j] = d zhat_k / d theta_j``, ``j = a nphi + c``, obeys
     ``S_k = A1 S_(k-1) + e_a Phi_(k,c)``; the second sensitivity ``T_k[:, j, l]`` obeys
     ``T_k = A1 T_(k-1) + e_b S_(k-1)[d, j] [d < nx] + e_a S_(k-1)[c, l] [c < nx]`` for
-    ``l = b nphi + d``. Returns ``r = z - zhat``, ``J = -S`` and ``S2 = -sum_k r_k' T_k``.
+    ``l = b nphi + d``. Returns ``r = z - zhat`` flattened (row ``k nx + i``), ``J = -S`` of shape
+    ``(r.size, p)``, ``S2 = -sum_k r_k' T_k`` and ``max |r|`` (``inf`` when some ``r`` is not finite);
+    ``r`` and ``J`` carry ``extra`` more rows, zero, for the caller to fill (the barrier of :func:`fit_oe`).
     """
     nx, nphi = theta.shape
     n = w.shape[0]
     nw = w.shape[1]
     p = nx * nphi
-    r = np.empty((n, nx))
-    J = np.empty((n, nx, p)) if want_jac else np.empty((0, nx, p))
+    r = np.zeros(n * nx + extra)
+    J = np.zeros((n * nx + extra, p)) if want_jac else np.zeros((0, p))
+    amax = 0.0
     S2 = np.zeros((p, p))
     prev = z[0].copy()
     phi = np.empty(nphi)
@@ -275,7 +278,10 @@ def _oe_kernel(theta, z, w, want_jac, want_hess):  # pragma: no cover - compiled
             for c in range(nphi):
                 acc += theta[i, c] * phi[c]
             prev[i] = acc
-            r[k, i] = z[k + 1, i] - acc
+            ri = z[k + 1, i] - acc
+            r[k * nx + i] = ri
+            if not abs(ri) <= amax:  # also true for NaN
+                amax = abs(ri) if np.isfinite(ri) else np.inf
         if want_hess:  # uses S = S_(k-1) before it is updated
             for i in range(nx):
                 for j in range(p):
@@ -291,7 +297,7 @@ def _oe_kernel(theta, z, w, want_jac, want_hess):  # pragma: no cover - compiled
                         T_new[a, j, m] += S[c, m]
                         T_new[a, m, j] += S[c, m]
             for i in range(nx):
-                ri = r[k, i]
+                ri = r[k * nx + i]
                 for j in range(p):
                     for m in range(p):
                         T[i, j, m] = T_new[i, j, m]
@@ -308,8 +314,49 @@ def _oe_kernel(theta, z, w, want_jac, want_hess):  # pragma: no cover - compiled
             for i in range(nx):
                 for j in range(p):
                     S[i, j] = S_new[i, j]
-                    J[k, i, j] = -S_new[i, j]
-    return r, J, S2
+                    J[k * nx + i, j] = -S_new[i, j]
+    return r, J, S2, amax
+
+
+@njit(cache=True, nogil=True)
+def _oe_second_order(theta, r, J):  # pragma: no cover - compiled; tested against the T recursion of _oe_kernel
+    """The second-order term ``S2 = -sum_k r_k' T_k`` of :func:`_oe_kernel` by the adjoint recursion.
+
+    ``r`` and ``J`` as :func:`_oe_kernel` returns them (flattened rows ``k nx + i``; rows past
+    ``N - 1`` samples, the barrier's, are ignored).
+
+    ``T_k = A1 T_(k-1) + F_k`` gives ``sum_k r_k' T_k = sum_k lam_k' F_k`` with the adjoint
+    ``lam_k = r_k + A1' lam_(k+1)`` (backward from ``lam_(N-2) = r_(N-2)``). ``F_k[:, j, l]`` is
+    ``e_a S_(k-1)[c, l] [c < nx]`` plus its transpose in ``(j, l)`` (``j = a nphi + c``), so
+    ``S2 = -(G + G')`` with ``G[j, l] = sum_k lam_(k, a) S_(k-1)[c, l]``, ``S_(k-1) = -J_(k-1)``:
+    ``O(N nx p^2)`` operations instead of the ``O(N nx^2 p^2)`` of the forward recursion of ``T``.
+    """
+    nx, nphi = theta.shape
+    n = min(r.shape[0], J.shape[0]) // nx
+    p = nx * nphi
+    lam = np.empty((n, nx))
+    nxt = np.zeros(nx)
+    for k in range(n - 1, -1, -1):
+        for i in range(nx):
+            acc = r[k * nx + i]
+            for q in range(nx):
+                acc += theta[q, i] * nxt[q]
+            lam[k, i] = acc
+        for i in range(nx):
+            nxt[i] = lam[k, i]
+    G = np.zeros((p, p))
+    for k in range(1, n):
+        for a in range(nx):
+            la = lam[k, a]
+            for c in range(nx):
+                j = a * nphi + c
+                for m in range(p):
+                    G[j, m] -= la * J[(k - 1) * nx + c, m]
+    S2 = np.empty((p, p))
+    for j in range(p):
+        for m in range(p):
+            S2[j, m] = -(G[j, m] + G[m, j])
+    return S2
 
 
 def oe_evaluate(theta, data, jacobian=True, hessian=False):
@@ -331,8 +378,10 @@ def oe_evaluate(theta, data, jacobian=True, hessian=False):
     theta = np.ascontiguousarray(theta, dtype=float)
     hessian = bool(hessian)
     jacobian = bool(jacobian) or hessian
-    r, J, S2 = _oe_kernel(theta, data.z, _regressor_inputs(data), jacobian, hessian)
-    J = J.reshape(r.size, theta.size) if jacobian else None
+    r, J, _, _ = _oe_kernel(theta, data.z, _regressor_inputs(data), jacobian, False)
+    S2 = _oe_second_order(theta, r, J) if hessian else None
+    r = r.reshape(data.n - 1, theta.shape[0])
+    J = J if jacobian else None
     return (r, J, S2) if hessian else (r, J)
 
 
@@ -463,34 +512,56 @@ def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
     return np.array([b]), row.reshape(1, -1)
 
 
-BARRIER_CURVATURE = True
-BARRIER_NEWTON = True
 
 
 def _lyapunov_radius_hessian(A, rho_max):
-    """Lyapunov radius, its gradient and its Hessian with respect to the entries of ``A`` (row-major)."""
+    """Lyapunov radius, its gradient and its Hessian with respect to the entries of ``A`` (row-major).
+
+    Differentiating :math:`\\tau = \\mathrm{tr}\\,P` twice: :math:`\\partial\\tau/\\partial M = G = 2XMP`
+    (:func:`lyapunov_radius`), and in the direction :math:`F`,
+    :math:`dG[F] = 2(dX\\,MP + XFP + XM\\,dP)` with :math:`dP = MdPM^\\top + FPM^\\top + MPF^\\top` and
+    :math:`dX = M^\\top dX M + F^\\top XM + M^\\top XF`; then the chain rule through
+    :math:`\\rho_L = \\rho_{max}\\sqrt{1 - n/\\tau}` and :math:`M = A/\\rho_{max}`. Only for a stable ``A``.
+    """
+    return _lyapunov_hessian_kernel(np.ascontiguousarray(A, dtype=float), float(rho_max))
+
+
+@njit(cache=True, nogil=True)
+def _lyapunov_hessian_kernel(A, rho_max):  # pragma: no cover - compiled; tested by finite differences
     n = A.shape[0]
+    nn = n * n
     M = A / rho_max
-    Kinv = np.linalg.inv(np.eye(n * n) - np.kron(M, M))
-    eye = np.eye(n).reshape(-1)
+    Kinv = np.linalg.inv(np.eye(nn) - np.kron(M, M))
+    eye = np.eye(n).reshape(nn)
     P = (Kinv @ eye).reshape(n, n)
     P = 0.5 * (P + P.T)
-    X = (Kinv.T @ eye).reshape(n, n)
+    X = (Kinv.T.copy() @ eye).reshape(n, n)
     X = 0.5 * (X + X.T)
     tau = np.trace(P)
     s = np.sqrt(1 - n / tau)
-    G = 2 * X @ M @ P  # d tau / d M
-    H = np.empty((n * n, n * n))
-    for f in range(n * n):
-        F = np.zeros(n * n)
-        F[f] = 1.0
-        F = F.reshape(n, n)
-        dP = (Kinv @ (F @ P @ M.T + M @ P @ F.T).reshape(-1)).reshape(n, n)
-        dX = (Kinv.T @ (F.T @ X @ M + M.T @ X @ F).reshape(-1)).reshape(n, n)
-        H[f] = (2 * (dX @ M @ P + X @ F @ P + X @ M @ dP)).reshape(-1)
+    MP = M @ P
+    XM = X @ M
+    G = 2 * X @ MP  # d tau / d M
+    H = np.empty((nn, nn))
+    PMt = MP.T.copy()
+    KinvT = Kinv.T.copy()
+    for f in range(nn):
+        a, b = f // n, f % n  # F = e_a e_b'
+        FPMt = np.zeros((n, n))
+        FtXM = np.zeros((n, n))
+        XF = np.zeros((n, n))
+        FP = np.zeros((n, n))
+        for j in range(n):
+            FPMt[a, j] = PMt[b, j]  # (F P M')[a, j] = (P M')[b, j]
+            FtXM[b, j] = XM[a, j]  # (F' X M)[b, j] = (X M)[a, j]
+            XF[j, b] = X[j, a]  # (X F)[j, b] = X[j, a]
+            FP[a, j] = P[b, j]
+        dP = (Kinv @ (FPMt + FPMt.T).reshape(nn)).reshape(n, n)
+        dX = (KinvT @ (FtXM + FtXM.T).reshape(nn)).reshape(n, n)
+        H[f] = (2 * (dX @ MP + X @ FP + XM @ dP)).reshape(nn)
     h1 = rho_max * n / (2 * tau**2 * s)
     h2 = rho_max * n / 2 * (-2 / (tau**3 * s) - n / (2 * tau**4 * s**3))
-    g = G.reshape(-1)
+    g = G.reshape(nn)
     return rho_max * s, h1 * G / rho_max, (h2 * np.outer(g, g) + h1 * H) / rho_max**2
 
 
@@ -590,32 +661,38 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         """sqrt(sum_i phi(|lam_i|)): zero below rho_safe, infinite at rho_max (see _eigenvalue_barrier)."""
         return _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad)
 
+    n_res = (data.n - 1) * nx
+    z, w = data.z, _regressor_inputs(data)
+
+    def infeasible(jac):
+        r = np.full(n_res + stable, np.inf)  # an infeasible trial step: rejected
+        return (r, np.zeros((r.size, nx * nphi))) if jac else r
+
     def fun(vec, jac):
         theta = vec.reshape(nx, nphi)
-        S2 = None
-        if jac:
-            # the exact Hessian where the barrier acts (see the notes of fit_oe), Gauss-Newton elsewhere
-            second = newton or (stable and BARRIER_NEWTON and lyapunov_radius(theta[:, :nx], rho_max) > rho_safe)
-            r, J, *S2 = oe_evaluate(theta, data, hessian=second)
-            S2 = S2[0] if second else None
-        else:
-            r, J = oe_evaluate(theta, data, jacobian=False)
-        r = r.ravel()
-        if not (np.all(np.isfinite(r)) and np.max(np.abs(r)) < big):
-            r = np.full(r.size + stable, np.inf)  # an infeasible trial step: rejected
-            return (r, np.zeros((r.size, vec.size))) if jac else r
-        if stable:
+        hb = None
+        if stable:  # the barrier first: past rho_max the recursion need not be run
             if jac:
                 b, db, hb = _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max)
-                if hb is not None and BARRIER_CURVATURE:  # the barrier's own curvature, b * Hess(b)
-                    S2 = hb if S2 is None else S2 + hb
-                J = np.vstack([J, db])
             else:
                 b, _ = barrier(theta, False)
-            r = np.concatenate([r, b])
+            if not np.isfinite(b[0]):
+                return infeasible(jac)
+        r, J, _, amax = _oe_kernel(theta, z, w, jac, False, int(stable))
+        if not amax < big:
+            return infeasible(jac)
+        if stable:  # the kernel left the last row for the barrier
+            r[-1] = b[0]
+            if jac:
+                J[-1] = db[0]
         if not jac:
             return r
-        return (r, J, S2) if S2 is not None else (r, J)
+        # the exact Hessian where the barrier acts (the data's second-order term and the barrier's
+        # curvature: see the notes of fit_oe), the Gauss-Newton model elsewhere
+        if not (newton or hb is not None):
+            return r, J
+        S2 = _oe_second_order(theta, r, J)
+        return r, J, (S2 if hb is None else S2 + hb)
 
     def solve(start):
         sol = levenberg_marquardt(fun, start.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)

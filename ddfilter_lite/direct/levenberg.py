@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["LMResult", "levenberg_marquardt", "relative_offset", "OPTIMALITY_TOL"]
 
@@ -95,6 +96,74 @@ def relative_offset(r, J):
     return float(np.linalg.norm(U[:, keep].T @ r) / nr) if nr > 0 else 0.0
 
 
+@njit(cache=True, nogil=True)
+def _normal_model(J, r, d, cost, S2, use_s2):  # pragma: no cover - compiled; tested against the SVD path
+    """The local model of one iteration from the normal equations (``normal_equations=True``).
+
+    Marquardt's scaling ``d`` (running maximum of the column norms, the square roots of the
+    diagonal of ``J'J``), the eigen-decomposition ``lam, V`` of the scaled ``J'J`` (or of the
+    scaled Newton matrix ``J'J + S2`` when ``use_s2`` and it is positive definite), the
+    coordinates ``c = V' D^-1 J'r``, the directions kept, the relative offset and the smallest
+    kept eigenvalue. The same arithmetic as the SVD path, on a ``p x p`` matrix.
+    """
+    p = J.shape[1]
+    gram = J.T @ J
+    grad = J.T @ r
+    d_new = np.empty(p)
+    dd = np.empty(p)
+    for j in range(p):
+        d_new[j] = max(d[j], np.sqrt(gram[j, j]))
+        dd[j] = d_new[j] if d_new[j] > 0 else 1.0
+    scale = np.outer(dd, dd)
+    gram_s = gram / scale
+    grad_s = grad / dd
+    lam_g, V_g = np.linalg.eigh(gram_s)
+    c_g = V_g.T @ grad_s
+    keep = np.zeros(p, dtype=np.bool_)
+    lam = np.empty(p)
+    c = np.empty(p)
+    top = lam_g[p - 1]
+    acc = 0.0
+    for j in range(p):
+        keep[j] = top > 0 and lam_g[j] > top * 1e-14
+        s = np.sqrt(max(lam_g[j], 0.0))
+        ur = c_g[j] / (s if s > 0 else 1.0) if keep[j] else 0.0  # the coordinates U'r of the SVD
+        acc += ur * ur
+        lam[j] = s * s  # Gauss-Newton model: eigenvalues s^2, coordinates s U'r
+        c[j] = s * ur
+    omega = np.sqrt(acc) / np.sqrt(cost) if cost > 0 else 0.0
+    V = V_g
+    if use_s2:  # Newton model J'J + sum r_i Hess(r_i), where it is positive definite
+        lam_n, V_n = np.linalg.eigh(gram_s + S2 / scale)
+        if lam_n[0] > 1e-12 * lam_n[p - 1]:
+            lam, V, c = lam_n, V_n, V_n.T @ grad_s
+            keep[:] = True
+    lam_min = np.inf
+    for j in range(p):
+        if keep[j]:
+            lam_min = min(lam_min, lam[j])
+    if lam_min == np.inf:
+        lam_min = 0.0
+    return d_new, dd, omega, lam, V, c, keep, lam_min
+
+
+@njit(cache=True, nogil=True)
+def _damped_step(x, lam, V, c, keep, dd, shift):  # pragma: no cover - compiled; the arithmetic of the loop
+    """The damped step from ``x``: the trial point, the model's predicted decrease, and whether the step is negligible."""
+    p = lam.size
+    fc = np.zeros(p)
+    predicted = 0.0
+    for j in range(p):
+        if keep[j]:
+            f = 1.0 / (lam[j] + shift)
+            fc[j] = f * c[j]
+            predicted += c[j] ** 2 * f**2 * (lam[j] + 2 * shift)
+    step = -(V @ fc) / dd
+    eps = np.finfo(np.float64).eps
+    small = np.sqrt(step @ step) <= eps * (np.sqrt(x @ x) + eps)
+    return x + step, predicted, small
+
+
 def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=None, normal_equations=False):
     """Minimize :math:`\\|r(x)\\|^2` by Levenberg-Marquardt, reporting first-order optimality.
 
@@ -144,45 +213,38 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
     status = None
     eps = np.finfo(float).eps
     while True:
-        d = np.maximum(d, np.linalg.norm(J, axis=0))
-        dd = np.where(d > 0, d, 1.0)
-        Js = J / dd
-        if normal_equations:
-            lam_g, V_g = np.linalg.eigh(Js.T @ Js)
-            s = np.sqrt(np.clip(lam_g, 0.0, None))
-            keep = lam_g > lam_g[-1] * 1e-14 if lam_g[-1] > 0 else np.zeros(s.size, bool)
-            Vt = V_g.T
-            c_g = V_g.T @ (Js.T @ r)
-            Ur = np.where(keep, c_g / np.where(s > 0, s, 1.0), 0.0)  # the coordinates U'r of the SVD
+        if normal_equations:  # one compiled call: J'J, J'r, the scaling, the eigen-decompositions
+            d, dd, omega, lam, V, c, keep, lam_min = _normal_model(
+                J, r, d, cost, S2 if S2 is not None else np.zeros((0, 0)), S2 is not None)
         else:
+            d = np.maximum(d, np.linalg.norm(J, axis=0))
+            dd = np.where(d > 0, d, 1.0)
+            Js = J / dd
             U, s, Vt = np.linalg.svd(Js, full_matrices=False)
             keep = s > s[0] * max(J.shape) * eps if s[0] > 0 else np.zeros(s.size, bool)
             Ur = U.T @ r
-        omega = float(np.linalg.norm(Ur[keep]) / np.sqrt(cost)) if cost > 0 else 0.0
+            omega = float(np.linalg.norm(Ur[keep]) / np.sqrt(cost)) if cost > 0 else 0.0
+            lam, V, c = s**2, Vt.T, s * Ur  # Gauss-Newton model: eigenvalues s^2, coordinates U'r
+            if S2 is not None:  # Newton model J'J + sum r_i Hess(r_i), where it is positive definite
+                lam_n, V_n = np.linalg.eigh(Js.T @ Js + S2 / np.outer(dd, dd))
+                if lam_n[0] > 1e-12 * lam_n[-1]:
+                    lam, V, c = lam_n, V_n, V_n.T @ (Js.T @ r)
+                    keep = np.ones(lam.size, bool)
+            lam_min = float(np.min(lam[keep])) if keep.any() else 0.0
         if omega <= gtol:
             status = "converged"
             break
         if nfev >= max_nfev:
             status = "cap"
             break
-        lam, V, c = s**2, Vt.T, s * Ur  # Gauss-Newton model: eigenvalues s^2, coordinates U'r
-        if S2 is not None:  # Newton model J'J + sum r_i Hess(r_i), where it is positive definite
-            lam_n, V_n = np.linalg.eigh(Js.T @ Js + S2 / np.outer(dd, dd))
-            if lam_n[0] > 1e-12 * lam_n[-1]:
-                lam, V, c = lam_n, V_n, V_n.T @ (Js.T @ r)
-                keep = np.ones(lam.size, bool)
-        lam_min = float(np.min(lam[keep])) if keep.any() else 0.0
         if mu is None:
             mu = 1e-3 * float(np.max(np.abs(lam)))
         accepted = False
         while nfev < max_nfev:
             shift = mu + max(0.0, -lam_min) * 1.0001
-            f = np.where(keep, 1.0 / (lam + shift), 0.0)
-            step = -(V @ (f * c)) / dd
-            predicted = float(np.sum((c**2 * f**2 * (lam + 2 * shift))[keep]))  # decrease of the model
-            if predicted <= 4 * eps * cost or np.linalg.norm(step) <= eps * (np.linalg.norm(x) + eps):
+            x_new, predicted, small = _damped_step(x, lam, V, c, keep, dd, shift)
+            if predicted <= 4 * eps * cost or small:
                 break
-            x_new = x + step
             r_new = fun(x_new, False)
             nfev += 1
             cost_new = float(r_new @ r_new)
