@@ -279,3 +279,110 @@ def test_every_direct_fit_of_a_seeded_chapter7_run_converges(name):
     assert run.n_failed == 0 and out[:, 2].all()
     assert out[:, 0].all(), f"{int((~out[:, 0].astype(bool)).sum())} of 40 fits did not converge"
     assert np.all(out[:, 1] <= OPTIMALITY_TOL)
+
+
+def test_adjoint_second_order_term_matches_the_forward_recursion(rng):
+    # the adjoint S2 of oe_evaluate against the O(N nx^2 p^2) forward recursion of T in _oe_kernel
+    from ddfilter_lite.direct.fits import _oe_kernel, _oe_second_order, _regressor_inputs
+
+    model = three_state()
+    d = dataset(model, 250, 0.02 * np.eye(3), rng, u=rng.normal(size=(250, 1)))
+    theta = steady_state_kalman(model).filter.theta + 0.05 * rng.normal(size=(3, 5))
+    r, J, S2_forward, amax = _oe_kernel(theta, d.z, _regressor_inputs(d), True, True, 2)
+    assert r.shape == (249 * 3 + 2,) and J.shape == (249 * 3 + 2, 15) and not r[-2:].any() and not J[-2:].any()
+    assert amax == np.max(np.abs(r))
+    S2 = _oe_second_order(theta, r, J)
+    np.testing.assert_allclose(S2, S2_forward, rtol=1e-10, atol=1e-12 * np.max(np.abs(S2_forward)))
+    np.testing.assert_allclose(S2, S2.T, atol=1e-14 * np.max(np.abs(S2)))
+    assert np.array_equal(oe_evaluate(theta, d, hessian=True)[2], S2)
+
+
+def test_lyapunov_radius_hessian_and_barrier_curvature_match_finite_differences(rng):
+    from ddfilter_lite.direct.fits import _barrier_terms, _eigenvalue_barrier, _lyapunov_radius_hessian
+
+    for A in (0.3 * rng.normal(size=(3, 3)), np.array([[0.99, -0.3, -0.4], [0.0, 0.09, 0.0], [0.0, 0.75, 0.0]])):
+        value, g, H = _lyapunov_radius_hessian(A, 0.9995)
+        v0, g0 = lyapunov_radius(A, gradient=True)
+        assert value == pytest.approx(v0, rel=1e-13)
+        np.testing.assert_allclose(g, g0, atol=1e-14)
+        num = np.empty((9, 9))
+        for j in range(9):
+            E = np.zeros(9)
+            E[j] = 1e-6
+            E = E.reshape(3, 3)
+            num[j] = ((lyapunov_radius(A + E, gradient=True)[1] - lyapunov_radius(A - E, gradient=True)[1]) / 2e-6).ravel()
+        np.testing.assert_allclose(H, num, atol=1e-6 * max(1.0, np.max(np.abs(num))))
+    # the barrier's second-order term b Hess(b), in the band (rho_L > 0.9955), against differences of its row
+    theta = np.hstack([np.array([[0.9975, -0.3, -0.4], [0.0, 0.09, 0.0], [0.0, 0.75, 0.0]]), rng.normal(size=(3, 2))])
+    b, row, hb = _barrier_terms(theta, 3, 5, 50.0, 0.9955, 0.9995)
+    assert 0.9955 < lyapunov_radius(theta[:, :3]) < 0.9995 and b[0] > 0 and hb is not None
+    num = np.empty((15, 15))
+    for j in range(15):
+        e = np.zeros(15)
+        e[j] = 1e-7
+        plus = _eigenvalue_barrier(theta + e.reshape(3, 5), 3, 5, 50.0, 0.9955, 0.9995, True)[1]
+        minus = _eigenvalue_barrier(theta - e.reshape(3, 5), 3, 5, 50.0, 0.9955, 0.9995, True)[1]
+        num[j] = b[0] * (plus - minus).ravel() / 2e-7
+    np.testing.assert_allclose(hb, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
+    assert _barrier_terms(np.hstack([0.5 * np.eye(3), np.ones((3, 2))]), 3, 5, 50.0, 0.9955, 0.9995)[2] is None
+
+
+def test_compiled_normal_equations_path_matches_the_svd_path():
+    # a nonlinear problem with a large residual (exponential fit), Gauss-Newton and Newton models:
+    # the compiled normal-equations path and the SVD path reach the same point and optimality
+    t = np.linspace(0, 3, 40)
+    y = 2.0 * np.exp(-1.3 * t) + 0.3 * np.sin(7 * t)
+
+    def fun(x, jac, second=False):
+        e = np.exp(-x[1] * t)
+        r = x[0] * e - y
+        if not jac:
+            return r
+        J = np.column_stack([e, -x[0] * t * e])
+        if not second:
+            return r, J
+        S2 = np.array([[0.0, -(r * t * e).sum()], [-(r * t * e).sum(), (r * x[0] * t**2 * e).sum()]])
+        return r, J, S2
+
+    for second in (False, True):
+        f = lambda x, jac, second=second: fun(x, jac, second)  # noqa: E731
+        svd = levenberg_marquardt(f, [1.0, 0.5], gtol=1e-8)
+        normal = levenberg_marquardt(f, [1.0, 0.5], gtol=1e-8, normal_equations=True)
+        assert svd.converged and normal.converged
+        np.testing.assert_allclose(normal.x, svd.x, rtol=1e-8)
+        _, J = fun(normal.x, True)
+        assert relative_offset(normal.residuals, J) <= 1e-8 and normal.optimality <= 1e-8
+
+
+def _aerospace_replica(index):
+    """The identification data of replica ``index`` of the multivariate Chapter 7 run (seed [2022, 7])."""
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+
+    spec = aerospace_experiment()
+    tr, z = spec.simulate(replica_rngs([2022, 7], index + 1)[index])
+    return IdentificationData(tr.y[: spec.n_id], z, tr.u[: spec.n_id])
+
+
+@pytest.mark.parametrize("index", [309, 876])
+def test_replicas_that_crawled_near_the_barrier_now_converge(index):
+    # two replicas of the seeded Chapter 7 run whose fits stopped at the evaluation cap with the barrier
+    # active (the Gauss-Newton model ignored the curvature of the barrier and of the data; 60000
+    # evaluations did not suffice): now they converge, and first-order optimality is checked
+    # here with the lfilter reference Jacobian on the level set of the Lyapunov radius
+
+    d = _aerospace_replica(index)
+    fit = fit_oe(d)
+    assert fit.converged and fit.optimality <= OPTIMALITY_TOL and fit.constrained and fit.stable
+    assert fit.n_iterations < 2000
+    # stationarity on the level set of the Lyapunov radius through the fit (free of the barrier's weight):
+    # the data residuals are orthogonal to the model's tangent directions that keep rho_L fixed
+    theta = fit.theta
+    _, g = lyapunov_radius(theta[:, :3], gradient=True)
+    row = np.zeros((3, 5))
+    row[:, :3] = g
+    _, _, Vt = np.linalg.svd(row.reshape(1, -1))
+    tangent = Vt[1:].T  # 14 directions with d rho_L = 0
+    r = oe_residuals(theta, d).ravel()
+    assert relative_offset(r, oe_jacobian(theta, d) @ tangent) <= OPTIMALITY_TOL
+    # and the data alone are not stationary: the barrier holds the fit (its direction carries the gradient)
+    assert relative_offset(r, oe_jacobian(theta, d)) > 10 * OPTIMALITY_TOL

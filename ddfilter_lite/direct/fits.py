@@ -614,8 +614,8 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         cost first; when a fit from it does not converge, the next ones are tried (at most
         :data:`MAX_STARTS`), and the converged fit of lowest cost is returned.
     max_nfev : int, default 2000
-        Cap on residual evaluations per start (:attr:`DirectFit.n_iterations` counts all). The median aerospace fit needs about 50; a few in a
-        hundred crawl along a curved valley near the stability band and need up to ~2000.
+        Cap on residual evaluations per start (:attr:`DirectFit.n_iterations` counts all). The median aerospace fit
+        needs about 30, the slowest of 1000 about 200.
     raise_on_failure : bool, default True
         Raise :class:`ConvergenceError` when the fit does not converge (relative offset above
         ``gtol``); with ``False`` the fit is returned with ``converged = False`` and its message.
@@ -623,8 +623,10 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         Tolerance on the relative offset (first-order optimality, see
         :mod:`ddfilter_lite.direct.levenberg`).
     newton : bool, default False
-        Use the exact Hessian (second-order sensitivities) in the damped step; ``False``
-        gives the Gauss-Newton (Levenberg-Marquardt) step.
+        Use the exact Hessian (second-order sensitivities) in the damped step everywhere; ``False``
+        uses it only where the stability barrier acts (there the Gauss-Newton model, which ignores
+        the curvature of the barrier and of the large data residuals, crawled along the band:
+        7 of 1000 aerospace fits stopped at the cap), and the Gauss-Newton step elsewhere.
 
     Returns
     -------
