@@ -247,6 +247,13 @@ def _f(v):
     return f"{v:.4g}"
 
 
+def _percent(fraction):
+    """``fraction`` as a percentage: one decimal from 0.1 % up, two significant digits below (never "0 %" for a
+    tiny non-zero tolerance or difference)."""
+    p = 100 * fraction
+    return f"{p:.1f}".removesuffix(".0") if p == 0 or abs(p) >= 0.1 else f"{p:.2g}"
+
+
 def _combine(parts):
     """Combine per-part findings: all hold, none holds, or which do."""
     status = [p[1] for p in parts]
@@ -255,7 +262,7 @@ def _combine(parts):
     undecided = [p[0] for p in parts if p[1] == "undecided"]
     if not failed and not undecided:
         s, sentence = "holds", f"holds for every part ({', '.join(held)})"
-    elif not held and not undecided:
+    elif not held and not undecided and "partial" not in status:
         s, sentence = "fails", f"fails for every part ({', '.join(failed)})"
     elif held or "partial" in status:
         s = "partial"
@@ -369,7 +376,7 @@ def close_to(value, reference, rel_tol=CLOSE_REL_TOL):
     numbers = {"value": v, "reference": r, "relative_difference": rel, "rel_tol": rel_tol}
     verb = "within" if rel <= rel_tol else "not within"
     return Finding("holds" if rel <= rel_tol else "fails", numbers,
-                   f"{_f(v)} is {100 * rel:.1f} % from {_f(r)}, {verb} {100 * rel_tol:.0f} %")
+                   f"{_f(v)} is {_percent(rel)} % from {_f(r)}, {verb} {_percent(rel_tol)} %")
 
 
 @_by_part(["max_abs_diff"])

@@ -71,6 +71,14 @@ def test_close_to_at_its_relative_tolerance():
         cl.close_to(0.1, 0.0)
 
 
+def test_close_to_prints_a_tiny_tolerance_and_difference_with_their_digits():
+    # a relative tolerance of 1e-6 is 0.0001 %, not "0 %"; a difference of 3e-9 relative is 3e-07 %
+    sentence = cl.close_to(0.5 * (1 + 3e-9), 0.5, rel_tol=1e-6).sentence
+    assert sentence.endswith("is 3e-07 % from 0.5, within 0.0001 %")
+    assert cl.close_to(21.0, 20.0).sentence.endswith("is 5 % from 20, within 10 %")
+    assert cl.close_to(20.5, 20.0).sentence.endswith("is 2.5 % from 20, within 10 %")
+
+
 def test_matches_equals_and_intervals():
     assert status(cl.matches(1e-12)) == "holds"
     assert status(cl.matches(cl.MATCH_ATOL)) == "holds"
@@ -194,6 +202,10 @@ def test_monotone_series():
     assert cl.increasing([0.01, 0.03, 0.02, 0.05]).status == "partial"  # up overall, not at every step
     assert cl.increasing([0.05, 0.02]).status == "fails"
     assert cl.increasing([1.0, 1.0]).status == "fails"                  # flat is not increasing
+    # every part only partly holds: the whole claim partly holds, it is not refuted
+    f = cl.increasing({"a": [0.01, 0.03, 0.02, 0.05], "b": [1.0, 0.5, 2.0]})
+    assert f.status == "partial" and [p[1] for p in f.parts] == ["partial", "partial"]
+    assert cl.increasing({"a": [0.01, 0.03, 0.02, 0.05], "b": [2.0, 1.0]}).status == "partial"
     assert cl.decreasing([3.0, 2.0, 1.0]).status == "holds"
     assert cl.decreasing([3.0, 3.5, 1.0]).status == "partial"
     assert cl.decreasing([1.0, 2.0]).status == "fails"
