@@ -122,6 +122,9 @@ def test_an_interrupted_run_resumes_without_losing_finished_replicas(tmp_path, c
     chunks[2].unlink()  # the run was interrupted before its last chunk
     again = run_experiment(e, 6, seed=3, results_dir=tmp_path, n_workers=1, chunk_size=2, progress=True)
     assert "resuming, 4 of 6 replicas already stored" in capsys.readouterr().out
+    assert first.n_stored == 0 and again.n_stored == 4   # the resumed run computed only the missing chunk
+    reused = run_experiment(e, 6, seed=3, results_dir=tmp_path, n_workers=1, chunk_size=2, progress=False)
+    assert reused.n_stored == 6
     assert all(os.stat(p).st_mtime_ns == t for p, t in kept.items())  # finished chunks untouched
     for key in first.arrays:
         np.testing.assert_array_equal(first.arrays[key], again.arrays[key])

@@ -189,7 +189,8 @@ class ExperimentResults:
 
     ``arrays[name]`` has the replicas on axis 0 (see
     :func:`ddfilter_lite.comparison.experiments.replica_layout`); ``failed[:, j]`` and ``messages[:, j]``
-    say which replicas failed for ``solutions[j]`` and why.
+    say which replicas failed for ``solutions[j]`` and why. ``seconds`` is the time this run spent computing,
+    and ``n_stored`` the replicas it found already stored and did not compute (all of them when a run is reused).
     """
 
     experiment: str
@@ -198,6 +199,7 @@ class ExperimentResults:
     failed: np.ndarray
     messages: np.ndarray
     seconds: float = 0.0
+    n_stored: int = 0
 
     @property
     def n(self):
@@ -329,11 +331,13 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
             if progress:
                 print(f"{experiment.name}: {done}/{n_mc} replicas, {failed_total} with a failed solution "
                       f"({time.perf_counter() - start_time:.0f} s)", flush=True)
-    return load_experiment(folder, experiment.name, n_mc, chunk_size, seconds=time.perf_counter() - start_time)
+    n_stored = n_mc - sum(min(s + chunk_size, n_mc) - s for s in todo)
+    return load_experiment(folder, experiment.name, n_mc, chunk_size, seconds=time.perf_counter() - start_time,
+                           n_stored=n_stored)
 
 
-def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0):
-    """Load the stored chunks of one run (see :func:`run_experiment`)."""
+def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0, n_stored=None):
+    """Load the stored chunks of one run (see :func:`run_experiment`); ``n_stored`` defaults to all ``n_mc``."""
 
     folder = Path(folder)
     parts = []
@@ -348,4 +352,5 @@ def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0):
     arrays = {k: np.concatenate([p[k] for p in parts]) for k in keys}
     failed = np.concatenate([p["failed"] for p in parts])
     messages = np.concatenate([p["messages"] for p in parts])
-    return ExperimentResults(name, solutions, arrays, failed, messages, seconds)
+    return ExperimentResults(name, solutions, arrays, failed, messages, seconds,
+                             int(n_mc if n_stored is None else n_stored))
