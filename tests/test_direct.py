@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from ddfilter_lite import thesis_data
 from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
@@ -173,6 +174,16 @@ def test_residual_bounds_and_rates():
     driven = np.r_[0.0, 0.0, u[:-2]] + 0.5 * rng.normal(size=n)
     res = residual_analysis(driven, u)
     assert not res.independent[0, 0] and (0, 0, 2) in res.causal_violations
+
+    # the p-values: the portmanteau statistic computed here from the correlations, and the flags they decide
+    ra = residual_analysis(rng.normal(size=n), rng.normal(size=n), max_lag=lags)
+    q_auto = n * np.sum(ra.acf[1:, 0] ** 2)
+    q_cross = n * np.sum(ra.ccf[ra.lags >= 0, 0, 0] ** 2)
+    assert ra.p_white[0] == pytest.approx(1 - stats.chi2.cdf(q_auto, lags), rel=1e-9)
+    assert ra.p_independent[0, 0] == pytest.approx(1 - stats.chi2.cdf(q_cross, lags + 1), rel=1e-9)
+    for r in (ra, res):
+        assert np.array_equal(r.white, r.p_white > 0.01) and np.array_equal(r.independent, r.p_independent > 0.01)
+    assert res.p_independent[0, 0] < 1e-6
 
 
 def test_cross_correlation_lag_convention():

@@ -208,6 +208,9 @@ class ResidualAnalysis:
         information about an earlier error (for a filter that uses ``y_k``, always), so
         those lags say nothing about the model; they are reported in
         :attr:`cross_violations` and shown in the plots.
+    p_white, p_independent : ndarray
+        The p-values of those portmanteau tests (chi-square with ``max_lag`` and ``max_lag + 1`` degrees of
+        freedom): ``white`` is ``p_white > 1 - level``, ``independent`` is ``p_independent > 1 - level``.
     """
 
     acf: np.ndarray
@@ -219,6 +222,8 @@ class ResidualAnalysis:
     cross_violations: list
     white: np.ndarray
     independent: np.ndarray
+    p_white: np.ndarray = None
+    p_independent: np.ndarray = None
 
     @property
     def causal_violations(self):
@@ -269,10 +274,10 @@ def residual_analysis(e, u, max_lag=25, level=0.99):
                if abs(ccf[t, i, j]) > bound]
     q_auto = n * np.sum(acf[1:] ** 2, axis=0)
     q_cross = n * np.sum(ccf[lags >= 0] ** 2, axis=0)
+    p_white, p_independent = stats.chi2.sf(q_auto, df=max_lag), stats.chi2.sf(q_cross, df=max_lag + 1)
     return ResidualAnalysis(
         acf=acf, lags=lags, ccf=ccf, bound=bound, level=level, auto_violations=auto_v, cross_violations=cross_v,
-        white=stats.chi2.sf(q_auto, df=max_lag) > 1 - level,
-        independent=stats.chi2.sf(q_cross, df=max_lag + 1) > 1 - level,
+        white=p_white > 1 - level, independent=p_independent > 1 - level, p_white=p_white, p_independent=p_independent,
     )
 
 
