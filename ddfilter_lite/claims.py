@@ -46,7 +46,7 @@ from ddfilter_lite.foundations.sampling import max_normal_bound
 
 __all__ = [
     "CONFIRMED", "CONFIRMED_UNDER_SETTINGS", "PARTLY", "REFUTED", "NOT_TESTABLE", "VERDICTS",
-    "CHAPTERS", "NOTEBOOKS", "COMPUTED_STATUS",
+    "CHAPTERS", "NOTEBOOKS", "COMPUTED_STATUS", "KINDS",
     "SAME_TOL", "CENTRED_K", "CLOSE_REL_TOL", "MATCH_ATOL", "RESIDUAL_ALPHA", "CHANCE_LEVEL", "WHITE_ALPHA",
     "FEW_POINTS", "PILE_UP_SHARE",
     "ClaimError", "Claim", "Finding", "Verdict", "RULES",
@@ -73,6 +73,9 @@ NOTEBOOKS = ("ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch
              "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata",
              "beyond_estimate_b", "beyond_predicted", "beyond_partial_state")
 COMPUTED_STATUS = ("yes", "partly", "no")
+KINDS = ("claim", "question")
+"""What a record is: a *claim* the thesis makes, or a *question* the thesis only raises (an open question, a future
+development) that the book turns into a hypothesis of its own and judges."""
 
 # -- named tolerances --------------------------------------------------------------------------------------------------
 
@@ -130,6 +133,9 @@ class Claim:
         Why the claim is not testable here (``rule == "not_testable"`` only).
     note : str or None
         Anything a reader of the verdict should know.
+    kind : str
+        ``"claim"`` (the thesis states it) or ``"question"`` (the thesis only raises it; the wording and the
+        criterion are the book's), see :data:`KINDS`.
     """
 
     id: str
@@ -144,6 +150,7 @@ class Claim:
     book_settings: tuple = ()
     reason: str | None = None
     note: str | None = None
+    kind: str = "claim"
 
     @property
     def location(self):
@@ -700,7 +707,7 @@ def _parameters(rule_id):
 # -- the registry ------------------------------------------------------------------------------------------------------
 
 _REQUIRED = ("id", "chapter", "thesis_location", "claim", "evidence", "rule", "notebook", "computed")
-_OPTIONAL = ("rule_args", "book_settings", "reason", "note")
+_OPTIONAL = ("rule_args", "book_settings", "reason", "note", "kind")
 _LOCATION_KEYS = ("section", "equation", "figure", "table", "page")
 
 
@@ -715,6 +722,8 @@ def _problems(record, i):
     for k in ("id", "claim", "evidence", "rule", "notebook"):
         if not isinstance(record[k], str) or not record[k].strip():
             out.append(f"{where}: {k} must be a non-empty string")
+    if record.get("kind", "claim") not in KINDS:
+        out.append(f"{where}: kind {record.get('kind')!r} is not one of {list(KINDS)}")
     if record["chapter"] not in CHAPTERS:
         out.append(f"{where}: chapter {record['chapter']!r} is not one of {list(CHAPTERS)}")
     if record["notebook"] not in NOTEBOOKS:
@@ -779,7 +788,7 @@ def claims_from_data(data):
                              claim=r["claim"], evidence=r["evidence"], rule=r["rule"], notebook=r["notebook"],
                              computed=dict(r["computed"]), rule_args=dict(r.get("rule_args", {})),
                              book_settings=tuple(r.get("book_settings", ())), reason=r.get("reason"),
-                             note=r.get("note"))
+                             note=r.get("note"), kind=r.get("kind", "claim"))
     return out
 
 
@@ -901,7 +910,7 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
 def ledger_records(verdicts, claims=None):
     """The judged ledger as JSON-ready records, in the registry's order.
 
-    Each record has ``id``, ``chapter``, ``thesis_location`` (a string), ``claim``, ``verdict``, ``sentence``,
+    Each record has ``id``, ``chapter``, ``kind``, ``thesis_location`` (a string), ``claim``, ``verdict``, ``sentence``,
     ``evidence``, ``rule``, ``tolerances``, ``settings``, ``parts``, ``page``, ``anchor`` and ``context``.
 
     Raises
@@ -922,7 +931,7 @@ def ledger_records(verdicts, claims=None):
         if cid not in by_id:
             continue
         v = by_id[cid]
-        out.append({"id": cid, "chapter": c.chapter, "thesis_location": c.location, "claim": c.claim,
+        out.append({"id": cid, "chapter": c.chapter, "kind": c.kind, "thesis_location": c.location, "claim": c.claim,
                     "verdict": v.verdict, "sentence": v.sentence, "evidence": v.evidence, "rule": v.rule,
                     "tolerances": v.tolerances, "settings": list(v.settings),
                     "parts": [list(p) for p in v.parts], "page": v.page, "anchor": v.anchor, "context": v.context})

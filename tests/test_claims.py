@@ -460,3 +460,20 @@ def test_the_docstring_examples_hold():
 
     result = doctest.testmod(cl, optionflags=doctest.ELLIPSIS)
     assert result.attempted >= 3 and result.failed == 0
+
+
+def test_a_question_of_the_book_is_kept_apart_from_the_thesis_claims():
+    base = {"id": "fd1-q", "chapter": "Conclusion", "thesis_location": {"section": "Conclusion", "page": 106},
+            "claim": "Direct beats QR once B is estimated.", "evidence": "paired interval", "rule": "beats",
+            "notebook": "beyond_estimate_b", "computed": {"status": "yes", "where": "cell 3"}}
+    reg = cl.claims_from_data({"claims": [{**base, "kind": "question"}, {**base, "id": "fd1-c"}]})
+    assert reg["fd1-q"].kind == "question" and reg["fd1-c"].kind == "claim"   # the default: a claim of the thesis
+    recs = cl.ledger_records([cl.judge(i, {"diff_ci": (0.5, 1.5)}, claims=reg) for i in reg], reg)
+    assert [r["kind"] for r in recs] == ["question", "claim"]
+    with pytest.raises(ClaimError, match="kind 'hypothesis' is not one of"):
+        cl.claims_from_data({"claims": [{**base, "kind": "hypothesis"}]})
+    # the registry's future developments and open questions are the book's questions
+    registry = cl.load_claims()
+    assert all(registry[i].kind == "question" for i in
+               ("fd1-direct-needs-no-b", "fd1-subspace-standard-solution", "6.2-filtered-estimate-choice",
+                "fd2b-direct-partial-state"))

@@ -70,3 +70,16 @@ def test_collect_reports_every_unjudged_claim_and_the_ledger_links_rows(tmp_path
 
 def test_targets_are_valid_myst_labels():
     assert ledger.target("7.1.7-QR vs Direct") == "claim-7-1-7-qr-vs-direct"
+
+
+def test_questions_of_the_book_are_counted_and_labelled_apart():
+    claim = {"id": "a", "kind": "claim", "claim": "x", "verdict": "refuted", "sentence": "s", "chapter": "7",
+             "thesis_location": "p. 1", "page": "ch07_sweep", "anchor": "claim-a"}
+    question = {**claim, "id": "b", "kind": "question", "anchor": "claim-b"}
+    assert ledger.judged_summary([claim]) == "1 claim of the thesis"
+    assert ledger.judged_summary([question, question]) == "2 questions of the book"
+    assert ledger.judged_summary([claim, claim, question]) == "2 claims of the thesis and 1 question of the book"
+    assert ledger.judged_summary([]) == "0 claims of the thesis"
+    md = ledger.ledger_markdown([claim, question])
+    assert "| *The book's question (the thesis only raises it):* x |" in md
+    assert md.count("The book's question") == 1

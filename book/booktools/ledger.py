@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ddfilter_lite import claims as claims_mod
 
-__all__ = ["ENV_CLAIMS_DIR", "ClaimsPage", "claims_dir", "target", "collect", "ledger_markdown"]
+__all__ = ["ENV_CLAIMS_DIR", "ClaimsPage", "claims_dir", "target", "collect", "ledger_markdown", "judged_summary"]
 
 ENV_CLAIMS_DIR = "DDFILTER_CLAIMS_DIR"
 
@@ -98,7 +98,7 @@ class ClaimsPage:
         blocks = []
         for rec in self.records():   # the verdict's sentence names the book's settings it depends on
             blocks.append(f"({target(rec['id'])})=\n"
-                          f"**{rec['thesis_location']}** ({rec['id']}). {_cell(rec['claim'])}\n"
+                          f"**{rec['thesis_location']}** ({rec['id']}). {_label(rec)}{_cell(rec['claim'])}\n"
                           f"*Verdict:* **{rec['verdict']}**. {_cell(rec['sentence'])}\n")
         return "\n".join(blocks)
 
@@ -115,9 +115,22 @@ class ClaimsPage:
             return self.markdown()
         counts = claims_mod.verdict_counts(self.verdicts)
         summary = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
-        display(Markdown(f"{len(self.verdicts)} claims of the thesis judged on this page: {summary}.\n\n"
-                         + self.markdown()))
+        display(Markdown(f"{judged_summary(self.records())} judged on this page: {summary}.\n\n" + self.markdown()))
         return None
+
+
+def _label(rec):
+    """The prefix that marks a question of the book (the thesis only raises it) in a row."""
+    return "*The book's question (the thesis only raises it):* " if rec.get("kind", "claim") == "question" else ""
+
+
+def judged_summary(records):
+    """``"3 claims of the thesis"``, ``"1 question of the book"`` or both joined by "and", from ledger records."""
+    n_q = sum(rec.get("kind", "claim") == "question" for rec in records)
+    n_c = len(records) - n_q
+    parts = [f"{n_c} claim{'' if n_c == 1 else 's'} of the thesis" if n_c or not n_q else "",
+             f"{n_q} question{'' if n_q == 1 else 's'} of the book" if n_q else ""]
+    return " and ".join(p for p in parts if p)
 
 
 def collect(folder, executed, claims=None):
@@ -161,6 +174,6 @@ def ledger_markdown(records):
             lines += ["", f"## {title}", "", "| thesis | claim | verdict | deciding numbers | computed in |",
                       "| --- | --- | --- | --- | --- |"]
         link = f"{{ref}}`{rec['page']} <{rec['anchor']}>`" if rec.get("anchor") else rec.get("page", "")
-        lines.append(f"| {_cell(rec['thesis_location'])} | {_cell(rec['claim'])} | **{rec['verdict']}** | "
+        lines.append(f"| {_cell(rec['thesis_location'])} | {_label(rec)}{_cell(rec['claim'])} | **{rec['verdict']}** | "
                      f"{_cell(rec['sentence'])} | {link} |")
     return "\n".join(lines) + "\n"
