@@ -46,7 +46,7 @@ from ddfilter_lite.foundations.sampling import max_normal_bound
 
 __all__ = [
     "CONFIRMED", "CONFIRMED_UNDER_SETTINGS", "PARTLY", "REFUTED", "NOT_TESTABLE", "VERDICTS",
-    "CHAPTERS", "NOTEBOOKS", "COMPUTED_STATUS",
+    "CHAPTERS", "NOTEBOOKS", "COMPUTED_STATUS", "KINDS",
     "SAME_TOL", "CENTRED_K", "CLOSE_REL_TOL", "MATCH_ATOL", "RESIDUAL_ALPHA", "CHANCE_LEVEL", "WHITE_ALPHA",
     "FEW_POINTS", "PILE_UP_SHARE",
     "ClaimError", "Claim", "Finding", "Verdict", "RULES",
@@ -73,6 +73,9 @@ NOTEBOOKS = ("ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch
              "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata",
              "beyond_estimate_b", "beyond_predicted", "beyond_partial_state")
 COMPUTED_STATUS = ("yes", "partly", "no")
+KINDS = ("claim", "question")
+"""What a record is: a *claim* the thesis makes, or a *question* the thesis only raises (an open question, a future
+development) that the book turns into a hypothesis of its own and judges."""
 
 # -- named tolerances --------------------------------------------------------------------------------------------------
 
@@ -139,6 +142,9 @@ class Claim:
         Why the claim is not testable here (``rule == "not_testable"`` only).
     note : str or None
         Anything a reader of the verdict should know.
+    kind : str
+        ``"claim"`` (the thesis states it) or ``"question"`` (the thesis only raises it; the wording and the
+        criterion are the book's), see :data:`KINDS`.
 
     Examples
     --------
@@ -159,6 +165,7 @@ class Claim:
     book_settings: tuple = ()
     reason: str | None = None
     note: str | None = None
+    kind: str = "claim"
 
     @property
     def location(self):
@@ -275,6 +282,13 @@ def _f(v):
     return f"{v:.4g}"
 
 
+def _percent(fraction):
+    """``fraction`` as a percentage: one decimal from 0.1 % up, two significant digits below (never "0 %" for a
+    tiny non-zero tolerance or difference)."""
+    p = 100 * fraction
+    return f"{p:.1f}".removesuffix(".0") if p == 0 or abs(p) >= 0.1 else f"{p:.2g}"
+
+
 def _combine(parts):
     """Combine per-part findings: all hold, none holds, or which do."""
     status = [p[1] for p in parts]
@@ -283,7 +297,7 @@ def _combine(parts):
     undecided = [p[0] for p in parts if p[1] == "undecided"]
     if not failed and not undecided:
         s, sentence = "holds", f"holds for every part ({', '.join(held)})"
-    elif not held and not undecided:
+    elif not held and not undecided and "partial" not in status:
         s, sentence = "fails", f"fails for every part ({', '.join(failed)})"
     elif held or "partial" in status:
         s = "partial"
@@ -417,7 +431,7 @@ def close_to(value, reference, rel_tol=CLOSE_REL_TOL):
     >>> close_to(10.5, 10.0).status, close_to(12.0, 10.0).status
     ('holds', 'fails')
     >>> close_to(10.5, 10.0).sentence
-    '10.5 is 5.0 % from 10, within 10 %'
+    '10.5 is 5 % from 10, within 10 %'
     """
     v, r = _number(value, "value"), _number(reference, "reference")
     if r == 0:
@@ -426,7 +440,7 @@ def close_to(value, reference, rel_tol=CLOSE_REL_TOL):
     numbers = {"value": v, "reference": r, "relative_difference": rel, "rel_tol": rel_tol}
     verb = "within" if rel <= rel_tol else "not within"
     return Finding("holds" if rel <= rel_tol else "fails", numbers,
-                   f"{_f(v)} is {100 * rel:.1f} % from {_f(r)}, {verb} {100 * rel_tol:.0f} %")
+                   f"{_f(v)} is {_percent(rel)} % from {_f(r)}, {verb} {_percent(rel_tol)} %")
 
 
 @_by_part(["max_abs_diff"])
@@ -927,7 +941,7 @@ def _parameters(rule_id):
 # -- the registry ------------------------------------------------------------------------------------------------------
 
 _REQUIRED = ("id", "chapter", "thesis_location", "claim", "evidence", "rule", "notebook", "computed")
-_OPTIONAL = ("rule_args", "book_settings", "reason", "note")
+_OPTIONAL = ("rule_args", "book_settings", "reason", "note", "kind")
 _LOCATION_KEYS = ("section", "equation", "figure", "table", "page")
 
 
@@ -942,6 +956,8 @@ def _problems(record, i):
     for k in ("id", "claim", "evidence", "rule", "notebook"):
         if not isinstance(record[k], str) or not record[k].strip():
             out.append(f"{where}: {k} must be a non-empty string")
+    if record.get("kind", "claim") not in KINDS:
+        out.append(f"{where}: kind {record.get('kind')!r} is not one of {list(KINDS)}")
     if record["chapter"] not in CHAPTERS:
         out.append(f"{where}: chapter {record['chapter']!r} is not one of {list(CHAPTERS)}")
     if record["notebook"] not in NOTEBOOKS:
@@ -1023,7 +1039,7 @@ def claims_from_data(data):
                              claim=r["claim"], evidence=r["evidence"], rule=r["rule"], notebook=r["notebook"],
                              computed=dict(r["computed"]), rule_args=dict(r.get("rule_args", {})),
                              book_settings=tuple(r.get("book_settings", ())), reason=r.get("reason"),
-                             note=r.get("note"))
+                             note=r.get("note"), kind=r.get("kind", "claim"))
     return out
 
 
@@ -1159,7 +1175,7 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
 def ledger_records(verdicts, claims=None):
     """The judged ledger as JSON-ready records, in the registry's order.
 
-    Each record has ``id``, ``chapter``, ``thesis_location`` (a string), ``claim``, ``verdict``, ``sentence``,
+    Each record has ``id``, ``chapter``, ``kind``, ``thesis_location`` (a string), ``claim``, ``verdict``, ``sentence``,
     ``evidence``, ``rule``, ``tolerances``, ``settings``, ``parts``, ``page``, ``anchor`` and ``context``.
 
     Raises
@@ -1186,7 +1202,7 @@ def ledger_records(verdicts, claims=None):
         if cid not in by_id:
             continue
         v = by_id[cid]
-        out.append({"id": cid, "chapter": c.chapter, "thesis_location": c.location, "claim": c.claim,
+        out.append({"id": cid, "chapter": c.chapter, "kind": c.kind, "thesis_location": c.location, "claim": c.claim,
                     "verdict": v.verdict, "sentence": v.sentence, "evidence": v.evidence, "rule": v.rule,
                     "tolerances": v.tolerances, "settings": list(v.settings),
                     "parts": [list(p) for p in v.parts], "page": v.page, "anchor": v.anchor, "context": v.context})

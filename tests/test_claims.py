@@ -71,6 +71,14 @@ def test_close_to_at_its_relative_tolerance():
         cl.close_to(0.1, 0.0)
 
 
+def test_close_to_prints_a_tiny_tolerance_and_difference_with_their_digits():
+    # a relative tolerance of 1e-6 is 0.0001 %, not "0 %"; a difference of 3e-9 relative is 3e-07 %
+    sentence = cl.close_to(0.5 * (1 + 3e-9), 0.5, rel_tol=1e-6).sentence
+    assert sentence.endswith("is 3e-07 % from 0.5, within 0.0001 %")
+    assert cl.close_to(21.0, 20.0).sentence.endswith("is 5 % from 20, within 10 %")
+    assert cl.close_to(20.5, 20.0).sentence.endswith("is 2.5 % from 20, within 10 %")
+
+
 def test_matches_equals_and_intervals():
     assert status(cl.matches(1e-12)) == "holds"
     assert status(cl.matches(cl.MATCH_ATOL)) == "holds"
@@ -194,6 +202,10 @@ def test_monotone_series():
     assert cl.increasing([0.01, 0.03, 0.02, 0.05]).status == "partial"  # up overall, not at every step
     assert cl.increasing([0.05, 0.02]).status == "fails"
     assert cl.increasing([1.0, 1.0]).status == "fails"                  # flat is not increasing
+    # every part only partly holds: the whole claim partly holds, it is not refuted
+    f = cl.increasing({"a": [0.01, 0.03, 0.02, 0.05], "b": [1.0, 0.5, 2.0]})
+    assert f.status == "partial" and [p[1] for p in f.parts] == ["partial", "partial"]
+    assert cl.increasing({"a": [0.01, 0.03, 0.02, 0.05], "b": [2.0, 1.0]}).status == "partial"
     assert cl.decreasing([3.0, 2.0, 1.0]).status == "holds"
     assert cl.decreasing([3.0, 3.5, 1.0]).status == "partial"
     assert cl.decreasing([1.0, 2.0]).status == "fails"
@@ -448,3 +460,20 @@ def test_the_docstring_examples_hold():
 
     result = doctest.testmod(cl, optionflags=doctest.ELLIPSIS)
     assert result.attempted >= 3 and result.failed == 0
+
+
+def test_a_question_of_the_book_is_kept_apart_from_the_thesis_claims():
+    base = {"id": "fd1-q", "chapter": "Conclusion", "thesis_location": {"section": "Conclusion", "page": 106},
+            "claim": "Direct beats QR once B is estimated.", "evidence": "paired interval", "rule": "beats",
+            "notebook": "beyond_estimate_b", "computed": {"status": "yes", "where": "cell 3"}}
+    reg = cl.claims_from_data({"claims": [{**base, "kind": "question"}, {**base, "id": "fd1-c"}]})
+    assert reg["fd1-q"].kind == "question" and reg["fd1-c"].kind == "claim"   # the default: a claim of the thesis
+    recs = cl.ledger_records([cl.judge(i, {"diff_ci": (0.5, 1.5)}, claims=reg) for i in reg], reg)
+    assert [r["kind"] for r in recs] == ["question", "claim"]
+    with pytest.raises(ClaimError, match="kind 'hypothesis' is not one of"):
+        cl.claims_from_data({"claims": [{**base, "kind": "hypothesis"}]})
+    # the registry's future developments and open questions are the book's questions
+    registry = cl.load_claims()
+    assert all(registry[i].kind == "question" for i in
+               ("fd1-direct-needs-no-b", "fd1-subspace-standard-solution", "6.2-filtered-estimate-choice",
+                "fd2b-direct-partial-state"))
