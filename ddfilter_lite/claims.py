@@ -253,13 +253,16 @@ def _number(x, name):
     return v
 
 
-def _interval(ci, name):
+def _interval(ci, name, infinite=False):
+    """``(low, high)`` as floats; with ``infinite``, an end may be infinite (failures decided it)."""
     try:
         lo, hi = (float(v) for v in ci)
     except (TypeError, ValueError):
         raise ClaimError(f"{name} must be a (low, high) pair of numbers; got {ci!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-        raise ClaimError(f"{name} must be a finite interval with low <= high; got {ci!r}")
+    ok = (not (math.isnan(lo) or math.isnan(hi))) if infinite else (math.isfinite(lo) and math.isfinite(hi))
+    if not ok or lo > hi:
+        kind = "an interval (no NaN; an end may be infinite)" if infinite else "a finite interval"
+        raise ClaimError(f"{name} must be {kind} with low <= high; got {ci!r}")
     return lo, hi
 
 
@@ -280,6 +283,11 @@ def _finite(x, name, min_len=2):
 
 def _f(v):
     return f"{v:.4g}"
+
+
+def _json_number(v):
+    """``v`` for the evidence record: the float, or ``"inf"``/``"-inf"`` (strict JSON has no infinity)."""
+    return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
 
 
 def _percent(fraction):
@@ -363,8 +371,8 @@ def same(diff_ci, tol=SAME_TOL):
     >>> same((-0.4, 0.6)).sentence
     'the interval [-0.4, 0.6] lies inside +-1'
     """
-    lo, hi = _interval(diff_ci, "diff_ci")
-    numbers = {"diff_ci": [lo, hi], "tol": tol}
+    lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
+    numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
     if -tol <= lo and hi <= tol:
         return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies inside +-{_f(tol)}")
     if hi < -tol or lo > tol:
@@ -379,7 +387,9 @@ def beats(diff_ci, tol=SAME_TOL):
     lies above zero.
 
     Fails when it lies below zero, or straddles zero inside ``+-tol`` (the two are then the same); undecided
-    when it straddles zero and reaches beyond ``+-tol``.
+    when it straddles zero and reaches beyond ``+-tol``. An end may be infinite (a failed fit counted
+    against its solution can decide it, see
+    :func:`~ddfilter_lite.comparison.evidence_multivariate.paired_difference_counting_failures`).
 
     Examples
     --------
@@ -387,9 +397,11 @@ def beats(diff_ci, tol=SAME_TOL):
     ('holds', 'fails', 'undecided')
     >>> beats({"E1": (0.2, 0.9), "E2": (-0.9, -0.2)}).status
     'partial'
+    >>> beats((-float("inf"), 2.0)).status, beats((-float("inf"), -1.0)).status
+    ('undecided', 'fails')
     """
-    lo, hi = _interval(diff_ci, "diff_ci")
-    numbers = {"diff_ci": [lo, hi], "tol": tol}
+    lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
+    numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
     if lo > 0:
         return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above zero")
     if hi < 0:

@@ -477,3 +477,14 @@ def test_a_question_of_the_book_is_kept_apart_from_the_thesis_claims():
     assert all(registry[i].kind == "question" for i in
                ("fd1-direct-needs-no-b", "fd1-subspace-standard-solution", "6.2-filtered-estimate-choice",
                 "fd2b-direct-partial-state"))
+
+
+def test_paired_rules_take_an_interval_end_decided_by_failures():
+    # a failed fit counted against its solution can make an end of the interval infinite
+    inf = float("inf")
+    assert cl.beats((-inf, 2.0)).status == "undecided" and cl.beats((-inf, -1.0)).status == "fails"
+    assert cl.beats((0.5, inf)).status == "holds"
+    assert cl.same((-inf, 0.5)).status == "undecided" and cl.same((2.0, inf)).status == "fails"
+    assert cl.beats((-inf, 2.0)).numbers["diff_ci"] == ["-inf", 2.0]    # strict JSON in the evidence
+    with pytest.raises(ClaimError, match="no NaN"):
+        cl.beats((float("nan"), 1.0))
