@@ -254,17 +254,3 @@ def test_the_executed_export_gives_the_student_a_self_check_that_works(tmp_path)
     assert "Exercise 9.1: x right" in out and "verdict not right yet" in out
     assert not re.search(r"\d", re.sub(r"Exercise 9\.\d", "", out)), out   # no number of the reference shown
 
-
-def test_the_exercises_page_lists_every_exercise_of_the_notebooks():
-    import re
-
-    root = Path(__file__).resolve().parents[1]
-    found = {}
-    for path in sorted((root / "notebooks").glob("*.ipynb")):
-        for cell in nbformat.read(path, as_version=4).cells:
-            if cell.cell_type == "markdown":
-                found.update({label: title.strip() for title, label in
-                              re.findall(r"```\{exercise\}\s*(.*?)\n:label: (ex-[\d-]+)", cell.source)})
-    page = (root / "book" / "exercises.md").read_text(encoding="utf-8")
-    listed = dict((label, title) for title, label in re.findall(r"\{ref\}`Exercise [\d.]+: (.*?) <(ex-[\d-]+)>`", page))
-    assert listed == found, f"book/exercises.md lists {sorted(listed)}; the notebooks have {sorted(found)}"

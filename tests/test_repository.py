@@ -94,11 +94,15 @@ def test_markdown_table():
 def test_exercise_index_lists_every_exercise():
     import re
 
-    labels = set()
+    titles = {}   # label -> title, from the exercise directives of the notebooks' markdown cells
     for path in NOTEBOOKS:
-        labels.update(re.findall(r":label: (ex-[0-9]+-[0-9]+)", path.read_text()))
+        for cell in json.loads(path.read_text())["cells"]:
+            if cell["cell_type"] == "markdown":
+                titles.update({label: title.strip() for title, label in re.findall(
+                    r"```\{exercise\}\s*(.*?)\n:label: (ex-[0-9]+-[0-9]+)", "".join(cell["source"]))})
     index = (ROOT / "book" / "exercises.md").read_text()
-    assert labels and labels == set(re.findall(r"\{ref\}`[^`<]*<(ex-[0-9]+-[0-9]+)>`", index))
+    listed = {label: title for title, label in re.findall(r"\{ref\}`Exercise [\d.]+: (.*?) <(ex-[0-9]+-[0-9]+)>`", index)}
+    assert titles and listed == titles, f"book/exercises.md lists {sorted(listed)}; the notebooks have {sorted(titles)}"
 
 
 # -- thin cells and the figure registry ------------------------------------------------
