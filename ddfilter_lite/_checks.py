@@ -121,4 +121,6 @@ def spectral_radius(M):
     M = np.asarray(M)
     if M.size == 0:
         return 0.0
+    if M.shape == (1, 1):  # the eigenvalue is the entry (the univariate filters: no LAPACK call)
+        return float(abs(M[0, 0]))
     return float(np.max(np.abs(np.linalg.eigvals(M))))

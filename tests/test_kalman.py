@@ -13,6 +13,7 @@ from ddfilter_lite.foundations.kalman import (
     SteadyStateFilter,
     filter_form_gain,
     kalman_filter,
+    solve_filter_dare,
     steady_state_kalman,
 )
 from ddfilter_lite.foundations.models import LinearStateSpace, random_model, simulate
@@ -152,6 +153,49 @@ def test_undetectable_and_unobservable_pairs_are_refused():
         steady_state_kalman(hidden_stable)
     ss = steady_state_kalman(hidden_stable, require_observable=False)
     assert ss.filter.is_stable()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_doubling_dare_agrees_with_scipys_qz_solver_and_satisfies_5_27(seed):
+    # random systems, stable and unstable, one to four states: the doubling answer against
+    # scipy's Schur (QZ) method, and its own residual in (5.27)
+    import scipy.linalg as sla
+
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        nx, ny = int(rng.integers(1, 5)), int(rng.integers(1, 4))
+        A = rng.normal(size=(nx, nx))
+        A *= rng.uniform(0.2, 1.3) / np.max(np.abs(np.linalg.eigvals(A)))
+        C = rng.normal(size=(ny, nx))
+        F = rng.normal(size=(nx, nx))
+        Q = F @ F.T * rng.uniform(0.01, 10.0)
+        M = rng.normal(size=(ny, ny))
+        R = M @ M.T + 0.01 * np.eye(ny)
+        P = solve_filter_dare(A, C, Q, R)
+        np.testing.assert_allclose(P, sla.solve_discrete_are(A.T, C.T, Q, R), rtol=1e-9, atol=1e-9 * np.max(np.abs(P)))
+        S = C @ P @ C.T + R
+        residual = A @ P @ A.T - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) + Q - P
+        assert np.max(np.abs(residual)) <= 1e-10 * max(1.0, np.max(np.abs(P)))
+        assert np.allclose(P, P.T, rtol=0, atol=0)
+
+
+def test_doubling_dare_closed_forms_and_errors():
+    # scalar DARE P = a^2 P R / (P + R) + q: P^2 + (R (1 - a^2) - q) P - q R = 0
+    for a, q, r in ((0.5, 1.0, 1.0), (0.99, 0.01, 4.0), (1.5, 2.0, 0.1), (1.0, 1.0, 1.0)):
+        p = (-(r * (1 - a**2) - q) + np.sqrt((r * (1 - a**2) - q) ** 2 + 4 * q * r)) / 2
+        np.testing.assert_allclose(solve_filter_dare([[a]], [[1.0]], [[q]], [[r]]), [[p]], rtol=1e-13)
+    with pytest.raises(ValueError, match="R must be positive definite"):
+        solve_filter_dare([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+    with pytest.raises(ValueError, match="C must have shape"):
+        solve_filter_dare([[0.5]], [[1.0, 0.0]], [[1.0]], [[1.0]])
+    with pytest.raises(ValueError, match="Q must have shape"):
+        solve_filter_dare(np.eye(2), [[1.0, 0.0]], [[1.0]], [[1.0]])
+    with pytest.raises(ValueError, match="NaN or inf"):
+        solve_filter_dare([[np.nan]], [[1.0]], [[1.0]], [[1.0]])
+    # an undriven random walk: P = 0 solves (5.27) but leaves the mode at 1; the doubling
+    # refuses it (A_k does not vanish), and scipy's fallback finds no stabilizing solution
+    with pytest.raises(NoStabilizingSolutionError):
+        solve_filter_dare([[1.0]], [[1.0]], [[0.0]], [[1.0]])
 
 
 def test_dare_without_stabilizing_solution_is_refused():

@@ -54,6 +54,7 @@ from ddfilter_lite.foundations.kalman import (  # noqa: F401
     UnstableFilterError,
     filter_form_gain,
     kalman_filter,
+    solve_filter_dare,
     steady_state_kalman,
     unobservable_modes,
 )
@@ -181,6 +182,7 @@ __all__ = [
     "filter_form_gain",
     "SteadyStateKalman",
     "steady_state_kalman",
+    "solve_filter_dare",
     "SteadyStateFilter",
     "DetectabilityError",
     "UnstableFilterError",

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.foundations.models import LinearStateSpace, check_covariance, check_input
@@ -60,6 +61,7 @@ __all__ = [
     "NoStabilizingSolutionError",
     "UnstableFilterError",
     "unobservable_modes",
+    "solve_filter_dare",
 ]
 
 
@@ -424,6 +426,182 @@ class SteadyStateKalman:
     filter: SteadyStateFilter
 
 
+@njit(cache=True, nogil=True)
+def _solve_small(M, B):  # pragma: no cover - compiled; tested through solve_filter_dare
+    """``M^{-1} B`` by Gaussian elimination with partial pivoting (``M`` small and square)."""
+    n = M.shape[0]
+    m = B.shape[1]
+    LU = M.copy()
+    X = B.copy()
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(LU[i, k]) > abs(LU[p, k]):
+                p = i
+        if LU[p, k] == 0.0:
+            return X, False
+        if p != k:
+            for j in range(n):
+                LU[k, j], LU[p, j] = LU[p, j], LU[k, j]
+            for j in range(m):
+                X[k, j], X[p, j] = X[p, j], X[k, j]
+        for i in range(k + 1, n):
+            f = LU[i, k] / LU[k, k]
+            for j in range(k, n):
+                LU[i, j] -= f * LU[k, j]
+            for j in range(m):
+                X[i, j] -= f * X[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(m):
+            acc = X[k, j]
+            for i in range(k + 1, n):
+                acc -= LU[k, i] * X[i, j]
+            X[k, j] = acc / LU[k, k]
+    return X, True
+
+
+@njit(cache=True, nogil=True)
+def _doubling_kernel(A, C, Q, R, tol, max_iter):  # pragma: no cover - compiled; tested against scipy and closed forms
+    """Doubling iterations for the filter DARE; returns ``(P, steps or -1, relative residual)``."""
+    n = A.shape[0]
+    eye = np.eye(n)
+    RiC, ok = _solve_small(R, C)
+    if not ok:
+        return Q.copy(), -1, np.inf
+    Ak = A.T.copy()
+    G = C.T @ RiC
+    G = 0.5 * (G + G.T)
+    H = Q.copy()
+    steps = -1
+    for it in range(max_iter):
+        W = eye + G @ H
+        AG = np.empty((n, 2 * n))
+        AG[:, :n] = Ak
+        AG[:, n:] = G
+        V, ok = _solve_small(W, AG)
+        if not ok:
+            return H, -1, np.inf
+        V1 = np.ascontiguousarray(V[:, :n])
+        V2 = np.ascontiguousarray(V[:, n:])
+        H_new = H + Ak.T @ H @ V1
+        G_new = G + Ak @ V2 @ Ak.T
+        Ak = Ak @ V1
+        H_new = 0.5 * (H_new + H_new.T)
+        G = 0.5 * (G_new + G_new.T)
+        change = np.max(np.abs(H_new - H))
+        scale = max(1.0, np.max(np.abs(H_new)))
+        H = H_new
+        if not np.isfinite(change):
+            return H, -1, np.inf
+        # converged, and A_k (the closed loop raised to the power 2^k) has vanished: the
+        # solution is the stabilizing one (A_k stays away from zero for any other fixed point)
+        if change <= tol * scale and np.max(np.abs(Ak)) <= 1e-8:
+            steps = it + 1
+            break
+    if steps < 0:
+        return H, -1, np.inf
+    P = H
+    S = C @ P @ C.T + R
+    CPA = C @ P @ A.T
+    X, ok = _solve_small(S, CPA)
+    if not ok:
+        return P, -1, np.inf
+    residual = A @ P @ A.T + Q - CPA.T @ X - P
+    return P, steps, np.max(np.abs(residual)) / max(1.0, np.max(np.abs(P)))
+
+
+def solve_filter_dare(A, C, Q, R):
+    """The stabilizing solution :math:`P_\\infty` of the filter DARE (5.27), for a nonsingular ``R``.
+
+    .. math::
+
+        P = A P A^\\top - A P C^\\top (C P C^\\top + R)^{-1} C P A^\\top + Q
+
+    Solved by the structure-preserving doubling algorithm (Chu, Fan and Lin, 2005): with
+    :math:`A_0 = A^\\top`, :math:`G_0 = C^\\top R^{-1} C`, :math:`H_0 = Q`,
+
+    .. math::
+
+        W_k = I + G_k H_k,\\quad
+        A_{k+1} = A_k W_k^{-1} A_k,\\quad
+        G_{k+1} = G_k + A_k W_k^{-1} G_k A_k^\\top,\\quad
+        H_{k+1} = H_k + A_k^\\top H_k W_k^{-1} A_k,
+
+    and :math:`H_k \\to P_\\infty` quadratically (the error falls as
+    :math:`\\rho^{2^{k+1}}`, :math:`\\rho` the closed-loop spectral radius) while :math:`A_k`,
+    the closed loop to the power :math:`2^k`, vanishes; both are required. Some ten steps of
+    3 x 3 matrix products, compiled, where the QZ-based ``scipy.linalg.solve_discrete_are``
+    spends most of a millisecond in Python. Where the doubling does not converge in 64
+    steps (a closed-loop pole at modulus one, no stabilizing solution) or its answer does not
+    satisfy the DARE to ``1e-10`` relative, scipy's solver is used instead, so the answer is the
+    one scipy would give to within rounding.
+
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+    C : array_like, shape (ny, nx)
+    Q : array_like, shape (nx, nx)
+        Symmetric positive semidefinite (``G Q G'`` for a model with a noise input matrix).
+    R : array_like, shape (ny, ny)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    P : ndarray, shape (nx, nx)
+        Symmetric; the filter-form gain is then :math:`P C^\\top (C P C^\\top + R)^{-1}`
+        (:func:`filter_form_gain`).
+
+    Raises
+    ------
+    ValueError
+        For shapes that do not fit, non-finite entries, or an ``R`` that is not positive
+        definite (singular ``R``: use :func:`steady_state_kalman`, which handles it).
+    NoStabilizingSolutionError
+        When neither method finds a stabilizing solution.
+
+    Examples
+    --------
+    The random walk read with noise, ``A = C = Q = R = 1``: :math:`P^2 = P + 1`, so
+    :math:`P_\\infty` is the golden ratio.
+
+    >>> import numpy as np
+    >>> P = solve_filter_dare([[1.0]], [[1.0]], [[1.0]], [[1.0]])
+    >>> print(f"{P[0, 0]:.12f} {(1 + np.sqrt(5)) / 2:.12f}")
+    1.618033988750 1.618033988750
+    """
+    A = _checks.matrix(A, "A", square=True)
+    nx = A.shape[0]
+    C = _checks.matrix(C, "C", (None, nx))
+    ny = C.shape[0]
+    Q = _checks.matrix(Q, "Q", (nx, nx))
+    R = _checks.matrix(R, "R", (ny, ny))
+    Q = check_covariance(Q, "Q")
+    R = check_covariance(R, "R")
+    if ny and np.linalg.eigvalsh(R)[0] <= 1e-12 * max(1.0, np.max(np.abs(R))):
+        raise ValueError("R must be positive definite for solve_filter_dare; a singular R is handled by steady_state_kalman")
+    return _dare(A, C, Q, R)
+
+
+def _dare(A, C, GQG, R):
+    """:func:`solve_filter_dare` without the argument checks (``R`` positive definite)."""
+    P, steps, residual = _doubling_kernel(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(C, dtype=float),
+                                          np.ascontiguousarray(GQG, dtype=float), np.ascontiguousarray(R, dtype=float),
+                                          1e-14, 64)
+    if steps > 0 and residual <= 1e-10 and np.all(np.isfinite(P)):
+        return P
+    try:
+        P = _checks.symmetrize(sla.solve_discrete_are(A.T, C.T, GQG, R))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
+    K = np.linalg.solve(C @ P @ C.T + R, C @ P).T
+    rho = _checks.spectral_radius((np.eye(A.shape[0]) - K @ C) @ A)
+    if not np.all(np.isfinite(P)) or rho >= 1 - 1e-10:
+        raise NoStabilizingSolutionError(
+            f"the DARE (5.27) has no stabilizing solution (closed-loop spectral radius {rho:.6g}); "
+            "is every mode on the unit circle driven by process noise?")
+    return P
+
+
 def _riccati_iteration(A, C, GQG, R, tol=1e-13, max_iter=100_000):
     """Fixed point of the prior-covariance recursion, for a singular (semidefinite) ``R``.
 
@@ -531,10 +709,7 @@ def steady_state_kalman(model, require_observable=True):
             "(they are stable, so pass require_observable=False to accept a detectable pair)")
     GQG = G @ Q @ G.T
     if R_definite:
-        try:
-            P = sla.solve_discrete_are(A.T, C.T, GQG, R)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
+        P = _dare(A, C, GQG, R)
     else:
         P = _singular_dare(A, C, GQG, R)
     P = _checks.symmetrize(P)

@@ -88,10 +88,10 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.optimize import nnls
 
 from ddfilter_lite import _checks
+from ddfilter_lite.foundations.kalman import solve_filter_dare
 from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
@@ -232,7 +232,7 @@ def default_predictor_gain(A, C):
     """
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
-    P = sla.solve_discrete_are(A.T, C.T, np.eye(A.shape[0]), np.eye(C.shape[0]))
+    P = solve_filter_dare(A, C, np.eye(A.shape[0]), np.eye(C.shape[0]))
     return P @ C.T @ np.linalg.inv(C @ P @ C.T + np.eye(C.shape[0]))
 
 
@@ -367,8 +367,11 @@ def als_design(A, C, L, m):
     nx, ny = A.shape[0], C.shape[0]
     A_bar, _ = _check_gain(A, C, L)
     AL = A @ L
-    O = np.vstack([C @ np.linalg.matrix_power(A_bar, t) for t in range(m)])  # (5.38)
-    Gamma = np.vstack([np.eye(ny)] + [-C @ np.linalg.matrix_power(A_bar, t - 1) @ AL for t in range(1, m)])  # (5.39)
+    blocks = [C]  # C A_bar^t, t = 0 .. m-1, each from the previous one
+    for _ in range(1, m):
+        blocks.append(blocks[-1] @ A_bar)
+    O = np.vstack(blocks)  # (5.38)
+    Gamma = np.vstack([np.eye(ny)] + [-blk @ AL for blk in blocks[:-1]])  # (5.39)
     D = np.kron(C, O) @ np.linalg.inv(np.eye(nx * nx) - np.kron(A_bar, A_bar))  # (5.37)
     return np.hstack([D, D @ np.kron(AL, AL) + np.kron(np.eye(ny), Gamma)])  # (5.36)
 
@@ -614,7 +617,7 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
         method = "nnls" if diagonal else "sdp"
     if method not in ("nnls", "sdp"):
         raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
-    Q, R, status, rule = _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection)
+    Q, R, status, rule = _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, known=(rank, null, theta_ls))
     return ALSResult(Q=Q, R=R, Q_ls=Q_ls, R_ls=R_ls, method=method, names=names, rank=rank,
                      n_params=len(names), condition=condition, identifiable=identifiable,
                      design=design, b=b, L=L, m=m, n_used=eps.shape[0], burn_in=burn_in, solver_status=status,
@@ -676,12 +679,19 @@ def _identifiability(design, names):
     return rank, null, identifiable, condition
 
 
-def _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection):
-    """The constrained estimate (5.44) with the selection rule; returns ``Q, R, status, rule``."""
-    rank, null, _, _ = _identifiability(design, list(range(design.shape[1])))
+def _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, known=None):
+    """The constrained estimate (5.44) with the selection rule; returns ``Q, R, status, rule``.
+
+    ``known``: the design's rank, null-space basis and least-squares solution (5.42) when
+    the caller has computed them already (they depend on ``design`` and ``b`` alone).
+    """
+    if known is None:
+        rank, null, _, _ = _identifiability(design, list(range(design.shape[1])))
+        theta_ls = np.linalg.lstsq(design, b, rcond=None)[0]
+    else:
+        rank, null, theta_ls = known
     rule = "unique" if rank == design.shape[1] else selection
     if rule == "min-norm":  # rank deficient: (5.44) plus the null-space penalty, a strongly convex problem
-        theta_ls = np.linalg.lstsq(design, b, rcond=None)[0]
         rows = _penalty_rows(design, b, null, theta_ls)
         design, b = np.vstack([design, rows]), np.concatenate([b, np.zeros(len(rows))])
     Q, R, status = _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method)
