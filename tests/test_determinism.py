@@ -1,12 +1,18 @@
-"""Same seed, same bits: the Chapter 7 runs do not depend on workers, chunking, order, or an interruption.
+"""Same seed, same bits: the Chapter 7 runs and the studies do not depend on workers, chunking, order, or an interruption.
 
-Every experiment the runner serves (univariate E1 and E6 of Table 7.1, a short-record
-variant as in the sweep, where Standard QhatRhat fails, and the multivariate aerospace
-example, whose ALS design is rank deficient) runs a few replicas with 1 and 2 workers, two
-chunk sizes and two orders of experiments in one process; every stored array, failure
-flag and failure message must be bit-identical. A run killed with SIGKILL in the middle
-of a chunk must resume to the results of an uninterrupted run. The book build must not
-depend on the user's matplotlib cache.
+Every experiment the runner serves runs a few replicas with 1 and 2 workers, three chunk
+sizes and two orders of experiments in one process: E1 to E6 of Table 7.1, a record too
+short for the ALS lags (E1@N20, where Standard QhatRhat fails), the multivariate aerospace
+example (whose ALS design is rank deficient), its two variants (no barrier, filters started
+at ``N_ID``) and the smallest record of each sweep of Chapter 7 (E6@N50, aerospace@N100).
+Every stored array, failure flag and failure message must be bit-identical, and
+:func:`refilter` must give the run of the variant it stands for. The studies beyond the
+thesis (:func:`run_study` with the B-estimated and partial-state replicas, failures
+included) get the same checks, and :func:`run_replicas` with the rank-deficient multivariate
+ALS is run with 1 and 2 workers. A run killed with SIGKILL in the middle of a chunk must
+resume to the results of an uninterrupted run, for both runners. The book build must not
+depend on the user's matplotlib cache, and its report must record the BLAS, the LAPACK and
+the CPU beside the package versions.
 """
 
 import json
@@ -22,17 +28,24 @@ import nbformat
 import numpy as np
 import pytest
 
-from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
-from ddfilter_lite.comparison.montecarlo import run_experiment
+from ddfilter_lite.comparison.experiments import aerospace_experiment, refilter, univariate_experiment
+from ddfilter_lite.comparison.montecarlo import run_experiment, run_replicas
+from ddfilter_lite.comparison.open_questions import estimate_b_replica, partial_state_replica
+from ddfilter_lite.comparison.studies import run_study
+from ddfilter_lite.standard.covariance import autocovariance_least_squares
+from ddfilter_lite.standard.identification import a_instrumental, c_instrumental
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = [13, 7]
-N_MC = 4
+N_MC = 3
 EXPERIMENTS = {
-    "E1": lambda: univariate_experiment("E1"),
-    "E6": lambda: univariate_experiment("E6"),
+    **{name: (lambda name=name: univariate_experiment(name)) for name in ("E1", "E2", "E3", "E4", "E5", "E6")},
     "E1@N20": lambda: univariate_experiment("E1", n_id=20),  # too short for the ALS lags: failures
+    "E6@N50": lambda: univariate_experiment("E6", n_id=50),  # the smallest record of the univariate sweep
     "aerospace": aerospace_experiment,
+    "aerospace[no barrier]": lambda: aerospace_experiment().variant(direct_barrier=False),
+    "aerospace[start N_ID]": lambda: aerospace_experiment().variant(filter_start="validation"),
+    "aerospace@N100": lambda: aerospace_experiment(n_id=100),  # the smallest record of the multivariate sweep
 }
 
 
@@ -42,7 +55,8 @@ def run(name, folder, workers=1, chunk=N_MC, n_mc=N_MC):
 
 
 def assert_bit_identical(a, b, what):
-    assert a.solutions == b.solutions, what
+    """Every array, failure flag and message of two results (ExperimentResults or StudyResults) bit for bit."""
+    assert getattr(a, "solutions", None) == getattr(b, "solutions", None), what
     assert sorted(a.arrays) == sorted(b.arrays), what
     for key in a.arrays:
         assert a.arrays[key].shape == b.arrays[key].shape, (what, key)
@@ -54,12 +68,13 @@ def assert_bit_identical(a, b, what):
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """One run per experiment, 1 worker, one chunk, in the order E1, E6, E1@N20, aerospace."""
+    """One run per experiment, 1 worker, one chunk, in the order of EXPERIMENTS."""
     folder = tmp_path_factory.mktemp("reference")
     return {name: run(name, folder) for name in EXPERIMENTS}
 
 
 def test_the_cases_cover_failures_and_the_rank_deficient_als(reference):
+    assert all(EXPERIMENTS[name]().name == name for name in EXPERIMENTS)  # the stored runs never mix
     assert reference["E1@N20"].failed.any(), "no failure among the replicas: the failure path is not covered"
     assert any(reference[n].failed.sum() < reference[n].failed.size for n in reference)
     q = reference["aerospace"].arrays["Q"]
@@ -68,14 +83,14 @@ def test_the_cases_cover_failures_and_the_rank_deficient_als(reference):
 
 @pytest.mark.parametrize("name", sorted(EXPERIMENTS))
 def test_worker_count_and_chunking_do_not_change_a_bit(reference, name, tmp_path):
-    assert_bit_identical(reference[name], run(name, tmp_path / "c3", chunk=3), f"{name}: 1 worker, chunks of 3")
+    assert_bit_identical(reference[name], run(name, tmp_path / "c2", chunk=2), f"{name}: 1 worker, chunks of 2")
     assert_bit_identical(reference[name], run(name, tmp_path / "w2", workers=2, chunk=1),
                          f"{name}: 2 workers, chunks of 1")
 
 
 def test_the_order_of_experiments_in_a_process_does_not_change_a_bit(reference, tmp_path):
     for name in reversed(list(EXPERIMENTS)):
-        assert_bit_identical(reference[name], run(name, tmp_path, chunk=2), f"{name} after the others")
+        assert_bit_identical(reference[name], run(name, tmp_path, chunk=1), f"{name} after the others")
 
 
 def test_a_run_killed_mid_chunk_resumes_to_the_uninterrupted_results(reference, tmp_path):
@@ -108,6 +123,103 @@ def test_a_run_killed_mid_chunk_resumes_to_the_uninterrupted_results(reference, 
     assert_bit_identical(reference["aerospace"], type(resumed)(
         resumed.experiment, resumed.solutions, {k: v[:N_MC] for k, v in resumed.arrays.items()},
         resumed.failed[:N_MC], resumed.messages[:N_MC]), "first replicas of a longer run")
+
+
+def test_refilter_gives_the_run_of_the_variant_bit_for_bit(reference):
+    """The stored filters scored again with the other start are the variant's own run, both ways."""
+    spec = aerospace_experiment()
+    late = refilter(spec, reference["aerospace"], SEED, "validation")
+    assert late.experiment == "aerospace[start N_ID]"
+    assert_bit_identical(reference["aerospace[start N_ID]"], late, "refilter to N_ID against the variant's run")
+    back = refilter(spec.variant(filter_start="validation"), reference["aerospace[start N_ID]"], SEED, "record")
+    assert_bit_identical(reference["aerospace"], back, "refilter back to the record start")
+    short = univariate_experiment("E1", n_id=20)  # failed solutions stay failed, with their messages
+    assert_bit_identical(reference["E1@N20"], refilter(short.variant(filter_start="validation"),
+                         refilter(short, reference["E1@N20"], SEED, "validation"), SEED, "record"), "E1@N20 round trip")
+
+
+# --- the studies beyond the thesis (run_study) and run_replicas -------------------------
+
+STUDIES = {  # name: (replica, args)
+    "estimate-b@N40": (estimate_b_replica, (aerospace_experiment(n_id=40),)),  # N4SID fails in every replica
+    "partial-state@N100": (partial_state_replica, (aerospace_experiment(n_id=100), [0.0, 1.0, 0.0])),
+    "partial-state@N60": (partial_state_replica, (aerospace_experiment(n_id=60), [1.0, 0.0, 0.0])),  # raises
+}
+
+
+def study(name, folder, workers=1, chunk=N_MC, n_mc=N_MC):
+    replica, args = STUDIES[name]
+    return run_study(name, replica, n_mc, SEED, folder, args=args, n_workers=workers, chunk_size=chunk,
+                     progress=False)
+
+
+def test_studies_do_not_depend_on_workers_chunks_or_order(tmp_path):
+    ref = {name: study(name, tmp_path / "ref") for name in STUDIES}  # one chunk each, in this order
+    assert ref["estimate-b@N40"]["failed_Standard_N4SID"].all()  # solution failures are stored flags
+    assert not ref["estimate-b@N40"]["failed_Standard_QhatRhat_B_estimated"].any()  # its full-Q ALS ran
+    assert ref["partial-state@N60"].failure_counts() == {"ValueError": N_MC}  # replicas that raise
+    assert "too few samples (60)" in ref["partial-state@N60"].messages[0]
+    assert not ref["partial-state@N100"].failed.any()
+    for name in reversed(list(STUDIES)):
+        assert_bit_identical(ref[name], study(name, tmp_path / "c2", chunk=2), f"{name}: chunks of 2, other order")
+    for name in STUDIES:
+        assert_bit_identical(ref[name], study(name, tmp_path / "w2", workers=2, chunk=1), f"{name}: 2 workers")
+
+
+def test_a_study_killed_mid_chunk_resumes_to_the_uninterrupted_results(tmp_path, tmp_path_factory):
+    n_mc, chunk, name = 6, 2, "estimate-b@N40"
+    script = textwrap.dedent(f"""
+        from ddfilter_lite.comparison.experiments import aerospace_experiment
+        from ddfilter_lite.comparison.open_questions import estimate_b_replica
+        from ddfilter_lite.comparison.studies import run_study
+        run_study({name!r}, estimate_b_replica, {n_mc}, {SEED}, {str(tmp_path)!r},
+                  args=(aerospace_experiment(n_id=40),), chunk_size={chunk}, progress=False)
+    """)
+
+    def stored():
+        return sorted(p.name for p in tmp_path.glob("*/replicas_*.npz") if not p.name.endswith(".tmp.npz"))
+
+    proc = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + 120
+        while not stored():
+            assert proc.poll() is None, "the study ended before its first chunk was seen"
+            assert time.monotonic() < deadline, "no chunk stored within 120 s"
+            time.sleep(0.02)
+        assert proc.poll() is None, "the study finished before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert 1 <= len(stored()) < n_mc // chunk, stored()  # killed in the middle: some chunks, not all
+    (folder,) = list(tmp_path.iterdir())
+    (folder / "replicas_000004_000006.tmp.npz").write_bytes(b"half a chunk")  # as a kill during a write leaves
+    resumed = study(name, tmp_path, chunk=chunk, n_mc=n_mc)
+    whole = study(name, tmp_path_factory.mktemp("uninterrupted-study"), chunk=3, n_mc=n_mc)
+    assert_bit_identical(whole, resumed, "killed and resumed")
+
+
+def rank_deficient_als(rng, i):
+    """Standard QhatRhat's ALS on one aerospace record: full Q from one output (rank 4 for 7 unknowns)."""
+    spec = aerospace_experiment()
+    data, _ = spec.identification(rng)
+    B = spec.model.B
+    als = autocovariance_least_squares(a_instrumental(data, B=B), c_instrumental(data), data.y, u=data.u, B=B)
+    return {"Q": als.Q, "R": als.R, "Q_ls": als.Q_ls, "R_ls": als.R_ls, "rank": (als.rank, als.n_params),
+            "selection": als.selection}
+
+
+def test_run_replicas_of_the_rank_deficient_als_do_not_depend_on_the_workers():
+    one = run_replicas(rank_deficient_als, N_MC, SEED, progress=False)
+    assert one.n_failed == 0, one.failures
+    assert {(r["rank"], r["selection"]) for r in one.results} == {((4, 7), "min-norm")}
+    two = run_replicas(rank_deficient_als, N_MC, SEED, progress=False, n_workers=2)
+    assert one.failures == two.failures
+    for i, (a, b) in enumerate(zip(one.results, two.results, strict=True)):
+        assert sorted(a) == sorted(b)
+        for key in ("Q", "R", "Q_ls", "R_ls"):
+            assert a[key].tobytes() == b[key].tobytes(), (
+                f"replica {i}: {key} differs by up to {np.max(np.abs(a[key] - b[key]))}")
 
 
 # --- the build does not depend on the user's caches ------------------------------------
@@ -175,3 +287,34 @@ def test_a_broken_user_font_cache_does_not_reach_the_build(tmp_path, monkeypatch
     cachedir = Path(out.text.strip())
     assert cachedir == build.tool_cache_dirs(tmp_path / "_build")["MPLCONFIGDIR"]
     assert home not in cachedir.parents
+
+
+def test_the_build_report_records_the_blas_and_the_cpu_beside_the_versions(tmp_path):
+    from threadpoolctl import threadpool_info
+
+    from booktools import build
+
+    path = tmp_path / "book" / "build_report.md"
+    build.write_run_report(path, [build.NotebookRun("ch07_univariate", 12.5, {"n_mc": 12})], "0123456789abcdef")
+    rows = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if line.startswith("|") and len(cells) >= 2:
+            rows[cells[0]] = cells[1:]
+    assert rows["ch07_univariate"] == ["12.5", "{'n_mc': 12}"]
+    assert rows["numpy"] == [np.__version__]
+    # the BLAS numpy and scipy actually loaded (threadpoolctl reads the libraries in memory) is in the report
+    loaded = {lib: info for info in threadpool_info() if info["user_api"] == "blas"
+              for lib in ("numpy", "scipy") if f"{lib}.libs" in info["filepath"]}
+    for lib in ("numpy", "scipy"):
+        for what in ("BLAS", "LAPACK"):
+            assert loaded[lib]["internal_api"] in rows[f"{lib} {what}"][0].lower()
+            assert loaded[lib]["version"] in rows[f"{lib} {what}"][0]
+    cpuinfo = Path("/proc/cpuinfo")
+    models = [line.split(":", 1)[1].strip() for line in (cpuinfo.read_text().splitlines() if cpuinfo.is_file() else [])
+              if line.startswith("model name")]
+    assert rows["CPU"][0] == (models[0] if models else rows["CPU"][0]) and rows["CPU"][0]
+    assert rows["numpy SIMD found"][0]
+    threads = [f"{k}={os.environ[k]}" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+               if k in os.environ]
+    assert rows["BLAS thread settings"] == [", ".join(threads) or "defaults"]
