@@ -78,3 +78,47 @@ def test_bad_input_is_named():
         fit_rational_oe(y[:20], np.zeros(20), order=2)
     with pytest.raises(ValueError, match="z contains NaN or inf"):
         fit_rational_oe(y, np.full(300, np.inf))
+
+
+def test_the_fitted_recursion_starts_from_the_measured_samples_as_a_plain_loop_does():
+    from ddfilter_lite.direct import polynomial as P
+
+    rng = np.random.default_rng(4)
+    y, u, z = rng.normal(size=(50, 2)), rng.normal(size=(50, 1)), rng.normal(size=50)
+    flt = RationalFilter(np.array([-0.5, 0.06]), np.array([[0.3, -0.1], [0.2, 0.4]]), np.array([[0.2, 0.05]]))
+    want = z.copy()
+    for k in range(2, 50):     # F(q) zhat_k = B_y(q) y_k + B_u(q) u_k, zhat_0, zhat_1 the measured z
+        want[k] = (-0.5 * -want[k - 1] - 0.06 * want[k - 2] + flt.b[:, 0] @ y[k] + flt.b[:, 1] @ y[k - 1]
+                   + flt.c[0, 0] * u[k - 1, 0] + flt.c[0, 1] * u[k - 2, 0])
+    np.testing.assert_allclose(P._from_measured(flt, y, u, z), want, atol=1e-12)
+    theta = P._pack(flt)
+    S = P._sensitivity_from_measured(flt, y, u, want)
+    for k in (2, 20, 49):
+        fd = approx_fprime(theta, lambda th, k=k: P._from_measured(P._unpack(th, 2, 2, 1), y, u, z)[k], 1e-7)
+        np.testing.assert_allclose(S[k - 2], fd, rtol=1e-5, atol=1e-6)
+
+
+def test_order_one_is_the_oe_fit_of_chapter_6_barrier_included():
+    # the same criterion as fit_oe for a scalar z: the start z_0 and the barrier; on the aerospace system at
+    # N_ID = 200, where the unconstrained optimum often sits on the unit circle (the barrier then acts)
+    from ddfilter_lite.comparison.experiments import aerospace_experiment
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.standard.identification import IdentificationData
+
+    spec = aerospace_experiment()
+    constrained = []
+    for rng in replica_rngs([2025, 0], 6):
+        tr = simulate(spec.model, spec.n, rng, u=spec.u)
+        z = tr.x[:200, 0] + rng.normal(scale=np.sqrt(spec.Sigma_e[0, 0]), size=200)
+        fit = fit_rational_oe(tr.y[:200], z, tr.u[:200], order=1)
+        oe = fit_oe(IdentificationData(tr.y[:200], z[:, None], tr.u[:200]))
+        np.testing.assert_allclose(_order_one_theta(fit.filter), oe.theta[0], rtol=1e-3, atol=1e-4)
+        assert fit.converged and fit.constrained == oe.constrained
+        constrained.append(fit.constrained)
+    assert any(constrained) and not all(constrained)
+
+
+def _order_one_theta(flt):
+    """[A1, By0, Bu1] of an order-1 rational filter, the layout of fit_oe."""
+    return np.array([-flt.f[0], flt.b[0, 0], flt.c[0, 0]])

@@ -13,13 +13,23 @@ in :math:`\\hat z` alone, the structure (6.18) with ``nz = 1``, cannot represent
     F(q)\\,\\hat z_k = \\sum_{i=1}^{n_y} B_{y,i}(q)\\,y_{i,k} + \\sum_{i=1}^{n_u} B_{u,i}(q)\\,u_{i,k},\\qquad
     F = 1 + \\sum_{j=1}^{n} f_jq^{-j},\\ B_{y,i} = \\sum_{j=0}^{n-1} b_{ij}q^{-j},\\ B_{u,i} = \\sum_{j=1}^{n} c_{ij}q^{-j},
 
-by output error (the criterion of the thesis's OE, Eq. 6.36), with a trust region that rejects
-any trial step whose denominator has a root on or outside the unit circle, and the exact Jacobian
+by output error (the criterion of the thesis's OE, Eq. 6.36) with the exact Jacobian
 :math:`\\partial\\hat z/\\partial b_{ij} = q^{-j}y_i/F`, :math:`\\partial\\hat z/\\partial c_{ij} = q^{-j}u_i/F`,
 :math:`\\partial\\hat z/\\partial f_j = -q^{-j}\\hat z/F` (every one an ``lfilter`` call), started from the
 ARX estimate of the same orders (linear least squares of :math:`z_k` on past ``z`` and the
-inputs). The filter starts at rest and the first ``n`` samples are not scored. With ``n = 1``
-it is the structure (6.18) for a scalar ``z``.
+inputs). With ``n = 1`` it is the structure (6.18) for a scalar ``z`` and the criterion is that of
+:func:`~ddfilter_lite.direct.fits.fit_oe`, in its two choices:
+
+* the fitted recursion starts from the measured first samples, :math:`\\hat z_k = z_k` for ``k < n``
+  (fixed, not estimated), and is scored on ``k = n .. N-1``. A recursion from rest would have to
+  explain the initial state's transient with the filter itself: on the aerospace system (a pole at
+  0.994) at :math:`N_{ID} = 200` that drove the fitted pole onto the unit circle;
+* the same stability barrier as :func:`~ddfilter_lite.direct.fits.fit_oe` (one extra residual
+  :math:`\\sqrt{\\mu}\\,t^2/\\sqrt{1 - t}` on the largest pole modulus, acting in
+  ``(rho_max - barrier_width, rho_max)``, trial steps past ``rho_max`` rejected), since with few
+  samples the unconstrained optimum can sit on or past the unit circle.
+
+:meth:`RationalFilter.apply`, what the estimate is scored with, runs from rest over the whole record.
 """
 
 from __future__ import annotations
@@ -28,9 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import lfilter
+from scipy.signal import lfilter, lfiltic
 
 from ddfilter_lite import _checks
+from ddfilter_lite.direct.fits import BARRIER_WIDTH, RHO_MAX
 
 __all__ = ["RationalFilter", "RationalFit", "fit_rational_oe", "rational_sensitivity", "rational_filter_of"]
 
@@ -114,6 +125,9 @@ class RationalFit:
         Largest absolute gradient entry of the half sum of squares at the solution.
     converged : bool
         The optimizer's own test (gradient, step or cost tolerance) was met.
+    constrained : bool
+        The stability barrier was active at the solution (largest pole modulus above
+        ``rho_max - barrier_width``): the unconstrained optimum lies at or past the band.
     nfev : int
         Residual evaluations.
     message : str
@@ -127,8 +141,8 @@ class RationalFit:
     >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
     >>> data, _ = simulate_identification(model, 5000, 0.5, np.random.default_rng(0))
     >>> fit = fit_rational_oe(data.y, data.z, order=1)
-    >>> fit.converged, fit.filter.order, fit.start.order
-    (True, 1, 1)
+    >>> fit.converged, fit.constrained, fit.filter.order, fit.start.order
+    (True, False, 1, 1)
     """
 
     filter: RationalFilter
@@ -136,6 +150,7 @@ class RationalFit:
     cost: float
     optimality: float
     converged: bool
+    constrained: bool
     nfev: int
     message: str
 
@@ -162,15 +177,54 @@ def _arx(y, z, u, n):
     return _unpack(theta, n, y.shape[1], u.shape[1])
 
 
-def _stabilized(flt):
-    """Reflect any denominator root on or outside the unit circle to the inside (a stable start)."""
+def _stabilized(flt, radius):
+    """Pull any denominator root of modulus above ``radius`` onto the circle of that radius (a stable start)."""
     roots = flt.poles()
-    if np.all(np.abs(roots) < 0.999):
+    if np.all(np.abs(roots) <= radius):
         return flt
-    roots = np.where(np.abs(roots) >= 0.999, 0.99 * roots / np.abs(roots) ** 2 * np.minimum(np.abs(roots), 1.0),
-                     roots)
-    f = np.real(np.poly(roots))[1:]
-    return RationalFilter(f, flt.b, flt.c)
+    mod = np.abs(roots)
+    roots = np.where(mod > radius, radius * roots / np.maximum(mod, 1e-300), roots)
+    return RationalFilter(np.real(np.poly(roots))[1:], flt.b, flt.c)
+
+
+def _from_measured(flt, y, u, z):
+    """The estimate with :math:`\\hat z_k = z_k` for ``k < n`` and the filter's recursion for ``k >= n``; (N,)."""
+    n = flt.order
+    den = np.concatenate([[1.0], flt.f])
+    forced = np.zeros(y.shape[0])
+    for i in range(y.shape[1]):
+        forced += lfilter(flt.b[i], [1.0], y[:, i])
+    for i in range(u.shape[1]):
+        forced += lfilter(np.concatenate([[0.0], flt.c[i]]), [1.0], u[:, i])
+    zhat = np.array(z, dtype=float)
+    zi = lfiltic([1.0], den, z[n - 1::-1])
+    zhat[n:] = lfilter([1.0], den, forced[n:], zi=zi)[0]
+    return zhat
+
+
+def _sensitivity_from_measured(flt, y, u, zhat):
+    """:math:`\\partial\\hat z_k/\\partial\\theta` of :func:`_from_measured` on ``k = n .. N-1`` (the first ``n`` are data)."""
+    n = flt.order
+    den = np.concatenate([[1.0], flt.f])
+
+    def delayed(x, j):
+        return np.concatenate([np.zeros(j), x[: x.size - j]])[n:]
+
+    drives = [-delayed(zhat, j) for j in range(1, n + 1)]
+    drives += [delayed(y[:, i], j) for i in range(y.shape[1]) for j in range(n)]
+    drives += [delayed(u[:, i], j) for i in range(u.shape[1]) for j in range(1, n + 1)]
+    return lfilter([1.0], den, np.column_stack(drives), axis=0)
+
+
+def _largest_pole(f):
+    """The largest pole modulus of ``[1, *f]`` and its gradient with respect to ``f`` (a simple root)."""
+    n = f.size
+    roots = np.roots(np.concatenate([[1.0], f]))
+    r = roots[np.argmax(np.abs(roots))]
+    dpoly = np.polyval(np.polyder(np.concatenate([[1.0], f])), r)
+    dr = -(r ** np.arange(n - 1, -1, -1)) / dpoly          # d r / d f_j = -r^(n-j) / F'(r)
+    rho = abs(r)
+    return rho, np.real(np.conj(r) * dr) / max(rho, 1e-300)
 
 
 def rational_sensitivity(flt, y, u=None):
@@ -222,7 +276,7 @@ def rational_sensitivity(flt, y, u=None):
     return np.column_stack(cols)
 
 
-def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
+def fit_rational_oe(y, z, u=None, order=1, max_nfev=200, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH):
     """Fit the rational direct filter of ``order`` to the scalar desired variable ``z`` by output error.
 
     Parameters
@@ -234,18 +288,24 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
     order : int, default 1
         ``n``, the denominator's degree.
     max_nfev : int, default 200
+    rho_max : float, default :data:`~ddfilter_lite.direct.fits.RHO_MAX` (0.9995)
+        Bound on the largest pole modulus (the stability barrier of the module docstring).
+    barrier_width : float, default :data:`~ddfilter_lite.direct.fits.BARRIER_WIDTH` (0.004)
+        The barrier acts for pole moduli in ``(rho_max - barrier_width, rho_max)``.
 
     Returns
     -------
     RationalFit
         ``converged`` is the optimizer's own test (gradient, step or cost tolerance); ``optimality``
-        is the largest absolute gradient entry at the solution; ``cost`` the mean squared residual.
+        is the largest absolute gradient entry of the data term at the solution; ``cost`` the mean
+        squared residual of the recursion started from the measured first ``n`` samples;
+        ``constrained`` whether the barrier was active.
 
     Raises
     ------
     ValueError
-        For a ``y``, ``z`` or ``u`` of the wrong shape or with NaN or inf, ``order < 1``, or
-        fewer than ``10 n (1 + ny + nu)`` samples.
+        For a ``y``, ``z`` or ``u`` of the wrong shape or with NaN or inf, ``order < 1``, fewer
+        than ``10 n (1 + ny + nu)`` samples, or ``rho_max``, ``barrier_width`` out of range.
 
     Examples
     --------
@@ -281,24 +341,42 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
     if y.shape[0] < 10 * n * (1 + ny + nu):
         raise ValueError(f"too few samples ({y.shape[0]}) for a filter of order {n} with {n * (1 + ny + nu)} "
                          "coefficients")
-    start = _stabilized(_arx(y, z, u, n))
-
+    if not 0 < rho_max < 1 or not 0 < barrier_width < rho_max:
+        raise ValueError(f"need 0 < barrier_width < rho_max < 1; got rho_max={rho_max}, barrier_width={barrier_width}")
+    rho_safe = rho_max - barrier_width
+    start = _stabilized(_arx(y, z, u, n), rho_max - 1.5 * barrier_width)
+    r0 = z[n:] - _from_measured(start, y, u, z)[n:]
+    mu = float(np.sum(r0**2))     # barrier weight: comparable to the data cost inside the band
     scale = max(float(np.std(z)), 1e-12)
+
+    def barrier(f):
+        rho, g = _largest_pole(f)
+        t = max(rho - rho_safe, 0.0) / barrier_width
+        b = np.sqrt(mu) * t**2 / np.sqrt(1 - t)
+        db = np.sqrt(mu) / barrier_width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) * g
+        return b, db
 
     def residuals(theta):
         flt = _unpack(theta, n, ny, nu)
-        if not flt.is_stable():   # a trial step past the unit circle: a large cost, so the step is rejected
-            return np.full(z.size - n, 1e3 * scale)
-        return z[n:] - flt.apply(y, u)[n:, 0]
+        if np.max(np.abs(flt.poles())) >= rho_max:   # a trial step past the bound: a large cost, rejected
+            return np.full(z.size - n + 1, 1e3 * scale)
+        return np.concatenate([z[n:] - _from_measured(flt, y, u, z)[n:], [barrier(flt.f)[0]]])
 
     def jacobian(theta):
-        return -rational_sensitivity(_unpack(theta, n, ny, nu), y, u)[n:]
+        flt = _unpack(theta, n, ny, nu)
+        if np.max(np.abs(flt.poles())) >= rho_max:
+            return np.zeros((z.size - n + 1, theta.size))
+        S = _sensitivity_from_measured(flt, y, u, _from_measured(flt, y, u, z))
+        row = np.zeros(theta.size)
+        row[:n] = barrier(flt.f)[1]
+        return np.vstack([-S, row])
 
     sol = least_squares(residuals, _pack(start), jac=jacobian, method="trf", max_nfev=max_nfev, x_scale="jac")
     flt = _unpack(sol.x, n, ny, nu)
-    grad = jacobian(sol.x).T @ sol.fun
-    return RationalFit(flt, start, float(np.mean(sol.fun ** 2)), float(np.max(np.abs(grad))), bool(sol.status > 0),
-                       int(sol.nfev), str(sol.message))
+    data_res, data_jac = sol.fun[:-1], jacobian(sol.x)[:-1]
+    constrained = bool(np.max(np.abs(flt.poles())) > rho_safe)
+    return RationalFit(flt, start, float(np.mean(data_res ** 2)), float(np.max(np.abs(data_jac.T @ data_res))),
+                       bool(sol.status > 0), constrained, int(sol.nfev), str(sol.message))
 
 
 def rational_filter_of(steady_filter, c2):
