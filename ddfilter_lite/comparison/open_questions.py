@@ -43,7 +43,7 @@ from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kal
 from ddfilter_lite.foundations.models import desired_variable, simulate
 from ddfilter_lite.standard.identification import IdentificationData
 
-__all__ = ["ESTIMATE_B_SOLUTIONS", "estimate_b_replica", "predictor_theta", "delayed", "filtered_or_predicted_replica", "partial_state_replica",
+__all__ = ["ESTIMATE_B_SOLUTIONS", "STORED_KINDS", "stored_name", "estimate_b_replica", "predictor_theta", "delayed", "filtered_or_predicted_replica", "partial_state_replica",
            "subspace_filter_scalar"]
 
 
@@ -52,8 +52,35 @@ ESTIMATE_B_SOLUTIONS = ("Baseline", "Standard QR", "Standard QR, B estimated", "
                         "Standard N4SID", "Direct")
 
 
-def _key(solution):
-    return "fit_" + solution.replace(",", "").replace(" ", "_")
+#: The kinds of arrays the replicas of this module store (see :func:`stored_name`).
+STORED_KINDS = ("fit", "failed", "converged", "constrained", "fit_baseline", "theta_error")
+
+
+def stored_name(kind, name, order=None):
+    """Name of an array the replicas of this module store; the one place that names them.
+
+    ``kind`` is one of :data:`STORED_KINDS`; ``name`` a solution or estimate (``,`` dropped, spaces
+    as ``_``, as :func:`~ddfilter_lite.comparison.experiments.array_name` does); ``order``, when given,
+    the order of a filter, appended.
+
+    Raises
+    ------
+    ValueError
+        For a ``kind`` not in :data:`STORED_KINDS` or an empty ``name``.
+
+    Examples
+    --------
+    >>> stored_name("fit", "Standard QR, B estimated"), stored_name("failed", "Direct")
+    ('fit_Standard_QR_B_estimated', 'failed_Direct')
+    >>> stored_name("fit", "direct", order=3), stored_name("fit_baseline", "predicted")
+    ('fit_direct_3', 'fit_baseline_predicted')
+    """
+    if kind not in STORED_KINDS:
+        raise ValueError(f"kind must be one of {STORED_KINDS}; got {kind!r}")
+    if not str(name):
+        raise ValueError("name must not be empty")
+    key = f"{kind}_{str(name).replace(',', '').replace(' ', '_')}"
+    return key if order is None else f"{key}_{int(order)}"
 
 
 def estimate_b_replica(experiment, rng):
@@ -80,6 +107,10 @@ def estimate_b_replica(experiment, rng):
     ------
     ValueError
         When the experiment's model has no input.
+
+    Notes
+    -----
+    The arrays are named by :func:`stored_name`.
 
     Examples
     --------
@@ -129,16 +160,14 @@ def estimate_b_replica(experiment, rng):
     makers = dict(zip(ESTIMATE_B_SOLUTIONS, (baseline, qr_known, qr_estimated, qhrh_estimated, n4sid, direct),
                       strict=True))
     for name, make in makers.items():
-        key = _key(name)
+        key, failed = stored_name("fit", name), stored_name("failed", name)
         try:
-            flt = make()
-            if not flt.is_stable():
-                raise ValueError(f"unstable filter: spectral radius {flt.spectral_radius():.4f}")
+            flt = make().require_stable()
             out[key] = nrmse_fit(tr.x[vl], flt.apply(tr.y, tr.u)[vl])
-            out["failed" + key[3:]] = 0.0
-        except Exception:      # counted per solution; the replica goes on
+            out[failed] = 0.0
+        except Exception:      # counted per solution (an UnstableFilterError among them); the replica goes on
             out[key] = np.full(model.nx, np.nan)
-            out["failed" + key[3:]] = 1.0
+            out[failed] = 1.0
     return out
 
 
@@ -210,7 +239,7 @@ def filtered_or_predicted_replica(experiment, rng):
 
     Raises
     ------
-    ValueError
+    UnstableFilterError
         When either direct fit is unstable (and the errors of the fits).
 
     Examples
@@ -223,7 +252,7 @@ def filtered_or_predicted_replica(experiment, rng):
     >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], B=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
     >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=400, n_vl=400, u=multisine(800, amplitude=1.0))
     >>> out = filtered_or_predicted_replica(experiment, np.random.default_rng(0))
-    >>> bool(out["fit_filtered"][0] > out["fit_predicted"][0]), sorted(out)[:2]
+    >>> bool(out[stored_name("fit", "filtered")][0] > out[stored_name("fit", "predicted")][0]), sorted(out)[:2]
     (True, ['fit_baseline_filtered', 'fit_baseline_predicted'])
     """
     model = experiment.model
@@ -235,18 +264,15 @@ def filtered_or_predicted_replica(experiment, rng):
     y_del = delayed(tr.y)
     filt = fit_oe(data).filter
     pred = fit_oe(IdentificationData(y_del[: experiment.n_id], data.z, data.u if model.nu else None)).filter
-    for name, flt in (("filtered", filt), ("predicted", pred)):
-        if not flt.is_stable():
-            raise ValueError(f"the {name} direct fit is unstable: spectral radius {flt.spectral_radius():.4f}")
+    filt.require_stable()
+    pred.require_stable()
     x = tr.x[vl]
-    return {
-        "fit_filtered": nrmse_fit(x, filt.apply(tr.y, u)[vl]),
-        "fit_predicted": nrmse_fit(x, pred.apply(y_del, u)[vl]),
-        "fit_baseline_filtered": nrmse_fit(x, filt0.apply(tr.y, u)[vl]),
-        "fit_baseline_predicted": nrmse_fit(x, pred0.apply(y_del, u)[vl]),
-        "theta_error_filtered": _relative_error(filt.theta, filt0.theta),
-        "theta_error_predicted": _relative_error(pred.theta, pred0.theta),
-    }
+    out = {}
+    for kind, flt, opt, y_in in (("filtered", filt, filt0, tr.y), ("predicted", pred, pred0, y_del)):
+        out[stored_name("fit", kind)] = nrmse_fit(x, flt.apply(y_in, u)[vl])
+        out[stored_name("fit_baseline", kind)] = nrmse_fit(x, opt.apply(y_in, u)[vl])
+        out[stored_name("theta_error", kind)] = _relative_error(flt.theta, opt.theta)
+    return out
 
 
 def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
@@ -267,9 +293,11 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
     Returns
     -------
     dict
-        Floats: ``fit_baseline``, ``fit_direct_<n>`` for each order, ``fit_subspace`` (NRMSE
-        (7.20) against the noise-free :math:`c_2 x` on the validation set) and ``converged_<n>``
-        (1.0 or 0.0, the optimizer's own test).
+        Floats, named by :func:`stored_name`: ``fit_baseline``, ``fit_direct_<n>`` for each order,
+        ``fit_subspace`` (NRMSE (7.20) against the noise-free :math:`c_2 x` on the validation set),
+        ``converged_direct_<n>`` (1.0 or 0.0, the optimizer's own test) and ``constrained_direct_<n>``
+        (1.0 when the fit's stability barrier was active, see
+        :func:`~ddfilter_lite.direct.polynomial.fit_rational_oe`).
 
     Raises
     ------
@@ -285,7 +313,7 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
     >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=400, n_vl=400, u=multisine(800, amplitude=1.0))
     >>> out = partial_state_replica(experiment, [1.0], np.random.default_rng(0), sigma_z=0.5)
     >>> sorted(out)
-    ['converged_1', 'fit_baseline', 'fit_direct_1', 'fit_subspace']
+    ['constrained_direct_1', 'converged_direct_1', 'fit_baseline', 'fit_direct_1', 'fit_subspace']
     """
     model = experiment.model
     c2 = np.asarray(c2, dtype=float).ravel()
@@ -302,13 +330,14 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
     vl = slice(n_id, None)
     truth = zt[vl, None]
     base = steady_state_kalman(model).filter
-    out = {"fit_baseline": nrmse_fit(truth, (base.apply(tr.y, u) @ c2)[vl, None])[0]}
+    out = {stored_name("fit", "baseline"): nrmse_fit(truth, (base.apply(tr.y, u) @ c2)[vl, None])[0]}
     for n in orders:
         fit = fit_rational_oe(tr.y[:n_id], z, u[:n_id] if u is not None else None, order=n)
-        out[f"fit_direct_{n}"] = nrmse_fit(truth, fit.filter.apply(tr.y, u)[vl])[0]
-        out[f"converged_{n}"] = float(fit.converged)
+        out[stored_name("fit", "direct", n)] = nrmse_fit(truth, fit.filter.apply(tr.y, u)[vl])[0]
+        out[stored_name("converged", "direct", n)] = float(fit.converged)
+        out[stored_name("constrained", "direct", n)] = float(fit.constrained)
     sub = subspace_filter_scalar(tr.y[:n_id], z, u[:n_id] if u is not None else None, model.nx)
-    out["fit_subspace"] = nrmse_fit(truth, sub(tr.y, u)[vl])[0]
+    out[stored_name("fit", "subspace")] = nrmse_fit(truth, sub(tr.y, u)[vl])[0]
     return out
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import lfilter, lfiltic
+from scipy.signal import lfilter
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.fits import BARRIER_WIDTH, RHO_MAX
@@ -189,17 +189,16 @@ def _stabilized(flt, radius):
 
 def _from_measured(flt, y, u, z):
     """The estimate with :math:`\\hat z_k = z_k` for ``k < n`` and the filter's recursion for ``k >= n``; (N,)."""
-    n = flt.order
+    n, N = flt.order, y.shape[0]
     den = np.concatenate([[1.0], flt.f])
-    forced = np.zeros(y.shape[0])
+    drive = np.zeros(N)
     for i in range(y.shape[1]):
-        forced += lfilter(flt.b[i], [1.0], y[:, i])
+        drive += np.convolve(y[:, i], flt.b[i])[:N]
     for i in range(u.shape[1]):
-        forced += lfilter(np.concatenate([[0.0], flt.c[i]]), [1.0], u[:, i])
-    zhat = np.array(z, dtype=float)
-    zi = lfiltic([1.0], den, z[n - 1::-1])
-    zhat[n:] = lfilter([1.0], den, forced[n:], zi=zi)[0]
-    return zhat
+        drive[1:] += np.convolve(u[:, i], flt.c[i])[: N - 1]
+    # the first n drives are F(q) z_k, so that the recursion from rest returns the measured z_0 .. z_(n-1)
+    drive[:n] = np.convolve(z[:n], den)[:n]
+    return lfilter([1.0], den, drive)
 
 
 def _sensitivity_from_measured(flt, y, u, zhat):
@@ -219,6 +218,8 @@ def _sensitivity_from_measured(flt, y, u, zhat):
 def _largest_pole(f):
     """The largest pole modulus of ``[1, *f]`` and its gradient with respect to ``f`` (a simple root)."""
     n = f.size
+    if n == 1:
+        return abs(f[0]), np.array([np.sign(f[0])])
     roots = np.roots(np.concatenate([[1.0], f]))
     r = roots[np.argmax(np.abs(roots))]
     dpoly = np.polyval(np.polyder(np.concatenate([[1.0], f])), r)
@@ -349,27 +350,38 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200, rho_max=RHO_MAX, barrie
     mu = float(np.sum(r0**2))     # barrier weight: comparable to the data cost inside the band
     scale = max(float(np.std(z)), 1e-12)
 
-    def barrier(f):
-        rho, g = _largest_pole(f)
-        t = max(rho - rho_safe, 0.0) / barrier_width
-        b = np.sqrt(mu) * t**2 / np.sqrt(1 - t)
-        db = np.sqrt(mu) / barrier_width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) * g
-        return b, db
+    last = {}
+
+    def evaluate(theta):
+        """Largest pole modulus, its gradient, the estimate and the barrier, for the last theta asked."""
+        key = theta.tobytes()
+        if key not in last:
+            flt = _unpack(theta, n, ny, nu)
+            rho, g = _largest_pole(flt.f)
+            if rho >= rho_max:          # a trial step past the bound: the callers reject it
+                last.clear()
+                last[key] = (flt, rho, None, None, None)
+                return last[key]
+            t = max(rho - rho_safe, 0.0) / barrier_width
+            b = np.sqrt(mu) * t**2 / np.sqrt(1 - t)
+            db = np.sqrt(mu) / barrier_width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) * g
+            last.clear()
+            last[key] = (flt, rho, _from_measured(flt, y, u, z), b, db)
+        return last[key]
 
     def residuals(theta):
-        flt = _unpack(theta, n, ny, nu)
-        if np.max(np.abs(flt.poles())) >= rho_max:   # a trial step past the bound: a large cost, rejected
+        flt, rho, zhat, b, _ = evaluate(theta)
+        if zhat is None:                # a large cost: the step is rejected
             return np.full(z.size - n + 1, 1e3 * scale)
-        return np.concatenate([z[n:] - _from_measured(flt, y, u, z)[n:], [barrier(flt.f)[0]]])
+        return np.concatenate([z[n:] - zhat[n:], [b]])
 
     def jacobian(theta):
-        flt = _unpack(theta, n, ny, nu)
-        if np.max(np.abs(flt.poles())) >= rho_max:
+        flt, rho, zhat, _, db = evaluate(theta)
+        if zhat is None:
             return np.zeros((z.size - n + 1, theta.size))
-        S = _sensitivity_from_measured(flt, y, u, _from_measured(flt, y, u, z))
         row = np.zeros(theta.size)
-        row[:n] = barrier(flt.f)[1]
-        return np.vstack([-S, row])
+        row[:n] = db
+        return np.vstack([-_sensitivity_from_measured(flt, y, u, zhat), row])
 
     sol = least_squares(residuals, _pack(start), jac=jacobian, method="trf", max_nfev=max_nfev, x_scale="jac")
     flt = _unpack(sol.x, n, ny, nu)
