@@ -22,7 +22,7 @@ CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b
 REBUILT = {"ch01_history": ["1.1"], "ch02_intuition": CHAPTER_2 + ["B2.1", "B2.2"],
            "ch03_kalman": ["3.1", "3.2", "3.3", "B3.1", "B3.2", "B3.3"],
            "ch04_lorenz": ["4.1", "4.2", "4.3", "4.4", "4.5", "B4.1"],
-           "ch05_standard": ["B5.1", "B5.2", "B5.3"], "ch06_direct": ["B6.1", "B6.2", "B6.3"],
+           "ch05_standard": ["B5.1", "B5.2", "B5.3", "B5.4"], "ch06_direct": ["B6.1", "B6.2", "B6.3"],
            "ch07_univariate": [f"7.{i}" for i in range(1, 9)],
            "ch07_multivariate": [f"7.{i}" for i in range(9, 15)] + ["B7.1", "B7.2"],
            "ch07_sweep": ["B7.3", "B7.4"], "beyond_estimate_b": ["B8.1", "B8.2"], "beyond_predicted": ["B8.3"],

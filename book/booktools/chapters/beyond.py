@@ -6,37 +6,29 @@ import numpy as np
 
 from booktools import plots
 from booktools.report import markdown_table
+from ddfilter_lite.comparison.open_questions import stored_name
 from ddfilter_lite.comparison.paired import paired_difference
 
-__all__ = ["fit_key", "failed_key", "estimate_b_table", "estimate_b_figure", "paired_rows", "predicted_rows",
-           "predicted_figure", "partial_rows", "partial_figure", "sweep_medians", "sweep_figure"]
-
-
-def fit_key(solution):
-    """The stored array of a solution's fit in :func:`ddfilter_lite.comparison.open_questions.estimate_b_replica`."""
-    return "fit_" + solution.replace(",", "").replace(" ", "_")
-
-
-def failed_key(solution):
-    return "failed_" + solution.replace(",", "").replace(" ", "_")
+__all__ = ["estimate_b_table", "estimate_b_figure", "paired_rows", "predicted_rows",
+           "predicted_figure", "partial_rows", "partial_losses", "partial_figure", "sweep_medians", "sweep_figure"]
 
 
 def estimate_b_table(res, solutions):
     """Median fit per state and of the mean over the states, and the failures, per solution."""
     rows = []
     for s in solutions:
-        f = res[fit_key(s)]
+        f = res[stored_name("fit", s)]
         med = np.nanmedian(f, axis=0)
         rows.append((s, *(f"{m:.1f}" for m in med), f"{np.nanmedian(f.mean(axis=1)):.1f}",
-                     int(np.nansum(res[failed_key(s)]))))
-    n = res[fit_key(solutions[0])].shape[1]
+                     int(np.nansum(res[stored_name("failed", s)]))))
+    n = res[stored_name("fit", solutions[0])].shape[1]
     return markdown_table(rows, ["solution", *(f"median fit, state {i + 1}" for i in range(n)),
                                  "median of the mean over states", "failed"])
 
 
 def estimate_b_figure(res, solutions):
     fig, ax = plots.new_figure(width=7.6, height=3.8)
-    data = [res[fit_key(s)].mean(axis=1) for s in solutions]
+    data = [res[stored_name("fit", s)].mean(axis=1) for s in solutions]
     data = [d[np.isfinite(d)] for d in data]
     box = ax.boxplot(data, showfliers=False, patch_artist=True)
     for patch, s in zip(box["boxes"], solutions):
@@ -49,10 +41,23 @@ def estimate_b_figure(res, solutions):
 
 
 def paired_rows(res, pairs, component_mean=lambda f: f.mean(axis=1)):
-    """``(a - b)`` paired median and 95 % interval of the state-averaged fit, for each pair ``(a, b)``."""
+    """``(a - b)`` paired median and 95 % interval of the state-averaged fit, for each pair ``(a, b)``.
+
+    Returns the markdown table and ``{(a, b): paired_difference(...)}``; a replica where either
+    fit is NaN (a failed solution) is left out of that pair.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> res = {"fit_A": np.array([[80.0, 82], [70, 72], [75, 75], [90, 92], [60, 60], [85, 85]]),
+    ...        "fit_B": np.full((6, 2), 70.0)}
+    >>> table, d = paired_rows(res, [("A", "B")])
+    >>> d[("A", "B")]["median"], d[("A", "B")]["n"]
+    (8.5, 6)
+    """
     rows, out = [], {}
     for a, b in pairs:
-        d = paired_difference(component_mean(res[fit_key(a)]), component_mean(res[fit_key(b)]))
+        d = paired_difference(component_mean(res[stored_name("fit", a)]), component_mean(res[stored_name("fit", b)]))
         out[(a, b)] = d
         rows.append((f"{a} - {b}", f"{d['median']:+.2f}", f"[{d['ci'][0]:+.2f}, {d['ci'][1]:+.2f}]", d["n"]))
     return markdown_table(rows, ["difference of fits", "median", "95 % interval", "paired replicas"]), out
@@ -62,13 +67,13 @@ def predicted_rows(results):
     """Per experiment: median relative parameter error and median loss to its own optimum, both estimates."""
     rows = []
     for name, res in results.items():
-        ef, ep = res["theta_error_filtered"], res["theta_error_predicted"]
+        ef, ep = (res[stored_name("theta_error", k)] for k in ("filtered", "predicted"))
         # a failed replica is a row of NaN: row means keep it NaN, the medians leave it out
-        lf = np.mean(res["fit_baseline_filtered"] - res["fit_filtered"], axis=1)
-        lp = np.mean(res["fit_baseline_predicted"] - res["fit_predicted"], axis=1)
+        lf, lp = (np.mean(res[stored_name("fit_baseline", k)] - res[stored_name("fit", k)], axis=1)
+                  for k in ("filtered", "predicted"))
+        ff, fp = (np.nanmedian(np.mean(res[stored_name("fit", k)], axis=1)) for k in ("filtered", "predicted"))
         rows.append((name, f"{np.nanmedian(ef):.3f}", f"{np.nanmedian(ep):.3f}", f"{np.nanmedian(lf):.2f}",
-                     f"{np.nanmedian(lp):.2f}", f"{np.nanmedian(np.mean(res['fit_filtered'], axis=1)):.1f}",
-                     f"{np.nanmedian(np.mean(res['fit_predicted'], axis=1)):.1f}", res.n_failed))
+                     f"{np.nanmedian(lp):.2f}", f"{ff:.1f}", f"{fp:.1f}", res.n_failed))
     return markdown_table(rows, ["experiment", "theta error, filtered", "theta error, predicted",
                                  "loss to its optimum, filtered", "loss to its optimum, predicted",
                                  "fit, filtered", "fit, predicted", "failed replicas"])
@@ -78,8 +83,8 @@ def predicted_figure(results):
     fig, ax = plots.new_figure(width=7.2, height=3.6)
     names = list(results)
     pos = np.arange(len(names))
-    for shift, key, label, color in ((-0.18, "theta_error_filtered", "filtered estimate", plots.COLORS["estimate"]),
-                                     (0.18, "theta_error_predicted", "predicted estimate", plots.COLORS["prediction"])):
+    for shift, kind, color in ((-0.18, "filtered", plots.COLORS["estimate"]), (0.18, "predicted", plots.COLORS["prediction"])):
+        key, label = stored_name("theta_error", kind), f"{kind} estimate"
         data = [results[n][key][np.isfinite(results[n][key])] for n in names]
         box = ax.boxplot(data, positions=pos + shift, widths=0.3, showfliers=False, patch_artist=True)
         for patch in box["boxes"]:
@@ -94,38 +99,74 @@ def predicted_figure(results):
     return fig
 
 
+def partial_losses(results, orders):
+    """Median loss of fit to the Baseline, ``Baseline - Direct`` per replica, per result and order.
+
+    ``results`` maps a label (a desired variable at a size) to replica arrays named by
+    :func:`~ddfilter_lite.comparison.open_questions.stored_name`; the result is
+    ``{label: {order: median}}``, the median over the replicas where both fits are finite.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> res = {"fit_baseline": np.array([80.0, 82, 84]), "fit_direct_1": np.array([70.0, np.nan, 83]),
+    ...        "fit_direct_2": np.array([79.0, 80, 80])}
+    >>> partial_losses({"x1": res}, (1, 2))
+    {'x1': {1: 5.5, 2: 2.0}}
+    """
+    return {name: {n: float(np.nanmedian(res[stored_name("fit", "baseline")] - res[stored_name("fit", "direct", n)]))
+                   for n in orders} for name, res in results.items()}
+
+
 def partial_rows(results, orders):
-    """Per desired variable: median fit of the Baseline, each direct order and the subspace route."""
+    """Per desired variable and size: median fit of the Baseline, each direct order and the subspace route,
+    and per order the fits that converged and those whose stability barrier acted."""
     rows = []
     for name, res in results.items():
-        cells = [f"{np.nanmedian(res['fit_baseline']):.1f}"]
-        cells += [f"{np.nanmedian(res[f'fit_direct_{n}']):.1f}" for n in orders]
-        cells += [f"{np.nanmedian(res['fit_subspace']):.1f}", res.n_failed]
-        rows.append((name, *cells))
+        cells = [f"{np.nanmedian(res[stored_name('fit', 'baseline')]):.1f}"]
+        cells += [f"{np.nanmedian(res[stored_name('fit', 'direct', n)]):.1f}" for n in orders]
+        cells += [f"{np.nanmedian(res[stored_name('fit', 'subspace')]):.1f}"]
+        for kind in ("converged", "constrained"):
+            cells.append(" / ".join(str(int(np.nansum(res[stored_name(kind, "direct", n)]))) for n in orders))
+        rows.append((name, *cells, res.n, res.n_failed))
+    per_order = "orders " + " / ".join(str(n) for n in orders)
     return markdown_table(rows, ["z", "Baseline", *(f"Direct, order {n}" for n in orders), "N4SID + regression",
+                                 f"converged ({per_order})", f"barrier active ({per_order})", "replicas",
                                  "failed replicas"])
 
 
-def partial_figure(results, orders):
-    fig, ax = plots.new_figure(width=7.2, height=3.6)
-    names = list(results)
-    for name in names:
-        res = results[name]
-        base = res["fit_baseline"]
-        losses = [np.nanmedian(base - res[f"fit_direct_{n}"]) for n in orders]
-        ax.plot(orders, losses, "o-", label=name)
-    ax.axhline(0, color="black", lw=0.8)
-    ax.set_xticks(list(orders))
-    ax.set_xlabel("order of the direct filter")
-    ax.set_ylabel("median loss of fit to the Baseline")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+def partial_figure(results, orders, sizes):
+    """Median loss to the Baseline against the order, one panel per size (``results[(z, size)]``)."""
+    fig, axes = plots.new_figure(ncols=len(sizes), width=3.6, height=3.4, sharey=True)
+    axes = np.atleast_1d(axes).ravel()
+    losses = partial_losses(results, orders)
+    for ax, size in zip(axes, sizes):
+        for (name, n_id), loss in losses.items():
+            if n_id == size:
+                ax.plot(orders, [loss[n] for n in orders], "o-", label=name)
+        ax.axhline(0, color="black", lw=0.8)
+        ax.set_xticks(list(orders))
+        ax.set_xlabel("order of the direct filter")
+        ax.set_title(f"$N_{{ID}}$ = {size}", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("median loss of fit to the Baseline")
+    axes[0].legend(fontsize=7)
     return fig
 
 
 def sweep_medians(by_size, solutions):
-    """Per size and solution, the median of the state-averaged fit."""
-    return {s: [float(np.nanmedian(by_size[n][fit_key(s)].mean(axis=1))) for n in by_size] for s in solutions}
+    """Per solution, the median over the replicas of the state-averaged fit, one entry per size of ``by_size``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> by_size = {200: {"fit_Direct": np.array([[60.0, 70], [80, 90], [np.nan, 0]])},
+    ...            400: {"fit_Direct": np.array([[70.0, 80], [72, 82], [74, 84]])}}
+    >>> sweep_medians(by_size, ["Direct"])
+    {'Direct': [75.0, 77.0]}
+    """
+    return {s: [float(np.nanmedian(by_size[n][stored_name("fit", s)].mean(axis=1))) for n in by_size]
+            for s in solutions}
 
 
 def sweep_figure(by_size, solutions):
