@@ -74,11 +74,13 @@ from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
 )
 from ddfilter_lite.comparison.open_questions import (  # noqa: F401
     ESTIMATE_B_SOLUTIONS,
+    STORED_KINDS,
     delayed,
     estimate_b_replica,
     filtered_or_predicted_replica,
     partial_state_replica,
     predictor_theta,
+    stored_name,
     subspace_filter_scalar,
 )
 from ddfilter_lite.comparison.paired import (  # noqa: F401
@@ -95,6 +97,8 @@ from ddfilter_lite.comparison.studies import (  # noqa: F401
 
 __all__ = [
     "ESTIMATE_B_SOLUTIONS",
+    "STORED_KINDS",
+    "stored_name",
     "estimate_b_replica",
     "StudyResults",
     "cluster_client",
