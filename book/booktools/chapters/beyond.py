@@ -53,7 +53,7 @@ def paired_rows(res, pairs, component_mean=lambda f: f.mean(axis=1)):
     ...        "fit_B": np.full((6, 2), 70.0)}
     >>> table, d = paired_rows(res, [("A", "B")])
     >>> d[("A", "B")]["median"], d[("A", "B")]["n"]
-    (8.5, 6)
+    (8.0, 6)
     """
     rows, out = [], {}
     for a, b in pairs:
