@@ -16,7 +16,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.history` -- Chapter 1: Table 1.1 checked against the thesis's bibliography
 - :mod:`~ddfilter_lite.claims` -- the claims ledger: the thesis's claims as data, judged by rules with named tolerances
 - :mod:`~ddfilter_lite._checks` -- (private) the argument validators every module uses: finite scalar,
-  series, matrix of a shape, covariance, symmetrize, spectral radius
+  finite entries (failed replicas dropped), series, matrix of a shape, covariance, symmetrize, spectral radius
 
 :mod:`~ddfilter_lite.foundations` (Chapters 2-3)
 

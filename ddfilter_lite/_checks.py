@@ -6,6 +6,7 @@ argument and what is expected:
 
 - :func:`finite_scalar`: a real, finite number;
 - :func:`finite`: an array without NaN or inf;
+- :func:`finite_values`: the finite entries of an array (NaN, a failed replica, left out), at least a few;
 - :func:`vector`: a non-empty 1-D array;
 - :func:`series`: a time series, time first, shape ``(N, n)`` (a 1-D array is one column);
 - :func:`matrix`: a 2-D array, of a given shape or square;
@@ -24,7 +25,7 @@ import math
 
 import numpy as np
 
-__all__ = ["finite_scalar", "finite", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius"]
+__all__ = ["finite_scalar", "finite", "finite_values", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius"]
 
 
 def finite_scalar(value, name):
@@ -41,16 +42,28 @@ def finite_scalar(value, name):
 def finite(arr, name, *, rows=False, suffix=""):
     """``arr`` unchanged if every entry is finite, else ``ValueError("<name> contains NaN or inf")``.
 
-    ``rows=True`` names the first offending rows (time steps) of a 2-D array; ``suffix``
-    ends the message (e.g. ``" entries"``, ``" readings"``).
+    ``rows=True`` names the first five offending rows (time steps) of a 2-D array, or entries
+    of a 1-D one; ``suffix`` ends the message (e.g. ``" entries"``, ``" readings"``).
     """
     bad = ~np.isfinite(arr)
     if bad.any():
         where = ""
         if rows:
             bad_rows = np.flatnonzero(bad.reshape(bad.shape[0], -1).any(axis=1))[:5].tolist()
-            where = f" (rows {bad_rows})"
+            where = f" ({'entries' if bad.ndim == 1 else 'rows'} {bad_rows})"
         raise ValueError(f"{name} contains NaN or inf{suffix}{where}")
+    return arr
+
+
+def finite_values(value, name, min_len=2):
+    """The finite entries of ``value``, flattened: NaN or inf (a failed replica) is dropped, not rejected.
+
+    ``ValueError("<name> needs at least <min_len> finite values; got <count>")`` when fewer survive.
+    """
+    arr = np.asarray(value, dtype=float).ravel()
+    arr = arr[np.isfinite(arr)]
+    if arr.size < min_len:
+        raise ValueError(f"{name} needs at least {min_len} finite values; got {arr.size}")
     return arr
 
 

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from ddfilter_lite import thesis_data
+from ddfilter_lite import _checks, thesis_data
 from ddfilter_lite.foundations.sampling import max_normal_bound
 
 __all__ = [
@@ -267,18 +267,20 @@ def _interval(ci, name, infinite=False):
 
 
 def _series(x, name, min_len=2):
-    a = np.asarray(x, dtype=float).ravel()
-    if a.size < min_len or not np.all(np.isfinite(a)):
-        raise ClaimError(f"{name} must be at least {min_len} finite numbers; got {x!r}")
-    return a
+    """``x`` flattened: at least ``min_len`` numbers, every one finite (checked by :mod:`ddfilter_lite._checks`,
+    whose message is raised as a :class:`ClaimError`)."""
+    try:
+        return _checks.series(np.asarray(x, dtype=float).ravel(), name, min_rows=min_len)[:, 0]
+    except ValueError as exc:
+        raise ClaimError(str(exc)) from None
 
 
-def _finite(x, name, min_len=2):
-    a = np.asarray(x, dtype=float).ravel()
-    a = a[np.isfinite(a)]
-    if a.size < min_len:
-        raise ClaimError(f"{name} needs at least {min_len} finite values; got {a.size}")
-    return a
+def _finite_values(x, name, min_len=2):
+    """:func:`ddfilter_lite._checks.finite_values` (failed replicas, NaN, are dropped), raised as a ClaimError."""
+    try:
+        return _checks.finite_values(x, name, min_len)
+    except ValueError as exc:
+        raise ClaimError(str(exc)) from None
 
 
 def _f(v):
@@ -507,7 +509,7 @@ def same_interval(interval, reference, atol=MATCH_ATOL):
 
 
 def _mean_z(estimates, truth):
-    x = _finite(estimates, "estimates")
+    x = _finite_values(estimates, "estimates")
     t = _number(truth, "truth")
     mean, se = float(x.mean()), float(x.std(ddof=1) / np.sqrt(x.size))
     z = (mean - t) / se if se > 0 else (0.0 if mean == t else math.inf)
@@ -553,7 +555,7 @@ def biased(estimates, truth, k=CENTRED_K):
 
 
 def _median_ci(estimates, truth, level):
-    x = np.sort(_finite(estimates, "estimates", min_len=6))
+    x = np.sort(_finite_values(estimates, "estimates", min_len=6))
     t = _number(truth, "truth")
     n = x.size
     k = int(stats.binom.ppf((1 - level) / 2, n, 0.5))

@@ -1,6 +1,9 @@
 """The validator vocabulary (ddfilter_lite._checks): messages name the argument; the matrix helpers
 agree with a second route (the characteristic polynomial, the transpose)."""
 
+import ast
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -20,6 +23,14 @@ def test_finite_names_the_argument_and_the_rows():
         _checks.finite(np.array([[0.0], [1.0], [np.nan]]), "y", rows=True)
     with pytest.raises(ValueError, match="^M contains NaN or inf entries$"):
         _checks.finite(np.array([np.inf]), "M", suffix=" entries")
+    with pytest.raises(ValueError, match=r"^z contains NaN or inf \(entries \[0, 2\]\)$"):  # a 1-D array has entries
+        _checks.finite(np.array([np.nan, 1.0, np.inf]), "z", rows=True)
+
+
+def test_finite_values_drops_failures_and_counts_the_rest():
+    np.testing.assert_array_equal(_checks.finite_values([[1.0, np.nan], [np.inf, 2.0]], "x"), [1.0, 2.0])
+    with pytest.raises(ValueError, match="^fit needs at least 3 finite values; got 2$"):
+        _checks.finite_values([1.0, np.nan, 2.0], "fit", 3)
 
 
 def test_series_promotes_a_vector_and_checks_the_length():
@@ -63,3 +74,106 @@ def test_symmetrize_and_spectral_radius_against_second_routes():
     assert _checks.spectral_radius(M) == pytest.approx(np.max(np.abs(np.roots(np.poly(M)))), rel=1e-8)
     assert _checks.spectral_radius(np.zeros((0, 0))) == 0.0
     assert _checks.spectral_radius([[0.0, 1.0], [-1.0, 0.0]]) == pytest.approx(1.0)
+
+
+# -- no module outside the vocabulary writes its own -------------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+SCANNED = ("ddfilter_lite", "book/booktools")
+# Files where a pattern is justified, each with its reason. Numba kernels (functions decorated with a ``jit``)
+# are exempt by construction, below: compiled code cannot call the Python helpers, so a kernel writes
+# ``0.5 * (P + P.T)`` itself (direct/fits.py's Lyapunov kernels). Docstrings are not code: a doctest that
+# writes the spectral radius out is the independent check a reader can follow.
+ALLOWED = {
+    "ddfilter_lite/_checks.py": "the vocabulary itself",
+}
+
+
+def _docstrings(tree):
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+                    and isinstance(first.value.value, str):
+                out.add(id(first.value))
+    return out
+
+
+def _kernels(tree):
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef) and any("jit" in ast.unparse(d) for d in node.decorator_list):
+            out.update(id(n) for n in ast.walk(node))
+    return out
+
+
+def _calls(node, names):
+    return isinstance(node, ast.Call) and ast.unparse(node.func) in names
+
+
+def _symmetrizes(node):
+    """``0.5 * (X + X.T)``, ``(X + X.T) * 0.5`` or ``(X + X.T) / 2``."""
+    if not isinstance(node, ast.BinOp):
+        return False
+    if isinstance(node.op, ast.Mult):
+        half, other = (node.left, node.right) if isinstance(node.left, ast.Constant) else (node.right, node.left)
+        halves = (0.5,)
+    elif isinstance(node.op, ast.Div):
+        other, half, halves = node.left, node.right, (2,)
+    else:
+        return False
+    if not (isinstance(half, ast.Constant) and half.value in halves):
+        return False
+    if not (isinstance(other, ast.BinOp) and isinstance(other.op, ast.Add)):
+        return False
+    a, b = ast.unparse(other.left), ast.unparse(other.right)
+    return b == f"{a}.T" or a == f"{b}.T"
+
+
+def hand_written_checks(source):
+    """``(line, what)`` for each "NaN or inf" message, spectral radius or symmetrization written out in code."""
+    tree = ast.parse(source)
+    docs, kernels = _docstrings(tree), _kernels(tree)
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and "NaN or inf" in node.value \
+                and id(node) not in docs:
+            found.append((node.lineno, "a 'NaN or inf' message (use _checks.finite)"))
+        if _calls(node, ("abs", "np.abs", "np.absolute")) and node.args \
+                and _calls(node.args[0], ("np.linalg.eigvals", "sla.eigvals", "scipy.linalg.eigvals")):
+            found.append((node.lineno, "a spectral radius (use _checks.spectral_radius)"))
+        if _symmetrizes(node) and id(node) not in kernels:
+            found.append((node.lineno, "0.5 * (X + X.T) (use _checks.symmetrize)"))
+    return sorted(found)
+
+
+def test_the_scanner_finds_each_pattern_and_spares_kernels_and_docstrings():
+    source = '''
+def f(y, A, P):
+    """Raises ValueError if y has NaN or inf.
+
+    >>> max(abs(np.linalg.eigvals(A)))
+    """
+    if not np.all(np.isfinite(y)):
+        raise ValueError(f"{name} contains NaN or inf")
+    rho = max(abs(np.linalg.eigvals(A)))
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    return 0.5 * (P + P.T), (P.T + P) / 2, 0.5 * (P + Q.T)
+
+@njit(cache=True)
+def kernel(P):
+    return 0.5 * (P + P.T)
+'''
+    assert [line for line, _ in hand_written_checks(source)] == [8, 9, 10, 11, 11]
+
+
+def test_no_module_writes_its_own_validator_message_spectral_radius_or_symmetrize():
+    offences = []
+    for root in SCANNED:
+        for path in sorted((ROOT / root).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel in ALLOWED:
+                continue
+            offences += [f"{rel}:{line}: {what}" for line, what in hand_written_checks(path.read_text(encoding="utf-8"))]
+    assert not offences, "\n".join(offences)

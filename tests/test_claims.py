@@ -209,9 +209,9 @@ def test_monotone_series():
     assert cl.decreasing([3.0, 2.0, 1.0]).status == "holds"
     assert cl.decreasing([3.0, 3.5, 1.0]).status == "partial"
     assert cl.decreasing([1.0, 2.0]).status == "fails"
-    with pytest.raises(ClaimError, match="at least 2 finite"):
+    with pytest.raises(ClaimError, match=r"series must have shape \(N,\) or \(N, n\) with N >= 2; got \(1,\)"):
         cl.decreasing([1.0])
-    with pytest.raises(ClaimError, match="at least 2 finite"):
+    with pytest.raises(ClaimError, match="series contains NaN or inf"):
         cl.decreasing([1.0, np.nan])
 
 

@@ -39,7 +39,7 @@ def test_iqr_is_the_distance_of_the_quartiles_and_skips_failures():
     x = np.arange(1.0, 102.0)                       # 1..101: quartiles 26 and 76
     assert iqr(x) == pytest.approx(50.0)
     assert iqr(np.r_[x, np.nan]) == pytest.approx(50.0)
-    with pytest.raises(ValueError, match="x needs at least two"):
+    with pytest.raises(ValueError, match="x needs at least 2 finite values; got 1"):
         iqr([np.nan, 1.0])
 
 

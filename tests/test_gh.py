@@ -99,8 +99,8 @@ def test_gains_outside_region_warn_but_run():
     "z,kwargs,match",
     [
         ([], {}, "empty"),
-        ([1.0, np.nan, 2.0], {}, r"finite; entries \[1\]"),
-        ([1.0, np.inf], {}, "finite"),
+        ([1.0, np.nan, 2.0], {}, r"^z \(the measurements\) contains NaN or inf \(entries \[1\]\)$"),
+        ([1.0, np.inf], {}, r"contains NaN or inf \(entries \[1\]\)"),
         ([[1.0, 2.0]], {}, r"1-D array of shape \(N,\)"),
         ([1.0, 2.0], {"dt": 0.0}, "dt .* must be positive"),
         ([1.0, 2.0], {"dt": -1.0}, "dt .* must be positive"),

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from ddfilter_lite import _checks
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.direct.residuals import residual_analysis
 from ddfilter_lite.foundations.models import simulate
@@ -27,14 +28,6 @@ from ddfilter_lite.standard.covariance import autocovariance_least_squares
 
 __all__ = ["FAILURE_RULES", "verdict_under_choices", "selection_rule_effect", "tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
            "feedback_loop_cross_violations", "constrained_als_estimates"]
-
-
-def _finite(x, name, min_len=4):
-    a = np.asarray(x, dtype=float).ravel()
-    a = a[np.isfinite(a)]
-    if a.size < min_len:
-        raise ValueError(f"{name} needs at least {min_len} finite values; got {a.size}")
-    return a
 
 
 def tukey_outside_share(values, k=1.5):
@@ -61,7 +54,7 @@ def tukey_outside_share(values, k=1.5):
     """
     if not k > 0:
         raise ValueError(f"k (the fence width in IQRs) must be positive; got {k}")
-    x = _finite(values, "values")
+    x = _checks.finite_values(values, "values", 4)
     q1, q3 = np.percentile(x, [25, 75])
     iqr = q3 - q1
     return float(np.mean((x < q1 - k * iqr) | (x > q3 + k * iqr)))
@@ -114,7 +107,7 @@ def share_at_zero(values, atol=1e-7):
     """
     if not atol > 0:
         raise ValueError(f"atol must be positive; got {atol}")
-    x = _finite(values, "values", min_len=1)
+    x = _checks.finite_values(values, "values", 1)
     return float(np.mean(np.abs(x) < atol))
 
 
@@ -380,9 +373,7 @@ def selection_rule_effect(experiment, n_replicas, seed):
         for sel, rec in out.items():
             try:
                 sol = standard_solution(data, B=B, selection=sel)
-                flt = sol.filter
-                if not flt.is_stable():
-                    raise ValueError("unstable filter")
+                flt = sol.filter.require_stable()      # UnstableFilterError, counted below like any failure
                 rec["fit"][i] = nrmse_fit(tr.x[vl], flt.apply(tr.y, tr.u if B is not None else None)[vl])
                 rec["trace_q"][i] = float(np.trace(sol.Q))
             except Exception:   # counted: the Riccati equation may have no stabilizing solution

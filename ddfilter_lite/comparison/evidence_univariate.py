@@ -17,18 +17,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ddfilter_lite import _checks
 from ddfilter_lite.comparison.paired import paired_difference
 
 __all__ = ["iqr", "estimate_spreads", "fit_quantiles", "fit_spreads", "paired_by_setting", "paired_intervals",
            "median_losses", "better_solution", "replicas_for_halfwidth", "residual_violation_lags", "theta_parts"]
-
-
-def _finite(x, name):
-    a = np.asarray(x, dtype=float).ravel()
-    a = a[np.isfinite(a)]
-    if a.size < 2:
-        raise ValueError(f"{name} needs at least two finite values; got {a.size}")
-    return a
 
 
 def iqr(x):
@@ -40,7 +33,7 @@ def iqr(x):
     >>> iqr([1.0, 2.0, 3.0, 4.0, 5.0, np.nan])
     2.0
     """
-    q1, q3 = np.percentile(_finite(x, "x"), [25, 75])
+    q1, q3 = np.percentile(_checks.finite_values(x, "x"), [25, 75])
     return float(q3 - q1)
 
 
@@ -92,7 +85,7 @@ def fit_quantiles(result, solutions, q, component=0):
     """
     if not 0 <= q <= 100:
         raise ValueError(f"q must be a percentile in [0, 100]; got {q}")
-    return {s: float(np.percentile(_finite(result.fit(s)[:, component], f"fit of {s}"), q)) for s in solutions}
+    return {s: float(np.percentile(_checks.finite_values(result.fit(s)[:, component], f"fit of {s}"), q)) for s in solutions}
 
 
 def fit_spreads(result, solutions, component=0):
@@ -190,7 +183,7 @@ def better_solution(result, candidates, component=0):
     """
     if len(candidates) < 1:
         raise ValueError("candidates must name at least one solution")
-    med = {s: float(np.median(_finite(result.fit(s)[:, component], f"fit of {s}"))) for s in candidates}
+    med = {s: float(np.median(_checks.finite_values(result.fit(s)[:, component], f"fit of {s}"))) for s in candidates}
     return max(med, key=med.get)
 
 

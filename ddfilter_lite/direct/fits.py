@@ -706,7 +706,7 @@ def _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max):
 
 
 def _into_disc(theta, nx, rho_target):
-    rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
+    rho = _checks.spectral_radius(theta[:, :nx])
     if rho > rho_target:
         theta = theta.copy()
         theta[:, :nx] *= rho_target / rho
@@ -851,7 +851,7 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     theta = sol.x.reshape(nx, nphi)
     if not sol.converged and raise_on_failure:
         raise ConvergenceError(f"the OE fit did not converge after {sol.nfev} evaluations: {sol.message}")
-    rho = float(np.max(np.abs(np.linalg.eigvals(theta[:, :nx]))))
+    rho = _checks.spectral_radius(theta[:, :nx])
     constrained = bool(stable and lyapunov_radius(theta[:, :nx], rho_max) > rho_safe)
     res = sol.residuals[: (data.n - 1) * nx].reshape(data.n - 1, nx)
     flt = SteadyStateFilter.from_theta(theta, ny, nu)

@@ -269,8 +269,7 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200):
     if z.ndim != 1 or z.shape[0] != y.shape[0]:
         raise ValueError(f"z must be a scalar series of {y.shape[0]} samples like y, shape (N,) or (N, 1); "
                          f"got {np.shape(z)}")
-    if not np.all(np.isfinite(z)):
-        raise ValueError("z contains NaN or inf")
+    _checks.finite(z, "z")
     u = np.zeros((y.shape[0], 0)) if u is None else _checks.series(u, "u")
     if u.shape[0] != y.shape[0]:
         raise ValueError(f"u must have {y.shape[0]} samples like y; got {u.shape[0]}")

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.gaussian import condition, stacked_moments
 from ddfilter_lite.foundations.kalman import kalman_filter
 from ddfilter_lite.foundations.models import LinearStateSpace, check_input
@@ -102,7 +103,7 @@ def _predict(model, x, P, start, steps, u):
     for j in range(start, start + steps):
         A, B, C, D, G, Q, R = model.at(j)
         x, P = A @ x + B @ u[j], A @ P @ A.T + G @ Q @ G.T
-    return x, 0.5 * (P + P.T)
+    return x, _checks.symmetrize(P)
 
 
 def table_3_1(model, y, u=None, *, k, T=2, lag=2):

@@ -273,10 +273,8 @@ def _check_measurements(z):
         raise ValueError(f"z (the measurements) must be a 1-D array of shape (N,); got shape {arr.shape}")
     if arr.size == 0:
         raise ValueError("z (the measurements) is empty: the filter needs at least one reading")
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:  # the entries are named: a reading list is short and read by eye
-        raise ValueError(f"z (the measurements) must be finite; entries {bad[:5].tolist()} are NaN or inf")
-    return arr
+    # the entries are named: a reading list is short and read by eye
+    return _checks.finite(arr, "z (the measurements)", rows=True)
 
 
 def gh_filter(z, x0, dx0, g, h, dt=1.0):

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.kalman import KalmanResult, kalman_filter
 
 __all__ = ["SmootherResult", "rts_smoother", "joint_smoothing_covariance"]
@@ -109,7 +110,7 @@ def rts_smoother(model, y, u=None):
         J[k] = sla.cho_solve(factor, A @ kf.P_filt[k]).T           # P_(k|k) A' P_(k+1|k)^-1
         xs[k] = kf.x_filt[k] + J[k] @ (xs[k + 1] - kf.x_pred[k + 1])
         P = kf.P_filt[k] + J[k] @ (Ps[k + 1] - kf.P_pred[k + 1]) @ J[k].T
-        Ps[k] = 0.5 * (P + P.T)
+        Ps[k] = _checks.symmetrize(P)
     return SmootherResult(xs, Ps, J, kf)
 
 

@@ -657,12 +657,12 @@ def _psd_part(M):
     occur), which a model that checks its covariances rejects. Matrices that are already
     positive semidefinite are returned unchanged (bit for bit, once symmetric).
     """
-    M = 0.5 * (M + M.T)
+    M = _checks.symmetrize(M)
     w, V = np.linalg.eigh(M)
     if w.min() >= 0:
         return M
     M = (V * np.maximum(w, 0.0)) @ V.T
-    return 0.5 * (M + M.T)
+    return _checks.symmetrize(M)
 
 
 def _identifiability(design, names):

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddfilter_lite import _checks
 from ddfilter_lite.standard.covariance import (
     DEFAULT_LAGS,
     default_predictor_gain,
@@ -95,22 +96,15 @@ class ICMResult:
 
 
 def _matrices(A, C, L):
-    A = np.asarray(A, dtype=float)
-    C = np.asarray(C, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A must be square, shape (nx, nx); got {A.shape}")
+    A = _checks.matrix(A, "A", square=True)
     nx = A.shape[0]
-    if C.ndim != 2 or C.shape[1] != nx:
-        raise ValueError(f"C must have shape (ny, {nx}); got {C.shape}")
-    for name, arr in (("A", A), ("C", C)):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} contains NaN or inf")
+    C = _checks.matrix(C, "C", (None, nx))
     ny = C.shape[0]
     L = default_predictor_gain(A, C) if L is None else np.asarray(L, dtype=float)
     if L.shape != (nx, ny):
         raise ValueError(f"L must have shape ({nx}, {ny}); got {L.shape}")
     A_bar = A - A @ L @ C
-    rho = float(np.max(np.abs(np.linalg.eigvals(A_bar))))
+    rho = _checks.spectral_radius(A_bar)
     if rho >= 1.0:
         raise ValueError(f"the predictor gain L is not stabilizing: A - A L C has spectral radius {rho:.4g} >= 1")
     return A, C, L, A_bar, rho
@@ -213,8 +207,7 @@ def icm_from_autocovariances(A, C, L, acf, q_structure="full"):
     acf = np.asarray(acf, dtype=float)
     if acf.ndim != 3 or acf.shape[1:] != (ny, ny) or acf.shape[0] < 2:
         raise ValueError(f"acf must have shape (m, {ny}, {ny}) with m >= 2 lags; got {acf.shape}")
-    if not np.all(np.isfinite(acf)):
-        raise ValueError("acf contains NaN or inf")
+    _checks.finite(acf, "acf")
     m = acf.shape[0]
     # step 4: O (PC') = [P(1); ..; P(m-1)] + O L P(0)
     blocks, power = [], np.eye(nx)
@@ -226,7 +219,7 @@ def icm_from_autocovariances(A, C, L, acf, q_structure="full"):
     PC, _, rank_pc, _ = np.linalg.lstsq(O, rhs, rcond=None)
     # step 5
     R = acf[0] - C @ PC
-    R = 0.5 * (R + R.T)
+    R = _checks.symmetrize(R)
     # step 6: vec(P) = S vec(Q + A L R L' A'), S = (I - A_bar (x) A_bar)^-1; vec(P C') = (C (x) I) vec(P)
     Bq, q_names, q_pairs = structure_basis(q_structure, nx, "Q")
     S = np.linalg.inv(np.eye(nx * nx) - np.kron(A_bar, A_bar))
@@ -236,7 +229,7 @@ def icm_from_autocovariances(A, C, L, acf, q_structure="full"):
     target = PC.reshape(-1, order="F") - CI @ S @ (AL @ R @ AL.T).reshape(-1, order="F")
     q, _, rank_q, _ = np.linalg.lstsq(design, target, rcond=None)
     Q = (Bq @ q).reshape(nx, nx, order="F")
-    return ICMResult(Q=0.5 * (Q + Q.T), R=R, PC=PC, rank_pc=int(rank_pc), rank_q=int(rank_q), q_names=q_names,
+    return ICMResult(Q=_checks.symmetrize(Q), R=R, PC=PC, rank_pc=int(rank_pc), rank_q=int(rank_q), q_names=q_names,
                      L=L, m=m)
 
 
@@ -284,8 +277,7 @@ def indirect_correlation_method(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None,
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != C.shape[0]:
         raise ValueError(f"y must have shape (N, {C.shape[0]}) (time first); got {y.shape}")
-    if not np.all(np.isfinite(y)):
-        raise ValueError("y contains NaN or inf")
+    _checks.finite(y, "y")
     m = int(m)
     if m < 2:
         raise ValueError(f"m (the number of lags) must be at least 2 for the ICM; got {m}")

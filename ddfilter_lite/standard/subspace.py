@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ddfilter_lite import _checks
 from ddfilter_lite.foundations.kalman import SteadyStateFilter
 from ddfilter_lite.standard.identification import IdentificationData
 
@@ -114,17 +115,6 @@ class SubspaceModel:
             raise ValueError("the identified A is singular: the filter-form gain A^-1 K_p is undefined") from None
 
 
-def _series(x, name, n=None):
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 2:
-        raise ValueError(f"{name} must have shape (N, n) (time first); got {x.shape}")
-    if n is not None and x.shape[0] != n:
-        raise ValueError(f"{name} must have {n} samples like y; got {x.shape[0]}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return x
-
-
 def _hankel(x, first, rows, cols):
     """Block Hankel matrix: block row ``r`` holds ``x[first + r : first + r + cols].T``."""
     return np.vstack([x[first + r: first + r + cols].T for r in range(rows)])
@@ -146,7 +136,9 @@ def subspace_identification(y, u, nx, block_rows=None):
     Parameters
     ----------
     y : array_like, shape (N, ny)
+        Time first; a 1-D array is one output.
     u : array_like, shape (N, nu) or None
+        Time first; a 1-D array is one input.
     nx : int
         The model order.
     block_rows : int, optional
@@ -173,9 +165,11 @@ def subspace_identification(y, u, nx, block_rows=None):
     >>> print(np.round(np.abs(np.linalg.eigvals(sm.A)), 1), np.round(sm.C @ sm.B, 1))  # truth 0.9 and C B = 1
     [0.9] [[1.]]
     """
-    y = _series(y, "y")
+    y = _checks.series(y, "y")
     n, ny = y.shape
-    u = np.zeros((n, 0)) if u is None else _series(u, "u", n)
+    u = np.zeros((n, 0)) if u is None else _checks.series(u, "u")
+    if u.shape[0] != n:
+        raise ValueError(f"u must have {n} samples like y; got {u.shape[0]}")
     nu = u.shape[1]
     nx = int(nx)
     if nx < 1:
@@ -207,7 +201,7 @@ def subspace_identification(y, u, nx, block_rows=None):
     rv = Yi - C @ X
     Q, R, S = rw @ rw.T / j, rv @ rv.T / j, rw @ rv.T / j
     try:
-        P = sla.solve_discrete_are(A.T, C.T, 0.5 * (Q + Q.T), 0.5 * (R + R.T), s=S)
+        P = sla.solve_discrete_are(A.T, C.T, _checks.symmetrize(Q), _checks.symmetrize(R), s=S)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ValueError(f"the identified model has no stabilizing Riccati solution: {exc}") from None
     K_pred = np.linalg.solve((C @ P @ C.T + R).T, (A @ P @ C.T + S).T).T
