@@ -2,8 +2,9 @@
 
 The science package ``ddfilter_lite`` must import nothing of the book (``booktools``,
 papermill, nbformat, jupyter-book, playwright); the tooling imports the science. The
-Monte-Carlo fingerprint covers the science modules only, so an edit of the tooling reuses
-stored replicas and an edit of a science module discards them.
+Monte-Carlo fingerprint covers the science modules and the experiment data only, so an edit
+of the tooling (or of the claims' text) reuses stored replicas and an edit of a science module
+or of the experiment data discards them.
 """
 
 import ast
@@ -204,16 +205,30 @@ def test_the_fingerprint_covers_the_science_not_the_tooling(tmp_path):
         path.write_text(path.read_text() + "\n# an edit of the tooling\n")
     out, after_tooling = _run_in(tree, results)
     assert after_tooling == folders and "resuming, 3 of 3 replicas already stored" in out
-    # an edit of a module that only judges stored numbers (the claims' rules): reused as well
+    # an edit of what only judges or describes stored numbers (the claims' rules, the wording of a claim in
+    # data/claims.json, a caption in data/thesis_figures.json): reused as well
     path = tree / "ddfilter_lite" / "claims.py"
     path.write_text(path.read_text() + "\n# an edit of a rule's docstring\n")
+    for name, key, field in (("claims.json", "claims", "claim"), ("thesis_figures.json", "figures", "caption")):
+        _edit_json(tree / "data" / name, lambda d, key=key, field=field: d[key][0].update(
+            {field: d[key][0][field] + " (reworded)"}))
     out, after_rules = _run_in(tree, results)
     assert after_rules == folders and "resuming" in out
+    # an edit of the experiment data, even one that leaves E1's arrays as they were (E6's N_ID): not reused
+    _edit_json(tree / "data" / "ch07_univariate.json", lambda d: d["experiments"]["E6"].update({"N_ID": 250}))
+    out, after_data = _run_in(tree, results)
+    assert "resuming" not in out and len(after_data) == 2 and folders[0] in after_data
     # an edit of a science module, even a comment: the stored replicas are not reused
     path = tree / "ddfilter_lite" / "direct" / "residuals.py"
     path.write_text(path.read_text() + "\n# an edit of the science\n")
     out, after_science = _run_in(tree, results)
-    assert "resuming" not in out and len(after_science) == 2 and folders[0] in after_science
+    assert "resuming" not in out and len(after_science) == 3 and set(after_data) < set(after_science)
+
+
+def _edit_json(path, change):
+    data = json.loads(path.read_text(encoding="utf-8"))
+    change(data)
+    path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
 
 
 def test_the_readme_architecture_matches_the_tree():
@@ -227,8 +242,43 @@ def test_the_readme_architecture_matches_the_tree():
     for mod in _modules(booktools):
         short = mod.split(".")[1]
         assert re.search(rf"\b{short}\b", block), f"README's architecture does not mention booktools.{short}"
-    for path in re.findall(r"`((?:book|ddfilter_lite|data|notebooks)/[\w./-]+)`", section):
-        assert (ROOT / path.replace("chNN", "ch01")).exists(), f"README's architecture names {path}, which does not exist"
+    layout = readme[readme.index("## Layout"):readme.index("## Architecture")]
+    for path in _named_paths(layout + section):
+        assert _exists(path), f"README names {path}, which does not exist (in the repository or the package)"
+    # the layout table names every top-level entry of the repository (README.md itself and .gitignore aside)
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    top = {line.split("/")[0] for line in tracked.splitlines()} - {"README.md", ".gitignore"}
+    rows = {name.split("/")[0] for cell in re.findall(r"^\| (.+?) \|", layout, flags=re.M)
+            for name in re.findall(r"`([^`]+)`", cell)}
+    assert top <= rows, f"README's layout table does not list {sorted(top - rows)}"
+
+
+_EXTENSIONS = (".py", ".json", ".yml", ".toml", ".txt", ".md", ".ipynb")
+
+
+def _named_paths(text):
+    """The backquoted names in ``text`` that are paths: with a ``/`` or a file extension, not build outputs
+    (``_build/``), commands (``./run``) or placeholders (``<module>``)."""
+    out = []
+    for name in re.findall(r"`([^`\s]+)`", text):
+        if not ("/" in name or name.endswith(_EXTENSIONS)) or name.startswith(("_build/", "./", "/")) or "<" in name:
+            continue
+        out.append(name.replace("chNN", "ch01"))
+    return out
+
+
+def _exists(path):
+    """``path`` (a glob allowed) exists from the top of the repository or, for a package-relative path such as
+    ``comparison/experiments.py``, inside ``ddfilter_lite``."""
+    return any(any(base.glob(path.rstrip("/"))) for base in (ROOT, ROOT / "ddfilter_lite"))
+
+
+def test_the_readme_path_check_rejects_a_missing_path():
+    assert _named_paths("`data/*.json`, `standard/`, `_build/claims.json`, `./run test`, `show_figure`, "
+                        "`tests/test_<module>.py`, `book/booktools/chapters/chNN.py`, `_toc.yml`") == \
+        ["data/*.json", "standard/", "book/booktools/chapters/ch01.py", "_toc.yml"]
+    assert all(map(_exists, ["data/*.json", "standard/", "comparison/experiments.py", "_toc.yml", ".ci/run"]))
+    assert not any(map(_exists, ["data/*.csv", "nonesuch/", "comparison/nonesuch.py", "_nonesuch.yml"]))
 
 
 def test_the_table_of_contents_lists_every_reference_page_and_no_other():

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ddfilter_lite import thesis_data
 from ddfilter_lite.comparison.experiments import array_name
 
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment",
@@ -267,27 +268,39 @@ class ExperimentResults:
 #: numbers (the claims ledger's rules, the evidence of the pages), so editing them keeps the results.
 NOT_IN_REPLICAS = ("claims.py", "comparison/evidence_*.py")
 
+# Data files (in thesis_data.data_dir()) that no replica reads: the claims' text and the figure registry's
+# captions. Every other data file (the experiments' definitions, data/ch07_*.json) enters the fingerprint.
+_DATA_NOT_IN_REPLICAS = ("claims.json", "thesis_figures.json")
+
 
 def science_sources():
-    """The source files whose code produces the Monte-Carlo numbers: the modules of ``ddfilter_lite``.
+    """The files that produce the Monte-Carlo numbers: the modules of ``ddfilter_lite`` and its data files.
 
-    The book's tooling (``booktools``: build, figures, export, site check) lives outside the
-    package, and the modules of :data:`NOT_IN_REPLICAS` only read stored results, so editing
-    either never invalidates stored results.
+    The modules first, then the JSON files of the thesis data folder
+    (:func:`~ddfilter_lite.thesis_data.data_dir`, e.g. ``data/ch07_univariate.json``, which defines
+    the experiments). The book's tooling (``booktools``: build, figures, export, site check) lives
+    outside the package; the modules of :data:`NOT_IN_REPLICAS` only read stored results, and the
+    claims' and figures' registries (``data/claims.json``, ``data/thesis_figures.json``) hold text;
+    editing any of these never invalidates stored results.
 
     Examples
     --------
     >>> names = [p.name for p in science_sources()]
     >>> "kalman.py" in names, "claims.py" in names
     (True, False)
+    >>> "ch07_univariate.json" in names, "claims.json" in names
+    (True, False)
     """
     root = Path(__file__).resolve().parents[1]
     skip = {p for pattern in NOT_IN_REPLICAS for p in root.glob(pattern)}
-    return sorted((p for p in root.rglob("*.py") if p not in skip), key=lambda p: p.relative_to(root).as_posix())
+    modules = sorted((p for p in root.rglob("*.py") if p not in skip), key=lambda p: p.relative_to(root).as_posix())
+    data = sorted(p for p in thesis_data.data_dir().glob("*.json") if p.name not in _DATA_NOT_IN_REPLICAS)
+    return modules + data
 
 
 def hash_science_sources(h):
-    """Feed every file of :func:`science_sources` (its path in the package and its bytes) into hash ``h``.
+    """Feed every file of :func:`science_sources` (its path in the package or the data folder, and its bytes)
+    into hash ``h``.
 
     Examples
     --------
@@ -298,13 +311,14 @@ def hash_science_sources(h):
     """
     root = Path(__file__).resolve().parents[1]
     for src in science_sources():
-        h.update(src.relative_to(root).as_posix().encode())
+        key = src.relative_to(root).as_posix() if src.is_relative_to(root) else f"data/{src.name}"
+        h.update(key.encode())
         h.update(src.read_bytes())
     return h
 
 
 def _fingerprint(experiment, seed, solutions):
-    """A key for stored results: the experiment (its arrays), the seed, the solutions and the science code."""
+    """A key for stored results: the experiment (its arrays), the seed, the solutions and the science code and data."""
     h = hashlib.sha256()
     h.update(repr((experiment.name, experiment.n_id, experiment.n_vl, seed, tuple(solutions),
                    experiment.direct_barrier, experiment.filter_start)).encode())
@@ -323,8 +337,8 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     Replica ``i`` always uses child ``i`` of ``SeedSequence(seed)``, so the results are the
     same for any ``n_workers`` and any chunking. Finished chunks are stored as ``.npz``
     files (no pickles) under ``results_dir/<experiment>-<fingerprint>/``; the fingerprint
-    covers the experiment, the seed and the package's source, so changed code never
-    reuses old results, and an interrupted run resumes with the chunks it had finished.
+    covers the experiment, the seed and the package's source and data files
+    (:func:`science_sources`), so changed code or data never reuses old results, and an interrupted run resumes with the chunks it had finished.
 
     Parameters
     ----------

@@ -9,9 +9,9 @@ solutions; :func:`run_study` runs any module-level replica function
 * a replica that raises is counted and kept with its message (its row is NaN), never dropped;
 * finished chunks are stored as ``.npz`` under ``results_dir/<name>-<fingerprint>/`` and an
   interrupted run resumes with them; the fingerprint covers the study's name, the replica
-  function, its arguments, the seed and the source of the science package
-  (:func:`~ddfilter_lite.comparison.montecarlo.science_sources`), so changed code never reuses
-  stale results;
+  function, its arguments, the seed and the source and data of the science package
+  (:func:`~ddfilter_lite.comparison.montecarlo.science_sources`), so changed code or experiment
+  data never reuses stale results;
 * a progress line per finished chunk.
 """
 
