@@ -310,6 +310,9 @@ def test_the_build_report_records_the_blas_and_the_cpu_beside_the_versions(tmp_p
         for what in ("BLAS", "LAPACK"):
             assert loaded[lib]["internal_api"] in rows[f"{lib} {what}"][0].lower()
             assert loaded[lib]["version"] in rows[f"{lib} {what}"][0]
+        # and the kernels OpenBLAS chose for this CPU at run time (not only its build configuration)
+        row = rows[f"BLAS loaded ({Path(loaded[lib]['filepath']).name})"][0]
+        assert f"kernels {loaded[lib]['architecture']}" in row and loaded[lib]["version"] in row
     cpuinfo = Path("/proc/cpuinfo")
     models = [line.split(":", 1)[1].strip() for line in (cpuinfo.read_text().splitlines() if cpuinfo.is_file() else [])
               if line.startswith("model name")]

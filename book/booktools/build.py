@@ -276,6 +276,16 @@ def blas_info():
             if info.get("openblas configuration"):
                 text += f" ({info['openblas configuration'].strip()})"
             rows.append((f"{name} {lib.upper()}", text))
+    try:  # what is loaded and running, beside how it was built: OpenBLAS picks its kernels at run time
+        from threadpoolctl import threadpool_info
+
+        for pool in threadpool_info():
+            if pool.get("user_api") == "blas":
+                rows.append((f"BLAS loaded ({Path(pool.get('filepath', '?')).name})",
+                             f"{pool.get('internal_api', '?')} {pool.get('version', '')}, kernels "
+                             f"{pool.get('architecture', '?')}, {pool.get('num_threads', '?')} thread(s)"))
+    except Exception as exc:  # threadpoolctl missing or an unusual library: say so
+        rows.append(("BLAS loaded", f"unknown ({type(exc).__name__})"))
     simd = np.show_config(mode="dicts").get("SIMD Extensions", {})
     rows.append(("CPU", _cpu_model()))
     rows.append(("numpy SIMD found", ", ".join(simd.get("found", [])) or "none"))
