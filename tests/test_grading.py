@@ -2,8 +2,9 @@
 
 A toy chapter (a parameters cell, three exercises answered by a number, a verdict and a
 function) is exported like the book's; its answers depend on ``seed``, so each submission is
-graded against the teacher's answers for its own seed. One real chapter (Chapter 1) checks
-that the book's own exercises grade: the teacher's notebook full marks, the student's zero.
+graded against the teacher's answers for its own seed. Every chapter is exported once at small
+parameters and executed as ``./run export --execute`` does; its teacher's set then grades full
+marks against the references that execution kept, and the untouched student set scores zero.
 """
 
 import csv
@@ -206,31 +207,75 @@ def test_every_chapter_has_three_graded_exercises():
         assert len(labels) >= 3, f"{ch} has {len(labels)} exercises"
 
 
-@pytest.mark.parametrize("stem, params", [("ch01_history", {"seed": 7}), ("ch02_intuition", {"seed": 7, "n_readings": 500})])
-def test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(tmp_path, stem, params):
-    report = teaching.export_notebooks(tmp_path / "export", [stem], parameters=params)
-    subs = tmp_path / "subs"
-    for who, path in (("teacher", report.teacher[0]), ("student", report.student[0])):
-        (subs / who).mkdir(parents=True)
-        shutil.copy(path, subs / who / path.name)
-    grades = {g.student: g for g in grading.grade_submissions(subs, tmp_path / "grades", timeout=300,
-                                                              log=lambda *a: None)}
-    n = len(report.exercises[stem])
-    assert grades["teacher"].total == n, grades["teacher"].details
-    assert grades["student"].total == 0 and len(grades["student"].points) == n
+# one small-parameter export of every chapter with exercises, executed once as ``./run export
+# --execute`` runs it, serves the tests below: both sets execute, the untouched student set
+# self-checks nothing right, and the teacher's set grades full marks against the references
+# that execution stored (the grader computes none again)
+SMALL = {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000, "n_readings": 500, "neurons": [2, 3],
+         "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20, "n_mc": 12, "sample_sizes": [200, 1000],
+         "icm_mc": 12, "icm_sizes": [250, 1000], "n_selection": 12}
+CHAPTERS = ["ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct",
+            "ch07_multivariate", "ch07_univariate"]  # sorted
+
+
+@pytest.fixture(scope="module")
+def executed_export(tmp_path_factory):
+    out = tmp_path_factory.mktemp("export")
+    report = teaching.export_notebooks(out / "export", parameters=SMALL)
+    pristine = out / "submissions"
+    for who, paths in (("teacher", report.teacher), ("student", report.student)):
+        (pristine / who).mkdir(parents=True)
+        for path in paths:
+            shutil.copy(path, pristine / who / path.name)
+    teaching.execute_exported(report, log=lambda *a: None)
+    return report, pristine
 
 
 @pytest.mark.book
-@pytest.mark.parametrize("stem, params", [  # ch01 and ch02 are graded by the test above
-    ("ch03_kalman", {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000}),
-    ("ch04_lorenz", {"seed": 7, "neurons": [2, 3], "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20}),
-    ("ch05_standard", {"seed": 7, "n_mc": 12, "sample_sizes": [200, 1000], "icm_mc": 12, "icm_sizes": [250, 1000]}),
-    ("ch06_direct", {"seed": 7, "n_mc": 12, "sample_sizes": [200, 1000]}),
-    ("ch07_univariate", {"seed": 7, "n_mc": 12}),
-    ("ch07_multivariate", {"seed": 7, "n_mc": 12, "n_selection": 12}),
-])
-def test_every_chapter_grades_full_for_the_teacher(tmp_path, stem, params):
-    test_a_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(tmp_path, stem, params)
+def test_both_exported_sets_of_every_chapter_execute(executed_export):
+    report, _ = executed_export
+    assert sorted(report.exercises) == CHAPTERS
+    injected = nbformat.read(report.out / "student" / "ch05_standard.ipynb", as_version=4)
+    assert any("injected-parameters" in c.metadata.get("tags", []) and "n_mc = 12" in c.source for c in injected.cells)
+    assert len(report.executed) == len(report.student) + len(report.teacher) == 2 * len(CHAPTERS)
+    assert report.failures() == {}
+    stored = sorted(p.name.rsplit("-", 1)[0] for p in (report.out / "references").glob("*.json"))
+    assert stored == CHAPTERS  # the teacher's answers of every chapter, kept for the grader
+
+
+@pytest.mark.book
+def test_the_untouched_student_set_self_checks_no_answer_right(executed_export):
+    report, _ = executed_export
+    for path in report.student:
+        nb = nbformat.read(path, as_version=4)
+        checks = [c for c in nb.cells if answers.SELF_CHECK_TAG in c.metadata.get("tags", [])]
+        assert len(checks) == len(report.exercises[path.stem]), path.name
+        for cell in checks:
+            text = "".join(o.get("text", "") for o in cell.outputs if o.get("output_type") == "stream")
+            assert text.startswith("Exercise "), (path.name, text)
+            verdicts = text.split(":", 1)[1].strip().split("; ")
+            assert not any(v.endswith(" right") for v in verdicts), (path.name, text)
+
+
+@pytest.mark.book
+def test_every_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_student(executed_export, tmp_path):
+    report, pristine = executed_export
+    subs = tmp_path / "subs"
+    shutil.copytree(pristine / "teacher", subs / "teacher")
+    (subs / "student").mkdir()
+    for stem in ("ch01_history", "ch02_intuition"):  # the grader's zero on real chapters (the cheap ones)
+        shutil.copy(pristine / "student" / f"{stem}.ipynb", subs / "student")
+    before = {p: p.stat().st_mtime_ns for p in (report.out / "references").glob("*.json")}
+    grades = grading.grade_submissions(subs, tmp_path / "grades", timeout=600, references=report.out / "references",
+                                       log=lambda *a: None)
+    assert {p: p.stat().st_mtime_ns for p in (report.out / "references").glob("*.json")} == before  # reused
+    assert not (tmp_path / "grades" / "references").exists()
+    for g in grades:
+        n = len(report.exercises[g.notebook])
+        assert len(g.points) == n, (g.path, g.status)
+        assert g.total == (n if g.student == "teacher" else 0), (g.path, g.details)
+        assert g.status.startswith("ok"), (g.path, g.status)
+    assert sorted(g.notebook for g in grades if g.student == "teacher") == CHAPTERS
 
 
 def test_the_executed_export_gives_the_student_a_self_check_that_works(tmp_path):

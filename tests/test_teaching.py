@@ -1,4 +1,4 @@
-"""The teacher's export: student notebooks carry no solution, and both sets execute."""
+"""The teacher's export: student notebooks carry no solution (tests/test_grading.py executes both sets)."""
 
 import subprocess
 import sys
@@ -103,18 +103,6 @@ def test_the_export_of_the_book_leaves_no_solution_text_in_the_student_set(tmp_p
             assert teacher_text.count(line) == source_text.count(line)
         # apart from the solutions, nothing is lost
         assert len(teacher.cells) >= len(source.cells) - 2 * n_exercises
-
-
-@pytest.mark.book
-def test_both_exported_sets_execute(tmp_path):
-    small = {"n_runs": 2000, "n_long": 2000, "n_readings": 500, "neurons": [2, 3], "lag_scan": [1, 3], "r_scan": 3,
-             "restarts": 1, "max_nfev": 20, "n_mc": 12, "sample_sizes": [200, 1000]}
-    report = teaching.export_notebooks(tmp_path, parameters=small)
-    injected = nbformat.read(tmp_path / "student" / "ch05_standard.ipynb", as_version=4)
-    assert any("injected-parameters" in c.metadata.get("tags", []) and "n_mc = 12" in c.source for c in injected.cells)
-    teaching.execute_exported(report, log=lambda *a: None)
-    assert len(report.executed) == len(report.student) + len(report.teacher)
-    assert report.failures() == {}
 
 
 def test_the_command_line_reports_what_it_wrote(tmp_path):

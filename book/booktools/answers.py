@@ -30,10 +30,12 @@ import hashlib
 import json
 import math
 import secrets
+from pathlib import Path
 
 __all__ = ["ANSWER_TAG", "SELF_CHECK_TAG", "CAPTURE_TAG", "CAPTURE_MIME", "answer_label", "answer_specs", "encode",
            "is_right", "capture", "capture_source", "self_check_source", "check_data", "self_check", "prepare", "captured",
-           "cell_errors", "execute_captured", "fill_self_checks"]
+           "cell_errors", "execute_captured", "fill_self_checks", "reference_path", "store_reference",
+           "load_reference"]
 
 ANSWER_TAG = "answer:"
 """Prefix of the tag of an answer cell: ``answer:ex-2-1``."""
@@ -327,3 +329,32 @@ def fill_self_checks(nb, references, specs):
             continue
         cell.source = self_check_source(label, check_data(ref, specs[label]))
     return nb
+
+
+def reference_path(folder, stem, parameters):
+    """Where the teacher's answers of notebook ``stem`` for ``parameters`` are kept in ``folder``.
+
+    One file per chapter and parameter set, named by a hash of both: the export's executed
+    run (:func:`booktools.teaching.execute_exported`) writes them and the grader
+    (:func:`booktools.grading.reference_answers`) reads them, so a teacher who executed the
+    export does not compute the references a second time.
+    """
+    key = hashlib.sha256(json.dumps([stem, parameters or {}], sort_keys=True).encode()).hexdigest()[:16]
+    return Path(folder) / f"{stem}-{key}.json"
+
+
+def store_reference(folder, stem, parameters, values, specs):
+    """Write the teacher's captured answers (see :func:`reference_path`); returns the file's path."""
+    path = reference_path(folder, stem, parameters)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs}))
+    return path
+
+
+def load_reference(folder, stem, parameters):
+    """The stored ``(values, specs)`` of :func:`store_reference`, or None when there are none."""
+    path = reference_path(folder, stem, parameters)
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text())
+    return data["values"], data["specs"]

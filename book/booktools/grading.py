@@ -8,7 +8,8 @@ else the file name), :func:`grade_submissions`
    notebook's metadata;
 2. computes the reference: the teacher's notebook of that chapter, exported again for those
    parameters, executed with its answers captured (:mod:`booktools.answers`), once for each
-   chapter and parameter set (kept in ``OUT/references``);
+   chapter and parameter set (kept in ``OUT/references``, or taken from the ``references/``
+   folder of an executed export, ``--references``);
 3. executes the submission in a fresh kernel, every cell limited to ``timeout`` seconds, with
    its self-check cells removed and a capture cell inserted after each answer cell: the
    grader's comparison never runs in the student's kernel, so editing a self-check gains
@@ -37,8 +38,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import hashlib
-import json
 import sys
 import tempfile
 import time
@@ -79,11 +78,10 @@ def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=
     """
     import nbformat
 
-    key = hashlib.sha256(json.dumps([stem, parameters], sort_keys=True).encode()).hexdigest()[:16]
-    stored = Path(cache) / f"{stem}-{key}.json" if cache else None
-    if stored is not None and stored.exists():
-        data = json.loads(stored.read_text())
-        return data["values"], data["specs"]
+    if cache is not None:
+        stored = answers.load_reference(cache, stem, parameters)
+        if stored is not None:
+            return stored
     with tempfile.TemporaryDirectory(prefix="ddfilter-reference-") as tmp:
         report = export_notebooks(tmp, [stem], source_dir=source_dir, parameters=parameters)
         path = report.teacher[0]
@@ -92,9 +90,8 @@ def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=
     missing = [label for label in specs if label not in values]
     if missing or errors:
         raise RuntimeError(f"the teacher's {stem} with {parameters} did not compute {missing or 'every answer'}: {errors}")
-    if stored is not None:
-        stored.parent.mkdir(parents=True, exist_ok=True)
-        stored.write_text(json.dumps({"stem": stem, "parameters": parameters, "values": values, "specs": specs}))
+    if cache is not None:
+        answers.store_reference(cache, stem, parameters, values, specs)
     return values, specs
 
 
@@ -107,8 +104,12 @@ def _guess_stem(path, known):
     return next((s for s in sorted(known, key=len, reverse=True) if s in Path(path).stem), None)
 
 
-def grade_notebook(path, root, *, out, timeout=600, source_dir=None):
-    """Grade one submitted notebook; never raises for a bad submission (see :class:`Grade`)."""
+def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=None):
+    """Grade one submitted notebook; never raises for a bad submission (see :class:`Grade`).
+
+    ``references``: folder of the teacher's answers (default ``out/references``), e.g. the
+    ``references/`` folder an executed export wrote.
+    """
     import nbformat
 
     source_dir = Path(source_dir or repo_root() / "notebooks")
@@ -125,8 +126,8 @@ def grade_notebook(path, root, *, out, timeout=600, source_dir=None):
         grade.status = grade.status if nb is None else "not a notebook of the teacher's export"
         return grade
     try:
-        refs, specs = reference_answers(grade.notebook, grade.parameters, cache=Path(out) / "references",
-                                        source_dir=source_dir)
+        refs, specs = reference_answers(grade.notebook, grade.parameters, source_dir=source_dir,
+                                        cache=Path(references) if references else Path(out) / "references")
     except RuntimeError as exc:  # the teacher's side failed: say so, grade the others
         grade.status = f"no reference: {exc}"[:300]
         return grade
@@ -155,8 +156,11 @@ def grade_notebook(path, root, *, out, timeout=600, source_dir=None):
     return grade
 
 
-def grade_submissions(submissions, out, *, timeout=600, source_dir=None, log=print):
+def grade_submissions(submissions, out, *, timeout=600, source_dir=None, references=None, log=print):
     """Grade every ``*.ipynb`` under ``submissions``; write the CSV and the summary into ``out``.
+
+    ``references``: folder of the teacher's answers to use and extend (default
+    ``out/references``); ``./run export --execute`` writes them into ``EXPORT/references``.
 
     Returns
     -------
@@ -169,7 +173,8 @@ def grade_submissions(submissions, out, *, timeout=600, source_dir=None, log=pri
     out.mkdir(parents=True, exist_ok=True)
     grades = []
     for i, path in enumerate(paths, 1):
-        grade = grade_notebook(path, submissions, out=out, timeout=timeout, source_dir=source_dir)
+        grade = grade_notebook(path, submissions, out=out, timeout=timeout, source_dir=source_dir,
+                               references=references)
         grades.append(grade)
         log(f"[{i}/{len(paths)}] {grade.path}: {grade.total}/{len(grade.points)} points, {grade.status}")
     write_report(grades, out)
@@ -202,9 +207,12 @@ def main(argv=None):
     parser.add_argument("submissions", type=Path, help="folder of submitted student notebooks")
     parser.add_argument("--out", type=Path, default=Path("_build/grades"), help="output folder (default _build/grades)")
     parser.add_argument("--timeout", type=float, default=600, help="seconds any one cell may run (default 600)")
+    parser.add_argument("--references", type=Path, default=None,
+                        help="folder of the teacher's answers, e.g. the references/ of an executed export "
+                             "(default OUT/references; computed where missing)")
     args = parser.parse_args(argv)
     try:
-        grades = grade_submissions(args.submissions, args.out, timeout=args.timeout)
+        grades = grade_submissions(args.submissions, args.out, timeout=args.timeout, references=args.references)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

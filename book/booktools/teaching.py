@@ -300,7 +300,9 @@ def execute_exported(report, *, log=print):
 
     The teacher notebooks run first, with their answers captured
     (:func:`booktools.answers.execute_captured`); the student notebooks' self-check cells then
-    receive the digests of those answers, and run with papermill.
+    receive the digests of those answers, and run with papermill. The captured answers are
+    also kept in ``OUT/references`` (:func:`booktools.answers.store_reference`), where
+    ``./run grade --references`` finds them.
     """
     import nbformat
 
@@ -311,6 +313,10 @@ def execute_exported(report, *, log=print):
             prepared, specs = _answers.prepare(nbformat.read(path, as_version=4))
             values, errors = _answers.execute_captured(prepared, path.parent, keep=path)
             error = "; ".join(f"cell [{c}] raised {e}: {v}" for c, e, v in errors) or None
+            export = nbformat.read(path, as_version=4).metadata.get("ddfilter_lite", {}).get("export", {})
+            if error is None and all(label in values for label in specs):
+                _answers.store_reference(report.out / "references", Path(export.get("source", path.name)).stem,
+                                         dict(export.get("parameters") or {}), values, specs)
             student = report.out / "student" / path.name
             if student.exists():
                 nbformat.write(_answers.fill_self_checks(nbformat.read(student, as_version=4), values, specs), student)
