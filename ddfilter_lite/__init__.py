@@ -42,6 +42,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.standard.subspace` -- N4SID: (A, B, C) and the innovation-form gain from (y, u)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
 - :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets (model, desired variable, D_ID)
+- :mod:`~ddfilter_lite.standard.replicas` -- one Monte-Carlo replica of each of Chapter 5's studies
 
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
 
@@ -51,6 +52,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 - :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
+- :mod:`~ddfilter_lite.direct.replicas` -- one Monte-Carlo replica of each of Chapter 6's studies
 
 :mod:`~ddfilter_lite.comparison` (Chapter 7)
 

@@ -70,6 +70,7 @@ from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
     replica_rngs,
     run_experiment,
     run_replicas,
+    run_sweep,
     science_sources,
 )
 from ddfilter_lite.comparison.open_questions import (  # noqa: F401
@@ -130,6 +131,7 @@ __all__ = [
     "replica_rngs",
     "ReplicaRun",
     "run_replicas",
+    "run_sweep",
     "ExperimentResults",
     "run_experiment",
     "NOT_IN_REPLICAS",

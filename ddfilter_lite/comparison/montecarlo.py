@@ -24,8 +24,8 @@ import numpy as np
 
 from ddfilter_lite.comparison.experiments import array_name
 
-__all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "load_experiment",
-           "science_sources", "hash_science_sources", "NOT_IN_REPLICAS"]
+__all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "run_sweep",
+           "load_experiment", "science_sources", "hash_science_sources", "NOT_IN_REPLICAS"]
 
 
 def replica_rngs(seed, n):
@@ -440,3 +440,50 @@ def load_experiment(folder, name, n_mc, chunk_size, seconds=0.0, n_stored=None):
     messages = np.concatenate([p["messages"] for p in parts])
     return ExperimentResults(name, solutions, arrays, failed, messages, seconds,
                              int(n_mc if n_stored is None else n_stored))
+
+
+def run_sweep(make_experiment, sizes, n_mc, seed, results_dir, **options):
+    """Run (or resume) one experiment per identification size: the N_ID sweep of the book's Chapter 7.3.
+
+    Size ``n`` runs ``make_experiment(n)`` with :func:`run_experiment` and the seed
+    ``[*seed, n]``, so each size has its own replica streams and adding a size leaves the others'
+    results unchanged.
+
+    Parameters
+    ----------
+    make_experiment : callable
+        ``make_experiment(n) -> Experiment`` for an identification size ``n``.
+    sizes : sequence of int
+    n_mc : int
+        Replicas per size.
+    seed : int or sequence of int
+    results_dir : str or Path
+    **options
+        Passed to :func:`run_experiment` (``n_workers``, ``chunk_size``, ``client``, ``progress``, ...).
+
+    Returns
+    -------
+    dict
+        ``{n: ExperimentResults}`` in the order of ``sizes``.
+
+    Raises
+    ------
+    ValueError
+        When ``sizes`` is empty or repeats a size.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from ddfilter_lite.comparison.experiments import univariate_experiment
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     out = run_sweep(lambda n: univariate_experiment("E6", n_id=n), [100, 200], 2, seed=[1, 2],
+    ...                     results_dir=tmp, solutions=("Baseline",), progress=False)
+    >>> sorted(out), out[200].n
+    ([100, 200], 2)
+    """
+    sizes = [int(n) for n in sizes]
+    if not sizes or len(set(sizes)) != len(sizes):
+        raise ValueError(f"sizes must be a non-empty sequence of distinct sizes; got {sizes}")
+    base = [int(s) for s in np.atleast_1d(seed)]
+    return {n: run_experiment(make_experiment(n), n_mc, seed=[*base, n], results_dir=results_dir, **options)
+            for n in sizes}

@@ -8,6 +8,7 @@ Modules:
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
 - :mod:`~ddfilter_lite.direct.lorenz` -- the Lorenz-attractor direct filter and its EKF rival (Section 4.2.5)
 - :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
+- :mod:`~ddfilter_lite.direct.replicas` -- one Monte-Carlo replica of each of Chapter 6's studies
 """
 
 from ddfilter_lite.direct.fits import (  # noqa: F401
@@ -55,6 +56,11 @@ from ddfilter_lite.direct.polynomial import (  # noqa: F401
     rational_filter_of,
     rational_sensitivity,
 )
+from ddfilter_lite.direct.replicas import (  # noqa: F401
+    barrier_replica,
+    oe_arx_replica,
+    oe_replica,
+)
 from ddfilter_lite.direct.residuals import (  # noqa: F401
     ResidualAnalysis,
     WhitenessResult,
@@ -67,6 +73,9 @@ from ddfilter_lite.direct.residuals import (  # noqa: F401
 )
 
 __all__ = [
+    "oe_arx_replica",
+    "oe_replica",
+    "barrier_replica",
     "RationalFilter",
     "RationalFit",
     "fit_rational_oe",

@@ -8,6 +8,7 @@ Modules:
 - :mod:`~ddfilter_lite.standard.subspace` -- N4SID: (A, B, C) and the innovation-form gain from (y, u)
 - :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
 - :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets: model, desired variable, D_ID
+- :mod:`~ddfilter_lite.standard.replicas` -- one Monte-Carlo replica of each of Chapter 5's studies
 """
 
 from ddfilter_lite.standard.covariance import (  # noqa: F401
@@ -42,6 +43,13 @@ from ddfilter_lite.standard.identification import (  # noqa: F401
     c_instrumental,
     c_least_squares,
     least_squares_bias,
+)
+from ddfilter_lite.standard.replicas import (  # noqa: F401
+    als_elements_replica,
+    als_lags_replica,
+    als_paths_replica,
+    als_replica,
+    identification_replica,
 )
 from ddfilter_lite.standard.solution import (  # noqa: F401
     StandardSolution,
@@ -86,4 +94,9 @@ __all__ = [
     "standard_solution",
     "SimulatedIdentification",
     "simulate_identification",
+    "identification_replica",
+    "als_replica",
+    "als_paths_replica",
+    "als_elements_replica",
+    "als_lags_replica",
 ]

@@ -1,26 +1,30 @@
 """Chapter 6's figure: the OE and ARX estimates of the univariate direct filter against N (Fig. B6.1).
 
-``fits`` is ``{N: {"OE": (n_mc, 2), "ARX": (n_mc, 2), ...}}``: the two parameters
-``[A^[1], B_y^[0]]`` of each replica (:func:`ddfilter_lite.comparison.paired.columns` of the
-replicas of one sample size). The residual figures use :func:`booktools.plots.plot_residual_analysis`.
+``fits`` is ``{N: {"A1_OE": (n_mc,), "By0_OE": (n_mc,), "A1_ARX": ..., "By0_ARX": ..., ...}}``:
+the two parameters ``A^[1]`` and ``B_y^[0]`` of each structure, replica by replica
+(:func:`ddfilter_lite.comparison.paired.columns` of :func:`ddfilter_lite.direct.replicas.oe_arx_replica`).
+The residual figures use :func:`booktools.plots.plot_residual_analysis`.
 """
 
 from __future__ import annotations
 
 from booktools import plots
 
-__all__ = ["estimates_figure"]
+__all__ = ["PARAMETERS", "estimates_figure"]
+
+#: The univariate direct filter's parameters, by name: ``theta = [A^[1], B_y^[0]]`` (7.11).
+PARAMETERS = {"A1": "A^[1]", "By0": "B_y^[0]"}
 
 
 def estimates_figure(fits, theta0):
-    """Fig. B6.1: mean +- 1 sd of the OE and ARX estimates of ``A^[1]`` and ``B_y^[0]``, with ``theta0``."""
+    """Fig. B6.1: mean +- 1 sd of the OE and ARX estimates of ``A^[1]`` and ``B_y^[0]``; ``theta0`` by parameter name."""
     fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
-    for j, (ax, name) in enumerate(zip(axes[0], ("A^[1]", "B_y^[0]"))):
+    for ax, (par, label) in zip(axes[0], PARAMETERS.items()):
         for structure, color, shift in (("OE", plots.SOLUTION_COLORS["Direct"], 0.96),
                                         ("ARX", plots.COLORS["prediction"], 1.04)):
-            plots.errorbars_by_size(ax, {n: f[structure][:, j] for n, f in fits.items()}, k=1, spread="sd",
+            plots.errorbars_by_size(ax, {n: f[f"{par}_{structure}"] for n, f in fits.items()}, k=1, spread="sd",
                                     shift=shift, color=color, label=f"{structure} (mean +- 1 sd)")
-        ax.axhline(theta0[j], color="black", lw=1, label="theta_0")
-        ax.set_title(f"direct estimates of {name}", fontsize=10)
+        ax.axhline(theta0[par], color="black", lw=1, label="theta_0")
+        ax.set_title(f"direct estimates of {label}", fontsize=10)
     axes[0, 0].legend(fontsize=7)
     return fig

@@ -10,13 +10,17 @@ from __future__ import annotations
 import numpy as np
 
 from booktools import plots
+from booktools.report import markdown_table
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 
-__all__ = ["FOUR", "QHAT", "matrix_figure", "theta_figure", "fit_figure", "norms_figure", "element_figure",
-           "state_fit_figure", "input_figure", "sweep_figure"]
+__all__ = ["FOUR", "DATA_DRIVEN", "QHAT", "sweep_losses", "sweep_table", "sweep_summary", "matrix_figure",
+           "theta_figure", "fit_figure", "norms_figure", "element_figure", "state_fit_figure", "input_figure",
+           "sweep_figure"]
 
 #: The four solutions of Section 7.1.3, in the thesis's order (ARX is reported apart).
 FOUR = ["Baseline", "Standard QR", "Standard QhatRhat", "Direct"]
+#: The three data-driven solutions of the four (all but the Baseline), in the same order.
+DATA_DRIVEN = FOUR[1:]
 #: The solution whose A, C, Q, R estimates are stored (the Standard QR solution reuses A and C).
 QHAT = "Standard QhatRhat"
 
@@ -39,9 +43,9 @@ def theta_figure(results, specs, names):
     """Figs. 7.3/7.4: boxplots of the two filter parameters per experiment, with the Kalman filter's theta_0."""
     fig, axes = plots.new_figure(1, 2, width=5.2, height=3.4)
     for j, ax in enumerate(axes[0]):
-        groups = [{s: results[n].theta(s)[:, j] for s in FOUR[1:]} for n in names]
+        groups = [{s: results[n].theta(s)[:, j] for s in DATA_DRIVEN} for n in names]
         th0 = [steady_state_kalman(specs[n].model).filter.theta[0, j] for n in names]
-        plots.boxplot_by_solution(ax, groups, FOUR[1:], truth=th0, group_labels=names)
+        plots.boxplot_by_solution(ax, groups, DATA_DRIVEN, truth=th0, group_labels=names)
         ax.set_title(["theta_1 = A^[1]", "theta_2 = B_y^[0]"][j], fontsize=9)
     plots.legend_for_solutions(axes[0, 0], FOUR, fontsize=7, loc="best")
     fig.tight_layout()
@@ -135,3 +139,27 @@ def sweep_figure(out, component_mean, title, ylim=None):
     if ylim is not None:
         ax.set_ylim(*ylim)
     return fig
+
+
+def sweep_losses(out, component_mean, solutions=DATA_DRIVEN, reference="Baseline"):
+    """``{solution: {N_ID: median loss}}``: the median over replicas of ``reference`` minus ``solution``.
+
+    ``out`` is ``{N_ID: ExperimentResults}`` (:func:`ddfilter_lite.comparison.montecarlo.run_sweep`);
+    ``component_mean`` reduces a fit array (replicas x states) to one value per replica. A replica
+    where either fit is NaN (a failed solution) is left out.
+    """
+    return {s: {n: float(np.nanmedian(component_mean(r.fit(reference)) - component_mean(r.fit(s))))
+                for n, r in out.items()} for s in solutions}
+
+
+def sweep_table(out, component_mean):
+    """The sweep's table (markdown): the median loss of each data-driven solution against the Baseline per N_ID."""
+    loss = sweep_losses(out, component_mean)
+    rows = [(n, *(f"{loss[s][n]:.2f}" for s in DATA_DRIVEN)) for n in out]
+    return markdown_table(rows, ["N_ID"] + [f"median loss vs Baseline: {s}" for s in DATA_DRIVEN])
+
+
+def sweep_summary(out):
+    """One line per size of a sweep: the experiment, its replicas, the seconds spent and the failures per solution."""
+    return "\n".join(f"{r.experiment}: {r.n} replicas in {r.seconds:.1f} s; failures "
+                     f"{ {s: int(r.failed[:, j].sum()) for j, s in enumerate(r.solutions)} }" for r in out.values())
