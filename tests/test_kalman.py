@@ -179,6 +179,27 @@ def test_doubling_dare_agrees_with_scipys_qz_solver_and_satisfies_5_27(seed):
         assert np.allclose(P, P.T, rtol=0, atol=0)
 
 
+def test_one_output_gain_is_lapacks_cholesky_solve_bit_for_bit_and_scalar_pbh(rng):
+    # the one-output shortcut of filter_form_gain repeats potrf/potrs' arithmetic exactly
+    import scipy.linalg as sla
+
+    for _ in range(2000):
+        nx = int(rng.integers(1, 4))
+        F = rng.normal(size=(nx, nx))
+        P, C, R = F @ F.T, rng.normal(size=(1, nx)), rng.uniform(0.01, 5.0, size=(1, 1))
+        K, S = filter_form_gain(P, C, R)
+        assert np.array_equal(K, sla.cho_solve(sla.cho_factor(S), C @ P).T)
+    with pytest.raises(ValueError, match="not positive definite"):
+        filter_form_gain([[1.0]], [[1.0]], [[-2.0]])
+    # one state: unobservable exactly when C is (numerically) zero, as the PBH rank test says
+    from ddfilter_lite.foundations.kalman import unobservable_modes
+
+    assert unobservable_modes([[0.9]], [[0.0]]) == [0.9 + 0j]
+    assert unobservable_modes([[0.9]], [[1e-12]]) == [0.9 + 0j]
+    assert unobservable_modes([[0.9]], [[1e-6]]) == []
+    assert unobservable_modes([[0.9]], [[0.5], [0.0]]) == []
+
+
 def test_doubling_dare_closed_forms_and_errors():
     # scalar DARE P = a^2 P R / (P + R) + q: P^2 + (R (1 - a^2) - q) P - q R = 0
     for a, q, r in ((0.5, 1.0, 1.0), (0.99, 0.01, 4.0), (1.5, 2.0, 0.1), (1.0, 1.0, 1.0)):

@@ -39,6 +39,7 @@ with parameter :math:`\\theta_0 = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]` (6.21), (6.25
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,6 +150,9 @@ def filter_form_gain(P_prior, C, R):
     C = np.asarray(C, dtype=float)
     S = C @ P_prior @ C.T + np.asarray(R, dtype=float)
     S = _checks.symmetrize(S)
+    if S.shape == (1, 1) and S[0, 0] > 0:  # one output: LAPACK's potrf/potrs arithmetic (bit for bit), without the calls
+        inv_root = 1.0 / math.sqrt(S[0, 0])
+        return (C @ P_prior).T * inv_root * inv_root, S
     try:
         factor = sla.cho_factor(S)
     except np.linalg.LinAlgError:
@@ -376,6 +380,9 @@ def unobservable_modes(A, C, tol=1e-9):
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
     nx = A.shape[0]
+    if nx == 1:  # [a - a; C] is the column C: its one singular value is the norm of C
+        sv = math.sqrt(float(np.sum(C**2)))
+        return [complex(A[0, 0])] if sv <= tol * max(1.0, sv) else []
     modes = []
     for lam in np.linalg.eigvals(A):
         M = np.vstack([A - lam * np.eye(nx), C.astype(complex)])
