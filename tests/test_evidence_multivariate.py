@@ -13,6 +13,7 @@ from ddfilter_lite.comparison.evidence_multivariate import (
     tukey_outside_share,
     verdict_under_choices,
 )
+from ddfilter_lite.comparison.experiments import array_name
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
 
@@ -100,7 +101,7 @@ def _results(name, fits, snr_seed=0):
     from ddfilter_lite.comparison.montecarlo import ExperimentResults
 
     n = next(iter(fits.values())).shape[0]
-    arrays = {f"fit_{s.replace(' ', '_')}": f for s, f in fits.items()}
+    arrays = {array_name("fit", s): f for s, f in fits.items()}
     arrays["snr_y"] = np.random.default_rng(snr_seed).uniform(1, 2, (n, 1))
     failed = np.array([np.isnan(f).any(axis=1) for f in fits.values()]).T
     return ExperimentResults(name, tuple(fits), arrays, failed, np.full(failed.shape, ""))

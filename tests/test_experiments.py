@@ -82,10 +82,9 @@ def test_replica_equals_the_chapter_functions_step_by_step():
         "Direct ARX": fit_arx(d).filter,
     }
     for name, flt in filters.items():
-        key = name.replace(" ", "_")
         fit = nrmse_fit(tr.x[e.n_id:], flt.apply(tr.y)[e.n_id:])
-        np.testing.assert_allclose(values[f"fit_{key}"], fit, rtol=1e-12)
-        np.testing.assert_allclose(values[f"theta_{key}"], flt.theta.ravel(), rtol=1e-12)
+        np.testing.assert_allclose(values[experiments_mod.array_name("fit", name)], fit, rtol=1e-12)
+        np.testing.assert_allclose(values[experiments_mod.array_name("theta", name)], flt.theta.ravel(), rtol=1e-12)
 
 
 def test_results_do_not_depend_on_workers_or_chunks(tmp_path):
@@ -154,7 +153,7 @@ def test_shared_identification_and_direct_optimality_with_input():
     d = IdentificationData(tr.y[: e.n_id], z, tr.u[: e.n_id])
     for name, flt in (("Standard QR", standard_solution(d, Q=e.model.Q, R=e.model.R, B=e.model.B).filter),
                       ("Standard QhatRhat", standard_solution(d, B=e.model.B).filter)):
-        np.testing.assert_allclose(values[f"theta_{name.replace(' ', '_')}"], flt.theta.ravel(), rtol=1e-10)
+        np.testing.assert_allclose(values[experiments_mod.array_name("theta", name)], flt.theta.ravel(), rtol=1e-10)
     oe = fit_oe(d, raise_on_failure=False)
     assert values["optimality_Direct"] == oe.optimality and values["nfev_Direct"] == oe.n_iterations
     assert ("Direct" in failures) == (not oe.converged)
