@@ -49,13 +49,18 @@ class LoopbackCluster:
         self.client.wait_for_workers(n_workers, timeout=60)
 
     def close(self):
-        self.client.close()
+        # the scheduler tells its workers to stop and stops itself: no process is left waiting
+        # for a scheduler that is gone (a plain SIGTERM each cost 20 s of graceful timeouts)
+        try:
+            self.client.shutdown()
+        except Exception:  # already gone: the loop below stops what is left
+            self.client.close()
         for p in self.workers + [self.scheduler]:
             if p.poll() is None:
                 p.terminate()
         for p in self.workers + [self.scheduler]:
-            try:
-                p.wait(timeout=20)
+            try:  # a worker that stays in dask's graceful close after that holds nothing: stop it
+                p.wait(timeout=2)
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
