@@ -91,6 +91,28 @@ def test_markdown_table():
         report.markdown_table([(1,)], ["x", "y"])
 
 
+def test_percent_text_never_rounds_a_nonzero_share_to_zero():
+    # one replica in 1000 is 0.1 %, one in 3000 is 0.033 %: neither may read "0"
+    assert report.percent_text(100 / 1000) == "0.1"
+    assert report.percent_text(100 / 3000) == "less than 0.1"
+    assert report.percent_text(100 / 3000, digits=2) == "0.03"
+    assert report.percent_text(0) == "0.0" and report.percent_text(100) == "100.0"
+    assert report.percent_text(100 - 100 / 3000) == "more than 99.9"
+    assert report.percent_text(43.3) == "43.3"
+    for bad in (-1, 101, float("nan")):
+        with pytest.raises(ValueError, match="percent must be"):
+            report.percent_text(bad)
+
+
+def test_interval_words_follow_the_sign_of_the_ends():
+    assert report.interval_text((-0.9371, 0.684)) == "[-0.94, +0.68]"
+    assert [report.zero_words(ci) for ci in ((0.1, 2), (-2, -0.1), (-2.02, 0.68), (-1, 0), (0, 0))] == [
+        "is above zero", "is below zero", "contains zero", "contains zero", "contains zero"]
+    for bad in ((1, -1), (float("nan"), 1)):
+        with pytest.raises(ValueError, match="lower one first"):
+            report.zero_words(bad)
+
+
 def test_exercise_index_lists_every_exercise():
     import re
 

@@ -1,8 +1,11 @@
-"""Markdown tables for the book's pages, shown with ``IPython.display.Markdown``, and the mean +- error text."""
+"""Markdown tables for the book's pages, shown with ``IPython.display.Markdown``, the mean +- error text, and
+the words for a percentage and for where an interval lies against zero."""
 
 from __future__ import annotations
 
-__all__ = ["markdown_table", "mean_pm"]
+import math
+
+__all__ = ["markdown_table", "mean_pm", "percent_text", "interval_text", "zero_words"]
 
 
 def _cell(value):
@@ -42,3 +45,75 @@ def mean_pm(values, k=2, digits=4, *, spread="se"):
         raise ValueError(f"spread must be 'se' or 'sd'; got {spread!r}")
     st = mean_with_error(values)
     return f"{st['mean']:.{digits}f} +- {k * st[spread]:.{digits}f}"
+
+
+def percent_text(percent, digits=1):
+    """A percentage (0 to 100) as text with ``digits`` decimals, never rounded to 0 or 100 when it is not.
+
+    A share above 0 that would print as 0 reads ``"less than 0.1"`` (for ``digits=1``); one below 100
+    that would print as 100 reads ``"more than 99.9"``.
+
+    Raises
+    ------
+    ValueError
+        When ``percent`` is not a finite number in [0, 100] or ``digits`` is negative.
+
+    Examples
+    --------
+    >>> percent_text(0.1), percent_text(0.0), percent_text(0.04), percent_text(43.26), percent_text(99.99)
+    ('0.1', '0.0', 'less than 0.1', '43.3', 'more than 99.9')
+    """
+    if not isinstance(digits, int) or digits < 0:
+        raise ValueError(f"digits must be a non-negative integer; got {digits!r}")
+    p = float(percent)
+    if not math.isfinite(p) or not 0.0 <= p <= 100.0:
+        raise ValueError(f"percent must be a finite number in [0, 100]; got {percent!r}")
+    step = 10.0 ** -digits
+    if 0.0 < p < step / 2:
+        return f"less than {step:.{digits}f}"
+    if 100.0 - step / 2 <= p < 100.0:
+        return f"more than {100.0 - step:.{digits}f}"
+    return f"{p:.{digits}f}"
+
+
+def _bounds(ci):
+    lo, hi = (float(x) for x in ci)
+    if math.isnan(lo) or math.isnan(hi) or lo > hi:
+        raise ValueError(f"an interval needs two numbers, the lower one first; got {ci!r}")
+    return lo, hi
+
+
+def interval_text(ci, digits=2):
+    """``"[lo, hi]"`` with signs, e.g. ``"[-2.02, +0.68]"``, from an interval ``(lo, hi)``.
+
+    Raises
+    ------
+    ValueError
+        When ``ci`` is not two numbers with the lower one first.
+
+    Examples
+    --------
+    >>> interval_text((-2.0213, 0.68)), interval_text([1, 3], digits=1)
+    ('[-2.02, +0.68]', '[+1.0, +3.0]')
+    """
+    lo, hi = _bounds(ci)
+    return f"[{lo:+.{digits}f}, {hi:+.{digits}f}]"
+
+
+def zero_words(ci):
+    """Where an interval ``(lo, hi)`` lies against zero: ``"is above zero"``, ``"is below zero"`` or ``"contains zero"``.
+
+    An end on zero counts as containing it.
+
+    Raises
+    ------
+    ValueError
+        When ``ci`` is not two numbers with the lower one first.
+
+    Examples
+    --------
+    >>> zero_words((0.5, 2.0)), zero_words((-3.0, -0.1)), zero_words((-2.02, 0.68)), zero_words((0.0, 1.0))
+    ('is above zero', 'is below zero', 'contains zero', 'contains zero')
+    """
+    lo, hi = _bounds(ci)
+    return "is above zero" if lo > 0 else "is below zero" if hi < 0 else "contains zero"
