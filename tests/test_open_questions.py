@@ -131,3 +131,26 @@ def test_partial_losses_are_medians_of_paired_losses():
            "fit_direct_2": np.array([81.0, 80, 80, 85])}
     # losses: order 1 -> 10, 1, 6 (median 6); order 2 -> -1, 2, 4, 1 (median 1.5)
     assert beyond.partial_losses({"z": res}, (1, 2)) == {"z": {1: 6.0, 2: 1.5}}
+
+
+def test_names_and_where_words_never_say_in_no_experiment_for_a_split():
+    from booktools.chapters import beyond
+
+    among = ["E1", "E2", "E3", "multivariate"]
+    assert beyond.names_words([], among) == "no experiment"
+    assert beyond.names_words(among[::-1], among) == "every experiment"
+    assert beyond.names_words(["multivariate", "E1"], among) == "E1 and multivariate"
+    assert beyond.names_words(["E2"], among) == "E2"
+    assert beyond.names_words(["E1", "E2", "E3"], among) == "E1, E2 and E3"
+    assert beyond.names_words(["400"], ["400", "800"], noun="size") == "400"
+    # a split: empty groups are left out, a group with every name reads "every"
+    split = {"ahead": ["E1", "E2", "E3", "multivariate"], "behind": [], "level": []}
+    assert beyond.where_words(split, among) == "ahead in every experiment"
+    split = {"ahead": ["E1"], "behind": [], "level": ["E2", "E3", "multivariate"]}
+    assert beyond.where_words(split, among, noun="size", prep="at") == "ahead at E1; level at E2, E3 and multivariate"
+    with pytest.raises(ValueError, match="not among"):
+        beyond.names_words(["E9"], among)
+    with pytest.raises(ValueError, match="exactly one group"):
+        beyond.where_words({"ahead": ["E1", "E2"], "level": ["E2", "E3", "multivariate"]}, among)
+    with pytest.raises(ValueError, match="exactly one group"):
+        beyond.where_words({"ahead": ["E1"]}, among)

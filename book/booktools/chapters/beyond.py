@@ -10,7 +10,64 @@ from ddfilter_lite.comparison.open_questions import stored_name
 from ddfilter_lite.comparison.paired import paired_difference
 
 __all__ = ["estimate_b_table", "estimate_b_figure", "paired_rows", "predicted_rows",
-           "predicted_figure", "partial_rows", "partial_losses", "partial_figure", "sweep_medians", "sweep_figure"]
+           "predicted_figure", "partial_rows", "partial_losses", "partial_figure", "sweep_medians", "sweep_figure",
+           "names_words", "where_words"]
+
+
+def names_words(names, among, noun="experiment"):
+    """Word the ``names`` picked out of ``among``: ``"every <noun>"``, ``"no <noun>"``, or the names in the order of ``among``.
+
+    Raises
+    ------
+    ValueError
+        When a name is not in ``among``, or ``among`` is empty.
+
+    Examples
+    --------
+    >>> among = ["E1", "E2", "E3"]
+    >>> names_words(["E3", "E1"], among), names_words(among, among), names_words([], among)
+    ('E1 and E3', 'every experiment', 'no experiment')
+    >>> names_words(["E2"], among, noun="size")
+    'E2'
+    """
+    among, picked = list(among), set(names)
+    if not among:
+        raise ValueError("names_words needs at least one name to pick from")
+    if picked - set(among):
+        raise ValueError(f"names not among {among}: {sorted(map(str, picked - set(among)))}")
+    ordered = [n for n in among if n in picked]
+    if not ordered:
+        return f"no {noun}"
+    if len(ordered) == len(among) and len(among) > 1:
+        return f"every {noun}"
+    return ordered[0] if len(ordered) == 1 else ", ".join(ordered[:-1]) + " and " + ordered[-1]
+
+
+def where_words(groups, among, noun="experiment", prep="in"):
+    """Word a split of ``among`` into groups: ``"<phrase> <prep> <names>"`` for each group that holds a name, joined by ``"; "``.
+
+    ``groups`` maps a phrase to the names it holds; every name of ``among`` is in exactly one group.
+    Empty groups are left out, so no clause says "in no experiment"; a group that holds every name
+    reads ``"<phrase> <prep> every <noun>"``.
+
+    Raises
+    ------
+    ValueError
+        When the groups do not split ``among``: a name in two groups, in none, or not in ``among``.
+
+    Examples
+    --------
+    >>> among = ["E1", "E2", "E3"]
+    >>> where_words({"ahead": ["E1", "E2"], "behind": [], "level": ["E3"]}, among)
+    'ahead in E1 and E2; level in E3'
+    >>> where_words({"ahead": among, "behind": []}, among)
+    'ahead in every experiment'
+    """
+    among = list(among)
+    held = [n for names in groups.values() for n in names]
+    if sorted(map(str, held)) != sorted(map(str, among)) or len(set(held)) != len(held):
+        raise ValueError(f"the groups must split {among} (each name in exactly one group); got {dict(groups)}")
+    return "; ".join(f"{phrase} {prep} {names_words(names, among, noun)}" for phrase, names in groups.items() if names)
 
 
 def estimate_b_table(res, solutions):
