@@ -24,10 +24,12 @@ inputs). With ``n = 1`` it is the structure (6.18) for a scalar ``z`` and the cr
   (fixed, not estimated), and is scored on ``k = n .. N-1``. A recursion from rest would have to
   explain the initial state's transient with the filter itself: on the aerospace system (a pole at
   0.994) at :math:`N_{ID} = 200` that drove the fitted pole onto the unit circle;
-* the same stability barrier as :func:`~ddfilter_lite.direct.fits.fit_oe` (one extra residual
-  :math:`\\sqrt{\\mu}\\,t^2/\\sqrt{1 - t}` on the largest pole modulus, acting in
-  ``(rho_max - barrier_width, rho_max)``, trial steps past ``rho_max`` rejected), since with few
-  samples the unconstrained optimum can sit on or past the unit circle.
+* a stability barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`'s form and threshold (one extra
+  residual :math:`\\sqrt{\\mu}\\,t^2/\\sqrt{1 - t}`, acting in ``(rho_max - barrier_width, rho_max)``,
+  trial steps past ``rho_max`` rejected), since with few samples the unconstrained optimum can sit
+  on or past the unit circle. It acts on the largest pole modulus of the denominator, where
+  ``fit_oe`` uses the Lyapunov radius (an upper bound on the spectral radius); at ``n = 1`` the two
+  coincide.
 
 :meth:`RationalFilter.apply`, what the estimate is scored with, runs from rest over the whole record.
 """
