@@ -199,6 +199,80 @@ def test_sweep_losses_table_and_summary_are_the_hand_aggregation():
     assert summary[0].startswith("s100: 25 replicas") and "'Direct': 1" in summary[0] and "'Baseline': 1" in summary[0]
 
 
+def test_sweep_paired_is_the_paired_difference_of_the_state_means_per_size():
+    rng = np.random.default_rng(1)
+    out = {100: _results("s100", rng, nz=3, fail=[("Direct", 4)]), 400: _results("s400", rng, nz=3),
+           800: _results("s800", rng, n=6, nz=3, fail=[("Standard QR", 0)])}
+    mean3 = lambda f: np.mean(f, axis=1)
+    paired = ch07.sweep_paired(out, "Direct", "Standard QR", mean3)
+    assert list(paired) == [100, 400, 800]
+    for n, r in out.items():
+        d = np.sort(r.arrays[array_name("fit", "Direct")].mean(axis=1) - r.arrays[array_name("fit", "Standard QR")].mean(axis=1))
+        d = d[np.isfinite(d)]
+        assert paired[n]["n"] == d.size == {100: 24, 400: 25, 800: 5}[n]
+        assert paired[n]["median"] == pytest.approx(np.median(d), abs=1e-12)
+        if n == 800:   # 5 finite pairs: the median, no interval
+            assert paired[n]["ci"] is None and ch07.interval_text(paired[n]) == "none (5 pairs)"
+            continue
+        # the sign-test interval: binom.ppf(0.025, n, 0.5) = 7 for 24 pairs and 8 for 25, so the
+        # 7th and 18th, and the 8th and 18th order statistics
+        k = {24: 7, 25: 8}[d.size]
+        assert paired[n]["ci"] == (pytest.approx(d[k - 1]), pytest.approx(d[d.size - k]))
+        assert ch07.interval_text(paired[n], ".3f") == f"[{d[k - 1]:.3f}, {d[d.size - k]:.3f}]"
+    with pytest.raises(ValueError, match="at least one size"):
+        ch07.sweep_paired({}, "Direct", "Standard QR", mean3)
+
+
+def test_min_pairs_is_where_paired_difference_starts_to_answer():
+    from ddfilter_lite.comparison.paired import paired_difference
+
+    assert paired_difference(np.arange(ch07.MIN_PAIRS), np.zeros(ch07.MIN_PAIRS))["n"] == ch07.MIN_PAIRS
+    with pytest.raises(ValueError, match="too few"):
+        paired_difference(np.arange(ch07.MIN_PAIRS - 1), np.zeros(ch07.MIN_PAIRS - 1))
+
+
+def test_interval_sides_and_their_prose():
+    paired = {50: {"ci": (-3.0, -1.0)}, 100: {"ci": (-1.0, 2.0)}, 200: {"ci": (0.5, 1.0)}, 400: {"ci": (0.0, 1.0)},
+              800: {"ci": (-2.0, 0.0)}, 1600: {"ci": None, "n": 3}}
+    sides = ch07.interval_sides(paired)
+    assert sides == {"above": [200], "below": [50], "across": [100, 400, 800], "undecided": [1600]}
+    assert ch07.sides_phrase(sides) == ("lies above zero at size 200, lies below zero at size 50, holds zero at sizes "
+                                        "100, 400, 800 and is missing at size 1600 (too few paired replicas)")
+    assert ch07.sides_phrase(ch07.interval_sides({k: paired[k] for k in (200, 100, 400)})) == \
+        "lies above zero at size 200 and holds zero at sizes 100, 400"
+    assert ch07.sides_phrase(ch07.interval_sides({1600: paired[1600]})) == \
+        "is missing at size 1600 (too few paired replicas)"
+    with pytest.raises(ValueError, match="all empty"):
+        ch07.sides_phrase(ch07.interval_sides({}))
+    with pytest.raises(ValueError, match="low 2.0 > high 1.0"):
+        ch07.interval_sides({1: {"ci": (2.0, 1.0)}})
+    assert [ch07.at_sizes(s) for s in ([], [200], (400, 800))] == ["at no size", "at size 200", "at sizes 400, 800"]
+
+
+def test_overlap_phrase_compares_two_intervals():
+    a, b, c, none = {"ci": (10.0, 16.0)}, {"ci": (13.0, 25.0)}, {"ci": (16.5, 20.0)}, {"ci": None, "n": 4}
+    assert ch07.overlap_phrase(a, b).startswith("overlap:") and ch07.overlap_phrase(b, a).startswith("overlap:")
+    assert ch07.overlap_phrase(a, {"ci": (16.0, 17.0)}).startswith("overlap:")   # touching ends overlap
+    assert ch07.overlap_phrase(a, c).startswith("do not overlap:") and ch07.overlap_phrase(c, a).startswith("do not")
+    assert ch07.overlap_phrase(a, none).startswith("cannot be compared") and ch07.overlap_phrase(none, a) == \
+        ch07.overlap_phrase(a, none)
+
+
+def test_the_counts_of_sizes_read_every_and_never_at_the_ends():
+    assert ch07.count_of_sizes(7, 7) == "every size"
+    assert ch07.count_of_sizes(0, 7) == "no size"
+    assert ch07.count_of_sizes(3, 7) == "3 of 7 sizes"
+    assert ch07.count_of_sizes(np.int64(1), 1) == "every size"
+    assert ch07.behind_ahead(7, 0, 7) == "at every size, never ahead"
+    assert ch07.behind_ahead(3, 1, 7) == "at 3 of 7 sizes, ahead at 1 of 7 sizes"
+    assert ch07.behind_ahead(0, 4, 4) == "at no size, ahead at every size"
+    assert ch07.behind_ahead(0, 0, 4) == "at no size, never ahead"
+    for k, n in ((8, 7), (-1, 7), (0, 0), (1.0, 2)):
+        with pytest.raises(ValueError, match="0 <= k <= n"):
+            ch07.count_of_sizes(k, n)
+    with pytest.raises(ValueError, match="cannot together exceed"):
+        ch07.behind_ahead(5, 3, 7)
+
 # -- the chapter figures ----------------------------------------------------------------
 
 def _mean_line(container):

@@ -11,9 +11,12 @@ import numpy as np
 
 from booktools import plots
 from booktools.report import markdown_table
+from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 
-__all__ = ["FOUR", "DATA_DRIVEN", "QHAT", "sweep_losses", "sweep_table", "sweep_summary", "matrix_figure",
+__all__ = ["FOUR", "DATA_DRIVEN", "QHAT", "sweep_losses", "sweep_table", "sweep_summary", "MIN_PAIRS",
+           "sweep_paired", "interval_sides", "interval_text", "at_sizes", "sides_phrase", "overlap_phrase",
+           "count_of_sizes", "behind_ahead", "matrix_figure",
            "theta_figure", "fit_figure", "norms_figure", "element_figure", "state_fit_figure", "input_figure",
            "sweep_figure"]
 
@@ -23,6 +26,8 @@ FOUR = ["Baseline", "Standard QR", "Standard QhatRhat", "Direct"]
 DATA_DRIVEN = FOUR[1:]
 #: The solution whose A, C, Q, R estimates are stored (the Standard QR solution reuses A and C).
 QHAT = "Standard QhatRhat"
+#: The fewest finite pairs :func:`ddfilter_lite.comparison.paired.paired_difference` takes.
+MIN_PAIRS = 6
 
 
 def matrix_figure(results, specs, names):
@@ -163,3 +168,105 @@ def sweep_summary(out):
     """One line per size of a sweep: the experiment, its replicas, the seconds spent and the failures per solution."""
     return "\n".join(f"{r.experiment}: {r.n} replicas in {r.seconds:.1f} s; failures "
                      f"{ {s: int(r.failed[:, j].sum()) for j, s in enumerate(r.solutions)} }" for r in out.values())
+
+
+def sweep_paired(out, a, b, component_mean):
+    """``{N_ID: paired comparison}`` of the fits ``a - b`` at each size of a sweep.
+
+    ``out`` is ``{N_ID: ExperimentResults}``; ``component_mean`` reduces a fit array (replicas x
+    states) to one value per replica. Each entry is
+    :func:`ddfilter_lite.comparison.paired.paired_difference` (median, 95 % interval ``ci``,
+    pairs used ``n``); a size with fewer than :data:`MIN_PAIRS` finite pairs gets only its median
+    and ``n``, with ``ci`` None.
+    """
+    if not out:
+        raise ValueError("out must hold at least one size of the sweep")
+    result = {}
+    for n, r in out.items():
+        fa, fb = component_mean(r.fit(a)), component_mean(r.fit(b))
+        d = (fa - fb)[np.isfinite(fa) & np.isfinite(fb)]
+        result[n] = (paired_difference(fa, fb) if d.size >= MIN_PAIRS else
+                     {"median": float(np.median(d)) if d.size else float("nan"), "ci": None, "n": int(d.size)})
+    return result
+
+
+def interval_sides(paired):
+    """Where zero falls in each interval: ``{"above": [...], "below": [...], "across": [...], "undecided": [...]}``.
+
+    ``paired`` maps a setting to a :func:`sweep_paired` entry (anything with ``"ci"`` = (low,
+    high), or None for no interval): its key goes to "above" when the interval lies above zero,
+    "below" when below, "across" when it holds zero, "undecided" without one. Keys keep their order.
+    """
+    sides = {"above": [], "below": [], "across": [], "undecided": []}
+    for key, d in paired.items():
+        if d["ci"] is None:
+            sides["undecided"].append(key)
+            continue
+        low, high = d["ci"]
+        if low > high:
+            raise ValueError(f"interval of {key!r} has low {low} > high {high}")
+        sides["above" if low > 0 else "below" if high < 0 else "across"].append(key)
+    return sides
+
+
+def interval_text(d, fmt="+.2f"):
+    """A :func:`sweep_paired` entry's interval as ``"[low, high]"``, or ``"none (n pairs)"`` without one."""
+    if d["ci"] is None:
+        return f"none ({d['n']} pairs)"
+    return f"[{d['ci'][0]:{fmt}}, {d['ci'][1]:{fmt}}]"
+
+
+def at_sizes(sizes):
+    """``"at no size"``, ``"at size 200"`` or ``"at sizes 400, 800"``: a list of sweep sizes in prose."""
+    sizes = list(sizes)
+    if not sizes:
+        return "at no size"
+    return f"at size {sizes[0]}" if len(sizes) == 1 else "at sizes " + ", ".join(map(str, sizes))
+
+
+def sides_phrase(sides):
+    """An :func:`interval_sides` result in prose, naming only the sides that occur.
+
+    "lies above zero at size 100 and holds zero at sizes 200, 400, 800"; sizes without an interval
+    read "is missing at size 800 (too few paired replicas)".
+    """
+    parts = [f"{words} {at_sizes(sides[key])}" for key, words in
+             (("above", "lies above zero"), ("below", "lies below zero"), ("across", "holds zero")) if sides[key]]
+    if sides["undecided"]:
+        parts.append(f"is missing {at_sizes(sides['undecided'])} (too few paired replicas)")
+    if not parts:
+        raise ValueError("no setting to describe: the sides are all empty")
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+
+
+def overlap_phrase(first, second):
+    """Whether the intervals of two :func:`sweep_paired` entries (two sizes, independent replicas) overlap, in prose.
+
+    It follows "the intervals of the loss at the two sizes": they "overlap" (the change between
+    the sizes is not shown to exceed the Monte-Carlo error), "do not overlap" (it does), or
+    "cannot be compared" when either size has no interval.
+    """
+    if first["ci"] is None or second["ci"] is None:
+        return "cannot be compared: too few paired replicas give no interval"
+    (lo_1, hi_1), (lo_2, hi_2) = first["ci"], second["ci"]
+    if lo_1 <= hi_2 and lo_2 <= hi_1:
+        return "overlap: the change between them is not shown to exceed the Monte-Carlo error"
+    return "do not overlap: the change between them exceeds the Monte-Carlo error"
+
+
+def count_of_sizes(k, n):
+    """How many of a sweep's ``n`` sizes something holds at: ``"every size"``, ``"no size"`` or ``"k of n sizes"``."""
+    if not (isinstance(k, (int, np.integer)) and isinstance(n, (int, np.integer))) or not 0 <= k <= n or n < 1:
+        raise ValueError(f"need integers 0 <= k <= n and n >= 1; got k = {k!r}, n = {n!r}")
+    return "every size" if k == n else "no size" if k == 0 else f"{k} of {n} sizes"
+
+
+def behind_ahead(behind, ahead, n):
+    """Where one solution's interval is behind another's and where ahead, over ``n`` sizes, as prose.
+
+    ``"at every size, never ahead"``, ``"at 3 of 7 sizes, ahead at 1 of 7 sizes"``, ``"at no size,
+    ahead at every size"``: it follows "Direct is behind Standard QR (interval below zero)".
+    """
+    if behind + ahead > n:
+        raise ValueError(f"behind ({behind}) and ahead ({ahead}) cannot together exceed the {n} sizes")
+    return f"at {count_of_sizes(behind, n)}, " + ("never ahead" if ahead == 0 else f"ahead at {count_of_sizes(ahead, n)}")
