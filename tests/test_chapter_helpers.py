@@ -212,13 +212,13 @@ def test_sweep_paired_is_the_paired_difference_of_the_state_means_per_size():
         assert paired[n]["n"] == d.size == {100: 24, 400: 25, 800: 5}[n]
         assert paired[n]["median"] == pytest.approx(np.median(d), abs=1e-12)
         if n == 800:   # 5 finite pairs: the median, no interval
-            assert paired[n]["ci"] is None and ch07.interval_text(paired[n]) == "none (5 pairs)"
+            assert paired[n]["ci"] is None and ch07.paired_interval_text(paired[n]) == "none (5 pairs)"
             continue
         # the sign-test interval: binom.ppf(0.025, n, 0.5) = 7 for 24 pairs and 8 for 25, so the
         # 7th and 18th, and the 8th and 18th order statistics
         k = {24: 7, 25: 8}[d.size]
         assert paired[n]["ci"] == (pytest.approx(d[k - 1]), pytest.approx(d[d.size - k]))
-        assert ch07.interval_text(paired[n], ".3f") == f"[{d[k - 1]:.3f}, {d[d.size - k]:.3f}]"
+        assert ch07.paired_interval_text(paired[n], 3, signed=False) == f"[{d[k - 1]:.3f}, {d[d.size - k]:.3f}]"
     with pytest.raises(ValueError, match="at least one size"):
         ch07.sweep_paired({}, "Direct", "Standard QR", mean3)
 
@@ -244,7 +244,7 @@ def test_interval_sides_and_their_prose():
         "is missing at size 1600 (too few paired replicas)"
     with pytest.raises(ValueError, match="all empty"):
         ch07.sides_phrase(ch07.interval_sides({}))
-    with pytest.raises(ValueError, match="low 2.0 > high 1.0"):
+    with pytest.raises(ValueError, match="interval of 1: an interval needs two numbers, the lower one first"):
         ch07.interval_sides({1: {"ci": (2.0, 1.0)}})
     assert [ch07.at_sizes(s) for s in ([], [200], (400, 800))] == ["at no size", "at size 200", "at sizes 400, 800"]
 

@@ -83,8 +83,8 @@ def _bounds(ci):
     return lo, hi
 
 
-def interval_text(ci, digits=2):
-    """``"[lo, hi]"`` with signs, e.g. ``"[-2.02, +0.68]"``, from an interval ``(lo, hi)``.
+def interval_text(ci, digits=2, signed=True):
+    """``"[lo, hi]"``, with signs unless ``signed=False``, e.g. ``"[-2.02, +0.68]"``, from an interval ``(lo, hi)``.
 
     Raises
     ------
@@ -93,11 +93,29 @@ def interval_text(ci, digits=2):
 
     Examples
     --------
-    >>> interval_text((-2.0213, 0.68)), interval_text([1, 3], digits=1)
-    ('[-2.02, +0.68]', '[+1.0, +3.0]')
+    >>> interval_text((-2.0213, 0.68)), interval_text([1, 3], digits=1), interval_text([1, 3], signed=False)
+    ('[-2.02, +0.68]', '[+1.0, +3.0]', '[1.00, 3.00]')
     """
     lo, hi = _bounds(ci)
-    return f"[{lo:+.{digits}f}, {hi:+.{digits}f}]"
+    sign = "+" if signed else ""
+    return f"[{lo:{sign}.{digits}f}, {hi:{sign}.{digits}f}]"
+
+
+def zero_side(ci):
+    """Where an interval ``(lo, hi)`` lies against zero: ``"above"``, ``"below"`` or ``"contains"`` (an end on zero contains it).
+
+    Raises
+    ------
+    ValueError
+        When ``ci`` is not two numbers with the lower one first.
+
+    Examples
+    --------
+    >>> zero_side((0.5, 2.0)), zero_side((-3.0, -0.1)), zero_side((0.0, 1.0))
+    ('above', 'below', 'contains')
+    """
+    lo, hi = _bounds(ci)
+    return "above" if lo > 0 else "below" if hi < 0 else "contains"
 
 
 def zero_words(ci):
@@ -115,5 +133,4 @@ def zero_words(ci):
     >>> zero_words((0.5, 2.0)), zero_words((-3.0, -0.1)), zero_words((-2.02, 0.68)), zero_words((0.0, 1.0))
     ('is above zero', 'is below zero', 'contains zero', 'contains zero')
     """
-    lo, hi = _bounds(ci)
-    return "is above zero" if lo > 0 else "is below zero" if hi < 0 else "contains zero"
+    return {"above": "is above zero", "below": "is below zero", "contains": "contains zero"}[zero_side(ci)]

@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from booktools import plots
-from booktools.report import markdown_table
+from booktools.report import interval_text, markdown_table, zero_side
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 
 __all__ = ["FOUR", "DATA_DRIVEN", "QHAT", "sweep_losses", "sweep_table", "sweep_summary", "MIN_PAIRS",
-           "sweep_paired", "interval_sides", "interval_text", "at_sizes", "sides_phrase", "overlap_phrase",
+           "sweep_paired", "interval_sides", "paired_interval_text", "at_sizes", "sides_phrase", "overlap_phrase",
            "count_of_sizes", "behind_ahead", "matrix_figure",
            "theta_figure", "fit_figure", "norms_figure", "element_figure", "state_fit_figure", "input_figure",
            "sweep_figure"]
@@ -202,18 +202,19 @@ def interval_sides(paired):
         if d["ci"] is None:
             sides["undecided"].append(key)
             continue
-        low, high = d["ci"]
-        if low > high:
-            raise ValueError(f"interval of {key!r} has low {low} > high {high}")
-        sides["above" if low > 0 else "below" if high < 0 else "across"].append(key)
+        try:
+            side = zero_side(d["ci"])
+        except ValueError as exc:
+            raise ValueError(f"interval of {key!r}: {exc}") from None
+        sides["across" if side == "contains" else side].append(key)
     return sides
 
 
-def interval_text(d, fmt="+.2f"):
-    """A :func:`sweep_paired` entry's interval as ``"[low, high]"``, or ``"none (n pairs)"`` without one."""
+def paired_interval_text(d, digits=2, signed=True):
+    """A :func:`sweep_paired` entry's interval as ``"[low, high]"`` (:func:`booktools.report.interval_text`), or ``"none (n pairs)"`` without one."""
     if d["ci"] is None:
         return f"none ({d['n']} pairs)"
-    return f"[{d['ci'][0]:{fmt}}, {d['ci'][1]:{fmt}}]"
+    return interval_text(d["ci"], digits, signed)
 
 
 def at_sizes(sizes):
