@@ -268,7 +268,9 @@ def test_rule_returns_the_unconstrained_min_norm_solution_when_it_is_psd():
         off_range = U[:, rank:] @ np.random.default_rng(1).normal(size=U.shape[0] - rank)
         b = design @ theta_r + 0.1 * np.linalg.norm(design @ theta_r) * off_range / np.linalg.norm(off_range)
         np.testing.assert_allclose(np.linalg.lstsq(design, b, rcond=None)[0], theta_r, atol=1e-12)
-        Q, R, status, rule = covariance._estimate(design, b, q_pairs, [(0, 0)], 3, 1, method, "min-norm")
+        rank_, null, _, _ = covariance._identifiability(design, list(range(design.shape[1])))
+        Q, R, status, rule = covariance._estimate(design, b, q_pairs, [(0, 0)], 3, 1, method, "min-norm", rank_, null,
+                                                  np.linalg.lstsq(design, b, rcond=None)[0])
         assert rule == "min-norm" and status == "optimal"
         np.testing.assert_allclose(covariance._theta(Q, R, q_pairs, [(0, 0)]), theta_r,
                                    atol=1e-6 * np.linalg.norm(theta_r))

@@ -189,3 +189,17 @@ def test_an_inline_figure_fails_the_figure_check(tmp_path):
     inline.outputs = []
     nbformat.write(nb, tmp_path / "notebooks" / "x.ipynb")
     assert build.inline_figures(tmp_path, {"x"}) == []
+
+
+def test_the_booktools_docstring_examples_run():
+    # the package's examples run in test_architecture; these are the book tooling's own
+    import doctest
+
+    from booktools import answers
+    from booktools.chapters import beyond, ch07
+
+    for module in (report, answers, beyond, ch07):
+        result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+        assert result.failed == 0, module.__name__
+        if module in (report, beyond):
+            assert result.attempted > 0, f"{module.__name__} lost its examples"

@@ -29,13 +29,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import secrets
 from pathlib import Path
 
-__all__ = ["ANSWER_TAG", "SELF_CHECK_TAG", "CAPTURE_TAG", "CAPTURE_MIME", "answer_label", "answer_specs", "encode",
+__all__ = ["REFERENCE_TIMEOUT", "ANSWER_TAG", "SELF_CHECK_TAG", "CAPTURE_TAG", "CAPTURE_MIME", "answer_label", "answer_specs", "encode",
            "is_right", "capture", "capture_source", "self_check_source", "check_data", "self_check", "prepare", "captured",
-           "cell_errors", "execute_captured", "fill_self_checks", "reference_path", "store_reference",
-           "load_reference"]
+           "cell_errors", "execute_captured", "error_text", "exercise_number", "fill_self_checks", "reference_path",
+           "store_reference", "load_reference"]
 
 ANSWER_TAG = "answer:"
 """Prefix of the tag of an answer cell: ``answer:ex-2-1``."""
@@ -45,6 +46,9 @@ CAPTURE_TAG = "grader-capture"
 """Tag of the cells the grader inserts to read the answers."""
 CAPTURE_MIME = "application/vnd.ddfilter-answers+json"
 """MIME type of the captured answers in a cell's outputs."""
+
+REFERENCE_TIMEOUT = 1800
+"""Seconds any one cell of the teacher's notebook may run while its answers are captured."""
 
 _ITERATIONS = 20_000
 
@@ -188,9 +192,24 @@ def _matches(student, digest, tol, salt):
     return any(_digest(key, salt) == digest for key in _quantized(student, tol))
 
 
+def exercise_number(label):
+    """``"ex-2-1"`` -> ``"2.1"``; other labels are returned unchanged (``"?"`` for none)."""
+    m = re.fullmatch(r"ex-(\d+)-(\d+)", label or "")
+    return f"{m.group(1)}.{m.group(2)}" if m else (label or "?")
+
+
+def error_text(errors):
+    """The ``(cell, name, value)`` errors of :func:`execute_captured` as one line (None when there are none).
+
+    ``"cell [3] raised ValueError: bad"``, as the book build names a failing cell; an error of the
+    kernel itself (cell 0) reads ``"KernelError: ..."``.
+    """
+    return "; ".join(f"cell [{c}] raised {e}: {v}" if c else f"{e}: {v}" for c, e, v in errors) or None
+
+
 def self_check(label, namespace, data):
     """Tell the student whether each answer of exercise ``label`` is right, without showing the reference."""
-    number = label.removeprefix("ex-").replace("-", ".")
+    number = exercise_number(label)
     if data is None:
         print(f"Exercise {number}: no self-check data in this notebook (the export was not executed).")
         return None

@@ -68,7 +68,7 @@ class Grade:
         return round(sum(self.points.values()), 2)
 
 
-def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=1800):
+def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=answers.REFERENCE_TIMEOUT):
     """The teacher's answers ``{label: {name: value}}`` and specs of notebook ``stem`` for ``parameters``.
 
     Raises
@@ -140,8 +140,7 @@ def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=
     keep.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     values, errors = answers.execute_captured(prepared, keep.parent, timeout=timeout, keep=keep)
-    problems = [f"cell {c} raised {e}: {v}" if c else f"{e}: {v}" for c, e, v in errors]
-    grade.status = "; ".join(problems) if problems else f"ok ({time.perf_counter() - start:.0f} s)"
+    grade.status = answers.error_text(errors) or f"ok ({time.perf_counter() - start:.0f} s)"
     for label, names in specs.items():
         got = values.get(label)
         if got is None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["markdown_table", "mean_pm", "percent_text", "interval_text", "zero_words"]
+__all__ = ["markdown_table", "mean_pm", "percent_text", "interval_text", "zero_side", "zero_words", "and_list"]
 
 
 def _cell(value):
@@ -134,3 +134,22 @@ def zero_words(ci):
     ('is above zero', 'is below zero', 'contains zero', 'contains zero')
     """
     return {"above": "is above zero", "below": "is below zero", "contains": "contains zero"}[zero_side(ci)]
+
+
+def and_list(items):
+    """``"a"``, ``"a and b"``, ``"a, b and c"``: a non-empty list of words in prose.
+
+    Raises
+    ------
+    ValueError
+        When ``items`` is empty.
+
+    Examples
+    --------
+    >>> and_list(["E1"]), and_list(["E1", "E2"]), and_list(["E1", "E2", "E3"])
+    ('E1', 'E1 and E2', 'E1, E2 and E3')
+    """
+    items = [str(i) for i in items]
+    if not items:
+        raise ValueError("and_list needs at least one item")
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]

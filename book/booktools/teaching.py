@@ -86,10 +86,7 @@ class ExportReport:
         return {k: v for k, v in self.executed.items() if v}
 
 
-def _number(label):
-    """``"ex-2-1"`` -> ``"2.1"``; other labels are returned unchanged."""
-    m = re.fullmatch(r"ex-(\d+)-(\d+)", label or "")
-    return f"{m.group(1)}.{m.group(2)}" if m else (label or "?")
+_number = _answers.exercise_number
 
 
 def _exercise_label(body):
@@ -310,10 +307,12 @@ def execute_exported(report, *, log=print):
     for i, path in enumerate(paths, 1):
         start = time.perf_counter()
         if path in report.teacher:
-            prepared, specs = _answers.prepare(nbformat.read(path, as_version=4))
-            values, errors = _answers.execute_captured(prepared, path.parent, keep=path)
-            error = "; ".join(f"cell [{c}] raised {e}: {v}" for c, e, v in errors) or None
-            export = nbformat.read(path, as_version=4).metadata.get("ddfilter_lite", {}).get("export", {})
+            nb = nbformat.read(path, as_version=4)
+            export = nb.metadata.get("ddfilter_lite", {}).get("export", {})
+            prepared, specs = _answers.prepare(nb)
+            # a cell may take as long as the grader allows the teacher's reference run
+            values, errors = _answers.execute_captured(prepared, path.parent, keep=path, timeout=_answers.REFERENCE_TIMEOUT)
+            error = _answers.error_text(errors)
             if error is None and all(label in values for label in specs):
                 _answers.store_reference(report.out / "references", Path(export.get("source", path.name)).stem,
                                          dict(export.get("parameters") or {}), values, specs)

@@ -386,7 +386,7 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200, rho_max=RHO_MAX, barrie
 
     sol = least_squares(residuals, _pack(start), jac=jacobian, method="trf", max_nfev=max_nfev, x_scale="jac")
     flt = _unpack(sol.x, n, ny, nu)
-    data_res, data_jac = sol.fun[:-1], jacobian(sol.x)[:-1]
+    data_res, data_jac = sol.fun[:-1], sol.jac[:-1]  # least_squares' Jacobian at sol.x (no second evaluation)
     constrained = bool(np.max(np.abs(flt.poles())) > rho_safe)
     return RationalFit(flt, start, float(np.mean(data_res ** 2)), float(np.max(np.abs(data_jac.T @ data_res))),
                        bool(sol.status > 0), constrained, int(sol.nfev), str(sol.message))

@@ -722,14 +722,15 @@ def steady_state_kalman(model, require_observable=True):
     P = _checks.symmetrize(P)
     K, S = filter_form_gain(P, C, R)
     residual = A @ P @ A.T + GQG - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
-    closed = (np.eye(model.nx) - K @ C) @ A
+    IKC = np.eye(model.nx) - K @ C
+    closed = IKC @ A
     rho = _checks.spectral_radius(closed)
     if not np.all(np.isfinite(P)) or rho >= 1 - 1e-10 or np.max(np.abs(residual)) > 1e-8 * max(1.0, np.max(np.abs(P))):
         raise NoStabilizingSolutionError(
             f"the DARE (5.27) has no stabilizing solution (closed-loop spectral radius {rho:.6g}); "
             "is every mode on the unit circle driven by process noise?")
-    P_filt = (np.eye(model.nx) - K @ C) @ P
-    flt = SteadyStateFilter(A1=closed, By0=K, Bu1=(np.eye(model.nx) - K @ C) @ B)
+    P_filt = IKC @ P
+    flt = SteadyStateFilter(A1=closed, By0=K, Bu1=IKC @ B)
     return SteadyStateKalman(P_prior=P, P_filt=_checks.symmetrize(P_filt), K=K, K_predictor=A @ K, S=S, filter=flt)
 
 

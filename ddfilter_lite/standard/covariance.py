@@ -623,7 +623,7 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
         method = "nnls" if diagonal else "sdp"
     if method not in ("nnls", "sdp"):
         raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
-    Q, R, status, rule = _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, known=(rank, null, theta_ls))
+    Q, R, status, rule = _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, rank, null, theta_ls)
     return ALSResult(Q=Q, R=R, Q_ls=Q_ls, R_ls=R_ls, method=method, names=names, rank=rank,
                      n_params=len(names), condition=condition, identifiable=identifiable,
                      design=design, b=b, L=L, m=m, n_used=eps.shape[0], burn_in=burn_in, solver_status=status,
@@ -679,17 +679,12 @@ def _identifiability(design, names):
     return rank, null, identifiable, condition
 
 
-def _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, known=None):
+def _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, rank, null, theta_ls):
     """The constrained estimate (5.44) with the selection rule; returns ``Q, R, status, rule``.
 
-    ``known``: the design's rank, null-space basis and least-squares solution (5.42) when
-    the caller has computed them already (they depend on ``design`` and ``b`` alone).
+    ``rank``, ``null`` and ``theta_ls`` are the design's rank, null-space basis
+    (:func:`_identifiability`) and least-squares solution (5.42), computed once by the caller.
     """
-    if known is None:
-        rank, null, _, _ = _identifiability(design, list(range(design.shape[1])))
-        theta_ls = np.linalg.lstsq(design, b, rcond=None)[0]
-    else:
-        rank, null, theta_ls = known
     rule = "unique" if rank == design.shape[1] else selection
     if rule == "min-norm":  # rank deficient: (5.44) plus the null-space penalty, a strongly convex problem
         rows = _penalty_rows(design, b, null, theta_ls)

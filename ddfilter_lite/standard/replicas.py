@@ -234,7 +234,9 @@ def als_elements_replica(rng, i, model, n, m=DEFAULT_LAGS, q_structure="full"):
         raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
     y = simulate(model, n, rng).y
     res = autocovariance_least_squares(model.A, model.C, y, m=m, q_structure=q_structure)
-    pick = autocovariance_least_squares(model.A, model.C, y, m=m, q_structure=q_structure, selection="solver")
+    # the rule acts only on a rank-deficient design; with full rank the solver's answer is the same solve
+    pick = res if res.selection == "unique" else autocovariance_least_squares(
+        model.A, model.C, y, m=m, q_structure=q_structure, selection="solver")
     out = _elements(res.names, res.Q, res.R)
     out.update({f"{k} ls": v for k, v in _elements(res.names, res.Q_ls, res.R_ls).items()})
     out.update({f"{k} solver": v for k, v in _elements(res.names, pick.Q, pick.R).items()})

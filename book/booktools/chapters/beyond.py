@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from booktools import plots
-from booktools.report import markdown_table
+from booktools.report import and_list, interval_text, markdown_table
 from ddfilter_lite.comparison.open_questions import stored_name
 from ddfilter_lite.comparison.paired import paired_difference
 
@@ -40,7 +40,7 @@ def names_words(names, among, noun="experiment"):
         return f"no {noun}"
     if len(ordered) == len(among) and len(among) > 1:
         return f"every {noun}"
-    return ordered[0] if len(ordered) == 1 else ", ".join(ordered[:-1]) + " and " + ordered[-1]
+    return and_list(ordered)
 
 
 def where_words(groups, among, noun="experiment", prep="in"):
@@ -116,7 +116,7 @@ def paired_rows(res, pairs, component_mean=lambda f: f.mean(axis=1)):
     for a, b in pairs:
         d = paired_difference(component_mean(res[stored_name("fit", a)]), component_mean(res[stored_name("fit", b)]))
         out[(a, b)] = d
-        rows.append((f"{a} - {b}", f"{d['median']:+.2f}", f"[{d['ci'][0]:+.2f}, {d['ci'][1]:+.2f}]", d["n"]))
+        rows.append((f"{a} - {b}", f"{d['median']:+.2f}", interval_text(d["ci"]), d["n"]))
     return markdown_table(rows, ["difference of fits", "median", "95 % interval", "paired replicas"]), out
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from booktools import plots
-from booktools.report import interval_text, markdown_table, zero_side
+from booktools.report import and_list, interval_text, markdown_table, zero_side
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 
@@ -237,7 +237,7 @@ def sides_phrase(sides):
         parts.append(f"is missing {at_sizes(sides['undecided'])} (too few paired replicas)")
     if not parts:
         raise ValueError("no setting to describe: the sides are all empty")
-    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    return and_list(parts)
 
 
 def overlap_phrase(first, second):
