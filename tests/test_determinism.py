@@ -316,7 +316,9 @@ def test_the_build_report_records_the_blas_and_the_cpu_beside_the_versions(tmp_p
     cpuinfo = Path("/proc/cpuinfo")
     models = [line.split(":", 1)[1].strip() for line in (cpuinfo.read_text().splitlines() if cpuinfo.is_file() else [])
               if line.startswith("model name")]
-    assert rows["CPU"][0] == (models[0] if models else rows["CPU"][0]) and rows["CPU"][0]
+    assert rows["CPU"][0], "the report names no CPU"
+    if models:  # /proc/cpuinfo names the model on x86 Linux; elsewhere only a non-empty row is checked
+        assert rows["CPU"][0] == models[0]
     assert rows["numpy SIMD found"][0]
     threads = [f"{k}={os.environ[k]}" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
                if k in os.environ]
