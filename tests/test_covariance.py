@@ -286,17 +286,50 @@ def test_diagonal_q_with_rank_deficiency_uses_the_rule_on_the_nnls_path():
 
 
 def test_solver_failure_is_reported_not_returned(rng, monkeypatch):
-    import cvxpy as cp
-
     model = random_model(2, 1, 0, rng)
     tr = simulate(stationary_initial(model), 500, rng)
 
-    def broken(self, *args, **kwargs):
-        raise cp.error.SolverError("simulated breakdown")
+    def broken(solver):
+        raise RuntimeError("simulated breakdown")
 
-    monkeypatch.setattr(cp.Problem, "solve", broken)
-    with pytest.raises(ALSSolverError, match="simulated breakdown"):
+    monkeypatch.setattr(covariance, "_clarabel_solve", broken)
+    with pytest.raises(ALSSolverError, match="simulated breakdown.*then RuntimeError: simulated breakdown"):
         autocovariance_least_squares(model.A, model.C, tr.y)
+
+
+def test_a_solver_status_other_than_solved_is_an_error(rng, monkeypatch):
+    # Clarabel stopping at its iteration cap (or any status but Solved / AlmostSolved) is no estimate
+    model = random_model(2, 1, 0, rng)
+    tr = simulate(stationary_initial(model), 500, rng)
+    monkeypatch.setattr(covariance, "SOLVER_ATTEMPTS", (dict(max_iter=1),))
+    with pytest.raises(ALSSolverError, match="status MaxIterations"):
+        autocovariance_least_squares(model.A, model.C, tr.y)
+
+
+def test_clarabel_form_agrees_with_a_modelling_layer_on_a_3x3_and_2x2_sdp():
+    # second method: the same (5.44) written in cvxpy (its own canonicalization to Clarabel), with
+    # a full 3x3 Q and 2x2 R whose unconstrained optimum is indefinite, so both cones are active
+    import cvxpy as cp
+
+    rng = np.random.default_rng(11)
+    q_pairs = [(i, j) for j in range(3) for i in range(j + 1)]
+    r_pairs = [(i, j) for j in range(2) for i in range(j + 1)]
+    D = rng.normal(size=(40, 9))
+    target = D @ rng.normal(size=9)
+    theta_ls = np.linalg.lstsq(D, target, rcond=None)[0]
+    assert np.linalg.eigvalsh(covariance._unpack(theta_ls[:6], q_pairs, 3)).min() < 0
+    theta, status = covariance._clarabel_sdp(D, target, q_pairs, r_pairs, 3, 2, "a test problem")
+    assert status == "optimal"
+    Q, R = cp.Variable((3, 3), symmetric=True), cp.Variable((2, 2), symmetric=True)
+    t = cp.hstack([Q[i, j] for i, j in q_pairs] + [R[i, j] for i, j in r_pairs])
+    cp.Problem(cp.Minimize(cp.sum_squares(D @ t - target)), [Q >> 0, R >> 0]).solve(solver=cp.CLARABEL,
+                                                                               **covariance.SOLVER_ATTEMPTS[0])
+    np.testing.assert_allclose(theta, t.value, atol=1e-6 * np.linalg.norm(t.value))
+    # and no worse an objective (the optimum is unique: D has full column rank)
+    phi = lambda v: np.sum((D @ v - target) ** 2)
+    assert phi(theta) <= phi(t.value) * (1 + 1e-9)
+    for part, pairs, n in ((theta[:6], q_pairs, 3), (theta[6:], r_pairs, 2)):
+        assert np.linalg.eigvalsh(covariance._unpack(part, pairs, n)).min() > -1e-8
 
 
 @pytest.mark.parametrize(

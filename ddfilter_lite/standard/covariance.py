@@ -74,17 +74,17 @@ point of :math:`\\Theta^*` instead, for comparison.
 
 Solving paths: when both structures are diagonal, positive semidefiniteness is
 non-negativity and the constrained problem is a non-negative least-squares problem
-(:func:`scipy.optimize.nnls`); otherwise a semidefinite programme through cvxpy and
-Clarabel. The penalty enters either path as extra rows of the design with target zero.
-No state is kept between solves: each builds its problem anew and the solver starts cold,
-so a solve never depends on what the process solved before (a cvxpy problem kept and
-re-solved hands Clarabel its previous factorization, and the rounding then changes).
+(:func:`scipy.optimize.nnls`); otherwise a semidefinite programme handed to Clarabel in
+its own conic form (built here from the design, without a modelling layer). The penalty
+enters either path as extra rows of the design with target zero. No state is kept
+between solves: each builds its problem and a fresh solver that starts cold, so a solve
+never depends on what the process solved before (a solver kept and re-solved would start
+from its previous factorization, and the rounding would then change).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -461,55 +461,79 @@ class ALSResult:
                    "solver": "returned the solver's optimal point (no selection rule)"}[self.selection])
 
 
-def _new_problem(nx, ny, q_pairs, r_pairs):
-    """Fresh cvxpy unknowns and constraints of (5.44): the free elements ``theta`` of ``Q`` and ``R``, both PSD.
+def _svec_rows(pairs, n):
+    """Rows of Clarabel's PSD-triangle vector of the symmetric matrix whose free elements are ``pairs``.
 
-    ``theta`` holds only the free elements (the structure's zeros are not unknowns), and
-    :math:`\\mathrm{vec}\\,Q = E_Q\\theta_Q`, :math:`\\mathrm{vec}\\,R = E_R\\theta_R` with constant 0/1
-    matrices, so cvxpy canonicalizes one affine map instead of an index atom per element
-    (about a third less time per solve, the same optimum to 1e-11).
-
-    Built anew for every solve: a problem object kept between solves lets cvxpy hand the
-    solver its previous factorization (a warm start through ``solver.update``), and the
-    rounding of the answer then depends on what the process solved before.
+    Clarabel's cone ``PSDTriangleConeT(n)`` holds the upper triangle column by column,
+    off-diagonal entries times :math:`\\sqrt 2` (so the vector's norm is the Frobenius
+    norm). Returns the dense ``(n (n + 1) / 2, len(pairs))`` map from the free elements
+    (in the order of ``pairs``) to that vector.
     """
-    import cvxpy as cp
+    index = {}
+    for j in range(n):
+        for i in range(j + 1):
+            index[(i, j)] = len(index)
+    S = np.zeros((len(index), len(pairs)))
+    for col, (i, j) in enumerate(pairs):
+        a, b = min(i, j), max(i, j)
+        S[index[(a, b)], col] = 1.0 if a == b else math.sqrt(2.0)
+    return S
 
+
+def _clarabel_sdp(design, target, q_pairs, r_pairs, nx, ny, what):
+    """Solve :math:`\\min_\\theta \\|D\\theta - t\\|^2` s.t. :math:`Q(\\theta) \\succeq 0, R(\\theta) \\succeq 0` with Clarabel.
+
+    The problem goes to Clarabel in its own form, :math:`\\min \\tfrac12 x^\\top P x` s.t.
+    :math:`Ax + s = b`, :math:`s \\in K`, with :math:`x = (\\theta, z)`, the residual
+    :math:`z = D\\theta - t` as an equality (zero cone), :math:`P = \\mathrm{diag}(0, 2I)`, and one
+    PSD-triangle cone for each of ``Q`` and ``R``. This is the conic form a modelling layer
+    (cvxpy) builds for a sum of squares, written once here: cvxpy spent about 30 ms per
+    solve canonicalizing it, against 1-4 ms for the solve itself.
+
+    Every call builds a fresh solver and starts it cold, so the answer is a function of the
+    data alone (never of what the process solved before). Tries the settings of
+    :data:`SOLVER_ATTEMPTS` in order and keeps the first that ends ``Solved`` (status
+    ``"optimal"``) or ``AlmostSolved`` (Clarabel's reduced tolerances: ``"optimal_inaccurate"``).
+
+    Returns ``(theta, status)``; raises :class:`ALSSolverError` when every attempt fails.
+    """
+    import clarabel
+    from scipy import sparse
+
+    n_rows, n_theta = design.shape
     pq = len(q_pairs)
-    theta = cp.Variable(pq + len(r_pairs))
-    constraints = []
-    for part, pairs, n in ((theta[:pq], q_pairs, nx), (theta[pq:], r_pairs, ny)):
-        E = np.zeros((n * n, len(pairs)))
-        for col, (i, j) in enumerate(pairs):
-            E[i + j * n, col] = E[j + i * n, col] = 1.0  # column-major vec, both triangles
-        constraints.append(cp.constraints.PSD(cp.reshape(E @ part, (n, n), order="F")))
-    return theta, constraints
-
-
-def _clarabel(objective, constraints, what):
-    """Solve one convex problem with Clarabel, cold-started (``warm_start=False``); returns the status.
-
-    Tries the settings of :data:`SOLVER_ATTEMPTS` in order and keeps the first that ends
-    optimal (or optimal to Clarabel's reduced tolerances: ``"optimal_inaccurate"``). The
-    sequence is fixed, so the answer is still a function of the data alone.
-    """
-    import cvxpy as cp
-
+    P = sparse.block_diag([sparse.csc_matrix((n_theta, n_theta)), 2.0 * sparse.identity(n_rows)], format="csc")
+    S_q = np.zeros((nx * (nx + 1) // 2, n_theta))
+    S_q[:, :pq] = _svec_rows(q_pairs, nx)
+    S_r = np.zeros((ny * (ny + 1) // 2, n_theta))
+    S_r[:, pq:] = _svec_rows(r_pairs, ny)
+    zeros = lambda rows: np.zeros((rows, n_rows))
+    A = sparse.csc_matrix(np.block([[design, -np.eye(n_rows)], [-S_q, zeros(S_q.shape[0])],
+                                    [-S_r, zeros(S_r.shape[0])]]))
+    b = np.concatenate([target, np.zeros(S_q.shape[0] + S_r.shape[0])])
+    q = np.zeros(n_theta + n_rows)
+    cones = [clarabel.ZeroConeT(n_rows), clarabel.PSDTriangleConeT(nx), clarabel.PSDTriangleConeT(ny)]
+    statuses = {clarabel.SolverStatus.Solved: "optimal", clarabel.SolverStatus.AlmostSolved: "optimal_inaccurate"}
     errors = []
-    for settings in SOLVER_ATTEMPTS:
-        problem = cp.Problem(objective, constraints)
+    for attempt in SOLVER_ATTEMPTS:
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for key, value in attempt.items():
+            setattr(settings, key, value)
         try:
-            with warnings.catch_warnings():
-                # "Solution may be inaccurate" is reported through the status, checked below
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                problem.solve(solver=cp.CLARABEL, warm_start=False, **settings)
-        except cp.error.SolverError as exc:
-            errors.append(str(exc))
+            solution = _clarabel_solve(clarabel.DefaultSolver(P, q, A, b, cones, settings))
+        except (RuntimeError, ValueError) as exc:  # Clarabel's own errors (bad data, a panic)
+            errors.append(f"{type(exc).__name__}: {exc}")
             continue
-        if problem.status in ("optimal", "optimal_inaccurate"):
-            return problem.status
-        errors.append(f"status {problem.status!r}")
+        if solution.status in statuses:
+            return np.array(solution.x[:n_theta]), statuses[solution.status]
+        errors.append(f"status {solution.status}")
     raise ALSSolverError(f"the SDP solver failed on {what}: {'; then '.join(errors)}")
+
+
+def _clarabel_solve(solver):
+    """``solver.solve()`` (one place, so a test can replace it to simulate a breakdown)."""
+    return solver.solve()
 
 
 def _unpack(theta, pairs, n):
@@ -635,8 +659,6 @@ def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
 
     The data are scaled by :math:`\\|\\hat b\\|` so that the solver sees an O(1) objective.
     """
-    import cvxpy as cp
-
     scale = max(np.linalg.norm(b), 1e-300)
     pq = len(q_pairs)
     if method == "nnls":
@@ -645,10 +667,8 @@ def _solve_constrained(design, b, q_pairs, r_pairs, nx, ny, method):
         theta, _ = nnls(design / scale, b / scale)
         return _unpack(theta[:pq], q_pairs, nx), _unpack(theta[pq:], r_pairs, ny), "optimal"
     if method == "sdp":
-        theta, constraints = _new_problem(nx, ny, q_pairs, r_pairs)
-        status = _clarabel(cp.Minimize(cp.sum_squares((design / scale) @ theta - b / scale)), constraints,
-                           "the constrained ALS problem (5.44)")
-        value = np.array(theta.value)
+        value, status = _clarabel_sdp(design / scale, b / scale, q_pairs, r_pairs, nx, ny,
+                                      "the constrained ALS problem (5.44)")
         return _psd_part(_unpack(value[:pq], q_pairs, nx)), _psd_part(_unpack(value[pq:], r_pairs, ny)), status
     raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
 
