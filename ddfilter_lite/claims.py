@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from ddfilter_lite import _checks, thesis_data
 from ddfilter_lite.foundations.sampling import max_normal_bound
@@ -555,6 +554,8 @@ def biased(estimates, truth, k=CENTRED_K):
 
 
 def _median_ci(estimates, truth, level):
+    from scipy import stats
+
     x = np.sort(_finite_values(estimates, "estimates", min_len=6))
     t = _number(truth, "truth")
     n = x.size
@@ -654,6 +655,8 @@ def inside_bounds(n_outside, n_lags, alpha=RESIDUAL_ALPHA, level=CHANCE_LEVEL):
     >>> inside_bounds(1, 25).status, inside_bounds(10, 25).status
     ('holds', 'fails')
     """
+    from scipy import stats
+
     out, n = int(_number(n_outside, "n_outside")), int(_number(n_lags, "n_lags"))
     if n < 1 or not 0 <= out <= n:
         raise ClaimError(f"need 0 <= n_outside <= n_lags and n_lags >= 1; got {out} of {n}")

@@ -310,6 +310,24 @@ def test_constraint_figure_joins_each_negative_estimate_to_its_projection():
     assert len(joins) == 2 and ax.get_title() == "demo"
 
 
+def test_variance_ratio_rows_print_each_element_and_compute_each_interval_once():
+    class Study:  # the two methods of CorrelationStudy the table reads, counted
+        names, truth, calls = ["Q[0,0]", "R[0,0]"], np.array([0.5, 0.25]), []
+
+        def variance_ratio(self, n):
+            return np.array([1.0, 2.0]) * n
+
+        def variance_ratio_interval(self, n):
+            self.calls.append(n)
+            return np.array([0.5, 1.5]) * n, np.array([1.5, 2.5]) * n
+
+    st = Study()
+    rows = ch05.variance_ratio_rows({"demo": st}, [1, 10])
+    assert rows == [("demo", "Q[0,0]", "0.5", "1.000 [0.500, 1.500]", "10.000 [5.000, 15.000]"),
+                    ("demo", "R[0,0]", "0.25", "2.000 [1.500, 2.500]", "20.000 [15.000, 25.000]")]
+    assert st.calls == [1, 10]
+
+
 def test_estimates_figure_draws_oe_and_arx_by_parameter_name():
     rng = np.random.default_rng(2)
     fits = {n: {f"{p}_{s}": rng.normal(size=10) for p in ch06.PARAMETERS for s in ("OE", "ARX")} for n in (200, 6000)}

@@ -154,6 +154,26 @@ def test_rmse_grid_minimum_and_unstable_cells(rng):
     assert grid[2, 1] == pytest.approx(brute, rel=1e-12)
     with pytest.raises(ValueError, match="truth must have the shape"):
         gh.gh_rmse_grid(z, truth[:5], gs, hs, 0.0, 0.5)
+    with pytest.raises(ValueError, match="gs contains NaN"):
+        gh.gh_rmse_grid(z, truth, [0.5, np.nan], hs, 0.0, 0.5)
+
+
+@pytest.mark.parametrize("dt", [1.0, 0.1])
+def test_rmse_grid_equals_gh_filter_at_every_stable_pair_bit_for_bit(rng, dt):
+    # the compiled grid pass runs gh_filter's recursion: every entry equals the batch filter's RMSE exactly
+    truth = np.cumsum(np.full(60, 0.5 * dt))
+    z = truth + rng.normal(0, 1, 60)
+    gs, hs = np.linspace(-0.1, 2.1, 12), np.linspace(0.0, 4.2, 13)
+    grid = gh.gh_rmse_grid(z, truth, gs, hs, z[0], 0.3, dt=dt)
+    n_stable = 0
+    for i, g in enumerate(gs):
+        for j, h in enumerate(hs):
+            if gh.in_stability_region(g, h):
+                n_stable += 1
+                assert grid[i, j] == np.sqrt(np.mean((gh.gh_filter(z, z[0], 0.3, g, h, dt).estimates - truth) ** 2))
+            else:
+                assert grid[i, j] == np.inf
+    assert 40 < n_stable < grid.size
 
 
 def test_settling_index():
@@ -164,3 +184,19 @@ def test_settling_index():
     assert gh.settling_index(np.array([0, 0, 0, 0, 0, 5.0]), truth, 1.0) is None
     with pytest.raises(ValueError, match="tol must be non-negative"):
         gh.settling_index(truth, truth, -1)
+
+
+def test_spectral_radius_of_an_array_of_gains_equals_each_matrix_s_eigenvalues():
+    G, H = np.meshgrid(np.linspace(-0.2, 2.2, 25), np.linspace(-0.5, 4.5, 26))
+    for dt in (1.0, 0.1):
+        rho = gh.gh_spectral_radius(G, H, dt)
+        assert rho.shape == G.shape
+        loop = np.array([np.max(np.abs(np.linalg.eigvals(gh.gh_matrices(g, h, dt)[0])))
+                         for g, h in zip(G.ravel(), H.ravel())]).reshape(G.shape)
+        np.testing.assert_allclose(rho, loop, rtol=1e-12, atol=1e-15)
+    # and below one exactly inside Jury's triangle, on the grid points off its edges
+    inside = np.vectorize(gh.in_stability_region)(G, H)
+    edge = (np.abs(G) < 0.02) | (np.abs(G - 2) < 0.02) | (np.abs(H) < 0.02) | (np.abs(H - 4 + 2 * G) < 0.04)
+    assert np.array_equal((rho < 1)[~edge], inside[~edge]) and inside[~edge].sum() > 50
+    with pytest.raises(ValueError, match="h contains NaN"):
+        gh.gh_spectral_radius([0.5], [np.nan])

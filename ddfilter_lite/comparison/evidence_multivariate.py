@@ -18,7 +18,6 @@ Small functions of Monte-Carlo arrays, each deciding one kind of claim:
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from ddfilter_lite import _checks
 from ddfilter_lite.comparison.paired import paired_difference
@@ -216,6 +215,8 @@ def paired_difference_counting_failures(a, b, level=0.95):
     >>> d["median"], d["frac_a_better"], d["failed_b"], d["n"]
     (inf, 0.5714285714285714, 4, 7)
     """
+    from scipy import stats
+
     a = np.asarray(a, dtype=float).ravel()
     b = np.asarray(b, dtype=float).ravel()
     if a.shape != b.shape:

@@ -9,7 +9,6 @@ and the Wilcoxon signed-rank p-value.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 __all__ = ["summary_rows", "paired_difference", "mean_with_error", "columns"]
 
@@ -94,6 +93,8 @@ def paired_difference(a, b, level=0.95):
     >>> d["median"], d["ci"], d["frac_a_better"], d["n"]
     (1.0, (1.0, 1.0), 0.75, 40)
     """
+    from scipy import stats
+
     a = np.asarray(a, dtype=float).ravel()
     b = np.asarray(b, dtype=float).ravel()
     if a.shape != b.shape:

@@ -60,7 +60,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
-from scipy.signal import lfilter
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
@@ -272,6 +271,8 @@ def oe_jacobian(theta, data):
     >>> J.shape, bool(np.allclose(J[:, 0], fd, rtol=1e-5, atol=1e-7))
     ((4999, 2), True)
     """
+    from scipy.signal import lfilter
+
     theta = np.asarray(theta, dtype=float)
     nx, nphi = theta.shape
     A1 = theta[:, :nx]

@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import lfilter
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.fits import BARRIER_WIDTH, RHO_MAX
@@ -99,6 +98,8 @@ class RationalFilter:
         u : array_like, shape (N, nu), optional
             Required when the filter has ``u`` numerators.
         """
+        from scipy.signal import lfilter
+
         y = np.asarray(y, dtype=float)
         den = np.concatenate([[1.0], self.f])
         out = np.zeros(y.shape[0])
@@ -191,6 +192,8 @@ def _stabilized(flt, radius):
 
 def _from_measured(flt, y, u, z):
     """The estimate with :math:`\\hat z_k = z_k` for ``k < n`` and the filter's recursion for ``k >= n``; (N,)."""
+    from scipy.signal import lfilter
+
     n, N = flt.order, y.shape[0]
     den = np.concatenate([[1.0], flt.f])
     drive = np.zeros(N)
@@ -205,6 +208,8 @@ def _from_measured(flt, y, u, z):
 
 def _sensitivity_from_measured(flt, y, u, zhat):
     """:math:`\\partial\\hat z_k/\\partial\\theta` of :func:`_from_measured` on ``k = n .. N-1`` (the first ``n`` are data)."""
+    from scipy.signal import lfilter
+
     n = flt.order
     den = np.concatenate([[1.0], flt.f])
 
@@ -259,6 +264,8 @@ def rational_sensitivity(flt, y, u=None):
     >>> S.shape, bool(np.allclose(S[:, 1], flt.apply(y)[:, 0] / 2.0))
     ((20, 2), True)
     """
+    from scipy.signal import lfilter
+
     y = np.asarray(y, dtype=float)
     n = flt.order
     den = np.concatenate([[1.0], flt.f])

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from ddfilter_lite import _checks
 from ddfilter_lite.foundations.kalman import steady_state_kalman
@@ -156,6 +155,8 @@ def whiteness_test(e, max_lag=20, level=0.95):
     >>> whiteness_test(w).white, whiteness_test(lfilter([1.0], [1.0, -0.5], w)).white
     (array([ True]), array([False]))
     """
+    from scipy import stats
+
     e = _series(e)
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1); got {level}")
@@ -323,6 +324,8 @@ def residual_analysis(e, u, max_lag=25, level=0.99):
     >>> ra.independent, (0, 0, 1) in ra.causal_violations
     (array([[False]]), True)
     """
+    from scipy import stats
+
     e = _series(e, "e")
     u = _series(u, "u")
     if not 0 < level < 1:

@@ -41,6 +41,7 @@ from ddfilter_lite.foundations.gh import (  # noqa: F401
     gh_lag_error,
     gh_matrices,
     gh_rmse_grid,
+    gh_spectral_radius,
     in_stability_region,
     settling_index,
 )
@@ -139,6 +140,7 @@ __all__ = [
     "gh_rmse_grid",
     "settling_index",
     "gh_matrices",
+    "gh_spectral_radius",
     "in_stability_region",
     "PredictCorrect",
     "PredictCorrectRecord",

@@ -37,6 +37,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.foundations.recursion import state_recursion
@@ -51,6 +52,7 @@ __all__ = [
     "gh_rmse_grid",
     "settling_index",
     "gh_matrices",
+    "gh_spectral_radius",
     "in_stability_region",
 ]
 
@@ -155,6 +157,47 @@ def gh_matrices(g, h, dt=1.0):
     H = np.array([[1.0, 0.0]])
     M = (np.eye(2) - np.outer(K, H)) @ F
     return M, K, F
+
+
+def gh_spectral_radius(g, h, dt=1.0):
+    """Spectral radius of the g-h filter's transition :math:`M = (I - KH)F` for arrays of gains.
+
+    The numerical counterpart of :func:`in_stability_region`: the eigenvalues of every ``M``
+    of :func:`gh_matrices`, computed by LAPACK for the whole array at once.
+
+    Parameters
+    ----------
+    g, h : array_like
+        Gains, broadcast against each other.
+    dt : float, default 1.0
+        Positive.
+
+    Returns
+    -------
+    ndarray
+        :math:`\\rho(M)` per gain pair, of the broadcast shape.
+
+    Raises
+    ------
+    ValueError
+        When a gain is not finite or ``dt`` is not positive.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rho = gh_spectral_radius([0.5, 1.0], [0.2, 2.5])
+    >>> print(np.round(rho, 6), np.round(max(abs(np.linalg.eigvals(gh_matrices(0.5, 0.2)[0]))), 6))
+    [0.707107 1.5     ] 0.707107
+    """
+    g, h = np.broadcast_arrays(np.asarray(g, dtype=float), np.asarray(h, dtype=float))
+    _checks.finite(g, "g")
+    _checks.finite(h, "h")
+    dt = _check_dt(dt)
+    k1 = h / dt
+    M = np.empty(g.shape + (2, 2))
+    M[..., 0, 0], M[..., 0, 1] = 1.0 - g, (1.0 - g) * dt
+    M[..., 1, 0], M[..., 1, 1] = -k1, 1.0 - k1 * dt
+    return np.abs(np.linalg.eigvals(M)).max(axis=-1)
 
 
 class GHFilter:
@@ -414,15 +457,42 @@ def gh_rmse_grid(z, truth, gs, hs, x0, dx0, dt=1.0):
     truth = _check_measurements(truth)
     if truth.shape != z.shape:
         raise ValueError(f"truth must have the shape of z, {z.shape}; got {truth.shape}")
-    gs = np.asarray(gs, dtype=float)
-    hs = np.asarray(hs, dtype=float)
+    gs = np.asarray(gs, dtype=float).ravel()
+    hs = np.asarray(hs, dtype=float).ravel()
+    for name, arr in (("gs", gs), ("hs", hs)):
+        _checks.finite(arr, name)
+    dt = _check_dt(dt)
+    s0 = np.array([_checks.finite_scalar(x0, "x0"), _checks.finite_scalar(dx0, "dx0")])
+    G, Hh = np.meshgrid(gs, hs, indexing="ij")
+    stable = (G > 0.0) & (G < 2.0) & (Hh > 0.0) & (Hh < 4.0 - 2.0 * G)  # in_stability_region, elementwise
     out = np.full((gs.size, hs.size), np.inf)
-    for i, g in enumerate(gs):
-        for j, h in enumerate(hs):
-            if in_stability_region(g, h):
-                est = gh_filter(z, x0, dx0, g, h, dt).estimates
-                out[i, j] = np.sqrt(np.mean((est - truth) ** 2))
+    if stable.any():
+        # every stable pair's estimates in one compiled pass (the recursion of gh_filter), then the RMSE
+        est = _gh_grid_kernel(z, s0, G[stable], Hh[stable], float(dt))
+        out[stable] = np.sqrt(np.mean((est - truth) ** 2, axis=1))
     return out
+
+
+@njit(cache=True, nogil=True)
+def _gh_grid_kernel(z, s0, g, h, dt):  # pragma: no cover - compiled; tested against gh_filter
+    """Estimates ``x_k`` of the g-h filter for each gain pair ``(g[p], h[p])``: shape ``(len(g), len(z))``.
+
+    The recursion of :func:`gh_filter`, :math:`s_k = M s_{k-1} + K z_k` from :math:`s_0`, with
+    :math:`M = (I - KH)F = [[1 - g, (1 - g)\\Delta t], [-h/\\Delta t, 1 - h]]` and :math:`K = [g, h/\\Delta t]`.
+    """
+    n_pairs, n = g.size, z.size
+    est = np.empty((n_pairs, n))
+    for p in range(n_pairs):
+        k0, k1 = g[p], h[p] / dt
+        m00, m01 = 1.0 - k0, (1.0 - k0) * dt
+        m10, m11 = -k1, 1.0 - k1 * dt
+        x, dx = s0[0], s0[1]
+        for k in range(n):
+            x_new = z[k] * k0 + m00 * x + m01 * dx
+            dx = z[k] * k1 + m10 * x + m11 * dx
+            x = x_new
+            est[p, k] = x
+    return est
 
 
 def settling_index(estimates, truth, tol):

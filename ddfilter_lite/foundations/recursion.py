@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.signal import lfilter
 
 from ddfilter_lite import _checks
 
@@ -144,6 +143,8 @@ def state_recursion_lfilter(M, v):
     >>> bool(np.allclose(state_recursion_lfilter(M, v), state_recursion_loop(M, v)))
     True
     """
+    from scipy.signal import lfilter
+
     M, v = _check(M, v)
     n = M.shape[0]
     if n > MAX_POLYNOMIAL_ORDER or v.shape[0] == 0:

@@ -14,7 +14,6 @@ of ``m`` such numbers rarely exceeds :func:`max_normal_bound`.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 __all__ = ["mean_standard_error", "covariance_standard_error", "standardized_error", "max_normal_bound"]
 
@@ -136,6 +135,8 @@ def max_normal_bound(m, level=0.99):
     >>> max_normal_bound(100) > max_normal_bound(10)
     True
     """
+    from scipy import stats
+
     m = int(m)
     if m < 1:
         raise ValueError(f"m must be at least 1; got {m}")

@@ -11,7 +11,8 @@ from matplotlib.ticker import NullFormatter
 
 from booktools import plots
 
-__all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure"]
+__all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure",
+           "variance_ratio_rows"]
 
 
 def _by_size(runs, name):
@@ -86,3 +87,21 @@ def correlation_variance_figure(studies, methods=("ICM", "DCM (ALS, 5.42)")):
         ax.legend(fontsize=6, ncol=2)
     axes[0, 0].set_ylabel("variance over the replicas")
     return fig
+
+
+def variance_ratio_rows(studies, sizes):
+    """Rows of the ICM-against-DCM table: example, element, truth, then ``ratio [low, high]`` per size.
+
+    ``studies`` maps an example's name to its
+    :class:`~ddfilter_lite.comparison.correlation_methods.CorrelationStudy`. Each bootstrap
+    interval (:meth:`~ddfilter_lite.comparison.correlation_methods.CorrelationStudy.variance_ratio_interval`)
+    is computed once per example and size, for all its elements together.
+    """
+    rows = []
+    for name, st in studies.items():
+        ratio = {n: st.variance_ratio(n) for n in sizes}
+        interval = {n: st.variance_ratio_interval(n) for n in sizes}
+        for j, element in enumerate(st.names):
+            rows.append((name, element, f"{st.truth[j]:g}",
+                         *(f"{ratio[n][j]:.3f} [{interval[n][0][j]:.3f}, {interval[n][1][j]:.3f}]" for n in sizes)))
+    return rows
