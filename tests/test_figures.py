@@ -48,6 +48,26 @@ def test_show_figure_saves_and_records(tmp_path, monkeypatch):
     plt.close("all")
 
 
+def test_outside_the_build_the_saved_png_is_shown_not_drawn_again(tmp_path, monkeypatch):
+    import IPython
+    import IPython.display
+
+    shown = []
+    monkeypatch.setattr(IPython, "get_ipython", lambda: object())  # as in a notebook kernel
+    monkeypatch.setattr(IPython.display, "display", lambda obj: shown.append(obj))
+    monkeypatch.setenv(figures.ENV_FIGURE_DIR, str(tmp_path))
+    monkeypatch.delenv(figures.ENV_RUN_ID, raising=False)
+    fig, ax = plt.subplots(figsize=(3.0, 2.0))
+    ax.plot([0, 1], [0, 1])
+    figures.show_figure(fig, "2.4", dpi=150)
+    image, caption = shown
+    assert image.data == (tmp_path / "fig-2-4.png").read_bytes()  # the file just written, bit for bit
+    png_width = int.from_bytes(image.data[16:20], "big")
+    assert image.width == round(png_width * figures.SCREEN_DPI / 150) and 150 < png_width < 3.0 * 150 + 60
+    assert "**Figure 2.4**" in caption.data
+    assert not plt.fignum_exists(fig.number)
+
+
 def test_figure_markdown_directive():
     info = figures.figure_registry()["2.5c"]
     text = figures.figure_markdown(info, "../figures")

@@ -44,6 +44,8 @@ ENV_FIGURE_URL = "DDFILTER_FIGURE_URL"  # path from the executed notebook to the
 ENV_NOTEBOOK = "DDFILTER_NOTEBOOK"
 ENV_RUN_ID = "DDFILTER_RUN_ID"
 MANIFEST_LOG = "manifest.jsonl"
+#: Pixels per inch a figure is shown at in a notebook outside the build (the PNG is saved at ``dpi``).
+SCREEN_DPI = 100
 
 # a thesis number ("2.5c", "7.14"), or B<chapter>.<n> for a figure drawn for this book ("B5.1")
 _NUMBER = re.compile(r"^B?\d+\.\d+[a-z]?$")
@@ -162,7 +164,7 @@ def show_figure(fig, number, *, dpi=150):
     )
     with open(folder / MANIFEST_LOG, "a", encoding="utf-8") as fh:
         fh.write(json.dumps(asdict(record)) + "\n")
-    _display(fig, info)
+    _display(fig, info, path, dpi)
     return record
 
 
@@ -179,12 +181,13 @@ def figure_markdown(info, url_prefix):
     )
 
 
-def _display(fig, info):
+def _display(fig, info, path, dpi):
+    """Show the saved figure: the build's figure directive, else the PNG just written (not drawn again)."""
     import matplotlib.pyplot as plt
 
     try:
         from IPython import get_ipython
-        from IPython.display import Markdown, display
+        from IPython.display import Image, Markdown, display
     except ImportError:  # plain Python: the saved file is the output
         plt.close(fig)
         return
@@ -195,6 +198,8 @@ def _display(fig, info):
         plt.close(fig)
         display(Markdown(figure_markdown(info, os.environ.get(ENV_FIGURE_URL, "../figures"))))
     else:
-        display(fig)
         plt.close(fig)
+        data = Path(path).read_bytes()
+        width = int.from_bytes(data[16:20], "big")  # the PNG header's width in pixels, at the saved dpi
+        display(Image(data=data, format="png", width=max(1, round(width * SCREEN_DPI / dpi))))
         display(Markdown(f"**Figure {info.figure}** ({info.source}). {info.caption}"))
