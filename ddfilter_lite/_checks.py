@@ -11,8 +11,8 @@ argument and what is expected:
 - :func:`series`: a time series, time first, shape ``(N, n)`` (a 1-D array is one column);
 - :func:`matrix`: a 2-D array, of a given shape or square;
 - :func:`covariance`: a symmetric positive (semi)definite matrix, returned symmetrized;
-- :func:`symmetrize` and :func:`spectral_radius`, the two matrix operations the modules
-  repeat (rounding makes computed covariances drift from symmetry; a filter or a model is
+- :func:`symmetrize` and :func:`spectral_radius` (:func:`spectral_radii` for a stack), the matrix operations the
+  modules repeat (rounding makes computed covariances drift from symmetry; a filter or a model is
   stable when the spectral radius of its transition is below one).
 
 The messages are plain English built from ``name``: ``"y contains NaN or inf"``,
@@ -25,7 +25,8 @@ import math
 
 import numpy as np
 
-__all__ = ["finite_scalar", "finite", "finite_values", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius"]
+__all__ = ["finite_scalar", "finite", "finite_values", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius",
+           "spectral_radii"]
 
 
 def finite_scalar(value, name):
@@ -137,3 +138,11 @@ def spectral_radius(M):
     if M.shape == (1, 1):  # the eigenvalue is the entry (the univariate filters: no LAPACK call)
         return float(abs(M[0, 0]))
     return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def spectral_radii(M):
+    """Largest eigenvalue modulus of each square matrix of the stack ``M``, shape ``(..., n, n)`` -> ``(...)``."""
+    M = np.asarray(M)
+    if M.ndim < 2 or M.shape[-1] != M.shape[-2]:
+        raise ValueError(f"spectral_radii needs a stack of square matrices, shape (..., n, n); got {M.shape}")
+    return np.abs(np.linalg.eigvals(M)).max(axis=-1)

@@ -74,6 +74,12 @@ def test_symmetrize_and_spectral_radius_against_second_routes():
     assert _checks.spectral_radius(M) == pytest.approx(np.max(np.abs(np.roots(np.poly(M)))), rel=1e-8)
     assert _checks.spectral_radius(np.zeros((0, 0))) == 0.0
     assert _checks.spectral_radius([[0.0, 1.0], [-1.0, 0.0]]) == pytest.approx(1.0)
+    stack = rng.normal(size=(3, 2, 4, 4))
+    radii = _checks.spectral_radii(stack)
+    assert radii.shape == (3, 2)
+    assert all(radii[i, j] == _checks.spectral_radius(stack[i, j]) for i in range(3) for j in range(2))
+    with pytest.raises(ValueError, match=r"stack of square matrices, shape \(\.\.\., n, n\); got \(3, 4\)"):
+        _checks.spectral_radii(np.ones((3, 4)))
 
 
 # -- no module outside the vocabulary writes its own -------------------------------------------------------------------

@@ -197,7 +197,7 @@ def gh_spectral_radius(g, h, dt=1.0):
     M = np.empty(g.shape + (2, 2))
     M[..., 0, 0], M[..., 0, 1] = 1.0 - g, (1.0 - g) * dt
     M[..., 1, 0], M[..., 1, 1] = -k1, 1.0 - k1 * dt
-    return np.abs(np.linalg.eigvals(M)).max(axis=-1)
+    return _checks.spectral_radii(M)
 
 
 class GHFilter:
