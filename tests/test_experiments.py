@@ -211,5 +211,9 @@ def test_refilter_rescores_the_stored_filters_as_a_run_of_the_variant_would(tmp_
     for sol in res.solutions:
         np.testing.assert_allclose(moved.fit(sol), direct.fit(sol), rtol=1e-12)
     np.testing.assert_array_equal(moved.failed, res.failed)
-    with pytest.raises(ValueError, match="not those of the stored run"):
+    with pytest.raises(ValueError, match="replica 0: the data simulated from seed 12 are not those of the stored run"):
         refilter(e, res, seed=12, filter_start="validation")
+    # two worker processes score every replica as one process does, bit for bit
+    two = refilter(e, res, seed=11, filter_start="validation", n_workers=2)
+    for sol in res.solutions:
+        assert two.fit(sol).tobytes() == moved.fit(sol).tobytes()

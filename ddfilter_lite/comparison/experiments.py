@@ -343,7 +343,7 @@ def _score(experiment, flt, tr, u):
     return nrmse_fit(tr.x[vl], z_hat)
 
 
-def refilter(experiment, results, seed, filter_start):
+def refilter(experiment, results, seed, filter_start, n_workers=1):
     """The stored filters of a run scored again with another start of the filters.
 
     Replica ``i`` is simulated again from child ``i`` of ``SeedSequence(seed)`` (the data of
@@ -361,6 +361,10 @@ def refilter(experiment, results, seed, filter_start):
         The seed of the run.
     filter_start : str
         One of :data:`FILTER_STARTS`.
+    n_workers : int, default 1
+        Processes (joblib's loky backend, through
+        :func:`~ddfilter_lite.comparison.montecarlo.run_replicas`); the result is the same
+        for any count.
 
     Returns
     -------
@@ -390,26 +394,40 @@ def refilter(experiment, results, seed, filter_start):
     >>> again.experiment, again.fit("Baseline").shape, bool(np.all(np.isfinite(again.fit("Baseline"))))
     ('demo[start N_ID]', (2, 1), True)
     """
+    from functools import partial
+
+    from ddfilter_lite.comparison.montecarlo import run_replicas
+
     variant = experiment.variant(filter_start=filter_start)
+    stored = {"snr_y": results.arrays["snr_y"],
+              **{sol: results.arrays[array_name("theta", sol)] for sol in results.solutions}}
+    run = run_replicas(partial(_refilter_replica, experiment, variant, stored, tuple(results.solutions),
+                               seed, results.experiment), results.n, seed, progress=False, n_workers=n_workers)
+    if run.failures:  # a replica that cannot be scored again is a wrong seed or experiment, never data
+        raise ValueError(run.failures[0][1].split(": ", 1)[1])
+    arrays = {k: v.copy() for k, v in results.arrays.items()}
+    for i, fits in enumerate(run.results):
+        for sol, fit in fits.items():
+            arrays[array_name("fit", sol)][i] = fit
+    return replace(results, experiment=variant.name, arrays=arrays, seconds=0.0)
+
+
+def _refilter_replica(experiment, variant, stored, solutions, seed, name, rng, i):
+    """Replica ``i`` of :func:`refilter`: its data simulated again, each stored filter scored as ``variant`` says."""
     model = experiment.model
     nx, ny, nu = model.nx, model.ny, model.nu
-    arrays = {k: v.copy() for k, v in results.arrays.items()}
-    seeds = np.random.SeedSequence(seed).spawn(results.n)
-    for i, ss in enumerate(seeds):
-        tr, _ = experiment.simulate(np.random.default_rng(ss))
-        snr_y = snr(tr.x[experiment.n_id:] @ model.C.T, tr.v[experiment.n_id:])
-        stored = results.arrays["snr_y"][i]
-        if np.all(np.isfinite(stored)) and not np.allclose(snr_y, stored, rtol=1e-12, atol=0):
-            raise ValueError(f"replica {i}: the data simulated from seed {seed!r} are not those of the stored run "
-                             f"{results.experiment!r} (SNR {snr_y} against {stored}); pass the run's seed and experiment")
-        u = tr.u if nu else None
-        for sol in results.solutions:
-            theta = results.arrays[array_name("theta", sol)][i]
-            if not np.all(np.isfinite(theta)):
-                continue
-            flt = SteadyStateFilter.from_theta(theta.reshape(nx, nx + ny + nu), ny, nu)
-            arrays[array_name("fit", sol)][i] = _score(variant, flt, tr, u)
-    return replace(results, experiment=variant.name, arrays=arrays, seconds=0.0)
+    tr, _ = experiment.simulate(rng)
+    snr_y = snr(tr.x[experiment.n_id:] @ model.C.T, tr.v[experiment.n_id:])
+    if np.all(np.isfinite(stored["snr_y"][i])) and not np.allclose(snr_y, stored["snr_y"][i], rtol=1e-12, atol=0):
+        raise ValueError(f"replica {i}: the data simulated from seed {seed!r} are not those of the stored run "
+                         f"{name!r} (SNR {snr_y} against {stored['snr_y'][i]}); pass the run's seed and experiment")
+    u = tr.u if nu else None
+    fits = {}
+    for sol in solutions:
+        theta = stored[sol][i]
+        if np.all(np.isfinite(theta)):
+            fits[sol] = _score(variant, SteadyStateFilter.from_theta(theta.reshape(nx, nx + ny + nu), ny, nu), tr, u)
+    return fits
 
 
 def _standard(iv, Q, R, B, data, m, values):
