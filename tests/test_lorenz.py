@@ -9,6 +9,7 @@ from ddfilter_lite.direct.lorenz import (
     fit_network,
     lag_matrix,
     lorenz_step,
+    scan_lags,
     select_network,
     simulate_lorenz,
 )
@@ -68,6 +69,7 @@ def test_selection_is_independent_of_workers():
     b, tb = select_network(X[:900], z[:900], X[900:], z[900:], rs=[2, 3], seed=1, max_nfev=30, n_workers=2)
     np.testing.assert_array_equal(a.params, b.params)
     assert {r: v[0] for r, v in ta.items()} == {r: v[0] for r, v in tb.items()}
+    assert list(tb) == [2, 3]  # the table in the order of rs, though the workers took the largest first
 
 
 def test_ekf_with_the_exact_model_beats_a_trivial_predictor():
@@ -111,3 +113,18 @@ def test_every_network_reports_how_it_stopped():
     _, rep = fit_network(Xt, truth(Xt) + 1e-3 * np.random.default_rng(3).normal(size=400), 2,
                          np.random.default_rng(4), restarts=3, max_nfev=500, holdout=0.0)
     assert "converged" in rep["stops"]
+
+
+def test_scan_lags_trains_and_scores_each_lag_count_as_select_network_does():
+    d = simulate_lorenz(700, np.random.default_rng(5), burn_in=100)
+    rows = scan_lags(d, 500, [1, 3], r=2, seed=4, restarts=1, max_nfev=25)
+    assert scan_lags(d, 500, [1, 3], r=2, seed=4, restarts=1, max_nfev=25, n_workers=2) == rows
+    for (n, r, e, e_true), n_want in zip(rows, [1, 3]):
+        X, o = lag_matrix(d.y, n_want), n_want - 1
+        c = 500 - o
+        net, _ = select_network(X[:c], d.z[o:][:c], X[c:], d.z[o:][c:], rs=[2], seed=4, restarts=1, max_nfev=25)
+        assert (n, r) == (n_want, 2) and X[c:].shape[0] == 700 - 500  # the same validation times k >= N_ID
+        assert e == np.sqrt(np.mean((net(X[c:]) - d.z[o:][c:]) ** 2))
+        assert e_true == np.sqrt(np.mean((net(X[c:]) - d.z_true[o:][c:]) ** 2))
+    with pytest.raises(ValueError, match="n_workers must be at least 1"):
+        scan_lags(d, 500, [1], r=2, n_workers=0)

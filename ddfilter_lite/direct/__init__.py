@@ -42,6 +42,7 @@ from ddfilter_lite.direct.lorenz import (  # noqa: F401
     fit_network,
     lag_matrix,
     lorenz_step,
+    scan_lags,
     select_network,
     simulate_lorenz,
 )
@@ -115,6 +116,7 @@ __all__ = [
     "lorenz_step",
     "simulate_lorenz",
     "lag_matrix",
+    "scan_lags",
     "Network",
     "fit_network",
     "select_network",

@@ -34,7 +34,7 @@ import numpy as np
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
 
-__all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "Network",
+__all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "scan_lags", "Network",
            "fit_network", "select_network", "ekf_lorenz"]
 
 #: tau, sigma, rho, beta of Fig. 4.4.
@@ -358,9 +358,66 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
     args = [(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev, holdout, patience) for r in rs]
     if n_workers == 1:
         fits = [_fit_one(*a) for a in args]
-    else:
-        fits = Parallel(n_jobs=n_workers)(delayed(_fit_one)(*a) for a in args)
+    else:  # the largest networks (the longest fits) first, so that no worker is left with one at the end
+        order = sorted(range(len(args)), key=lambda i: -rs[i])
+        done = Parallel(n_jobs=n_workers)(delayed(_fit_one)(*args[i]) for i in order)
+        fits = [None] * len(args)
+        for i, fit in zip(order, done):
+            fits[i] = fit
     table = {r: (mse, rep) for r, _, mse, rep in fits}
     best_r = min(table, key=lambda r: table[r][0])
     best = next(net for r, net, _, _ in fits if r == best_r)
     return best, table
+
+
+def _scan_lags_one(data, n_id, n, r, seed, restarts, max_nfev):
+    X, o = lag_matrix(data.y, n), n - 1  # row j of X is time k = j + o; the same validation times k >= N_ID
+    c = n_id - o
+    z, z_true = data.z[o:], data.z_true[o:]
+    net, _ = select_network(X[:c], z[:c], X[c:], z[c:], rs=[r], seed=seed, restarts=restarts, max_nfev=max_nfev)
+    z_hat = net(X[c:])
+    return (n, r, float(np.sqrt(np.mean((z_hat - z[c:]) ** 2))), float(np.sqrt(np.mean((z_hat - z_true[c:]) ** 2))))
+
+
+def scan_lags(data, n_id, lags, r, seed=0, restarts=2, max_nfev=1000, n_workers=1):
+    """Validation RMSE of a network with ``r`` neurons for each number of output lags ``n`` in ``lags``.
+
+    For each ``n`` the regressors are :func:`lag_matrix` ``(data.y, n)``; the network is trained
+    on the identification rows (times before ``n_id``) by :func:`select_network` with ``rs=[r]``
+    and the same ``seed`` for every ``n``, and scored on the validation rows (times ``n_id`` on).
+
+    Parameters
+    ----------
+    data : LorenzData
+    n_id : int
+        First validation time.
+    lags : sequence of int
+    r : int
+    seed, restarts, max_nfev
+        As for :func:`select_network`.
+    n_workers : int, default 1
+        Processes (joblib), one ``n`` each; the result does not depend on the count.
+
+    Returns
+    -------
+    list of tuple
+        ``(n, r, RMSE against the measured z, RMSE against the noise-free z)`` per ``n``, in the order of ``lags``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> d = simulate_lorenz(400, np.random.default_rng(0), burn_in=100)
+    >>> rows = scan_lags(d, 300, [1, 2], r=2, restarts=1, max_nfev=20)
+    >>> [row[:2] for row in rows], all(row[2] > 0 and row[3] > 0 for row in rows)
+    ([(1, 2), (2, 2)], True)
+    """
+    from joblib import Parallel, delayed
+
+    lags = [int(n) for n in lags]
+    n_workers = int(n_workers)
+    if n_workers < 1:
+        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+    jobs = [(data, int(n_id), n, int(r), seed, restarts, max_nfev) for n in lags]
+    if n_workers == 1:
+        return [_scan_lags_one(*job) for job in jobs]
+    return list(Parallel(n_jobs=n_workers)(delayed(_scan_lags_one)(*job) for job in jobs))
