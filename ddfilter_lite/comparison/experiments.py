@@ -362,9 +362,7 @@ def refilter(experiment, results, seed, filter_start, n_workers=1):
     filter_start : str
         One of :data:`FILTER_STARTS`.
     n_workers : int, default 1
-        Processes (joblib's loky backend, through
-        :func:`~ddfilter_lite.comparison.montecarlo.run_replicas`); the result is the same
-        for any count.
+        Processes (joblib's loky backend); the result is the same for any count.
 
     Returns
     -------
@@ -394,22 +392,35 @@ def refilter(experiment, results, seed, filter_start, n_workers=1):
     >>> again.experiment, again.fit("Baseline").shape, bool(np.all(np.isfinite(again.fit("Baseline"))))
     ('demo[start N_ID]', (2, 1), True)
     """
-    from functools import partial
-
-    from ddfilter_lite.comparison.montecarlo import run_replicas
-
+    n_workers = int(n_workers)
+    if n_workers < 1:
+        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
     variant = experiment.variant(filter_start=filter_start)
     stored = {"snr_y": results.arrays["snr_y"],
               **{sol: results.arrays[array_name("theta", sol)] for sol in results.solutions}}
-    run = run_replicas(partial(_refilter_replica, experiment, variant, stored, tuple(results.solutions),
-                               seed, results.experiment), results.n, seed, progress=False, n_workers=n_workers)
-    if run.failures:  # a replica that cannot be scored again is a wrong seed or experiment, never data
-        raise ValueError(run.failures[0][1].split(": ", 1)[1])
+    seeds = np.random.SeedSequence(seed).spawn(results.n)  # replica i: child i, as run_experiment draws it
+    size = -(-results.n // (4 * n_workers))
+    blocks = [range(s, min(s + size, results.n)) for s in range(0, results.n, size)]
+    args = (experiment, variant, stored, tuple(results.solutions), seed, results.experiment)
+    if n_workers == 1:
+        scored = [_refilter_block(*args, seeds[block.start:block.stop], block) for block in blocks]
+    else:  # a worker's ValueError (another seed or experiment) is raised here, as in one process
+        from joblib import Parallel, delayed
+
+        scored = Parallel(n_jobs=n_workers)(delayed(_refilter_block)(*args, seeds[block.start:block.stop], block)
+                                            for block in blocks)
     arrays = {k: v.copy() for k, v in results.arrays.items()}
-    for i, fits in enumerate(run.results):
-        for sol, fit in fits.items():
-            arrays[array_name("fit", sol)][i] = fit
+    for block, fits in zip(blocks, scored):
+        for i, replica in zip(block, fits):
+            for sol, fit in replica.items():
+                arrays[array_name("fit", sol)][i] = fit
     return replace(results, experiment=variant.name, arrays=arrays, seconds=0.0)
+
+
+def _refilter_block(experiment, variant, stored, solutions, seed, name, seeds, block):
+    """The replicas ``block`` (a range) of :func:`refilter`, ``seeds`` being theirs."""
+    return [_refilter_replica(experiment, variant, stored, solutions, seed, name, np.random.default_rng(ss), i)
+            for ss, i in zip(seeds, block)]
 
 
 def _refilter_replica(experiment, variant, stored, solutions, seed, name, rng, i):

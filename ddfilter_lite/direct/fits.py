@@ -612,26 +612,55 @@ def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
 
     ``b = sqrt(mu) t^2 / sqrt(1 - t)``, ``t = (rho_L - rho_safe)_+ / width`` with ``rho_L`` the
     Lyapunov radius (:func:`lyapunov_radius`): zero below the band, infinite at ``rho_max``,
-    smooth (C^1 with its square C^3) on the whole stable set.
+    smooth (C^1 with its square C^3) on the whole stable set. (The arithmetic is that of
+    :func:`_barrier_kernel`.)
     """
-    A1 = theta[:, :nx]
-    row = np.zeros((nx, nphi)) if grad else None
-    if grad:
-        rho_l, g = lyapunov_radius(A1, rho_max, gradient=True)
-    else:
-        rho_l, g = lyapunov_radius(A1, rho_max), None
+    b, row, _, _ = _barrier_kernel(np.ascontiguousarray(theta, dtype=float), nx, float(mu), float(rho_safe),
+                                   float(rho_max), bool(grad), False)
+    return np.array([b]), (row.reshape(1, -1) if grad else None)
+
+
+@njit(cache=True, nogil=True)
+def _barrier_kernel(theta, nx, mu, rho_safe, rho_max, want_grad, want_hess):  # pragma: no cover - compiled
+    """The barrier residual ``b`` of :func:`_eigenvalue_barrier`, its Jacobian row and ``b Hess(b)``, in one call.
+
+    Returns ``(b, row, hb, has_hess)``: ``row`` (length ``nx nphi``) is zero unless
+    ``want_grad``; ``hb`` (``nx nphi`` square) holds the second-order term only when
+    ``has_hess`` (``want_hess`` and ``b > 0``). The Hessian of the Lyapunov radius comes from
+    :func:`_lyapunov_hessian_kernel`; tested by finite differences.
+    """
+    nphi = theta.shape[1]
+    p = nx * nphi
+    row = np.zeros(p)
+    hb = np.zeros((p, p))
+    A1 = np.ascontiguousarray(theta[:, :nx])
+    rho_l, g = _lyapunov_kernel(A1, rho_max, want_grad)
     if not rho_l < rho_max:
-        return np.array([np.inf]), (row.reshape(1, -1) if grad else None)
+        return np.inf, row, hb, False
     if rho_l <= rho_safe:
-        return np.zeros(1), (row.reshape(1, -1) if grad else None)
+        return 0.0, row, hb, False
     width = rho_max - rho_safe
     t = (rho_l - rho_safe) / width
     b = np.sqrt(mu) * t**2 / np.sqrt(1 - t)
-    if not grad:
-        return np.array([b]), None
-    row[:, :nx] = np.sqrt(mu) / width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) * g
-    return np.array([b]), row.reshape(1, -1)
-
+    if want_grad:
+        coef = np.sqrt(mu) / width * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5)
+        for i in range(nx):
+            for j in range(nx):
+                row[i * nphi + j] = coef * g[i, j]
+    if not (want_hess and b > 0):
+        return b, row, hb, False
+    rho_h, gh, h = _lyapunov_hessian_kernel(A1, rho_max)
+    t = (rho_h - rho_safe) / width
+    c = np.sqrt(mu)
+    d1 = c * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) / width
+    d2 = c * (2 / np.sqrt(1 - t) + 2 * t / (1 - t) ** 1.5 + 0.75 * t**2 / (1 - t) ** 2.5) / width**2
+    gv = gh.reshape(-1)
+    nn = nx * nx
+    for a in range(nn):
+        ia = (a // nx) * nphi + a % nx  # A1's entry a (row-major) in theta
+        for e in range(nn):
+            hb[ia, (e // nx) * nphi + e % nx] = b * (d2 * (gv[a] * gv[e]) + d1 * h[a, e])
+    return b, row, hb, True
 
 
 
@@ -688,22 +717,9 @@ def _lyapunov_hessian_kernel(A, rho_max):  # pragma: no cover - compiled; tested
 
 def _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max):
     """The barrier residual, its Jacobian row and its second-order term ``b Hess(b)`` (None when zero)."""
-    b, row = _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, True)
-    if not (np.isfinite(b[0]) and b[0] > 0):
-        return b, row, None
-    A1 = theta[:, :nx]
-    rho_l, g, h = _lyapunov_radius_hessian(A1, rho_max)
-    width = rho_max - rho_safe
-    t = (rho_l - rho_safe) / width
-    c = np.sqrt(mu)
-    d1 = c * (2 * t / np.sqrt(1 - t) + 0.5 * t**2 / (1 - t) ** 1.5) / width
-    d2 = c * (2 / np.sqrt(1 - t) + 2 * t / (1 - t) ** 1.5 + 0.75 * t**2 / (1 - t) ** 2.5) / width**2
-    gv = g.reshape(-1)
-    hb_a = b[0] * (d2 * np.outer(gv, gv) + d1 * h)
-    idx = (np.arange(nx)[:, None] * nphi + np.arange(nx)[None, :]).reshape(-1)  # A1's entries in theta
-    hb = np.zeros((nx * nphi, nx * nphi))
-    hb[np.ix_(idx, idx)] = hb_a
-    return b, row, hb
+    b, row, hb, has_hess = _barrier_kernel(np.ascontiguousarray(theta, dtype=float), nx, float(mu), float(rho_safe),
+                                           float(rho_max), True, True)
+    return np.array([b]), row.reshape(1, -1), (hb if has_hess else None)
 
 
 def _into_disc(theta, nx, rho_target):
@@ -795,10 +811,6 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
     r0, _ = oe_evaluate(theta0, data, jacobian=False)
     mu = float(np.sum(r0**2))  # barrier weight: comparable to the data cost inside the band
 
-    def barrier(theta, grad):
-        """sqrt(sum_i phi(|lam_i|)): zero below rho_safe, infinite at rho_max (see _eigenvalue_barrier)."""
-        return _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad)
-
     n_res = (data.n - 1) * nx
     z, w = data.z, _regressor_inputs(data)
 
@@ -810,19 +822,17 @@ def fit_oe(data, stable=True, rho_max=RHO_MAX, barrier_width=BARRIER_WIDTH, init
         theta = vec.reshape(nx, nphi)
         hb = None
         if stable:  # the barrier first: past rho_max the recursion need not be run
-            if jac:
-                b, db, hb = _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max)
-            else:
-                b, _ = barrier(theta, False)
-            if not np.isfinite(b[0]):
+            b, db, hb, has_hess = _barrier_kernel(theta, nx, mu, rho_safe, rho_max, jac, jac)
+            if not np.isfinite(b):
                 return infeasible(jac)
+            hb = hb if has_hess else None
         r, J, _, amax = _oe_kernel(theta, z, w, jac, False, int(stable))
         if not amax < big:
             return infeasible(jac)
         if stable:  # the kernel left the last row for the barrier
-            r[-1] = b[0]
+            r[-1] = b
             if jac:
-                J[-1] = db[0]
+                J[-1] = db
         if not jac:
             return r
         # the exact Hessian where the barrier acts (the data's second-order term and the barrier's
