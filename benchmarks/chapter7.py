@@ -7,9 +7,10 @@ Run with ``.venv/bin/python benchmarks/chapter7.py [--full]``. Prints, in one ru
    standard solutions, as ``run_replica`` does;
 2. the ratio of a replica's cost to the cost of only simulating its data, the median OE
    fit time, and how many of the OE fits converged with their median optimality;
-3. the ratio against a naive implementation of the same replica, measured here: per-step
-   Python loops for the filters and the predictor, a cvxpy problem rebuilt at every ALS
-   call, and finite-difference Jacobians for OE;
+3. the ratio against a naive implementation of the same replica, measured here on every
+   fifth record, right after the package's run of the same record: per-step Python loops for
+   the filters and the predictor, a cvxpy problem rebuilt at every ALS call, and
+   finite-difference Jacobians for OE;
 4. with ``--full``: the whole Chapter 7 at full fidelity (6 x 1000 univariate and 1000
    multivariate replicas) on 2 workers, into a temporary folder.
 
@@ -120,10 +121,19 @@ def naive_replica(spec, rng):
 
 
 def report(spec, n_rep):
-    rngs = replica_rngs(2022, n_rep + 2)
+    rngs = replica_rngs(2022, n_rep + 1)
+    naive_rngs = replica_rngs(2022, n_rep + 1)  # the same records, drawn again for the naive pipeline
     base, t_base = timed(lambda: steady_state_kalman(spec.model).filter)  # once per experiment
-    per_solution(spec, rngs[0], base)  # warm-up (compiles the cvxpy problem and the numba kernel)
-    runs = [per_solution(spec, r, base) for r in rngs[1:n_rep + 1]]
+    per_solution(spec, rngs[0], base)  # warm-up (the numba kernels, cvxpy's first problem)
+    naive_replica(spec, naive_rngs[0])
+    # the naive pipeline on every fifth record, timed right after the package on the same record, so
+    # that both see the machine in the same state; the ratio compares the two on those records
+    every = 5
+    runs, naive = [], {}
+    for i in range(1, n_rep + 1):
+        runs.append(per_solution(spec, rngs[i], base))
+        if i % every == 0:
+            _, naive[i - 1] = timed(lambda i=i: naive_replica(spec, naive_rngs[i]))
     times, fits = [t for t, _ in runs], [f for _, f in runs]
     mean = {k: np.mean([t[k] for t in times]) for k in times[0]}
     total = sum(mean.values())
@@ -137,12 +147,10 @@ def report(spec, n_rep):
     print(f"  Direct: {n_conv} of {len(fits)} OE fits converged (relative offset <= {OPTIMALITY_TOL:g}); "
           f"median optimality {np.median([f.optimality for f in fits]):.2e}, max {max(f.optimality for f in fits):.2e}; "
           f"median {np.median([f.n_iterations for f in fits]):.0f} evaluations")
-    n_naive = max(1, n_rep // 5)
-    start = time.perf_counter()
-    for r in replica_rngs(7, n_naive):
-        naive_replica(spec, r)
-    naive = (time.perf_counter() - start) / n_naive
-    print(f"  naive replica {1e3 * naive:.0f} ms: naive / package = {naive / total:.1f}x")
+    paired = np.mean([sum(times[i].values()) for i in naive])
+    naive_mean = np.mean(list(naive.values()))
+    print(f"  naive replica {1e3 * naive_mean:.0f} ms on {len(naive)} of the records, the package {1e3 * paired:.2f} ms "
+          f"on the same: naive / package = {naive_mean / paired:.1f}x")
     return total
 
 
