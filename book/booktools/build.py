@@ -306,7 +306,7 @@ def write_run_report(path, runs, run_id):
     lines += ["", "| linear algebra | in use |", "| --- | --- |"]
     lines += [f"| {what} | {value.replace('|', '/')} |" for what, value in blas_info()]
     lines += ["", "| package | version |", "| --- | --- |"]
-    for name in ("numpy", "scipy", "control", "cvxpy", "clarabel", "matplotlib", "joblib", "papermill",
+    for name in ("numpy", "scipy", "control", "clarabel", "matplotlib", "joblib", "papermill",
                  "jupyter-book", "sphinx-exercise"):
         try:
             lines.append(f"| {name} | {metadata.version(name)} |")
