@@ -28,3 +28,22 @@ def book(tmp_path_factory):
     started = time.time()
     report = build.build_book(out=out, log=lambda *a: None)
     return report, out, started
+
+
+def pytest_collection_modifyitems(config, items):
+    """Keep the tests that share an expensive fixture on one pytest-xdist worker.
+
+    ``./run test`` runs the suite on two workers with ``--dist loadgroup``. A session or
+    module fixture (the book build, the executed export, a fresh environment) is built once
+    per worker that needs it, so every test using one of them joins the group named after
+    it: the book's group is one worker's, while the other tests share both workers. The
+    book wins over any other shared fixture a test also uses. No effect without xdist.
+    """
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        shared = sorted(name for name, defs in info.name2fixturedefs.items()
+                        if defs and defs[-1].scope in ("session", "module") and defs[-1].baseid.startswith("tests"))
+        if shared:
+            item.add_marker(pytest.mark.xdist_group("book" if "book" in shared else shared[0]))
