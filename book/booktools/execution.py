@@ -9,12 +9,14 @@ two imports the other.
 from __future__ import annotations
 
 import json
+import numbers
 import os
 import tempfile
+from collections import deque
 from pathlib import Path
 
 __all__ = ["repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
-           "parse_parameter_value", "merge_stream_outputs"]
+           "parse_parameter_value", "merge_stream_outputs", "check_jobs", "jobs_argument", "run_concurrently"]
 
 
 class UnknownParameterError(ValueError):
@@ -86,6 +88,10 @@ def run_notebook(src, dst, cwd, parameters=None):
     The kernel talks to papermill over local IPC sockets (files in Jupyter's runtime folder),
     not TCP ports: nothing listens on the network, and the kernel has no reason to warn that
     its traffic is unencrypted.
+
+    The kernel starts in ``cwd`` without this process changing its own working folder
+    (papermill's ``cwd=`` would ``os.chdir`` for the whole run): several notebooks may run at
+    once from threads of one process (:func:`run_concurrently`).
     """
     import papermill as pm
     from papermill.exceptions import PapermillExecutionError
@@ -97,8 +103,10 @@ def run_notebook(src, dst, cwd, parameters=None):
         # the sockets live in a folder of their own, removed afterwards (by default they land in cwd)
         with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
             config.KernelManager.ip = os.path.join(sockets, "kernel")
-            pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3", cwd=str(cwd),
-                                progress_bar=False, config=config)
+            # the kernel's folder goes to nbclient (resources), which starts the kernel there
+            pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3",
+                                progress_bar=False, config=config,
+                                resources={"metadata": {"path": str(Path(cwd).resolve())}})
     except PapermillExecutionError as exc:
         return f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
     except Exception as exc:  # kernel death, bad notebook file, ...
@@ -112,3 +120,113 @@ def parse_parameter_value(text):
         return json.loads(text)
     except json.JSONDecodeError:
         return text
+
+
+def check_jobs(jobs):
+    """``jobs`` (how many notebooks run at once) as an int; ValueError unless it is an integer of at least 1."""
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or jobs < 1:
+        raise ValueError(f"jobs must be an integer of at least 1 (how many notebooks run at once); got {jobs!r}")
+    return int(jobs)
+
+
+def jobs_argument(text):
+    """``argparse`` type of a ``--jobs N`` option: :func:`check_jobs` of the integer ``text``."""
+    import argparse
+
+    try:
+        return check_jobs(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer of at least 1 (how many notebooks run at once), "
+                                         f"got {text!r}") from None
+
+
+def run_concurrently(tasks, jobs=1, *, then=None):
+    """Run the callables ``tasks`` (``{key: function}``), up to ``jobs`` at once; yield ``(key, result)`` as each ends.
+
+    Each task is expected to drive its own kernel (a separate process), so threads suffice:
+    they mostly wait. ``then(key, result)``, called as each task ends, may return more tasks
+    (``{key: function}``) that can start now; they queue behind the tasks already waiting.
+    With ``jobs=1`` everything runs in this thread, in that order (the tasks first, then what
+    ``then`` adds, first come first served). An exception (a task's, or Ctrl-C here) cancels
+    the tasks that have not started and stops the kernels of those running
+    (:func:`_stop_kernels`) before it is raised: Ctrl-C never waits for a long notebook to end.
+    """
+    jobs = check_jobs(jobs)
+    if jobs == 1:
+        queue = deque(tasks.items())
+        while queue:
+            key, fn = queue.popleft()
+            result = fn()
+            yield key, result
+            if then is not None:
+                queue.extend((then(key, result) or {}).items())
+        return
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="ddfilter-job")
+    pending = {}   # future -> (submission number, key)
+    finished = False
+    try:
+        for key, fn in tasks.items():
+            pending[pool.submit(_in_own_context, fn)] = (len(pending), key)
+        count = len(pending)
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=lambda f: pending[f][0]):
+                _, key = pending.pop(future)
+                result = future.result()
+                yield key, result
+                if then is not None:
+                    for k, fn in (then(key, result) or {}).items():
+                        pending[pool.submit(_in_own_context, fn)] = (count, k)
+                        count += 1
+        finished = True
+    finally:
+        if not finished:   # the kernels run in sessions of their own: Ctrl-C does not reach them
+            for future in pending:
+                future.cancel()
+            _stop_kernels()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_kernels():
+    """Kill the Jupyter kernels this process started, each with its process group (its own workers too).
+
+    A task whose kernel dies returns at once (nbclient and papermill report the dead kernel).
+    """
+    import signal
+
+    import psutil
+
+    for child in psutil.Process().children():
+        try:
+            if not any("ipykernel" in part for part in child.cmdline()):
+                continue
+            group = os.getpgid(child.pid) if hasattr(os, "killpg") else None
+            if group == child.pid and group != os.getpgrp():   # a session of its own, as jupyter_client starts it
+                os.killpg(group, signal.SIGKILL)
+            else:
+                child.kill()
+        except (psutil.Error, OSError):   # ended meanwhile
+            pass
+
+
+def _in_own_context(fn):
+    """``fn()`` in a fresh :class:`contextvars.Context`; the event loops it leaves there are closed after it.
+
+    nbclient runs its coroutines on the event loop jupyter_core keeps for the calling context;
+    in a pool thread that loop would outlive the task unclosed (a ResourceWarning when the
+    thread ends).
+    """
+    import asyncio
+    import contextvars
+
+    context = contextvars.Context()
+    try:
+        return context.run(fn)
+    finally:
+        for value in context.values():
+            if isinstance(value, asyncio.AbstractEventLoop) and not value.is_closed() and not value.is_running():
+                value.run_until_complete(value.shutdown_asyncgens())
+                value.close()
+        asyncio.set_event_loop(None)
