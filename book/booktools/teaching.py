@@ -30,11 +30,12 @@ that judge some claims are removed.
 In both, the exercise directives become ordinary markdown ("**Exercise 2.1** (Choosing g
 and h)"), and papermill parameters given to the export (another ``seed`` per student, a
 smaller ``n_mc``) are written into each notebook as papermill's injected-parameters cell.
-``--execute`` runs every exported notebook and reports any that fail.
+``--execute`` runs every exported notebook and reports any that fail (``--jobs N``: up to N
+at once).
 
 Usage (``./run export`` sets up the environment first)::
 
-    python -m booktools.teaching --out _build/teaching -p seed 7 --execute
+    python -m booktools.teaching --out _build/teaching -p seed 7 --execute --jobs 2
 """
 
 from __future__ import annotations
@@ -44,14 +45,18 @@ import re
 import sys
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from booktools import answers as _answers
 from booktools.execution import (
+    check_jobs,
     check_parameters,
     declared_parameters,
+    jobs_argument,
     parse_parameter_value,
     repo_root,
+    run_concurrently,
     run_notebook,
 )
 
@@ -292,7 +297,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     return report
 
 
-def execute_exported(report, *, log=print):
+def execute_exported(report, *, log=print, jobs=1):
     """Execute every notebook of ``report`` in place; errors go to ``report.executed``.
 
     The teacher notebooks run first, with their answers captured
@@ -300,31 +305,57 @@ def execute_exported(report, *, log=print):
     receive the digests of those answers, and run with papermill. The captured answers are
     also kept in ``OUT/references`` (:func:`booktools.answers.store_reference`), where
     ``./run grade --references`` finds them.
+
+    ``jobs``: how many notebooks run at once (each in its own kernel). A student notebook
+    starts once its chapter's teacher notebook has ended (its self-checks come from that run);
+    with ``jobs=1`` every teacher notebook runs, then every student notebook. ``log`` gets one
+    line per notebook as it ends (``[3/16] teacher/ch02_intuition.ipynb: ok (12.3 s)``), and
+    ``report.executed`` comes out the same, in the order of ``report.teacher + report.student``.
     """
+    jobs = check_jobs(jobs)
+    paths = report.teacher + report.student
+    waiting = {path.name: path for path in report.student}   # a student waits for its teacher of that name
+    teachers = {path.name for path in report.teacher}
+    tasks = {path: partial(_timed, _execute_teacher, report.out, path) for path in report.teacher}
+    tasks.update({path: partial(_timed, run_notebook, path, path, path.parent)
+                  for name, path in waiting.items() if name not in teachers})
+
+    def then(path, _):
+        student = waiting.get(path.name) if path in report.teacher else None
+        return {student: partial(_timed, run_notebook, student, student, student.parent)} if student else {}
+
+    for i, (path, (error, seconds)) in enumerate(run_concurrently(tasks, jobs, then=then), 1):
+        report.executed[str(path)] = error
+        log(f"[{i}/{len(paths)}] {path.parent.name}/{path.name}: {'FAILED ' + error if error else 'ok'} ({seconds:.1f} s)")
+    for path in paths:   # in the order of the notebooks, whatever order they ended in
+        if str(path) in report.executed:
+            report.executed[str(path)] = report.executed.pop(str(path))
+    return report
+
+
+def _timed(fn, *args):
+    start = time.perf_counter()
+    return fn(*args), time.perf_counter() - start
+
+
+def _execute_teacher(out, path):
+    """Run teacher notebook ``path`` with its answers captured; store them and fill its student's self-checks."""
     import nbformat
 
-    paths = report.teacher + report.student
-    for i, path in enumerate(paths, 1):
-        start = time.perf_counter()
-        if path in report.teacher:
-            nb = nbformat.read(path, as_version=4)
-            export = nb.metadata.get("ddfilter_lite", {}).get("export", {})
-            prepared, specs = _answers.prepare(nb)
-            # a cell may take as long as the grader allows the teacher's reference run
-            values, errors = _answers.execute_captured(prepared, path.parent, keep=path, timeout=_answers.REFERENCE_TIMEOUT)
-            error = _answers.error_text(errors)
-            if error is None and all(label in values for label in specs):
-                _answers.store_reference(report.out / "references", Path(export.get("source", path.name)).stem,
-                                         dict(export.get("parameters") or {}), values, specs)
-            student = report.out / "student" / path.name
-            if student.exists():
-                nbformat.write(_answers.fill_self_checks(nbformat.read(student, as_version=4), values, specs), student)
-        else:
-            error = run_notebook(path, path, path.parent)
-        report.executed[str(path)] = error
-        log(f"[{i}/{len(paths)}] {path.parent.name}/{path.name}: {'FAILED ' + error if error else 'ok'} "
-            f"({time.perf_counter() - start:.1f} s)")
-    return report
+    nb = nbformat.read(path, as_version=4)
+    export = nb.metadata.get("ddfilter_lite", {}).get("export", {})
+    prepared, specs = _answers.prepare(nb)
+    # a cell may take as long as the grader allows the teacher's reference run
+    values, errors = _answers.execute_captured(prepared, path.parent, keep=path, timeout=_answers.REFERENCE_TIMEOUT)
+    error = _answers.error_text(errors)
+    if error is None and all(label in values for label in specs):
+        # one file per chapter and parameter set: teacher notebooks running at once never share one
+        _answers.store_reference(out / "references", Path(export.get("source", path.name)).stem,
+                                 dict(export.get("parameters") or {}), values, specs)
+    student = out / "student" / path.name
+    if student.exists():
+        nbformat.write(_answers.fill_self_checks(nbformat.read(student, as_version=4), values, specs), student)
+    return error
 
 
 def main(argv=None):
@@ -335,7 +366,11 @@ def main(argv=None):
     parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--execute", action="store_true", help="run every exported notebook and report failures")
+    parser.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
+                        help="with --execute: run up to N notebooks at once, each in its own kernel (default 1)")
     args = parser.parse_args(argv)
+    if args.jobs != 1 and not args.execute:
+        parser.error("--jobs needs --execute (it says how many notebooks run at once)")
 
     params = {name: parse_parameter_value(value) for name, value in args.parameter}
     try:
@@ -347,7 +382,7 @@ def main(argv=None):
     print(f"{len(report.student)} student and {len(report.teacher)} teacher notebooks with {n_ex} exercises "
           f"in {report.out}/student and {report.out}/teacher")
     if args.execute:
-        execute_exported(report)
+        execute_exported(report, jobs=args.jobs)
         failed = report.failures()
         if failed:
             print("failed:\n  - " + "\n  - ".join(f"{k}: {v}" for k, v in failed.items()), file=sys.stderr)
