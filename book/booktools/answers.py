@@ -363,10 +363,22 @@ def reference_path(folder, stem, parameters):
 
 
 def store_reference(folder, stem, parameters, values, specs):
-    """Write the teacher's captured answers (see :func:`reference_path`); returns the file's path."""
+    """Write the teacher's captured answers (see :func:`reference_path`); returns the file's path.
+
+    The file is written under a temporary name and renamed: a grader reading it while it is
+    written (another ``./run grade`` on the same folder) finds the whole file or none.
+    """
+    import os
+    import uuid
+
     path = reference_path(folder, stem, parameters)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs}))
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        tmp.write_text(json.dumps({"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs}))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -29,9 +29,12 @@ default, Docker) in place of the book's sphinx-exercise directives and export, a
 computes a reference per student's seed outside the student's kernel. The pieces this needs
 (tagged answer cells, a capture cell, a comparison, a table) are a few hundred lines here.
 
+``--jobs N`` grades up to N notebooks at once, each in its own kernel; a reference several of
+them need is computed once.
+
 Usage (``./run grade`` sets up the environment first)::
 
-    python -m booktools.grading SUBMISSIONS --out _build/grades --timeout 600
+    python -m booktools.grading SUBMISSIONS --out _build/grades --timeout 600 --jobs 2
 """
 
 from __future__ import annotations
@@ -40,12 +43,14 @@ import argparse
 import csv
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from booktools import answers
-from booktools.execution import repo_root
+from booktools.execution import check_jobs, jobs_argument, repo_root, run_concurrently
 from booktools.teaching import export_notebooks
 
 __all__ = ["Grade", "reference_answers", "grade_notebook", "grade_submissions", "write_report", "main"]
@@ -68,20 +73,42 @@ class Grade:
         return round(sum(self.points.values()), 2)
 
 
+_REFERENCE_LOCKS = {}   # reference file -> the lock of whoever computes it
+_REFERENCE_LOCKS_GUARD = threading.Lock()
+
+
+def _reference_lock(path):
+    with _REFERENCE_LOCKS_GUARD:
+        return _REFERENCE_LOCKS.setdefault(str(Path(path).resolve()), threading.Lock())
+
+
 def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=answers.REFERENCE_TIMEOUT):
     """The teacher's answers ``{label: {name: value}}`` and specs of notebook ``stem`` for ``parameters``.
+
+    With a ``cache`` folder, each chapter and parameter set is computed once: a grade that
+    needs a reference another thread of this process is computing waits for it and reads the
+    stored file (``./run grade --jobs N``).
 
     Raises
     ------
     RuntimeError
         The teacher's notebook could not compute an answer (the grading would be meaningless).
     """
-    import nbformat
-
-    if cache is not None:
+    if cache is None:
+        return _compute_reference(stem, parameters, source_dir, timeout)
+    with _reference_lock(answers.reference_path(cache, stem, parameters)):
         stored = answers.load_reference(cache, stem, parameters)
         if stored is not None:
             return stored
+        values, specs = _compute_reference(stem, parameters, source_dir, timeout)
+        answers.store_reference(cache, stem, parameters, values, specs)
+        return values, specs
+
+
+def _compute_reference(stem, parameters, source_dir, timeout):
+    """Export the teacher's ``stem`` for ``parameters`` and run it with its answers captured."""
+    import nbformat
+
     with tempfile.TemporaryDirectory(prefix="ddfilter-reference-") as tmp:
         report = export_notebooks(tmp, [stem], source_dir=source_dir, parameters=parameters)
         path = report.teacher[0]
@@ -90,8 +117,6 @@ def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=
     missing = [label for label in specs if label not in values]
     if missing or errors:
         raise RuntimeError(f"the teacher's {stem} with {parameters} did not compute {missing or 'every answer'}: {errors}")
-    if cache is not None:
-        answers.store_reference(cache, stem, parameters, values, specs)
     return values, specs
 
 
@@ -155,27 +180,32 @@ def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=
     return grade
 
 
-def grade_submissions(submissions, out, *, timeout=600, source_dir=None, references=None, log=print):
+def grade_submissions(submissions, out, *, timeout=600, source_dir=None, references=None, log=print, jobs=1):
     """Grade every ``*.ipynb`` under ``submissions``; write the CSV and the summary into ``out``.
 
     ``references``: folder of the teacher's answers to use and extend (default
     ``out/references``); ``./run export --execute`` writes them into ``EXPORT/references``.
+    ``jobs``: how many notebooks are graded at once (each in its own kernel); a missing
+    reference is computed once however many grades need it (:func:`reference_answers`).
+    ``log`` gets one line per notebook as it is graded.
 
     Returns
     -------
     list of Grade
+        In the order of the submissions' paths (sorted), whatever ``jobs``.
     """
+    jobs = check_jobs(jobs)
     submissions, out = Path(submissions), Path(out)
     if not submissions.is_dir():
         raise ValueError(f"submissions={str(submissions)!r} is not a folder of student notebooks")
     paths = sorted(p for p in submissions.rglob("*.ipynb") if ".ipynb_checkpoints" not in p.parts)
     out.mkdir(parents=True, exist_ok=True)
-    grades = []
-    for i, path in enumerate(paths, 1):
-        grade = grade_notebook(path, submissions, out=out, timeout=timeout, source_dir=source_dir,
-                               references=references)
-        grades.append(grade)
-        log(f"[{i}/{len(paths)}] {grade.path}: {grade.total}/{len(grade.points)} points, {grade.status}")
+    tasks = {i: partial(grade_notebook, path, submissions, out=out, timeout=timeout, source_dir=source_dir,
+                        references=references) for i, path in enumerate(paths)}
+    grades = [None] * len(paths)
+    for done, (i, grade) in enumerate(run_concurrently(tasks, jobs), 1):
+        grades[i] = grade
+        log(f"[{done}/{len(paths)}] {grade.path}: {grade.total}/{len(grade.points)} points, {grade.status}")
     write_report(grades, out)
     return grades
 
@@ -209,9 +239,12 @@ def main(argv=None):
     parser.add_argument("--references", type=Path, default=None,
                         help="folder of the teacher's answers, e.g. the references/ of an executed export "
                              "(default OUT/references; computed where missing)")
+    parser.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
+                        help="grade up to N notebooks at once, each in its own kernel (default 1)")
     args = parser.parse_args(argv)
     try:
-        grades = grade_submissions(args.submissions, args.out, timeout=args.timeout, references=args.references)
+        grades = grade_submissions(args.submissions, args.out, timeout=args.timeout, references=args.references,
+                                   jobs=args.jobs)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
