@@ -124,8 +124,8 @@ def toy_submissions(tmp_path_factory):
     (subs / "corrupt").mkdir()
     (subs / "corrupt" / "toy.ipynb").write_text('{"cells": [ this is not JSON')
     out = tmp / "grades"
-    grades = grading.grade_submissions(subs, out, timeout=8, source_dir=src, log=lambda *a: None)
-    return {g.student: g for g in grades}, out
+    grades = grading.grade_submissions(subs, out, timeout=8, source_dir=src, log=lambda *a: None, jobs=2)
+    return {g.student: g for g in grades}, out   # in the grades' order
 
 
 def test_the_teachers_set_scores_full_marks_for_each_seed(toy_submissions):
@@ -185,6 +185,100 @@ def test_the_csv_and_the_summary_list_every_student_and_exercise(toy_submissions
     assert "| teacher5 | toy | 5 | 3.0 / 3 |" in summary and "not a valid notebook" in summary
 
 
+def _without_timing(text):
+    return re.sub(r"ok \(\d+ s\)", "ok", text)
+
+
+def test_grading_two_at_once_gives_the_grades_of_one_at_a_time(toy_submissions):
+    grades, out = toy_submissions   # graded with jobs=2
+    subs, src = out.parent / "submissions", out.parent / "src"
+    one = grading.grade_submissions(subs, out.parent / "grades-one", timeout=8, source_dir=src,
+                                    references=out / "references", log=lambda *a: None, jobs=1)
+    paths = sorted(str(p.relative_to(subs)) for p in subs.rglob("*.ipynb"))
+    assert [g.path for g in one] == [g.path for g in grades.values()] == paths
+    for a, b in zip(one, grades.values()):
+        assert (a.student, a.notebook, a.parameters, a.points, a.details) == (b.student, b.notebook, b.parameters,
+                                                                             b.points, b.details)
+        assert _without_timing(a.status) == _without_timing(b.status)
+    for name in ("grades.csv", "summary.md"):
+        assert (_without_timing((out.parent / "grades-one" / name).read_text())
+                == _without_timing((out / name).read_text())), name
+
+
+def test_grades_at_once_compute_a_missing_reference_once(tmp_path, monkeypatch):
+    src = toy_source(tmp_path / "src")
+    subs = tmp_path / "subs"
+    for seed, copies in ((5, 3), (6, 2)):   # five submissions, two references
+        report = teaching.export_notebooks(tmp_path / f"seed{seed}", source_dir=src, parameters={"seed": seed})
+        for k in range(copies):
+            (subs / f"student{seed}{k}").mkdir(parents=True)
+            shutil.copy(report.teacher[0], subs / f"student{seed}{k}" / "toy.ipynb")
+    runs, compute = [], grading._compute_reference
+
+    def counted(stem, parameters, *args):
+        runs.append((stem, parameters["seed"]))
+        return compute(stem, parameters, *args)
+
+    monkeypatch.setattr(grading, "_compute_reference", counted)
+    lines = []
+    grades = grading.grade_submissions(subs, tmp_path / "grades", timeout=60, source_dir=src, log=lines.append, jobs=5)
+    assert sorted(runs) == [("toy", 5), ("toy", 6)]   # not one per submission
+    assert [g.total for g in grades] == [3.0] * 5, [g.status for g in grades]
+    assert [g.student for g in grades] == ["student50", "student51", "student52", "student60", "student61"]
+    stored = sorted(p.name for p in (tmp_path / "grades" / "references").iterdir())
+    assert len(stored) == 2 and all(name.startswith("toy-") and name.endswith(".json") for name in stored)
+    for path in (tmp_path / "grades" / "references").iterdir():
+        assert json.loads(path.read_text())["values"]["ex-9-1"]["x"] is not None
+    assert sorted(int(re.match(r"\[(\d)/5\] ", line).group(1)) for line in lines) == [1, 2, 3, 4, 5]
+
+
+def test_the_export_runs_notebooks_at_once_each_student_after_its_teacher(tmp_path):
+    src = toy_source(tmp_path / "src")
+    nb = nbformat.read(src / "toy.ipynb", as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("raise ValueError('boom')"))
+    nbformat.write(nb, src / "toy_fails.ipynb")
+    executed, logs = {}, {}
+    for jobs in (1, 2):
+        report = teaching.export_notebooks(tmp_path / f"jobs{jobs}", source_dir=src, parameters={"seed": 5})
+        logs[jobs] = []
+        teaching.execute_exported(report, log=logs[jobs].append, jobs=jobs)
+        assert list(report.executed) == [str(p) for p in report.teacher + report.student]
+        executed[jobs] = {str(Path(k).relative_to(report.out)): v for k, v in report.executed.items()}
+        for path in report.student:   # every student ran after its teacher had filled its self-checks
+            nb = nbformat.read(path, as_version=4)
+            printed = "".join(o.get("text", "") for c in nb.cells if answers.SELF_CHECK_TAG in c.metadata.get("tags", [])
+                              for o in c.get("outputs", []))
+            assert "Exercise 9.1: x not answered" in printed, (path, printed)
+        stored = sorted(p.name for p in (report.out / "references").iterdir())
+        assert len(stored) == 1 and stored[0].startswith("toy-")   # the failing teacher's answers are not kept
+    assert executed[1] == executed[2]
+    assert [k for k, v in executed[2].items() if v] == ["teacher/toy_fails.ipynb", "student/toy_fails.ipynb"]
+    assert all("ValueError: boom" in v for v in executed[2].values() if v)
+    pattern = r"\[([1-4])/4\] (teacher|student)/toy(_fails)?\.ipynb: (ok|FAILED .*ValueError: boom) \(\d+\.\d s\)"
+    for lines in logs.values():
+        assert all(re.fullmatch(pattern, line) for line in lines), lines
+        assert sorted(re.fullmatch(pattern, line).group(1) for line in lines) == ["1", "2", "3", "4"]
+    order = [line.split(" ", 2)[1] for line in logs[1]]   # one at a time: the teachers first, as before
+    assert order == ["teacher/toy.ipynb:", "teacher/toy_fails.ipynb:", "student/toy.ipynb:", "student/toy_fails.ipynb:"]
+
+
+@pytest.mark.parametrize("jobs", [0, -2, 1.5, "2", True, None])
+def test_jobs_must_be_an_integer_of_at_least_one(tmp_path, jobs):
+    report = teaching.export_notebooks(tmp_path / "out", source_dir=toy_source(tmp_path / "src"))
+    with pytest.raises(ValueError, match=r"^jobs must be an integer of at least 1 .*; got "):
+        teaching.execute_exported(report, jobs=jobs)
+    assert report.executed == {}
+    with pytest.raises(ValueError, match=r"^jobs must be an integer of at least 1 .*; got "):
+        grading.grade_submissions(tmp_path / "out", tmp_path / "grades", source_dir=tmp_path / "src", jobs=jobs)
+    assert not (tmp_path / "grades").exists()
+
+
+def test_the_command_line_rejects_a_bad_jobs_count(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "booktools.grading", str(tmp_path), "--jobs", "0"], capture_output=True,
+                          text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "argument --jobs: expected an integer of at least 1" in proc.stderr, proc.stderr
+
+
 def test_the_command_line_rejects_a_missing_folder(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "booktools.grading", str(tmp_path / "nope")], capture_output=True,
                           text=True, cwd=ROOT)
@@ -213,7 +307,7 @@ def test_every_chapter_has_three_graded_exercises():
 # that execution stored (the grader computes none again)
 SMALL = {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000, "n_readings": 500, "neurons": [2, 3],
          "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20, "n_mc": 12, "sample_sizes": [200, 1000],
-         "icm_mc": 12, "icm_sizes": [250, 1000], "n_selection": 12}
+         "icm_mc": 12, "icm_sizes": [250, 1000], "n_selection": 12, "n_workers": 1}
 CHAPTERS = ["ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct",
             "ch07_multivariate", "ch07_univariate"]  # sorted
 
@@ -227,7 +321,7 @@ def executed_export(tmp_path_factory):
         (pristine / who).mkdir(parents=True)
         for path in paths:
             shutil.copy(path, pristine / who / path.name)
-    teaching.execute_exported(report, log=lambda *a: None)
+    teaching.execute_exported(report, log=lambda *a: None, jobs=2)
     return report, pristine
 
 
@@ -267,7 +361,7 @@ def test_every_chapter_grades_full_for_the_teacher_and_zero_for_the_untouched_st
         shutil.copy(pristine / "student" / f"{stem}.ipynb", subs / "student")
     before = {p: p.stat().st_mtime_ns for p in (report.out / "references").glob("*.json")}
     grades = grading.grade_submissions(subs, tmp_path / "grades", timeout=600, references=report.out / "references",
-                                       log=lambda *a: None)
+                                       log=lambda *a: None, jobs=2)
     assert {p: p.stat().st_mtime_ns for p in (report.out / "references").glob("*.json")} == before  # reused
     assert not (tmp_path / "grades" / "references").exists()
     for g in grades:

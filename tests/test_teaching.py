@@ -116,3 +116,8 @@ def test_the_command_line_reports_what_it_wrote(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "booktools.teaching", "--out", str(tmp_path), "--only", "nope"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "no notebook named ['nope']" in bad.stderr
+    for jobs, message in ((["--jobs", "two", "--execute"], "argument --jobs: expected an integer of at least 1"),
+                          (["--jobs", "2"], "--jobs needs --execute")):
+        bad = subprocess.run([sys.executable, "-m", "booktools.teaching", "--out", str(tmp_path), "--only",
+                              "ch02_intuition", *jobs], capture_output=True, text=True, cwd=ROOT)
+        assert bad.returncode == 2 and message in bad.stderr, bad.stderr
