@@ -348,3 +348,11 @@ def test_clarabel_form_agrees_with_a_modelling_layer_on_a_3x3_and_2x2_sdp():
 def test_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         autocovariance_least_squares([[0.8]], [[3.0]], **kwargs)
+
+
+def test_the_kronecker_product_of_the_design_is_numpy_s_bit_for_bit():
+    rng = np.random.default_rng(8)
+    for shape_a, shape_b in (((1, 1), (15, 1)), ((3, 3), (3, 3)), ((2, 3), (30, 3)), ((2, 2), (4, 1))):
+        a, b = rng.normal(size=shape_a), rng.normal(size=shape_b)
+        assert covariance._kron(a, b).tobytes() == np.kron(a, b).tobytes()
+        assert covariance._kron(a, b).shape == np.kron(a, b).shape

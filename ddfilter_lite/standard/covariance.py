@@ -372,8 +372,18 @@ def als_design(A, C, L, m):
         blocks.append(blocks[-1] @ A_bar)
     O = np.vstack(blocks)  # (5.38)
     Gamma = np.vstack([np.eye(ny)] + [-blk @ AL for blk in blocks[:-1]])  # (5.39)
-    D = np.kron(C, O) @ np.linalg.inv(np.eye(nx * nx) - np.kron(A_bar, A_bar))  # (5.37)
-    return np.hstack([D, D @ np.kron(AL, AL) + np.kron(np.eye(ny), Gamma)])  # (5.36)
+    D = _kron(C, O) @ np.linalg.inv(np.eye(nx * nx) - _kron(A_bar, A_bar))  # (5.37)
+    return np.hstack([D, D @ _kron(AL, AL) + _kron(np.eye(ny), Gamma)])  # (5.36)
+
+
+def _kron(a, b):
+    """The Kronecker product of two matrices, entry for entry :func:`numpy.kron` (the same products).
+
+    Written with one broadcast product: ``numpy.kron`` spent some 80 microseconds per call
+    on these small matrices in its general n-dimensional set-up.
+    """
+    (p, q), (r, t) = a.shape, b.shape
+    return (a[:, None, :, None] * b[None, :, None, :]).reshape(p * r, q * t)
 
 
 @dataclass(frozen=True)
