@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 __all__ = ["finite_scalar", "finite", "finite_values", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius",
-           "spectral_radii"]
+           "spectral_radii", "worker_count"]
 
 
 def finite_scalar(value, name):
@@ -38,6 +38,14 @@ def finite_scalar(value, name):
     if not math.isfinite(out):
         raise ValueError(f"{name} must be finite; got {value!r}")
     return out
+
+
+def worker_count(n_workers):
+    """``n_workers`` (processes of a Monte-Carlo run) as an int; ``ValueError`` unless at least 1."""
+    n_workers = int(n_workers)
+    if n_workers < 1:
+        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+    return n_workers
 
 
 def finite(arr, name, *, rows=False, suffix=""):

@@ -78,6 +78,9 @@ def test_symmetrize_and_spectral_radius_against_second_routes():
     radii = _checks.spectral_radii(stack)
     assert radii.shape == (3, 2)
     assert all(radii[i, j] == _checks.spectral_radius(stack[i, j]) for i in range(3) for j in range(2))
+    assert _checks.worker_count(2.0) == 2 and isinstance(_checks.worker_count(2.0), int)
+    with pytest.raises(ValueError, match="n_workers must be at least 1; got 0"):
+        _checks.worker_count(0)
     with pytest.raises(ValueError, match=r"stack of square matrices, shape \(\.\.\., n, n\); got \(3, 4\)"):
         _checks.spectral_radii(np.ones((3, 4)))
 
@@ -141,6 +144,9 @@ def hand_written_checks(source):
     """``(line, what)`` for each "NaN or inf" message, spectral radius or symmetrization written out in code."""
     tree = ast.parse(source)
     docs, kernels = _docstrings(tree), _kernels(tree)
+    # the one model type check, foundations.models.check_model, writes its own message
+    own = {id(n) for f in ast.walk(tree) if isinstance(f, ast.FunctionDef) and f.name == "check_model"
+           for n in ast.walk(f)}
     found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and isinstance(node.value, str) and "NaN or inf" in node.value \
@@ -151,6 +157,11 @@ def hand_written_checks(source):
             found.append((node.lineno, "a spectral radius (use _checks.spectral_radius)"))
         if _symmetrizes(node) and id(node) not in kernels:
             found.append((node.lineno, "0.5 * (X + X.T) (use _checks.symmetrize)"))
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+            if "must be a LinearStateSpace" in node.value and id(node) not in own:
+                found.append((node.lineno, "a model type check (use foundations.models.check_model)"))
+            if "n_workers must be at least" in node.value:
+                found.append((node.lineno, "a worker-count check (use _checks.worker_count)"))
     return sorted(found)
 
 
@@ -172,6 +183,16 @@ def kernel(P):
     return 0.5 * (P + P.T)
 '''
     assert [line for line, _ in hand_written_checks(source)] == [8, 9, 10, 11, 11]
+    typed = '''
+def g(model, n_workers):
+    """model must be a LinearStateSpace (documented, not checked here)."""
+    if not isinstance(model, LinearStateSpace):
+        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    if n_workers < 1:
+        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+'''
+    assert [what.split(" (")[0] for _, what in hand_written_checks(typed)] == ["a model type check",
+                                                                              "a worker-count check"]
 
 
 def test_no_module_writes_its_own_validator_message_spectral_radius_or_symmetrize():

@@ -309,7 +309,11 @@ def test_adjoint_second_order_term_matches_the_forward_recursion(rng):
 
 
 def test_lyapunov_radius_hessian_and_barrier_curvature_match_finite_differences(rng):
-    from ddfilter_lite.direct.fits import _barrier_terms, _eigenvalue_barrier, _lyapunov_radius_hessian
+    from ddfilter_lite.direct.fits import _barrier_kernel, _lyapunov_radius_hessian
+
+    def barrier(th, hess=True):  # (b, row, hb or None) of the compiled barrier
+        b, row, hb, has_hess = _barrier_kernel(np.ascontiguousarray(th), 3, 50.0, 0.9955, 0.9995, True, hess)
+        return b, row, (hb if has_hess else None)
 
     for A in (0.3 * rng.normal(size=(3, 3)), np.array([[0.99, -0.3, -0.4], [0.0, 0.09, 0.0], [0.0, 0.75, 0.0]])):
         value, g, H = _lyapunov_radius_hessian(A, 0.9995)
@@ -325,17 +329,17 @@ def test_lyapunov_radius_hessian_and_barrier_curvature_match_finite_differences(
         np.testing.assert_allclose(H, num, atol=1e-6 * max(1.0, np.max(np.abs(num))))
     # the barrier's second-order term b Hess(b), in the band (rho_L > 0.9955), against differences of its row
     theta = np.hstack([np.array([[0.9975, -0.3, -0.4], [0.0, 0.09, 0.0], [0.0, 0.75, 0.0]]), rng.normal(size=(3, 2))])
-    b, row, hb = _barrier_terms(theta, 3, 5, 50.0, 0.9955, 0.9995)
-    assert 0.9955 < lyapunov_radius(theta[:, :3]) < 0.9995 and b[0] > 0 and hb is not None
+    b, row, hb = barrier(theta)
+    assert 0.9955 < lyapunov_radius(theta[:, :3]) < 0.9995 and b > 0 and hb is not None
     num = np.empty((15, 15))
     for j in range(15):
         e = np.zeros(15)
         e[j] = 1e-7
-        plus = _eigenvalue_barrier(theta + e.reshape(3, 5), 3, 5, 50.0, 0.9955, 0.9995, True)[1]
-        minus = _eigenvalue_barrier(theta - e.reshape(3, 5), 3, 5, 50.0, 0.9955, 0.9995, True)[1]
-        num[j] = b[0] * (plus - minus).ravel() / 2e-7
+        plus = barrier(theta + e.reshape(3, 5), hess=False)[1]
+        minus = barrier(theta - e.reshape(3, 5), hess=False)[1]
+        num[j] = b * (plus - minus) / 2e-7
     np.testing.assert_allclose(hb, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
-    assert _barrier_terms(np.hstack([0.5 * np.eye(3), np.ones((3, 2))]), 3, 5, 50.0, 0.9955, 0.9995)[2] is None
+    assert barrier(np.hstack([0.5 * np.eye(3), np.ones((3, 2))]))[2] is None
 
 
 def test_compiled_normal_equations_path_matches_the_svd_path():

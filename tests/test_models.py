@@ -112,3 +112,14 @@ def test_time_varying_simulation_and_moments(rng):
         np.testing.assert_allclose(tr.x[k + 1], As[k] @ tr.x[k] + tr.w[k], atol=1e-12)
     th = propagate_moments(m, 10)
     np.testing.assert_allclose(th["x_mean"][3], As[2] @ As[1] @ As[0] @ [1.0, 2.0])
+
+
+def test_check_model_returns_the_model_and_names_a_wrong_argument():
+    from ddfilter_lite.foundations.models import check_model
+
+    model = LinearStateSpace([[0.5]], [[1.0]], [[1.0]], [[1.0]])
+    assert check_model(model) is model
+    with pytest.raises(TypeError, match="plant must be a LinearStateSpace; got dict"):
+        check_model({}, "plant")
+    with pytest.raises(TypeError, match="model must be a LinearStateSpace; got list"):
+        check_model([[0.5]])

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ddfilter_lite.comparison.montecarlo import run_replicas
-from ddfilter_lite.foundations.models import LinearStateSpace, simulate, stationary_initial
+from ddfilter_lite.foundations.models import LinearStateSpace, check_model, simulate, stationary_initial
 from ddfilter_lite.standard.covariance import (
     DEFAULT_LAGS,
     autocovariance_least_squares,
@@ -197,8 +197,7 @@ def correlation_methods_study(model, sizes, n_mc, seed, *, m=DEFAULT_LAGS, q_str
     >>> list(st.estimates), np.round(st.variance_ratio(2000), 2)
     (['ICM', 'DCM (ALS, 5.42)', 'DCM (ALS, 5.44)'], array([1., 1.]))
     """
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    check_model(model)
     sizes = tuple(int(n) for n in sizes)
     if not sizes or min(sizes) < 4 * m:
         raise ValueError(f"sizes must be record lengths of at least 4 m = {4 * m}; got {sizes}")

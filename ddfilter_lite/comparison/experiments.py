@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ddfilter_lite import thesis_data
+from ddfilter_lite import _checks, thesis_data
 from ddfilter_lite.comparison.metrics import nrmse_fit, snr
 from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
@@ -392,9 +392,7 @@ def refilter(experiment, results, seed, filter_start, n_workers=1):
     >>> again.experiment, again.fit("Baseline").shape, bool(np.all(np.isfinite(again.fit("Baseline"))))
     ('demo[start N_ID]', (2, 1), True)
     """
-    n_workers = int(n_workers)
-    if n_workers < 1:
-        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+    n_workers = _checks.worker_count(n_workers)
     variant = experiment.variant(filter_start=filter_start)
     stored = {"snr_y": results.arrays["snr_y"],
               **{sol: results.arrays[array_name("theta", sol)] for sol in results.solutions}}

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ddfilter_lite import thesis_data
+from ddfilter_lite import _checks, thesis_data
 from ddfilter_lite.comparison.experiments import array_name
 
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "run_sweep",
@@ -134,9 +134,7 @@ def run_replicas(fn, n, seed, label="replicas", progress=True, n_workers=1):
     n = int(n)
     if n < 1:
         raise ValueError(f"the number of replicas must be at least 1; got {n}")
-    n_workers = int(n_workers)
-    if n_workers < 1:
-        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+    n_workers = _checks.worker_count(n_workers)
     seeds = np.random.SeedSequence(seed).spawn(n)
     results, failures = [None] * n, []
     start = time.perf_counter()

@@ -607,24 +607,14 @@ def _lyapunov_kernel(A, rho_max, want_grad):  # pragma: no cover - compiled; tes
     return value, grad
 
 
-def _eigenvalue_barrier(theta, nx, nphi, mu, rho_safe, rho_max, grad):
-    """The stability barrier of :func:`fit_oe`: one residual and its Jacobian row.
-
-    ``b = sqrt(mu) t^2 / sqrt(1 - t)``, ``t = (rho_L - rho_safe)_+ / width`` with ``rho_L`` the
-    Lyapunov radius (:func:`lyapunov_radius`): zero below the band, infinite at ``rho_max``,
-    smooth (C^1 with its square C^3) on the whole stable set. (The arithmetic is that of
-    :func:`_barrier_kernel`.)
-    """
-    b, row, _, _ = _barrier_kernel(np.ascontiguousarray(theta, dtype=float), nx, float(mu), float(rho_safe),
-                                   float(rho_max), bool(grad), False)
-    return np.array([b]), (row.reshape(1, -1) if grad else None)
-
-
 @njit(cache=True, nogil=True)
 def _barrier_kernel(theta, nx, mu, rho_safe, rho_max, want_grad, want_hess):  # pragma: no cover - compiled
-    """The barrier residual ``b`` of :func:`_eigenvalue_barrier`, its Jacobian row and ``b Hess(b)``, in one call.
+    """The stability barrier of :func:`fit_oe`: its residual ``b``, Jacobian row and ``b Hess(b)``, in one call.
 
-    Returns ``(b, row, hb, has_hess)``: ``row`` (length ``nx nphi``) is zero unless
+    ``b = sqrt(mu) t^2 / sqrt(1 - t)``, ``t = (rho_L - rho_safe)_+ / width`` with ``rho_L`` the
+    Lyapunov radius (:func:`lyapunov_radius`) of :math:`A^{[1]}` (the first ``nx`` columns of
+    ``theta``): zero below the band, infinite at ``rho_max``, smooth (C^1 with its square C^3)
+    on the whole stable set. Returns ``(b, row, hb, has_hess)``: ``row`` (length ``nx nphi``) is zero unless
     ``want_grad``; ``hb`` (``nx nphi`` square) holds the second-order term only when
     ``has_hess`` (``want_hess`` and ``b > 0``). The Hessian of the Lyapunov radius comes from
     :func:`_lyapunov_hessian_kernel`; tested by finite differences.
@@ -713,13 +703,6 @@ def _lyapunov_hessian_kernel(A, rho_max):  # pragma: no cover - compiled; tested
     h2 = rho_max * n / 2 * (-2 / (tau**3 * s) - n / (2 * tau**4 * s**3))
     g = G.reshape(nn)
     return rho_max * s, h1 * G / rho_max, (h2 * np.outer(g, g) + h1 * H) / rho_max**2
-
-
-def _barrier_terms(theta, nx, nphi, mu, rho_safe, rho_max):
-    """The barrier residual, its Jacobian row and its second-order term ``b Hess(b)`` (None when zero)."""
-    b, row, hb, has_hess = _barrier_kernel(np.ascontiguousarray(theta, dtype=float), nx, float(mu), float(rho_safe),
-                                           float(rho_max), True, True)
-    return np.array([b]), row.reshape(1, -1), (hb if has_hess else None)
 
 
 def _into_disc(theta, nx, rho_target):

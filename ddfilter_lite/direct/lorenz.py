@@ -414,9 +414,7 @@ def scan_lags(data, n_id, lags, r, seed=0, restarts=2, max_nfev=1000, n_workers=
     from joblib import Parallel, delayed
 
     lags = [int(n) for n in lags]
-    n_workers = int(n_workers)
-    if n_workers < 1:
-        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
+    n_workers = _checks.worker_count(n_workers)
     jobs = [(data, int(n_id), n, int(r), seed, restarts, max_nfev) for n in lags]
     if n_workers == 1:
         return [_scan_lags_one(*job) for job in jobs]

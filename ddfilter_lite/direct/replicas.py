@@ -23,16 +23,10 @@ from __future__ import annotations
 import numpy as np
 
 from ddfilter_lite.direct.fits import fit_arx, fit_oe
-from ddfilter_lite.foundations.models import LinearStateSpace
+from ddfilter_lite.foundations.models import check_model
 from ddfilter_lite.standard.datasets import simulate_identification
 
 __all__ = ["oe_arx_replica", "oe_replica", "barrier_replica"]
-
-
-def _model(model):
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
-    return model
 
 
 def oe_arx_replica(rng, i, model, Sigma_e, n):
@@ -70,7 +64,7 @@ def oe_arx_replica(rng, i, model, Sigma_e, n):
     >>> sorted(fits), fits["A1_ARX"] < fits["A1_OE"]
     (['A1_ARX', 'A1_OE', 'By0_ARX', 'By0_OE', 'nfev'], True)
     """
-    model = _model(model)
+    model = check_model(model)
     if model.nx != 1 or model.ny != 1 or model.nu:
         raise ValueError(f"model must be univariate without input; got nx = {model.nx}, ny = {model.ny}, "
                          f"nu = {model.nu}")
@@ -116,7 +110,7 @@ def oe_replica(rng, i, model, Sigma_e, n):
     >>> oe_replica(np.random.default_rng(0), 0, model, 0.02 * np.eye(2), 400)["theta"].shape
     (2, 4)
     """
-    model = _model(model)
+    model = check_model(model)
     u = rng.normal(size=(n, model.nu)) if model.nu else None
     f = fit_oe(simulate_identification(model, n, Sigma_e, rng, u=u).data)
     return {"theta": f.theta, "nfev": int(f.n_iterations)}
@@ -160,7 +154,7 @@ def barrier_replica(rng, i, model, Sigma_e, u):
     >>> sorted(out), out["rho_kept"] < 1
     (['barrier', 'nfev', 'rho_free', 'rho_kept'], True)
     """
-    model = _model(model)
+    model = check_model(model)
     u = np.asarray(u, dtype=float)
     d = simulate_identification(model, u.shape[0], Sigma_e, rng, u=u).data
     free = fit_oe(d, stable=False, raise_on_failure=False)

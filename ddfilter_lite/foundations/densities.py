@@ -37,7 +37,7 @@ import numpy as np
 from ddfilter_lite import _checks
 from ddfilter_lite.foundations.gaussian import condition, stacked_moments
 from ddfilter_lite.foundations.kalman import kalman_filter
-from ddfilter_lite.foundations.models import LinearStateSpace, check_input
+from ddfilter_lite.foundations.models import check_input, check_model
 from ddfilter_lite.foundations.smoother import joint_smoothing_covariance, rts_smoother
 
 __all__ = ["Density", "table_3_1", "brute_force_density"]
@@ -81,8 +81,7 @@ class Density:
 
 
 def _check(model, y, u, k, T, lag):
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    check_model(model)
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != model.ny:
         raise ValueError(f"y must have shape (N, {model.ny}) (time first); got {y.shape}")

@@ -101,9 +101,27 @@ def in_stability_region(g, h):
     >>> in_stability_region(0.5, 0.2), in_stability_region(1.0, 2.5), in_stability_region(0.5, 0.0)
     (True, False, False)
     """
-    g = _checks.finite_scalar(g, "g")
-    h = _checks.finite_scalar(h, "h")
-    return 0.0 < g < 2.0 and 0.0 < h < 4.0 - 2.0 * g
+    return bool(_stable(_checks.finite_scalar(g, "g"), _checks.finite_scalar(h, "h")))
+
+
+def _stable(g, h):
+    """Jury's conditions ``0 < g < 2`` and ``0 < h < 4 - 2 g``, elementwise for arrays of gains."""
+    return (g > 0.0) & (g < 2.0) & (h > 0.0) & (h < 4.0 - 2.0 * g)
+
+
+def _transition(g, h, dt):
+    """``M = (I - KH)F`` of the g-h filter for (arrays of) gains, shape ``(..., 2, 2)``, entry by entry.
+
+    :math:`M = [[1 - g, (1 - g)\\Delta t], [-h/\\Delta t, 1 - h]]`; written out (rather than as a
+    matrix product) so that every entry is one rounding of its formula, as the compiled grid
+    pass :func:`_gh_grid_kernel` computes it.
+    """
+    g, h = np.broadcast_arrays(np.asarray(g, dtype=float), np.asarray(h, dtype=float))
+    k1 = h / dt
+    M = np.empty(g.shape + (2, 2))
+    M[..., 0, 0], M[..., 0, 1] = 1.0 - g, (1.0 - g) * dt
+    M[..., 1, 0], M[..., 1, 1] = -k1, 1.0 - k1 * dt
+    return M
 
 
 def _check_gains(g, h, stacklevel):
@@ -154,9 +172,7 @@ def gh_matrices(g, h, dt=1.0):
     dt = _check_dt(dt)
     F = np.array([[1.0, dt], [0.0, 1.0]])
     K = np.array([g, h / dt])
-    H = np.array([[1.0, 0.0]])
-    M = (np.eye(2) - np.outer(K, H)) @ F
-    return M, K, F
+    return _transition(g, h, dt), K, F
 
 
 def gh_spectral_radius(g, h, dt=1.0):
@@ -189,15 +205,9 @@ def gh_spectral_radius(g, h, dt=1.0):
     >>> print(np.round(rho, 6), np.round(max(abs(np.linalg.eigvals(gh_matrices(0.5, 0.2)[0]))), 6))
     [0.707107 1.5     ] 0.707107
     """
-    g, h = np.broadcast_arrays(np.asarray(g, dtype=float), np.asarray(h, dtype=float))
-    _checks.finite(g, "g")
-    _checks.finite(h, "h")
-    dt = _check_dt(dt)
-    k1 = h / dt
-    M = np.empty(g.shape + (2, 2))
-    M[..., 0, 0], M[..., 0, 1] = 1.0 - g, (1.0 - g) * dt
-    M[..., 1, 0], M[..., 1, 1] = -k1, 1.0 - k1 * dt
-    return _checks.spectral_radii(M)
+    _checks.finite(np.asarray(g, dtype=float), "g")
+    _checks.finite(np.asarray(h, dtype=float), "h")
+    return _checks.spectral_radii(_transition(g, h, _check_dt(dt)))
 
 
 class GHFilter:
@@ -464,7 +474,7 @@ def gh_rmse_grid(z, truth, gs, hs, x0, dx0, dt=1.0):
     dt = _check_dt(dt)
     s0 = np.array([_checks.finite_scalar(x0, "x0"), _checks.finite_scalar(dx0, "dx0")])
     G, Hh = np.meshgrid(gs, hs, indexing="ij")
-    stable = (G > 0.0) & (G < 2.0) & (Hh > 0.0) & (Hh < 4.0 - 2.0 * G)  # in_stability_region, elementwise
+    stable = _stable(G, Hh)
     out = np.full((gs.size, hs.size), np.inf)
     if stable.any():
         # every stable pair's estimates in one compiled pass (the recursion of gh_filter), then the RMSE

@@ -47,7 +47,7 @@ import scipy.linalg as sla
 from numba import njit
 
 from ddfilter_lite import _checks
-from ddfilter_lite.foundations.models import LinearStateSpace, check_covariance, check_input
+from ddfilter_lite.foundations.models import check_covariance, check_input, check_model
 from ddfilter_lite.foundations.recursion import state_recursion
 
 __all__ = [
@@ -233,8 +233,7 @@ class KalmanFilter:
     """
 
     def __init__(self, model):
-        if not isinstance(model, LinearStateSpace):
-            raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+        check_model(model)
         self.model = model
 
     def prior_to_filtered(self, x_prior, P_prior, y, k=0, u=None):

@@ -41,10 +41,26 @@ __all__ = [
     "propagate_moments",
     "check_covariance",
     "check_input",
+    "check_model",
     "random_model",
     "desired_variable",
     "stationary_initial",
 ]
+
+
+def check_model(model, name="model"):
+    """``model`` unchanged if it is a :class:`LinearStateSpace`, else ``TypeError`` naming ``name``.
+
+    Examples
+    --------
+    >>> check_model({}, "plant")
+    Traceback (most recent call last):
+    ...
+    TypeError: plant must be a LinearStateSpace; got dict
+    """
+    if not isinstance(model, LinearStateSpace):
+        raise TypeError(f"{name} must be a LinearStateSpace; got {type(model).__name__}")
+    return model
 
 
 def check_covariance(M, name, *, definite=False, rtol=1e-10):

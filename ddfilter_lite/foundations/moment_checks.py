@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ddfilter_lite.foundations.gaussian import transition_matrix
-from ddfilter_lite.foundations.models import LinearStateSpace, _check_steps, check_input, propagate_moments
+from ddfilter_lite.foundations.models import _check_steps, check_input, check_model, propagate_moments
 from ddfilter_lite.foundations.sampling import covariance_standard_error, mean_standard_error, standardized_error
 
 __all__ = ["NOISE_SHAPES", "simulate_many_noise", "moment_checks", "conditional_mean_mse"]
@@ -82,8 +82,7 @@ def simulate_many_noise(model, n, n_runs, rng, u=None, noise="laplace"):
     >>> round(float(y[:, 0, 0].var()), 1), bool(np.abs(x[:, 0, 0]).max() <= 3 ** 0.5)
     (2.0, True)
     """
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    check_model(model)
     if noise not in NOISE_SHAPES:
         raise ValueError(f"noise must be one of {NOISE_SHAPES}; got {noise!r}")
     n = _check_steps(model, n)

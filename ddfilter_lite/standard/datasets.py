@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ddfilter_lite.foundations.models import LinearStateSpace, Trajectory, desired_variable, simulate
+from ddfilter_lite.foundations.models import Trajectory, check_model, desired_variable, simulate
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["SimulatedIdentification", "simulate_identification"]
@@ -86,8 +86,7 @@ def simulate_identification(model, n, Sigma_e, rng, u=None, n_id=None):
     >>> bool(np.allclose(data.y, tr.y)), round(float(np.std(data.z - tr.x)), 2)
     (True, 0.5)
     """
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    check_model(model)
     n = int(n)
     n_id = n if n_id is None else int(n_id)
     if not 1 <= n_id <= n:

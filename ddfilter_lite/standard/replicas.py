@@ -21,7 +21,7 @@ replica's numbers are those of the package's calls made by hand on the same gene
 
 from __future__ import annotations
 
-from ddfilter_lite.foundations.models import LinearStateSpace, simulate
+from ddfilter_lite.foundations.models import check_model, simulate
 from ddfilter_lite.standard import identification
 from ddfilter_lite.standard.covariance import DEFAULT_LAGS, autocovariance_least_squares
 from ddfilter_lite.standard.datasets import simulate_identification
@@ -31,8 +31,7 @@ __all__ = ["identification_replica", "als_replica", "als_paths_replica", "als_el
 
 
 def _scalar_model(model):
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    check_model(model)
     if model.nx != 1 or model.ny != 1:
         raise ValueError(f"model must be univariate (nx = ny = 1); got nx = {model.nx}, ny = {model.ny}")
     return model
@@ -230,8 +229,7 @@ def als_elements_replica(rng, i, model, n, m=DEFAULT_LAGS, q_structure="full"):
     >>> out["rank"], out["R[0,0]"] == out["R[0,0] solver"]
     (2, True)
     """
-    if not isinstance(model, LinearStateSpace):
-        raise TypeError(f"model must be a LinearStateSpace; got {type(model).__name__}")
+    check_model(model)
     y = simulate(model, n, rng).y
     res = autocovariance_least_squares(model.A, model.C, y, m=m, q_structure=q_structure)
     # the rule acts only on a rank-deficient design; with full rank the solver's answer is the same solve
