@@ -93,6 +93,22 @@ def test_the_order_of_experiments_in_a_process_does_not_change_a_bit(reference, 
         assert_bit_identical(reference[name], run(name, tmp_path, chunk=1), f"{name} after the others")
 
 
+def kill_after_first_chunk(script, stored, what):
+    """Run ``script`` in a fresh interpreter and SIGKILL it once ``stored()`` sees a finished chunk."""
+    proc = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + 120
+        while not stored():
+            assert proc.poll() is None, f"the {what} ended before its first chunk was seen"
+            assert time.monotonic() < deadline, "no chunk stored within 120 s"
+            time.sleep(0.02)
+        assert proc.poll() is None, f"the {what} finished before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+
 def test_a_run_killed_mid_chunk_resumes_to_the_uninterrupted_results(reference, tmp_path):
     n_mc, chunk = 6, 2
     script = textwrap.dedent(f"""
@@ -100,18 +116,7 @@ def test_a_run_killed_mid_chunk_resumes_to_the_uninterrupted_results(reference, 
         from ddfilter_lite.comparison.montecarlo import run_experiment
         run_experiment(aerospace_experiment(), {n_mc}, {SEED}, {str(tmp_path)!r}, chunk_size={chunk}, progress=False)
     """)
-    proc = subprocess.Popen([sys.executable, "-c", script])
-    try:
-        deadline = time.monotonic() + 120
-        while not list(tmp_path.glob("*/replicas_*.npz")):
-            assert proc.poll() is None, "the run ended before its first chunk was seen"
-            assert time.monotonic() < deadline, "no chunk stored within 120 s"
-            time.sleep(0.02)
-        assert proc.poll() is None, "the run finished before it could be killed"
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+    kill_after_first_chunk(script, lambda: list(tmp_path.glob("*/replicas_*.npz")), "run")
     (folder,) = list(tmp_path.iterdir())
     stored = sorted(p.name for p in folder.glob("replicas_*.npz"))
     assert 1 <= len(stored) < n_mc // chunk, stored  # killed in the middle: some chunks, not all
@@ -179,18 +184,7 @@ def test_a_study_killed_mid_chunk_resumes_to_the_uninterrupted_results(tmp_path,
     def stored():
         return sorted(p.name for p in tmp_path.glob("*/replicas_*.npz") if not p.name.endswith(".tmp.npz"))
 
-    proc = subprocess.Popen([sys.executable, "-c", script])
-    try:
-        deadline = time.monotonic() + 120
-        while not stored():
-            assert proc.poll() is None, "the study ended before its first chunk was seen"
-            assert time.monotonic() < deadline, "no chunk stored within 120 s"
-            time.sleep(0.02)
-        assert proc.poll() is None, "the study finished before it could be killed"
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+    kill_after_first_chunk(script, stored, "study")
     assert 1 <= len(stored()) < n_mc // chunk, stored()  # killed in the middle: some chunks, not all
     (folder,) = list(tmp_path.iterdir())
     (folder / "replicas_000004_000006.tmp.npz").write_bytes(b"half a chunk")  # as a kill during a write leaves
