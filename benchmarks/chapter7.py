@@ -26,7 +26,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
-from ddfilter_lite.comparison.metrics import nrmse_fit
+from ddfilter_lite.comparison.metrics import filter_fit
 from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
 from ddfilter_lite.direct.fits import fit_arx, fit_oe
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL
@@ -64,8 +64,8 @@ def per_solution(spec, rng, base):
     qh, t["Standard QhatRhat"] = timed(qhat)
     oe, t["Direct"] = timed(lambda: fit_oe(d, raise_on_failure=False))
     arx, t["Direct ARX"] = timed(lambda: fit_arx(d).filter)
-    _, t["apply + score (5 filters)"] = timed(
-        lambda: [nrmse_fit(tr.x[spec.n_id:], f.apply(tr.y, u)[spec.n_id:]) for f in (base, qr, qh, oe.filter, arx)])
+    _, t["filter + score (5 filters)"] = timed(
+        lambda: [filter_fit(f, tr.y, tr.x, spec.n_id, u) for f in (base, qr, qh, oe.filter, arx)])
     return t, oe
 
 

@@ -129,7 +129,7 @@ def covariance(M, name, *, definite=False, rtol=1e-10):
         raise ValueError(f"{name} must be symmetric; largest asymmetry {np.max(np.abs(M - M.T)):.3g}")
     M = symmetrize(M)
     if M.size:
-        lam = np.linalg.eigvalsh(M)
+        lam = M[0] if M.shape == (1, 1) else np.linalg.eigvalsh(M)  # a 1 x 1 matrix is its eigenvalue
         tol = 1e-12 * scale * M.shape[0]
         if definite and lam[0] <= tol:
             raise ValueError(f"{name} must be positive definite; smallest eigenvalue {lam[0]:.3g}")

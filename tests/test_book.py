@@ -266,3 +266,49 @@ def test_key_equations_carry_thesis_numbers_and_are_linked(book):
         assert f'id="{label}"' in ch03 and tag in ch03
     for page in ("ch02_intuition", "ch05_standard", "ch06_direct", "ch07_univariate"):
         assert 'href="ch03_kalman.html#eq-6-18"' in (html / f"{page}.html").read_text(), page
+
+
+def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path):
+    import os
+
+    # three notebooks of about 1.5 s run three at a time: each sees its own name and run id, and
+    # the build process's environment is left as it was
+    cell = ("import os, time\ntime.sleep({s})\n"
+            "print(os.environ['DDFILTER_NOTEBOOK'], os.environ['DDFILTER_RUN_ID'][:8], os.environ.get('MPLBACKEND'))")
+    root = fake_repo(tmp_path, {"a": [cell.format(s=1.5)], "b": [cell.format(s=1.6)], "c": [cell.format(s=1.7)]})
+    before = dict(os.environ)
+    report = build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None, jobs=3)
+    assert dict(os.environ) == before
+    assert [r.notebook for r in report.notebooks] == ["a", "b", "c"]     # in the order of the sources
+    for name in "abc":
+        nb = nbformat.read(report.site / "notebooks" / f"{name}.ipynb", as_version=4)
+        assert nb.cells[1].outputs[0].text.split() == [name, report.run_id[:8], "module://matplotlib_inline.backend_inline"]
+    total = sum(r.seconds for r in report.notebooks)
+    assert report.jobs == 3 and report.notebook_seconds < total - 2    # they overlapped
+    manifest = json.loads((tmp_path / "_build" / "figure-manifest.json").read_text())
+    assert manifest["jobs"] == 3 and manifest["notebook_seconds"] == report.notebook_seconds
+    # the next build starts the longest first, by this build's times
+    sources = sorted((root / "notebooks").glob("*.ipynb"))
+    by_time = sorted(report.notebooks, key=lambda r: -r.seconds)
+    assert [s.stem for s in build.execution_order(sources, tmp_path / "_build")] == [r.notebook for r in by_time]
+    # without a previous build, the notebooks that declare n_workers (Monte-Carlo studies) come first
+    nb = nbformat.read(root / "notebooks" / "c.ipynb", as_version=4)
+    nb.cells[1].source = "n_workers = 2\n" + nb.cells[1].source
+    nb.cells[1].metadata["tags"] = ["parameters"]
+    nbformat.write(nb, root / "notebooks" / "c.ipynb")
+    assert [s.stem for s in build.execution_order(sources, tmp_path / "nothing")] == ["c", "a", "b"]
+    with pytest.raises(ValueError, match="jobs must be an integer of at least 1"):
+        build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None, jobs=0)
+
+
+def test_the_run_report_gives_the_wall_time_and_the_sum():
+    runs = [build.NotebookRun("a", 10.0, {}), build.NotebookRun("b", 30.0, {"seed": 7})]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "report.md"
+        build.write_run_report(path, runs, "0123456789", jobs=2, wall=31.5)
+        text = path.read_text()
+    assert "2 notebooks at a time" in text
+    assert "| **all 2 notebooks**, from the first start to the last end | **31.5** | |" in text
+    assert "| sum of the notebooks' own times | 40.0 | |" in text

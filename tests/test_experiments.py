@@ -14,7 +14,7 @@ from ddfilter_lite.comparison.experiments import (
     run_replica,
     univariate_experiment,
 )
-from ddfilter_lite.comparison.metrics import nrmse_fit, snr
+from ddfilter_lite.comparison.metrics import filter_fit, nrmse_fit, snr
 from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
 from ddfilter_lite.direct.fits import MAX_STARTS, fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
@@ -65,6 +65,51 @@ def test_nrmse_fit_closed_forms():
     assert nrmse_fit(z, np.full_like(z, np.inf))[0] == -np.inf
     with pytest.raises(ValueError, match="constant"):
         nrmse_fit(np.ones(10), np.ones(10))
+
+
+@pytest.mark.parametrize("make", [lambda: univariate_experiment("E6"), aerospace_experiment],
+                         ids=["univariate", "aerospace (input, three states)"])
+def test_filter_fit_equals_nrmse_of_apply(make):
+    # the compiled pass against the two-step definition: apply the filter, then Eq. (7.20)
+    e = make()
+    u_of = (lambda tr: tr.u) if e.model.nu else (lambda tr: None)
+    for rng in replica_rngs(12, 3):
+        tr, z = e.simulate(rng)
+        u, n = u_of(tr), e.n_id
+        d = IdentificationData(tr.y[:n], z, None if u is None else u[:n])
+        for flt in (fit_arx(d).filter, steady_state_kalman(e.model).filter):
+            whole = nrmse_fit(tr.x[n:], flt.apply(tr.y, u)[n:])
+            late = nrmse_fit(tr.x[n:], flt.apply(tr.y[n:], None if u is None else u[n:],
+                                                  u_prev=None if u is None else u[n - 1]))
+            np.testing.assert_allclose(filter_fit(flt, tr.y, tr.x, n, u), whole, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(filter_fit(flt, tr.y, tr.x, n, u, restart=True), late, rtol=0, atol=1e-10)
+            assert not np.allclose(whole, late, rtol=0, atol=1e-6)  # the two starts are told apart
+
+
+def test_filter_fit_scores_a_diverging_filter_and_rejects_bad_input():
+    from ddfilter_lite.foundations.kalman import SteadyStateFilter
+
+    y = np.random.default_rng(0).normal(size=(2000, 1))
+    z = np.sin(np.arange(2000.0))[:, None]
+    diverging = SteadyStateFilter.from_theta(np.array([[1.5, 1.0]]), 1, 0)
+    assert filter_fit(diverging, y, z, 100)[0] == -np.inf
+    flt = SteadyStateFilter.from_theta(np.array([[0.5, 1.0]]), 1, 0)
+    np.testing.assert_allclose(filter_fit(flt, y, z, 0), nrmse_fit(z, flt.apply(y)), rtol=0, atol=1e-10)
+    with pytest.raises(ValueError, match="start must be an integer"):
+        filter_fit(flt, y, z, 1999)
+    with pytest.raises(ValueError, match="start must be an integer"):
+        filter_fit(flt, y, z, 2.5)
+    with pytest.raises(ValueError, match="z must have shape"):
+        filter_fit(flt, y, z[:10], 0)
+    with pytest.raises(ValueError, match="y contains NaN"):
+        filter_fit(flt, np.full((2000, 1), np.nan), z, 0)
+    with pytest.raises(ValueError, match="constant"):
+        filter_fit(flt, y, np.ones((2000, 1)), 0)
+    with pytest.raises(TypeError, match="SteadyStateFilter"):
+        filter_fit("filter", y, z, 0)
+    with_input = SteadyStateFilter.from_theta(np.array([[0.5, 1.0, 0.2]]), 1, 1)
+    with pytest.raises(ValueError, match="restart=True needs start >= 1"):
+        filter_fit(with_input, y, z, 0, u=y, restart=True)
 
 
 def test_replica_equals_the_chapter_functions_step_by_step():

@@ -36,7 +36,6 @@ import subprocess
 import sys
 import time
 import uuid
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -51,9 +50,13 @@ from booktools.execution import (
     run_notebook,
 )
 
-__all__ = ["BuildError", "BuildReport", "build_book", "execute_notebooks",
+__all__ = ["BuildError", "BuildReport", "DEFAULT_JOBS", "build_book", "execute_notebooks", "execution_order",
            "check_figures", "inline_figures", "write_downloads", "build_wheel", "tool_cache_dirs", "blas_info",
            "main"]
+
+# notebooks run at once by default: the Monte-Carlo notebooks keep two cores busy only in their
+# studies, and a second notebook fills the rest (kernel start, figures, serial cells)
+DEFAULT_JOBS = 2
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-b?\d+-\d+[a-z]?\.png)")
@@ -79,20 +82,8 @@ class BuildReport:
     html: Path | None
     notebooks: list = field(default_factory=list)
     figures: list = field(default_factory=list)
-
-
-@contextmanager
-def _environ(**values):
-    old = {k: os.environ.get(k) for k in values}
-    os.environ.update({k: str(v) for k, v in values.items()})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    jobs: int = 1
+    notebook_seconds: float = 0.0   # from the first notebook's start to the last one's end
 
 
 def _stage(root, site):
@@ -153,20 +144,26 @@ def _warm_up_matplotlib(env):
                    env={**os.environ, **{k: str(v) for k, v in env.items()}})
 
 
-def execute_notebooks(sources, site, run_id, parameters=None, log=print):
+def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1):
     """Execute ``sources`` with papermill into ``site/notebooks``; returns a NotebookRun per notebook.
 
-    A notebook whose cell raises is recorded with its error; the others still run.
+    A notebook whose cell raises is recorded with its error; the others still run. Up to
+    ``jobs`` notebooks run at once, each in its own kernel with its own environment (figure
+    folder, notebook name, run id); they start in the order of :func:`execution_order` and the
+    runs are returned in the order of ``sources``. Every notebook computes the same numbers
+    whatever ``jobs`` is (each draws from its own seeds); only the times change.
     """
     out_dir = site / "notebooks"
-    runs = []
-    for i, src in enumerate(sources, 1):
-        params = declared_parameters(src, parameters)
-        log(f"[{i}/{len(sources)}] executing {src.name}" + (f" with {params}" if params else ""))
-        start = time.perf_counter()
-        with _environ(
-            **_tool_environment(site.parent),
-            **{
+    tools = _tool_environment(site.parent)
+    order = execution_order(sources, site.parent)
+    number = {src: i for i, src in enumerate(order, 1)}
+
+    def task(src):
+        def run():
+            params = declared_parameters(src, parameters)
+            log(f"[{number[src]}/{len(sources)}] executing {src.name}" + (f" with {params}" if params else ""))
+            env = {
+                **tools,
                 figures.ENV_FIGURE_DIR: (site / "figures").resolve(),
                 figures.ENV_FIGURE_URL: "../figures",
                 figures.ENV_NOTEBOOK: src.stem,
@@ -175,16 +172,44 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print):
                 "MPLBACKEND": "module://matplotlib_inline.backend_inline",
                 "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
             }
-        ):
-            error = run_notebook(src, out_dir / src.name, out_dir, params)
-        if error:
-            error = f"{src.name}: {error}"
-        if (out_dir / src.name).is_file():
-            merge_stream_outputs(out_dir / src.name)
-        seconds = time.perf_counter() - start
-        runs.append(NotebookRun(src.stem, seconds, params, error))
-        log(f"      {'FAILED' if error else 'ok'} in {seconds:.1f} s" + (f": {error}" if error else ""))
-    return runs
+            start = time.perf_counter()
+            error = run_notebook(src, out_dir / src.name, out_dir, params, env=env)
+            if error:
+                error = f"{src.name}: {error}"
+            if (out_dir / src.name).is_file():
+                merge_stream_outputs(out_dir / src.name)
+            seconds = time.perf_counter() - start
+            log(f"      {src.name} {'FAILED' if error else 'ok'} in {seconds:.1f} s" + (f": {error}" if error else ""))
+            return NotebookRun(src.stem, seconds, params, error)
+        return run
+
+    done = dict(execution.run_concurrently({src: task(src) for src in order}, jobs))
+    return [done[src] for src in sources]
+
+
+def execution_order(sources, build_dir):
+    """The order in which :func:`execute_notebooks` starts ``sources``: the longest first.
+
+    With several notebooks at once, starting the long ones first keeps the last minutes from
+    being one long notebook alone. The lengths are the previous build's times (its
+    ``figure-manifest.json`` in ``build_dir``); a notebook it did not run, or every notebook
+    of a first build, counts by whether it runs a Monte-Carlo study (it declares
+    ``n_workers``) and then by its name.
+    """
+    previous = {}
+    try:
+        manifest = json.loads((Path(build_dir) / "figure-manifest.json").read_text(encoding="utf-8"))
+        previous = {r["notebook"]: float(r["seconds"]) for r in manifest.get("notebooks", [])
+                    if not r.get("error")}
+    except (OSError, ValueError, KeyError, TypeError):   # no previous build, or another layout: no times
+        pass
+    import papermill as pm
+
+    def key(src):
+        known = src.stem in previous
+        return (not known, -previous.get(src.stem, 0.0), "n_workers" not in pm.inspect_notebook(str(src)), src.name)
+
+    return sorted(sources, key=key)
 
 
 def check_figures(site, run_id, executed, started):
@@ -295,14 +320,24 @@ def blas_info():
     return rows
 
 
-def write_run_report(path, runs, run_id):
-    """The runtimes of this run, the package versions and the BLAS, as a Markdown fragment for the Reproduce page."""
+def write_run_report(path, runs, run_id, jobs=1, wall=None):
+    """The runtimes of this run, the package versions and the BLAS, as a Markdown fragment for the Reproduce page.
+
+    ``jobs`` notebooks ran at once; ``wall`` is the time from the first notebook's start to the
+    last one's end (the sum of the notebooks' own times when omitted).
+    """
     import platform
     from importlib import metadata
 
+    total = sum(r.seconds for r in runs)
+    wall = total if wall is None else wall
+    at_once = (f"{jobs} notebooks at a time, each in its own kernel, so a notebook's own time includes "
+               "waiting for the cores the other one uses" if jobs > 1 else "one notebook at a time")
     lines = [f"Run `{run_id[:8]}` on {platform.system()} {platform.machine()}, Python {platform.python_version()}, "
-             f"{os.cpu_count()} cores.", "", "| notebook | seconds | parameters |", "| --- | --- | --- |"]
+             f"{os.cpu_count()} cores, {at_once}.", "", "| notebook | seconds | parameters |", "| --- | --- | --- |"]
     lines += [f"| {r.notebook} | {r.seconds:.1f} | {r.parameters or 'defaults'} |" for r in runs]
+    lines += [f"| **all {len(runs)} notebooks**, from the first start to the last end | **{wall:.1f}** | |",
+              f"| sum of the notebooks' own times | {total:.1f} | |"]
     lines += ["", "| linear algebra | in use |", "| --- | --- |"]
     lines += [f"| {what} | {value.replace('|', '/')} |" for what, value in blas_info()]
     lines += ["", "| package | version |", "| --- | --- |"]
@@ -388,7 +423,7 @@ def _jupyter_book():
     return [str(exe)] if exe.exists() else [sys.executable, "-c", "from jupyter_book.cli.main import main; main()"]
 
 
-def build_book(root=None, out=None, only=None, parameters=None, html=True, log=print):
+def build_book(root=None, out=None, only=None, parameters=None, html=True, log=print, jobs=DEFAULT_JOBS):
     """Build the book; see the module docstring. Returns a :class:`BuildReport`.
 
     Parameters
@@ -405,6 +440,9 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
         Papermill parameters, given to every notebook that declares them.
     html : bool, default True
         Run jupyter-book after executing.
+    jobs : int, default :data:`DEFAULT_JOBS`
+        How many notebooks run at once (:func:`execute_notebooks`). The numbers do not depend
+        on it; the times do.
 
     Raises
     ------
@@ -430,8 +468,13 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
         check_parameters(sources, parameters)
     except UnknownParameterError as exc:
         raise BuildError(str(exc)) from None
+    jobs = execution.check_jobs(jobs)
     _warm_up_matplotlib(_tool_environment(build))
-    runs = execute_notebooks(sources, site, run_id, parameters, log)
+    phase = time.perf_counter()
+    runs = execute_notebooks(sources, site, run_id, parameters, log, jobs=jobs)
+    wall = time.perf_counter() - phase
+    log(f"{len(runs)} notebooks in {wall:.1f} s, {jobs} at a time (their own times add up to "
+        f"{sum(r.seconds for r in runs):.1f} s)")
     problems = [r.error for r in runs if r.error]
     # a notebook that failed is reported once, by its error; the figures it consequently
     # did not write are not listed again
@@ -443,17 +486,20 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     problems += claim_problems
     (build / "claims.json").write_text(json.dumps(claim_records, indent=1, ensure_ascii=False) + "\n",
                                        encoding="utf-8")
-    report = BuildReport(run_id, datetime.fromtimestamp(started, UTC).isoformat(), site, None, runs, records)
+    report = BuildReport(run_id, datetime.fromtimestamp(started, UTC).isoformat(), site, None, runs, records,
+                         jobs, wall)
     manifest = {
         "run_id": run_id,
         "started_at": report.started_at,
+        "jobs": jobs,
+        "notebook_seconds": wall,
         "notebooks": [asdict(r) for r in runs],
         "figures": [asdict(r) for r in records],
     }
     (build / "figure-manifest.json").write_text(json.dumps(manifest, indent=2), encoding="utf-8")
     if problems:
         raise BuildError("the book build failed:\n  - " + "\n  - ".join(problems))
-    write_run_report(site / "book" / "build_report.md", runs, run_id)
+    write_run_report(site / "book" / "build_report.md", runs, run_id, jobs, wall)
     (site / "book" / "claims_ledger_table.md").write_text(ledger.ledger_markdown(claim_records), encoding="utf-8")
     write_downloads(site, sources, log)
     log(f"{len(records)} figures written by run {run_id[:8]}; manifest in {build / 'figure-manifest.json'}")
@@ -480,10 +526,13 @@ def main(argv=None):
     parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
     parser.add_argument("--no-html", action="store_true", help="execute and check figures, skip jupyter-book")
+    parser.add_argument("--jobs", type=execution.jobs_argument, default=DEFAULT_JOBS, metavar="N",
+                        help=f"how many notebooks run at once (default {DEFAULT_JOBS}); the numbers do not depend on it")
     args = parser.parse_args(argv)
     params = {name: execution.parse_parameter_value(value) for name, value in args.parameter}
     try:
-        build_book(out=args.out, only=args.only, parameters=params, html=not (args.no_html or args.only))
+        build_book(out=args.out, only=args.only, parameters=params, html=not (args.no_html or args.only),
+                   jobs=args.jobs)
     except BuildError as exc:
         print(exc, file=sys.stderr)
         return 1

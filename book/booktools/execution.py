@@ -15,6 +15,9 @@ import tempfile
 from collections import deque
 from pathlib import Path
 
+from jupyter_client.manager import AsyncKernelManager
+from traitlets import Dict
+
 __all__ = ["repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
            "parse_parameter_value", "merge_stream_outputs", "check_jobs", "jobs_argument", "run_concurrently"]
 
@@ -82,8 +85,12 @@ def check_parameters(sources, parameters):
             f"notebooks ({', '.join(Path(s).stem for s in sources)}); they declare: {known}")
 
 
-def run_notebook(src, dst, cwd, parameters=None):
+def run_notebook(src, dst, cwd, parameters=None, env=None):
     """Execute notebook ``src`` with papermill into ``dst``; ``None`` when it ran, else what went wrong.
+
+    ``env`` (a mapping of names to values) is added to this process's environment for the
+    kernel alone: this process's own ``os.environ`` is not changed, so notebooks that run at
+    once from threads of one process (:func:`run_concurrently`) each see their own values.
 
     The kernel talks to papermill over local IPC sockets (files in Jupyter's runtime folder),
     not TCP ports: nothing listens on the network, and the kernel has no reason to warn that
@@ -99,6 +106,8 @@ def run_notebook(src, dst, cwd, parameters=None):
 
     config = Config()
     config.KernelManager.transport = "ipc"
+    config.NotebookClient.kernel_manager_class = f"{__name__}.EnvKernelManager"
+    config.EnvKernelManager.extra_env = {str(k): str(v) for k, v in (env or {}).items()}
     try:
         # the sockets live in a folder of their own, removed afterwards (by default they land in cwd)
         with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
@@ -112,6 +121,16 @@ def run_notebook(src, dst, cwd, parameters=None):
     except Exception as exc:  # kernel death, bad notebook file, ...
         return f"could not be executed: {type(exc).__name__}: {exc}"
     return None
+
+
+class EnvKernelManager(AsyncKernelManager):
+    """jupyter_client's kernel manager, with ``extra_env`` added to the kernel's environment (:func:`run_notebook`)."""
+
+    extra_env = Dict(config=True, help="Variables added to the kernel's environment (this process's is kept).")
+
+    async def start_kernel(self, **kw):
+        kw["env"] = {**kw.get("env", os.environ), **self.extra_env}
+        await super().start_kernel(**kw)
 
 
 def parse_parameter_value(text):

@@ -58,6 +58,7 @@ from ddfilter_lite.comparison.experiments import (  # noqa: F401
 )
 from ddfilter_lite.comparison.metrics import (  # noqa: F401
     baseline_fit,
+    filter_fit,
     nrmse_fit,
     snr,
 )
@@ -142,6 +143,7 @@ __all__ = [
     "hash_science_sources",
     "load_experiment",
     "science_sources",
+    "filter_fit",
     "nrmse_fit",
     "baseline_fit",
     "snr",

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ddfilter_lite import _checks, thesis_data
-from ddfilter_lite.comparison.metrics import nrmse_fit, snr
+from ddfilter_lite.comparison.metrics import filter_fit, snr
 from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
@@ -333,14 +333,12 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
 
 
 def _score(experiment, flt, tr, u):
-    """NRMSE fit (7.20) on the validation set of the filter ``flt`` applied as ``experiment.filter_start`` says."""
-    n_id = experiment.n_id
-    vl = slice(n_id, None)
-    if experiment.filter_start == "record":  # over the whole record, scored on the validation set
-        z_hat = flt.apply(tr.y, u)[vl]
-    else:  # from zero at k = N_ID, on the validation data only (7.19b, 7.24b); the input before it is known
-        z_hat = flt.apply(tr.y[vl], None if u is None else u[vl], u_prev=None if u is None else u[n_id - 1])
-    return nrmse_fit(tr.x[vl], z_hat)
+    """NRMSE fit (7.20) on the validation set of the filter ``flt`` applied as ``experiment.filter_start`` says.
+
+    ``"record"``: over the whole record, scored on the validation set; ``"validation"``: from
+    zero at k = N_ID, on the validation data only (7.19b, 7.24b), the input before it known.
+    """
+    return filter_fit(flt, tr.y, tr.x, experiment.n_id, u, restart=experiment.filter_start != "record")
 
 
 def refilter(experiment, results, seed, filter_start, n_workers=1):

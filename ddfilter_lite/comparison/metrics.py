@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+from numba import njit
 
 from ddfilter_lite import _checks
-from ddfilter_lite.foundations.kalman import steady_state_kalman
+from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
+from ddfilter_lite.foundations.models import check_input
 
-__all__ = ["nrmse_fit", "baseline_fit", "snr"]
+__all__ = ["nrmse_fit", "filter_fit", "baseline_fit", "snr"]
 
 
 def _pair(a, b, names):
@@ -59,6 +61,131 @@ def nrmse_fit(z, z_hat):
         err = np.linalg.norm(z - z_hat, axis=0)
     fit = 100.0 * (1.0 - err / spread)
     return np.where(np.isfinite(fit), fit, -np.inf)
+
+
+def filter_fit(flt, y, z, start, u=None, restart=False):
+    r"""NRMSE fit (7.20) on ``k >= start`` of the steady-state filter ``flt`` run on ``y`` (and ``u``).
+
+    The same number as :func:`nrmse_fit` of ``z[start:]`` and the filter's estimates (up to
+    rounding: the sums run in time order), computed in one compiled pass without forming the
+    estimates: the Monte-Carlo replicas score five filters on every record, and each
+    ``apply`` with its ``nrmse_fit`` cost several times the filtering itself.
+
+    .. math::
+
+        \hat z_k = A^{[1]} \hat z_{k-1} + B^{[0]}_y y_k + B^{[1]}_u u_{k-1},
+        \qquad \text{fit}_i = 100 \left(1 - \frac{\|z_i - \hat z_i\|}{\|z_i - \bar z_i\|}\right)
+        \text{ over } k \ge \texttt{start}.
+
+    Parameters
+    ----------
+    flt : SteadyStateFilter
+    y : array_like, shape (N, ny)
+    z : array_like, shape (N, nz)
+        The true desired variable (only ``k >= start`` is read).
+    start : int
+        First scored sample, ``0 <= start <= N - 2``.
+    u : array_like, shape (N, nu), optional
+        Required when the filter has an input.
+    restart : bool, default False
+        ``False``: the filter runs over the whole record from :math:`\hat z_{-1} = 0`,
+        :math:`u_{-1} = 0` (:meth:`~ddfilter_lite.foundations.kalman.SteadyStateFilter.apply`
+        on ``y``). ``True``: it starts from zero at ``k = start`` with the input before it
+        known (``apply(y[start:], u[start:], u_prev=u[start - 1])``).
+
+    Returns
+    -------
+    ndarray, shape (nz,)
+        ``-inf`` where the estimates are not finite (a diverging filter).
+
+    Raises
+    ------
+    ValueError
+        For arrays of the wrong shape, non-finite data, a ``start`` out of range, or a
+        ``z`` constant on the scored samples.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate, stationary_initial, steady_state_kalman
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> tr = simulate(model, 2000, np.random.default_rng(0))
+    >>> flt = steady_state_kalman(model).filter
+    >>> a, b = filter_fit(flt, tr.y, tr.x, 500), nrmse_fit(tr.x[500:], flt.apply(tr.y)[500:])
+    >>> bool(abs(a[0] - b[0]) < 1e-10)
+    True
+    """
+    if not isinstance(flt, SteadyStateFilter):
+        raise TypeError(f"flt must be a SteadyStateFilter; got {type(flt).__name__}")
+    y = _checks.matrix(y, "y", (None, flt.ny))
+    n = y.shape[0]
+    z = _checks.matrix(z, "z", (n, flt.nz))
+    u = check_input(u, n, flt.nu, owner="the filter")
+    if isinstance(start, bool) or int(start) != start or not 0 <= start <= n - 2:
+        raise ValueError(f"start must be an integer in [0, N - 2] = [0, {n - 2}]; got {start!r}")
+    start = int(start)
+    if restart and flt.nu and start == 0:
+        raise ValueError("restart=True needs start >= 1 when the filter has an input (u[start - 1] is used)")
+    spread2, err2 = _filter_fit_kernel(np.ascontiguousarray(flt.A1), np.ascontiguousarray(flt.By0),
+                                       np.ascontiguousarray(flt.Bu1), np.ascontiguousarray(y), np.ascontiguousarray(u),
+                                       np.ascontiguousarray(z), start, start if restart else 0)
+    if np.any(spread2 == 0):
+        raise ValueError("z is constant in a component: the NRMSE fit is undefined")
+    with np.errstate(invalid="ignore", over="ignore"):
+        fit = 100.0 * (1.0 - np.sqrt(err2) / np.sqrt(spread2))
+    return np.where(np.isfinite(fit), fit, -np.inf)
+
+
+@njit(cache=True, nogil=True)
+def _filter_fit_kernel(A1, By0, Bu1, y, u, z, start, k0):  # pragma: no cover - compiled; tested against nrmse_fit
+    n, nz = z.shape
+    ny, nu = y.shape[1], u.shape[1]
+    m = n - start
+    mean = np.zeros(nz)
+    for k in range(start, n):
+        for i in range(nz):
+            mean[i] += z[k, i]
+    spread = np.zeros(nz)
+    for i in range(nz):
+        mean[i] /= m
+    for k in range(start, n):
+        for i in range(nz):
+            d = z[k, i] - mean[i]
+            spread[i] += d * d
+    err = np.zeros(nz)
+    if nz == 1 and ny == 1 and nu <= 1:  # the univariate filters: the state in a register, the same sums
+        a, b = A1[0, 0], By0[0, 0]
+        c = Bu1[0, 0] if nu else 0.0
+        s1, e1 = 0.0, 0.0
+        for k in range(k0, n):
+            acc = b * y[k, 0]
+            if nu and k > 0:
+                acc += c * u[k - 1, 0]
+            s1 = acc + a * s1
+            if k >= start:
+                d = z[k, 0] - s1
+                e1 += d * d
+        err[0] = e1
+        return spread, err
+    s = np.zeros(nz)
+    new = np.empty(nz)
+    for k in range(k0, n):
+        for i in range(nz):  # the order of apply's sums: the inputs' terms, then A1 times the state
+            acc = 0.0
+            for j in range(ny):
+                acc += By0[i, j] * y[k, j]
+            if k > 0:
+                for j in range(nu):
+                    acc += Bu1[i, j] * u[k - 1, j]
+            for j in range(nz):
+                acc += A1[i, j] * s[j]
+            new[i] = acc
+        for i in range(nz):
+            s[i] = new[i]
+            if k >= start:
+                d = z[k, i] - s[i]
+                err[i] += d * d
+    return spread, err
 
 
 def baseline_fit(model):

@@ -334,8 +334,11 @@ def check_input(u, n, nu, owner="the model"):
 def _noise(cov, size, rng):
     """Zero-mean Gaussian draws with covariance ``cov`` (semidefinite allowed)."""
     n = cov.shape[-1]
-    lam, V = np.linalg.eigh(cov)
-    root = V * np.sqrt(np.clip(lam, 0.0, None))
+    if cov.shape == (1, 1):  # the univariate models: the root is the square root (LAPACK's V is [[1.0]])
+        root = np.sqrt(np.clip(cov, 0.0, None))
+    else:
+        lam, V = np.linalg.eigh(cov)
+        root = V * np.sqrt(np.clip(lam, 0.0, None))
     return rng.standard_normal(size + (n,)) @ root.T
 
 
