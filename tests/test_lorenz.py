@@ -48,6 +48,12 @@ def test_network_jacobian_matches_finite_differences(rng):
         e[j] = 1e-6
         num[:, j] = (net.raw_output(X, net.params + e) - net.raw_output(X, net.params - e)) / 2e-6
     np.testing.assert_allclose(J, num, atol=1e-8)
+    # the compiled assembly writes exactly the broadcast columns [h, g_i x_j (i-major), -g, 1]
+    alpha, beta, lam, _ = net._split()
+    h = np.tanh(X @ beta.T - lam)
+    g = (1 - h**2) * alpha
+    broadcast = np.hstack([h, (g[:, :, None] * X[:, None, :]).reshape(X.shape[0], -1), -g, np.ones((X.shape[0], 1))])
+    np.testing.assert_array_equal(J, broadcast)
 
 
 def test_trainer_recovers_a_known_networks_output(rng):

@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
@@ -176,12 +177,28 @@ class Network:
         alpha, beta, lam, zeta = self._split(params)
         h = np.tanh(Xs @ beta.T - lam)  # (N, r)
         g = (1 - h**2) * alpha  # d output / d pre-activation
-        d_beta = (g[:, :, None] * Xs[:, None, :]).reshape(Xs.shape[0], -1)
-        return np.hstack([h, d_beta, -g, np.ones((Xs.shape[0], 1))])
+        # columns [h, g_i x_j (i-major), -g, 1], written in one compiled pass
+        return _network_jacobian(h, g, np.ascontiguousarray(Xs, dtype=float))
 
     def __call__(self, X):
         """:math:`\\hat z` for raw regressors ``X`` of shape (N, n_inputs)."""
         return self.mu_out + self.sd_out * self.raw_output(self.standardized(X))
+
+
+@njit(cache=True, nogil=True)
+def _network_jacobian(h, g, Xs):  # pragma: no cover - compiled; tested against finite differences and the broadcast
+    N, r = h.shape
+    n = Xs.shape[1]
+    J = np.empty((N, r * (n + 2) + 1))
+    for k in range(N):
+        for i in range(r):
+            J[k, i] = h[k, i]
+            gi = g[k, i]
+            for j in range(n):
+                J[k, r + i * n + j] = gi * Xs[k, j]
+            J[k, r + r * n + i] = -gi
+        J[k, r * (n + 2)] = 1.0
+    return J
 
 
 def fit_network(X, z, r, rng, restarts=3, max_nfev=1000, holdout=0.2, patience=10, gtol=OPTIMALITY_TOL):
