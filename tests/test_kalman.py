@@ -13,6 +13,7 @@ from ddfilter_lite.foundations.kalman import (
     SteadyStateFilter,
     filter_form_gain,
     kalman_filter,
+    kalman_filter_many,
     solve_filter_dare,
     steady_state_kalman,
 )
@@ -60,6 +61,36 @@ def test_time_varying_model_against_brute_force(rng):
     for k, (m, c) in enumerate(brute_force_posteriors(model, tr.y, None)[0]):
         np.testing.assert_allclose(res.x_filt[k], m, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(res.P_filt[k], c, rtol=1e-9, atol=1e-12)
+
+
+def test_many_records_at_once_equal_the_filter_record_by_record(rng):
+    # kalman_filter_many against kalman_filter on each record: shared and per-record inputs, a time-varying model
+    model = random_model(3, 2, 1, rng)
+    n, n_rec = 12, 6
+    u = rng.normal(size=(n, 1))
+    trs = [simulate(model, n, rng, u=u) for _ in range(n_rec)]
+    y = np.stack([t.y for t in trs])
+    x_filt, moments = kalman_filter_many(model, y, u)
+    for i in range(n_rec):
+        one = kalman_filter(model, y[i], u)
+        np.testing.assert_allclose(x_filt[i], one.x_filt, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(moments.P_filt, one.P_filt)   # the covariances do not depend on y
+    u_each = rng.normal(size=(n_rec, n, 1))
+    x_each, _ = kalman_filter_many(model, y, u_each)
+    for i in range(n_rec):
+        np.testing.assert_allclose(x_each[i], kalman_filter(model, y[i], u_each[i]).x_filt, rtol=1e-12, atol=1e-12)
+    As = np.stack([np.array([[0.9 * np.cos(0.3 * k), 0.2], [-0.1, 0.7]]) for k in range(n)])
+    tv = LinearStateSpace(As, np.array([[1.0, 0.5]]), 0.3 * np.eye(2), np.array([[0.2]]), x0_mean=[1.0, 0.0],
+                          P0=2 * np.eye(2))
+    y_tv = np.stack([simulate(tv, n, rng).y for _ in range(3)])
+    np.testing.assert_allclose(kalman_filter_many(tv, y_tv)[0][1], kalman_filter(tv, y_tv[1]).x_filt, rtol=1e-12,
+                               atol=1e-12)
+    with pytest.raises(ValueError, match=r"y must have shape \(R, N, 2\)"):
+        kalman_filter_many(model, y[0], u)
+    with pytest.raises(ValueError, match="u must have shape"):
+        kalman_filter_many(model, y, u_each[:2])
+    with pytest.raises(ValueError, match="y contains NaN"):
+        kalman_filter_many(model, np.full_like(y, np.nan), u)
 
 
 def test_transition_matrix_eq_3_13():

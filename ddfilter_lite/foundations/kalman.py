@@ -54,6 +54,7 @@ __all__ = [
     "KalmanFilter",
     "KalmanResult",
     "kalman_filter",
+    "kalman_filter_many",
     "filter_form_gain",
     "SteadyStateKalman",
     "steady_state_kalman",
@@ -359,6 +360,77 @@ def kalman_filter(model, y, u=None):
         if k + 1 < n:
             x, P = kf.filtered_to_prior(xf, Pf, k, u[k])
     return KalmanResult(loglik=float(loglik), **out)
+
+
+def kalman_filter_many(model, y, u=None):
+    """The time-varying Kalman filter of :func:`kalman_filter` over many records of one model at once.
+
+    The gains and covariances do not depend on the measurements, so they are computed once
+    (:func:`kalman_filter` on the first record) and every record's estimates follow from the
+    same correction and prediction, applied to all records together:
+
+    .. math::
+
+        \\hat x_{k|k} = \\hat x_{k|k-1} + K_k (y_k - C_k \\hat x_{k|k-1} - D_k u_k), \\qquad
+        \\hat x_{k+1|k} = A_k \\hat x_{k|k} + B_k u_k.
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+        With ``x0_mean`` and ``P0``.
+    y : array_like, shape (R, N, ny)
+        ``R`` records of ``N`` samples.
+    u : array_like, shape (N, nu) or (R, N, nu), optional
+        One input for every record, or one per record.
+
+    Returns
+    -------
+    x_filt : ndarray, shape (R, N, nx)
+        :math:`\\hat x_{k|k}` of every record; equal to ``kalman_filter(model, y[i], u).x_filt``
+        up to rounding.
+    moments : KalmanResult
+        :func:`kalman_filter` of the first record: its covariances and gains are every record's.
+
+    Raises
+    ------
+    ValueError
+        For a ``y`` or ``u`` of the wrong shape or non-finite; the errors of :func:`kalman_filter`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> y = np.random.default_rng(0).normal(size=(3, 5, 1))
+    >>> x_filt, moments = kalman_filter_many(model, y)
+    >>> bool(np.allclose(x_filt[2], kalman_filter(model, y[2]).x_filt))
+    True
+    """
+    check_model(model)
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 3 or y.shape[0] == 0 or y.shape[1] == 0 or y.shape[2] != model.ny:
+        raise ValueError(f"y must have shape (R, N, {model.ny}) with R, N >= 1 (records, time); got {y.shape}")
+    _checks.finite(y, "y")
+    n_rec, n = y.shape[:2]
+    if u is not None and np.ndim(u) == 3:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (n_rec, n, model.nu):
+            raise ValueError(f"u must have shape ({n}, {model.nu}) or ({n_rec}, {n}, {model.nu}); got {u.shape}")
+        _checks.finite(u, "u")
+        first = u[0]
+    else:
+        u = check_input(u, n, model.nu)
+        first = u
+    moments = kalman_filter(model, y[0], first)
+    x = np.broadcast_to(model.require_initial()[0], (n_rec, model.nx))
+    out = np.empty((n_rec, n, model.nx))
+    for k in range(n):
+        A, B, C, D, _, _, _ = model.at(k)
+        uk = u[:, k] if u.ndim == 3 else u[k]
+        x = x + (y[:, k] - x @ C.T - uk @ D.T) @ moments.K[k].T
+        out[:, k] = x
+        x = x @ A.T + uk @ B.T
+    return out, moments
 
 
 def unobservable_modes(A, C, tol=1e-9):
