@@ -53,7 +53,7 @@ def _break_image(site):
 
 def _break_link(site):
     _edit(site / PAGE, "<main", '<main><a href="ch99_missing.html">gone</a>')
-    return "link", r"ch99_missing\.html points to notebooks/ch99_missing\.html, which is not in the site"
+    return "link", r"ch99_missing\.html points to (copy\d+/)?notebooks/ch99_missing\.html, which is not in the site"
 
 
 def _break_anchor(site):
@@ -99,16 +99,33 @@ BREAKS = {
 }
 
 
+@pytest.fixture(scope="module")
+def broken_copies(book, tmp_path_factory):
+    """Each defect of BREAKS in a copy of the built site of its own, all checked in one browser session.
+
+    The copies sit side by side under one folder (each with its own ``_static`` and images), so
+    one Chromium start serves them all; the check reports every problem with its page, so each
+    defect is looked for on its own copy's page.
+    """
+    root = tmp_path_factory.mktemp("broken")
+    expected = {}
+    for i, (defect, make) in enumerate(BREAKS.items()):
+        site = root / f"copy{i}"
+        shutil.copytree(html_of(book), site)
+        expected[defect] = (f"copy{i}/{PAGE}", *make(site))
+    (root / "index.html").write_text("<html><body>broken copies of the book</body></html>")
+    report = sitecheck.check_site(root, pages=[page for page, _, _ in expected.values()], site_checks=False)
+    return expected, report
+
+
 @pytest.mark.book
 @pytest.mark.parametrize("defect", list(BREAKS))
-def test_a_broken_copy_of_the_site_fails_the_check(book, tmp_path, defect):
-    site = tmp_path / "html"
-    shutil.copytree(html_of(book), site)
-    kind, message = BREAKS[defect](site)
-    report = sitecheck.check_site(site, pages=[PAGE], site_checks=False)
+def test_a_broken_copy_of_the_site_fails_the_check(broken_copies, defect):
+    expected, report = broken_copies
+    page, kind, message = expected[defect]
     assert not report.ok
-    found = [p for p in report.problems if p.kind == kind and re.search(message, p.detail)]
-    assert found, f"{defect} not reported; got:\n{report.summary()}"
+    found = [p for p in report.problems if p.page == page and p.kind == kind and re.search(message, p.detail)]
+    assert found, f"{defect} not reported on {page}; got:\n{report.summary()}"
 
 
 @pytest.mark.book

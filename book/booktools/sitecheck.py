@@ -268,7 +268,14 @@ def _check_solutions(page_obj, page):
 
 
 def _check_search(browser_page, base, term):
+    failed = []   # the search index is a script of the search page: without it no search can finish
+    browser_page.on("response", lambda r: failed.append(r.status) if r.url.endswith("/searchindex.js")
+                    and r.status >= 400 else None)
+    browser_page.on("requestfailed", lambda r: failed.append(r.failure) if r.url.endswith("/searchindex.js") else None)
     browser_page.goto(f"{base}search.html?q={term}", wait_until="load")
+    if failed:
+        return [Problem("search.html", "search", f"searching for {term!r} listed no page: searchindex.js did not load "
+                                                 f"({failed[0]})")]
     try:
         browser_page.wait_for_selector("ul.search li", timeout=15000)  # the first result
     except Exception:
