@@ -155,7 +155,7 @@ def report(spec, n_rep):
 
 
 def main():
-    report(univariate_experiment("E6"), 30)
+    report(univariate_experiment("E6"), 60)  # 12 naive records: its ratio is the one nearest its target
     report(univariate_experiment("E1"), 10)
     report(aerospace_experiment(), 20)
     if "--full" in sys.argv:

@@ -123,13 +123,23 @@ def covariance(M, name, *, definite=False, rtol=1e-10):
     M = np.asarray(M, dtype=float)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise ValueError(f"{name} must be a square matrix; got shape {M.shape}")
+    if M.shape == (1, 1):  # the univariate models: the same checks on the one entry, without array reductions
+        v = float(M[0, 0])
+        if not math.isfinite(v):
+            raise ValueError(f"{name} contains NaN or inf")
+        tol = 1e-12 * max(abs(v), 1e-300)
+        if definite and v <= tol:
+            raise ValueError(f"{name} must be positive definite; smallest eigenvalue {v:.3g}")
+        if v < -tol:
+            raise ValueError(f"{name} must be positive semidefinite; smallest eigenvalue {v:.3g}")
+        return np.array([[v]])
     finite(M, name)
     scale = max(np.max(np.abs(M)), 1e-300) if M.size else 1e-300
     if M.size and np.max(np.abs(M - M.T)) > rtol * scale + 1e-300:
         raise ValueError(f"{name} must be symmetric; largest asymmetry {np.max(np.abs(M - M.T)):.3g}")
     M = symmetrize(M)
     if M.size:
-        lam = M[0] if M.shape == (1, 1) else np.linalg.eigvalsh(M)  # a 1 x 1 matrix is its eigenvalue
+        lam = np.linalg.eigvalsh(M)
         tol = 1e-12 * scale * M.shape[0]
         if definite and lam[0] <= tol:
             raise ValueError(f"{name} must be positive definite; smallest eigenvalue {lam[0]:.3g}")

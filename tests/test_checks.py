@@ -64,6 +64,35 @@ def test_covariance_symmetric_psd():
         _checks.covariance([[1.0, 1.0], [1.0, 1.0]], "P0", definite=True)
 
 
+def test_a_one_by_one_covariance_is_judged_as_the_eigenvalue_route_judges_it():
+    def by_eigenvalues(M, name, definite):   # the general route, applied to a 1 x 1 matrix
+        M = np.asarray(M, dtype=float)
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f"{name} contains NaN or inf")
+        scale = max(np.max(np.abs(M)), 1e-300)
+        lam = np.linalg.eigvalsh(_checks.symmetrize(M))
+        tol = 1e-12 * scale
+        if definite and lam[0] <= tol:
+            raise ValueError(f"{name} must be positive definite; smallest eigenvalue {lam[0]:.3g}")
+        if lam[0] < -tol:
+            raise ValueError(f"{name} must be positive semidefinite; smallest eigenvalue {lam[0]:.3g}")
+        return _checks.symmetrize(M)
+
+    for v in (2.0, 0.3, 1e-300, 0.0, -0.0, -1e-20, -1e-13, -1.0, 1e300, np.nan, np.inf, -np.inf):
+        for definite in (False, True):
+            outcomes = []
+            for route in (lambda M: _checks.covariance(M, "Q", definite=definite),
+                          lambda M: by_eigenvalues(M, "Q", definite)):
+                try:
+                    outcomes.append(route(np.array([[v]])))
+                except ValueError as exc:
+                    outcomes.append(str(exc))
+            if isinstance(outcomes[0], str) or isinstance(outcomes[1], str):
+                assert outcomes[0] == outcomes[1], (v, definite, outcomes)
+            else:
+                np.testing.assert_array_equal(outcomes[0], outcomes[1])
+
+
 def test_symmetrize_and_spectral_radius_against_second_routes():
     rng = np.random.default_rng(0)
     M = rng.normal(size=(4, 4))
