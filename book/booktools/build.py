@@ -34,6 +34,7 @@ import re
 import shutil
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from dataclasses import asdict, dataclass, field
@@ -155,6 +156,13 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
     """
     out_dir = site / "notebooks"
     tools = _tool_environment(site.parent)
+    lock = threading.Lock()
+    say = log
+
+    def log(*args):   # one whole line at a time from the threads of several notebooks
+        with lock:
+            say(*args)
+
     order = execution_order(sources, site.parent)
     number = {src: i for i, src in enumerate(order, 1)}
 

@@ -132,6 +132,14 @@ class EnvKernelManager(AsyncKernelManager):
         kw["env"] = {**kw.get("env", os.environ), **self.extra_env}
         await super().start_kernel(**kw)
 
+    async def _async_interrupt_kernel(self):
+        # jupyter_client interrupts (SIGINT) every kernel before asking it to shut down; here the
+        # notebook has ended, so nothing runs that needs stopping, and the signal only risks a
+        # "KeyboardInterrupt caught in kernel" on stderr when it lands while the kernel tidies up
+        if self.shutting_down:
+            return
+        await super()._async_interrupt_kernel()
+
 
 def parse_parameter_value(text):
     """A command-line parameter value: JSON when it parses (``7``, ``[1, 2]``, ``null``), else the text."""
