@@ -81,8 +81,8 @@ def test_a_one_by_one_covariance_is_judged_as_the_eigenvalue_route_judges_it():
     for v in (2.0, 0.3, 1e-300, 0.0, -0.0, -1e-20, -1e-13, -1.0, 1e300, np.nan, np.inf, -np.inf):
         for definite in (False, True):
             outcomes = []
-            for route in (lambda M: _checks.covariance(M, "Q", definite=definite),
-                          lambda M: by_eigenvalues(M, "Q", definite)):
+            for route in (lambda M, definite=definite: _checks.covariance(M, "Q", definite=definite),
+                          lambda M, definite=definite: by_eigenvalues(M, "Q", definite)):
                 try:
                     outcomes.append(route(np.array([[v]])))
                 except ValueError as exc:
