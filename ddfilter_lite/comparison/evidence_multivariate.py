@@ -360,7 +360,7 @@ def selection_rule_effect(experiment, n_replicas, seed):
     >>> sorted(out), bool(np.allclose(out["min-norm"]["fit"], out["solver"]["fit"]))
     (['min-norm', 'solver'], True)
     """
-    from ddfilter_lite.comparison.metrics import nrmse_fit
+    from ddfilter_lite.comparison.metrics import filter_fit
     from ddfilter_lite.comparison.montecarlo import replica_rngs
     from ddfilter_lite.standard.solution import standard_solution
 
@@ -370,12 +370,11 @@ def selection_rule_effect(experiment, n_replicas, seed):
     B = experiment.model.B if experiment.model.nu else None
     for i, rng in enumerate(replica_rngs(seed, n)):
         data, tr = experiment.identification(rng)
-        vl = slice(experiment.n_id, None)
         for sel, rec in out.items():
             try:
                 sol = standard_solution(data, B=B, selection=sel)
                 flt = sol.filter.require_stable()      # UnstableFilterError, counted below like any failure
-                rec["fit"][i] = nrmse_fit(tr.x[vl], flt.apply(tr.y, tr.u if B is not None else None)[vl])
+                rec["fit"][i] = filter_fit(flt, tr.y, tr.x, experiment.n_id, tr.u if B is not None else None)
                 rec["trace_q"][i] = float(np.trace(sol.Q))
             except Exception:   # counted: the Riccati equation may have no stabilizing solution
                 rec["failed"][i] = True

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ddfilter_lite.comparison.metrics import nrmse_fit
+from ddfilter_lite.comparison.metrics import filter_fit, nrmse_fit
 from ddfilter_lite.direct.fits import fit_oe
 from ddfilter_lite.direct.polynomial import fit_rational_oe
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
@@ -132,7 +132,6 @@ def estimate_b_replica(experiment, rng):
     if not model.nu:
         raise ValueError("the B-estimated comparison needs an experiment with an input")
     data, tr = experiment.identification(rng)
-    vl = slice(experiment.n_id, None)
     out = {"B_iv": np.full(model.B.shape, np.nan), "B_n4sid": np.full(model.B.shape, np.nan)}
 
     def baseline():
@@ -163,7 +162,7 @@ def estimate_b_replica(experiment, rng):
         key, failed = stored_name("fit", name), stored_name("failed", name)
         try:
             flt = make().require_stable()
-            out[key] = nrmse_fit(tr.x[vl], flt.apply(tr.y, tr.u)[vl])
+            out[key] = filter_fit(flt, tr.y, tr.x, experiment.n_id, tr.u)
             out[failed] = 0.0
         except Exception:      # counted per solution (an UnstableFilterError among them); the replica goes on
             out[key] = np.full(model.nx, np.nan)
@@ -258,7 +257,6 @@ def filtered_or_predicted_replica(experiment, rng):
     model = experiment.model
     data, tr = experiment.identification(rng)
     u = tr.u if model.nu else None
-    vl = slice(experiment.n_id, None)
     filt0 = steady_state_kalman(model).filter
     pred0 = predictor_theta(model)
     y_del = delayed(tr.y)
@@ -266,11 +264,10 @@ def filtered_or_predicted_replica(experiment, rng):
     pred = fit_oe(IdentificationData(y_del[: experiment.n_id], data.z, data.u if model.nu else None)).filter
     filt.require_stable()
     pred.require_stable()
-    x = tr.x[vl]
     out = {}
     for kind, flt, opt, y_in in (("filtered", filt, filt0, tr.y), ("predicted", pred, pred0, y_del)):
-        out[stored_name("fit", kind)] = nrmse_fit(x, flt.apply(y_in, u)[vl])
-        out[stored_name("fit_baseline", kind)] = nrmse_fit(x, opt.apply(y_in, u)[vl])
+        out[stored_name("fit", kind)] = filter_fit(flt, y_in, tr.x, experiment.n_id, u)
+        out[stored_name("fit_baseline", kind)] = filter_fit(opt, y_in, tr.x, experiment.n_id, u)
         out[stored_name("theta_error", kind)] = _relative_error(flt.theta, opt.theta)
     return out
 
