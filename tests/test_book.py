@@ -6,6 +6,7 @@ did not write, and a Sphinx warning each fail the build.
 """
 
 import json
+import os
 import shutil
 import struct
 from datetime import datetime
@@ -312,3 +313,19 @@ def test_the_run_report_gives_the_wall_time_and_the_sum():
     assert "2 notebooks at a time" in text
     assert "| **all 2 notebooks**, from the first start to the last end | **31.5** | |" in text
     assert "| sum of the notebooks' own times | 40.0 | |" in text
+
+
+def test_notebooks_run_at_once_split_the_cores(tmp_path):
+    root = fake_repo(tmp_path, {"mc": ["n_workers = 2\nn_mc = 10"], "plain": ["x = 1"]})
+    nb = nbformat.read(root / "notebooks" / "mc.ipynb", as_version=4)
+    nb.cells[1].metadata["tags"] = ["parameters"]
+    nbformat.write(nb, root / "notebooks" / "mc.ipynb")
+    sources = sorted((root / "notebooks").glob("*.ipynb"))
+    assert build.split_cores(sources, {}, 2, cores=2) == {"n_workers": 1}
+    assert build.split_cores(sources, {"seed": 3}, 2, cores=8) == {"seed": 3, "n_workers": 4}
+    assert build.split_cores(sources, {}, 3, cores=2) == {"n_workers": 1}
+    assert build.split_cores(sources, {"n_workers": 2}, 2, cores=2) == {"n_workers": 2}   # the caller's choice
+    assert build.split_cores(sources, {}, 1, cores=2) == {}                                # one at a time: defaults
+    assert build.split_cores(sources[1:], {}, 2, cores=2) == {}                            # nobody declares it
+    report = build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None, jobs=2)
+    assert [r.parameters for r in report.notebooks] == [{"n_workers": max(1, (os.cpu_count() or 1) // 2)}, {}]

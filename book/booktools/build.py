@@ -51,7 +51,7 @@ from booktools.execution import (
     run_notebook,
 )
 
-__all__ = ["BuildError", "BuildReport", "DEFAULT_JOBS", "build_book", "execute_notebooks", "execution_order",
+__all__ = ["BuildError", "BuildReport", "DEFAULT_JOBS", "build_book", "execute_notebooks", "execution_order", "split_cores",
            "check_figures", "inline_figures", "write_downloads", "build_wheel", "tool_cache_dirs", "blas_info",
            "main"]
 
@@ -193,6 +193,26 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
 
     done = dict(execution.run_concurrently({src: task(src) for src in order}, jobs))
     return [done[src] for src in sources]
+
+
+def split_cores(sources, parameters, jobs, cores=None):
+    """``parameters`` with the cores split between the notebooks that run at once.
+
+    With ``jobs`` notebooks at a time, every notebook that declares ``n_workers`` (the
+    Monte-Carlo studies) gets ``n_workers = max(1, cores // jobs)`` unless the caller set it:
+    on two cores, two notebooks run their studies in their own kernels instead of four
+    worker processes sharing two cores (which also start and load the compiled kernels
+    anew in every notebook). The results do not depend on ``n_workers`` (each replica draws
+    from its own seeds); the runtime table shows what each notebook was given.
+    """
+    import papermill as pm
+
+    parameters = dict(parameters or {})
+    if jobs <= 1 or "n_workers" in parameters:
+        return parameters
+    if any("n_workers" in pm.inspect_notebook(str(src)) for src in sources):
+        parameters["n_workers"] = max(1, (cores or os.cpu_count() or 1) // jobs)
+    return parameters
 
 
 def execution_order(sources, build_dir):
@@ -339,8 +359,9 @@ def write_run_report(path, runs, run_id, jobs=1, wall=None):
 
     total = sum(r.seconds for r in runs)
     wall = total if wall is None else wall
-    at_once = (f"{jobs} notebooks at a time, each in its own kernel, so a notebook's own time includes "
-               "waiting for the cores the other one uses" if jobs > 1 else "one notebook at a time")
+    at_once = (f"{jobs} notebooks at a time, each in its own kernel (the Monte-Carlo notebooks given "
+               "n_workers to split the cores between them), so a notebook's own time includes waiting for the "
+               "cores the other one uses" if jobs > 1 else "one notebook at a time")
     lines = [f"Run `{run_id[:8]}` on {platform.system()} {platform.machine()}, Python {platform.python_version()}, "
              f"{os.cpu_count()} cores, {at_once}.", "", "| notebook | seconds | parameters |", "| --- | --- | --- |"]
     lines += [f"| {r.notebook} | {r.seconds:.1f} | {r.parameters or 'defaults'} |" for r in runs]
@@ -477,6 +498,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     except UnknownParameterError as exc:
         raise BuildError(str(exc)) from None
     jobs = execution.check_jobs(jobs)
+    parameters = split_cores(sources, parameters, jobs)
     _warm_up_matplotlib(_tool_environment(build))
     phase = time.perf_counter()
     runs = execute_notebooks(sources, site, run_id, parameters, log, jobs=jobs)
