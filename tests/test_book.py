@@ -327,5 +327,6 @@ def test_notebooks_run_at_once_split_the_cores(tmp_path):
     assert build.split_cores(sources, {"n_workers": 2}, 2, cores=2) == {"n_workers": 2}   # the caller's choice
     assert build.split_cores(sources, {}, 1, cores=2) == {}                                # one at a time: defaults
     assert build.split_cores(sources[1:], {}, 2, cores=2) == {}                            # nobody declares it
+    assert build.split_cores(sources[:1], {}, 2, cores=2) == {}                            # alone: its default
     report = build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None, jobs=2)
     assert [r.parameters for r in report.notebooks] == [{"n_workers": max(1, (os.cpu_count() or 1) // 2)}, {}]

@@ -199,7 +199,8 @@ def split_cores(sources, parameters, jobs, cores=None):
     """``parameters`` with the cores split between the notebooks that run at once.
 
     With ``jobs`` notebooks at a time, every notebook that declares ``n_workers`` (the
-    Monte-Carlo studies) gets ``n_workers = max(1, cores // jobs)`` unless the caller set it:
+    Monte-Carlo studies) gets ``n_workers = max(1, cores // jobs)`` unless the caller set it
+    (``jobs`` counted as at most the number of notebooks: one notebook alone keeps its default):
     on two cores, two notebooks run their studies in their own kernels instead of four
     worker processes sharing two cores (which also start and load the compiled kernels
     anew in every notebook). The results do not depend on ``n_workers`` (each replica draws
@@ -208,10 +209,11 @@ def split_cores(sources, parameters, jobs, cores=None):
     import papermill as pm
 
     parameters = dict(parameters or {})
-    if jobs <= 1 or "n_workers" in parameters:
+    at_once = min(jobs, len(sources))   # a notebook alone keeps its own n_workers
+    if at_once <= 1 or "n_workers" in parameters:
         return parameters
     if any("n_workers" in pm.inspect_notebook(str(src)) for src in sources):
-        parameters["n_workers"] = max(1, (cores or os.cpu_count() or 1) // jobs)
+        parameters["n_workers"] = max(1, (cores or os.cpu_count() or 1) // at_once)
     return parameters
 
 
