@@ -71,3 +71,24 @@ def test_the_export_refuses_a_mistyped_parameter(tmp_path):
     with pytest.raises(execution.UnknownParameterError, match="seeed"):
         teaching.export_notebooks(tmp_path / "out", ["n"], source_dir=src, parameters={"seeed": 7})
     assert not (tmp_path / "out" / "student" / "n.ipynb").exists()
+
+
+def test_kernels_are_not_interrupted_on_their_way_out(monkeypatch):
+    # jupyter_client sends SIGINT before every shutdown request; the book's kernel manager skips it
+    # once the kernel is shutting down (the notebook has ended), and interrupts as usual otherwise
+    import asyncio
+
+    from jupyter_client.manager import KernelManager
+
+    calls = []
+
+    async def interrupt(self):
+        calls.append(self.shutting_down)
+
+    monkeypatch.setattr(KernelManager, "_async_interrupt_kernel", interrupt)
+    km = execution.EnvKernelManager()
+    km.shutting_down = False
+    asyncio.run(km._async_interrupt_kernel())
+    km.shutting_down = True
+    asyncio.run(km._async_interrupt_kernel())
+    assert calls == [False]
