@@ -31,7 +31,10 @@ class LoopbackCluster:
         self.file = folder / "scheduler.json"
         env = {**os.environ, "DASK_DISTRIBUTED__LOGGING__DISTRIBUTED": "error"}
         self.scheduler = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0",
-                                           "--no-dashboard", "--scheduler-file", str(self.file)],
+                                           # its HTTP routes listen even without the dashboard: on a free
+                                           # port, not 8787, which another test's cluster may hold
+                                           "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                                           "--scheduler-file", str(self.file)],
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         deadline = time.time() + 60
         while not self.file.is_file() or not self.file.read_text().strip():

@@ -181,7 +181,8 @@ def test_identical_results_on_a_local_dask_cluster(tmp_path):
 
     e = univariate_experiment("E6")
     local = run_experiment(e, 6, seed=11, results_dir=tmp_path / "local", n_workers=1, chunk_size=2, progress=False)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    # the scheduler's HTTP routes on a free port (not 8787, which another test's cluster may hold)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                       silence_logs=50) as cluster, Client(cluster) as client:
         remote = run_experiment(e, 6, seed=11, results_dir=tmp_path / "dask", chunk_size=2, progress=False,
                                 client=client)
