@@ -186,9 +186,9 @@ def _copy_tree(dst):
 def _run_in(tree, results):
     # the copy is first on the path, so its ddfilter_lite (and its data/) is the one imported
     env = {"PYTHONPATH": f"{tree}{':'}{tree / 'book'}", "PATH": "/usr/bin:/bin", "PYTHONDONTWRITEBYTECODE": "1",
-           # the copy's compiled kernels are kept beside it for the next run (numba keys them by file and
-           # its size and time, so an edited module compiles again); otherwise every run compiles them all
-           "NUMBA_CACHE_DIR": str(tree.parent / "numba-cache")}
+           # what is tested is which stored results a run reuses, not the numbers: the kernels run as
+           # Python (a copy of the package at another path would otherwise compile them all anew)
+           "NUMBA_DISABLE_JIT": "1"}
     proc = subprocess.run([sys.executable, "-c", _RUN, str(results)], capture_output=True, text=True, env=env,
                           cwd=tree)
     assert proc.returncode == 0, proc.stderr
