@@ -244,8 +244,13 @@ def _page_problems(rel, probe, base, html_dir, anchor_cache, report):
     return problems
 
 
-def _check_solutions(page_obj, page):
-    problems = []
+def _check_solutions(page_obj, page, timeout_ms=3000):
+    """Every solution dropdown of the page is folded and opens when its title is clicked.
+
+    All titles are clicked first, then the bodies are waited for together: a page whose
+    dropdowns are all broken costs one ``timeout_ms``, not one per solution.
+    """
+    problems, clicked = [], []
     solutions = page_obj.locator("div.solution.dropdown")
     for i in range(solutions.count()):
         sol = solutions.nth(i)
@@ -260,8 +265,11 @@ def _check_solutions(page_obj, page):
         # where a reader clicks: the title text (book.css keeps its link to the exercise from
         # swallowing the click)
         sol.locator(".admonition-title").first.click()
+        clicked.append((label, body))
+    deadline = time.perf_counter() + timeout_ms / 1000
+    for label, body in clicked:
         try:
-            body.wait_for(state="visible", timeout=3000)
+            body.wait_for(state="visible", timeout=max(1.0, 1000 * (deadline - time.perf_counter())))
         except Exception:
             problems.append(Problem(page, "solution", f"{label} does not open when its title is clicked"))
     return problems
