@@ -270,8 +270,6 @@ def test_key_equations_carry_thesis_numbers_and_are_linked(book):
 
 
 def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path):
-    import os
-
     # three notebooks of about 1.5 s run three at a time: each sees its own name and run id, and
     # the build process's environment is left as it was
     cell = ("import os, time\ntime.sleep({s})\n"
@@ -298,6 +296,11 @@ def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path):
     nb.cells[1].metadata["tags"] = ["parameters"]
     nbformat.write(nb, root / "notebooks" / "c.ipynb")
     assert [s.stem for s in build.execution_order(sources, tmp_path / "nothing")] == ["c", "a", "b"]
+    # after a build of b alone, c (untimed, Monte-Carlo) still comes first and a (untimed) last
+    partial = tmp_path / "partial"
+    partial.mkdir()
+    (partial / "figure-manifest.json").write_text(json.dumps({"notebooks": [{"notebook": "b", "seconds": 4.0}]}))
+    assert [s.stem for s in build.execution_order(sources, partial)] == ["c", "b", "a"]
     with pytest.raises(ValueError, match="jobs must be an integer of at least 1"):
         build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None, jobs=0)
 

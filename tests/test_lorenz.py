@@ -134,3 +134,12 @@ def test_scan_lags_trains_and_scores_each_lag_count_as_select_network_does():
         assert e_true == np.sqrt(np.mean((net(X[c:]) - d.z_true[o:][c:]) ** 2))
     with pytest.raises(ValueError, match="n_workers must be at least 1"):
         scan_lags(d, 500, [1], r=2, n_workers=0)
+
+
+def test_scan_lags_refuses_a_split_that_leaves_a_side_empty():
+    from ddfilter_lite.direct.lorenz import scan_lags
+
+    d = simulate_lorenz(200, np.random.default_rng(0), burn_in=50)
+    for n_id, lags in ((1, [3]), (200, [1]), (100, [0])):
+        with pytest.raises(ValueError, match="n - 1 < n_id < N = 200"):
+            scan_lags(d, n_id, lags, r=2, restarts=1, max_nfev=5)

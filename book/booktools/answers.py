@@ -303,19 +303,17 @@ def execute_captured(nb, cwd, *, timeout=600, keep=None):
     errors : list
         :func:`cell_errors`, plus ``(0, "KernelError", ...)`` when the kernel could not run.
     """
-    import os
     import tempfile
 
     import nbformat
     from nbclient import NotebookClient
     from nbclient.exceptions import CellTimeoutError, DeadKernelError
-    from traitlets.config import Config
 
-    config = Config()
-    config.KernelManager.transport = "ipc"
+    from booktools.execution import kernel_config
+
     errors = []
     with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
-        config.KernelManager.ip = os.path.join(sockets, "kernel")
+        config = kernel_config(sockets)
         client = NotebookClient(nb, timeout=timeout, kernel_name="python3", allow_errors=True,
                                 interrupt_on_timeout=True, resources={"metadata": {"path": str(cwd)}}, config=config)
         try:

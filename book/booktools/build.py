@@ -222,9 +222,9 @@ def execution_order(sources, build_dir):
 
     With several notebooks at once, starting the long ones first keeps the last minutes from
     being one long notebook alone. The lengths are the previous build's times (its
-    ``figure-manifest.json`` in ``build_dir``); a notebook it did not run, or every notebook
-    of a first build, counts by whether it runs a Monte-Carlo study (it declares
-    ``n_workers``) and then by its name.
+    ``figure-manifest.json`` in ``build_dir``). A notebook it did not time (a first build, or
+    one after ``--only``) counts as longer than any timed one when it declares ``n_workers``
+    (a Monte-Carlo study) and as shorter otherwise; ties go by name.
     """
     previous = {}
     try:
@@ -235,9 +235,12 @@ def execution_order(sources, build_dir):
         pass
     import papermill as pm
 
-    def key(src):
-        known = src.stem in previous
-        return (not known, -previous.get(src.stem, 0.0), "n_workers" not in pm.inspect_notebook(str(src)), src.name)
+    def key(src):   # the previous time, else a Monte-Carlo notebook counts as the longest
+        if src.stem in previous:
+            estimate = previous[src.stem]
+        else:
+            estimate = float("inf") if "n_workers" in pm.inspect_notebook(str(src)) else 0.0
+        return (-estimate, src.name)
 
     return sorted(sources, key=key)
 
@@ -361,9 +364,11 @@ def write_run_report(path, runs, run_id, jobs=1, wall=None):
 
     total = sum(r.seconds for r in runs)
     wall = total if wall is None else wall
-    at_once = (f"{jobs} notebooks at a time, each in its own kernel (the Monte-Carlo notebooks given "
-               "n_workers to split the cores between them), so a notebook's own time includes waiting for the "
-               "cores the other one uses" if jobs > 1 else "one notebook at a time")
+    split = any("n_workers" in r.parameters for r in runs)
+    at_once = (f"{jobs} notebooks at a time, each in its own kernel"
+               + (" (each notebook that declares n_workers given its share of the cores)" if split else "")
+               + ", so a notebook's own time includes waiting for the cores the others use"
+               if jobs > 1 else "one notebook at a time")
     lines = [f"Run `{run_id[:8]}` on {platform.system()} {platform.machine()}, Python {platform.python_version()}, "
              f"{os.cpu_count()} cores, {at_once}.", "", "| notebook | seconds | parameters |", "| --- | --- | --- |"]
     lines += [f"| {r.notebook} | {r.seconds:.1f} | {r.parameters or 'defaults'} |" for r in runs]
@@ -480,6 +485,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     BuildError
         Listing failed cells, figure problems, or the jupyter-book failure.
     """
+    jobs = execution.check_jobs(jobs)   # before anything is staged or run
     root = Path(root or repo_root()).resolve()
     out = Path(out or root).resolve()
     build = out / "_build"
@@ -499,7 +505,7 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
         check_parameters(sources, parameters)
     except UnknownParameterError as exc:
         raise BuildError(str(exc)) from None
-    jobs = execution.check_jobs(jobs)
+    jobs = min(jobs, len(sources))   # how many notebooks can run at once
     parameters = split_cores(sources, parameters, jobs)
     _warm_up_matplotlib(_tool_environment(build))
     phase = time.perf_counter()

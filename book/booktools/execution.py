@@ -19,7 +19,7 @@ from jupyter_client.manager import AsyncKernelManager
 from traitlets import Dict
 
 __all__ = ["repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
-           "parse_parameter_value", "merge_stream_outputs", "check_jobs", "jobs_argument", "run_concurrently"]
+           "parse_parameter_value", "merge_stream_outputs", "kernel_config", "check_jobs", "jobs_argument", "run_concurrently"]
 
 
 class UnknownParameterError(ValueError):
@@ -102,16 +102,11 @@ def run_notebook(src, dst, cwd, parameters=None, env=None):
     """
     import papermill as pm
     from papermill.exceptions import PapermillExecutionError
-    from traitlets.config import Config
 
-    config = Config()
-    config.KernelManager.transport = "ipc"
-    config.NotebookClient.kernel_manager_class = f"{__name__}.EnvKernelManager"
-    config.EnvKernelManager.extra_env = {str(k): str(v) for k, v in (env or {}).items()}
     try:
         # the sockets live in a folder of their own, removed afterwards (by default they land in cwd)
         with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
-            config.KernelManager.ip = os.path.join(sockets, "kernel")
+            config = kernel_config(sockets, env)
             # the kernel's folder goes to nbclient (resources), which starts the kernel there
             pm.execute_notebook(str(src), str(dst), parameters=parameters or {}, kernel_name="python3",
                                 progress_bar=False, config=config,
@@ -121,6 +116,22 @@ def run_notebook(src, dst, cwd, parameters=None, env=None):
     except Exception as exc:  # kernel death, bad notebook file, ...
         return f"could not be executed: {type(exc).__name__}: {exc}"
     return None
+
+
+def kernel_config(sockets, env=None):
+    """The traitlets config of the book's kernels: IPC sockets in the folder ``sockets``, and
+    :class:`EnvKernelManager` with ``env`` added to the kernel's environment.
+
+    Shared by :func:`run_notebook` and :func:`booktools.answers.execute_captured`.
+    """
+    from traitlets.config import Config
+
+    config = Config()
+    config.KernelManager.transport = "ipc"
+    config.KernelManager.ip = os.path.join(sockets, "kernel")
+    config.NotebookClient.kernel_manager_class = f"{__name__}.EnvKernelManager"
+    config.EnvKernelManager.extra_env = {str(k): str(v) for k, v in (env or {}).items()}
+    return config
 
 
 class EnvKernelManager(AsyncKernelManager):

@@ -54,12 +54,17 @@ def nrmse_fit(z, z_hat):
     [100.] [0.] [55.2786]
     """
     z, z_hat = _pair(z, z_hat, ("z", "z_hat"))
-    spread = np.linalg.norm(z - z.mean(axis=0), axis=0)
-    if np.any(spread == 0):
-        raise ValueError("z is constant in a component: the NRMSE fit is undefined")
     with np.errstate(invalid="ignore", over="ignore"):
         err = np.linalg.norm(z - z_hat, axis=0)
-    fit = 100.0 * (1.0 - err / spread)
+    return _fit_percent(err, np.linalg.norm(z - z.mean(axis=0), axis=0))
+
+
+def _fit_percent(err, spread):
+    """(7.20) from the norms of the error and of the centred ``z``; ``-inf`` where not finite."""
+    if np.any(spread == 0):
+        raise ValueError("z is constant in a component: the NRMSE fit is undefined")
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        fit = 100.0 * (1.0 - err / spread)
     return np.where(np.isfinite(fit), fit, -np.inf)
 
 
@@ -129,11 +134,8 @@ def filter_fit(flt, y, z, start, u=None, restart=False):
     spread2, err2 = _filter_fit_kernel(np.ascontiguousarray(flt.A1), np.ascontiguousarray(flt.By0),
                                        np.ascontiguousarray(flt.Bu1), np.ascontiguousarray(y), np.ascontiguousarray(u),
                                        np.ascontiguousarray(z), start, start if restart else 0)
-    if np.any(spread2 == 0):
-        raise ValueError("z is constant in a component: the NRMSE fit is undefined")
     with np.errstate(invalid="ignore", over="ignore"):
-        fit = 100.0 * (1.0 - np.sqrt(err2) / np.sqrt(spread2))
-    return np.where(np.isfinite(fit), fit, -np.inf)
+        return _fit_percent(np.sqrt(err2), np.sqrt(spread2))
 
 
 @njit(cache=True, nogil=True)
@@ -153,20 +155,6 @@ def _filter_fit_kernel(A1, By0, Bu1, y, u, z, start, k0):  # pragma: no cover - 
             d = z[k, i] - mean[i]
             spread[i] += d * d
     err = np.zeros(nz)
-    if nz == 1 and ny == 1 and nu <= 1:  # the univariate filters: the state in a register, the same sums
-        a, b = A1[0, 0], By0[0, 0]
-        c = Bu1[0, 0] if nu else 0.0
-        s1, e1 = 0.0, 0.0
-        for k in range(k0, n):
-            acc = b * y[k, 0]
-            if nu and k > 0:
-                acc += c * u[k - 1, 0]
-            s1 = acc + a * s1
-            if k >= start:
-                d = z[k, 0] - s1
-                e1 += d * d
-        err[0] = e1
-        return spread, err
     s = np.zeros(nz)
     new = np.empty(nz)
     for k in range(k0, n):

@@ -432,6 +432,10 @@ def scan_lags(data, n_id, lags, r, seed=0, restarts=2, max_nfev=1000, n_workers=
 
     lags = [int(n) for n in lags]
     n_workers = _checks.worker_count(n_workers)
+    n_samples = len(data.y)
+    for n in lags:   # n - 1 rows are lost to the lags; both sides must keep some
+        if n < 1 or not n - 1 < int(n_id) < n_samples:
+            raise ValueError(f"lags must be at least 1 with n - 1 < n_id < N = {n_samples}; got n = {n}, n_id = {n_id}")
     jobs = [(data, int(n_id), n, int(r), seed, restarts, max_nfev) for n in lags]
     if n_workers == 1:
         return [_scan_lags_one(*job) for job in jobs]
