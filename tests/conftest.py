@@ -7,6 +7,10 @@ import pytest
 
 from booktools.build import tool_cache_dirs
 
+# margins_plugin records how close each numerical assertion comes to its tolerance (off unless
+# DDFILTER_MARGINS names a file; see benchmarks/margins.py)
+pytest_plugins = ("margins_plugin",)
+
 # matplotlib, IPython and Jupyter keep their configuration and caches inside the checkout's build
 # folder, as the book build does: no state in the user's home can change a test's result
 for _name, _path in tool_cache_dirs(Path(__file__).resolve().parents[1] / "_build").items():

@@ -389,9 +389,16 @@ def test_replicas_that_crawled_near_the_barrier_now_converge(index):
     fit = fit_oe(d)
     assert fit.converged and fit.optimality <= OPTIMALITY_TOL and fit.constrained and fit.stable
     assert fit.n_iterations < 2000
+    # The default fit stops as soon as its own relative offset is below OPTIMALITY_TOL, so a
+    # recomputation with another Jacobian lands on either side of that tolerance depending on the
+    # CPU's BLAS kernels (1.009e-5 under OpenBLAS's Haswell kernels for replica 876). The check is
+    # made on the fit polished from there to a hundredth of the tolerance (about 8e-8 reached on
+    # the Haswell and Prescott kernels), where the recomputation has a hundredfold margin.
+    polished = fit_oe(d, init=fit.theta, gtol=OPTIMALITY_TOL / 100)
+    assert polished.converged and polished.constrained and polished.stable
     # stationarity on the level set of the Lyapunov radius through the fit (free of the barrier's weight):
     # the data residuals are orthogonal to the model's tangent directions that keep rho_L fixed
-    theta = fit.theta
+    theta = polished.theta
     _, g = lyapunov_radius(theta[:, :3], gradient=True)
     row = np.zeros((3, 5))
     row[:, :3] = g
