@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["markdown_table", "mean_pm", "percent_text", "interval_text", "zero_side", "zero_words", "and_list"]
+__all__ = ["markdown_table", "mean_pm", "quantile_se", "sampling_decimals", "quantile_text", "percent_text", "interval_text", "zero_side", "zero_words", "and_list"]
 
 
 def _cell(value):
@@ -45,6 +45,52 @@ def mean_pm(values, k=2, digits=4, *, spread="se"):
         raise ValueError(f"spread must be 'se' or 'sd'; got {spread!r}")
     st = mean_with_error(values)
     return f"{st['mean']:.{digits}f} +- {k * st[spread]:.{digits}f}"
+
+
+def quantile_se(values, q):
+    """Standard error of the sample ``q``-quantile of the finite ``values``, from the order statistics.
+
+    The ``q``-quantile of ``n`` draws has a binomial rank: about :math:`\\sqrt{n q (1 - q)}` order
+    statistics either side of rank :math:`nq` cover one standard error. The estimate is half the
+    distance between the order statistics of ranks :math:`nq \\pm \\sqrt{nq(1-q)}` (clipped to the
+    sample), so it needs no density estimate. ``nan`` for fewer than two finite values.
+    """
+    import numpy as np
+
+    v = np.sort(np.asarray(values, dtype=float).ravel())
+    v = v[np.isfinite(v)]
+    n = v.size
+    if not 0 < q < 1:
+        raise ValueError(f"q must lie in (0, 1); got {q!r}")
+    if n < 2:
+        return math.nan
+    half = math.sqrt(n * q * (1 - q))
+    lo = min(n - 1, max(0, math.floor(n * q - half)))
+    hi = min(n - 1, max(0, math.ceil(n * q + half)))
+    return float(v[hi] - v[lo]) / 2
+
+
+def sampling_decimals(se, most=4):
+    """Decimals to print a statistic with standard error ``se``: the last digit's unit is at most ``se``.
+
+    A digit finer than the sampling error is set by the draw, and by the machine where a fit is
+    ill-conditioned (other BLAS kernels move it): it is not printed. ``0 <= decimals <= most``;
+    ``most`` when ``se`` is zero or not finite.
+    """
+    if not (se > 0 and math.isfinite(se)):
+        return most
+    return int(min(most, max(0, -math.floor(math.log10(se)))))
+
+
+def quantile_text(values, q, most=4):
+    """The sample ``q``-quantile of ``values`` printed to its sampling error (:func:`sampling_decimals`)."""
+    import numpy as np
+
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return "-"
+    return f"{np.quantile(v, q):.{sampling_decimals(quantile_se(v, q), most)}f}"
 
 
 def percent_text(percent, digits=1):

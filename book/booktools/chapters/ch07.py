@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from booktools import plots
-from booktools.report import and_list, interval_text, markdown_table, zero_side
+from booktools.report import and_list, interval_text, markdown_table, quantile_text, zero_side
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 
@@ -18,7 +18,7 @@ __all__ = ["FOUR", "DATA_DRIVEN", "QHAT", "sweep_losses", "sweep_table", "sweep_
            "sweep_paired", "interval_sides", "paired_interval_text", "at_sizes", "sides_phrase", "overlap_phrase",
            "count_of_sizes", "behind_ahead", "matrix_figure",
            "theta_figure", "fit_figure", "norms_figure", "element_figure", "state_fit_figure", "input_figure",
-           "sweep_figure"]
+           "sweep_figure", "summary_table_rows", "estimate_table_rows"]
 
 #: The four solutions of Section 7.1.3, in the thesis's order (ARX is reported apart).
 FOUR = ["Baseline", "Standard QR", "Standard QhatRhat", "Direct"]
@@ -28,6 +28,46 @@ DATA_DRIVEN = FOUR[1:]
 QHAT = "Standard QhatRhat"
 #: The fewest finite pairs :func:`ddfilter_lite.comparison.paired.paired_difference` takes.
 MIN_PAIRS = 6
+
+
+def _finite(values):
+    v = np.asarray(values, dtype=float).ravel()
+    return v[np.isfinite(v)]
+
+
+def summary_table_rows(results, solutions, component=0):
+    """Per solution, as printed: median fit, quartiles, 5 % quantile and failed replicas.
+
+    Each quantile is printed to its own sampling error (:func:`booktools.report.quantile_text`):
+    a digit finer than that is set by the draw, and where fits are ill-conditioned by the
+    machine's BLAS kernels, so it is not printed (issue 23's cross-kernel check). The numbers
+    are those of :func:`ddfilter_lite.comparison.paired.summary_rows`.
+    """
+    rows = []
+    for j, sol in enumerate(results.solutions):
+        if sol not in solutions:
+            continue
+        fit = _finite(results.fit(sol)[:, component])
+        q = {p: quantile_text(fit, p) for p in (0.05, 0.25, 0.5, 0.75)}
+        rows.append((sol, q[0.5], f"{q[0.25]} .. {q[0.75]}", q[0.05], int(results.failed[:, j].sum())))
+    return rows
+
+
+def estimate_table_rows(res, truth, keys=("A", "C", "Q", "R")):
+    """Per element of the stored estimates: truth, median, quartiles, share at zero (Q, R), as printed.
+
+    Quantiles to their sampling error (:func:`summary_table_rows`); an estimate counts as at zero
+    below 1e-7 in magnitude.
+    """
+    rows = []
+    for key in keys:
+        true_m = getattr(truth, key)
+        for idx in np.ndindex(true_m.shape):
+            v = _finite(res.arrays[key][(slice(None),) + idx])
+            q = {p: quantile_text(v, p) for p in (0.25, 0.5, 0.75)}
+            at_zero = f"{np.mean(np.abs(v) < 1e-7) * 100:.0f} %" if key in ("Q", "R") else "-"
+            rows.append((f"{key}{list(idx)}", f"{true_m[idx]:.4f}", q[0.5], f"{q[0.25]} .. {q[0.75]}", at_zero))
+    return rows
 
 
 def matrix_figure(results, specs, names):
