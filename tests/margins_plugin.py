@@ -30,7 +30,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 TESTS = Path(__file__).resolve().parent
 ENV = "DDFILTER_MARGINS"

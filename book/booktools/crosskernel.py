@@ -38,11 +38,17 @@ from pathlib import Path
 from booktools.execution import parse_parameter_value, repo_root, run_notebook
 from booktools.ledger import ENV_CLAIMS_DIR
 
-__all__ = ["KernelRun", "Difference", "agree", "printed_glue", "printed_outputs", "run_under_kernels", "compare", "main"]
+__all__ = ["CHECKED", "REDUCED", "KernelRun", "Difference", "agree", "printed_glue", "printed_outputs",
+           "verdicts", "run_under_kernels", "compare", "main"]
+
+#: The notebooks the test suite checks across kernel types, and their reduced parameters: both
+#: Chapter 7 studies, at a few hundred replicas and one worker per notebook (two run at once).
+CHECKED = ("ch07_univariate", "ch07_multivariate")
+REDUCED = {"n_mc": 200, "n_workers": 1}
 
 # {glue}`name`, {glue:text}`name:.2f`, {glue:md}`name` in markdown cells; the optional format spec
 # after the last colon (myst-nb's PasteTextRole); only the text role takes one
-_ROLE = re.compile(r"\{glue(?::(?P<kind>[a-z]+))?\}`(?P<body>[^`]+)`")
+_ROLE = re.compile(r"\{glue(?::(?P<kind>[a-z]*))?\}`(?P<body>[^`]+)`")
 
 
 @dataclass
@@ -173,12 +179,13 @@ def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=prin
     return list(runs.values())
 
 
-def _verdicts(folder):
-    verdicts = {}
+def verdicts(folder):
+    """``(notebook, claim id) -> verdict`` of the claim records of one run's folder."""
+    found = {}
     for path in sorted((Path(folder) / "claims").glob("*.json")):
         for rec in json.loads(path.read_text(encoding="utf-8")):
-            verdicts[(path.stem, rec["id"])] = rec["verdict"]
-    return verdicts
+            found[(path.stem, rec["id"])] = rec["verdict"]
+    return found
 
 
 _NUMBER = re.compile(r"[-+]?\d+(?:\.(\d+))?(?:[eE][-+]?\d+)?")
@@ -220,10 +227,10 @@ def compare(runs):
     import nbformat
 
     diffs = []
-    verdicts = {run.kernel: _verdicts(run.folder) for run in runs}
-    keys = sorted(set().union(*verdicts.values()))
+    verdicts_by = {run.kernel: verdicts(run.folder) for run in runs}
+    keys = sorted(set().union(*verdicts_by.values()))
     for key in keys:
-        vals = {k: v.get(key, "(not judged)") for k, v in verdicts.items()}
+        vals = {k: v.get(key, "(not judged)") for k, v in verdicts_by.items()}
         if len(set(vals.values())) > 1:
             diffs.append(Difference(key[0], "verdict", key[1], vals))
     notebooks = sorted({p.stem for run in runs for p in run.folder.glob("*.ipynb")})
@@ -262,11 +269,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("_build/crosskernel"))
     ap.add_argument("--kernels", nargs="+", default=["default", "Prescott"])
-    ap.add_argument("--only", nargs="+", default=["ch07_univariate", "ch07_multivariate"])
+    ap.add_argument("--only", nargs="+", default=list(CHECKED))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("-p", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"))
     args = ap.parse_args(argv)
-    params = {k: parse_parameter_value(v) for k, v in args.p}
+    params = {**REDUCED, **{k: parse_parameter_value(v) for k, v in args.p}}
     runs = run_under_kernels(args.only, args.kernels, args.out, params, jobs=args.jobs)
     failed = [(r.kernel, n, e) for r in runs for n, e in r.errors.items()]
     for kernel, name, error in failed:

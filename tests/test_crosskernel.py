@@ -1,0 +1,112 @@
+"""The same verdicts and printed numbers under other BLAS kernels (issue 23; booktools.crosskernel)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import nbformat
+import numpy as np
+import pytest
+
+from booktools import crosskernel
+from booktools.crosskernel import KernelRun, agree, compare, printed_glue, printed_outputs
+from booktools.report import quantile_se, quantile_text, sampling_decimals
+
+
+def test_agree_to_the_digits_printed():
+    assert agree("fit 81.17 [80.90, 81.40]", "fit 81.18 [80.90, 81.39]")        # one unit: a rounding boundary
+    assert not agree("fit 81.17", "fit 81.19")                                  # two units: too many digits printed
+    assert agree("0.005 .. 0.019", "0.0050 .. 0.019")                           # to the digits both print
+    assert not agree("0.005", "0.007")
+    assert not agree("3 failed", "3 passed") and not agree("a 1", "a 1 2")      # words and layout exactly
+    assert agree("214 failed", "215 failed") and not agree("214 failed", "216 failed")
+    assert not agree("1e-05", "2e-05")                                          # exponents are never rounded digits
+
+
+def _notebook(glued, markdown, printed=""):
+    nb = nbformat.v4.new_notebook()
+    code = nbformat.v4.new_code_cell("...")
+    for name, value in glued.items():
+        code.outputs.append(nbformat.v4.new_output(
+            "display_data", data={"application/papermill.record/text/plain": value},
+            metadata={"scrapbook": {"name": name, "mime_prefix": "application/papermill.record/"}}))
+    if printed:
+        code.outputs.append(nbformat.v4.new_output("stream", name="stdout", text=printed))
+    nb.cells = [nbformat.v4.new_markdown_cell(markdown), code]
+    return nb
+
+
+def test_printed_glue_formats_as_the_page_does():
+    nb = _notebook({"x": "0.123456", "v": "'confirmed'", "n": "200"},
+                   "x is {glue:text}`x:.2f`, the verdict {glue:text}`v`, n = {glue:}`n`; {glue:text}`missing:.1f`")
+    assert printed_glue(nb) == {"x:.2f": "0.12", "v": "confirmed", "n": "200"}
+
+
+def test_printed_outputs_mask_the_seconds():
+    a = printed_outputs(_notebook({}, "", "E6 done in 12.3 s, median 81.17\n"))
+    b = printed_outputs(_notebook({}, "", "E6 done in 9.8 s, median 81.17\n"))
+    assert a == b == {"cell 1": "E6 done in <time>, median 81.17"}
+
+
+def _write_run(folder, verdict, value, table):
+    (folder / "claims").mkdir(parents=True)
+    (folder / "claims" / "ch07_univariate.json").write_text(json.dumps([{"id": "7.1.7-x", "verdict": verdict}]))
+    nbformat.write(_notebook({"d": value}, "d = {glue:text}`d:+.2f`", table), folder / "ch07_univariate.ipynb")
+    return KernelRun(folder.name, folder)
+
+
+def test_compare_reports_a_flipped_verdict_a_printed_value_and_a_table(tmp_path):
+    a = _write_run(tmp_path / "default", "confirmed", "0.4012", "| E6 | 81.17 |\n")
+    same = _write_run(tmp_path / "same", "confirmed", "0.4049", "| E6 | 81.18 |\n")
+    other = _write_run(tmp_path / "Prescott", "refuted", "0.4312", "| E6 | 81.47 |\n")
+    assert compare([a, same]) == []
+    diffs = {(d.what, d.name): d.values for d in compare([a, other])}
+    assert diffs[("verdict", "7.1.7-x")] == {"default": "confirmed", "Prescott": "refuted"}
+    assert diffs[("glue", "d:+.2f")] == {"default": "+0.40", "Prescott": "+0.43"}
+    assert diffs[("output", "cell 1")] == {"default": "line 1: | E6 | 81.17 |", "Prescott": "line 1: | E6 | 81.47 |"}
+
+
+def test_quantile_standard_error_matches_the_sampling_spread():
+    # the spread of the sample median and 5 % quantile over 400 draws of n = 2000 normal values,
+    # against the order-statistics estimate from each draw (its mean over the draws): the
+    # asymptotic standard errors are sqrt(pi / 2 / n) = 0.028 and 0.049
+    rng = np.random.default_rng(11)
+    draws = rng.normal(size=(400, 2000))
+    for q in (0.5, 0.05):
+        spread = np.std(np.quantile(draws, q, axis=1))
+        estimate = np.mean([quantile_se(d, q) for d in draws])
+        assert estimate == pytest.approx(spread, rel=0.25)
+
+
+def test_quantile_text_prints_no_digit_finer_than_the_sampling_error():
+    assert sampling_decimals(0.03) == 2 and sampling_decimals(0.0099) == 3 and sampling_decimals(40.0) == 0
+    assert sampling_decimals(0.0) == 4 and sampling_decimals(float("nan")) == 4
+    rng = np.random.default_rng(3)
+    wide = 100 * rng.normal(size=200)
+    assert "." not in quantile_text(wide, 0.05)                   # se about 20: whole numbers
+    assert quantile_text(rng.normal(size=20000), 0.5).count(".") == 1
+    assert quantile_text([np.nan, np.inf], 0.5) == "-"
+    with pytest.raises(ValueError, match="q must lie in"):
+        quantile_se([1.0, 2.0], 1.5)
+
+
+@pytest.mark.crosskernel
+def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_types(tmp_path):
+    """Reduced Chapter 7 (both studies) under the machine's own OpenBLAS kernels and under Prescott's."""
+    kernels = ["default", "Prescott"]
+    runs = crosskernel.run_under_kernels(crosskernel.CHECKED, kernels, tmp_path, crosskernel.REDUCED,
+                                         log=lambda *a: None)
+    assert not [r.errors for r in runs if r.errors]
+    # the two runs really used two kernel types (OpenBLAS names its Prescott set "Katmai" in some builds)
+    def architecture(**extra):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"} | extra
+        return subprocess.run([sys.executable, "-c", "import numpy, threadpoolctl; "
+                               "print(threadpoolctl.threadpool_info()[0]['architecture'])"],
+                              env=env, capture_output=True, text=True, check=True).stdout.strip()
+
+    assert architecture() != architecture(OPENBLAS_CORETYPE="Prescott")
+    verdicts = crosskernel.verdicts(runs[0].folder)
+    assert len(verdicts) >= 30   # the rows these pages judge
+    diffs = compare(runs)
+    assert not diffs, "\n".join(map(str, diffs))
