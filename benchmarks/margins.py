@@ -39,11 +39,49 @@ NOT_NUMERICAL = {
 }
 
 # Sites allowed a smaller margin, each with its reason. Keys are "file:function" (line numbers move).
+# Two kinds qualify, and only when the use is the same on every kernel type (spread below
+# SPREAD_LIMIT of the tolerance, so no CPU can move it across the edge):
+# - "not a tolerance": an ordering, a count, a structural rank, a deadline or a limit, where
+#   "use" (a ratio of the two sides) measures nothing about accuracy;
+# - "sampling bound": a seeded Monte-Carlo statistic against its truth, whose tolerance is a
+#   sampling bound (a few standard errors, or a brute-force grid's step); a correct estimator sits
+#   within a few tenths of such a bound by design, and the seed makes the value a constant.
+_NOT_TOL = "not a tolerance: an ordering, count, rank, deadline or limit; exact on every kernel"
+_SAMPLING = ("sampling bound: a seeded Monte-Carlo statistic (or a brute-force grid) against its truth; the "
+             "same value on every kernel")
 ACCEPTED = {
     "test_direct.py:test_lyapunov_radius_closed_forms_and_gradient":
-        "a limit, not a tolerance: rho_L of diag(0.99949, 0.1) is 0.99899 > 0.998 (it tends to rho_max = 0.9995); "
-        "a closed form, the same on every kernel",
+        "not a tolerance: a limit, rho_L of diag(0.99949, 0.1) = 0.99899 > 0.998 (it tends to rho_max = 0.9995)",
+    "test_determinism.py:kill_after_first_chunk": "not a tolerance: a hang guard's deadline (the clock's value)",
+    "test_covariance.py:test_rule_returns_the_unconstrained_min_norm_solution_when_it_is_psd": _NOT_TOL,
+    "test_covariance.py:test_rank_deficient_design_gets_the_min_norm_rule_and_says_so": _NOT_TOL,
+    "test_scales.py:test_fig_2_3_thresholds_decide_both_hypotheses": _NOT_TOL,
+    "test_evidence_univariate.py:test_estimate_spreads_follows_the_order_of_names": _NOT_TOL,
+    "test_claims.py:test_the_shipped_registry_is_valid_and_covers_every_chapter": _NOT_TOL,
+    "test_claims.py:test_consistent_with_and_max_z_within":
+        "a normal quantile compared with its four printed decimals (2.5758); the same on every kernel",
+    "test_direct.py:test_stability_barrier_keeps_the_filter_stable": _NOT_TOL,
+    "test_gh.py:test_rmse_grid_equals_gh_filter_at_every_stable_pair_bit_for_bit": _NOT_TOL,
+    "test_scales.py:test_interval_brute_force": _SAMPLING,
+    "test_subspace.py:test_the_filter_is_written_in_the_basis_of_z_and_reaches_the_baseline": _SAMPLING,
+    "test_subspace.py:test_n4sid_agrees_with_instrumental_variables_on_the_poles": _SAMPLING,
+    "test_subspace.py:test_deterministic_and_stochastic_parts_are_consistent": _SAMPLING,
+    "test_chapter_functions.py:test_oe_residual_autocorrelation_matches_simulation_univariate": _SAMPLING,
+    "test_chapter_functions.py:test_oe_residual_autocorrelation_matches_simulation_and_the_oe_fit_three_states":
+        _SAMPLING,
+    "test_evidence_univariate.py:test_estimate_spreads_follows_the_order_of_names:approx": _SAMPLING,
+    "test_moment_checks.py:test_conditional_mean_has_the_closed_form_mse_and_the_least": _SAMPLING,
+    "test_moment_checks.py:test_gaussian_and_empirical_standard_errors_agree_for_gaussian_draws": _SAMPLING,
+    "test_identification.py:test_multivariate_iv_with_known_and_estimated_B": _SAMPLING,
+    "test_bayes_and_residuals.py:test_covariance_standard_error_by_simulation": _SAMPLING,
+    "test_scales.py:test_simulated_readings_statistics": _SAMPLING,
+    "test_covariance.py:test_sample_autocovariances_converge_to_the_design": _SAMPLING,
+    "test_lorenz.py:test_noise_levels_and_lag_matrix": _SAMPLING,
+    "test_polynomial.py:test_a_long_record_reaches_the_baseline_with_the_right_order": _SAMPLING,
+    "test_evidence_multivariate.py:test_tukey_share_by_hand_and_normal_closed_form": _SAMPLING,
 }
+#: Largest spread of a site's use across kernel types that still counts as "the same on every kernel".
+SPREAD_LIMIT = 1e-6
 
 
 def numerical_test_files():
@@ -80,6 +118,19 @@ def _function_key(record):
     return f"{record['site'].split('/')[-1].split(':')[0]}:{test}"
 
 
+def _spread(info):
+    return max(info["use"].values()) - min(info["use"].values())
+
+
+def _accepted(site, info):
+    """The stated reason a site may keep less than a tenfold margin, or None."""
+    key = _function_key({"site": site, "test": info["test"]})
+    reason = ACCEPTED.get(f"{key}:{info['kind']}", ACCEPTED.get(key))
+    if reason is None or len(info["use"]) < 2 or _spread(info) > SPREAD_LIMIT:
+        return None
+    return reason
+
+
 def report(runs, threshold=1e-3):
     sites = {}
     for run in runs:
@@ -104,20 +155,24 @@ def report(runs, threshold=1e-3):
     n_all = len(rows)
     shown = [(site, info) for site, info in rows if max(info["use"].values()) >= threshold]
     over = [(site, info) for site, info in rows if max(info["use"].values()) >= 0.1]
-    unaccepted = [(s, i) for s, i in over if _function_key({"site": s, "test": i["test"]}) not in ACCEPTED]
+    unaccepted = [(s, i) for s, i in over if _accepted(s, i) is None]
     lines += [
         "",
         f"{n_all} assertion sites recorded; {len(shown)} reach a use of {threshold:g} on some kernel (listed);",
         f"{len(over)} reach 0.1, of which {len(unaccepted)} without a stated reason.",
         "",
-        "| site | kind | " + " | ".join(kernels) + " | note |",
-        "| --- | --- | " + " | ".join("---" for _ in kernels) + " | --- |",
+        "*Spread* is the largest minus the smallest use over the kernel types: how far another CPU moved",
+        "the achieved value, in units of the tolerance.",
+        "",
+        "| site | kind | " + " | ".join(kernels) + " | spread | note |",
+        "| --- | --- | " + " | ".join("---" for _ in kernels) + " | --- | --- |",
     ]
     for site, info in shown:
-        key = _function_key({"site": site, "test": info["test"]})
         uses = " | ".join(f"{info['use'][k]:.2g}" if k in info["use"] else "-" for k in kernels)
-        note = ACCEPTED.get(key, "**within 10x**" if max(info["use"].values()) >= 0.1 else "")
-        lines.append(f"| `{site}` | {info['kind']} | {uses} | {note} |")
+        note = ""
+        if max(info["use"].values()) >= 0.1:
+            note = _accepted(site, info) or "**within 10x**"
+        lines.append(f"| `{site}` | {info['kind']} | {uses} | {_spread(info):.1g} | {note} |")
     failures = [f for run in runs for f in run["failures"]]
     if failures:
         lines += ["", "Failures:", ""] + [f"- {f}" for f in failures]
@@ -129,11 +184,19 @@ def main(argv=None):
     ap.add_argument("--kernels", nargs="+", default=["default", "Prescott", "Sandybridge"])
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "margins.md")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--records", nargs="+", metavar="KERNEL=FILE",
+                    help="make the report from record files of runs already made (e.g. the whole suite run by "
+                         "./run test with DDFILTER_MARGINS=FILE, once per OPENBLAS_CORETYPE) instead of running")
     ap.add_argument("files", nargs="*", type=Path, help="test files (default: every numerical test file)")
     args = ap.parse_args(argv)
     files = args.files or numerical_test_files()
     runs = []
-    for kernel in args.kernels:
+    for item in args.records or []:
+        kernel, path = item.split("=", 1)
+        records = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+        runs.append({"kernel": kernel, "architecture": "(recorded)", "summary": f"{len(records)} records from {path}",
+                     "seconds": 0.0, "records": records, "failures": []})
+    for kernel in [] if args.records else args.kernels:
         run = run_kernel(kernel, files, args.workers)
         print(f"{kernel:12s} ({run['architecture']}): {run['summary']} in {run['seconds']:.0f} s", flush=True)
         runs.append(run)

@@ -97,10 +97,10 @@ def kill_after_first_chunk(script, stored, what):
     """Run ``script`` in a fresh interpreter and SIGKILL it once ``stored()`` sees a finished chunk."""
     proc = subprocess.Popen([sys.executable, "-c", script])
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 600   # a hang guard: a loaded machine is slow, never this slow
         while not stored():
             assert proc.poll() is None, f"the {what} ended before its first chunk was seen"
-            assert time.monotonic() < deadline, "no chunk stored within 120 s"
+            assert time.monotonic() < deadline, "no chunk stored within 600 s"
             time.sleep(0.02)
         assert proc.poll() is None, f"the {what} finished before it could be killed"
         os.kill(proc.pid, signal.SIGKILL)
