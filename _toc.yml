@@ -36,4 +36,5 @@ parts:
           - file: book/reference_foundations
           - file: book/reference_standard
           - file: book/reference_direct
+          - file: book/reference_engine
           - file: book/reference_comparison

@@ -54,10 +54,20 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.direct.parameters` -- the direct filter's parameter counts (Eqs. 6.26, 6.28)
 - :mod:`~ddfilter_lite.direct.replicas` -- one Monte-Carlo replica of each of Chapter 6's studies
 
+:mod:`~ddfilter_lite.engine` (the Monte-Carlo engine every run of the book goes through)
+
+- :mod:`~ddfilter_lite.engine.seeds` -- one normal form per seed; replica ``i`` draws from child ``i``
+- :mod:`~ddfilter_lite.engine.environment` -- the numeric environment (numpy, scipy, BLAS kernels) and the science sources
+- :mod:`~ddfilter_lite.engine.blocks` -- a stored block: self-describing, checksummed, written atomically, verified
+- :mod:`~ddfilter_lite.engine.store` -- a run's folder: verified blocks by replica index, manifest, block locks
+- :mod:`~ddfilter_lite.engine.backends` -- this process, local workers that die with their parent, or Dask
+- :mod:`~ddfilter_lite.engine.results` -- the one results type: arrays by replica, failures with type and message
+- :mod:`~ddfilter_lite.engine.runner` -- the loop: missing replicas in blocks, stored, resumed, loaded verified
+
 :mod:`~ddfilter_lite.comparison` (Chapter 7)
 
 - :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
-- :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs
+- :mod:`~ddfilter_lite.comparison.montecarlo` -- the Chapter 7 runs and the in-memory replicas, over the engine
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
@@ -67,10 +77,11 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata
 """
 
-from ddfilter_lite import claims, comparison, direct, foundations, history, standard, thesis_data
+from ddfilter_lite import claims, comparison, direct, engine, foundations, history, standard, thesis_data
 from ddfilter_lite.claims import *  # noqa: F403
 from ddfilter_lite.comparison import *  # noqa: F403
 from ddfilter_lite.direct import *  # noqa: F403
+from ddfilter_lite.engine import *  # noqa: F403
 from ddfilter_lite.foundations import *  # noqa: F403
 from ddfilter_lite.history import *  # noqa: F403
 from ddfilter_lite.standard import *  # noqa: F403
@@ -78,7 +89,7 @@ from ddfilter_lite.standard import *  # noqa: F403
 __version__ = "0.1.0"
 
 __all__ = [
-    "claims", "comparison", "direct", "foundations", "history", "standard", "thesis_data",
-    *foundations.__all__, *standard.__all__, *direct.__all__, *comparison.__all__, *history.__all__,
+    "claims", "comparison", "direct", "engine", "foundations", "history", "standard", "thesis_data",
+    *foundations.__all__, *standard.__all__, *direct.__all__, *engine.__all__, *comparison.__all__, *history.__all__,
     *claims.__all__,
 ]

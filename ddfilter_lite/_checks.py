@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 __all__ = ["finite_scalar", "finite", "finite_values", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius",
-           "spectral_radii", "worker_count"]
+           "spectral_radii", "worker_count", "count", "real_array"]
 
 
 def finite_scalar(value, name):
@@ -40,12 +40,38 @@ def finite_scalar(value, name):
     return out
 
 
+def count(value, name, minimum=1):
+    """``value`` as an int of at least ``minimum`` (a count: replicas, a block size, workers).
+
+    ``TypeError`` unless a real number (a bool, a string or ``None`` is not a count);
+    ``ValueError`` when it is not a whole number (``2.7`` is not silently 2) or below ``minimum``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a whole number; got {value!r}")
+    if not math.isfinite(float(value)) or float(value) != math.floor(float(value)):
+        raise ValueError(f"{name} must be a whole number; got {value!r}")
+    out = int(value)
+    if out < minimum:
+        raise ValueError(f"{name} must be at least {minimum}; got {out}")
+    return out
+
+
 def worker_count(n_workers):
-    """``n_workers`` (processes of a Monte-Carlo run) as an int; ``ValueError`` unless at least 1."""
-    n_workers = int(n_workers)
-    if n_workers < 1:
-        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
-    return n_workers
+    """``n_workers`` (processes of a Monte-Carlo run) as an int; ``ValueError`` unless a whole number, at least 1."""
+    return count(n_workers, "n_workers")
+
+
+def real_array(value, name):
+    """``value`` as an array, refusing complex entries (``float()`` would silently drop the imaginary part).
+
+    ``TypeError("<name> must be real; got complex entries ...")`` for a complex array or number; any
+    other value is returned as ``np.asarray(value)`` for the caller's own conversion.
+    """
+    arr = np.asarray(value)
+    if np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be real; got complex entries (dtype {arr.dtype}): the imaginary part "
+                        "would be dropped")
+    return arr
 
 
 def finite(arr, name, *, rows=False, suffix=""):

@@ -51,5 +51,5 @@ def test_a_run_resumes_from_its_stored_chunks_and_a_half_chunk_is_redone(tmp_pat
 def test_only_module_level_functions_are_accepted(tmp_path):
     with pytest.raises(TypeError, match="module-level function"):
         run_study("x", lambda rng: {}, 2, 1, tmp_path)
-    with pytest.raises(ValueError, match="n_mc and chunk_size must be at least 1"):
+    with pytest.raises(ValueError, match="n_mc must be at least 1"):
         run_study("x", filtered_or_predicted_replica, 0, 1, tmp_path)

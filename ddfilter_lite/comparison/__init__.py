@@ -3,7 +3,7 @@
 Modules:
 
 - :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
-- :mod:`~ddfilter_lite.comparison.montecarlo` -- seeded, parallel, resumable Monte-Carlo runs with failure accounting
+- :mod:`~ddfilter_lite.comparison.montecarlo` -- the Chapter 7 runs and the in-memory replicas, adapters over the engine
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
@@ -48,8 +48,10 @@ from ddfilter_lite.comparison.experiments import (  # noqa: F401
     FILTER_STARTS,
     SOLUTIONS,
     Experiment,
+    ExperimentReplica,
     aerospace_experiment,
     array_name,
+    check_solutions,
     multisine,
     refilter,
     replica_layout,
@@ -92,6 +94,7 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
     summary_rows,
 )
 from ddfilter_lite.comparison.studies import (  # noqa: F401
+    StudyReplica,
     StudyResults,
     cluster_client,
     run_study,
@@ -103,6 +106,9 @@ __all__ = [
     "stored_name",
     "estimate_b_replica",
     "StudyResults",
+    "StudyReplica",
+    "ExperimentReplica",
+    "check_solutions",
     "cluster_client",
     "run_study",
     "delayed",

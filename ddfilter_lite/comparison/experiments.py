@@ -18,12 +18,15 @@ solution, an unstable filter) is recorded as failed with its reason; the others 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 
 from ddfilter_lite import _checks, thesis_data
 from ddfilter_lite.comparison.metrics import filter_fit, snr
 from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
+from ddfilter_lite.engine.results import array_name
+from ddfilter_lite.engine.runner import map_replicas
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
 from ddfilter_lite.standard.covariance import autocovariance_least_squares
@@ -31,7 +34,8 @@ from ddfilter_lite.standard.datasets import simulate_identification
 from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
-           "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS"]
+           "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS", "check_solutions",
+           "ExperimentReplica"]
 
 #: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6).
 SOLUTIONS = ("Baseline", "Standard QR", "Standard QhatRhat", "Direct", "Direct ARX")
@@ -202,22 +206,6 @@ def aerospace_experiment(n_id=None):
                       source="Eqs. (7.21)-(7.23), read as covariance matrices")
 
 
-def array_name(kind, solution):
-    """Name of a stored per-solution array: ``array_name("fit", "Standard QR")`` is ``"fit_Standard_QR"``.
-
-    ``kind`` is ``"fit"`` (NRMSE fit per state) or ``"theta"`` (the filter's parameters, flattened).
-    The one place that names them: :func:`replica_layout`, :func:`run_replica` and the stored results use it.
-
-    Examples
-    --------
-    >>> array_name("fit", "Standard QR"), array_name("theta", "Direct ARX")
-    ('fit_Standard_QR', 'theta_Direct_ARX')
-    """
-    if kind not in ("fit", "theta"):
-        raise ValueError(f"kind must be 'fit' or 'theta'; got {kind!r}")
-    return f"{kind}_{solution.replace(' ', '_')}"
-
-
 def replica_layout(experiment):
     """Names and shapes of the arrays one replica returns (for preallocated storage).
 
@@ -281,9 +269,7 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     >>> bool(values["fit_Baseline"][0] > 0)
     True
     """
-    unknown = set(solutions) - set(SOLUTIONS)
-    if unknown:
-        raise ValueError(f"unknown solutions {sorted(unknown)}; choose from {SOLUTIONS}")
+    solutions = check_solutions(solutions)
     layout = replica_layout(experiment)
     values = {k: np.full(shape, np.nan) for k, shape in layout.items()}
     failures = {}
@@ -330,6 +316,95 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
         except Exception as exc:  # recorded, never silent, never fatal to the other solutions
             failures[name] = f"{type(exc).__name__}: {exc}"
     return values, failures
+
+
+def check_solutions(solutions, known=SOLUTIONS):
+    """``solutions`` as a tuple of distinct names of ``known``; ``None`` is all of them, a string is one name.
+
+    Raises
+    ------
+    TypeError
+        When ``solutions`` is not a string or a sequence of strings.
+    ValueError
+        For an empty selection, a repeated name or a name ``known`` does not have (named, with the choices).
+
+    Examples
+    --------
+    >>> check_solutions("Baseline"), check_solutions(None) == SOLUTIONS
+    (('Baseline',), True)
+    >>> check_solutions(["Direct", "Foo"])
+    Traceback (most recent call last):
+        ...
+    ValueError: unknown solution 'Foo'; choose from ('Baseline', 'Standard QR', 'Standard QhatRhat', 'Direct', 'Direct ARX')
+    """
+    if solutions is None:
+        return tuple(known)
+    if isinstance(solutions, str):
+        solutions = (solutions,)
+    try:
+        names = tuple(solutions)
+    except TypeError:
+        raise TypeError(f"solutions must be a name or a sequence of names; got {solutions!r}") from None
+    for name in names:
+        if not isinstance(name, str):
+            raise TypeError(f"solutions must be names (strings); got {name!r} in {solutions!r}")
+        if name not in known:
+            raise ValueError(f"unknown solution {name!r}; choose from {tuple(known)}")
+    if not names:
+        raise ValueError(f"solutions must name at least one solution; choose from {tuple(known)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"solutions names a solution twice: {names}")
+    return names
+
+
+class ExperimentReplica:
+    """The replica kernel of a Chapter 7 run for the Monte-Carlo engine: ``kernel(rng, i) -> (values, failures)``.
+
+    One call is :func:`run_replica` of ``experiment`` with ``solutions``; the Baseline filter (the true
+    model's) is computed once per process. :meth:`definition` describes the experiment for the stored
+    run's fingerprint and manifest.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> kernel = ExperimentReplica(univariate_experiment("E1"), ("Baseline",))
+    >>> values, failures = kernel(np.random.default_rng(0), 0)
+    >>> failures, kernel.definition()["n_id"]
+    ({}, 1000)
+    """
+
+    def __init__(self, experiment, solutions):
+        self.experiment, self.solutions = experiment, check_solutions(solutions)
+        self._baseline = None
+
+    def layout(self):
+        """Names and shapes of the stored arrays (:func:`replica_layout`)."""
+        return replica_layout(self.experiment)
+
+    def __call__(self, rng, i):
+        if self._baseline is None:
+            self._baseline = steady_state_kalman(self.experiment.model).filter
+        return run_replica(self.experiment, rng, baseline=self._baseline, solutions=self.solutions)
+
+    def __getstate__(self):   # a worker computes its own Baseline
+        return {"experiment": self.experiment, "solutions": self.solutions, "_baseline": None}
+
+    def definition(self):
+        """The experiment as JSON-ready data: sizes, the book's settings and the true model's matrices."""
+        e, m = self.experiment, self.experiment.model
+        return {"experiment": e.name, "n_id": e.n_id, "n_vl": e.n_vl, "direct_barrier": bool(e.direct_barrier),
+                "filter_start": e.filter_start, "source": e.source,
+                "model": {k: np.asarray(getattr(m, k)).tolist() for k in ("A", "B", "C", "Q", "R")},
+                "Sigma_e": np.asarray(e.Sigma_e).tolist(),
+                "input": None if e.u is None else f"{np.shape(e.u)} samples"}
+
+    def definition_bytes(self):
+        """The experiment's arrays, bytes for bytes (the fingerprint's exact part)."""
+        e, m = self.experiment, self.experiment.model
+        parts = [np.ascontiguousarray(a).tobytes() for a in (m.A, m.B, m.C, m.Q, m.R, e.Sigma_e)]
+        if e.u is not None:
+            parts.append(np.ascontiguousarray(e.u).tobytes())
+        return b"".join(parts)
 
 
 def _score(experiment, flt, tr, u):
@@ -394,29 +469,16 @@ def refilter(experiment, results, seed, filter_start, n_workers=1):
     variant = experiment.variant(filter_start=filter_start)
     stored = {"snr_y": results.arrays["snr_y"],
               **{sol: results.arrays[array_name("theta", sol)] for sol in results.solutions}}
-    seeds = np.random.SeedSequence(seed).spawn(results.n)  # replica i: child i, as run_experiment draws it
-    size = -(-results.n // (4 * n_workers))
-    blocks = [range(s, min(s + size, results.n)) for s in range(0, results.n, size)]
-    args = (experiment, variant, stored, tuple(results.solutions), seed, results.experiment)
-    if n_workers == 1:
-        scored = [_refilter_block(*args, seeds[block.start:block.stop], block) for block in blocks]
-    else:  # a worker's ValueError (another seed or experiment) is raised here, as in one process
-        from joblib import Parallel, delayed
-
-        scored = Parallel(n_jobs=n_workers)(delayed(_refilter_block)(*args, seeds[block.start:block.stop], block)
-                                            for block in blocks)
+    # replica i: child i of SeedSequence(seed), as run_experiment draws it; a worker's ValueError (another
+    # seed or experiment) is raised here, as in one process
+    score = partial(_refilter_replica, experiment, variant, stored, tuple(results.solutions), seed, results.experiment)
+    scored, _, _ = map_replicas(score, results.n, seed, n_workers=n_workers, catch=False,
+                                block_size=-(-results.n // (4 * n_workers)))
     arrays = {k: v.copy() for k, v in results.arrays.items()}
-    for block, fits in zip(blocks, scored):
-        for i, replica in zip(block, fits):
-            for sol, fit in replica.items():
-                arrays[array_name("fit", sol)][i] = fit
-    return replace(results, experiment=variant.name, arrays=arrays, seconds=0.0)
-
-
-def _refilter_block(experiment, variant, stored, solutions, seed, name, seeds, block):
-    """The replicas ``block`` (a range) of :func:`refilter`, ``seeds`` being theirs."""
-    return [_refilter_replica(experiment, variant, stored, solutions, seed, name, np.random.default_rng(ss), i)
-            for ss, i in zip(seeds, block)]
+    for i, replica in enumerate(scored):
+        for sol, fit in replica.items():
+            arrays[array_name("fit", sol)][i] = fit
+    return replace(results, name=variant.name, arrays=arrays, seconds=0.0)
 
 
 def _refilter_replica(experiment, variant, stored, solutions, seed, name, rng, i):

@@ -1,0 +1,51 @@
+"""The Monte-Carlo engine: seeds per replica, stored blocks verified before they are believed, workers.
+
+Every Monte-Carlo run of the book goes through here: the Chapter 7 experiments
+(:func:`~ddfilter_lite.comparison.montecarlo.run_experiment`), the studies beyond the thesis
+(:func:`~ddfilter_lite.comparison.studies.run_study`) and the in-memory studies of Chapters 5
+and 6 (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`) are thin adapters over it.
+
+- :mod:`~ddfilter_lite.engine.seeds` -- one normal form per seed; replica ``i`` draws from child ``i``
+- :mod:`~ddfilter_lite.engine.environment` -- the numeric environment (numpy, scipy, BLAS kernels) and the science sources
+- :mod:`~ddfilter_lite.engine.blocks` -- a stored block: self-describing, checksummed, written atomically, verified
+- :mod:`~ddfilter_lite.engine.store` -- a run's folder: verified blocks by replica index, manifest, block locks
+- :mod:`~ddfilter_lite.engine.backends` -- this process, local workers that die with their parent, or Dask
+- :mod:`~ddfilter_lite.engine.results` -- the one results type: arrays by replica, failures with type and message
+- :mod:`~ddfilter_lite.engine.runner` -- the loop: missing replicas in blocks, stored, resumed, loaded verified
+"""
+
+from ddfilter_lite.engine.backends import one_blas_thread, run_tasks, watch_parent  # noqa: F401
+from ddfilter_lite.engine.blocks import (  # noqa: F401
+    BLOCK_FORMAT,
+    Block,
+    BlockError,
+    array_checksum,
+    block_name,
+    parse_block_name,
+    read_block,
+    write_block,
+)
+from ddfilter_lite.engine.environment import (  # noqa: F401
+    NOT_IN_REPLICAS,
+    describe_environment,
+    environment_digest,
+    hash_science_sources,
+    numeric_environment,
+    science_sources,
+)
+from ddfilter_lite.engine.results import Results, array_name  # noqa: F401
+from ddfilter_lite.engine.runner import MESSAGE_LENGTH, load_run, map_replicas, run_fingerprint, run_stored  # noqa: F401
+from ddfilter_lite.engine.seeds import replica_rngs, replica_seed, seed_entropy  # noqa: F401
+from ddfilter_lite.engine.store import MANIFEST, RunStore, StoredBlockWarning, missing_ranges  # noqa: F401
+
+__all__ = [
+    "one_blas_thread", "run_tasks", "watch_parent",
+    "BLOCK_FORMAT", "Block", "BlockError", "array_checksum", "block_name", "parse_block_name", "read_block",
+    "write_block",
+    "NOT_IN_REPLICAS", "describe_environment", "environment_digest", "hash_science_sources", "numeric_environment",
+    "science_sources",
+    "Results", "array_name",
+    "MESSAGE_LENGTH", "load_run", "map_replicas", "run_fingerprint", "run_stored",
+    "replica_rngs", "replica_seed", "seed_entropy",
+    "MANIFEST", "RunStore", "StoredBlockWarning", "missing_ranges",
+]

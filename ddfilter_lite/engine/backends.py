@@ -1,0 +1,125 @@
+"""Where the blocks of a run are computed: this process, local worker processes, or a Dask cluster.
+
+:func:`run_tasks` calls ``fn(*args)`` for every ``args`` of ``tasks`` and yields the results as
+they finish (in any order). With ``n_workers = 1`` it runs them here; with more, in worker
+processes (loky, the executor joblib uses), at most ``2 * n_workers`` submitted at a time, so a
+lazy ``tasks`` (one that takes a block's lock as it yields it) is consumed only as workers free
+up; with a Dask ``client``, on the cluster's workers.
+
+Every local worker watches the process that started it: when that process dies (even by
+SIGKILL), the worker exits within about a second, instead of living on until loky's idle
+timeout (five minutes). Every block runs with one BLAS thread (:func:`one_blas_thread`): the
+same bits in any process, and no oversubscription beside the worker processes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+import time
+from collections import deque
+
+__all__ = ["run_tasks", "one_blas_thread", "watch_parent"]
+
+_WATCH_SECONDS = 0.5
+
+
+def watch_parent(parent_pid):
+    """In a worker process: exit as soon as ``parent_pid`` is no longer this process's parent.
+
+    Starts a daemon thread that checks ``os.getppid()`` every half second (a worker whose parent died
+    is re-parented); the worker then exits at once (``os._exit``), dropping the block it was computing,
+    whose lock the next run takes over.
+
+    Examples
+    --------
+    >>> import os
+    >>> watch_parent(os.getppid())   # in this process: its parent is alive, nothing happens
+    """
+    def watch():
+        while True:
+            time.sleep(_WATCH_SECONDS)
+            if os.getppid() != parent_pid:
+                os._exit(70)
+
+    threading.Thread(target=watch, name="ddfilter-watch-parent", daemon=True).start()
+
+
+@contextlib.contextmanager
+def one_blas_thread():
+    """A context in which BLAS and OpenMP use one thread (threadpoolctl), restored after.
+
+    Examples
+    --------
+    >>> with one_blas_thread():
+    ...     pass
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        yield
+
+
+def _executor(n_workers):
+    from joblib.externals.loky import get_reusable_executor
+
+    return get_reusable_executor(max_workers=n_workers, timeout=60, initializer=watch_parent, initargs=(os.getpid(),))
+
+
+def run_tasks(fn, tasks, n_workers=1, client=None):
+    """``fn(*args)`` for every ``args`` in ``tasks``, yielded as each finishes; errors are raised here.
+
+    Parameters
+    ----------
+    fn : callable
+        Module-level (picklable) when it runs in workers.
+    tasks : iterable of tuple
+        Consumed lazily: at most ``2 * n_workers`` tasks are submitted ahead of the finished ones.
+    n_workers : int, default 1
+        1: in this process; more: local worker processes.
+    client : distributed.Client, optional
+        Run on the Dask cluster instead (every task submitted at once; ``n_workers`` ignored).
+
+    Examples
+    --------
+    >>> sorted(run_tasks(pow, [(2, 3), (3, 2)]))
+    [8, 9]
+    """
+    if client is not None:
+        from distributed import as_completed
+
+        futures = [client.submit(fn, *args, pure=False) for args in tasks]
+        for future in as_completed(futures):
+            yield future.result()
+        return
+    if n_workers == 1:
+        for args in tasks:
+            yield fn(*args)
+        return
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    executor = _executor(n_workers)
+    pending, queue = set(), iter(tasks)
+    ahead = deque()
+
+    def top_up():
+        while len(pending) < 2 * n_workers:
+            args = next(queue, None)
+            if args is None:
+                return
+            pending.add(executor.submit(fn, *args))
+
+    top_up()
+    try:
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                pending.discard(future)
+                ahead.append(future.result())
+            top_up()
+            while ahead:
+                yield ahead.popleft()
+    finally:
+        for future in pending:
+            future.cancel()
