@@ -32,6 +32,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -50,14 +51,21 @@ from booktools.execution import (
     repo_root,
     run_notebook,
 )
+from ddfilter_lite.engine.store import claim_lock, release_lock
 
-__all__ = ["BuildError", "BuildReport", "DEFAULT_JOBS", "build_book", "execute_notebooks", "execution_order", "split_cores",
+__all__ = ["BuildError", "BuildReport", "DEFAULT_JOBS", "LOCK_NAME", "build_book", "interrupted_line",
+           "execute_notebooks", "execution_order", "split_cores",
            "check_figures", "inline_figures", "write_downloads", "build_wheel", "tool_cache_dirs", "blas_info",
            "main"]
 
 # notebooks run at once by default: the Monte-Carlo notebooks keep two cores busy only in their
 # studies, and a second notebook fills the rest (kernel start, figures, serial cells)
 DEFAULT_JOBS = 2
+
+# the lock file of a build, in its _build folder: one build at a time per output folder
+LOCK_NAME = ".build.lock"
+# the notebooks executing now (name -> start time), for the one line a Ctrl-C prints
+_RUNNING = {}
 
 # an image path into the figure folder (prose that names a file does not count)
 FIGURE_REF = re.compile(r"figures/(fig-b?\d+-\d+[a-z]?\.png)")
@@ -181,7 +189,9 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
                 "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
             }
             start = time.perf_counter()
+            _RUNNING[src.stem] = start   # left there when Ctrl-C interrupts it, for the line main() prints
             error = run_notebook(src, out_dir / src.name, out_dir, params, env=env)
+            _RUNNING.pop(src.stem, None)
             if error:
                 error = f"{src.name}: {error}"
             if (out_dir / src.name).is_file():
@@ -489,6 +499,21 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     root = Path(root or repo_root()).resolve()
     out = Path(out or root).resolve()
     build = out / "_build"
+    build.mkdir(parents=True, exist_ok=True)
+    command = " ".join(["./run book" if Path(sys.argv[0]).name == "build.py" else Path(sys.argv[0]).name,
+                        *sys.argv[1:]])
+    holder = claim_lock(build / LOCK_NAME, command=command)
+    if holder is not None:
+        raise BuildError(f"another build is writing into {build}: pid {holder.get('pid')} on {holder.get('host')}, "
+                         f"started {holder.get('started')} ({holder.get('command', 'command unknown')}); wait for it "
+                         "to end, or build elsewhere with --out DIR")
+    try:
+        return _build_book(root, out, build, only, parameters, html, log, jobs)
+    finally:
+        release_lock(build / LOCK_NAME)
+
+
+def _build_book(root, out, build, only, parameters, html, log, jobs):
     site = build / "site"
     started = time.time()
     run_id = uuid.uuid4().hex
@@ -568,13 +593,34 @@ def main(argv=None):
                         help=f"how many notebooks run at once (default {DEFAULT_JOBS}); the numbers do not depend on it")
     args = parser.parse_args(argv)
     params = {name: execution.parse_parameter_value(value) for name, value in args.parameter}
+
+    def on_ctrl_c(signum, frame):   # from here on, the kernels' shutdown logs nothing: one line says it all
+        import logging
+
+        logging.disable(logging.CRITICAL)
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, on_ctrl_c)
     try:
         build_book(out=args.out, only=args.only, parameters=params, html=not (args.no_html or args.only),
                    jobs=args.jobs)
     except BuildError as exc:
         print(exc, file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(interrupted_line(Path(args.out or repo_root()).resolve() / "_build"), file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(130)   # the kernels are stopped; no thread's traceback after the one line
     return 0
+
+
+def interrupted_line(build):
+    """The one line a build stopped by Ctrl-C prints: what was interrupted, and what is kept."""
+    running = sorted(_RUNNING)
+    blocks = len(list((build / "montecarlo").glob("*/replicas_*.npz"))) if (build / "montecarlo").is_dir() else 0
+    what = f"while executing {', '.join(running)}" if running else "outside the notebooks (staging or checks)"
+    return (f"interrupted: the build into {build} stopped {what}; kept: {blocks} stored Monte-Carlo blocks in "
+            f"{build / 'montecarlo'} (the next build reuses them); this build's pages are incomplete")
 
 
 if __name__ == "__main__":

@@ -36,7 +36,14 @@ from ddfilter_lite.engine.environment import (  # noqa: F401
 from ddfilter_lite.engine.results import Results, array_name  # noqa: F401
 from ddfilter_lite.engine.runner import MESSAGE_LENGTH, load_run, map_replicas, run_fingerprint, run_stored  # noqa: F401
 from ddfilter_lite.engine.seeds import replica_rngs, replica_seed, seed_entropy  # noqa: F401
-from ddfilter_lite.engine.store import MANIFEST, RunStore, StoredBlockWarning, missing_ranges  # noqa: F401
+from ddfilter_lite.engine.store import (  # noqa: F401
+    MANIFEST,
+    RunStore,
+    StoredBlockWarning,
+    claim_lock,
+    missing_ranges,
+    release_lock,
+)
 
 __all__ = [
     "one_blas_thread", "run_tasks", "watch_parent",
@@ -47,5 +54,5 @@ __all__ = [
     "Results", "array_name",
     "MESSAGE_LENGTH", "load_run", "map_replicas", "run_fingerprint", "run_stored",
     "replica_rngs", "replica_seed", "seed_entropy",
-    "MANIFEST", "RunStore", "StoredBlockWarning", "missing_ranges",
+    "MANIFEST", "RunStore", "StoredBlockWarning", "claim_lock", "missing_ranges", "release_lock",
 ]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import threading
 import time
 from collections import deque
@@ -61,10 +62,18 @@ def one_blas_thread():
         yield
 
 
+def _init_worker(parent_pid):
+    # Ctrl-C in a terminal reaches the whole process group: the run that started the worker stops,
+    # and the worker, which ignores it, exits with its parent (no "worker unexpectedly terminated" report)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent(parent_pid)
+
+
 def _executor(n_workers):
     from joblib.externals.loky import get_reusable_executor
 
-    return get_reusable_executor(max_workers=n_workers, timeout=60, initializer=watch_parent, initargs=(os.getpid(),))
+    return get_reusable_executor(max_workers=n_workers, timeout=60, initializer=_init_worker,
+                                 initargs=(os.getpid(),))
 
 
 def run_tasks(fn, tasks, n_workers=1, client=None):

@@ -31,7 +31,7 @@ import numpy as np
 from ddfilter_lite.engine.blocks import BlockError, block_name, parse_block_name, read_block
 from ddfilter_lite.engine.environment import describe_environment, environment_digest
 
-__all__ = ["RunStore", "StoredBlockWarning", "missing_ranges", "MANIFEST"]
+__all__ = ["RunStore", "StoredBlockWarning", "missing_ranges", "claim_lock", "release_lock", "MANIFEST"]
 
 #: The readable description of a run's folder.
 MANIFEST = "manifest.json"
@@ -165,33 +165,11 @@ class RunStore:
         False while another live process holds it. A lock left by a process that is gone (this
         host, a dead pid) is removed and taken over.
         """
-        path = self._lock_path(start, stop)
-        record = {"pid": os.getpid(), "host": socket.gethostname(),
-                  "started": datetime.now(UTC).isoformat(timespec="seconds")}
-        for _ in range(2):
-            try:
-                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                if not _stale(path):
-                    return False
-                try:
-                    path.unlink()
-                except FileNotFoundError:
-                    pass
-                continue
-            with os.fdopen(fd, "w") as fh:
-                json.dump(record, fh)
-            return True
-        return False
+        return claim_lock(self._lock_path(start, stop)) is None
 
     def release(self, start, stop):
         """Remove this process's lock of the block (no error when it is gone)."""
-        path = self._lock_path(start, stop)
-        try:
-            if json.loads(path.read_text()).get("pid") == os.getpid():
-                path.unlink()
-        except (OSError, ValueError):
-            pass
+        release_lock(self._lock_path(start, stop))
 
     def held(self, start, stop):
         """True while a live process other than this one holds the block's lock."""
@@ -218,6 +196,57 @@ class RunStore:
         tmp = self.folder / f".{MANIFEST}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
         tmp.write_text(json.dumps(manifest, indent=2, sort_keys=False, default=str) + "\n", encoding="utf-8")
         os.replace(tmp, self.folder / MANIFEST)
+
+
+def claim_lock(path, **about):
+    """Create the lock file ``path`` for this process; ``None`` when taken, else the live holder's record.
+
+    The file is created with ``O_EXCL`` (one process wins) and holds JSON: this process's pid, its
+    host, the time and the ``about`` entries (e.g. the command). A lock whose process is gone (this
+    host, a dead pid) is stale: it is removed and taken over.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     lock = Path(tmp) / "x.lock"
+    ...     first = claim_lock(lock, what="demo")
+    ...     holder = json.loads(lock.read_text())
+    ...     release_lock(lock)
+    >>> first is None, holder["pid"] == os.getpid(), holder["what"], lock.exists()
+    (True, True, 'demo', False)
+    """
+    path = Path(path)
+    record = {"pid": os.getpid(), "host": socket.gethostname(),
+              "started": datetime.now(UTC).isoformat(timespec="seconds"), **about}
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            if not _stale(path):
+                try:
+                    return json.loads(path.read_text())
+                except (OSError, ValueError):
+                    return {"pid": "?", "host": "?", "started": "?"}
+            try:
+                path.unlink()
+            except FileNotFoundError:
+                pass
+            continue
+        with os.fdopen(fd, "w") as fh:
+            json.dump(record, fh)
+        return None
+    return {"pid": "?", "host": "?", "started": "?"}
+
+
+def release_lock(path):
+    """Remove the lock file ``path`` if this process holds it (no error when it is gone or another's)."""
+    path = Path(path)
+    try:
+        if json.loads(path.read_text()).get("pid") == os.getpid():
+            path.unlink()
+    except (OSError, ValueError):
+        pass
 
 
 def _stale(path):
