@@ -67,6 +67,7 @@ Modules, by subpackage (one concept each):
 :mod:`~ddfilter_lite.comparison` (Chapter 7)
 
 - :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
+- :mod:`~ddfilter_lite.comparison.solutions` -- the registry of named solutions: one replica's data -> SteadyStateFilter
 - :mod:`~ddfilter_lite.comparison.montecarlo` -- the Chapter 7 runs and the in-memory replicas, over the engine
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4

@@ -95,7 +95,7 @@ def finite_values(value, name, min_len=2):
 
     ``ValueError("<name> needs at least <min_len> finite values; got <count>")`` when fewer survive.
     """
-    arr = np.asarray(value, dtype=float).ravel()
+    arr = np.asarray(real_array(value, name), dtype=float).ravel()
     arr = arr[np.isfinite(arr)]
     if arr.size < min_len:
         raise ValueError(f"{name} needs at least {min_len} finite values; got {arr.size}")
@@ -104,7 +104,7 @@ def finite_values(value, name, min_len=2):
 
 def vector(value, name):
     """A non-empty, finite 1-D float array."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(real_array(value, name), dtype=float)
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D array; got shape {arr.shape}")
     return finite(arr, name)
@@ -112,7 +112,7 @@ def vector(value, name):
 
 def series(value, name, *, min_rows=1, check_finite=True):
     """A time series, time first: shape ``(N, n)`` with ``N >= min_rows``; a 1-D array is ``(N, 1)``."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(real_array(value, name), dtype=float)
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] < min_rows:
@@ -122,7 +122,7 @@ def series(value, name, *, min_rows=1, check_finite=True):
 
 def matrix(value, name, shape=None, *, square=False, check_finite=True, suffix=""):
     """A 2-D float array; ``shape`` (with ``None`` for a free dimension) or ``square`` constrain it."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(real_array(value, name), dtype=float)
     if square and (arr.ndim != 2 or arr.shape[0] != arr.shape[1]):
         raise ValueError(f"{name} must be a square matrix of shape (n, n); got shape {arr.shape}")
     if shape is not None:
@@ -146,7 +146,7 @@ def covariance(M, name, *, definite=False, rtol=1e-10):
     Symmetry is checked to ``rtol`` of the largest entry; an eigenvalue below
     ``-1e-12 * scale * n`` (or at most that, when ``definite``) is rejected.
     """
-    M = np.asarray(M, dtype=float)
+    M = np.asarray(real_array(M, name), dtype=float)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise ValueError(f"{name} must be a square matrix; got shape {M.shape}")
     if M.shape == (1, 1):  # the univariate models: the same checks on the one entry, without array reductions

@@ -10,7 +10,7 @@ filter's own parameter matrix.
 import numpy as np
 import pytest
 
-import ddfilter_lite.comparison.experiments as experiments_mod
+import ddfilter_lite.comparison.solutions as solutions_mod
 from ddfilter_lite.comparison.experiments import (
     SOLUTIONS,
     aerospace_experiment,
@@ -180,7 +180,7 @@ def test_an_unstable_filter_is_a_typed_failure_counted_by_type(tmp_path, monkeyp
         filter = unstable
         converged, optimality, gradient_norm, n_iterations = True, 0.0, 0.0, 1
 
-    monkeypatch.setattr(experiments_mod, "fit_oe", lambda data, **kw: Fit())
+    monkeypatch.setattr(solutions_mod, "fit_oe", lambda data, **kw: Fit())
     res = run_experiment(univariate_experiment("E6"), 3, seed=2, results_dir=tmp_path, n_workers=1, chunk_size=3,
                          progress=False, solutions=("Baseline", "Direct"))
     assert res.failure_counts() == {"Baseline": {}, "Direct": {"UnstableFilterError": 3}}

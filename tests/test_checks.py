@@ -233,3 +233,25 @@ def test_no_module_writes_its_own_validator_message_spectral_radius_or_symmetriz
                 continue
             offences += [f"{rel}:{line}: {what}" for line, what in hand_written_checks(path.read_text(encoding="utf-8"))]
     assert not offences, "\n".join(offences)
+
+
+# -- complex input is refused at every door (float() would drop the imaginary part) ----------------------------------
+
+def test_complex_input_is_refused_with_a_clear_error_not_truncated():
+    from ddfilter_lite.foundations.gh import gh_filter
+    from ddfilter_lite.foundations.kalman import kalman_filter
+    from ddfilter_lite.foundations.models import LinearStateSpace
+
+    with pytest.raises(TypeError, match=r"A must be real; got complex entries"):
+        LinearStateSpace(A=np.array([[0.95j]]), C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    with pytest.raises(TypeError, match=r"Q must be real"):
+        LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=np.array([[1.0 + 0j]]), R=[[1.0]])
+    model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    with pytest.raises(TypeError, match=r"y must be real"):
+        kalman_filter(model, np.ones((3, 1)) * 1j)
+    with pytest.raises(TypeError, match=r"z \(the measurements\) must be real"):
+        gh_filter(np.array([1.0, 2.0j]), x0=0.0, dx0=1.0, g=0.4, h=0.1)
+    for check in (_checks.series, _checks.vector, _checks.matrix, _checks.covariance):
+        with pytest.raises(TypeError, match="M must be real"):
+            check(np.eye(2) * (1 + 1j), "M")
+    assert _checks.real_array([1, 2], "x").dtype.kind == "i"   # a real array passes unchanged

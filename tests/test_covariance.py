@@ -356,3 +356,9 @@ def test_the_kronecker_product_of_the_design_is_numpy_s_bit_for_bit():
         a, b = rng.normal(size=shape_a), rng.normal(size=shape_b)
         assert covariance._kron(a, b).tobytes() == np.kron(a, b).tobytes()
         assert covariance._kron(a, b).shape == np.kron(a, b).shape
+
+
+def test_als_on_constant_data_says_it_cannot_determine_q_and_r():
+    for y in (np.zeros((500, 1)), np.ones((500, 1))):
+        with pytest.raises(ValueError, match=r"y is constant in column\(s\) \[0\].*cannot determine Q and R"):
+            autocovariance_least_squares([[0.9]], [[1.0]], y)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import ddfilter_lite.comparison.experiments as experiments_mod
+import ddfilter_lite.comparison.solutions as solutions_mod
 from ddfilter_lite.comparison.experiments import (
     SOLUTIONS,
     aerospace_experiment,
@@ -145,7 +146,7 @@ def test_failures_are_counted_per_solution(tmp_path, monkeypatch):
     def broken(data, **kwargs):
         raise RuntimeError("injected solver failure")
 
-    monkeypatch.setattr(experiments_mod, "fit_oe", broken)
+    monkeypatch.setattr(solutions_mod, "fit_oe", broken)
     res = run_experiment(univariate_experiment("E6"), 4, seed=1, results_dir=tmp_path, n_workers=1, chunk_size=2,
                          progress=False)
     counts = res.failure_counts()
@@ -209,7 +210,7 @@ def test_shared_identification_and_direct_optimality_with_input():
 
 def test_a_non_converged_direct_fit_is_a_counted_failure(tmp_path, monkeypatch):
     capped = lambda data, **kw: fit_oe(data, max_nfev=2, **kw)  # noqa: E731
-    monkeypatch.setattr(experiments_mod, "fit_oe", capped)
+    monkeypatch.setattr(solutions_mod, "fit_oe", capped)
     res = run_experiment(univariate_experiment("E6"), 3, seed=2, results_dir=tmp_path, n_workers=1, chunk_size=3,
                          progress=False)
     assert res.failure_counts()["Direct"] == {"ConvergenceError": 3}

@@ -123,3 +123,13 @@ def test_check_model_returns_the_model_and_names_a_wrong_argument():
         check_model({}, "plant")
     with pytest.raises(TypeError, match="model must be a LinearStateSpace; got list"):
         check_model([[0.5]])
+
+
+def test_validated_model_arrays_are_read_only_copies():
+    A = np.array([[0.9]])
+    model = LinearStateSpace(A=A, C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    for name in ("A", "B", "C", "D", "G", "Q", "R", "x0_mean", "P0"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(model, name)[...] = -5.0
+    A[0, 0] = 2.0   # the caller's array stays the caller's: the model holds a copy
+    assert model.A[0, 0] == 0.9 and A.flags.writeable

@@ -3,6 +3,7 @@
 Modules:
 
 - :mod:`~ddfilter_lite.comparison.experiments` -- the experiments of Chapter 7 and one replica of them
+- :mod:`~ddfilter_lite.comparison.solutions` -- the registry of named solutions: one replica's data -> SteadyStateFilter
 - :mod:`~ddfilter_lite.comparison.montecarlo` -- the Chapter 7 runs and the in-memory replicas, adapters over the engine
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
@@ -93,6 +94,15 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
     paired_difference,
     summary_rows,
 )
+from ddfilter_lite.comparison.solutions import (  # noqa: F401
+    REGISTRY,
+    ReplicaData,
+    baseline_solution,
+    direct_arx_solution,
+    direct_solution,
+    standard_qhatrhat_solution,
+    standard_qr_solution,
+)
 from ddfilter_lite.comparison.studies import (  # noqa: F401
     StudyReplica,
     StudyResults,
@@ -109,6 +119,13 @@ __all__ = [
     "StudyReplica",
     "ExperimentReplica",
     "check_solutions",
+    "REGISTRY",
+    "ReplicaData",
+    "baseline_solution",
+    "direct_solution",
+    "direct_arx_solution",
+    "standard_qhatrhat_solution",
+    "standard_qr_solution",
     "cluster_client",
     "run_study",
     "delayed",

@@ -24,21 +24,21 @@ import numpy as np
 
 from ddfilter_lite import _checks, thesis_data
 from ddfilter_lite.comparison.metrics import filter_fit, snr
-from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
+from ddfilter_lite.comparison.solutions import REGISTRY, ReplicaData
 from ddfilter_lite.engine.results import array_name
 from ddfilter_lite.engine.runner import map_replicas
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
-from ddfilter_lite.standard.covariance import autocovariance_least_squares
 from ddfilter_lite.standard.datasets import simulate_identification
-from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
+from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
            "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS", "check_solutions",
            "ExperimentReplica"]
 
-#: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6).
-SOLUTIONS = ("Baseline", "Standard QR", "Standard QhatRhat", "Direct", "Direct ARX")
+#: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6): the names of
+#: the registry (:data:`ddfilter_lite.comparison.solutions.REGISTRY`).
+SOLUTIONS = tuple(REGISTRY)
 #: Where the filters start: over the whole record (the book's default, scored on the validation
 #: set), or at ``k = N_ID`` from a zero estimate, as (7.19b) and (7.24b) write them.
 FILTER_STARTS = ("record", "validation")
@@ -281,36 +281,13 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     values["snr_z"] = snr(tr.x[:n_id], z - tr.x[:n_id])  # (7.4b): e exists on the identification set only
     u = tr.u if model.nu else None
     data = IdentificationData(tr.y[:n_id], z, u[:n_id] if u is not None else None)
-    B = model.B if model.nu else None
-
-    identified = {}
-
-    def iv():  # A and C by IV, once for both standard solutions (as standard_solution computes them)
-        if "A" not in identified:
-            identified["A"] = a_instrumental(data, B=B)
-            identified["C"] = c_instrumental(data)
-        return identified["A"], identified["C"]
-
-    def direct():
-        fit = fit_oe(data, stable=experiment.direct_barrier, raise_on_failure=False)
-        values["optimality_Direct"], values["gradient_Direct"] = fit.optimality, fit.gradient_norm
-        values["nfev_Direct"] = fit.n_iterations
-        if not fit.converged:
-            raise ConvergenceError(f"the OE fit did not converge after {fit.n_iterations} evaluations: {fit.message}")
-        return fit.filter
-
-    def fitters():
-        yield "Baseline", lambda: baseline if baseline is not None else steady_state_kalman(model).filter
-        yield "Standard QR", lambda: _standard(iv, model.Q, model.R, B, data, als_lags, values)
-        yield "Standard QhatRhat", lambda: _standard(iv, None, None, B, data, als_lags, values)
-        yield "Direct", direct
-        yield "Direct ARX", lambda: fit_arx(data).filter
-
-    for name, make in fitters():
+    replica = ReplicaData(data, model, direct_barrier=experiment.direct_barrier, als_lags=als_lags,
+                          baseline_filter=baseline, values=values)
+    for name, solution in REGISTRY.items():   # the thesis's order; one scoring for every filter
         if name not in solutions:
             continue
         try:
-            flt = make().require_stable()
+            flt = solution(replica).require_stable()
             values[array_name("theta", name)] = flt.theta.ravel()
             values[array_name("fit", name)] = _score(experiment, flt, tr, u)
         except Exception as exc:  # recorded, never silent, never fatal to the other solutions
@@ -369,8 +346,8 @@ class ExperimentReplica:
     >>> import numpy as np
     >>> kernel = ExperimentReplica(univariate_experiment("E1"), ("Baseline",))
     >>> values, failures = kernel(np.random.default_rng(0), 0)
-    >>> failures, kernel.definition()["n_id"]
-    ({}, 1000)
+    >>> failures, kernel.definition()["n_id"] == univariate_experiment("E1").n_id
+    ({}, True)
     """
 
     def __init__(self, experiment, solutions):
@@ -497,20 +474,3 @@ def _refilter_replica(experiment, variant, stored, solutions, seed, name, rng, i
         if np.all(np.isfinite(theta)):
             fits[sol] = _score(variant, SteadyStateFilter.from_theta(theta.reshape(nx, nx + ny + nu), ny, nu), tr, u)
     return fits
-
-
-def _standard(iv, Q, R, B, data, m, values):
-    """Standard QR (``Q, R`` given) or QhatRhat (``None``: ALS) from the IV estimates ``iv()``.
-
-    The same steps as :func:`ddfilter_lite.standard.solution.standard_solution` (a test checks
-    the filters are equal), with the IV identification shared by the two solutions.
-    """
-    A, C = iv()
-    if Q is None:
-        als = autocovariance_least_squares(A, C, data.y, m=m, u=data.u if data.nu else None, B=B)
-        Q, R = als.Q, als.R
-        values["Q"], values["R"] = Q, R
-    else:
-        values["A"], values["C"] = A, C
-    model = LinearStateSpace(A, C, Q, R, B=B)
-    return steady_state_kalman(model, require_observable=False).filter

@@ -93,7 +93,13 @@ def block_name(start, stop):
 
 
 def parse_block_name(name):
-    """``(start, stop)`` of a block file name, or ``None`` when ``name`` is not one (:func:`block_name`)."""
+    """``(start, stop)`` of a block file name, or ``None`` when ``name`` is not one (:func:`block_name`).
+
+    Examples
+    --------
+    >>> parse_block_name("replicas_000010_000020.npz"), parse_block_name(".replicas_000010_000020.1-ab.tmp")
+    ((10, 20), None)
+    """
     m = _NAME.match(name)
     if not m:
         return None

@@ -39,7 +39,13 @@ REJECTED = "rejected"
 
 
 class StoredBlockWarning(RuntimeWarning):
-    """A stored block failed its verification: it was moved aside and is computed again."""
+    """A stored block failed its verification: it was moved aside and is computed again.
+
+    Examples
+    --------
+    >>> issubclass(StoredBlockWarning, RuntimeWarning)
+    True
+    """
 
 
 def missing_ranges(covered, n):
@@ -240,7 +246,12 @@ def claim_lock(path, **about):
 
 
 def release_lock(path):
-    """Remove the lock file ``path`` if this process holds it (no error when it is gone or another's)."""
+    """Remove the lock file ``path`` if this process holds it (no error when it is gone or another's).
+
+    Examples
+    --------
+    >>> release_lock("no-such.lock")   # nothing to release: no error
+    """
     path = Path(path)
     try:
         if json.loads(path.read_text()).get("pid") == os.getpid():

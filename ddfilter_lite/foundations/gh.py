@@ -321,7 +321,7 @@ class GHResult:
 
 
 def _check_measurements(z):
-    arr = np.asarray(z, dtype=float)
+    arr = np.asarray(_checks.real_array(z, "z (the measurements)"), dtype=float)
     if arr.ndim != 1:
         raise ValueError(f"z (the measurements) must be a 1-D array of shape (N,); got shape {arr.shape}")
     if arr.size == 0:

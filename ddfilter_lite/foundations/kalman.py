@@ -335,7 +335,7 @@ def kalman_filter(model, y, u=None):
     >>> print(np.round(res.K[:, 0, 0], 4), np.round([1 / 2, 3 / 5, 8 / 13, 21 / 34], 4))
     [0.5    0.6    0.6154 0.6176] [0.5    0.6    0.6154 0.6176]
     """
-    y = np.asarray(y, dtype=float)
+    y = np.asarray(_checks.real_array(y, "y"), dtype=float)
     if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
         raise ValueError(f"y must have shape (N, {model.ny}) with N >= 1 (time first); got {y.shape}")
     _checks.finite(y, "y")

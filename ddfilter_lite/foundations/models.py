@@ -163,6 +163,10 @@ class LinearStateSpace:
     P0: np.ndarray | None
 
     def __init__(self, A, C, Q, R, B=None, D=None, G=None, x0_mean=None, P0=None):
+        for name, value in (("A", A), ("C", C), ("Q", Q), ("R", R), ("B", B), ("D", D), ("G", G),
+                            ("x0_mean", x0_mean), ("P0", P0)):
+            if value is not None:
+                _checks.real_array(value, name)   # float() would drop an imaginary part silently
         A_ = np.asarray(A, dtype=float)
         if A_.ndim not in (2, 3) or A_.shape[-1] != A_.shape[-2]:
             raise ValueError(f"A must be square, shape (nx, nx) or (N, nx, nx); got {A_.shape}")
@@ -198,6 +202,9 @@ class LinearStateSpace:
             P0 = check_covariance(P0, "P0")
         for name, value in (("A", A_), ("B", B_), ("C", C_), ("D", D_), ("G", G_), ("Q", Q_), ("R", R_),
                             ("x0_mean", x0_mean), ("P0", P0)):
+            if value is not None:   # a read-only copy: the validated model cannot be changed behind its checks
+                value = np.array(value, dtype=float)
+                value.flags.writeable = False
             object.__setattr__(self, name, value)
         object.__setattr__(self, "_n_steps", n_steps)
 
@@ -325,7 +332,7 @@ def check_input(u, n, nu, owner="the model"):
         return np.zeros((n, 0))
     if u is None:
         raise ValueError(f"{owner} has {nu} input(s): pass u of shape ({n}, {nu})")
-    u = np.asarray(u, dtype=float)
+    u = np.asarray(_checks.real_array(u, "u"), dtype=float)
     if u.shape != (n, nu):
         raise ValueError(f"u must have shape ({n}, {nu}) (time first); got {u.shape}")
     return _checks.finite(u, "u")

@@ -6,7 +6,7 @@ Modules:
 - :mod:`~ddfilter_lite.standard.covariance` -- noise covariances by autocovariance least squares (Section 5.2.1)
 - :mod:`~ddfilter_lite.standard.icm` -- Q and R by the indirect correlation method (Algorithm 4.1)
 - :mod:`~ddfilter_lite.standard.subspace` -- N4SID: (A, B, C) and the innovation-form gain from (y, u)
-- :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11)
+- :mod:`~ddfilter_lite.standard.solution` -- the Standard QR and Standard QhatRhat filters (Eq. 7.11): identify, estimate, design
 - :mod:`~ddfilter_lite.standard.datasets` -- simulated identification sets: model, desired variable, D_ID
 - :mod:`~ddfilter_lite.standard.replicas` -- one Monte-Carlo replica of each of Chapter 5's studies
 """
@@ -52,7 +52,11 @@ from ddfilter_lite.standard.replicas import (  # noqa: F401
     identification_replica,
 )
 from ddfilter_lite.standard.solution import (  # noqa: F401
+    IdentifiedSystem,
     StandardSolution,
+    design_filter,
+    estimate_noise,
+    identify_system,
     standard_solution,
 )
 from ddfilter_lite.standard.subspace import (  # noqa: F401
@@ -92,6 +96,10 @@ __all__ = [
     "SELECTIONS",
     "StandardSolution",
     "standard_solution",
+    "IdentifiedSystem",
+    "identify_system",
+    "estimate_noise",
+    "design_filter",
     "SimulatedIdentification",
     "simulate_identification",
     "identification_replica",

@@ -593,8 +593,9 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
     Raises
     ------
     ValueError
-        Bad shapes, NaN or inf data, a non-stabilizing ``L``, fewer samples than the
-        lags need (at least ``2 m`` innovations after the burn-in), a bad structure, an
+        Bad shapes, NaN or inf data, constant data (an output that never changes: no
+        autocovariance to fit, so Q and R cannot be determined), a non-stabilizing ``L``, fewer
+        samples than the lags need (at least ``2 m`` innovations after the burn-in), a bad structure, an
         unknown ``method`` or ``selection``, or ``method="nnls"`` with a non-diagonal structure.
     ALSSolverError
         When the constrained solver fails; no estimate is returned then.
@@ -657,6 +658,10 @@ def autocovariance_least_squares(A, C, y, L=None, m=DEFAULT_LAGS, u=None, B=None
         method = "nnls" if diagonal else "sdp"
     if method not in ("nnls", "sdp"):
         raise ValueError(f"method must be 'auto', 'nnls' or 'sdp'; got {method!r}")
+    constant = [j for j in range(ny) if y.shape[0] and np.ptp(y[:, j]) == 0]
+    if constant:
+        raise ValueError(f"y is constant in column(s) {constant}: constant data carry no autocovariance, so ALS "
+                         "cannot determine Q and R from them")
     Q, R, status, rule = _estimate(design, b, q_pairs, r_pairs, nx, ny, method, selection, rank, null, theta_ls)
     return ALSResult(Q=Q, R=R, Q_ls=Q_ls, R_ls=R_ls, method=method, names=names, rank=rank,
                      n_params=len(names), condition=condition, identifiable=identifiable,

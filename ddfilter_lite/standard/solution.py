@@ -23,7 +23,116 @@ from ddfilter_lite.foundations.models import LinearStateSpace
 from ddfilter_lite.standard.covariance import DEFAULT_LAGS, ALSResult, autocovariance_least_squares
 from ddfilter_lite.standard.identification import IdentificationData, a_instrumental, c_instrumental
 
-__all__ = ["StandardSolution", "standard_solution"]
+__all__ = ["IdentifiedSystem", "identify_system", "estimate_noise", "design_filter", "StandardSolution", "standard_solution"]
+
+
+@dataclass(frozen=True)
+class IdentifiedSystem:
+    """Step 1 of the standard solution: the identified ``A`` and ``C`` and the input matrix ``B``.
+
+    ``B`` is given or IV-estimated, shape (nx, nu); (nx, 0) without input.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sys = IdentifiedSystem(np.array([[0.9]]), np.zeros((1, 0)), np.array([[1.0]]))
+    >>> sys.nx, sys.nu
+    (1, 0)
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+
+    @property
+    def nx(self):
+        return self.A.shape[0]
+
+    @property
+    def nu(self):
+        return self.B.shape[1]
+
+
+def identify_system(data, B=None, estimate_B=False):
+    """Identify ``A`` and ``C`` by instrumental variables (Section 5.1, Eqs. 5.11, 5.19); ``B`` given or by IV.
+
+    Parameters
+    ----------
+    data : IdentificationData
+    B : array_like, shape (nx, nu), optional
+        Known input matrix; required when the data have inputs, unless ``estimate_B``.
+    estimate_B : bool, default False
+        Estimate ``B`` jointly with ``A`` by IV.
+
+    Returns
+    -------
+    IdentifiedSystem
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> print(np.round(identify_system(data).A, 1))
+    [[0.9]]
+    """
+    if not isinstance(data, IdentificationData):
+        raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
+    if estimate_B:
+        A, B = a_instrumental(data, estimate_B=True)
+    else:
+        A = a_instrumental(data, B=B)
+        B = np.zeros((data.nx, 0)) if data.nu == 0 else np.asarray(B, dtype=float)
+    return IdentifiedSystem(A, B, c_instrumental(data))
+
+
+def estimate_noise(system, data, m=DEFAULT_LAGS, L=None, q_structure="full", r_structure="full",
+                   selection="min-norm"):
+    """Step 2 of Standard QhatRhat: ``Q`` and ``R`` by ALS (Section 5.2.1) on the identified system.
+
+    The options are those of :func:`~ddfilter_lite.standard.covariance.autocovariance_least_squares`.
+
+    Returns
+    -------
+    ALSResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> from ddfilter_lite.standard import simulate_identification
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
+    >>> data, _ = simulate_identification(model, 20000, 1.0, np.random.default_rng(0))
+    >>> als = estimate_noise(identify_system(data), data)
+    >>> als.Q.shape, als.R.shape
+    ((1, 1), (1, 1))
+    """
+    nu = data.nu
+    return autocovariance_least_squares(system.A, system.C, data.y, L=L, m=m, u=data.u if nu else None,
+                                        B=system.B if nu else None, q_structure=q_structure,
+                                        r_structure=r_structure, selection=selection)
+
+
+def design_filter(system, Q, R):
+    """Step 3: the steady-state Kalman filter (DARE 5.27) of the identified system as (6.18), Eq. (7.11).
+
+    Returns
+    -------
+    SteadyStateFilter
+        Its ``By0`` is the filter-form gain :math:`\\hat K`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sys = IdentifiedSystem(np.array([[0.9]]), np.zeros((1, 0)), np.array([[1.0]]))
+    >>> flt = design_filter(sys, [[1.0]], [[1.0]])
+    >>> flt.theta.shape
+    (1, 2)
+    """
+    model = LinearStateSpace(system.A, system.C, Q, R, B=system.B if system.nu else None)
+    return steady_state_kalman(model, require_observable=False).filter
 
 
 @dataclass(frozen=True)
@@ -121,18 +230,11 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
     if (Q is None) != (R is None):
         raise ValueError("give both Q and R (Standard QR) or neither (Standard QhatRhat: estimated by ALS)")
-    if estimate_B:
-        A, B = a_instrumental(data, estimate_B=True)
-    else:
-        A = a_instrumental(data, B=B)
-        B = np.zeros((data.nx, 0)) if data.nu == 0 else np.asarray(B, dtype=float)
-    C = c_instrumental(data)
+    system = identify_system(data, B=B, estimate_B=estimate_B)
     als = None
     if Q is None:
-        als = autocovariance_least_squares(A, C, data.y, L=L, m=m, u=data.u if data.nu else None,
-                                           B=B if data.nu else None, q_structure=q_structure,
-                                           r_structure=r_structure, selection=selection)
+        als = estimate_noise(system, data, m=m, L=L, q_structure=q_structure, r_structure=r_structure,
+                             selection=selection)
         Q, R = als.Q, als.R
-    model = LinearStateSpace(A, C, Q, R, B=B if data.nu else None)
-    ss = steady_state_kalman(model, require_observable=False)
-    return StandardSolution(filter=ss.filter, A=A, B=B, C=C, Q=np.asarray(Q, float), R=np.asarray(R, float), als=als)
+    return StandardSolution(filter=design_filter(system, Q, R), A=system.A, B=system.B, C=system.C,
+                            Q=np.asarray(Q, float), R=np.asarray(R, float), als=als)
