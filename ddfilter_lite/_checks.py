@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 __all__ = ["finite_scalar", "finite", "finite_values", "vector", "series", "matrix", "covariance", "symmetrize", "spectral_radius",
-           "spectral_radii", "worker_count"]
+           "spectral_radii", "worker_count", "count", "real_array"]
 
 
 def finite_scalar(value, name):
@@ -40,12 +40,38 @@ def finite_scalar(value, name):
     return out
 
 
+def count(value, name, minimum=1):
+    """``value`` as an int of at least ``minimum`` (a count: replicas, a block size, workers).
+
+    ``TypeError`` unless a real number (a bool, a string or ``None`` is not a count);
+    ``ValueError`` when it is not a whole number (``2.7`` is not silently 2) or below ``minimum``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a whole number; got {value!r}")
+    if not math.isfinite(float(value)) or float(value) != math.floor(float(value)):
+        raise ValueError(f"{name} must be a whole number; got {value!r}")
+    out = int(value)
+    if out < minimum:
+        raise ValueError(f"{name} must be at least {minimum}; got {out}")
+    return out
+
+
 def worker_count(n_workers):
-    """``n_workers`` (processes of a Monte-Carlo run) as an int; ``ValueError`` unless at least 1."""
-    n_workers = int(n_workers)
-    if n_workers < 1:
-        raise ValueError(f"n_workers must be at least 1; got {n_workers}")
-    return n_workers
+    """``n_workers`` (processes of a Monte-Carlo run) as an int; ``ValueError`` unless a whole number, at least 1."""
+    return count(n_workers, "n_workers")
+
+
+def real_array(value, name):
+    """``value`` as an array, refusing complex entries (``float()`` would silently drop the imaginary part).
+
+    ``TypeError("<name> must be real; got complex entries ...")`` for a complex array or number; any
+    other value is returned as ``np.asarray(value)`` for the caller's own conversion.
+    """
+    arr = np.asarray(value)
+    if np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be real; got complex entries (dtype {arr.dtype}): the imaginary part "
+                        "would be dropped")
+    return arr
 
 
 def finite(arr, name, *, rows=False, suffix=""):
@@ -69,7 +95,7 @@ def finite_values(value, name, min_len=2):
 
     ``ValueError("<name> needs at least <min_len> finite values; got <count>")`` when fewer survive.
     """
-    arr = np.asarray(value, dtype=float).ravel()
+    arr = np.asarray(real_array(value, name), dtype=float).ravel()
     arr = arr[np.isfinite(arr)]
     if arr.size < min_len:
         raise ValueError(f"{name} needs at least {min_len} finite values; got {arr.size}")
@@ -78,7 +104,7 @@ def finite_values(value, name, min_len=2):
 
 def vector(value, name):
     """A non-empty, finite 1-D float array."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(real_array(value, name), dtype=float)
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D array; got shape {arr.shape}")
     return finite(arr, name)
@@ -86,7 +112,7 @@ def vector(value, name):
 
 def series(value, name, *, min_rows=1, check_finite=True):
     """A time series, time first: shape ``(N, n)`` with ``N >= min_rows``; a 1-D array is ``(N, 1)``."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(real_array(value, name), dtype=float)
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] < min_rows:
@@ -96,7 +122,7 @@ def series(value, name, *, min_rows=1, check_finite=True):
 
 def matrix(value, name, shape=None, *, square=False, check_finite=True, suffix=""):
     """A 2-D float array; ``shape`` (with ``None`` for a free dimension) or ``square`` constrain it."""
-    arr = np.asarray(value, dtype=float)
+    arr = np.asarray(real_array(value, name), dtype=float)
     if square and (arr.ndim != 2 or arr.shape[0] != arr.shape[1]):
         raise ValueError(f"{name} must be a square matrix of shape (n, n); got shape {arr.shape}")
     if shape is not None:
@@ -120,7 +146,7 @@ def covariance(M, name, *, definite=False, rtol=1e-10):
     Symmetry is checked to ``rtol`` of the largest entry; an eigenvalue below
     ``-1e-12 * scale * n`` (or at most that, when ``definite``) is rejected.
     """
-    M = np.asarray(M, dtype=float)
+    M = np.asarray(real_array(M, name), dtype=float)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise ValueError(f"{name} must be a square matrix; got shape {M.shape}")
     if M.shape == (1, 1):  # the univariate models: the same checks on the one entry, without array reductions
