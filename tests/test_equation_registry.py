@@ -1,0 +1,117 @@
+"""The equation ledger's registry: every numbered equation of Chapters 3-7 has one sound entry.
+
+The thesis's numbers come from ``data/thesis_equation_numbers.json`` (extracted from the text
+transcription by ``booktools.equation_numbers``), never from the package. The schema and its
+checks are :func:`booktools.equations.problems`.
+"""
+
+import json
+import re
+
+import pytest
+
+from booktools import equation_numbers, equations
+from ddfilter_lite import thesis_data
+
+NUMBERS = equations.thesis_numbers()
+
+
+def test_the_numbers_file_holds_chapters_3_to_7_in_order_without_gaps():
+    data = thesis_data.load("thesis_equation_numbers")
+    recs = data["equations"]
+    assert [r["number"] for r in recs] == list(NUMBERS)            # no number twice
+    assert {r["chapter"] for r in recs} == {3, 4, 5, 6, 7}
+    assert data["counts"] == {c: sum(r["chapter"] == int(c) for r in recs) for c in "34567"}
+    equation_numbers._check_sequence(list(NUMBERS))                   # text order, no skipped number
+    for r in recs:
+        assert r["section"].split(".")[0] == str(r["chapter"]), r
+        assert re.search(r"\(" + re.escape(r["number"]) + r"\)|\\tag\{" + re.escape(r["number"]) + "}", r["latex"]), r
+
+
+def test_the_extractor_takes_labels_and_skips_references():
+    text = ("CHAPTER 3\n3.1 A section\n"
+            "$$\\begin{cases} x = 1 & (3.1a) \\\\ y = 2 & (3.1b) \\end{cases}$$\n"
+            "$$z \\stackrel{(3.1a)}{=} 1 \\quad (3.2)$$\n3.1.1 Sub\n$$w = 0 \\tag{3.3}$$\n$$(3.4)$$\n")
+    got = [(r["number"], r["section"]) for r in equation_numbers.extract(text)]
+    assert got == [("3.1a", "3.1"), ("3.1b", "3.1"), ("3.2", "3.1"), ("3.3", "3.1.1"), ("3.4", "3.1.1")]
+    with pytest.raises(ValueError, match="skips equation numbers"):
+        equation_numbers.extract("CHAPTER 3\n$$x \\quad (3.1)$$\n$$y \\quad (3.3)$$\n")
+    with pytest.raises(ValueError, match="labelled twice"):
+        equation_numbers.extract("CHAPTER 3\n$$x \\quad (3.1)$$\n$$y \\quad (3.1)$$\n")
+
+
+def test_every_chapter_file_exists():
+    # fails until the branches writing Chapters 5-7 are merged: the ledger covers all five chapters
+    missing = [s for s in equations.CHAPTER_FILES if s not in equations.chapter_files()]
+    assert not missing, f"data/equations/ lacks {missing}"
+
+
+def test_every_equation_of_a_registered_chapter_has_an_entry():
+    entries = equations.load()
+    chapters = {int(stem[2:]) for stem in equations.chapter_files()}
+    assert chapters, "no registry file in data/equations/"
+    missing = [n for n, r in NUMBERS.items() if r["chapter"] in chapters and n not in entries]
+    assert not missing, f"numbered equations of the thesis without a registry entry: {missing}"
+
+
+def test_the_registry_is_sound():
+    assert equations.problems() == []
+
+
+def test_at_least_60_percent_of_the_entries_are_checked():
+    counts = equations.status_counts()
+    checked = sum(counts[s] for s in equations.CHECKED)
+    assert checked >= 0.6 * sum(counts.values()), counts
+
+
+def _write(folder, entries, stem="ch03"):
+    folder.mkdir(exist_ok=True)
+    (folder / f"{stem}.json").write_text(json.dumps({"source": "test", "equations": entries}))
+    return folder
+
+
+def _entry(number, **kw):
+    rec = NUMBERS[number]
+    return {"number": number, "section": rec["section"], "latex": rec["latex"], **kw}
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    (_entry("3.7", status="unchecked"), "status 'unchecked'"),
+    (_entry("3.7", status="maybe"), "is not one of"),
+    (_entry("3.7", status="definition"), "needs a one-line 'reason'"),
+    (_entry("3.7", status="checked-numerically"), "needs a 'test'"),
+    (_entry("3.7", status="checked-numerically", test="tests/test_equation_registry.py::test_nothing_here"),
+     "is not defined"),
+    (_entry("3.7", status="implemented", test="tests/test_equation_registry.py::test_the_registry_is_sound"),
+     "needs its 'function'"),
+    (_entry("3.7", status="implemented", function="ddfilter_lite.no_such.thing",
+            test="tests/test_equation_registry.py::test_the_registry_is_sound"), "does not import"),
+    (_entry("3.7", status="erratum", test="tests/test_equation_registry.py::test_the_registry_is_sound",
+            errata="eq-3-7"), "needs its 'corrected_latex'"),
+    (_entry("3.7", status="erratum", test="tests/test_equation_registry.py::test_the_registry_is_sound",
+            corrected_latex="x", errata="nowhere"), "errata anchor 'nowhere'"),
+    (_entry("3.7", status="definition", reason="r", latex="x = y"), "not a verbatim piece"),
+    (_entry("3.7", status="definition", reason="r", section="3.1"), "section '3.1'"),
+    (_entry("3.7", status="definition", reason="r", colour="red"), "unknown fields"),
+    (_entry("3.7", status="definition", reason="r", used_on=["no_such_page"]), "names no notebook"),
+    (_entry("4.1a", status="definition", reason="r"), "belongs to chapter 4"),
+    ({"number": "3.999", "status": "definition", "reason": "r"}, "not a numbered equation"),
+])
+def test_a_defective_entry_is_named(tmp_path, entry, message):
+    found = equations.problems(_write(tmp_path / "eq", [entry]))
+    assert any(message in p for p in found), found
+
+
+def test_a_sound_entry_passes_and_a_double_entry_is_named(tmp_path):
+    good = _entry("3.7", status="implemented", function="ddfilter_lite.foundations.models.simulate",
+                  test="tests/test_equation_registry.py::test_the_registry_is_sound", used_on=["ch03_kalman"])
+    assert equations.problems(_write(tmp_path / "eq", [good])) == []
+    assert any("a second entry" in p for p in equations.problems(_write(tmp_path / "eq", [good, good])))
+    with pytest.raises(ValueError, match=r"equation \(3.7\) has entries"):
+        equations.load(_write(tmp_path / "eq2", [good, good]))
+
+
+def test_a_missing_chapter_file_leaves_its_equations_unclaimed(tmp_path):
+    folder = _write(tmp_path / "eq", [_entry("3.7", status="definition", reason="r")])
+    assert set(equations.chapter_files(folder)) == {"ch03"}
+    assert set(equations.load(folder)) == {"3.7"}
