@@ -27,6 +27,7 @@ parts:
       - file: book/downloads
       - file: book/exercises
       - file: notebooks/errata
+      - file: notebooks/appendix_equations
       - file: book/references
   - caption: Appendix
     chapters:

@@ -17,14 +17,15 @@ Two kinds of data file (in ``data/``, read through :func:`ddfilter_lite.thesis_d
           "reason": "one line",              # definition: why nothing is checked (optional otherwise)
           "follows": "text",                 # where text and equation disagree: which one the check follows
           "corrected_latex": "...",          # erratum: the form that holds
-          "errata": "eq-3-12a",              # erratum: its row on the errata page
+          "errata": "erratum-eq-3-12a",      # erratum: its row on the errata page (erratum_target)
           "used_on": ["ch03_kalman"]}]}      # notebooks (stems) where the equation is used
 
 :func:`problems` lists every way the files break the schema (the registry test asserts it is
 empty); :func:`load` returns the entries by number. The errata page renders every *erratum*
-entry under its MyST target :func:`target` (``eq-3-12a``) with the evidence its test records
-(:func:`erratum_rows`), and the appendix page "The thesis's equations" is
-:func:`appendix_markdown`.
+entry under its MyST target :func:`erratum_target` (``erratum-eq-3-12a``; the chapter pages
+already use ``eq-3-1`` for their key equations) with the evidence its test records, computed
+when the page is built (:func:`errata_markdown`), and the appendix page "The thesis's
+equations" is :func:`appendix_markdown`.
 """
 
 from __future__ import annotations
@@ -32,13 +33,19 @@ from __future__ import annotations
 import ast
 import importlib
 import json
+import os
 import re
+import subprocess
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ddfilter_lite import thesis_data
 
-__all__ = ["STATUSES", "CHECKED", "FIELDS", "CHAPTER_FILES", "target", "thesis_numbers", "chapter_files",
-           "load", "problems", "status_counts"]
+__all__ = ["STATUSES", "CHECKED", "FIELDS", "CHAPTER_FILES", "EquationCheckError", "erratum_target", "thesis_numbers",
+           "chapter_files", "load", "problems", "status_counts", "run_tests", "require_passed", "errata_markdown",
+           "appendix_markdown", "glue_counts"]
 
 STATUSES = ("implemented", "checked-symbolically", "checked-numerically", "erratum", "definition")
 # the statuses that count as checked against an independent truth (the issue asks for >= 60 %)
@@ -50,15 +57,24 @@ CHAPTER_FILES = tuple(f"ch0{c}" for c in "34567")
 _REPO = Path(__file__).resolve().parents[2]
 
 
-def target(number):
-    """The MyST target of an equation's row: ``eq-`` and the number with ``.`` as ``-`` (``3.12a`` -> ``eq-3-12a``).
+def erratum_target(number):
+    """The MyST target of an erratum's row on the errata page (``3.12a`` -> ``erratum-eq-3-12a``).
 
     Examples
     --------
-    >>> target("3.12a")
-    'eq-3-12a'
+    >>> erratum_target("3.12a")
+    'erratum-eq-3-12a'
     """
-    return "eq-" + re.sub(r"[^a-z0-9]+", "-", str(number).lower()).strip("-")
+    return "erratum-eq-" + re.sub(r"[^a-z0-9]+", "-", str(number).lower()).strip("-")
+
+
+def _erratum_anchor(e, hand_written=()):
+    """The errata row an entry links to: its ``errata`` field when written by hand on the page, else its own target.
+
+    ``eq-3-12a`` (the spelling of the schema's first version) is read as ``erratum-eq-3-12a``.
+    """
+    anchor = e.get("errata")
+    return anchor if anchor in hand_written else erratum_target(e["number"])
 
 
 def thesis_numbers():
@@ -113,19 +129,13 @@ def _collapse(text):
 
 
 def _importable(dotted):
-    parts = dotted.split(".")
-    for i in range(len(parts) - 1, 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:i]))
-        except ImportError:
-            continue
-        try:
-            for name in parts[i:]:
-                obj = getattr(obj, name)
-        except AttributeError:
-            return False
-        return callable(obj)
-    return False
+    """Whether ``module.name`` imports as a callable its module exports (so the reference documents it)."""
+    module, _, name = dotted.rpartition(".")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        return False
+    return callable(getattr(mod, name, None)) and name in getattr(mod, "__all__", ())
 
 
 def _test_exists(node, root):
@@ -162,8 +172,9 @@ def problems(folder=None, root=None):
     the printed display, whitespace collapsed), status (one of :data:`STATUSES`; ``unchecked`` is
     named as such), the fields each status requires, that every ``function`` imports and is
     callable, that every ``test`` node is defined in its file (read by AST, not run), that every
-    ``errata`` anchor is the entry's own :func:`target` (rendered by the errata page from the
-    registry) or a target written in the errata notebook, and that ``used_on`` names notebooks.
+    ``errata`` anchor is the entry's own :func:`erratum_target` (rendered by the errata page from the
+    registry; ``eq-3-12a`` is read as the same) or a target written in the errata notebook, and
+    that ``used_on`` names notebooks.
 
     Parameters
     ----------
@@ -230,13 +241,15 @@ def problems(folder=None, root=None):
             if status == "implemented" and not e.get("function"):
                 out.append(f"{where}: an implemented equation needs its 'function'")
             if e.get("function") and not (e["function"].startswith("ddfilter_lite.") and _importable(e["function"])):
-                out.append(f"{where}: function {e['function']!r} does not import as a callable of ddfilter_lite")
+                out.append(f"{where}: function {e['function']!r} does not import as a callable of ddfilter_lite "
+                           "listed in its module's __all__")
             if status == "erratum":
                 if not str(e.get("corrected_latex", "")).strip():
                     out.append(f"{where}: an erratum needs its 'corrected_latex'")
                 anchor = e.get("errata")
-                if anchor != target(number) and anchor not in errata_targets:
-                    out.append(f"{where}: errata anchor {anchor!r} is neither {target(number)!r} (rendered from "
+                own = (erratum_target(number), erratum_target(number).removeprefix("erratum-"))
+                if anchor not in own and anchor not in errata_targets:
+                    out.append(f"{where}: errata anchor {anchor!r} is neither {own[0]!r} (rendered from "
                                "the registry) nor a target of notebooks/errata.ipynb")
             if "follows" in e and e["follows"] not in ("text", "equation"):
                 out.append(f"{where}: 'follows' must be 'text' or 'equation'")
@@ -256,3 +269,227 @@ def status_counts(entries=None):
     """
     entries = load() if entries is None else entries
     return {s: sum(e["status"] == s for e in entries.values()) for s in STATUSES}
+
+
+class EquationCheckError(RuntimeError):
+    """A test that decides an equation's status did not pass (or did not run) when the page was built."""
+
+
+def _outcome(case):
+    if case.find("failure") is not None or case.find("error") is not None:
+        return "failed"
+    return "skipped" if case.find("skipped") is not None else "passed"
+
+
+def run_tests(nodes, root=None, timeout=1800):
+    """Run the pytest ``nodes`` in one process and return what each did.
+
+    Parameters
+    ----------
+    nodes : iterable of str
+        Node ids as the registry names them (``tests/test_x.py::test_y``); a parametrized test
+        named without brackets passes when every case passes.
+    root : path, optional
+        The repository (default this checkout).
+    timeout : float
+        Seconds before the run is stopped.
+
+    Returns
+    -------
+    dict
+        ``{node: {"outcome": "passed" | "failed" | "skipped" | "not run", "properties": {...}}}``,
+        the properties being what the test recorded with pytest's ``record_property``.
+
+    Examples
+    --------
+    >>> run_tests([])
+    {}
+    """
+    nodes = sorted(set(nodes))
+    if not nodes:
+        return {}
+    root = Path(root) if root else _REPO
+    with tempfile.TemporaryDirectory() as tmp:
+        xml = Path(tmp) / "junit.xml"
+        cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "junit_family=xunit1",
+               f"--junitxml={xml}", *nodes]
+        # the tests run as ./run test runs them: none of the build's variables (figure folder, notebook name)
+        env = {k: v for k, v in os.environ.items() if not k.startswith("DDFILTER_") or k == "DDFILTER_DATA_DIR"}
+        proc = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=timeout, check=False, env=env)
+        if not xml.is_file():
+            raise EquationCheckError(f"pytest wrote no report (exit {proc.returncode}): {proc.stdout[-2000:]}")
+        cases = list(ET.parse(xml).iter("testcase"))
+    found = {}
+    for case in cases:
+        module = case.get("classname", "").split(".")
+        # classname is "tests.test_x" (or "tests.test_x.TestClass"): the file is the part naming a test module
+        i = max(j for j, part in enumerate(module) if part.startswith("test_") or j == 0)
+        node = "/".join(module[: i + 1]) + ".py::" + "::".join(module[i + 1:] + [case.get("name").split("[")[0]])
+        rec = found.setdefault(node, {"outcome": "passed", "properties": {}})
+        if _outcome(case) != "passed":
+            rec["outcome"] = _outcome(case)
+        rec["properties"].update({p.get("name"): p.get("value") for p in case.iter("property")})
+    return {n: found.get(n, {"outcome": "not run", "properties": {}}) for n in nodes}
+
+
+def require_passed(results):
+    """Raise :class:`EquationCheckError` naming every node of ``results`` that did not pass.
+
+    Examples
+    --------
+    >>> require_passed({"tests/t.py::test_a": {"outcome": "passed", "properties": {}}})
+    >>> require_passed({"tests/t.py::test_a": {"outcome": "failed", "properties": {}}})
+    Traceback (most recent call last):
+        ...
+    booktools.equations.EquationCheckError: equation checks that did not pass: tests/t.py::test_a (failed)
+    """
+    bad = [f"{n} ({r['outcome']})" for n, r in results.items() if r["outcome"] != "passed"]
+    if bad:
+        raise EquationCheckError("equation checks that did not pass: " + ", ".join(bad))
+
+
+def _sort_key(number):
+    c, n, letter = re.fullmatch(r"(\d)\.(\d+)([a-z]?)", number).groups()
+    return int(c), int(n), letter
+
+
+def _text(value):
+    """Registry prose as MyST text: the characters Markdown would read as markup escaped."""
+    return re.sub(r"([\\`*_\[\]<>|#])", r"\\\1", " ".join(str(value).split()))
+
+
+_LABEL = re.compile(r"\s*(?:\\quad\s*)?(?:\(\d\.\d+[a-z]?\)|\\tag\{\d\.\d+[a-z]?\})\s*$")
+
+
+def _math(latex, inline=False):
+    """A printed display as MathJax takes it: its own number, stray row separators dropped; in a table, bars as \\vert."""
+    latex = _LABEL.sub("", " ".join(str(latex).split()))
+    if "\\begin" not in latex:
+        latex = latex.replace("&", "")
+    if inline:
+        latex = latex.replace("\\|", "\\Vert ").replace("|", "\\vert ")
+        return f"${latex}$"
+    return f"$$\n{latex}\n$$"
+
+
+def _number(value):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return _text(value)
+    return f"{x:.3g}" if x == 0 or 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
+
+
+def errata_markdown(entries=None, results=None, numbers=None):
+    """The errata page's section of numbered equations whose printed form fails its check.
+
+    Every *erratum* entry of the registry, by chapter, under its :func:`erratum_target` (the
+    appendix links there): the printed and corrected forms, the reason, and the evidence, the
+    numbers its test recorded, from running the tests now (:func:`run_tests`).
+
+    Raises
+    ------
+    EquationCheckError
+        When an erratum's test does not pass: its evidence is missing.
+    """
+    entries = load() if entries is None else entries
+    numbers = thesis_numbers() if numbers is None else numbers
+    errata = sorted((e for e in entries.values() if e["status"] == "erratum"), key=lambda e: _sort_key(e["number"]))
+    results = run_tests([e["test"] for e in errata]) if results is None else results
+    require_passed({e["test"]: results.get(e["test"], {"outcome": "not run"}) for e in errata})
+    blocks, chapter = [], None
+    for e in errata:
+        if numbers[e["number"]]["chapter"] != chapter:
+            chapter = numbers[e["number"]]["chapter"]
+            blocks.append(f"### Chapter {chapter}\n")
+        props = results[e["test"]]["properties"]
+        evidence = "; ".join(f"{_text(k.replace('_', ' '))} = {_number(v)}" for k, v in props.items())
+        blocks.append(
+            f"({erratum_target(e['number'])})=\n"
+            f"**Eq. ({e['number']})**, Sec. {e['section']}. {_text(e.get('reason', ''))}\n\n"
+            f"As printed:\n\n{_math(e['latex'])}\n\nThe form that holds:\n\n{_math(e['corrected_latex'])}\n\n"
+            f"*Evidence, computed when this page was built:* the test `{e['test']}` passed"
+            + (f"; it recorded {evidence}." if evidence else ".") + "\n")
+    return "\n".join(blocks)
+
+
+def _checked_by(e):
+    parts = []
+    if e.get("function"):
+        parts.append(f"{{py:func}}`~{e['function']}`")
+    if e.get("test"):
+        parts.append(f"`{e['test'].removeprefix('tests/')}`")
+    if e["status"] == "definition" or (e.get("reason") and e["status"] != "erratum"):
+        parts.append(_text(e.get("reason", "")))
+    if e.get("follows"):
+        parts.append(f"(the check follows the {e['follows']})")
+    return "; ".join(parts)
+
+
+def appendix_markdown(entries=None, numbers=None, results=None):
+    """The appendix page "The thesis's equations": counts per status, then one table per chapter.
+
+    Each row: the number, its section, the display as printed, the status (an erratum links to
+    its row on the errata page), what checks it (function, test, reason) and the chapter pages
+    that cite it. With ``results`` (from :func:`run_tests`) each status is also required to
+    have passed its test.
+    """
+    entries = load() if entries is None else entries
+    numbers = thesis_numbers() if numbers is None else numbers
+    if results is not None:
+        require_passed({e["test"]: results.get(e["test"], {"outcome": "not run"})
+                        for e in entries.values() if e.get("test")})
+    hand_written = _errata_targets(_REPO)
+    counts = status_counts(entries)
+    lines = ["| status | equations |", "| --- | --- |"]
+    lines += [f"| {s} | {n} |" for s, n in counts.items()]
+    lines += [f"| **all** | **{len(entries)}** |", ""]
+    missing = [n for n in numbers if n not in entries]
+    if missing:
+        lines += [f"Not yet registered: {len(missing)} numbered equations ({', '.join(missing[:10])}"
+                  + (", ..." if len(missing) > 10 else "") + ").", ""]
+    chapter = None
+    for number in sorted(entries, key=_sort_key):
+        e = entries[number]
+        if numbers[number]["chapter"] != chapter:
+            chapter = numbers[number]["chapter"]
+            lines += ["", f"(equations-chapter-{chapter})=", f"## Chapter {chapter}", "",
+                      "| Eq. | Sec. | as printed | status | checked by | cited on |", "| --- | --- | --- | --- | --- | --- |"]
+        status = e["status"]
+        if status == "erratum":
+            status = f"{{ref}}`erratum <{_erratum_anchor(e, hand_written)}>`"
+        used = ", ".join(f"{{doc}}`{nb} </notebooks/{nb}>`" for nb in e.get("used_on", []))
+        latex = _math(e["latex"], inline=True) if _LABEL.sub("", e["latex"]).strip() else "(not transcribed)"
+        lines.append(f"| ({number}) | {e['section']} | {latex} | {status} | {_checked_by(e)} | {used} |")
+    return "\n".join(lines) + "\n"
+
+
+def glue_counts(entries=None):
+    """Glue the counts (myst-nb) for the appendix's prose, and return them.
+
+    Names: ``equations-<status>`` per status, ``equations-all`` (entries), ``equations-checked``
+    (implemented or checked), ``equations-checked-percent`` and ``equations-numbers`` (numbered
+    equations of the thesis's Chapters 3-7).
+
+    Examples
+    --------
+    >>> glue_counts({"3.1a": {"status": "erratum"}})["equations-erratum"]
+    1
+    """
+    entries = load() if entries is None else entries
+    counts = status_counts(entries)
+    checked = sum(counts[s] for s in CHECKED)
+    out = {f"equations-{s}": n for s, n in counts.items()}
+    out.update({"equations-all": len(entries), "equations-checked": checked,
+                "equations-checked-percent": round(100 * checked / len(entries)) if entries else 0,
+                "equations-numbers": len(thesis_numbers())})
+    try:
+        from myst_nb import glue
+    except ImportError:   # outside Jupyter Book's stack: nothing to glue into
+        return out
+    for name, value in out.items():
+        try:
+            glue(name, value, display=False)
+        except Exception:     # no IPython kernel (plain Python): glue has nowhere to go
+            break
+    return out
