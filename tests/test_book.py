@@ -46,7 +46,7 @@ def test_html_index_and_chapter_pages_exist(book):
                  "notebooks/ch07_univariate.html", "notebooks/ch07_multivariate.html",
                  "notebooks/ch07_sweep.html", "notebooks/beyond_estimate_b.html", "notebooks/beyond_predicted.html",
                  "notebooks/beyond_partial_state.html",
-                 "notebooks/errata.html",
+                 "notebooks/errata.html", "notebooks/appendix_equations.html",
                  "book/reproduce.html", "book/references.html"):
         assert (html / page).is_file(), page
 
@@ -112,6 +112,8 @@ def test_errata_values_are_computed(book):
     assert "(A + B)/2 = 85 kg" in page
     assert "1 lb/day = 1/2.2 = 0.4545 kg/day" in page
     assert "K_k = P C&#39;(C P C&#39; + R)^-1" in page or "K_k = P C'(C P C' + R)^-1" in page
+    # the numbered equations' errata, rendered from the registry with the numbers their tests recorded
+    assert 'id="erratum-eq-3-53a"' in page and "corrected gap = " in page
 
 
 def test_committed_notebooks_untouched_by_the_build(book):

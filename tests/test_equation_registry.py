@@ -115,3 +115,60 @@ def test_a_missing_chapter_file_leaves_its_equations_unclaimed(tmp_path):
     folder = _write(tmp_path / "eq", [_entry("3.7", status="definition", reason="r")])
     assert set(equations.chapter_files(folder)) == {"ch03"}
     assert set(equations.load(folder)) == {"3.7"}
+
+
+def _passed(entries):
+    return {e["test"]: {"outcome": "passed", "properties": {"printed_gap": "0.5", "corrected_gap": "1e-15"}}
+            for e in entries.values() if e.get("test")}
+
+
+def test_every_erratum_has_a_row_on_the_errata_page_and_a_link_from_the_appendix():
+    entries = equations.load()
+    errata = [e for e in entries.values() if e["status"] == "erratum"]
+    md = equations.errata_markdown(entries, results=_passed(entries))
+    appendix = equations.appendix_markdown(entries)
+    for e in errata:
+        target = equations.erratum_target(e["number"])
+        assert f"({target})=\n**Eq. ({e['number']})**" in md
+        assert f"<{target}>`" in appendix
+    assert "printed gap = 0.5; corrected gap = 1.00e-15" in md
+
+
+def test_an_erratum_whose_test_did_not_pass_stops_the_page():
+    entries = {n: e for n, e in equations.load().items() if e["status"] == "erratum"}
+    results = _passed(entries)
+    some = next(iter(results))
+    results[some] = {"outcome": "failed", "properties": {}}
+    with pytest.raises(equations.EquationCheckError, match="did not pass"):
+        equations.errata_markdown(entries, results=results)
+    del results[some]
+    with pytest.raises(equations.EquationCheckError, match=r"\(not run\)"):
+        equations.errata_markdown(entries, results=results)
+
+
+def test_the_appendix_counts_and_lists_every_entry_by_chapter():
+    entries = equations.load()
+    md = equations.appendix_markdown(entries)
+    counts = equations.status_counts(entries)
+    for status, n in counts.items():
+        assert f"| {status} | {n} |" in md
+    assert f"| **all** | **{len(entries)}** |" in md
+    rows = [line for line in md.splitlines() if re.match(r"\| \(\d\.\d+[a-z]?\) \|", line)]
+    assert [re.match(r"\| \((\S+)\)", r).group(1) for r in rows] == [n for n in NUMBERS if n in entries]
+    assert "$\\mathbf{x}_0 \\sim \\mathcal{G}(\\bar{\\mathbf{x}}_0, \\mathbf{P}_0)$" in md   # (3.7), label dropped
+    assert all(r.count(" | ") == 5 for r in rows)   # no bar of a printed p(x | y) splits a cell
+
+
+def test_run_tests_reports_outcomes_and_recorded_numbers(tmp_path):
+    (tmp_path / "tests").mkdir()
+    (tmp_path / "tests" / "test_demo.py").write_text(
+        "import pytest\n"
+        "def test_ok(record_property):\n    record_property('gap', 0.25)\n"
+        "def test_bad():\n    assert False\n"
+        "@pytest.mark.parametrize('x', [1, 2])\ndef test_many(x):\n    assert x < 2\n")
+    (tmp_path / "pyproject.toml").write_text("[tool.pytest.ini_options]\n")
+    got = equations.run_tests(["tests/test_demo.py::test_ok", "tests/test_demo.py::test_bad",
+                               "tests/test_demo.py::test_many"], root=tmp_path)
+    assert got["tests/test_demo.py::test_ok"] == {"outcome": "passed", "properties": {"gap": "0.25"}}
+    assert got["tests/test_demo.py::test_bad"]["outcome"] == "failed"
+    assert got["tests/test_demo.py::test_many"]["outcome"] == "failed"      # one of its cases failed

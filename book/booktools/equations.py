@@ -31,6 +31,7 @@ equations" is :func:`appendix_markdown`.
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 import json
 import os
@@ -138,6 +139,11 @@ def _importable(dotted):
     return callable(getattr(mod, name, None)) and name in getattr(mod, "__all__", ())
 
 
+@functools.cache
+def _parsed(file, mtime_ns):   # the modification time keys the cache: an edited test file is read again
+    return ast.parse(Path(file).read_text(encoding="utf-8")).body
+
+
 def _test_exists(node, root):
     """Whether ``tests/x.py::name`` (or ``::Class::name``, a ``[param]`` suffix allowed) is defined in the file."""
     path, _, rest = node.partition("::")
@@ -145,7 +151,7 @@ def _test_exists(node, root):
     file = root / path
     if not names or not file.is_file() or not path.startswith("tests/"):
         return False
-    scope = ast.parse(file.read_text(encoding="utf-8")).body
+    scope = _parsed(str(file.resolve()), file.stat().st_mtime_ns)
     for name in names:
         found = [n for n in scope if isinstance(n, ast.FunctionDef | ast.ClassDef) and n.name == name]
         if not found:
