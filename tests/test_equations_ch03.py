@@ -17,6 +17,7 @@ sets ``D = 0``.
 
 import numpy as np
 import pytest
+import sympy as sp
 from scipy import stats
 
 from ddfilter_lite.foundations.gaussian import transition_matrix
@@ -339,6 +340,31 @@ def test_eq_3_28b_bayes_rule_on_example_3_1():
         assert abs(lhs - rhs) < EXACT * lhs
 
 
+def _log_normal(z, mean, var):
+    return -(z - mean) ** 2 / (2 * var) - sp.log(2 * sp.pi * var) / 2
+
+
+def test_eq_3_28b_bayes_rule_on_example_3_1_symbolically():
+    x, y = sp.symbols("x y", real=True)
+    vx, vn = sp.symbols("sigma_x sigma_n", positive=True)     # Y = X + N (3.27), X ~ N(0, vx), N ~ N(0, vn)
+    posterior = _log_normal(x, vx / (vx + vn) * y, vx * vn / (vx + vn))      # Gaussian conditioning of (X, Y)
+    bayes = _log_normal(y, x, vn) + _log_normal(x, 0, vx) - _log_normal(y, 0, vx + vn)   # (3.28b), in logs
+    assert sp.cancel(sp.expand_log(posterior - bayes, force=True)) == 0
+
+
+def test_eq_3_52_to_3_55_the_scalar_update_by_completing_the_square():
+    x, y, m, c = sp.symbols("x y m c", real=True)
+    p, r = sp.symbols("p r", positive=True)
+    log_joint = _log_normal(y, c * x, r) + _log_normal(x, m, p)               # g(y | x) p(x | Y_(k-1))
+    S = c**2 * p + r                                                            # (3.54)
+    K = p * c / S                                                               # (3.53) with the inverse of S
+    # the posterior is Gaussian: its mean is where the log density is flat, its variance -1 / curvature
+    assert sp.cancel(sp.diff(log_joint, x).subs(x, m + K * (y - c * m))) == 0           # (3.52a), (3.55a)
+    assert sp.cancel(-1 / sp.diff(log_joint, x, 2) - (p - K * S * K)) == 0               # (3.52a), (3.55b)
+    K_printed = p * c * S                                                                   # (3.53b) as printed
+    assert sp.cancel(sp.diff(log_joint, x).subs(x, m + K_printed * (y - c * m))) != 0
+
+
 # ------------------------------------------------------------- 3.2.1 the hidden Markov model
 def test_eq_3_31_3_33_markov_and_conditional_independence(model, rng):
     m = model
@@ -483,7 +509,7 @@ def test_eq_3_36c_and_3_41_to_3_45_the_recursion_by_quadrature(scalar, rng):
     Fc = F[::10, ::10]                                                          # f(x_2 | x_1) on the coarse grid
     at = slice(None, None, 10)
     integrated = np.trapezoid(np.trapezoid(joint_past[None, :, :] * Fc[:, None, :], coarse, axis=2), coarse, axis=1)
-    assert gap(integrated * g_k[at] / evidence, post[at]) < 1e-4     # coarse grid (step 0.2): achieved ~1e-9
+    assert gap(integrated * g_k[at] / evidence, post[at]) < QUAD     # coarse grid (step 0.23): achieved 4e-14
     # (3.45): p(x_(k+1) | Y_k) = int f(x_(k+1) | x_k) p(x_k | Y_k) dx_k
     F2 = np.exp(stats.norm(m.A[k][0, 0] * GRID[None, :] + m.B[k][0, 0] * m.u[k][0],
                            np.sqrt(m.G[k][0, 0] ** 2 * m.Q[k][0, 0])).logpdf(GRID[:, None]))
@@ -497,7 +523,7 @@ def test_eq_3_36c_and_3_41_to_3_45_the_recursion_by_quadrature(scalar, rng):
     ev = np.trapezoid(np.trapezoid(table, coarse, axis=1), coarse)
     for a, b in ((xs[0][0], xs[1][0]), (0.0, 0.5)):
         post01 = np.exp(m.cond_logpdf([m.X[0], m.X[1]], [np.array([a]), np.array([b])], Y(1), yv(1)))
-        assert abs(lik_prior(a, b) / ev - post01) < 1e-4 * post01
+        assert abs(lik_prior(a, b) / ev - post01) < QUAD * post01     # achieved 6e-16 relative
 
 
 def test_eq_3_47_the_printed_left_side_is_the_prior_not_the_posterior(scalar, rng, record_property):
