@@ -320,7 +320,9 @@ def run_tests(nodes, root=None, timeout=1800):
         cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "junit_family=xunit1",
                f"--junitxml={xml}", *nodes]
         # the tests run as ./run test runs them: none of the build's variables (figure folder, notebook name)
-        env = {k: v for k, v in os.environ.items() if not k.startswith("DDFILTER_") or k == "DDFILTER_DATA_DIR"}
+        # (nor those of a pytest run this page may be built in: the book's own test builds it)
+        env = {k: v for k, v in os.environ.items()
+               if not (k.startswith(("DDFILTER_", "PYTEST_XDIST", "PYTEST_CURRENT")) and k != "DDFILTER_DATA_DIR")}
         proc = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=timeout, check=False, env=env)
         if not xml.is_file():
             raise EquationCheckError(f"pytest wrote no report (exit {proc.returncode}): {proc.stdout[-2000:]}")
