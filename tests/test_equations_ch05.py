@@ -114,22 +114,40 @@ SIGMA_E = spd(_rng, NX, 0.5)
 PX = sla.solve_discrete_lyapunov(A, Q)  # stationary state covariance
 
 
-@pytest.fixture(scope="module")
-def moments():
-    """The stationary state and the noises around time k as :class:`Lin` vectors (Eqs. 5.2, 5.3)."""
-    x_prev = Lin.draw(PX)                               # x_(k-1), stationary
-    w_prev, w = Lin.draw(Q), Lin.draw(Q)                # w_(k-1), w_k
-    e_prev, e, e_next = Lin.draw(SIGMA_E), Lin.draw(SIGMA_E), Lin.draw(SIGMA_E)
-    v_prev, v = Lin.draw(R), Lin.draw(R)
+def _world(draw):
+    """The state and the noises around time k as :class:`Lin` vectors (Eqs. 5.2, 5.3), drawn by ``draw(name, cov)``."""
+    x_prev = draw("x_prev", PX)                         # x_(k-1), stationary
+    w_prev, w = draw("w_prev", Q), draw("w", Q)         # w_(k-1), w_k
+    e_prev, e, e_next = draw("e_prev", SIGMA_E), draw("e", SIGMA_E), draw("e_next", SIGMA_E)
+    v = draw("v", R)
     x = A @ x_prev + w_prev                             # (5.2a)
     x_next = A @ x + w
     z_prev, z, z_next = x_prev + e_prev, x + e, x_next + e_next   # (5.2c)
     y = C @ x + v                                       # (5.2b)
-    return dict(x_prev=x_prev, x=x, x_next=x_next, w=w, e_prev=e_prev, e=e, e_next=e_next, v=v, v_prev=v_prev,
+    return dict(x_prev=x_prev, x=x, x_next=x_next, w=w, e_prev=e_prev, e=e, e_next=e_next, v=v,
                 z_prev=z_prev, z=z, z_next=z_next, y=y,
                 eta=z_next - A @ z,                     # eta_k from the model: z_(k+1) - A z_k (5.3d)
                 kappa=y - C @ z,                        # kappa_k from the model: y_k - C z_k (5.12c)
                 phi=z_prev)                             # the instrument phi_k = z_(k-1) (5.9), (5.17)
+
+
+@pytest.fixture(scope="module")
+def moments():
+    """The thesis's assumptions: the noises white and independent of each other and of the state."""
+    return _world(lambda name, cov: Lin.draw(cov))
+
+
+@pytest.fixture(scope="module")
+def general():
+    """Every vector correlated with every other (each mixes a shared pool of atoms into its own draw).
+
+    The expansion lines of the derivations ((5.5b-c), (5.6b-d), (5.10b-d), (5.14b-c), (5.15b-d),
+    (5.18b-d)) are identities for any joint distribution; here none of their terms is zero, so a
+    wrong sign, factor or transpose in any term shows.
+    """
+    rng = np.random.default_rng(55)
+    pool = Lin.draw(np.eye(6))
+    return _world(lambda name, cov: rng.normal(size=(cov.shape[0], 6)) @ pool + Lin.draw(cov))
 
 
 @pytest.fixture(scope="module")
@@ -233,14 +251,14 @@ def test_eq_5_5a(moments):
     assert close(E(eta, eta) - np.outer(mu, mu), E(eta, eta))
 
 
-def test_eq_5_5b(moments):
-    m = moments
+def test_eq_5_5b(general):
+    m = general
     printed = m["e_next"] - A @ m["e"] + m["w"]
     assert close(E(printed, printed), E(m["eta"], m["eta"]))
 
 
-def test_eq_5_5c(moments):
-    m = moments
+def test_eq_5_5c(general):
+    m = general
     e1, e0, w = m["e_next"], m["e"], m["w"]
     printed = (E(e1, e1) - E(e1, e0) @ A.T + E(e1, w) - A @ E(e0, e1) + A @ E(e0, e0) @ A.T - A @ E(e0, w)
                + E(w, e1) - E(w, e0) @ A.T + E(w, w))
@@ -251,37 +269,38 @@ def test_eq_5_5d(moments):
     assert close(SIGMA_E + A @ SIGMA_E @ A.T + Q, E(moments["eta"], moments["eta"]))
 
 
-def test_eq_5_6a(moments):
-    assert close(E(moments["z"], moments["eta"]), E(moments["z"], moments["eta"]))  # mu_z = mu_eta = 0
-    assert close(E(moments["z"], moments["eta"]), E(moments["x"] + moments["e"], moments["eta"]))
+def test_eq_5_6a(general):
+    assert close(E(general["z"], general["eta"]), E(general["z"], general["eta"]))  # mu_z = mu_eta = 0
+    assert close(E(general["z"], general["eta"]), E(general["x"] + general["e"], general["eta"]))
 
 
-def test_eq_5_6b(moments):
-    m = moments
+def test_eq_5_6b(general):
+    m = general
     assert close(E(m["x"] + m["e"], m["e_next"] - A @ m["e"] + m["w"]), E(m["z"], m["eta"]))
 
 
-def test_eq_5_6c(moments):
-    m = moments
+def test_eq_5_6c(general):
+    m = general
     x, e, e1, w = m["x"], m["e"], m["e_next"], m["w"]
     # E[x e1' - x e' A' + x w' + e e1' - e e' A' + e w'], each product's expectation summed
     printed = E(x, e1) - E(x, e) @ A.T + E(x, w) + E(e, e1) - E(e, e) @ A.T + E(e, w)
     assert close(printed, E(m["z"], m["eta"]))
 
 
-def test_eq_5_6d(moments):
-    m = moments
-    x, e, e1, w = m["x"], m["e"], m["e_next"], m["w"]
-    printed = E(x, e1) - E(x, e) @ A.T + E(x, w) + E(e, e1) - E(e, e) @ A.T + E(e, w)
-    assert close(printed, E(m["z"], m["eta"]))
-    assert not close(E(m["z"], m["eta"]), np.zeros((NX, NX)))  # the regressor is correlated with the noise
+def test_eq_5_6d(general, moments):
+    for m in (general, moments):
+        x, e, e1, w = m["x"], m["e"], m["e_next"], m["w"]
+        printed = E(x, e1) - E(x, e) @ A.T + E(x, w) + E(e, e1) - E(e, e) @ A.T + E(e, w)
+        assert close(printed, E(m["z"], m["eta"]))
+    assert not close(E(moments["z"], moments["eta"]), np.zeros((NX, NX)))  # the regressor is correlated with the noise
 
 
 def test_eq_5_6e(moments):
     assert close(-SIGMA_E @ A.T, E(moments["z"], moments["eta"]))
 
 
-def test_eq_5_7(moments):
+def test_eq_5_7(general, moments):
+    assert close(E(general["z"], general["eta"]).T, E(general["eta"], general["z"]))
     S_zeta = E(moments["z"], moments["eta"])
     assert close(S_zeta.T, E(moments["eta"], moments["z"]))
     assert close(-(A.T).T @ SIGMA_E.T, S_zeta.T)
@@ -327,12 +346,12 @@ def test_eq_5_8d(record):
     assert np.max(np.abs((A_ls - A) - bias)) < 0.06  # achieved 0.006 (60 000 samples); the bias is 0.32
 
 
-def test_eq_5_10a(moments):
-    assert close(E(moments["eta"], moments["phi"]), E(moments["eta"], moments["z_prev"]))  # means are zero
+def test_eq_5_10a(general):
+    assert close(E(general["eta"], general["phi"]), E(general["eta"], general["z_prev"]))  # means are zero
 
 
-def test_eq_5_10b(moments):
-    m = moments
+def test_eq_5_10b(general):
+    m = general
     assert close(E(m["e_next"] - A @ m["e"] + m["w"], m["x_prev"] + m["e_prev"]), E(m["eta"], m["phi"]))
 
 
@@ -341,12 +360,12 @@ def _eq_5_10_terms(m):
     return E(e1, xp) + E(e1, ep) - A @ E(e0, xp) - A @ E(e0, ep) + E(w, xp) + E(w, ep)
 
 
-def test_eq_5_10c(moments):
-    assert close(_eq_5_10_terms(moments), E(moments["eta"], moments["phi"]))
+def test_eq_5_10c(general):
+    assert close(_eq_5_10_terms(general), E(general["eta"], general["phi"]))
 
 
-def test_eq_5_10d(moments):
-    assert close(_eq_5_10_terms(moments), E(moments["eta"], moments["phi"]))
+def test_eq_5_10d(general):
+    assert close(_eq_5_10_terms(general), E(general["eta"], general["phi"]))
 
 
 def test_eq_5_10e(moments):
@@ -414,52 +433,53 @@ def test_eq_5_13(record):
     assert close(kappa.mean(axis=0), record["v"].mean(axis=0) - C @ record["e"].mean(axis=0))
 
 
-def test_eq_5_14a(moments):
-    assert close(E(moments["kappa"], moments["kappa"]), E(moments["v"] - C @ moments["e"], moments["kappa"]))
+def test_eq_5_14a(general):
+    assert close(E(general["kappa"], general["kappa"]), E(general["v"] - C @ general["e"], general["kappa"]))
 
 
-def test_eq_5_14b(moments):
-    m = moments
+def test_eq_5_14b(general):
+    m = general
     assert close(E(m["v"] - C @ m["e"], m["v"] - C @ m["e"]), E(m["kappa"], m["kappa"]))
 
 
-def test_eq_5_14c(moments):
+def test_eq_5_14c(general, moments):
     # printed: E[v v'] - C E[v e'] - C E[e v'] + C E[e e'] C'. The first cancelled term cannot be formed:
     # E[v e'] is ny x nx and C is ny x nx (here 2 x 3); the expansion has E[v e'] C' there
-    m = moments
+    m = general
     v, e = m["v"], m["e"]
     with pytest.raises(ValueError):
         _ = E(v, v) - C @ E(v, e) - C @ E(e, v) + C @ E(e, e) @ C.T
     corrected = E(v, v) - E(v, e) @ C.T - C @ E(e, v) + C @ E(e, e) @ C.T
     assert close(corrected, E(m["kappa"], m["kappa"]))
-    assert close(E(v, e), np.zeros((NY, NX))) and close(E(e, v), np.zeros((NX, NY)))  # the cancelled terms are 0
+    v, e = moments["v"], moments["e"]   # under the thesis's assumptions the cancelled terms are zero
+    assert close(E(v, e), np.zeros((NY, NX))) and close(E(e, v), np.zeros((NX, NY)))
 
 
 def test_eq_5_14d(moments):
     assert close(C @ SIGMA_E @ C.T + R, E(moments["kappa"], moments["kappa"]))
 
 
-def test_eq_5_15a(moments):
-    assert close(E(moments["kappa"], moments["z"]), E(moments["kappa"], moments["x"] + moments["e"]))
+def test_eq_5_15a(general):
+    assert close(E(general["kappa"], general["z"]), E(general["kappa"], general["x"] + general["e"]))
 
 
-def test_eq_5_15b(moments):
-    m = moments
+def test_eq_5_15b(general):
+    m = general
     assert close(E(m["v"] - C @ m["e"], m["x"] + m["e"]), E(m["kappa"], m["z"]))
 
 
-def test_eq_5_15c(moments):
-    m = moments
+def test_eq_5_15c(general):
+    m = general
     v, x, e = m["v"], m["x"], m["e"]
     assert close(E(v, x) + E(v, e) - C @ E(e, x) - C @ E(e, e), E(m["kappa"], m["z"]))
 
 
-def test_eq_5_15d(moments):
-    m = moments
-    v, x, e = m["v"], m["x"], m["e"]
-    cancelled = [E(v, x), E(v, e), C @ E(e, x)]
-    assert all(close(t, np.zeros_like(t)) for t in cancelled)
-    assert close(cancelled[0] + cancelled[1] - cancelled[2] - C @ E(e, e), E(m["kappa"], m["z"]))
+def test_eq_5_15d(general, moments):
+    for m in (general, moments):   # the printed sum, cancelled terms included, holds in general
+        v, x, e = m["v"], m["x"], m["e"]
+        cancelled = [E(v, x), E(v, e), C @ E(e, x)]
+        assert close(cancelled[0] + cancelled[1] - cancelled[2] - C @ E(e, e), E(m["kappa"], m["z"]))
+    assert all(close(t, np.zeros_like(t)) for t in cancelled)   # and the cancelled terms are zero under the assumptions
 
 
 def test_eq_5_15e(moments):
@@ -502,12 +522,12 @@ def test_eq_5_16d(record):
     assert np.max(np.abs((C_ls - C) - bias)) < 0.06  # achieved 0.006; the bias is 0.21
 
 
-def test_eq_5_18a(moments):
-    assert close(E(moments["kappa"], moments["phi"]), E(moments["kappa"], moments["z_prev"]))
+def test_eq_5_18a(general):
+    assert close(E(general["kappa"], general["phi"]), E(general["kappa"], general["z_prev"]))
 
 
-def test_eq_5_18b(moments):
-    m = moments
+def test_eq_5_18b(general):
+    m = general
     assert close(E(m["v"] - C @ m["e"], m["x_prev"] + m["e_prev"]), E(m["kappa"], m["phi"]))
 
 
@@ -516,12 +536,12 @@ def _eq_5_18_terms(m):
     return E(v, xp) + E(v, ep) - C @ E(e, xp) - C @ E(e, ep)
 
 
-def test_eq_5_18c(moments):
-    assert close(_eq_5_18_terms(moments), E(moments["kappa"], moments["phi"]))
+def test_eq_5_18c(general):
+    assert close(_eq_5_18_terms(general), E(general["kappa"], general["phi"]))
 
 
-def test_eq_5_18d(moments):
-    assert close(_eq_5_18_terms(moments), E(moments["kappa"], moments["phi"]))
+def test_eq_5_18d(general):
+    assert close(_eq_5_18_terms(general), E(general["kappa"], general["phi"]))
 
 
 def test_eq_5_18e(moments):
