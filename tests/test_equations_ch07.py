@@ -405,6 +405,8 @@ def test_eq_7_24a(aero):
 
 
 def test_eq_7_24b(aero):
+    # Phi_k = [z_(k-1|k-1); y_k; u_(k-1)] as (6.38) and (7.24a) have it; the text after (7.24) lists y_(k-1)
+    # as the third block (an erratum of the text, on the errata page); the check follows the equations
     e, _, tr = aero
     flt = steady_state_kalman(e.model).filter
     z = _validation_loop(flt.theta, tr.y, e.u, e.n_id)
