@@ -100,6 +100,11 @@ def close(a, b, tol=EXACT):
     return a.shape == b.shape and np.max(np.abs(a - b)) <= tol * max(1.0, np.max(np.abs(b)))
 
 
+def gap(a, b):
+    """Largest absolute difference of two arrays (what an erratum's test records for the errata page)."""
+    return float(np.max(np.abs(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))))
+
+
 def spd(rng, n, scale=1.0):
     F = rng.normal(size=(n, n))
     return scale * (F @ F.T / n + 0.2 * np.eye(n))
@@ -442,7 +447,7 @@ def test_eq_5_14b(general):
     assert close(E(m["v"] - C @ m["e"], m["v"] - C @ m["e"]), E(m["kappa"], m["kappa"]))
 
 
-def test_eq_5_14c(general, moments):
+def test_eq_5_14c(general, moments, record_property):
     # printed: E[v v'] - C E[v e'] - C E[e v'] + C E[e e'] C'. The first cancelled term cannot be formed:
     # E[v e'] is ny x nx and C is ny x nx (here 2 x 3); the expansion has E[v e'] C' there
     m = general
@@ -450,6 +455,8 @@ def test_eq_5_14c(general, moments):
     with pytest.raises(ValueError):
         _ = E(v, v) - C @ E(v, e) - C @ E(e, v) + C @ E(e, e) @ C.T
     corrected = E(v, v) - E(v, e) @ C.T - C @ E(e, v) + C @ E(e, e) @ C.T
+    record_property("printed_term", f"C E[v e'] with C {C.shape[0]}x{C.shape[1]} and E[v e'] {NY}x{NX}: undefined")
+    record_property("corrected_gap", gap(corrected, E(m["kappa"], m["kappa"])))
     assert close(corrected, E(m["kappa"], m["kappa"]))
     v, e = moments["v"], moments["e"]   # under the thesis's assumptions the cancelled terms are zero
     assert close(E(v, e), np.zeros((NY, NX))) and close(E(e, v), np.zeros((NX, NY)))
@@ -621,13 +628,16 @@ def test_eq_5_23(conditioning):
     assert close(kalman_filter(m, c["y"], c["u"]).P_pred[c["k"]], c["P_prior"])
 
 
-def test_eq_5_24(conditioning):
+def test_eq_5_24(conditioning, record_property):
     c = conditioning
     m, P = c["model"], c["P_prior"]
     K_true = c["Pxy"] @ np.linalg.inv(c["Pyy"])          # the regression of x_k on y_k given Y_(k-1)
     printed = P @ m.C.T @ (m.C @ P @ m.C.T + m.R)
     corrected = P @ m.C.T @ np.linalg.inv(m.C @ P @ m.C.T + m.R)
-    assert np.max(np.abs(printed - K_true)) > 0.1 * np.max(np.abs(K_true))
+    record_property("largest_gain_entry", float(np.max(np.abs(K_true))))
+    record_property("printed_gap", gap(printed, K_true))
+    record_property("corrected_gap", gap(corrected, K_true))
+    assert gap(printed, K_true) > 0.1 * np.max(np.abs(K_true))
     assert close(corrected, K_true)
     assert close(kalman_filter(m, c["y"], c["u"]).K[c["k"]], K_true)
 
@@ -693,13 +703,15 @@ def test_eq_5_28(predictor_record):
     assert close(innovations(SQ.A, SQ.C, L_SQ, tr.y), eps)  # the package's vectorized predictor
 
 
-def test_eq_5_29(predictor_record):
+def test_eq_5_29(predictor_record, record_property):
     tr, _, _, d = predictor_record
     Am, Cm, AL = SQ.A, SQ.C, SQ.A @ L_SQ
     wv = np.hstack([tr.w, tr.v])[:-1]
     printed = d[:-1] @ (Am - AL @ Cm).T + wv @ np.hstack([np.eye(NX2), -Am @ Cm]).T
     corrected = d[:-1] @ (Am - AL @ Cm).T + wv @ np.hstack([np.eye(NX2), -AL]).T
-    assert np.max(np.abs(printed - d[1:])) > 0.1
+    record_property("printed_gap", gap(printed, d[1:]))
+    record_property("corrected_gap", gap(corrected, d[1:]))
+    assert gap(printed, d[1:]) > 0.1
     assert close(corrected, d[1:])
 
 
@@ -721,7 +733,7 @@ def test_eq_5_31():
     assert close(d[:-1] @ (SQ.A - SQ.A @ L_SQ @ SQ.C).T, d[1:])
 
 
-def test_eq_5_32():
+def test_eq_5_32(record_property):
     # with w = 0 the forcing of delta is G_bar [0; v]: the printed [I, -A C] fails, [I, -A L] holds
     quiet = LinearStateSpace(SQ.A, SQ.C, np.zeros((2, 2)), SQ.R, x0_mean=np.ones(2), P0=np.zeros((2, 2)))
     tr = simulate(quiet, 200, np.random.default_rng(1))
@@ -731,7 +743,9 @@ def test_eq_5_32():
     wv = np.hstack([np.zeros_like(tr.w), tr.v])[:-1]
     printed = wv @ np.hstack([np.eye(2), -SQ.A @ SQ.C]).T
     corrected = wv @ np.hstack([np.eye(2), -SQ.A @ L_SQ]).T
-    assert np.max(np.abs(printed - forcing)) > 0.1
+    record_property("printed_gap", gap(printed, forcing))
+    record_property("corrected_gap", gap(corrected, forcing))
+    assert gap(printed, forcing) > 0.1
     assert close(corrected, forcing)
 
 

@@ -30,6 +30,11 @@ def close(a, b, tol=EXACT):
     return a.shape == b.shape and np.max(np.abs(a - b)) <= tol * max(1.0, np.max(np.abs(b)))
 
 
+def gap(a, b):
+    """Largest absolute difference of two arrays (what an erratum's test records for the errata page)."""
+    return float(np.max(np.abs(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))))
+
+
 def _model(seed, nx=3, ny=2, nu=1, nw=2, with_d=True):
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(nx, nx))
@@ -148,22 +153,29 @@ def test_eq_6_9c(cond):
     test_eq_6_9b(cond)  # printed identical to (6.9b)
 
 
-def test_eq_6_10a(cond):
+def test_eq_6_10a(cond, record_property):
     c = cond
     P, Cm, R = c["P_prior"], FULL.C, FULL.R
     K_true = c["Pxy"] @ np.linalg.inv(c["S"])   # the regression of x_k on y_k given Y_(k-1)
     printed = P @ Cm.T @ (Cm @ P @ Cm.T + R)
-    assert np.max(np.abs(printed - K_true)) > 0.1 * np.max(np.abs(K_true))
-    assert close(P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + R), K_true)
+    corrected = P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + R)
+    record_property("largest_gain_entry", float(np.max(np.abs(K_true))))
+    record_property("printed_gap", gap(printed, K_true))
+    record_property("corrected_gap", gap(corrected, K_true))
+    assert gap(printed, K_true) > 0.1 * np.max(np.abs(K_true))
+    assert close(corrected, K_true)
     assert close(c["kf"].K[c["k"]], K_true)
 
 
-def test_eq_6_10b(cond):
+def test_eq_6_10b(cond, record_property):
     c = cond
     S = FULL.C @ c["P_prior"] @ FULL.C.T + FULL.R        # (6.11)
     K_true = c["Pxy"] @ np.linalg.inv(c["S"])
-    assert np.max(np.abs(c["P_prior"] @ FULL.C.T @ S - K_true)) > 0.1 * np.max(np.abs(K_true))
-    assert close(c["P_prior"] @ FULL.C.T @ np.linalg.inv(S), K_true)
+    printed, corrected = c["P_prior"] @ FULL.C.T @ S, c["P_prior"] @ FULL.C.T @ np.linalg.inv(S)
+    record_property("printed_gap", gap(printed, K_true))
+    record_property("corrected_gap", gap(corrected, K_true))
+    assert gap(printed, K_true) > 0.1 * np.max(np.abs(K_true))
+    assert close(corrected, K_true)
 
 
 def test_eq_6_11(cond):
@@ -260,7 +272,7 @@ def _coefficients(ss, m):
     return dict(A0=I, A1=(I - ss.K @ m.C) @ m.A, By0=ss.K, Bu0=np.zeros((m.nx, m.nu)), Bu1=(I - ss.K @ m.C) @ m.B)
 
 
-def test_eq_6_18():
+def test_eq_6_18(record_property):
     # a filter started at P_0 = I: its gains K_k are not K_inf in the first steps. The printed (6.18) mixes K_inf
     # and K_k; with K_inf in both places it is the steady-state filter (the package's SteadyStateFilter.apply)
     m = LinearStateSpace(STEADY.A, STEADY.C, STEADY.Q, STEADY.R, B=STEADY.B, G=STEADY.G, x0_mean=np.zeros(3),
@@ -278,8 +290,10 @@ def test_eq_6_18():
         corrected[k] = ((I - ss.K @ m.C) @ m.A @ corrected[k - 1] + ss.K @ tr.y[k]
                         + (I - ss.K @ m.C) @ m.B @ u[k - 1])
     reference = ss.filter.apply(tr.y[1:], u[1:], z0=np.zeros(3), u_prev=u[0])
+    record_property("printed_gap", gap(printed[1:], reference))
+    record_property("corrected_gap", gap(corrected[1:], reference))
     assert close(corrected[1:], reference)
-    assert np.max(np.abs(printed[1:] - reference)) > 1e-3   # achieved 0.018; the corrected form is off by ~1e-14
+    assert gap(printed[1:], reference) > 1e-3   # achieved 0.018; the corrected form is off by ~1e-14
 
 
 def test_eq_6_19(steady):
@@ -292,14 +306,16 @@ def test_eq_6_19(steady):
     assert close(lhs, rhs)
 
 
-def test_eq_6_20a(steady):
+def test_eq_6_20a(steady, record_property):
     tr, u, ss, kf = steady
     c = _coefficients(ss, STEADY)
     x = kf.x_filt
     rhs = tr.y[1:] @ c["By0"].T + u[1:] @ c["Bu0"].T + u[:-1] @ c["Bu1"].T
     printed = x[1:] @ c["A0"].T + x[:-1] @ c["A1"].T       # A[0] + A[1] z^-1
     corrected = x[1:] @ c["A0"].T - x[:-1] @ c["A1"].T     # A[0] - A[1] z^-1
-    assert np.max(np.abs(printed - rhs)) > 0.1
+    record_property("printed_gap", gap(printed, rhs))
+    record_property("corrected_gap", gap(corrected, rhs))
+    assert gap(printed, rhs) > 0.1
     assert close(corrected, rhs)
 
 
@@ -398,7 +414,7 @@ def _phi_column(zprev, y, uprev):
     return np.concatenate([zprev, y, uprev])[:, None]  # [z^T, y^T, u^T]^T, (nx + ny + nu) x 1
 
 
-def test_eq_6_25(steady):
+def test_eq_6_25(steady, record_property):
     tr, u, ss, _ = steady
     blocks = [ss.filter.A1, ss.filter.By0, ss.filter.Bu1]
     printed = np.hstack(blocks).T                      # [A1, By0, Bu1]^T: (nx + ny + nu) x nx = 6 x 3
@@ -407,6 +423,8 @@ def test_eq_6_25(steady):
     phi = _phi_column(x[9], tr.y[10], u[9])
     with pytest.raises(ValueError):
         _ = printed @ phi                               # theta_0 Phi_k of (6.37) cannot be formed
+    record_property("printed_shape", f"{printed.shape[0]}x{printed.shape[1]}, times Phi_k {phi.shape[0]}x1: undefined")
+    record_property("corrected_gap", gap((corrected @ phi)[:, 0], x[10]))
     assert close((corrected @ phi)[:, 0], x[10])
     assert close(corrected, ss.filter.theta)
 
@@ -505,7 +523,7 @@ def test_eq_6_37(steady):
     assert close(z[1:], ss.filter.apply(tr.y[1:], u[1:], z0=np.zeros(3), u_prev=u[0]))
 
 
-def test_eq_6_38(steady):
+def test_eq_6_38(steady, record_property):
     tr, u, ss, _ = steady
     x = ss.filter.apply(tr.y, u)
     printed = np.hstack([x[9][None, :], tr.y[10][None, :], u[9][None, :]])  # [z^T]_(1 x nx) [y^T]_(1 x ny) [u^T]_(1 x nu)
@@ -513,10 +531,12 @@ def test_eq_6_38(steady):
     with pytest.raises(ValueError):
         _ = ss.filter.theta @ printed
     corrected = _phi_column(x[9], tr.y[10], u[9])
+    record_property("printed_shape", f"{printed.shape[0]}x{printed.shape[1]}: theta (3x6) Phi_k undefined")
+    record_property("corrected_gap", gap((ss.filter.theta @ corrected)[:, 0], x[10]))
     assert corrected.shape == (6, 1) and close((ss.filter.theta @ corrected)[:, 0], x[10])
 
 
-def test_eq_6_39a(direct_fit):
+def test_eq_6_39a(direct_fit, record_property):
     data, fit = direct_fit
     blocks = [fit.filter.A1, fit.filter.By0, fit.filter.Bu1]
     nx, ny, nu = 1, 1, 0
@@ -525,6 +545,8 @@ def test_eq_6_39a(direct_fit):
     assert printed.shape != (nx, nx + ny + nu)
     assert np.hstack(blocks).shape == (nx, nx + ny + nu) == fit.theta.shape
     x = fit.filter.apply(data.y)
+    record_property("printed_shape", f"{printed.shape[0]}x{printed.shape[1]}, not 1x2 (n_x x (n_x + n_y + n_u))")
+    record_property("corrected_gap", gap(np.hstack(blocks) @ _phi_column(x[9], data.y[10], np.zeros(0)), x[10][:, None]))
     assert close(np.hstack(blocks) @ _phi_column(x[9], data.y[10], np.zeros(0)), x[10][:, None])
 
 

@@ -118,7 +118,7 @@ def _snr_printed(signal, noise, i):
     return float(num * den)
 
 
-def test_eq_7_4a(e3_record):
+def test_eq_7_4a(e3_record, record_property):
     e, _, tr = e3_record
     cx, v = 3.0 * tr.x[-4000:, 0], tr.v[-4000:, 0]
     corrected = (np.sum(cx**2) / 4000) * (4000 / np.sum(v**2))           # the sums over i = 1..N_VL
@@ -126,10 +126,12 @@ def test_eq_7_4a(e3_record):
     truth = 9.0 * (e.model.Q[0, 0] / (1 - 0.64)) / e.model.R[0, 0]        # E[(Cx)^2] / E[v^2]
     assert abs(corrected / truth - 1) < 0.45                              # achieved 0.045 (4000 samples)
     printed = [_snr_printed(cx, v, i) for i in (0, 1, 2)]                # one sample's ratio, whatever i is
+    record_property("printed_relative_error", max(abs(p / truth - 1) for p in printed))
+    record_property("corrected_relative_error", abs(corrected / truth - 1))
     assert max(abs(p / truth - 1) for p in printed) > 0.5      # achieved 0.99
 
 
-def test_eq_7_4b(e3_record):
+def test_eq_7_4b(e3_record, record_property):
     e, data, tr = e3_record
     x, err = tr.x[:e.n_id, 0], (data.z - tr.x[:e.n_id])[:, 0]
     corrected = (np.sum(x**2) / len(x)) * (len(x) / np.sum(err**2))
@@ -137,6 +139,8 @@ def test_eq_7_4b(e3_record):
     truth = (e.model.Q[0, 0] / (1 - 0.64)) / e.Sigma_e[0, 0]
     assert abs(corrected / truth - 1) < 0.45                              # achieved 0.045 (6000 samples)
     printed = [_snr_printed(x, err, i) for i in (0, 1, 2)]
+    record_property("printed_relative_error", max(abs(p / truth - 1) for p in printed))
+    record_property("corrected_relative_error", abs(corrected / truth - 1))
     assert max(abs(p / truth - 1) for p in printed) > 0.5      # achieved 126
 
 
@@ -201,13 +205,16 @@ def _phi(zprev, y):
     return np.array([[zprev], [y]])  # [z_(k-1|k-1); y_k], 2 x 1 (the text after 7.19)
 
 
-def _printed_vs_row(theta_values, flt, y):
+def _printed_vs_row(theta_values, flt, y, record_property):
     """The printed column theta (2 x 1) cannot multiply Phi_k (2 x 1); the row [theta_1, theta_2] gives the filter."""
     column = np.asarray(theta_values, dtype=float).reshape(2, 1)
     z = flt.apply(y)
     with pytest.raises(ValueError):
         _ = column @ _phi(z[9, 0], y[10, 0])
-    return np.allclose((column.T @ _phi(z[9, 0], y[10, 0]))[0], z[10], rtol=1e-12, atol=1e-12)
+    row_gap = float(np.max(np.abs((column.T @ _phi(z[9, 0], y[10, 0]))[0] - z[10])))
+    record_property("printed_shape", "2x1, times Phi_k 2x1 in (7.19b): undefined")
+    record_property("row_form_gap", row_gap)
+    return row_gap < 1e-12
 
 
 def test_eq_7_8a():
@@ -217,19 +224,19 @@ def test_eq_7_8a():
         assert close(steady_state_kalman(m).filter.theta[0], _scalar_theta(0.8, 3.0, m.Q[0, 0], m.R[0, 0]))
 
 
-def test_eq_7_8b(e3_record):
+def test_eq_7_8b(e3_record, record_property):
     e, _, tr = e3_record
     flt = steady_state_kalman(e.model).filter
-    assert _printed_vs_row([flt.A1[0, 0], flt.By0[0, 0]], flt, tr.y)
+    assert _printed_vs_row([flt.A1[0, 0], flt.By0[0, 0]], flt, tr.y, record_property)
 
 
-def test_eq_7_8c(e3_record):
+def test_eq_7_8c(e3_record, record_property):
     e, _, tr = e3_record
     m = e.model
     ss = steady_state_kalman(m)
     values = [(1 - ss.K[0, 0] * 3.0) * 0.8, ss.K[0, 0]]
     assert close(values, _scalar_theta(0.8, 3.0, m.Q[0, 0], m.R[0, 0]))
-    assert _printed_vs_row(values, ss.filter, tr.y)
+    assert _printed_vs_row(values, ss.filter, tr.y, record_property)
 
 
 def _theta_shape_check(theta):
@@ -252,17 +259,17 @@ def e1_solutions():
     return e, data, tr, standard_solution(data), fit_oe(data)
 
 
-def test_eq_7_11c(e1_solutions):
+def test_eq_7_11c(e1_solutions, record_property):
     e, _, tr, sol, _ = e1_solutions
     a, c, q, r = sol.A[0, 0], sol.C[0, 0], sol.Q[0, 0], sol.R[0, 0]
     expected = _scalar_theta(a, c, q, r)   # from the solution's own A_hat, C_hat, Q_hat, R_hat
     assert close(sol.filter.theta[0], expected, 1e-8)
-    assert _printed_vs_row(expected, sol.filter, tr.y)
+    assert _printed_vs_row(expected, sol.filter, tr.y, record_property)
 
 
-def test_eq_7_11b(e1_solutions):
+def test_eq_7_11b(e1_solutions, record_property):
     *_, tr, sol, _ = e1_solutions
-    assert _printed_vs_row(sol.filter.theta[0], sol.filter, tr.y)
+    assert _printed_vs_row(sol.filter.theta[0], sol.filter, tr.y, record_property)
 
 
 def test_eq_7_12(e1_solutions):
@@ -276,9 +283,9 @@ def test_eq_7_13(e1_solutions):
     assert sol.A.shape == (1, 1) and sol.C.shape == (1, 1) and sol.filter.A1.shape == sol.filter.By0.shape == (1, 1)
 
 
-def test_eq_7_14b(e1_solutions):
+def test_eq_7_14b(e1_solutions, record_property):
     *_, tr, _, fit = e1_solutions
-    assert _printed_vs_row(fit.theta[0], fit.filter, tr.y)
+    assert _printed_vs_row(fit.theta[0], fit.filter, tr.y, record_property)
 
 
 def test_eq_7_15(e1_solutions):
@@ -292,22 +299,24 @@ def test_eq_7_16(e1_solutions):
     assert fit.filter.nz == fit.filter.ny == 1
 
 
-def test_eq_7_17(e3_record):
+def test_eq_7_17(e3_record, record_property):
     e, _, tr = e3_record
     flt = steady_state_kalman(e.model).filter
     th1, th2 = flt.A1[0, 0], flt.By0[0, 0]
     printed = lfilter([th2], [1.0, th1], tr.y[:, 0])    # theta_2 / (1 + theta_1 z^-1)
     corrected = lfilter([th2], [1.0, -th1], tr.y[:, 0])  # theta_2 / (1 - theta_1 z^-1)
     reference = flt.apply(tr.y)[:, 0]
+    record_property("printed_gap", float(np.max(np.abs(printed - reference))))
+    record_property("corrected_gap", float(np.max(np.abs(corrected - reference))))
     assert np.max(np.abs(printed - reference)) > 0.01   # achieved 0.18
     assert close(corrected, reference)
 
 
-def test_eq_7_18(e3_record):
+def test_eq_7_18(e3_record, record_property):
     e, _, tr = e3_record
     flt = steady_state_kalman(e.model).filter
     assert flt.theta.shape == (1, 2)                     # the package's theta: a row, so that theta Phi_k is defined
-    assert _printed_vs_row(flt.theta[0], flt, tr.y)
+    assert _printed_vs_row(flt.theta[0], flt, tr.y, record_property)
 
 
 # -- (7.19)-(7.25): filtering the validation set and scoring it ------------------------------------------------
