@@ -757,7 +757,8 @@ def _p_delta(model, L, G_bar):
 
 def test_eq_5_33():
     # P_delta of the Lyapunov equation is the covariance of the prediction error delta: exact propagation of
-    # Cov(delta_k) through the recursion (5.29, corrected) for 400 steps from any start reaches it
+    # Cov(delta_k) through the recursion (5.29, corrected) for 60 steps from any start reaches it (A_bar has
+    # spectral radius 0.27: the start is forgotten to 0.27^120 ~ 1e-68)
     AL = SQ.A @ L_SQ
     P = _p_delta(SQ, L_SQ, np.hstack([np.eye(2), -AL]))
     A_bar = SQ.A - AL @ SQ.C
@@ -765,7 +766,7 @@ def test_eq_5_33():
         np.hstack([np.eye(2), -AL]).T
     assert close(printed_rhs, P)
     d = Lin.draw(np.eye(2))
-    for _ in range(400):
+    for _ in range(60):
         d = A_bar @ d + Lin.draw(SQ.Q) - AL @ Lin.draw(SQ.R)
     assert close(E(d, d), P, 1e-8)
     with_printed_G = _p_delta(SQ, L_SQ, np.hstack([np.eye(2), -SQ.A @ SQ.C]))  # (5.32) as printed
