@@ -126,8 +126,8 @@ def test_eq_7_4a(e3_record, record_property):
     truth = 9.0 * (e.model.Q[0, 0] / (1 - 0.64)) / e.model.R[0, 0]        # E[(Cx)^2] / E[v^2]
     assert abs(corrected / truth - 1) < 0.45                              # achieved 0.045 (4000 samples)
     printed = [_snr_printed(cx, v, i) for i in (0, 1, 2)]                # one sample's ratio, whatever i is
-    record_property("printed_relative_error", max(abs(p / truth - 1) for p in printed))
-    record_property("corrected_relative_error", abs(corrected / truth - 1))
+    record_property("printed_relative_error", float(max(abs(p / truth - 1) for p in printed)))
+    record_property("corrected_relative_error", float(abs(corrected / truth - 1)))
     assert max(abs(p / truth - 1) for p in printed) > 0.5      # achieved 0.99
 
 
@@ -139,8 +139,8 @@ def test_eq_7_4b(e3_record, record_property):
     truth = (e.model.Q[0, 0] / (1 - 0.64)) / e.Sigma_e[0, 0]
     assert abs(corrected / truth - 1) < 0.45                              # achieved 0.045 (6000 samples)
     printed = [_snr_printed(x, err, i) for i in (0, 1, 2)]
-    record_property("printed_relative_error", max(abs(p / truth - 1) for p in printed))
-    record_property("corrected_relative_error", abs(corrected / truth - 1))
+    record_property("printed_relative_error", float(max(abs(p / truth - 1) for p in printed)))
+    record_property("corrected_relative_error", float(abs(corrected / truth - 1)))
     assert max(abs(p / truth - 1) for p in printed) > 0.5      # achieved 126
 
 
