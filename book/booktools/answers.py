@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
 import secrets
 from pathlib import Path
@@ -279,22 +280,30 @@ def cell_errors(nb):
     return errors
 
 
-def execute_captured(nb, cwd, *, timeout=600, keep=None):
+def execute_captured(nb, cwd, *, timeout=600, keep=None, sandbox=None, total_timeout=None):
     """Execute ``nb`` (from :func:`prepare`) in a fresh kernel; every cell has ``timeout`` seconds.
 
     A cell that raises does not stop the run; a cell that runs out of time is interrupted
-    (reported as ``TimeoutError``) and the run goes on with the next cell.
+    (reported as ``TimeoutError``) and the run goes on with the next cell; a cell that ignores
+    the interrupt is killed with its kernel (:class:`booktools.sandbox.GuardedClient`), and the
+    cells after it are not run.
 
     Parameters
     ----------
     nb : NotebookNode
         Executed in place.
     cwd : path
-        Working folder of the kernel.
+        Working folder of the kernel (without ``sandbox``).
     timeout : float
         Seconds per cell.
     keep : path, optional
         Where to write the executed notebook, capture cells removed.
+    sandbox : str, optional
+        Run the kernel in a :class:`booktools.sandbox.Sandbox` of this mode (``"bwrap"``,
+        ``"process"``), its working folder a private copy of ``nb``; None: an ordinary
+        kernel in ``cwd`` (the teacher's trusted notebooks).
+    total_timeout : float, optional
+        Seconds the whole notebook may run before its kernel is killed.
 
     Returns
     -------
@@ -306,22 +315,41 @@ def execute_captured(nb, cwd, *, timeout=600, keep=None):
     import tempfile
 
     import nbformat
-    from nbclient import NotebookClient
     from nbclient.exceptions import CellTimeoutError, DeadKernelError
 
     from booktools.execution import kernel_config
+    from booktools.sandbox import GuardedClient, Sandbox
 
     errors = []
-    with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
-        config = kernel_config(sockets)
-        client = NotebookClient(nb, timeout=timeout, kernel_name="python3", allow_errors=True,
-                                interrupt_on_timeout=True, resources={"metadata": {"path": str(cwd)}}, config=config)
-        try:
-            client.execute()
-        except (CellTimeoutError, DeadKernelError) as exc:
-            errors.append((0, type(exc).__name__, str(exc)[:200]))
-        except Exception as exc:  # kernel start failure and the like
-            errors.append((0, "KernelError", f"{type(exc).__name__}: {exc}"[:200]))
+    box = Sandbox.create(sandbox) if sandbox is not None else None
+    try:
+        with tempfile.TemporaryDirectory(prefix="ddfilter-kernel-") as sockets:
+            if box is not None:
+                sockets = str(box.sockets)
+                nbformat.write(nb, box.work / "submission.ipynb")   # the kernel's own copy, nothing else
+                box.seed_caches()
+                cwd = box.work
+            config = kernel_config(sockets)
+            if box is not None:
+                config.NotebookClient.kernel_manager_class = "booktools.sandbox.SandboxKernelManager"
+                config.SandboxKernelManager.sandbox = box
+                config.KernelManager.connection_file = os.path.join(sockets, "connection.json")
+            client = GuardedClient(nb, timeout=timeout, kernel_name="python3", allow_errors=True,
+                                   interrupt_on_timeout=True, resources={"metadata": {"path": str(cwd)}},
+                                   config=config, total_timeout=total_timeout, sandbox=box)
+            try:
+                client.execute()
+            except (CellTimeoutError, DeadKernelError) as exc:
+                if getattr(client, "total_expired", False):
+                    exc = DeadKernelError(f"the notebook ran longer than its {total_timeout} s and was killed")
+                errors.append((0, type(exc).__name__, str(exc)[:200]))
+            except Exception as exc:  # kernel start failure and the like
+                log = box.root / "kernel.log" if box is not None else None
+                said = log.read_text(errors="replace").strip().splitlines()[-1:] if log and log.exists() else []
+                errors.append((0, "KernelError", f"{type(exc).__name__}: {exc} {' '.join(said)}"[:300]))
+    finally:
+        if box is not None:
+            box.cleanup()
     for cell in nb.cells:  # an interrupted cell's KeyboardInterrupt is the time limit
         for output in cell.get("outputs", []):
             if output.get("output_type") == "error" and output.get("ename") == "KeyboardInterrupt":
