@@ -169,7 +169,7 @@ def test_a_hanging_cell_is_stopped_by_the_time_limit(toy_submissions):
 
 def test_a_corrupt_file_is_graded_zero_and_named(toy_submissions):
     g = toy_submissions[0]["corrupt"]
-    assert g.status.startswith("not a valid notebook") and g.notebook == "toy"
+    assert g.status.startswith("invalid: not a valid notebook") and g.notebook == "toy"
     assert g.points == {"ex-9-1": 0.0, "ex-9-2": 0.0, "ex-9-3": 0.0}
 
 
@@ -229,7 +229,8 @@ def test_grades_at_once_compute_a_missing_reference_once(tmp_path, monkeypatch):
     assert len(stored) == 2 and all(name.startswith("toy-") and name.endswith(".json") for name in stored)
     for path in (tmp_path / "grades" / "references").iterdir():
         assert json.loads(path.read_text())["values"]["ex-9-1"]["x"] is not None
-    assert sorted(int(re.match(r"\[(\d)/5\] ", line).group(1)) for line in lines) == [1, 2, 3, 4, 5]
+    assert lines[0].startswith("sandbox: ")   # the isolation mode is said first
+    assert sorted(int(re.match(r"\[(\d)/5\] ", line).group(1)) for line in lines[1:]) == [1, 2, 3, 4, 5]
 
 
 def test_the_export_runs_notebooks_at_once_each_student_after_its_teacher(tmp_path):

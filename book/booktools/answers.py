@@ -9,7 +9,11 @@ metadata, the specification of each answer::
                                                "verdict": {},
                                                "lag": {"probe": [[0.4, 0.5, 0.2, 1.0]], "tol": 1e-9}}}}
 
-* a number or an array is right within the absolute tolerance ``tol`` (default 0: exact);
+* a number or an array is right within ``max(tol, rtol * |reference|)`` (``tol`` absolute,
+  ``rtol`` relative, both default 0: exact); ``rtol`` is chosen from what different correct
+  methods give (a mean removed or not, ``ddof`` 0 or 1), and ``convention`` states it in
+  words (the student's feedback repeats it);
+* ``weight`` (default 1) is the answer's share of its exercise's point;
 * a string (a verdict) is right when it equals the reference, ignoring case and spaces;
 * an answer with ``probe`` is a function: it is called with each argument list of ``probe``
   and its results are compared with those of the teacher's function.
@@ -37,7 +41,8 @@ from pathlib import Path
 __all__ = ["REFERENCE_TIMEOUT", "ANSWER_TAG", "SELF_CHECK_TAG", "CAPTURE_TAG", "CAPTURE_MIME", "answer_label", "answer_specs", "encode",
            "is_right", "capture", "capture_source", "self_check_source", "check_data", "self_check", "prepare", "captured",
            "cell_errors", "execute_captured", "error_text", "exercise_number", "fill_self_checks", "reference_path",
-           "store_reference", "load_reference"]
+           "store_reference", "load_reference",
+           "ReferenceIntegrityError", "tolerance"]
 
 ANSWER_TAG = "answer:"
 """Prefix of the tag of an answer cell: ``answer:ex-2-1``."""
@@ -109,20 +114,31 @@ def _normal(text):
     return " ".join(text.split()).casefold()
 
 
-def is_right(student, reference, tol=0.0):
-    """Whether encoded ``student`` matches encoded ``reference`` within absolute ``tol``."""
+def tolerance(spec, reference):
+    """The absolute tolerance of a number ``reference``: ``max(tol, rtol * |reference|)`` of ``spec``."""
+    spec = spec or {}
+    return max(float(spec.get("tol", 0.0)), float(spec.get("rtol", 0.0)) * abs(reference))
+
+
+def is_right(student, reference, tol=0.0, rtol=0.0):
+    """Whether encoded ``student`` matches encoded ``reference`` within ``max(tol, rtol * |reference|)``.
+
+    ``tol`` is absolute, ``rtol`` relative to each number of the reference (a list is compared
+    element by element, each against its own reference number).
+    """
     if isinstance(reference, bool) or isinstance(student, bool):
         return isinstance(student, bool) and isinstance(reference, bool) and student == reference
     if isinstance(reference, float):
-        return isinstance(student, float) and abs(student - reference) <= tol * (1 + 1e-9) + 1e-12
+        bound = max(tol, rtol * abs(reference))
+        return isinstance(student, float) and abs(student - reference) <= bound * (1 + 1e-9) + 1e-12
     if isinstance(reference, str):
         return isinstance(student, str) and _normal(student) == _normal(reference)
     if isinstance(reference, list):
         return (isinstance(student, list) and len(student) == len(reference)
-                and all(is_right(s, r, tol) for s, r in zip(student, reference)))
+                and all(is_right(s, r, tol, rtol) for s, r in zip(student, reference)))
     if isinstance(reference, dict) and "missing" not in reference:
         return (isinstance(student, dict) and set(student) == set(reference)
-                and all(is_right(student[k], reference[k], tol) for k in reference))
+                and all(is_right(student[k], reference[k], tol, rtol) for k in reference))
     return student == reference and "missing" not in reference  # nonfinite values
 
 
@@ -178,10 +194,22 @@ def check_data(references, specs):
     for name, spec in specs.items():
         salt = secrets.token_hex(8)
         tol = float(spec.get("tol", 0.0))
+        if spec.get("rtol"):   # one step for the whole answer: a power of ten, so it tells little of the size
+            sizes = [abs(v) for v in _numbers(references[name])]
+            if sizes and min(sizes) > 0:
+                tol = max(tol, 10.0 ** math.floor(math.log10(float(spec["rtol"]) * min(sizes))))
         data[name] = {"salt": salt, "tol": tol, "digest": _digests(references[name], tol, salt)}
         if "probe" in spec:
             data[name]["probe"] = spec["probe"]
     return data
+
+
+def _numbers(value):
+    if isinstance(value, float):
+        return [value]
+    if isinstance(value, list):
+        return [x for v in value for x in _numbers(v)]
+    return []
 
 
 def _matches(student, digest, tol, salt):
@@ -226,8 +254,24 @@ def self_check(label, namespace, data):
     return verdicts
 
 
-def prepare(nb):
-    """A copy of notebook ``nb`` ready for grading: self-checks removed, a capture cell after each answer cell.
+def _starts_section(cell):
+    """Whether ``cell`` opens a new part of the notebook: an exercise statement, a heading, an answer cell."""
+    if cell.get("cell_type") == "markdown":
+        text = cell.get("source", "")
+        return "**Exercise " in text or text.lstrip().startswith("#")
+    return answer_label(cell) is not None
+
+
+def prepare(nb, reference_specs=None):
+    """A copy of notebook ``nb`` ready for grading: self-checks removed, a capture cell closing each answer's section.
+
+    ``reference_specs`` (``{label: {name: spec}}``, the teacher's): the capture cells read
+    those answers (names, probes), whatever a submission's metadata claims; an answer cell
+    whose label the teacher has not is left as an ordinary cell.
+
+    An exercise's section is its answer cell and every cell after it up to the next exercise
+    statement, heading or answer cell: an answer set in a new cell below the tagged one (or
+    below where the self-check was) is found by its variable's name all the same.
 
     Returns
     -------
@@ -241,15 +285,31 @@ def prepare(nb):
 
     out = copy.deepcopy(nb)
     out.cells, specs = [], {}
+    pending = None
+
+    def close():
+        if pending is not None:
+            out.cells.append(nbformat.v4.new_code_cell(capture_source(pending, specs[pending]),
+                                                       metadata={"tags": [CAPTURE_TAG]}))
+
     for cell in nb.cells:
         if SELF_CHECK_TAG in cell.get("metadata", {}).get("tags", []):
             continue
+        if CAPTURE_TAG in cell.get("metadata", {}).get("tags", []):
+            continue   # a submission's own "capture" cell is not the grader's
+        if _starts_section(cell):
+            close()
+            pending = None
         out.cells.append(copy.deepcopy(cell))
         label = answer_label(cell)
         if label is not None and cell.cell_type == "code":
-            specs[label] = answer_specs(cell)
-            out.cells.append(nbformat.v4.new_code_cell(capture_source(label, specs[label]),
-                                                       metadata={"tags": [CAPTURE_TAG]}))
+            if reference_specs is not None and label not in reference_specs:
+                continue
+            if label in specs:   # a second cell with the same tag: the first one's section ends here
+                close()
+            specs[label] = answer_specs(cell) if reference_specs is None else reference_specs[label]
+            pending = label
+    close()
     return out, specs
 
 
@@ -340,9 +400,10 @@ def execute_captured(nb, cwd, *, timeout=600, keep=None, sandbox=None, total_tim
             try:
                 client.execute()
             except (CellTimeoutError, DeadKernelError) as exc:
+                said = str(exc)
                 if getattr(client, "total_expired", False):
-                    exc = DeadKernelError(f"the notebook ran longer than its {total_timeout} s and was killed")
-                errors.append((0, type(exc).__name__, str(exc)[:200]))
+                    said = f"the notebook ran longer than its {total_timeout} s and was killed"
+                errors.append((0, type(exc).__name__, said[:200]))
             except Exception as exc:  # kernel start failure and the like
                 log = box.root / "kernel.log" if box is not None else None
                 said = log.read_text(errors="replace").strip().splitlines()[-1:] if log and log.exists() else []
@@ -388,8 +449,12 @@ def reference_path(folder, stem, parameters):
     return Path(folder) / f"{stem}-{key}.json"
 
 
+class ReferenceIntegrityError(ValueError):
+    """A stored reference file fails its keyed digest (:mod:`booktools.signing`): written by someone else."""
+
+
 def store_reference(folder, stem, parameters, values, specs):
-    """Write the teacher's captured answers (see :func:`reference_path`); returns the file's path.
+    """Write the teacher's captured answers (see :func:`reference_path`) with their keyed digest; returns the path.
 
     The file is written under a temporary name and renamed: a grader reading it while it is
     written (another ``./run grade`` on the same folder) finds the whole file or none.
@@ -397,11 +462,14 @@ def store_reference(folder, stem, parameters, values, specs):
     import os
     import uuid
 
+    from booktools import signing
+
     path = reference_path(folder, stem, parameters)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    payload = {"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs}
     try:
-        tmp.write_text(json.dumps({"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs}))
+        tmp.write_text(json.dumps(signing.sign(payload)))
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -409,9 +477,26 @@ def store_reference(folder, stem, parameters, values, specs):
 
 
 def load_reference(folder, stem, parameters):
-    """The stored ``(values, specs)`` of :func:`store_reference`, or None when there are none."""
+    """The stored ``(values, specs)`` of :func:`store_reference`, or None when there are none.
+
+    Raises
+    ------
+    ReferenceIntegrityError
+        The file exists but its keyed digest does not match its content (or it is not JSON, or
+        it is the file of another chapter or parameter set): it was not written by this grader.
+    """
+    from booktools import signing
+
     path = reference_path(folder, stem, parameters)
     if not path.exists():
         return None
-    data = json.loads(path.read_text())
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ReferenceIntegrityError(f"reference file {path} is not JSON ({exc})") from None
+    if not signing.verify(data):
+        raise ReferenceIntegrityError(f"reference file {path} fails its keyed digest (changed since the grader wrote it)")
+    if data.get("stem") != stem or data.get("parameters") != (parameters or {}):
+        raise ReferenceIntegrityError(f"reference file {path} holds {data.get('stem')} {data.get('parameters')}, "
+                                      f"not {stem} {parameters or {}}")
     return data["values"], data["specs"]

@@ -1,46 +1,59 @@
 """The grading command: a folder of submitted student notebooks, graded against the teacher's answers.
 
-For each submitted notebook (``SUBMISSIONS/alice/ch02_intuition.ipynb``, or
-``SUBMISSIONS/alice_ch02_intuition.ipynb`` for a flat folder; the student is the first folder,
-else the file name), :func:`grade_submissions`
+For each submitted notebook (``SUBMISSIONS/dan/ch06_direct.ipynb``, or
+``SUBMISSIONS/dan_ch06_direct.ipynb`` in a flat folder: :func:`booktools.roster.submission_owner`),
+:func:`grade_submissions`
 
-1. reads the chapter and the parameters (the student's ``seed``) the export wrote into the
-   notebook's metadata;
-2. computes the reference: the teacher's notebook of that chapter, exported again for those
-   parameters, executed with its answers captured (:mod:`booktools.answers`), once for each
-   chapter and parameter set (kept in ``OUT/references``, or taken from the ``references/``
-   folder of an executed export, ``--references``);
-3. executes the submission in a fresh kernel, every cell limited to ``timeout`` seconds, with
-   its self-check cells removed and a capture cell inserted after each answer cell: the
-   grader's comparison never runs in the student's kernel, so editing a self-check gains
-   nothing;
-4. gives each exercise the share of its answers that match the reference within their
-   tolerance.
+1. finds the student and the chapter from the file's place and name, and the parameters: with
+   a roster (``--roster``), the student's seed and the class's parameters from the roster,
+   whatever the notebook's metadata claims (a mismatch is reported); without one, the
+   parameters the export wrote into the notebook's metadata (reported as unverified);
+2. takes the teacher's answers for those parameters: the teacher's notebook of that chapter,
+   exported again and executed with its answers captured (:mod:`booktools.answers`), outside
+   any sandbox, once per chapter and parameter set, and kept in ``OUT/references`` (or the
+   ``references/`` of an executed export, ``--references``) with a keyed digest
+   (:mod:`booktools.signing`): a stored file that fails it is recomputed, and the event is
+   reported;
+3. executes the submission in a sandbox (:mod:`booktools.sandbox`: bubblewrap where it works,
+   else a reported weaker mode) that sees its own copy of the notebook and none of the
+   grader's files, with every cell limited to ``timeout`` seconds (then interrupted, then
+   killed with every process it started), its self-check cells removed and a capture cell
+   closing each answer's section; the answers come back only as the outputs of those cells,
+   read as data;
+4. gives each exercise the weighted share of its answers that match the reference within
+   their tolerance (:func:`booktools.answers.is_right`), an answer computed rightly from
+   the student's own wrong upstream answer included where the exercise defines that
+   dependency (:mod:`booktools.carry`).
 
-A notebook that is not valid JSON, a cell that raises and a cell that hangs are reported in the
-row of the notebook; the other exercises and notebooks are graded all the same. It writes
-``OUT/grades.csv`` (one row per student, notebook and exercise), ``OUT/summary.md`` and the
-executed submissions in ``OUT/executed/``.
+A notebook that is not valid JSON is graded invalid without any reference being computed; a
+cell that raises or hangs costs its exercises only. Submissions of a chapter whose own code is
+identical or nearly so are flagged (:func:`flag_similar`). It writes ``OUT/grades.csv`` (one row
+per student, notebook and exercise), ``OUT/lms.csv`` (one row per student: roster id, total,
+per-exercise points), ``OUT/feedback/<student>.md``, ``OUT/summary.md`` and the executed
+submissions in ``OUT/executed/``.
 
 Why not nbgrader or otter-grader: both install beside the pinned stack, and nbgrader's SQLite
 gradebook works offline, but each wants its own assignment format (nbgrader's solution markers
 and checksummed test cells in a course folder, otter's ``# BEGIN QUESTION`` cells and, by
 default, Docker) in place of the book's sphinx-exercise directives and export, and neither
-computes a reference per student's seed outside the student's kernel. The pieces this needs
-(tagged answer cells, a capture cell, a comparison, a table) are a few hundred lines here.
+computes a reference per student's seed outside the student's kernel.
 
-``--jobs N`` grades up to N notebooks at once, each in its own kernel; a reference several of
+``--jobs N`` grades up to N notebooks at once, each in its own sandbox; a reference several of
 them need is computed once.
 
-Usage (``./run grade`` sets up the environment first)::
+Usage (``./run grade`` sets up the environment first and resolves paths from where you stand)::
 
-    python -m booktools.grading SUBMISSIONS --out _build/grades --timeout 600 --jobs 2
+    python -m booktools.grading SUBMISSIONS --roster class/roster.json --references class/references --out grades
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import difflib
+import json
+import os
+import re
 import sys
 import tempfile
 import threading
@@ -49,11 +62,19 @@ from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
-from booktools import answers
-from booktools.execution import check_jobs, jobs_argument, repo_root, run_concurrently
-from booktools.teaching import export_notebooks
+from booktools import answers, carry
+from booktools.execution import check_jobs, declared_parameters, jobs_argument, repo_root, run_concurrently
+from booktools.roster import read_roster, submission_owner
+from booktools.sandbox import detect_mode
+from booktools.teaching import export_notebooks, split_notebook
 
-__all__ = ["Grade", "reference_answers", "grade_notebook", "grade_submissions", "write_report", "main"]
+__all__ = ["Grade", "SIMILARITY", "reference_answers", "grade_notebook", "flag_similar", "grade_submissions",
+           "write_report", "write_lms", "write_feedback", "main"]
+
+SIMILARITY = 0.95
+"""Ratio (difflib) of two submissions' own code above which they are flagged as near-identical."""
+
+_MIN_OWN_CODE = 40   # characters of a submission's own code below which it is too short to compare
 
 
 @dataclass
@@ -64,9 +85,12 @@ class Grade:
     path: str
     notebook: str = "?"
     parameters: dict = field(default_factory=dict)
-    points: dict = field(default_factory=dict)    # label -> points (0..1)
+    points: dict = field(default_factory=dict)    # label -> points (0..1, the weighted share of right answers)
     details: dict = field(default_factory=dict)   # label -> what was right or wrong
+    answers: dict = field(default_factory=dict)   # label -> name -> {"verdict", "got", "expected", "convention"}
+    notes: list = field(default_factory=list)     # roster mismatches, recomputed references, similar submissions
     status: str = "ok"
+    own_code: str = ""
 
     @property
     def total(self):
@@ -82,12 +106,15 @@ def _reference_lock(path):
         return _REFERENCE_LOCKS.setdefault(str(Path(path).resolve()), threading.Lock())
 
 
-def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=answers.REFERENCE_TIMEOUT):
+def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=answers.REFERENCE_TIMEOUT,
+                      events=None):
     """The teacher's answers ``{label: {name: value}}`` and specs of notebook ``stem`` for ``parameters``.
 
     With a ``cache`` folder, each chapter and parameter set is computed once: a grade that
     needs a reference another thread of this process is computing waits for it and reads the
-    stored file (``./run grade --jobs N``).
+    stored file (``./run grade --jobs N``). A stored file that fails its keyed digest
+    (:class:`booktools.answers.ReferenceIntegrityError`) is computed again and replaced; the
+    event is appended to the list ``events``.
 
     Raises
     ------
@@ -97,7 +124,12 @@ def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=
     if cache is None:
         return _compute_reference(stem, parameters, source_dir, timeout)
     with _reference_lock(answers.reference_path(cache, stem, parameters)):
-        stored = answers.load_reference(cache, stem, parameters)
+        try:
+            stored = answers.load_reference(cache, stem, parameters)
+        except answers.ReferenceIntegrityError as exc:
+            stored = None
+            if events is not None:
+                events.append(f"{exc}: recomputed")
         if stored is not None:
             return stored
         values, specs = _compute_reference(stem, parameters, source_dir, timeout)
@@ -120,74 +152,213 @@ def _compute_reference(stem, parameters, source_dir, timeout):
     return values, specs
 
 
-def _student_of(path, root):
-    rel = Path(path).relative_to(root)
-    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+_LABELS = {}
 
 
-def _guess_stem(path, known):
-    return next((s for s in sorted(known, key=len, reverse=True) if s in Path(path).stem), None)
+def _exercise_labels(source_dir, stem):
+    """The exercise labels of chapter ``stem`` with named answers (read from the source; nothing is run)."""
+    import nbformat
+
+    key = (str(source_dir), stem)
+    if key not in _LABELS:
+        nb = nbformat.read(Path(source_dir) / f"{stem}.ipynb", as_version=4)
+        _, teacher, labels, _ = split_notebook(nb, stem)
+        tagged = {answers.answer_label(c) for c in teacher.cells}
+        _LABELS[key] = [label for label in labels if label in tagged]
+    return _LABELS[key]
 
 
-def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=None):
+def _normal_code(source):
+    lines = [re.sub(r"#.*$", "", line).rstrip() for line in source.splitlines()]
+    return "\n".join(" ".join(line.split()) for line in lines if line.strip())
+
+
+def _own_code(nb, stem, source_dir):
+    """The code a student wrote into notebook ``nb``: its code cells that the export did not write."""
+    import nbformat
+
+    given = {_normal_code(c.source) for c in split_notebook(nbformat.read(Path(source_dir) / f"{stem}.ipynb",
+                                                                          as_version=4), stem)[0].cells
+             if c.cell_type == "code"}
+    own = []
+    for cell in nb.cells:
+        if cell.get("cell_type") != "code" or answers.SELF_CHECK_TAG in cell.get("metadata", {}).get("tags", []):
+            continue
+        if "injected-parameters" in cell.get("metadata", {}).get("tags", []):
+            continue
+        code = _normal_code(cell.get("source", ""))
+        code = "\n".join(line for line in code.splitlines()
+                         if not re.fullmatch(r"\w+ = None", line) and not line.startswith("# Exercise"))
+        if code and code not in given:
+            own.append(code)
+    return "\n".join(own)
+
+
+def _parameters(grade, claimed, roster, stem, source_dir):
+    """The parameters to grade with: the roster's for this student (mismatches noted), else the claimed ones."""
+    if roster is None:
+        if claimed:
+            grade.notes.append("no roster: the parameters are the notebook's own claim (unverified)")
+        return dict(claimed)
+    student = roster.by_id().get(grade.student)
+    if student is None:
+        grade.status = f"student {grade.student!r} is not on the roster"
+        return None
+    if roster.notebooks is not None and stem not in roster.notebooks:
+        grade.status = f"{stem} was not assigned to this class (assigned: {', '.join(roster.notebooks)})"
+        return None
+    if roster.parameters is None:   # a roster of its own (CSV): the class's other parameters are the notebook's
+        params = {k: v for k, v in claimed.items() if k != "seed"}
+    else:
+        params = dict(roster.parameters)
+    params["seed"] = student.seed
+    params = declared_parameters(Path(source_dir) / f"{stem}.ipynb", params)   # as the export gave them
+    if claimed.get("seed") != student.seed:
+        grade.notes.append(f"seed mismatch: the notebook claims seed {claimed.get('seed', 'none')}, the roster gives "
+                           f"{grade.student} seed {student.seed}; graded against the roster's")
+    for k, v in claimed.items():
+        if k != "seed" and k in params and params[k] != v:
+            grade.notes.append(f"parameter mismatch: the notebook claims {k} = {v!r}, the class has {params[k]!r}; "
+                               f"graded with the class's")
+    return params
+
+
+def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=None, roster=None, sandbox=None,
+                   total_timeout=None, events=None):
     """Grade one submitted notebook; never raises for a bad submission (see :class:`Grade`).
 
     ``references``: folder of the teacher's answers (default ``out/references``), e.g. the
-    ``references/`` folder an executed export wrote.
+    ``references/`` folder an executed export wrote. ``roster``: a :class:`booktools.roster.Roster`
+    (the student's seed comes from it). ``sandbox``: the sandbox mode (default: the strongest
+    that works, :func:`booktools.sandbox.detect_mode`). ``events``: a list that receives the
+    reference files found tampered with.
     """
     import nbformat
 
     source_dir = Path(source_dir or repo_root() / "notebooks")
-    grade = Grade(student=_student_of(path, root), path=str(Path(path).relative_to(root)))
+    stems = [p.stem for p in source_dir.glob("*.ipynb")]
+    student, named = submission_owner(path, root, stems)
+    grade = Grade(student=student, path=str(Path(path).relative_to(root)))
     try:
         nb = nbformat.read(path, as_version=4)
         export = nb.metadata.get("ddfilter_lite", {}).get("export", {})
-        grade.notebook = Path(export.get("source", "")).stem or "?"
-        grade.parameters = dict(export.get("parameters") or {})
-    except Exception as exc:  # not JSON, not a notebook
-        nb, grade.status = None, f"not a valid notebook ({type(exc).__name__}: {str(exc)[:120]})"
-        grade.notebook = _guess_stem(path, [p.stem for p in source_dir.glob("*.ipynb")]) or "?"
+        claimed_stem = Path(str(export.get("source", ""))).stem or None
+        claimed = dict(export.get("parameters") or {})
+    except Exception as exc:  # not JSON, not a notebook: graded invalid, no reference is computed
+        grade.notebook = named or "?"
+        grade.status = f"invalid: not a valid notebook ({type(exc).__name__}: {str(exc)[:120]})"
+        if named is not None:
+            labels = _exercise_labels(source_dir, named)
+            grade.points = dict.fromkeys(labels, 0.0)
+            grade.details = dict.fromkeys(labels, "not graded (invalid file)")
+        return grade
+    grade.notebook = named or claimed_stem or "?"
+    if named and claimed_stem and claimed_stem != named:
+        grade.notes.append(f"chapter mismatch: the file is named {named}, its metadata says {claimed_stem}; "
+                           f"graded as {named}")
     if grade.notebook == "?" or not (source_dir / f"{grade.notebook}.ipynb").exists():
-        grade.status = grade.status if nb is None else "not a notebook of the teacher's export"
+        grade.status = "invalid: not a notebook of the teacher's export"
+        return grade
+    grade.parameters = _parameters(grade, claimed, roster, grade.notebook, source_dir)
+    if grade.parameters is None:
+        grade.parameters = {}
         return grade
     try:
-        refs, specs = reference_answers(grade.notebook, grade.parameters, source_dir=source_dir,
+        refs, specs = reference_answers(grade.notebook, grade.parameters, source_dir=source_dir, events=events,
                                         cache=Path(references) if references else Path(out) / "references")
     except RuntimeError as exc:  # the teacher's side failed: say so, grade the others
         grade.status = f"no reference: {exc}"[:300]
         return grade
     grade.points = dict.fromkeys(specs, 0.0)
     grade.details = dict.fromkeys(specs, "not graded")
-    if nb is None:
-        return grade
-    prepared, found = answers.prepare(nb)
+    grade.own_code = _own_code(nb, grade.notebook, source_dir)
+    prepared, found = answers.prepare(nb, reference_specs=specs)
     keep = Path(out) / "executed" / grade.path
     keep.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    values, errors = answers.execute_captured(prepared, keep.parent, timeout=timeout, keep=keep)
+    values, errors = answers.execute_captured(prepared, keep.parent, timeout=timeout, keep=keep,
+                                              sandbox=sandbox or detect_mode()[0], total_timeout=total_timeout)
     grade.status = answers.error_text(errors) or f"ok ({time.perf_counter() - start:.0f} s)"
     for label, names in specs.items():
         got = values.get(label)
         if got is None:
             grade.details[label] = "answer cell missing" if label not in found else "answer cell not reached"
             continue
-        right = [n for n, spec in names.items()
-                 if answers.is_right(got.get(n), refs[label][n], float(spec.get("tol", 0.0)))]
-        wrong = [n if not isinstance(got.get(n), dict) else f"{n} ({got[n].get('missing', 'not a value')})"
-                 for n in names if n not in right]
-        grade.points[label] = round(len(right) / len(names), 2)
-        grade.details[label] = "right" if not wrong else "wrong: " + ", ".join(wrong)
+        _score(grade, label, names, got, refs[label])
     return grade
 
 
-def grade_submissions(submissions, out, *, timeout=600, source_dir=None, references=None, log=print, jobs=1):
-    """Grade every ``*.ipynb`` under ``submissions``; write the CSV and the summary into ``out``.
+def _score(grade, label, names, got, refs):
+    """Points and verdicts of exercise ``label``: weighted right answers, carry-forward included."""
+    verdicts, earned, total = {}, 0.0, 0.0
+    for name, spec in names.items():
+        weight = float(spec.get("weight", 1.0))
+        total += weight
+        value = got.get(name)
+        tol, rtol = float(spec.get("tol", 0.0)), float(spec.get("rtol", 0.0))
+        if answers.is_right(value, refs[name], tol, rtol):
+            verdict = "right"
+        elif isinstance(value, dict) and "missing" in value:
+            verdict = f"wrong ({value['missing']})"
+        else:
+            verdict = "wrong"
+            upstream_wrong = any(not answers.is_right(got.get(g), refs.get(g), float(names.get(g, {}).get("tol", 0)),
+                                                      float(names.get(g, {}).get("rtol", 0)))
+                                 for g in (spec.get("carry") or {}).get("given", []))
+            if upstream_wrong:
+                carried = carry.carried_reference(spec, grade.parameters, got)
+                if carried is not None and answers.is_right(value, answers.encode(carried), tol, rtol):
+                    verdict = "right (carried forward from your own " + ", ".join(spec["carry"]["given"]) + ")"
+        if verdict.startswith("right"):
+            earned += weight
+        verdicts[name] = {"verdict": verdict, "got": value, "expected": refs[name], "weight": weight,
+                          "convention": spec.get("convention", "")}
+    grade.answers[label] = verdicts
+    grade.points[label] = round(earned / total, 2) if total else 0.0
+    wrong = [n if v["verdict"] == "wrong" else f"{n} {v['verdict'][len('wrong '):]}"
+             for n, v in verdicts.items() if not v["verdict"].startswith("right")]
+    carried = [n for n, v in verdicts.items() if "carried" in v["verdict"]]
+    grade.details[label] = ("right" if not wrong else "wrong: " + ", ".join(wrong)) + (
+        f" (carried forward: {', '.join(carried)})" if carried else "")
+
+
+def flag_similar(grades, threshold=SIMILARITY):
+    """Note, in each grade concerned, the other submissions of its chapter whose own code is (nearly) the same.
+
+    The own code (:func:`_own_code`: the code cells the export did not write, comments and
+    spacing dropped) of every two submissions of one chapter is compared with difflib; a
+    ratio of at least ``threshold`` flags both. Returns the flagged pairs ``(path, path, ratio)``.
+    """
+    pairs = []
+    by_chapter = {}
+    for g in grades:
+        if len(g.own_code) >= _MIN_OWN_CODE:
+            by_chapter.setdefault(g.notebook, []).append(g)
+    for group in by_chapter.values():
+        for i, a in enumerate(group):
+            for b in group[i + 1:]:
+                if a.student == b.student:
+                    continue
+                ratio = difflib.SequenceMatcher(None, a.own_code, b.own_code, autojunk=False).ratio()
+                if ratio >= threshold:
+                    pairs.append((a.path, b.path, round(ratio, 3)))
+                    a.notes.append(f"similar to {b.path} (own code {100 * ratio:.0f} % the same)")
+                    b.notes.append(f"similar to {a.path} (own code {100 * ratio:.0f} % the same)")
+    return pairs
+
+
+def grade_submissions(submissions, out, *, timeout=600, source_dir=None, references=None, log=print, jobs=1,
+                      roster=None, sandbox=None, total_timeout=None, reveal=False):
+    """Grade every ``*.ipynb`` under ``submissions``; write the CSVs, the feedback and the summary into ``out``.
 
     ``references``: folder of the teacher's answers to use and extend (default
     ``out/references``); ``./run export --execute`` writes them into ``EXPORT/references``.
-    ``jobs``: how many notebooks are graded at once (each in its own kernel); a missing
-    reference is computed once however many grades need it (:func:`reference_answers`).
-    ``log`` gets one line per notebook as it is graded.
+    ``roster``: a roster file (CSV, or the ``roster.json`` of ``./run export --roster``) or a
+    :class:`booktools.roster.Roster`. ``sandbox``: ``"bwrap"``, ``"process"`` or None (the
+    strongest that works). ``jobs``: how many notebooks are graded at once (each in its own
+    sandbox); a missing reference is computed once however many grades need it
+    (:func:`reference_answers`). ``reveal``: the feedback files show the expected values
+    (after the deadline). ``log`` gets one line per notebook as it is graded.
 
     Returns
     -------
@@ -198,57 +369,172 @@ def grade_submissions(submissions, out, *, timeout=600, source_dir=None, referen
     submissions, out = Path(submissions), Path(out)
     if not submissions.is_dir():
         raise ValueError(f"submissions={str(submissions)!r} is not a folder of student notebooks")
+    if roster is not None and not hasattr(roster, "students"):
+        roster = read_roster(roster)
+    mode, why = detect_mode(sandbox)
+    from booktools.sandbox import Sandbox
+
+    described = Sandbox(mode=mode, root=out).describe()
+    log(f"sandbox: {described} ({why})")
     paths = sorted(p for p in submissions.rglob("*.ipynb") if ".ipynb_checkpoints" not in p.parts)
     out.mkdir(parents=True, exist_ok=True)
+    events = []
     tasks = {i: partial(grade_notebook, path, submissions, out=out, timeout=timeout, source_dir=source_dir,
-                        references=references) for i, path in enumerate(paths)}
+                        references=references, roster=roster, sandbox=mode, total_timeout=total_timeout,
+                        events=events) for i, path in enumerate(paths)}
     grades = [None] * len(paths)
     for done, (i, grade) in enumerate(run_concurrently(tasks, jobs), 1):
         grades[i] = grade
         log(f"[{done}/{len(paths)}] {grade.path}: {grade.total}/{len(grade.points)} points, {grade.status}")
-    write_report(grades, out)
+    flag_similar(grades)
+    for event in events:
+        log(f"reference integrity: {event}")
+    write_report(grades, out, sandbox=described, events=events)
+    write_lms(grades, out, roster)
+    write_feedback(grades, out, roster, reveal=reveal)
     return grades
 
 
-def write_report(grades, out):
+def write_report(grades, out, *, sandbox="", events=()):
     """Write ``out/grades.csv`` and ``out/summary.md``."""
     out = Path(out)
     with open(out / "grades.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["student", "file", "notebook", "seed", "exercise", "points", "max_points", "detail", "status"])
+        w.writerow(["student", "file", "notebook", "seed", "exercise", "points", "max_points", "detail", "status",
+                    "notes"])
         for g in grades:
             seed = g.parameters.get("seed", "default")
             for label in g.points or {"-": 0}:
                 w.writerow([g.student, g.path, g.notebook, seed, label, g.points.get(label, 0), 1 if g.points else 0,
-                            g.details.get(label, ""), g.status])
-    lines = ["# Grades", "", "| student | notebook | seed | points | status |", "| --- | --- | --- | --- | --- |"]
+                            g.details.get(label, ""), g.status, "; ".join(g.notes)])
+    lines = ["# Grades", "", f"Sandbox: {sandbox}", ""]
+    if events:
+        lines += ["Reference files that failed their keyed digest (recomputed):", ""] + [f"- {e}" for e in events] + [""]
+    lines += ["| student | notebook | seed | points | status | notes |", "| --- | --- | --- | --- | --- | --- |"]
     for g in grades:
         lines.append(f"| {g.student} | {g.notebook} | {g.parameters.get('seed', 'default')} | "
-                     f"{g.total} / {len(g.points)} | {g.status.replace('|', '/')} |")
+                     f"{g.total} / {len(g.points)} | {g.status.replace('|', '/')} | "
+                     f"{'; '.join(g.notes).replace('|', '/')} |")
     for g in grades:
         lines += ["", f"## {g.student}: {g.path}", ""]
         lines += [f"- {label}: {g.points[label]} ({g.details[label]})" for label in g.points] or [f"- {g.status}"]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
 
 
+def _columns(grades):
+    cols = []
+    for g in grades:
+        for label in g.points:
+            if (g.notebook, label) not in cols:
+                cols.append((g.notebook, label))
+    return sorted(cols, key=lambda c: (c[0], [int(x) if x.isdigit() else x for x in re.split(r"(\d+)", c[1])]))
+
+
+def write_lms(grades, out, roster=None):
+    """Write ``out/lms.csv``: one row per student (every roster student, submitted or not), ready to import.
+
+    Columns: ``id``, ``name``, ``email``, ``total``, ``max_total``, then one column of points
+    per notebook and exercise (``ch06_direct ex-6-1``), then ``notes``. A student with two
+    files of one chapter is given the better (and the note says so).
+    """
+    cols = _columns(grades)
+    people = [(s.id, s.name, s.email) for s in roster.students] if roster is not None else [
+        (sid, "", "") for sid in dict.fromkeys(g.student for g in grades)]
+    with open(Path(out) / "lms.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["id", "name", "email", "total", "max_total", *[f"{stem} {label}" for stem, label in cols], "notes"])
+        for sid, name, email in people:
+            mine = [g for g in grades if g.student == sid]
+            best = {}
+            notes = []
+            for g in mine:
+                if g.notebook in best and best[g.notebook].total >= g.total:
+                    notes.append(f"{g.path} graded lower than another file of {g.notebook}")
+                    continue
+                best[g.notebook] = g
+            points = {(stem, label): g.points.get(label, 0.0) for stem, g in best.items() for label in g.points}
+            notes += [n for g in best.values() for n in g.notes] + [g.status for g in best.values()
+                                                                    if not g.status.startswith("ok")]
+            if not mine:
+                notes.append("no submission")
+            max_total = len([c for c in cols if c[0] in best]) if roster is None else len(cols)
+            w.writerow([sid, name, email, round(sum(points.values()), 2), max_total,
+                        *[points.get(c, 0.0) for c in cols], "; ".join(notes)])
+
+
+def _shown(value):
+    text = json.dumps(value)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def write_feedback(grades, out, roster=None, *, reveal=False):
+    """Write ``out/feedback/<student>.md``: per notebook and exercise, what was right and what was wrong.
+
+    The expected values appear only with ``reveal`` (after the deadline); the student's own
+    values and each answer's convention always do.
+    """
+    folder = Path(out) / "feedback"
+    folder.mkdir(parents=True, exist_ok=True)
+    names = {s.id: s.name for s in roster.students} if roster is not None else {}
+    for sid in dict.fromkeys(g.student for g in grades):
+        lines = [f"# Feedback for {names.get(sid) or sid} ({sid})", ""]
+        for g in (g for g in grades if g.student == sid):
+            lines += [f"## {g.notebook} ({g.path}): {g.total} of {len(g.points)} points", "",
+                      f"Run: {g.status}", ""]
+            lines += [f"Note: {n}" for n in g.notes if not n.startswith("similar to")] + [""] if g.notes else []
+            for label in g.points:
+                lines.append(f"### Exercise {answers.exercise_number(label)}: {g.points[label]} of 1")
+                lines.append("")
+                for name, v in g.answers.get(label, {}).items():
+                    line = f"- `{name}`: {v['verdict']}; your value {_shown(v['got'])}"
+                    if reveal:
+                        line += f"; expected {_shown(v['expected'])}"
+                    if v["convention"]:
+                        line += f" ({v['convention']})"
+                    lines.append(line)
+                if label not in g.answers:
+                    lines.append(f"- {g.details.get(label, '')}")
+                lines.append("")
+        (folder / f"{sid}.md").write_text("\n".join(lines) + "\n")
+
+
+def _from_caller(path):
+    """``path`` as the user meant it: relative to where they stood when they typed ``./run`` (``DDFILTER_CALLER_PWD``)."""
+    if path is None:
+        return None
+    path = Path(path).expanduser()
+    base = os.environ.get("DDFILTER_CALLER_PWD")
+    return path if path.is_absolute() or not base else Path(base) / path
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m booktools.grading", description=__doc__.splitlines()[0])
     parser.add_argument("submissions", type=Path, help="folder of submitted student notebooks")
-    parser.add_argument("--out", type=Path, default=Path("_build/grades"), help="output folder (default _build/grades)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default _build/grades of the checkout)")
     parser.add_argument("--timeout", type=float, default=600, help="seconds any one cell may run (default 600)")
+    parser.add_argument("--total-timeout", type=float, default=None,
+                        help="seconds a whole notebook may run before its kernel is killed (default: no limit)")
     parser.add_argument("--references", type=Path, default=None,
                         help="folder of the teacher's answers, e.g. the references/ of an executed export "
                              "(default OUT/references; computed where missing)")
+    parser.add_argument("--roster", type=Path, default=None,
+                        help="the class roster (CSV id,name[,email][,seed], or the roster.json of ./run export --roster)")
+    parser.add_argument("--sandbox", choices=["bwrap", "process"], default=None,
+                        help="isolation of the submitted notebooks (default: bwrap where it works, else process)")
+    parser.add_argument("--reveal", action="store_true", help="the feedback files show the expected values")
     parser.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
-                        help="grade up to N notebooks at once, each in its own kernel (default 1)")
+                        help="grade up to N notebooks at once, each in its own sandbox (default 1)")
     args = parser.parse_args(argv)
+    out = _from_caller(args.out) if args.out else repo_root() / "_build" / "grades"
     try:
-        grades = grade_submissions(args.submissions, args.out, timeout=args.timeout, references=args.references,
-                                   jobs=args.jobs)
+        grades = grade_submissions(_from_caller(args.submissions), out, timeout=args.timeout,
+                                   references=_from_caller(args.references), jobs=args.jobs,
+                                   roster=_from_caller(args.roster), sandbox=args.sandbox,
+                                   total_timeout=args.total_timeout, reveal=args.reveal)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"graded {len(grades)} notebooks: {args.out}/grades.csv, {args.out}/summary.md")
+    print(f"graded {len(grades)} notebooks: {out}/grades.csv, {out}/lms.csv, {out}/feedback/, {out}/summary.md")
     return 0
 
 

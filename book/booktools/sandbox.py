@@ -502,12 +502,12 @@ class GuardedClient(NotebookClient):
                 self._kill()
                 cell.setdefault("outputs", []).append(_timeout_output(timeout, killed=True))
                 raise DeadKernelError(f"a cell ran longer than {timeout} s and ignored the interrupt: "
-                                      f"its kernel and every process it started were killed")
+                                      f"its kernel and every process it started were killed") from None
             if msg["parent_header"].get("msg_id") != msg_id:
                 continue
             try:
                 await asyncio.wait_for(task_poll_output_msg, self.iopub_timeout)
-            except (asyncio.TimeoutError, Empty):
+            except (TimeoutError, Empty):
                 self.log.warning("Timeout waiting for IOPub output")
             task_poll_kernel_alive.cancel()
             return msg
