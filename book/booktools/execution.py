@@ -18,7 +18,7 @@ from pathlib import Path
 from jupyter_client.manager import AsyncKernelManager
 from traitlets import Dict
 
-__all__ = ["repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
+__all__ = ["CALLER_PWD_VARIABLE", "caller_path", "repo_root", "declared_parameters", "check_parameters", "UnknownParameterError", "run_notebook",
            "parse_parameter_value", "merge_stream_outputs", "kernel_config", "check_jobs", "jobs_argument", "run_concurrently"]
 
 
@@ -29,6 +29,20 @@ class UnknownParameterError(ValueError):
 def repo_root():
     """The repository checkout this package lives in."""
     return Path(__file__).resolve().parents[2]
+
+
+CALLER_PWD_VARIABLE = "DDFILTER_CALLER_PWD"
+"""Where the user stood when they typed ``./run`` (the script changes to the checkout first)."""
+
+
+def caller_path(path):
+    """``path`` as the user meant it: a relative path is taken from :data:`CALLER_PWD_VARIABLE`'s folder
+    (set by ``./run``), else from this process's working folder. None stays None."""
+    if path is None:
+        return None
+    path = Path(path).expanduser()
+    base = os.environ.get(CALLER_PWD_VARIABLE)
+    return path if path.is_absolute() or not base else Path(base) / path
 
 
 def merge_stream_outputs(path):

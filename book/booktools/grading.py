@@ -52,7 +52,6 @@ import argparse
 import csv
 import difflib
 import json
-import os
 import re
 import sys
 import tempfile
@@ -63,7 +62,7 @@ from functools import partial
 from pathlib import Path
 
 from booktools import answers, carry
-from booktools.execution import check_jobs, declared_parameters, jobs_argument, repo_root, run_concurrently
+from booktools.execution import caller_path, check_jobs, declared_parameters, jobs_argument, repo_root, run_concurrently
 from booktools.roster import read_roster, submission_owner
 from booktools.sandbox import detect_mode
 from booktools.teaching import export_notebooks, split_notebook
@@ -498,15 +497,6 @@ def write_feedback(grades, out, roster=None, *, reveal=False):
         (folder / f"{sid}.md").write_text("\n".join(lines) + "\n")
 
 
-def _from_caller(path):
-    """``path`` as the user meant it: relative to where they stood when they typed ``./run`` (``DDFILTER_CALLER_PWD``)."""
-    if path is None:
-        return None
-    path = Path(path).expanduser()
-    base = os.environ.get("DDFILTER_CALLER_PWD")
-    return path if path.is_absolute() or not base else Path(base) / path
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m booktools.grading", description=__doc__.splitlines()[0])
     parser.add_argument("submissions", type=Path, help="folder of submitted student notebooks")
@@ -525,11 +515,11 @@ def main(argv=None):
     parser.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
                         help="grade up to N notebooks at once, each in its own sandbox (default 1)")
     args = parser.parse_args(argv)
-    out = _from_caller(args.out) if args.out else repo_root() / "_build" / "grades"
+    out = caller_path(args.out) if args.out else repo_root() / "_build" / "grades"
     try:
-        grades = grade_submissions(_from_caller(args.submissions), out, timeout=args.timeout,
-                                   references=_from_caller(args.references), jobs=args.jobs,
-                                   roster=_from_caller(args.roster), sandbox=args.sandbox,
+        grades = grade_submissions(caller_path(args.submissions), out, timeout=args.timeout,
+                                   references=caller_path(args.references), jobs=args.jobs,
+                                   roster=caller_path(args.roster), sandbox=args.sandbox,
                                    total_timeout=args.total_timeout, reveal=args.reveal)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)

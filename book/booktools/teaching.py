@@ -50,6 +50,7 @@ from pathlib import Path
 
 from booktools import answers as _answers
 from booktools.execution import (
+    caller_path,
     check_jobs,
     check_parameters,
     declared_parameters,
@@ -60,7 +61,7 @@ from booktools.execution import (
     run_notebook,
 )
 
-__all__ = ["TEACHER_ONLY_TAG", "wheel_name", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "main"]
+__all__ = ["TEACHER_ONLY_TAG", "wheel_name", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "export_class", "main"]
 
 TEACHER_ONLY_TAG = "teacher-only"
 """Cells with this tag stay in the teacher's version only."""
@@ -297,7 +298,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     return report
 
 
-def execute_exported(report, *, log=print, jobs=1):
+def execute_exported(report, *, log=print, jobs=1, references=None):
     """Execute every notebook of ``report`` in place; errors go to ``report.executed``.
 
     The teacher notebooks run first, with their answers captured
@@ -311,12 +312,14 @@ def execute_exported(report, *, log=print, jobs=1):
     with ``jobs=1`` every teacher notebook runs, then every student notebook. ``log`` gets one
     line per notebook as it ends (``[3/16] teacher/ch02_intuition.ipynb: ok (12.3 s)``), and
     ``report.executed`` comes out the same, in the order of ``report.teacher + report.student``.
+    ``references``: the folder the teacher's answers go to (default ``OUT/references``).
     """
     jobs = check_jobs(jobs)
     paths = report.teacher + report.student
     waiting = {path.name: path for path in report.student}   # a student waits for its teacher of that name
     teachers = {path.name for path in report.teacher}
-    tasks = {path: partial(_timed, _execute_teacher, report.out, path) for path in report.teacher}
+    references = Path(references) if references is not None else report.out / "references"
+    tasks = {path: partial(_timed, _execute_teacher, report.out, path, references) for path in report.teacher}
     tasks.update({path: partial(_timed, run_notebook, path, path, path.parent)
                   for name, path in waiting.items() if name not in teachers})
 
@@ -338,7 +341,7 @@ def _timed(fn, *args):
     return fn(*args), time.perf_counter() - start
 
 
-def _execute_teacher(out, path):
+def _execute_teacher(out, path, references):
     """Run teacher notebook ``path`` with its answers captured; store them and fill its student's self-checks."""
     import nbformat
 
@@ -350,7 +353,7 @@ def _execute_teacher(out, path):
     error = _answers.error_text(errors)
     if error is None and all(label in values for label in specs):
         # one file per chapter and parameter set: teacher notebooks running at once never share one
-        _answers.store_reference(out / "references", Path(export.get("source", path.name)).stem,
+        _answers.store_reference(references, Path(export.get("source", path.name)).stem,
                                  dict(export.get("parameters") or {}), values, specs)
     student = out / "student" / path.name
     if student.exists():
@@ -358,9 +361,69 @@ def _execute_teacher(out, path):
     return error
 
 
+def export_class(out, roster, notebooks=None, *, source_dir=None, parameters=None, execute=False, log=print, jobs=1):
+    """A class's handout from a roster: ``out/students/<id>/*.ipynb`` (each with the student's seed),
+    ``out/teacher/`` (the solutions, at the class's parameters), ``out/roster.json`` (every seed
+    resolved, the notebooks and parameters: what ``./run grade --roster`` checks submissions
+    against) and, with ``execute``, ``out/references/`` (the teacher's answers for every
+    student's seed, keyed: :mod:`booktools.signing`) and the students' self-checks.
+
+    Parameters
+    ----------
+    roster : Roster
+        From :func:`booktools.roster.read_roster` (its ``class_seed`` is recorded).
+    parameters : dict, optional
+        The class's papermill parameters besides the seed (a ``seed`` here is an error: each
+        student's comes from the roster).
+
+    Returns
+    -------
+    dict
+        Student id -> :class:`ExportReport` of that student's export.
+    """
+    import shutil
+
+    from booktools.roster import write_roster
+
+    parameters = dict(parameters or {})
+    if "seed" in parameters:
+        raise ValueError("parameters must not set seed with a roster: each student's seed comes from the roster "
+                         "(a seed column, or drawn from --class-seed)")
+    out = Path(out)
+    teacher = export_notebooks(out / ".class-teacher", notebooks, source_dir=source_dir, parameters=parameters)
+    (out / "teacher").mkdir(parents=True, exist_ok=True)
+    for path in teacher.teacher:
+        shutil.copy(path, out / "teacher" / path.name)
+    shutil.rmtree(out / ".class-teacher")
+    stems = sorted(teacher.exercises)
+    roster.notebooks, roster.parameters = stems, parameters
+    reports = {}
+    for n, student in enumerate(roster.students, 1):
+        work = out / ".class-work" / student.id
+        report = export_notebooks(work, stems, source_dir=source_dir, parameters={**parameters, "seed": student.seed})
+        if execute:
+            execute_exported(report, log=lambda line, sid=student.id: log(f"{sid} {line}"), jobs=jobs,
+                             references=out / "references")
+        target = out / "students" / student.id
+        target.mkdir(parents=True, exist_ok=True)
+        for path in report.student:
+            shutil.copy(path, target / path.name)
+        reports[student.id] = report
+        log(f"[{n}/{len(roster.students)}] {student.id}: seed {student.seed}, {len(report.student)} notebooks "
+            f"in {target}")
+    shutil.rmtree(out / ".class-work", ignore_errors=True)
+    write_roster(roster, out / "roster.json")
+    return reports
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m booktools.teaching", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("_build/teaching"), help="output folder (default _build/teaching)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default _build/teaching of the checkout)")
+    parser.add_argument("--roster", type=Path, default=None,
+                        help="class roster (CSV id,name[,email][,seed]): one folder per student, each with their seed")
+    parser.add_argument("--class-seed", type=int, default=None,
+                        help="with --roster: the seed the students' seeds are drawn from (default: a random one, "
+                             "recorded in roster.json)")
     parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="export only these notebooks (stems)")
     parser.add_argument("--all", action="store_true", help="export every notebook, also those without exercises")
     parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
@@ -373,8 +436,30 @@ def main(argv=None):
         parser.error("--jobs needs --execute (it says how many notebooks run at once)")
 
     params = {name: parse_parameter_value(value) for name, value in args.parameter}
+    out = caller_path(args.out) if args.out else repo_root() / "_build" / "teaching"
+    if args.class_seed is not None and args.roster is None:
+        parser.error("--class-seed needs --roster (it draws the students' seeds)")
+    if args.roster is not None:
+        import secrets
+
+        from booktools.roster import read_roster
+
+        try:
+            roster = read_roster(caller_path(args.roster),
+                                 class_seed=args.class_seed if args.class_seed is not None else secrets.randbelow(2**31))
+            reports = export_class(out, roster, args.only, parameters=params, execute=args.execute, jobs=args.jobs)
+        except (ValueError, ExerciseError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"{len(reports)} students' notebooks in {out}/students, the teacher's in {out}/teacher, "
+              f"the roster in {out}/roster.json" + (f", the references in {out}/references" if args.execute else ""))
+        failed = {k: v for r in reports.values() for k, v in r.failures().items()}
+        if failed:
+            print("failed:\n  - " + "\n  - ".join(f"{k}: {v}" for k, v in failed.items()), file=sys.stderr)
+            return 1
+        return 0
     try:
-        report = export_notebooks(args.out, args.only, parameters=params, include_all=args.all)
+        report = export_notebooks(out, args.only, parameters=params, include_all=args.all)
     except (ValueError, ExerciseError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
