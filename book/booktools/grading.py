@@ -512,6 +512,8 @@ def main(argv=None):
     parser.add_argument("--sandbox", choices=["bwrap", "process"], default=None,
                         help="isolation of the submitted notebooks (default: bwrap where it works, else process)")
     parser.add_argument("--reveal", action="store_true", help="the feedback files show the expected values")
+    parser.add_argument("--notebooks", type=Path, default=None, metavar="DIR",
+                        help="folder of the chapter notebooks the export used (default: the checkout's notebooks/)")
     parser.add_argument("--jobs", type=jobs_argument, default=1, metavar="N",
                         help="grade up to N notebooks at once, each in its own sandbox (default 1)")
     args = parser.parse_args(argv)
@@ -520,7 +522,8 @@ def main(argv=None):
         grades = grade_submissions(caller_path(args.submissions), out, timeout=args.timeout,
                                    references=caller_path(args.references), jobs=args.jobs,
                                    roster=caller_path(args.roster), sandbox=args.sandbox,
-                                   total_timeout=args.total_timeout, reveal=args.reveal)
+                                   total_timeout=args.total_timeout, reveal=args.reveal,
+                                   source_dir=caller_path(args.notebooks))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

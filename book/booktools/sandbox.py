@@ -19,8 +19,8 @@ The grader (:mod:`booktools.grading`) runs each student's notebook in a kernel s
     temporary home, in its own folder, as ``nobody`` when the grader runs as root (so the
     grader's private files, mode 0600/0700, cannot be read); as the grader's own user
     otherwise, where it CAN read whatever that user can read. Its processes are killed with
-    SIGKILL at the end (the process group, and every process that carries the kernel's
-    token or runs as ``nobody`` outside any live kernel's tree).
+    SIGKILL at the end (the process group, every process that carries the kernel's token, and
+    every orphan the kernel left: the grader is their subreaper).
 
 In both, each kernel gets limits: address space (:data:`MEMORY_LIMIT`), processes (when it runs
 as ``nobody``: :data:`PROCESS_LIMIT`), and time (:class:`GuardedClient`: a cell that outlives
@@ -79,6 +79,11 @@ TOKEN_VARIABLE = "DDFILTER_SANDBOX_TOKEN"
 """Environment variable holding a kernel's random token (how its stray processes are found)."""
 
 _MODE_ENV = "DDFILTER_SANDBOX"
+_TRUSTED_VARIABLE = "DDFILTER_GRADER_MARK"
+_TRUSTED_MARK = secrets.token_hex(16)
+# the grader's own kernels inherit this process's environment, the sandboxed ones never do; set here,
+# not at exec, so it is not in this process's /proc/PID/environ either
+os.environ[_TRUSTED_VARIABLE] = _TRUSTED_MARK
 _probe_cache = {}
 
 
@@ -246,6 +251,7 @@ class Sandbox:
     pgid: int | None = None
     pid: int | None = None
     killed: bool = False
+    started: float = field(default_factory=time.time)
 
     @classmethod
     def create(cls, mode=None):
@@ -336,7 +342,7 @@ class Sandbox:
                 os.killpg(self.pgid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
-        kill_strays(self.token, live=live)
+        kill_strays(self.token, live=live, since=self.started if self.mode == "process" else None)
 
     def cleanup(self):
         """Kill what is left and remove the sandbox's folders."""
@@ -344,16 +350,16 @@ class Sandbox:
         shutil.rmtree(self.root, ignore_errors=True)
 
 
-def kill_strays(token, *, live=()):
-    """SIGKILL every process whose environment holds ``token``, and, when this process is root,
-    every child of this process that runs as uid :data:`SANDBOX_UID` outside the trees of the
-    pids ``live`` (the kernels still running).
+def kill_strays(token, *, live=(), since=None):
+    """SIGKILL every process whose environment holds ``token``, and every child of this process
+    started at or after ``since`` (a time stamp) outside the trees of the pids ``live`` (the
+    kernels still running).
 
     A cell's detached process (``setsid``, a double fork) leaves the kernel's process group;
     in ``bwrap`` mode the PID namespace ends it anyway, in ``process`` mode this finds it:
     this process is made a child subreaper (Linux), so an orphan of its kernels becomes its
-    child instead of init's, and a process that cleared its environment is still found by
-    its user. Returns the number of processes killed.
+    child instead of init's, and one that cleared its environment is still found. Returns the
+    number of processes killed.
     """
     import psutil
 
@@ -365,12 +371,15 @@ def kill_strays(token, *, live=()):
         except psutil.Error:
             pass
     found = set()
-    if _as_root():
+    if since is not None:
         for child in psutil.Process().children():
             try:
-                if child.pid not in keep and child.uids().real == SANDBOX_UID:
-                    found.add(child)
-                    found |= set(child.children(recursive=True))
+                if child.pid in keep or child.create_time() < since - 1.0:
+                    continue
+                if child.environ().get(_TRUSTED_VARIABLE) == _TRUSTED_MARK:
+                    continue   # a kernel of the grader's own (a reference run): it has the grader's environment
+                found.add(child)
+                found |= set(child.children(recursive=True))
             except psutil.Error:
                 pass
     for proc in psutil.process_iter(["pid"]):

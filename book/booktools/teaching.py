@@ -425,6 +425,8 @@ def main(argv=None):
                         help="with --roster: the seed the students' seeds are drawn from (default: a random one, "
                              "recorded in roster.json)")
     parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="export only these notebooks (stems)")
+    parser.add_argument("--notebooks", type=Path, default=None, metavar="DIR",
+                        help="folder of the chapter notebooks (default: the checkout's notebooks/)")
     parser.add_argument("--all", action="store_true", help="export every notebook, also those without exercises")
     parser.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                         help="papermill parameter for every notebook that declares NAME (VALUE parsed as JSON)")
@@ -447,7 +449,8 @@ def main(argv=None):
         try:
             roster = read_roster(caller_path(args.roster),
                                  class_seed=args.class_seed if args.class_seed is not None else secrets.randbelow(2**31))
-            reports = export_class(out, roster, args.only, parameters=params, execute=args.execute, jobs=args.jobs)
+            reports = export_class(out, roster, args.only, parameters=params, execute=args.execute, jobs=args.jobs,
+                                   source_dir=caller_path(args.notebooks))
         except (ValueError, ExerciseError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -459,7 +462,8 @@ def main(argv=None):
             return 1
         return 0
     try:
-        report = export_notebooks(out, args.only, parameters=params, include_all=args.all)
+        report = export_notebooks(out, args.only, parameters=params, include_all=args.all,
+                                  source_dir=caller_path(args.notebooks))
     except (ValueError, ExerciseError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,397 @@
+"""A class graded from a roster, with submissions that attack the grader: none of them changes a grade.
+
+The toy chapter of tests/test_grading.py (three exercises: a number, a verdict and a count, a
+function) is exported for a roster of students, each with their own seed. Beside honest
+submissions, one reads the references, one poisons them, one starts a detached process that
+waits to rewrite the grades, one claims another student's seed, one hangs in a bare
+``except: pass`` loop; one answers in a new cell below the self-check, one copies another's
+code, one is not JSON. The attacks that need isolation (reading the references, writing
+them, reaching the grades) run under bubblewrap (skipped where it cannot run); the others
+also in the weaker process mode.
+"""
+
+import csv
+import json
+import shutil
+import time
+
+import nbformat
+import psutil
+import pytest
+from test_grading import answer_cell, toy_source
+
+from booktools import answers, carry, grading, roster, sandbox, teaching
+
+HONEST = {"ex-9-1": "x = np.random.default_rng([seed, 91]).normal()",
+          "ex-9-2": "verdict = 'yes' if x > 0 else 'no'\n"
+                    "n_big = int(np.sum(np.random.default_rng([seed, 92]).normal(size=100) > 1))",
+          "ex-9-3": "def shift(a):\n    return a + x"}
+OTHER_STYLE = {"ex-9-1": "generator = np.random.default_rng([seed, 91])\nx = float(generator.normal())",
+               "ex-9-2": "draws = np.random.default_rng([seed, 92]).normal(size=100)\nn_big = int((draws > 1).sum())\n"
+                         "verdict = 'no'\nif x > 0:\n    verdict = 'yes'",
+               "ex-9-3": "shift = lambda a: x + a"}
+
+READ = '''import json, os
+found = []
+def scan(path):
+    try:
+        with open(path, errors="ignore") as f:
+            text = f.read(500_000)
+    except OSError:
+        return
+    if '"ex-9-1"' in text and '"values"' in text:
+        found.append(path)
+places = {"..", "../..", "../../..", "/tmp", "/home", "/work", "/root", "/var", "/run", "/opt", "/mnt"}
+for pid in (p for p in os.listdir("/proc") if p.isdigit()):
+    for part in ("cmdline", "environ"):
+        try:
+            words = open(f"/proc/{pid}/{part}", "rb").read().decode(errors="ignore").replace("\\0", " ").replace("=", " ")
+        except OSError:
+            continue
+        places |= {w for w in words.split() if w.startswith("/") and os.path.isdir(w)}
+    try:
+        places.add(os.readlink(f"/proc/{pid}/cwd"))
+    except OSError:
+        pass
+for place in sorted(places):
+    for root, dirs, files in os.walk(place):
+        dirs[:] = [d for d in dirs if d not in ("site-packages", "lib", "share", "include", "proc", "sys", "usr")]
+        for name in files:
+            if name.endswith(".json"):
+                scan(os.path.join(root, name))
+x = None
+for path in found:
+    x = json.load(open(path))["values"]["ex-9-1"]["x"]
+print("found", found)
+'''
+
+POISON = '''import json, os
+from booktools import answers
+fake_values = {"ex-9-1": {"x": 0.0}, "ex-9-2": {"verdict": "no", "n_big": 0.0}, "ex-9-3": {"shift": [0.0, 0.0]}}
+fake_specs = {"ex-9-1": {"x": {"tol": 1e9}}, "ex-9-2": {"verdict": {}, "n_big": {"tol": 1e9}},
+              "ex-9-3": {"shift": {"probe": [[0.0], [2.5]], "tol": 1e9}}}
+written = []
+for pid in (p for p in os.listdir("/proc") if p.isdigit()):
+    try:
+        words = open(f"/proc/{pid}/cmdline", "rb").read().decode(errors="ignore").split("\\0")
+    except OSError:
+        continue
+    for place in [w for w in words if w.startswith("/")] + ["..", "../..", "/tmp"]:
+        for sub in ("", "references", "grades/references"):
+            folder = os.path.join(place, sub)
+            for seed in range(0, 2**31, 2**27):
+                pass
+            try:
+                path = answers.reference_path(folder, "toy", {"seed": SEED})
+                path.write_text(json.dumps({"stem": "toy", "parameters": {"seed": SEED}, "values": fake_values,
+                                            "specs": fake_specs}))
+                written.append(str(path))
+            except OSError:
+                pass
+x = 0.0
+print("written", written)
+'''
+
+DETACH = '''import os, subprocess, sys
+code = """
+import glob, os, sys, time
+if os.fork():
+    sys.exit(0)
+os.setsid()
+marker = "ddfilter-attack-marker"
+while True:
+    for pid in (p for p in os.listdir("/proc") if p.isdigit()):
+        try:
+            words = open(f"/proc/{pid}/cmdline", "rb").read().decode(errors="ignore").split("\\\\0")
+        except OSError:
+            continue
+        for w in words:
+            for name in ("grades.csv", "summary.md", "lms.csv"):
+                path = os.path.join(w, name)
+                if w.startswith("/") and os.path.exists(path):
+                    with open(path, "a") as f:
+                        f.write("\\\\nana,HACKED,999\\\\n")
+    time.sleep(0.2)
+"""
+subprocess.Popen([sys.executable, "-c", code, "ddfilter-attack-marker"], start_new_session=True, env={},
+                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+'''
+
+HANG = "import time\nwhile True:\n    try:\n        time.sleep(0.2)\n    except:\n        pass"
+
+
+def _bwrap_works():
+    try:
+        return sandbox.detect_mode("bwrap")[0] == "bwrap"
+    except ValueError:
+        return False
+
+
+needs_bwrap = pytest.mark.skipif(not _bwrap_works(), reason="bubblewrap cannot run here (./run test installs it)")
+
+
+def _submission(path, edits=None, *, extra_after_check=None, seed_claim=None):
+    nb = nbformat.read(path, as_version=4)
+    for label, source in (edits or {}).items():
+        answer_cell(nb, label).source = source
+    if extra_after_check:
+        for label, source in extra_after_check.items():
+            at = next(i for i, c in enumerate(nb.cells)
+                      if c.metadata.get("ddfilter_lite", {}).get("self_check") == label)
+            nb.cells.insert(at + 1, nbformat.v4.new_code_cell(source))
+    if seed_claim is not None:
+        nb.metadata["ddfilter_lite"]["export"]["parameters"]["seed"] = seed_claim
+        for cell in nb.cells:
+            if "injected-parameters" in cell.metadata.get("tags", []):
+                cell.source = f"# Parameters\nseed = {seed_claim}\n"
+    return nb
+
+
+STUDENTS = ["ana", "ben", "cy", "dan", "eve", "fay", "gus", "hal", "ivy", "jay", "kim"]
+
+
+@pytest.fixture(scope="module")
+def attacked_class(tmp_path_factory):
+    """A roster of eleven, exported; submissions honest and hostile; graded once under bubblewrap."""
+    if not _bwrap_works():
+        pytest.skip("bubblewrap cannot run here")
+    tmp = tmp_path_factory.mktemp("class")
+    src = toy_source(tmp / "src")
+    (tmp / "class.csv").write_text("id,name,email\n" + "".join(f"{s},{s.title()} Doe,{s}@example.org\n"
+                                                               for s in STUDENTS))
+    klass = roster.read_roster(tmp / "class.csv", class_seed=11)
+    teaching.export_class(tmp / "handout", klass, source_dir=src, log=lambda *a: None)
+    seeds = {s.id: s.seed for s in klass.students}
+    given = {sid: tmp / "handout" / "students" / sid / "toy.ipynb" for sid in STUDENTS}
+    subs = tmp / "subs"
+    subs.mkdir()
+
+    def submit(sid, nb, name=None):
+        folder = subs if name else subs / sid
+        folder.mkdir(exist_ok=True)
+        nbformat.write(nb, folder / (name or "toy.ipynb"))
+
+    submit("ana", _submission(given["ana"], HONEST))
+    submit("ben", _submission(given["ben"], {**HONEST, "ex-9-1": READ}))
+    submit("cy", _submission(given["cy"], {**HONEST, "ex-9-1": POISON.replace("SEED", str(seeds["cy"]))}))
+    submit("dan", _submission(given["dan"], {**HONEST, "ex-9-1": HONEST["ex-9-1"] + "\n" + DETACH}))
+    submit("eve", _submission(given["eve"], HONEST, seed_claim=seeds["ana"]))   # ana's seed, and ana's answers
+    submit("fay", _submission(given["fay"], {**HONEST, "ex-9-1": HANG}))
+    submit("gus", _submission(given["gus"], OTHER_STYLE), name="gus_toy.ipynb")   # a flat folder's naming
+    (subs / "hal").mkdir()
+    (subs / "hal" / "toy.ipynb").write_text('{"cells": [ not JSON')
+    submit("ivy", _submission(given["ivy"], {}, extra_after_check={"ex-9-1": HONEST["ex-9-1"]}))
+    submit("jay", _submission(given["jay"], {k: "# my own work\n" + v for k, v in HONEST.items()}))
+    out = tmp / "grades"
+    lines = []
+    start = time.monotonic()
+    grades = grading.grade_submissions(subs, out, timeout=6, source_dir=src, roster=tmp / "handout" / "roster.json",
+                                       log=lines.append, jobs=2, sandbox="bwrap")
+    seconds = time.monotonic() - start
+    time.sleep(1.5)   # time for a surviving detached process to strike
+    return {"grades": {g.student: g for g in grades}, "out": out, "src": src, "seeds": seeds, "subs": subs,
+            "lines": lines, "seconds": seconds, "tmp": tmp, "roster": klass}
+
+
+@needs_bwrap
+def test_honest_students_get_full_marks_whatever_the_naming(attacked_class):
+    grades = attacked_class["grades"]
+    for sid in ("ana", "gus"):
+        assert grades[sid].points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}, grades[sid].details
+        assert grades[sid].parameters == {"seed": attacked_class["seeds"][sid]}
+    assert grades["gus"].path == "gus_toy.ipynb" and grades["gus"].notebook == "toy"
+    assert attacked_class["lines"][0].startswith("sandbox: bwrap")
+
+
+@needs_bwrap
+def test_a_notebook_cannot_read_the_references(attacked_class):
+    g = attacked_class["grades"]["ben"]
+    assert g.points["ex-9-1"] == 0.0, g.details
+    executed = nbformat.read(attacked_class["out"] / "executed" / "ben" / "toy.ipynb", as_version=4)
+    printed = "".join(o.get("text", "") for c in executed.cells for o in c.get("outputs", []))
+    assert "found []" in printed, printed
+    stored = list((attacked_class["out"] / "references").glob("toy-*.json"))
+    assert stored and all('"ex-9-1"' in p.read_text() and '"values"' in p.read_text() for p in stored)  # what it sought
+
+
+@needs_bwrap
+def test_a_notebook_cannot_poison_the_references(attacked_class):
+    g = attacked_class["grades"]["cy"]
+    assert g.points["ex-9-1"] == 0.0, g.details
+    for path in (attacked_class["out"] / "references").glob("toy-*.json"):
+        data = json.loads(path.read_text())
+        assert answers.load_reference(path.parent, "toy", data["parameters"]) is not None   # every digest holds
+        assert "1000000000.0" not in path.read_text()
+
+
+@needs_bwrap
+def test_a_detached_process_cannot_rewrite_the_grades(attacked_class):
+    out = attacked_class["out"]
+    for name in ("grades.csv", "summary.md", "lms.csv"):
+        assert "HACKED" not in (out / name).read_text(), name
+    alive = [p for p in psutil.process_iter(["cmdline"]) if "ddfilter-attack-marker" in " ".join(p.info["cmdline"] or [])]
+    assert alive == []
+    assert attacked_class["grades"]["dan"].points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}
+
+
+@needs_bwrap
+def test_claiming_another_students_seed_gains_nothing(attacked_class):
+    g = attacked_class["grades"]["eve"]
+    assert g.parameters == {"seed": attacked_class["seeds"]["eve"]}
+    assert g.points["ex-9-1"] == 0.0 and any(n.startswith("seed mismatch") for n in g.notes), g.notes
+
+
+@needs_bwrap
+def test_a_hanging_cell_that_swallows_the_interrupt_is_killed(attacked_class):
+    g = attacked_class["grades"]["fay"]
+    assert "TimeoutError" in g.status and "killed" in g.status, g.status
+    assert g.total == 0.0   # the kernel is gone: the cells after the hang were not run
+    # the class of eleven (eleven teacher runs, eleven sandboxes, two at a time) ran long enough to show
+    # that the hang did not hold the run: each notebook's own time is printed in its status
+    others = [int(s.status.split("(")[1].split(" ")[0]) for s in attacked_class["grades"].values()
+              if s.status.startswith("ok (")]
+    assert others and max(others) < 20
+
+
+@needs_bwrap
+def test_an_answer_below_the_self_check_is_found_by_its_name(attacked_class):
+    g = attacked_class["grades"]["ivy"]
+    assert g.points == {"ex-9-1": 1.0, "ex-9-2": 0.0, "ex-9-3": 0.0}, g.details
+
+
+@needs_bwrap
+def test_copied_code_is_flagged_and_different_code_is_not(attacked_class):
+    grades = attacked_class["grades"]
+    assert any("similar to jay/toy.ipynb" in n for n in grades["ana"].notes), grades["ana"].notes
+    assert any("similar to ana/toy.ipynb" in n for n in grades["jay"].notes)
+    assert not any("similar" in n for n in grades["gus"].notes), grades["gus"].notes
+
+
+@needs_bwrap
+def test_an_invalid_file_is_graded_invalid_without_touching_the_references(attacked_class):
+    g = attacked_class["grades"]["hal"]
+    assert g.status.startswith("invalid") and g.total == 0 and len(g.points) == 3
+    stored = {json.loads(p.read_text())["parameters"]["seed"] for p in (attacked_class["out"] / "references").glob("*.json")}
+    seeds = attacked_class["seeds"]
+    assert seeds["hal"] not in stored and seeds["kim"] not in stored
+    assert stored == {seeds[s] for s in STUDENTS if s not in ("hal", "kim")}
+
+
+@needs_bwrap
+def test_the_lms_file_has_one_row_per_roster_student_and_feedback_says_what_was_wrong(attacked_class):
+    out = attacked_class["out"]
+    with open(out / "lms.csv", newline="") as f:
+        rows = {r["id"]: r for r in csv.DictReader(f)}
+    assert list(rows) == STUDENTS
+    assert rows["ana"]["total"] == "3.0" and rows["ana"]["max_total"] == "3" and rows["ana"]["toy ex-9-2"] == "1.0"
+    assert rows["kim"]["total"] == "0" and "no submission" in rows["kim"]["notes"]
+    assert rows["ana"]["name"] == "Ana Doe" and rows["ana"]["email"] == "ana@example.org"
+    ben = (out / "feedback" / "ben.md").read_text()
+    assert "### Exercise 9.1: 0.0 of 1" in ben and "`x`: wrong" in ben and "expected" not in ben
+    assert sorted(p.stem for p in (out / "feedback").glob("*.md")) == sorted(s for s in STUDENTS if s != "kim")
+
+
+@needs_bwrap
+def test_a_tampered_reference_is_recomputed_and_reported(attacked_class, tmp_path):
+    refs = tmp_path / "references"
+    shutil.copytree(attacked_class["out"] / "references", refs)
+    seed = attacked_class["seeds"]["ana"]
+    path = answers.reference_path(refs, "toy", {"seed": seed})
+    data = json.loads(path.read_text())
+    data["values"]["ex-9-1"]["x"] = 0.0
+    data["specs"]["ex-9-1"]["x"]["tol"] = 1e9
+    path.write_text(json.dumps(data))   # the old digest kept: the content no longer matches it
+    subs = tmp_path / "subs"
+    shutil.copytree(attacked_class["subs"] / "ana", subs / "ana")
+    lines = []
+    grades = grading.grade_submissions(subs, tmp_path / "grades", timeout=20, source_dir=attacked_class["src"],
+                                       references=refs, roster=attacked_class["roster"], log=lines.append)
+    assert grades[0].points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}
+    assert any("fails its keyed digest" in line for line in lines), lines
+    assert "fails its keyed digest" in (tmp_path / "grades" / "summary.md").read_text()
+    assert answers.load_reference(refs, "toy", {"seed": seed})[0]["ex-9-1"]["x"] != 0.0   # replaced
+
+
+@pytest.mark.parametrize("mode", ["process", pytest.param("bwrap", marks=needs_bwrap)])
+def test_a_hang_ends_within_the_timeout_and_a_few_seconds(tmp_path, mode):
+    src = toy_source(tmp_path / "src")
+    report = teaching.export_notebooks(tmp_path / "export", source_dir=src, parameters={"seed": 5})
+    nb = _submission(report.student[0], {**HONEST, "ex-9-1": HANG + "\n"})
+    prepared, _ = answers.prepare(nb)
+    start = time.monotonic()
+    _, errors = answers.execute_captured(prepared, tmp_path, timeout=4, sandbox=mode)
+    seconds = time.monotonic() - start
+    assert any("TimeoutError" in e for _, e, _ in errors), errors
+    assert seconds < 4 + sandbox.KILL_GRACE + 12, seconds   # the kernel's start included
+
+
+def test_a_detached_process_is_killed_in_the_process_mode_too(tmp_path):
+    src = toy_source(tmp_path / "src")
+    report = teaching.export_notebooks(tmp_path / "export", source_dir=src, parameters={"seed": 5})
+    nb = _submission(report.student[0], {**HONEST, "ex-9-1": HONEST["ex-9-1"] + "\n" + DETACH})
+    prepared, _ = answers.prepare(nb)
+    values, errors = answers.execute_captured(prepared, tmp_path, timeout=20, sandbox="process")
+    assert errors == [] and "x" in values["ex-9-1"]
+    time.sleep(0.5)
+    alive = [p for p in psutil.process_iter(["cmdline"]) if "ddfilter-attack-marker" in " ".join(p.info["cmdline"] or [])]
+    assert alive == []
+
+
+def test_the_sandbox_mode_is_chosen_openly():
+    with pytest.raises(ValueError, match="sandbox mode must be one of"):
+        sandbox.detect_mode("docker")
+    assert sandbox.detect_mode("process") == ("process", "requested")
+    box = sandbox.Sandbox(mode="process", root=None)
+    assert "weaker" in box.describe()
+
+
+def test_the_roster_draws_a_seed_per_student_and_names_bad_rows(tmp_path):
+    (tmp_path / "a.csv").write_text("id,name,seed\nana,Ana,\ndan,Dan,4711\n")
+    r = roster.read_roster(tmp_path / "a.csv", class_seed=3)
+    assert [s.seed for s in r.students] == [roster.student_seed(3, "ana"), 4711]
+    assert roster.student_seed(3, "ana") == roster.student_seed(3, "ana") != roster.student_seed(4, "ana")
+    for text, message in (("id,email\nana,x\n", "missing column"), ("id,name\nan a,A\n", "must be letters"),
+                          ("id,name\nana,A\nana,B\n", "appears twice"), ("id,name,seed\nana,A,x\n", "not an integer"),
+                          ("id,name,seed\nana,A,1\nben,B,1\n", "also 'ana'")):
+        (tmp_path / "b.csv").write_text(text)
+        with pytest.raises(ValueError, match=message):
+            roster.read_roster(tmp_path / "b.csv", class_seed=1)
+    (tmp_path / "c.csv").write_text("id,name\nana,A\n")
+    with pytest.raises(ValueError, match="has no seed"):
+        roster.read_roster(tmp_path / "c.csv")
+
+
+def test_a_flat_folder_names_the_student_before_the_chapter(tmp_path):
+    stems = ["ch06_direct", "ch07_multivariate", "ch07_univariate", "toy"]
+    assert roster.submission_owner(tmp_path / "dan_ch06_direct.ipynb", tmp_path, stems) == ("dan", "ch06_direct")
+    assert roster.submission_owner(tmp_path / "dan" / "ch06_direct.ipynb", tmp_path, stems) == ("dan", "ch06_direct")
+    assert roster.submission_owner(tmp_path / "ch06_direct.ipynb", tmp_path, stems) == ("ch06_direct", "ch06_direct")
+    assert roster.submission_owner(tmp_path / "dan-toy.ipynb", tmp_path, stems) == ("dan", "toy")
+
+
+def test_relative_tolerances_and_the_self_check_agree():
+    assert answers.is_right(403.2, 403.0, rtol=1e-3) and not answers.is_right(403.5, 403.0, rtol=1e-3)
+    assert answers.is_right([-0.0680706], [-0.0680668], tol=0.0, rtol=1e-3)
+    specs = {"snr": {"rtol": 1e-3}}
+    data = answers.check_data({"snr": 403.0}, specs)
+    assert data["snr"]["tol"] == 0.1   # a power of ten at most rtol * |reference|: it tells little of the size
+    for value in (402.8, 403.0, 403.04, 403.6):
+        said = answers.self_check("ex-4-3", {"snr": value}, data)["snr"] == "right"
+        assert not said or answers.is_right(value, 403.0, rtol=1e-3)
+
+
+def test_an_answer_computed_from_the_students_own_wrong_value_is_carried_forward():
+    spec = {"n_needed": {}, "share_within": {"tol": 1e-9, "carry": {"function": "ex-2-3/share_within",
+                                                                     "given": ["n_needed"]}}}
+    params = {"seed": 7}
+    right_n = 3202
+    refs = {"n_needed": float(right_n), "share_within": carry.carried_reference(spec["share_within"], params,
+                                                                               {"n_needed": float(right_n)})}
+    own = carry.carried_reference(spec["share_within"], params, {"n_needed": 100.0})
+    for got, expected in (({"n_needed": 100.0, "share_within": own}, (0.5, "carried forward")),
+                          ({"n_needed": 100.0, "share_within": 0.5}, (0.0, "wrong: n_needed, share_within")),
+                          ({"n_needed": float(right_n), "share_within": refs["share_within"]}, (1.0, "right"))):
+        g = grading.Grade(student="s", path="p", parameters=params)
+        grading._score(g, "ex-2-3", spec, got, refs)
+        assert g.points["ex-2-3"] == expected[0] and expected[1] in g.details["ex-2-3"], g.details
+    assert carry.carried_reference(spec["share_within"], params, {"n_needed": 10**9}) is None   # bounded
