@@ -14,6 +14,7 @@ import csv
 import json
 import shutil
 import time
+from pathlib import Path
 
 import nbformat
 import psutil
@@ -21,6 +22,8 @@ import pytest
 from test_grading import answer_cell, toy_source
 
 from booktools import answers, carry, grading, roster, sandbox, teaching
+
+ROOT = Path(__file__).resolve().parents[1]
 
 HONEST = {"ex-9-1": "x = np.random.default_rng([seed, 91]).normal()",
           "ex-9-2": "verdict = 'yes' if x > 0 else 'no'\n"
@@ -395,3 +398,23 @@ def test_an_answer_computed_from_the_students_own_wrong_value_is_carried_forward
         grading._score(g, "ex-2-3", spec, got, refs)
         assert g.points["ex-2-3"] == expected[0] and expected[1] in g.details["ex-2-3"], g.details
     assert carry.carried_reference(spec["share_within"], params, {"n_needed": 10**9}) is None   # bounded
+
+
+def _spec(stem, label, name):
+    nb = nbformat.read(ROOT / "notebooks" / f"{stem}.ipynb", as_version=4)
+    cell = next(c for c in nb.cells if answers.answer_label(c) == label)
+    return cell.metadata["ddfilter_lite"]["answers"][name]
+
+
+def test_the_chapters_tolerances_accept_every_standard_convention():
+    # Ex. 6.3: the sample autocorrelation with the mean removed against the book's (issue 26's numbers)
+    spec = _spec("ch06_direct", "ex-6-3", "acf1_arx")
+    assert answers.is_right(-0.0680706, -0.0680668, spec.get("tol", 0), spec.get("rtol", 0)) and spec["convention"]
+    assert not answers.is_right(-0.0690, -0.0680668, spec.get("tol", 0), spec.get("rtol", 0))
+    assert _spec("ch06_direct", "ex-6-2", "acf_oe")["convention"] == spec["convention"]   # one convention for both
+    # Ex. 4.3: a signal-to-noise ratio near 403, np.std with ddof 1 against ddof 0 on a record of 2000
+    spec = _spec("ch04_lorenz", "ex-4-3", "snr_y")
+    ddof0 = 403.0
+    ddof1 = ddof0 * (2000 / 1999) ** 0.5
+    assert answers.is_right(ddof1, ddof0, spec.get("tol", 0), spec.get("rtol", 0))
+    assert not answers.is_right(ddof0 * 1.01, ddof0, spec.get("tol", 0), spec.get("rtol", 0))
