@@ -13,6 +13,10 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
 - :mod:`~booktools.answers` -- graded answers: answer cells, their capture, the student's self-check
 - :mod:`~booktools.grading` -- the grading command: submitted student notebooks against the teacher's answers
+- :mod:`~booktools.sandbox` -- where a submitted notebook runs: bubblewrap, or a reported weaker process mode
+- :mod:`~booktools.signing` -- keyed digests (HMAC) of the grader's reference files
+- :mod:`~booktools.roster` -- a class: its students, their seeds, whose notebook a submitted file is
+- :mod:`~booktools.carry` -- carry-forward: an answer recomputed from the student's own upstream answer
 - :mod:`~booktools.sitecheck` -- the built book checked in headless Chromium
 - :mod:`~booktools.chapters` -- per-chapter figure functions (one module a chapter)
 """
