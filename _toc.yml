@@ -26,6 +26,7 @@ parts:
       - file: book/reproduce
       - file: book/downloads
       - file: book/exercises
+      - file: book/teachers
       - file: notebooks/errata
       - file: book/references
   - caption: Appendix

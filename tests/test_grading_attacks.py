@@ -418,3 +418,21 @@ def test_the_chapters_tolerances_accept_every_standard_convention():
     ddof1 = ddof0 * (2000 / 1999) ** 0.5
     assert answers.is_right(ddof1, ddof0, spec.get("tol", 0), spec.get("rtol", 0))
     assert not answers.is_right(ddof0 * 1.01, ddof0, spec.get("tol", 0), spec.get("rtol", 0))
+
+
+def test_an_answer_is_found_in_its_section_even_without_the_tagged_cell(tmp_path):
+    report = teaching.export_notebooks(tmp_path / "export", source_dir=toy_source(tmp_path / "src"),
+                                       parameters={"seed": 5})
+    nb = nbformat.read(report.student[0], as_version=4)
+    cell = answer_cell(nb, "ex-9-1")
+    cell.metadata["tags"] = []   # the tag deleted: the section still opens at the statement
+    cell.source = "x = 1.5"
+    refs = {"ex-9-1": {"x": {"tol": 1e-6}}, "ex-9-2": {"verdict": {}, "n_big": {}},
+            "ex-9-3": {"shift": {"probe": [[0.0]], "tol": 1e-9}}}
+    prepared, found = answers.prepare(nb, reference_specs=refs)
+    assert list(found) == ["ex-9-1", "ex-9-2", "ex-9-3"]
+    sources = [c.source for c in prepared.cells]
+    captures = [i for i, c in enumerate(prepared.cells) if answers.CAPTURE_TAG in c.metadata.get("tags", [])]
+    assert len(captures) == 3 and captures[0] > sources.index("x = 1.5")
+    statement_92 = next(i for i, s in enumerate(sources) if "**Exercise 9.2**" in s)
+    assert captures[0] < statement_92 < captures[1]   # each capture closes its own section

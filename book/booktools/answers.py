@@ -254,6 +254,15 @@ def self_check(label, namespace, data):
     return verdicts
 
 
+def _statement_label(cell, labels):
+    """The label (of ``labels``) of the exercise whose statement markdown ``cell`` holds, or None."""
+    if cell.get("cell_type") != "markdown":
+        return None
+    found = [f"ex-{m.group(1)}-{m.group(2)}" for m in re.finditer(r"\*\*Exercise (\d+)\.(\d+)\*\*", cell.get("source", ""))]
+    found = [label for label in found if label in labels]
+    return found[-1] if found else None
+
+
 def _starts_section(cell):
     """Whether ``cell`` opens a new part of the notebook: an exercise statement, a heading, an answer cell."""
     if cell.get("cell_type") == "markdown":
@@ -271,7 +280,9 @@ def prepare(nb, reference_specs=None):
 
     An exercise's section is its answer cell and every cell after it up to the next exercise
     statement, heading or answer cell: an answer set in a new cell below the tagged one (or
-    below where the self-check was) is found by its variable's name all the same.
+    below where the self-check was) is found by its variable's name all the same. With
+    ``reference_specs`` the section opens at the exercise's statement (``**Exercise 2.1**``),
+    so an answer is found even where the tagged cell was deleted.
 
     Returns
     -------
@@ -297,14 +308,16 @@ def prepare(nb, reference_specs=None):
             continue
         if CAPTURE_TAG in cell.get("metadata", {}).get("tags", []):
             continue   # a submission's own "capture" cell is not the grader's
-        if _starts_section(cell):
+        label = answer_label(cell) if cell.get("cell_type") == "code" else None
+        if label is not None and reference_specs is not None and label not in reference_specs:
+            label = None   # a tag the teacher's notebook has not: an ordinary cell
+        if label is None and reference_specs is not None:
+            label = _statement_label(cell, reference_specs)   # the section opens at the statement too
+        if _starts_section(cell) and not (label is not None and label == pending):
             close()
             pending = None
         out.cells.append(copy.deepcopy(cell))
-        label = answer_label(cell)
-        if label is not None and cell.cell_type == "code":
-            if reference_specs is not None and label not in reference_specs:
-                continue
+        if label is not None and label != pending:
             if label in specs:   # a second cell with the same tag: the first one's section ends here
                 close()
             specs[label] = answer_specs(cell) if reference_specs is None else reference_specs[label]

@@ -18,7 +18,8 @@ __all__ = ["CARRY_FUNCTIONS", "carried_reference"]
 
 
 def _share_within(parameters, n_needed):
-    """Exercise 2.3: the share of 2000 averages of ``n_needed`` uniform(-5, 5) readings within 0.1 kg."""
+    """Exercise 2.3: the share of 2000 averages of ``n_needed`` readings, uniform on the student's
+    own half-width ``w`` (from the seed, as the exercise draws it), within 0.1 kg of the truth."""
     import numpy as np
 
     if isinstance(n_needed, bool) or not isinstance(n_needed, (int, float)) or n_needed != int(n_needed):
@@ -27,7 +28,8 @@ def _share_within(parameters, n_needed):
     if not 1 <= n <= 20_000:   # the simulation's size is the student's: bounded, so no answer can stall the grader
         return None
     seed = parameters.get("seed", 2022)
-    trials = np.random.default_rng([seed, 2, 3]).uniform(-5.0, 5.0, size=(2000, n)).mean(axis=1)
+    w = round(float(np.random.default_rng([seed, 2, 30]).uniform(2.0, 8.0)), 1)
+    trials = np.random.default_rng([seed, 2, 3]).uniform(-w, w, size=(2000, n)).mean(axis=1)
     return float(np.mean(np.abs(trials) <= 0.1))
 
 

@@ -1,0 +1,65 @@
+"""Personal answers: the teacher's answers of three students' seeds differ, value by value.
+
+The teacher's notebooks of Chapters 2, 3, 5 and 6 are executed (at small parameters) for seeds
+101, 202 and 303, as the grader computes its references; an answer value that is the same
+for all three is a value one student can hand another. The allowlist names the few that must
+be the same for everyone, each with its reason; ``NOT_YET_PERSONAL`` names those still shared
+because their exercise has not yet been given personal data (issue 26, item 4: open for them),
+and the test fails as soon as one of those becomes personal too, so the list can only shrink.
+"""
+
+from functools import partial
+
+import pytest
+from test_grading import SMALL
+
+from booktools import grading
+from booktools.execution import declared_parameters, repo_root, run_concurrently
+
+SEEDS = (101, 202, 303)
+CHAPTERS = ["ch02_intuition", "ch03_kalman", "ch05_standard", "ch06_direct"]
+
+ALLOWED = {
+    ("ex-2-1", "g_increases"): "a yes/no verdict on the trade-off the exercise shows: right means the same for all",
+    ("ex-3-2", "consistent"): "a yes/no verdict that the Kalman filter is consistent: true for every seed",
+    ("ex-3-3", "right_form"): "the name of the covariance form that matches (the Joseph form): the lesson itself",
+    ("ex-5-3", "more_precise"): "which of Q and R is estimated better: a verdict from two choices",
+    ("ex-6-3", "arx_white_at_lag1"): "a yes/no verdict of a whiteness test",
+    ("ex-6-3", "oe_white_at_lag1"): "a yes/no verdict of a whiteness test",
+    ("ex-5-2", "rank_m1"): "the rank of the m = 1 design is a property of the method, not of the data",
+}
+
+NOT_YET_PERSONAL = {   # shared for every seed; their exercises still use the page's fixed system or data
+    ("ex-2-2", "lag"), ("ex-2-2", "lag_sim"),
+    ("ex-2-4", "roughness_fast"), ("ex-2-4", "roughness_slow"), ("ex-2-4", "settle_day"), ("ex-2-4", "settle_day_fast"),
+    ("ex-3-2", "z_bound"), ("ex-5-1", "cov_formula"), ("ex-6-2", "acf_formula"), ("ex-6-3", "bound_99"),
+}
+
+
+@pytest.fixture(scope="module")
+def answers_by_seed(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("references")
+    tasks = {}
+    for stem in CHAPTERS:
+        for seed in SEEDS:
+            params = declared_parameters(repo_root() / "notebooks" / f"{stem}.ipynb", {**SMALL, "seed": seed})
+            tasks[stem, seed] = partial(grading.reference_answers, stem, params, cache=cache)
+    return {key: values for key, (values, _) in run_concurrently(tasks, 2)}
+
+
+@pytest.mark.book
+def test_no_answer_value_is_the_same_for_three_students(answers_by_seed):
+    shared = set()
+    for stem in CHAPTERS:
+        for label, names in answers_by_seed[stem, SEEDS[0]].items():
+            for name, value in names.items():
+                if all(answers_by_seed[stem, seed][label][name] == value for seed in SEEDS[1:]):
+                    shared.add((label, name))
+    assert shared - set(ALLOWED) == NOT_YET_PERSONAL, (
+        f"shared now but not listed: {sorted(shared - set(ALLOWED) - NOT_YET_PERSONAL)}; personal now, "
+        f"remove from NOT_YET_PERSONAL: {sorted(NOT_YET_PERSONAL - shared)}")
+    personal = {(label, name) for stem in CHAPTERS for label, names in answers_by_seed[stem, SEEDS[0]].items()
+                for name in names} - shared
+    for key in (("ex-3-1", "P_inf"), ("ex-3-1", "K_inf"), ("ex-3-1", "pole"), ("ex-6-1", "n_two_state"),
+                ("ex-6-1", "n_separate"), ("ex-6-1", "n_univariate"), ("ex-2-3", "n_needed")):
+        assert key in personal, key   # the exercises given personal systems
