@@ -436,3 +436,14 @@ def test_an_answer_is_found_in_its_section_even_without_the_tagged_cell(tmp_path
     assert len(captures) == 3 and captures[0] > sources.index("x = 1.5")
     statement_92 = next(i for i, s in enumerate(sources) if "**Exercise 9.2**" in s)
     assert captures[0] < statement_92 < captures[1]   # each capture closes its own section
+
+
+def test_a_notebook_that_outlives_its_total_time_is_killed(tmp_path):
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nb.cells = [nbformat.v4.new_code_cell("import time\ntime.sleep(2)") for _ in range(10)]   # each within its limit
+    start = time.monotonic()
+    _, errors = answers.execute_captured(nb, tmp_path, timeout=5, sandbox="process", total_timeout=5)
+    assert time.monotonic() - start < 5 + 12
+    assert any("longer than its 5 s" in v for _, _, v in errors), errors
+    assert sum(bool(c.get("outputs")) or c.get("execution_count") is not None for c in nb.cells) < 10

@@ -51,7 +51,7 @@ from queue import Empty
 
 from nbclient import NotebookClient
 from nbclient.exceptions import DeadKernelError
-from nbclient.util import ensure_async
+from nbclient.util import ensure_async, run_sync
 from traitlets import Any as AnyTrait
 from traitlets import Float
 
@@ -455,7 +455,7 @@ class GuardedClient(NotebookClient):
 
     At a cell's time limit the kernel is interrupted; a cell still running :attr:`kill_grace`
     seconds later is killed with its whole sandbox (:meth:`Sandbox.kill`), and so is a
-    notebook still running after :attr:`total_timeout` seconds. The killed cell gets a
+    notebook still running :attr:`total_timeout` seconds after its first cell started. The killed cell gets a
     ``TimeoutError`` output; the cells after it are not run (the kernel is gone).
     """
 
@@ -474,17 +474,24 @@ class GuardedClient(NotebookClient):
                 except OSError:
                     process.kill()
 
+    _timer = None
+
     async def async_execute(self, reset_kc=False, **kwargs):
-        timer = None
-        if self.total_timeout:
-            timer = threading.Timer(self.total_timeout, self._total_expired)
-            timer.daemon = True
-            timer.start()
         try:
             return await super().async_execute(reset_kc=reset_kc, **kwargs)
         finally:
-            if timer is not None:
-                timer.cancel()
+            if self._timer is not None:
+                self._timer.cancel()
+
+    async def async_execute_cell(self, cell, cell_index, execution_count=None, store_history=True):
+        if self.total_timeout and self._timer is None:   # the clock starts with the first cell, not the kernel
+            self._timer = threading.Timer(self.total_timeout, self._total_expired)
+            self._timer.daemon = True
+            self._timer.start()
+        return await super().async_execute_cell(cell, cell_index, execution_count=execution_count,
+                                                store_history=store_history)
+
+    execute = run_sync(async_execute)   # nbclient binds its own async_execute at class creation
 
     def _total_expired(self):
         self.total_expired = True
