@@ -302,7 +302,8 @@ class Sandbox:
                "TMPDIR": "/tmp" if self.mode == "bwrap" else str(self.home),
                "MPLCONFIGDIR": f"{home}/.config/matplotlib", "MPLBACKEND": "agg", "IPYTHONDIR": f"{home}/.ipython",
                "JUPYTER_CONFIG_DIR": f"{home}/.jupyter", "JUPYTER_DATA_DIR": f"{home}/.local/share/jupyter",
-               "PYTHONDONTWRITEBYTECODE": "1", "PYDEVD_DISABLE_FILE_VALIDATION": "1", TOKEN_VARIABLE: self.token}
+               "PYTHONDONTWRITEBYTECODE": "1", "PYDEVD_DISABLE_FILE_VALIDATION": "1",
+               "NUMBA_CACHE_DIR": f"{home}/.cache/numba", TOKEN_VARIABLE: self.token}
         for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_CORETYPE",
                      "NUMBA_DISABLE_JIT"):
             if name in os.environ:
@@ -310,14 +311,32 @@ class Sandbox:
         return env
 
     def seed_caches(self):
-        """Copy matplotlib's font list into the private home (else every kernel builds it anew, seconds)."""
+        """Copy matplotlib's font list and numba's compiled kernels into the private home.
+
+        Else every kernel builds them anew: the font list takes seconds, and numba, which
+        cannot write beside the read-only package, would compile every kernel of the book's
+        fits again (minutes for Chapter 6). Numba finds the copies under ``NUMBA_CACHE_DIR``
+        by the source folder's path, as it names its own cache folders.
+        """
+        import hashlib
+
+        import ddfilter_lite
+
         source = os.environ.get("MPLCONFIGDIR")
-        if not source or not Path(source).is_dir():
-            return
-        target = self.home / ".config" / "matplotlib"
-        target.mkdir(parents=True, exist_ok=True)
-        for font_list in Path(source).glob("fontlist-*.json"):
-            shutil.copy(font_list, target / font_list.name)
+        if source and Path(source).is_dir():
+            target = self.home / ".config" / "matplotlib"
+            target.mkdir(parents=True, exist_ok=True)
+            for font_list in Path(source).glob("fontlist-*.json"):
+                shutil.copy(font_list, target / font_list.name)
+        for cache in Path(ddfilter_lite.__file__).resolve().parent.rglob("__pycache__"):
+            compiled = [p for p in cache.iterdir() if p.suffix in (".nbi", ".nbc")]
+            if not compiled:
+                continue
+            folder = str(cache.parent)
+            target = self.home / ".cache" / "numba" / f"{cache.parent.name}_{hashlib.sha1(folder.encode()).hexdigest()}"
+            target.mkdir(parents=True, exist_ok=True)
+            for path in compiled:
+                shutil.copy2(path, target / path.name)
         if self.as_nobody:
             for folder, _, files in os.walk(self.home):
                 os.chown(folder, SANDBOX_UID, SANDBOX_UID)
