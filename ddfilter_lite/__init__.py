@@ -30,6 +30,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.foundations.smoother` -- the Rauch-Tung-Striebel smoother: the state given the whole record
 - :mod:`~ddfilter_lite.foundations.densities` -- Table 3.1: prediction, filtering and smoothing densities, computed
 - :mod:`~ddfilter_lite.foundations.kalman` -- the Kalman filter, its steady state, the reference equation (6.18)
+- :mod:`~ddfilter_lite.foundations.riccati` -- the filter's Riccati equation: the gain (3.53) and the DARE (5.27) solver
 - :mod:`~ddfilter_lite.foundations.bayes_grid` -- the Bayesian recursion on a grid (Sections 3.2.3-3.2.6)
 - :mod:`~ddfilter_lite.foundations.sampling` -- standard errors of sample moments, for Monte-Carlo checks
 - :mod:`~ddfilter_lite.foundations.moment_checks` -- Chapter 3's moment statements checked by Monte-Carlo, any noise shape

@@ -3,6 +3,7 @@
 import control
 import numpy as np
 import pytest
+import scipy.linalg as sla
 from scipy import stats
 
 from ddfilter_lite.foundations.gaussian import condition, stacked_moments, transition_matrix
@@ -31,6 +32,95 @@ def brute_force_posteriors(model, y, u):
         sl = slice(k * model.nx, (k + 1) * model.nx)
         out.append((m[sl], c[sl, sl]))
     return out, mean, cov
+
+
+def reference_filter(model, y, u):
+    """The filter as it was before its compiled kernels: one step-API correction and prediction per sample."""
+    kf = KalmanFilter(model)
+    x, P = model.require_initial()
+    n, nx, ny = y.shape[0], model.nx, model.ny
+    out = {name: np.empty(shape) for name, shape in (
+        ("x_pred", (n, nx)), ("P_pred", (n, nx, nx)), ("x_filt", (n, nx)), ("P_filt", (n, nx, nx)),
+        ("innovations", (n, ny)), ("S", (n, ny, ny)), ("K", (n, nx, ny)))}
+    loglik = 0.0
+    for k in range(n):
+        out["x_pred"][k], out["P_pred"][k] = x, P
+        xf, Pf, e, S, K = kf.prior_to_filtered(x, P, y[k], k, u[k])
+        out["x_filt"][k], out["P_filt"][k] = xf, Pf
+        out["innovations"][k], out["S"][k], out["K"][k] = e, S, K
+        loglik -= 0.5 * (ny * np.log(2 * np.pi) + np.linalg.slogdet(S)[1] + e @ np.linalg.solve(S, e))
+        if k + 1 < n:
+            x, P = kf.filtered_to_prior(xf, Pf, k, u[k])
+    return out, loglik
+
+
+def textbook_filter(model, y, u):
+    """An independent recursion: the covariance form with an explicit inverse and (3.55b), no Joseph form."""
+    x, P = model.require_initial()
+    xs, Ps = [], []
+    for k in range(y.shape[0]):
+        A, B, C, D, G, Q, R = model.at(k)
+        K = P @ C.T @ sla.inv(C @ P @ C.T + R)
+        x = x + K @ (y[k] - C @ x - D @ u[k])
+        P = P - K @ C @ P
+        xs.append(x)
+        Ps.append(P)
+        x, P = A @ x + B @ u[k], A @ P @ A.T + G @ Q @ G.T
+    return np.array(xs), np.array(Ps)
+
+
+def _random_case(seed, time_varying):
+    rng = np.random.default_rng(seed)
+    nx, ny, nu = int(rng.integers(1, 5)), int(rng.integers(1, 4)), int(rng.integers(0, 3))
+    model = random_model(nx, ny, nu, rng, spectral_radius=float(rng.uniform(0.5, 1.0)))
+    n = 150
+    if time_varying:   # a stack of A, C and R, and a noise input matrix G with fewer columns than states
+        As = np.stack([model.A * (1 + 0.2 * np.sin(0.1 * k)) for k in range(n)])
+        Cs = np.stack([model.C + 0.1 * np.cos(0.2 * k) for k in range(n)])
+        Rs = np.stack([model.R * (1 + 0.5 * k / n) for k in range(n)])
+        nw = max(1, nx - 1)
+        G = rng.normal(size=(nx, nw))
+        model = LinearStateSpace(As, Cs, np.eye(nw) * 0.3, Rs, B=model.B, D=rng.normal(size=(ny, nu)), G=G,
+                                 x0_mean=rng.normal(size=nx), P0=model.P0)
+    u = rng.normal(size=(n, nu))
+    return model, simulate(model, n, rng, u=u if nu else None).y, u
+
+
+def _rel(a, b):
+    return np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(1.0, np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("time_varying", [False, True], ids=["invariant", "time-varying"])
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_filter_equals_the_step_by_step_recursion_3_53_to_3_57_to_1e_12(seed, time_varying):
+    model, y, u = _random_case(seed, time_varying)
+    res = kalman_filter(model, y, u if model.nu else None)
+    ref, loglik = reference_filter(model, y, u)
+    for name, want in ref.items():   # an innovation is y less its prediction: its rounding is relative to y
+        scale = np.max(np.abs(y)) if name == "innovations" else np.max(np.abs(want))
+        assert _rel(getattr(res, name), want) <= 1e-12 * max(1.0, scale) / max(1.0, np.max(np.abs(want))), name
+    assert abs(res.loglik - loglik) <= 1e-12 * max(1.0, abs(loglik))
+    x_book, P_book = textbook_filter(model, y, u)
+    assert _rel(res.x_filt, x_book) <= 1e-9 and _rel(res.P_filt, P_book) <= 1e-9   # another arithmetic: rounding
+    np.testing.assert_array_equal(res.P_filt, np.swapaxes(res.P_filt, 1, 2))         # symmetric, exactly
+    assert np.min(np.linalg.eigvalsh(res.P_filt)) >= -1e-14 * np.max(np.abs(res.P_filt))
+    again = kalman_filter(model, y, u if model.nu else None)                        # same input, same bits
+    for name in ref:
+        np.testing.assert_array_equal(getattr(again, name), getattr(res, name))
+    assert again.loglik == res.loglik
+
+
+def test_a_degenerate_innovation_covariance_is_refused_naming_its_step():
+    # a perfect reading of an undisturbed random walk: P_(1|0) = 0 and R = 0, so S_1 = 0
+    model = LinearStateSpace([[1.0]], [[1.0]], [[0.0]], [[0.0]], x0_mean=[0.0], P0=[[1.0]])
+    with pytest.raises(ValueError, match=r"C P C' \+ R is not positive definite .* at step k = 1"):
+        kalman_filter(model, np.ones((4, 1)))
+    with pytest.raises(ValueError, match=r"at step k = 0"):
+        kalman_filter(model.with_initial([0.0], [[0.0]]), np.ones((4, 1)))
+    with pytest.raises(ValueError, match=r"at step k = 1"):
+        kalman_filter_many(model, np.ones((2, 4, 1)))
+    with pytest.raises(TypeError, match="model must be a LinearStateSpace"):
+        kalman_filter("not a model", np.ones((4, 1)))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -73,8 +163,9 @@ def test_many_records_at_once_equal_the_filter_record_by_record(rng):
     x_filt, moments = kalman_filter_many(model, y, u)
     for i in range(n_rec):
         one = kalman_filter(model, y[i], u)
-        np.testing.assert_allclose(x_filt[i], one.x_filt, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(x_filt[i], one.x_filt)        # one arithmetic for one record or many
         np.testing.assert_array_equal(moments.P_filt, one.P_filt)   # the covariances do not depend on y
+        assert _rel(x_filt[i], reference_filter(model, y[i], u)[0]["x_filt"]) <= 1e-12
     u_each = rng.normal(size=(n_rec, n, 1))
     x_each, _ = kalman_filter_many(model, y, u_each)
     for i in range(n_rec):
@@ -301,7 +392,7 @@ def test_joseph_update_equals_eq_3_55b_for_the_optimal_gain(rng):
 
 
 def test_a_singular_r_dare_is_solved_on_the_pencil_and_agrees_with_the_riccati_fixed_point(monkeypatch):
-    from ddfilter_lite.foundations import kalman as K
+    from ddfilter_lite.foundations import riccati as K
 
     # the multivariate example with R_hat = 0 and a rank-one Q_hat, as ALS returns it
     A = np.array([[0.9418, 0.0, 0.0], [0.0, 0.9783, 0.0], [0.0, 0.0, 0.0654]])

@@ -22,7 +22,13 @@ estimate). The thesis prints (3.53) without the inverse of :math:`S_k`; see the 
 The covariance update uses the Joseph form, algebraically equal to (3.55b) but symmetric
 and positive semidefinite in floating point for any gain.
 
-Steady state: :math:`P_\\infty` (the prior covariance) solves the DARE (5.27)/(6.17);
+The covariances and gains do not depend on the measurements: :func:`kalman_filter` computes
+them in one compiled pass over time, then the estimates of the record in a second one (and
+:func:`kalman_filter_many` the estimates of every record from the same gains).
+
+Steady state: :math:`P_\\infty` (the prior covariance) solves the DARE (5.27)/(6.17)
+(:mod:`~ddfilter_lite.foundations.riccati`, which also holds :func:`filter_form_gain`,
+:func:`solve_filter_dare` and :class:`NoStabilizingSolutionError`, re-exported here);
 :math:`K_\\infty = P_\\infty C^\\top (C P_\\infty C^\\top + R)^{-1}` (filter form); the
 predictor-form gain of python-control's ``dlqe`` is :math:`A K_\\infty`. The filter is then
 the reference equation (6.18)
@@ -43,12 +49,18 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.foundations.models import check_covariance, check_input, check_model
 from ddfilter_lite.foundations.recursion import state_recursion
+from ddfilter_lite.foundations.riccati import (
+    NoStabilizingSolutionError,
+    _dare,
+    _singular_dare,
+    filter_form_gain,
+    solve_filter_dare,
+)
 
 __all__ = [
     "KalmanFilter",
@@ -84,23 +96,6 @@ class DetectabilityError(ValueError):
     """
 
 
-class NoStabilizingSolutionError(ValueError):
-    """The DARE (5.27) has no stabilizing solution for these matrices.
-
-    Examples
-    --------
-    A random walk without process noise: :math:`P_\\infty = 0`, the gain is zero and the
-    filter keeps the unit pole.
-
-    >>> from ddfilter_lite.foundations import LinearStateSpace, steady_state_kalman
-    >>> try:
-    ...     steady_state_kalman(LinearStateSpace(A=[[1.0]], C=[[1.0]], Q=[[0.0]], R=[[1.0]]))
-    ... except NoStabilizingSolutionError:
-    ...     print("no stabilizing solution")
-    no stabilizing solution
-    """
-
-
 class UnstableFilterError(ValueError):
     """A designed or fitted filter is unstable: its ``A1`` has spectral radius at least one.
 
@@ -116,52 +111,6 @@ class UnstableFilterError(ValueError):
     ...     print(exc)
     unstable filter: spectral radius of A1 is 1.5000
     """
-
-
-def filter_form_gain(P_prior, C, R):
-    """Filter-form Kalman gain :math:`K = P C^\\top (C P C^\\top + R)^{-1}` (Eq. 3.53, with the inverse).
-
-    Parameters
-    ----------
-    P_prior : array_like, shape (nx, nx)
-        The prior covariance :math:`P_{k|k-1}`.
-    C : array_like, shape (ny, nx)
-    R : array_like, shape (ny, ny)
-
-    Returns
-    -------
-    K : ndarray, shape (nx, ny)
-    S : ndarray, shape (ny, ny)
-        The innovation covariance :math:`C P C^\\top + R` (3.54).
-
-    Raises
-    ------
-    ValueError
-        When ``S`` is not positive definite (the innovation would be degenerate).
-
-    Examples
-    --------
-    With prior variance 2 and reading variance 1 the gain is 2 / (2 + 1):
-
-    >>> K, S = filter_form_gain([[2.0]], [[1.0]], [[1.0]])
-    >>> print(np.round(K, 4), S)
-    [[0.6667]] [[3.]]
-    """
-    P_prior = np.asarray(P_prior, dtype=float)
-    C = np.asarray(C, dtype=float)
-    S = C @ P_prior @ C.T + np.asarray(R, dtype=float)
-    S = _checks.symmetrize(S)
-    if S.shape == (1, 1) and S[0, 0] > 0:  # one output: LAPACK's potrf/potrs arithmetic (bit for bit), without the calls
-        inv_root = 1.0 / math.sqrt(S[0, 0])
-        return (C @ P_prior).T * inv_root * inv_root, S
-    try:
-        factor = sla.cho_factor(S)
-    except np.linalg.LinAlgError:
-        raise ValueError(
-            "the innovation covariance C P C' + R is not positive definite: make R positive definite"
-        ) from None
-    K = sla.cho_solve(factor, C @ P_prior).T  # P C' S^-1, using S symmetric
-    return K, S
 
 
 @dataclass(frozen=True)
@@ -335,6 +284,7 @@ def kalman_filter(model, y, u=None):
     >>> print(np.round(res.K[:, 0, 0], 4), np.round([1 / 2, 3 / 5, 8 / 13, 21 / 34], 4))
     [0.5    0.6    0.6154 0.6176] [0.5    0.6    0.6154 0.6176]
     """
+    check_model(model)
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
         raise ValueError(f"y must have shape (N, {model.ny}) with N >= 1 (time first); got {y.shape}")
@@ -343,23 +293,294 @@ def kalman_filter(model, y, u=None):
     if model.n_steps is not None and n > model.n_steps:
         raise ValueError(f"y has {n} samples but the time-varying matrices cover {model.n_steps}")
     u = check_input(u, n, model.nu)
-    x, P = model.require_initial()
-    kf = KalmanFilter(model)
-    nx, ny = model.nx, model.ny
-    out = {name: np.empty(shape) for name, shape in (
-        ("x_pred", (n, nx)), ("P_pred", (n, nx, nx)), ("x_filt", (n, nx)), ("P_filt", (n, nx, nx)),
-        ("innovations", (n, ny)), ("S", (n, ny, ny)), ("K", (n, nx, ny)))}
-    loglik = 0.0
+    return _run(model, y[None], u[None], _covariances(model, n), full=True)[1]
+
+
+def _stack(m):
+    """A model matrix as a C-contiguous stack ``(T, rows, cols)``: ``T = 1`` when time invariant."""
+    return np.ascontiguousarray(m if m.ndim == 3 else m[None], dtype=float)
+
+
+def _covariances(model, n):
+    """The data-independent half of the filter: ``(P_pred, P_filt, S, K, L, logdet)`` for ``k < n``.
+
+    One compiled pass (:func:`_covariance_kernel`); ``L`` holds the Cholesky factors of ``S``.
+    ``ValueError`` naming the step where ``S`` is not positive definite.
+    """
+    x0, P0 = model.require_initial()
+    GQG = _noise_covariance_kernel(_stack(model.G), _stack(model.Q))
+    out = _covariance_kernel(_stack(model.A), _stack(model.C), _stack(model.R), GQG, np.ascontiguousarray(P0), n)
+    failed = out[-1]
+    if failed >= 0:
+        raise ValueError(f"the innovation covariance C P C' + R is not positive definite (or not finite) at step "
+                         f"k = {failed}: make R positive definite")
+    return out[:-1]
+
+
+def _run(model, y, u, covariances, full):
+    """The data-dependent half over records ``y`` (R, N, ny): ``(x_filt, KalmanResult of record 0 or None)``."""
+    P_pred, P_filt, S, K, L, logdet = covariances
+    x_filt, x_pred, e, loglik = _state_kernel(_stack(model.A), _stack(model.B), _stack(model.C), _stack(model.D),
+                                              K, L, logdet, np.ascontiguousarray(model.x0_mean),
+                                              np.ascontiguousarray(y), np.ascontiguousarray(u), full)
+    if not full:
+        return x_filt, None
+    return x_filt, KalmanResult(x_pred=x_pred[0], P_pred=P_pred, x_filt=x_filt[0], P_filt=P_filt, innovations=e[0],
+                                S=S, K=K, loglik=float(loglik[0]))
+
+
+@njit(cache=True, nogil=True)
+def _cholesky(M, L):  # pragma: no cover - compiled; tested against LAPACK through kalman_filter and rts_smoother
+    """Lower Cholesky factor of the symmetric ``M`` into ``L``; False when ``M`` is not positive definite.
+
+    A pivot that is not a finite positive number fails, the test of LAPACK's ``potrf``.
+    """
+    n = M.shape[0]
+    for j in range(n):
+        d = M[j, j]
+        for i in range(j):
+            d -= L[j, i] * L[j, i]
+        if not (d > 0.0 and d < np.inf):
+            return False
+        d = math.sqrt(d)
+        L[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for m in range(j):
+                acc -= L[i, m] * L[j, m]
+            L[i, j] = acc * inv
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _cho_solve(L, B, X):  # pragma: no cover - compiled; tested against LAPACK through kalman_filter and rts_smoother
+    """``X = M^{-1} B`` from the lower Cholesky factor ``L`` of ``M`` (forward, then backward substitution).
+
+    Each pivot divides as a product with its reciprocal, as OpenBLAS's triangular solves do.
+    """
+    n, m = B.shape
+    for c in range(m):
+        for i in range(n):
+            acc = B[i, c]
+            for j in range(i):
+                acc -= L[i, j] * X[j, c]
+            X[i, c] = acc * (1.0 / L[i, i])
+        for i in range(n - 1, -1, -1):
+            acc = X[i, c]
+            for j in range(i + 1, n):
+                acc -= L[j, i] * X[j, c]
+            X[i, c] = acc * (1.0 / L[i, i])
+
+
+@njit(cache=True, nogil=True)
+def _noise_covariance_kernel(G, Q):  # pragma: no cover - compiled; tested through kalman_filter
+    """``G_k Q_k G_k'`` for every step of the stacks ``G`` (T, nx, nw) and ``Q`` (T, nw, nw) (``T`` 1 or N)."""
+    T = max(G.shape[0], Q.shape[0])
+    nx, nw = G.shape[1], G.shape[2]
+    out = np.empty((T, nx, nx))
+    GQ = np.empty((nx, nw))
+    for t in range(T):
+        g = G[t if G.shape[0] > 1 else 0]
+        q = Q[t if Q.shape[0] > 1 else 0]
+        for i in range(nx):
+            for j in range(nw):
+                acc = 0.0
+                for m in range(nw):
+                    acc += g[i, m] * q[m, j]
+                GQ[i, j] = acc
+        for i in range(nx):
+            for j in range(nx):
+                acc = 0.0
+                for m in range(nw):
+                    acc += GQ[i, m] * g[j, m]
+                out[t, i, j] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _symmetrize(M):  # pragma: no cover - compiled; the arithmetic of _checks.symmetrize, in place
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            s = 0.5 * (M[i, j] + M[j, i])
+            M[i, j] = s
+            M[j, i] = s
+
+
+@njit(cache=True, nogil=True)
+def _covariance_kernel(A, C, R, GQG, P0, n):  # pragma: no cover - compiled; tested against the step API
+    """Covariances and gains of the filter for ``k = 0 .. n-1``: (3.54), (3.53), Joseph form of (3.55b), (3.57).
+
+    Stacks ``(T, rows, cols)`` with ``T`` 1 (time invariant) or at least ``n``. Returns
+    ``P_pred, P_filt, S, K, L`` (Cholesky factors of ``S``), ``logdet`` (of ``S``) and the
+    first step whose ``S`` is not positive definite (-1 when none is).
+    """
+    nx = P0.shape[0]
+    ny = C.shape[1]
+    P_pred = np.empty((n, nx, nx))
+    P_filt = np.empty((n, nx, nx))
+    S_all = np.empty((n, ny, ny))
+    K_all = np.empty((n, nx, ny))
+    L_all = np.zeros((n, ny, ny))
+    logdet = np.empty(n)
+    P = P0.copy()
+    PCt = np.empty((nx, ny))
+    CP = np.empty((ny, nx))
+    S = np.empty((ny, ny))
+    L = np.zeros((ny, ny))
+    Kt = np.empty((ny, nx))
+    IKC = np.empty((nx, nx))
+    KR = np.empty((nx, ny))
+    T = np.empty((nx, nx))
+    Pf = np.empty((nx, nx))
     for k in range(n):
-        out["x_pred"][k], out["P_pred"][k] = x, P
-        xf, Pf, e, S, K = kf.prior_to_filtered(x, P, y[k], k, u[k])
-        out["x_filt"][k], out["P_filt"][k] = xf, Pf
-        out["innovations"][k], out["S"][k], out["K"][k] = e, S, K
-        _, logdet = np.linalg.slogdet(S)
-        loglik -= 0.5 * (ny * np.log(2 * np.pi) + logdet + e @ np.linalg.solve(S, e))
-        if k + 1 < n:
-            x, P = kf.filtered_to_prior(xf, Pf, k, u[k])
-    return KalmanResult(loglik=float(loglik), **out)
+        a = A[k if A.shape[0] > 1 else 0]
+        c = C[k if C.shape[0] > 1 else 0]
+        r = R[k if R.shape[0] > 1 else 0]
+        gqg = GQG[k if GQG.shape[0] > 1 else 0]
+        P_pred[k] = P
+        for i in range(nx):  # P C'
+            for j in range(ny):
+                acc = 0.0
+                for m in range(nx):
+                    acc += P[i, m] * c[j, m]
+                PCt[i, j] = acc
+                CP[j, i] = acc
+        for i in range(ny):  # S = C P C' + R (3.54), symmetrized
+            for j in range(ny):
+                acc = 0.0
+                for m in range(nx):
+                    acc += c[i, m] * PCt[m, j]
+                S[i, j] = acc + r[i, j]
+        _symmetrize(S)
+        S_all[k] = S
+        if not _cholesky(S, L):
+            return P_pred, P_filt, S_all, K_all, L_all, logdet, k
+        L_all[k] = L
+        ld = 0.0
+        for i in range(ny):
+            ld += math.log(L[i, i])
+        logdet[k] = 2.0 * ld
+        _cho_solve(L, CP, Kt)  # K' = S^-1 C P: the filter-form gain (3.53)
+        for i in range(nx):
+            for j in range(ny):
+                K_all[k, i, j] = Kt[j, i]
+        for i in range(nx):  # I - K C
+            for j in range(nx):
+                acc = 0.0
+                for m in range(ny):
+                    acc += Kt[m, i] * c[m, j]
+                IKC[i, j] = (1.0 if i == j else 0.0) - acc
+        for i in range(nx):  # (I - K C) P and K R
+            for j in range(nx):
+                acc = 0.0
+                for m in range(nx):
+                    acc += IKC[i, m] * P[m, j]
+                T[i, j] = acc
+            for j in range(ny):
+                acc = 0.0
+                for m in range(ny):
+                    acc += Kt[m, i] * r[m, j]
+                KR[i, j] = acc
+        for i in range(nx):  # Joseph form: (I - K C) P (I - K C)' + K R K'
+            for j in range(nx):
+                acc = 0.0
+                for m in range(nx):
+                    acc += T[i, m] * IKC[j, m]
+                acc2 = 0.0
+                for m in range(ny):
+                    acc2 += KR[i, m] * Kt[m, j]
+                Pf[i, j] = acc + acc2
+        _symmetrize(Pf)
+        P_filt[k] = Pf
+        if k + 1 < n:  # prediction (3.57): A P A' + G Q G'
+            for i in range(nx):
+                for j in range(nx):
+                    acc = 0.0
+                    for m in range(nx):
+                        acc += a[i, m] * Pf[m, j]
+                    T[i, j] = acc
+            for i in range(nx):
+                for j in range(nx):
+                    acc = 0.0
+                    for m in range(nx):
+                        acc += T[i, m] * a[j, m]
+                    P[i, j] = acc + gqg[i, j]
+            _symmetrize(P)
+    return P_pred, P_filt, S_all, K_all, L_all, logdet, -1
+
+
+@njit(cache=True, nogil=True)
+def _state_kernel(A, B, C, D, K, L, logdet, x0, y, u, full):  # pragma: no cover - compiled; tested against the step API
+    """Estimates of every record ``y[r]`` (R, N, ny) from the gains ``K`` (3.55a), (3.57).
+
+    ``u`` is (1 or R, N, nu). Returns ``x_filt`` (R, N, nx) and, when ``full``, ``x_pred``,
+    the innovations and the log-likelihood of each record (empty arrays otherwise).
+    """
+    n_rec, n, ny = y.shape
+    nx = x0.shape[0]
+    nu = u.shape[2]
+    m_full = n_rec if full else 0
+    x_filt = np.empty((n_rec, n, nx))
+    x_pred = np.empty((m_full, n, nx))
+    e_all = np.empty((m_full, n, ny))
+    loglik = np.zeros(m_full)
+    x = np.empty(nx)
+    xf = np.empty(nx)
+    e = np.empty(ny)
+    z = np.empty(ny)
+    log2pi = ny * math.log(2.0 * math.pi)
+    for rec in range(n_rec):
+        ur = u[rec if u.shape[0] > 1 else 0]
+        for i in range(nx):
+            x[i] = x0[i]
+        ll = 0.0
+        for k in range(n):
+            a = A[k if A.shape[0] > 1 else 0]
+            b = B[k if B.shape[0] > 1 else 0]
+            c = C[k if C.shape[0] > 1 else 0]
+            d = D[k if D.shape[0] > 1 else 0]
+            for i in range(ny):  # e = y - C x - D u (3.54)
+                acc = 0.0
+                for m in range(nx):
+                    acc += c[i, m] * x[m]
+                du = 0.0
+                for m in range(nu):
+                    du += d[i, m] * ur[k, m]
+                e[i] = y[rec, k, i] - acc - du
+            for i in range(nx):  # x_(k|k) = x_(k|k-1) + K e (3.55a)
+                acc = 0.0
+                for m in range(ny):
+                    acc += K[k, i, m] * e[m]
+                xf[i] = x[i] + acc
+                x_filt[rec, k, i] = xf[i]
+            if full:
+                for i in range(nx):
+                    x_pred[rec, k, i] = x[i]
+                for i in range(ny):  # log N(e; 0, S) with S = L L'
+                    e_all[rec, k, i] = e[i]
+                    acc = e[i]
+                    for m in range(i):
+                        acc -= L[k, i, m] * z[m]
+                    z[i] = acc * (1.0 / L[k, i, i])
+                quad = 0.0
+                for i in range(ny):
+                    quad += z[i] * z[i]
+                ll -= 0.5 * (log2pi + logdet[k] + quad)
+            for i in range(nx):  # x_(k+1|k) = A x_(k|k) + B u (3.57)
+                acc = 0.0
+                for m in range(nx):
+                    acc += a[i, m] * xf[m]
+                bu = 0.0
+                for m in range(nu):
+                    bu += b[i, m] * ur[k, m]
+                x[i] = acc + bu
+        if full:
+            loglik[rec] = ll
+    return x_filt, x_pred, e_all, loglik
 
 
 def kalman_filter_many(model, y, u=None):
@@ -421,16 +642,10 @@ def kalman_filter_many(model, y, u=None):
     else:
         u = check_input(u, n, model.nu)
         first = u
-    moments = kalman_filter(model, y[0], first)
-    x = np.broadcast_to(model.require_initial()[0], (n_rec, model.nx))
-    out = np.empty((n_rec, n, model.nx))
-    for k in range(n):
-        A, B, C, D, _, _, _ = model.at(k)
-        uk = u[:, k] if u.ndim == 3 else u[k]
-        x = x + (y[:, k] - x @ C.T - uk @ D.T) @ moments.K[k].T
-        out[:, k] = x
-        x = x @ A.T + uk @ B.T
-    return out, moments
+    covariances = _covariances(model, n)
+    moments = _run(model, y[:1], first[None], covariances, full=True)[1]
+    uu = u if u.ndim == 3 else u[None]
+    return _run(model, y, uu, covariances, full=False)[0], moments
 
 
 def unobservable_modes(A, C, tol=1e-9):
@@ -502,230 +717,6 @@ class SteadyStateKalman:
     K_predictor: np.ndarray
     S: np.ndarray
     filter: SteadyStateFilter
-
-
-@njit(cache=True, nogil=True)
-def _solve_small(M, B):  # pragma: no cover - compiled; tested through solve_filter_dare
-    """``M^{-1} B`` by Gaussian elimination with partial pivoting (``M`` small and square)."""
-    n = M.shape[0]
-    m = B.shape[1]
-    LU = M.copy()
-    X = B.copy()
-    for k in range(n):
-        p = k
-        for i in range(k + 1, n):
-            if abs(LU[i, k]) > abs(LU[p, k]):
-                p = i
-        if LU[p, k] == 0.0:
-            return X, False
-        if p != k:
-            for j in range(n):
-                LU[k, j], LU[p, j] = LU[p, j], LU[k, j]
-            for j in range(m):
-                X[k, j], X[p, j] = X[p, j], X[k, j]
-        for i in range(k + 1, n):
-            f = LU[i, k] / LU[k, k]
-            for j in range(k, n):
-                LU[i, j] -= f * LU[k, j]
-            for j in range(m):
-                X[i, j] -= f * X[k, j]
-    for k in range(n - 1, -1, -1):
-        for j in range(m):
-            acc = X[k, j]
-            for i in range(k + 1, n):
-                acc -= LU[k, i] * X[i, j]
-            X[k, j] = acc / LU[k, k]
-    return X, True
-
-
-@njit(cache=True, nogil=True)
-def _doubling_kernel(A, C, Q, R, tol, max_iter):  # pragma: no cover - compiled; tested against scipy and closed forms
-    """Doubling iterations for the filter DARE; returns ``(P, steps or -1, relative residual)``."""
-    n = A.shape[0]
-    eye = np.eye(n)
-    RiC, ok = _solve_small(R, C)
-    if not ok:
-        return Q.copy(), -1, np.inf
-    Ak = A.T.copy()
-    G = C.T @ RiC
-    G = 0.5 * (G + G.T)
-    H = Q.copy()
-    steps = -1
-    for it in range(max_iter):
-        W = eye + G @ H
-        AG = np.empty((n, 2 * n))
-        AG[:, :n] = Ak
-        AG[:, n:] = G
-        V, ok = _solve_small(W, AG)
-        if not ok:
-            return H, -1, np.inf
-        V1 = np.ascontiguousarray(V[:, :n])
-        V2 = np.ascontiguousarray(V[:, n:])
-        H_new = H + Ak.T @ H @ V1
-        G_new = G + Ak @ V2 @ Ak.T
-        Ak = Ak @ V1
-        H_new = 0.5 * (H_new + H_new.T)
-        G = 0.5 * (G_new + G_new.T)
-        change = np.max(np.abs(H_new - H))
-        scale = max(1.0, np.max(np.abs(H_new)))
-        H = H_new
-        if not np.isfinite(change):
-            return H, -1, np.inf
-        # converged, and A_k (the closed loop raised to the power 2^k) has vanished: the
-        # solution is the stabilizing one (A_k stays away from zero for any other fixed point)
-        if change <= tol * scale and np.max(np.abs(Ak)) <= 1e-8:
-            steps = it + 1
-            break
-    if steps < 0:
-        return H, -1, np.inf
-    P = H
-    S = C @ P @ C.T + R
-    CPA = C @ P @ A.T
-    X, ok = _solve_small(S, CPA)
-    if not ok:
-        return P, -1, np.inf
-    residual = A @ P @ A.T + Q - CPA.T @ X - P
-    return P, steps, np.max(np.abs(residual)) / max(1.0, np.max(np.abs(P)))
-
-
-def solve_filter_dare(A, C, Q, R):
-    """The stabilizing solution :math:`P_\\infty` of the filter DARE (5.27), for a nonsingular ``R``.
-
-    .. math::
-
-        P = A P A^\\top - A P C^\\top (C P C^\\top + R)^{-1} C P A^\\top + Q
-
-    Solved by the structure-preserving doubling algorithm (Chu, Fan and Lin, 2005): with
-    :math:`A_0 = A^\\top`, :math:`G_0 = C^\\top R^{-1} C`, :math:`H_0 = Q`,
-
-    .. math::
-
-        W_k = I + G_k H_k,\\quad
-        A_{k+1} = A_k W_k^{-1} A_k,\\quad
-        G_{k+1} = G_k + A_k W_k^{-1} G_k A_k^\\top,\\quad
-        H_{k+1} = H_k + A_k^\\top H_k W_k^{-1} A_k,
-
-    and :math:`H_k \\to P_\\infty` quadratically (the error falls as
-    :math:`\\rho^{2^{k+1}}`, :math:`\\rho` the closed-loop spectral radius) while :math:`A_k`,
-    the closed loop to the power :math:`2^k`, vanishes; both are required. Some ten steps of
-    3 x 3 matrix products, compiled, where the QZ-based ``scipy.linalg.solve_discrete_are``
-    spends most of a millisecond in Python. Where the doubling does not converge in 64
-    steps (a closed-loop pole at modulus one, no stabilizing solution) or its answer does not
-    satisfy the DARE to ``1e-10`` relative, scipy's solver is used instead, so the answer is the
-    one scipy would give to within rounding.
-
-    Parameters
-    ----------
-    A : array_like, shape (nx, nx)
-    C : array_like, shape (ny, nx)
-    Q : array_like, shape (nx, nx)
-        Symmetric positive semidefinite (``G Q G'`` for a model with a noise input matrix).
-    R : array_like, shape (ny, ny)
-        Symmetric positive definite.
-
-    Returns
-    -------
-    P : ndarray, shape (nx, nx)
-        Symmetric; the filter-form gain is then :math:`P C^\\top (C P C^\\top + R)^{-1}`
-        (:func:`filter_form_gain`).
-
-    Raises
-    ------
-    ValueError
-        For shapes that do not fit, non-finite entries, or an ``R`` that is not positive
-        definite (singular ``R``: use :func:`steady_state_kalman`, which handles it).
-    NoStabilizingSolutionError
-        When neither method finds a stabilizing solution.
-
-    Examples
-    --------
-    The random walk read with noise, ``A = C = Q = R = 1``: :math:`P^2 = P + 1`, so
-    :math:`P_\\infty` is the golden ratio.
-
-    >>> import numpy as np
-    >>> P = solve_filter_dare([[1.0]], [[1.0]], [[1.0]], [[1.0]])
-    >>> print(f"{P[0, 0]:.12f} {(1 + np.sqrt(5)) / 2:.12f}")
-    1.618033988750 1.618033988750
-    """
-    A = _checks.matrix(A, "A", square=True)
-    nx = A.shape[0]
-    C = _checks.matrix(C, "C", (None, nx))
-    ny = C.shape[0]
-    Q = _checks.matrix(Q, "Q", (nx, nx))
-    R = _checks.matrix(R, "R", (ny, ny))
-    Q = check_covariance(Q, "Q")
-    R = check_covariance(R, "R")
-    if ny and np.linalg.eigvalsh(R)[0] <= 1e-12 * max(1.0, np.max(np.abs(R))):
-        raise ValueError("R must be positive definite for solve_filter_dare; a singular R is handled by steady_state_kalman")
-    return _dare(A, C, Q, R)
-
-
-def _dare(A, C, GQG, R):
-    """:func:`solve_filter_dare` without the argument checks (``R`` positive definite)."""
-    P, steps, residual = _doubling_kernel(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(C, dtype=float),
-                                          np.ascontiguousarray(GQG, dtype=float), np.ascontiguousarray(R, dtype=float),
-                                          1e-14, 64)
-    if steps > 0 and residual <= 1e-10 and np.all(np.isfinite(P)):
-        return P
-    try:
-        P = _checks.symmetrize(sla.solve_discrete_are(A.T, C.T, GQG, R))
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NoStabilizingSolutionError(f"the DARE (5.27) has no stabilizing solution: {exc}") from None
-    K = np.linalg.solve(C @ P @ C.T + R, C @ P).T
-    rho = _checks.spectral_radius((np.eye(A.shape[0]) - K @ C) @ A)
-    if not np.all(np.isfinite(P)) or rho >= 1 - 1e-10:
-        raise NoStabilizingSolutionError(
-            f"the DARE (5.27) has no stabilizing solution (closed-loop spectral radius {rho:.6g}); "
-            "is every mode on the unit circle driven by process noise?")
-    return P
-
-
-def _riccati_iteration(A, C, GQG, R, tol=1e-13, max_iter=100_000):
-    """Fixed point of the prior-covariance recursion, for a singular (semidefinite) ``R``.
-
-    The Schur-based DARE solver needs ``R`` nonsingular; a measurement without noise in some
-    direction is still a valid Kalman problem as long as ``C P C' + R`` stays positive definite.
-    """
-    nx = A.shape[0]
-    P = np.eye(nx) * max(1.0, float(np.trace(GQG)))
-    for _ in range(max_iter):
-        try:
-            K, S = filter_form_gain(P, C, R)
-        except ValueError:
-            raise NoStabilizingSolutionError(
-                "with this semidefinite R the innovation covariance C P C' + R becomes singular: "
-                "the DARE (5.27) has no usable solution") from None
-        P_new = A @ (P - K @ S @ K.T) @ A.T + GQG
-        P_new = _checks.symmetrize(P_new)
-        if np.max(np.abs(P_new - P)) <= tol * max(1.0, np.max(np.abs(P_new))):
-            return P_new
-        P = P_new
-    raise NoStabilizingSolutionError(f"the Riccati recursion did not converge in {max_iter} steps (singular R)")
-
-
-def _singular_dare(A, C, GQG, R):
-    """The DARE with a singular ``R``: the QZ-based solver first, the Riccati iteration when it fails.
-
-    scipy's ``solve_discrete_are`` works on the extended symplectic pencil, which does not
-    invert ``R``, and is some hundred times faster than iterating the recursion near a pole
-    of modulus close to one. Its answer is accepted only when it is a finite, positive
-    semidefinite, stabilizing solution with ``C P C' + R`` positive definite and a small
-    residual; otherwise the fixed point of the recursion (:func:`_riccati_iteration`) is used.
-    """
-    try:
-        P = _checks.symmetrize(sla.solve_discrete_are(A.T, C.T, GQG, R))
-    except (np.linalg.LinAlgError, ValueError):
-        return _riccati_iteration(A, C, GQG, R)
-    scale = max(1.0, float(np.max(np.abs(P)))) if np.all(np.isfinite(P)) else np.inf
-    if np.isfinite(scale) and np.linalg.eigvalsh(P)[0] >= -1e-10 * scale:
-        S = C @ P @ C.T + R
-        if np.linalg.eigvalsh(S)[0] > 1e-12 * max(1.0, float(np.max(np.abs(S)))):
-            K = np.linalg.solve(S, C @ P).T
-            residual = A @ (P - K @ S @ K.T) @ A.T + GQG - P
-            if (np.max(np.abs(residual)) <= 1e-10 * scale
-                    and _checks.spectral_radius((np.eye(A.shape[0]) - K @ C) @ A) < 1 - 1e-10):
-                return P
-    return _riccati_iteration(A, C, GQG, R)
 
 
 def steady_state_kalman(model, require_observable=True):

@@ -22,10 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
+from numba import njit
 
-from ddfilter_lite import _checks
-from ddfilter_lite.foundations.kalman import KalmanResult, kalman_filter
+from ddfilter_lite.foundations.kalman import KalmanResult, _cho_solve, _cholesky, _stack, _symmetrize, kalman_filter
 
 __all__ = ["SmootherResult", "rts_smoother", "joint_smoothing_covariance"]
 
@@ -97,21 +96,65 @@ def rts_smoother(model, y, u=None):
     [0.8] [0.8] [[0.4]]
     """
     kf = kalman_filter(model, y, u)      # validates model, y and u
-    n, nx = kf.x_filt.shape
-    xs, Ps = kf.x_filt.copy(), kf.P_filt.copy()
-    J = np.empty((max(n - 1, 0), nx, nx))
-    for k in range(n - 2, -1, -1):
-        A = model.at(k)[0]
-        try:
-            factor = sla.cho_factor(kf.P_pred[k + 1])
-        except np.linalg.LinAlgError:
-            raise ValueError(f"the predicted covariance P_(k+1|k) at k = {k} is singular: the smoother gain "
-                             "J_k = P_(k|k) A' P_(k+1|k)^-1 is undefined (a state without process noise?)") from None
-        J[k] = sla.cho_solve(factor, A @ kf.P_filt[k]).T           # P_(k|k) A' P_(k+1|k)^-1
-        xs[k] = kf.x_filt[k] + J[k] @ (xs[k + 1] - kf.x_pred[k + 1])
-        P = kf.P_filt[k] + J[k] @ (Ps[k + 1] - kf.P_pred[k + 1]) @ J[k].T
-        Ps[k] = _checks.symmetrize(P)
+    xs, Ps, J, failed = _smoother_kernel(_stack(model.A), kf.x_filt, kf.P_filt, kf.x_pred, kf.P_pred)
+    if failed >= 0:
+        raise ValueError(f"the predicted covariance P_(k+1|k) at k = {failed} is singular: the smoother gain "
+                         "J_k = P_(k|k) A' P_(k+1|k)^-1 is undefined (a state without process noise?)")
     return SmootherResult(xs, Ps, J, kf)
+
+
+@njit(cache=True, nogil=True)
+def _smoother_kernel(A, x_filt, P_filt, x_pred, P_pred):  # pragma: no cover - compiled; tested against brute force
+    """The backward pass of :func:`rts_smoother` for ``k = N-2 .. 0``, compiled.
+
+    Returns ``x_smooth, P_smooth, J`` and the first step (counting down) whose
+    :math:`P_{k+1|k}` is not positive definite (-1 when none is).
+    """
+    n, nx = x_filt.shape
+    xs = x_filt.copy()
+    Ps = P_filt.copy()
+    J = np.empty((max(n - 1, 0), nx, nx))
+    L = np.zeros((nx, nx))
+    AP = np.empty((nx, nx))
+    Jt = np.empty((nx, nx))
+    T = np.empty((nx, nx))
+    P = np.empty((nx, nx))
+    dx = np.empty(nx)
+    for k in range(n - 2, -1, -1):
+        a = A[k if A.shape[0] > 1 else 0]
+        if not _cholesky(P_pred[k + 1], L):
+            return xs, Ps, J, k
+        for i in range(nx):  # A P_(k|k)
+            for j in range(nx):
+                acc = 0.0
+                for m in range(nx):
+                    acc += a[i, m] * P_filt[k, m, j]
+                AP[i, j] = acc
+        _cho_solve(L, AP, Jt)  # J' = P_(k+1|k)^-1 A P_(k|k)
+        for i in range(nx):
+            for j in range(nx):
+                J[k, i, j] = Jt[j, i]
+            dx[i] = xs[k + 1, i] - x_pred[k + 1, i]
+        for i in range(nx):  # x_(k|N) = x_(k|k) + J (x_(k+1|N) - x_(k+1|k))
+            acc = 0.0
+            for m in range(nx):
+                acc += Jt[m, i] * dx[m]
+            xs[k, i] = x_filt[k, i] + acc
+        for i in range(nx):  # J (P_(k+1|N) - P_(k+1|k))
+            for j in range(nx):
+                acc = 0.0
+                for m in range(nx):
+                    acc += Jt[m, i] * (Ps[k + 1, m, j] - P_pred[k + 1, m, j])
+                T[i, j] = acc
+        for i in range(nx):  # P_(k|N) = P_(k|k) + J (P_(k+1|N) - P_(k+1|k)) J', symmetrized
+            for j in range(nx):
+                acc = 0.0
+                for m in range(nx):
+                    acc += T[i, m] * Jt[m, j]
+                P[i, j] = P_filt[k, i, j] + acc
+        _symmetrize(P)
+        Ps[k] = P
+    return xs, Ps, J, -1
 
 
 def joint_smoothing_covariance(result, first, last):
