@@ -84,6 +84,18 @@ def test_environment_pins_every_package():
     assert {"numpy", "scipy", "control", "cvxpy", "matplotlib", "jupyter-book", "papermill"} <= names
 
 
+def test_benchmark_only_dependencies_are_pinned_apart_and_the_tests_never_import_them():
+    lines = [ln.strip() for ln in (ROOT / "benchmarks" / "requirements.txt").read_text().splitlines()]
+    reqs = [ln for ln in lines if ln and not ln.startswith("#")]
+    assert reqs and all("==" in ln for ln in reqs)
+    runtime = {ln.split("==")[0].lower() for ln in (ROOT / "environment.txt").read_text().splitlines() if "==" in ln}
+    for name in (ln.split("==")[0].lower() for ln in reqs):
+        assert name not in runtime, f"{name} is a benchmark-only dependency but environment.txt installs it"
+        for path in sorted((ROOT / "tests").glob("*.py")) + sorted((ROOT / "ddfilter_lite").rglob("*.py")):
+            imported = {m.split(".")[0] for m in re.findall(r"^\s*(?:from|import)\s+([\w.]+)", path.read_text(), re.M)}
+            assert name not in imported, f"{path.name} imports {name}, which only the benchmarks install"
+
+
 def test_markdown_table():
     text = report.markdown_table([(1, 2.5), ("a|b", "c")], ["x", "y"])
     assert text.splitlines() == ["| x | y |", "| --- | --- |", "| 1 | 2.5 |", "| a\\|b | c |"]

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from ddfilter_lite.foundations.densities import brute_force_density, table_3_1
 from ddfilter_lite.foundations.kalman import kalman_filter
@@ -11,6 +12,40 @@ from ddfilter_lite.foundations.smoother import joint_smoothing_covariance, rts_s
 
 def _close(a, b, rel=1e-9):
     np.testing.assert_allclose(a, b, rtol=rel, atol=rel * max(1.0, np.max(np.abs(b))))
+
+
+def reference_smoother(model, kf):
+    """The backward pass as it was before its compiled kernel: LAPACK's Cholesky solve at every step."""
+    n, nx = kf.x_filt.shape
+    xs, Ps = kf.x_filt.copy(), kf.P_filt.copy()
+    J = np.empty((max(n - 1, 0), nx, nx))
+    for k in range(n - 2, -1, -1):
+        A = model.at(k)[0]
+        J[k] = sla.cho_solve(sla.cho_factor(kf.P_pred[k + 1]), A @ kf.P_filt[k]).T
+        xs[k] = kf.x_filt[k] + J[k] @ (xs[k + 1] - kf.x_pred[k + 1])
+        P = kf.P_filt[k] + J[k] @ (Ps[k + 1] - kf.P_pred[k + 1]) @ J[k].T
+        Ps[k] = 0.5 * (P + P.T)
+    return xs, Ps, J
+
+
+@pytest.mark.parametrize("time_varying", [False, True], ids=["invariant", "time-varying"])
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_backward_pass_equals_the_step_by_step_rts_recursion_to_1e_12(seed, time_varying):
+    rng = np.random.default_rng(100 + seed)
+    nx, ny, nu, n = int(rng.integers(1, 5)), int(rng.integers(1, 3)), int(rng.integers(0, 2)), 120
+    model = random_model(nx, ny, nu, rng)
+    if time_varying:
+        As = np.stack([model.A * (1 + 0.2 * np.sin(0.1 * k)) for k in range(n)])
+        model = LinearStateSpace(As, model.C, model.Q, model.R, B=model.B, x0_mean=model.x0_mean, P0=model.P0)
+    u = rng.normal(size=(n, nu)) if nu else None
+    y = simulate(model, n, rng, u=u).y
+    sm = rts_smoother(model, y, u)
+    for got, want in zip((sm.x_smooth, sm.P_smooth, sm.J), reference_smoother(model, sm.filtered)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(want))))
+    np.testing.assert_array_equal(sm.P_smooth, np.swapaxes(sm.P_smooth, 1, 2))
+    again = rts_smoother(model, y, u)
+    for got, want in zip((again.x_smooth, again.P_smooth, again.J), (sm.x_smooth, sm.P_smooth, sm.J)):
+        np.testing.assert_array_equal(got, want)   # the same bits on every run
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
