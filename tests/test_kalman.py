@@ -182,6 +182,8 @@ def test_many_records_at_once_equal_the_filter_record_by_record(rng):
         kalman_filter_many(model, y, u_each[:2])
     with pytest.raises(ValueError, match="y contains NaN"):
         kalman_filter_many(model, np.full_like(y, np.nan), u)
+    with pytest.raises(ValueError, match="y has 13 samples but the time-varying matrices cover 12"):
+        kalman_filter_many(tv, np.zeros((2, 13, 1)))
 
 
 def test_transition_matrix_eq_3_13():

@@ -264,6 +264,15 @@ def kalman_filter(model, y, u=None):
     KalmanResult
         Prior and filtered moments, innovations, filter-form gains and the log-likelihood.
 
+    Notes
+    -----
+    The arguments are checked once, up front; then one compiled pass over time computes the
+    covariances and gains (they do not depend on ``y``), each innovation covariance
+    symmetrized and factored by Cholesky (a step whose ``S`` is not positive definite is an
+    error naming it), each covariance update in Joseph form and symmetrized; a second pass
+    computes the estimates, innovations and log-likelihood. Plain loops, no BLAS: the same
+    bits on every run and with every OpenBLAS kernel.
+
     Raises
     ------
     ValueError
@@ -289,11 +298,16 @@ def kalman_filter(model, y, u=None):
     if y.ndim != 2 or y.shape[1] != model.ny or y.shape[0] == 0:
         raise ValueError(f"y must have shape (N, {model.ny}) with N >= 1 (time first); got {y.shape}")
     _checks.finite(y, "y")
-    n = y.shape[0]
-    if model.n_steps is not None and n > model.n_steps:
-        raise ValueError(f"y has {n} samples but the time-varying matrices cover {model.n_steps}")
+    n = _check_length(model, y.shape[0])
     u = check_input(u, n, model.nu)
     return _run(model, y[None], u[None], _covariances(model, n), full=True)[1]
+
+
+def _check_length(model, n):
+    """``n`` unchanged, or ``ValueError`` when the time-varying matrices cover fewer samples."""
+    if model.n_steps is not None and n > model.n_steps:
+        raise ValueError(f"y has {n} samples but the time-varying matrices cover {model.n_steps}")
+    return n
 
 
 def _stack(m):
@@ -587,8 +601,8 @@ def kalman_filter_many(model, y, u=None):
     """The time-varying Kalman filter of :func:`kalman_filter` over many records of one model at once.
 
     The gains and covariances do not depend on the measurements, so they are computed once
-    (:func:`kalman_filter` on the first record) and every record's estimates follow from the
-    same correction and prediction, applied to all records together:
+    (the compiled covariance pass of :func:`kalman_filter`) and every record's estimates follow
+    from the same correction and prediction, one compiled pass over the records:
 
     .. math::
 
@@ -608,7 +622,7 @@ def kalman_filter_many(model, y, u=None):
     -------
     x_filt : ndarray, shape (R, N, nx)
         :math:`\\hat x_{k|k}` of every record; equal to ``kalman_filter(model, y[i], u).x_filt``
-        up to rounding.
+        bit for bit (one arithmetic for one record or many).
     moments : KalmanResult
         :func:`kalman_filter` of the first record: its covariances and gains are every record's.
 
@@ -624,7 +638,7 @@ def kalman_filter_many(model, y, u=None):
     >>> model = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
     >>> y = np.random.default_rng(0).normal(size=(3, 5, 1))
     >>> x_filt, moments = kalman_filter_many(model, y)
-    >>> bool(np.allclose(x_filt[2], kalman_filter(model, y[2]).x_filt))
+    >>> bool(np.array_equal(x_filt[2], kalman_filter(model, y[2]).x_filt))
     True
     """
     check_model(model)
@@ -632,7 +646,7 @@ def kalman_filter_many(model, y, u=None):
     if y.ndim != 3 or y.shape[0] == 0 or y.shape[1] == 0 or y.shape[2] != model.ny:
         raise ValueError(f"y must have shape (R, N, {model.ny}) with R, N >= 1 (records, time); got {y.shape}")
     _checks.finite(y, "y")
-    n_rec, n = y.shape[:2]
+    n_rec, n = y.shape[0], _check_length(model, y.shape[1])
     if u is not None and np.ndim(u) == 3:
         u = np.asarray(u, dtype=float)
         if u.shape != (n_rec, n, model.nu):
