@@ -50,14 +50,11 @@ from ddfilter_lite.foundations.kalman import (  # noqa: F401
     DetectabilityError,
     KalmanFilter,
     KalmanResult,
-    NoStabilizingSolutionError,
     SteadyStateFilter,
     SteadyStateKalman,
     UnstableFilterError,
-    filter_form_gain,
     kalman_filter,
     kalman_filter_many,
-    solve_filter_dare,
     steady_state_kalman,
     unobservable_modes,
 )
@@ -92,6 +89,11 @@ from ddfilter_lite.foundations.recursion import (  # noqa: F401
     state_recursion_lfilter,
     state_recursion_loop,
     transfer_coefficients,
+)
+from ddfilter_lite.foundations.riccati import (  # noqa: F401
+    NoStabilizingSolutionError,
+    filter_form_gain,
+    solve_filter_dare,
 )
 from ddfilter_lite.foundations.sampling import (  # noqa: F401
     covariance_standard_error,
