@@ -451,29 +451,35 @@ def _covariance_kernel(A, C, R, GQG, P0, n):  # pragma: no cover - compiled; tes
     T = np.empty((nx, nx))
     Pf = np.empty((nx, nx))
     for k in range(n):
-        a = A[k if A.shape[0] > 1 else 0]
-        c = C[k if C.shape[0] > 1 else 0]
-        r = R[k if R.shape[0] > 1 else 0]
-        gqg = GQG[k if GQG.shape[0] > 1 else 0]
-        P_pred[k] = P
+        ka = k if A.shape[0] > 1 else 0
+        kc = k if C.shape[0] > 1 else 0
+        kr = k if R.shape[0] > 1 else 0
+        kg = k if GQG.shape[0] > 1 else 0
+        for i in range(nx):
+            for j in range(nx):
+                P_pred[k, i, j] = P[i, j]
         for i in range(nx):  # P C'
             for j in range(ny):
                 acc = 0.0
                 for m in range(nx):
-                    acc += P[i, m] * c[j, m]
+                    acc += P[i, m] * C[kc, j, m]
                 PCt[i, j] = acc
                 CP[j, i] = acc
         for i in range(ny):  # S = C P C' + R (3.54), symmetrized
             for j in range(ny):
                 acc = 0.0
                 for m in range(nx):
-                    acc += c[i, m] * PCt[m, j]
-                S[i, j] = acc + r[i, j]
+                    acc += C[kc, i, m] * PCt[m, j]
+                S[i, j] = acc + R[kr, i, j]
         _symmetrize(S)
-        S_all[k] = S
+        for i in range(ny):
+            for j in range(ny):
+                S_all[k, i, j] = S[i, j]
         if not _cholesky(S, L):
             return P_pred, P_filt, S_all, K_all, L_all, logdet, k
-        L_all[k] = L
+        for i in range(ny):
+            for j in range(ny):
+                L_all[k, i, j] = L[i, j]
         ld = 0.0
         for i in range(ny):
             ld += math.log(L[i, i])
@@ -486,7 +492,7 @@ def _covariance_kernel(A, C, R, GQG, P0, n):  # pragma: no cover - compiled; tes
             for j in range(nx):
                 acc = 0.0
                 for m in range(ny):
-                    acc += Kt[m, i] * c[m, j]
+                    acc += Kt[m, i] * C[kc, m, j]
                 IKC[i, j] = (1.0 if i == j else 0.0) - acc
         for i in range(nx):  # (I - K C) P and K R
             for j in range(nx):
@@ -497,7 +503,7 @@ def _covariance_kernel(A, C, R, GQG, P0, n):  # pragma: no cover - compiled; tes
             for j in range(ny):
                 acc = 0.0
                 for m in range(ny):
-                    acc += Kt[m, i] * r[m, j]
+                    acc += Kt[m, i] * R[kr, m, j]
                 KR[i, j] = acc
         for i in range(nx):  # Joseph form: (I - K C) P (I - K C)' + K R K'
             for j in range(nx):
@@ -509,20 +515,22 @@ def _covariance_kernel(A, C, R, GQG, P0, n):  # pragma: no cover - compiled; tes
                     acc2 += KR[i, m] * Kt[m, j]
                 Pf[i, j] = acc + acc2
         _symmetrize(Pf)
-        P_filt[k] = Pf
+        for i in range(nx):
+            for j in range(nx):
+                P_filt[k, i, j] = Pf[i, j]
         if k + 1 < n:  # prediction (3.57): A P A' + G Q G'
             for i in range(nx):
                 for j in range(nx):
                     acc = 0.0
                     for m in range(nx):
-                        acc += a[i, m] * Pf[m, j]
+                        acc += A[ka, i, m] * Pf[m, j]
                     T[i, j] = acc
             for i in range(nx):
                 for j in range(nx):
                     acc = 0.0
                     for m in range(nx):
-                        acc += T[i, m] * a[j, m]
-                    P[i, j] = acc + gqg[i, j]
+                        acc += T[i, m] * A[ka, j, m]
+                    P[i, j] = acc + GQG[kg, i, j]
             _symmetrize(P)
     return P_pred, P_filt, S_all, K_all, L_all, logdet, -1
 
