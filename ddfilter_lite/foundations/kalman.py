@@ -390,6 +390,17 @@ def _cho_solve(L, B, X):  # pragma: no cover - compiled; tested against LAPACK t
 
 
 @njit(cache=True, nogil=True)
+def _product(X, Y, out, transpose):  # pragma: no cover - compiled; the arithmetic of every kernel's matrix products
+    """``out = X Y`` (or ``X Y'`` when ``transpose``): each entry one sum over the inner index, in order."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            acc = 0.0
+            for m in range(X.shape[1]):
+                acc += X[i, m] * (Y[j, m] if transpose else Y[m, j])
+            out[i, j] = acc
+
+
+@njit(cache=True, nogil=True)
 def _noise_covariance_kernel(G, Q):  # pragma: no cover - compiled; tested through kalman_filter
     """``G_k Q_k G_k'`` for every step of the stacks ``G`` (T, nx, nw) and ``Q`` (T, nw, nw) (``T`` 1 or N)."""
     T = max(G.shape[0], Q.shape[0])
@@ -398,19 +409,8 @@ def _noise_covariance_kernel(G, Q):  # pragma: no cover - compiled; tested throu
     GQ = np.empty((nx, nw))
     for t in range(T):
         g = G[t if G.shape[0] > 1 else 0]
-        q = Q[t if Q.shape[0] > 1 else 0]
-        for i in range(nx):
-            for j in range(nw):
-                acc = 0.0
-                for m in range(nw):
-                    acc += g[i, m] * q[m, j]
-                GQ[i, j] = acc
-        for i in range(nx):
-            for j in range(nx):
-                acc = 0.0
-                for m in range(nw):
-                    acc += GQ[i, m] * g[j, m]
-                out[t, i, j] = acc
+        _product(g, Q[t if Q.shape[0] > 1 else 0], GQ, False)
+        _product(GQ, g, out[t], True)
     return out
 
 
@@ -441,96 +441,45 @@ def _covariance_kernel(A, C, R, GQG, P0, n):  # pragma: no cover - compiled; tes
     L_all = np.zeros((n, ny, ny))
     logdet = np.empty(n)
     P = P0.copy()
-    PCt = np.empty((nx, ny))
     CP = np.empty((ny, nx))
-    S = np.empty((ny, ny))
-    L = np.zeros((ny, ny))
     Kt = np.empty((ny, nx))
+    KC = np.empty((nx, nx))
     IKC = np.empty((nx, nx))
     KR = np.empty((nx, ny))
     T = np.empty((nx, nx))
-    Pf = np.empty((nx, nx))
+    T2 = np.empty((nx, nx))
     for k in range(n):
-        ka = k if A.shape[0] > 1 else 0
-        kc = k if C.shape[0] > 1 else 0
-        kr = k if R.shape[0] > 1 else 0
-        kg = k if GQG.shape[0] > 1 else 0
-        for i in range(nx):
-            for j in range(nx):
-                P_pred[k, i, j] = P[i, j]
-        for i in range(nx):  # P C'
-            for j in range(ny):
-                acc = 0.0
-                for m in range(nx):
-                    acc += P[i, m] * C[kc, j, m]
-                PCt[i, j] = acc
-                CP[j, i] = acc
-        for i in range(ny):  # S = C P C' + R (3.54), symmetrized
-            for j in range(ny):
-                acc = 0.0
-                for m in range(nx):
-                    acc += C[kc, i, m] * PCt[m, j]
-                S[i, j] = acc + R[kr, i, j]
+        a = A[k if A.shape[0] > 1 else 0]
+        c = C[k if C.shape[0] > 1 else 0]
+        r = R[k if R.shape[0] > 1 else 0]
+        S, L, Pf = S_all[k], L_all[k], P_filt[k]
+        P_pred[k] = P
+        _product(c, P, CP, False)          # C P (= (P C')', P symmetric)
+        _product(c, CP, S, True)           # C P C'
+        S += r                             # S = C P C' + R (3.54), symmetrized
         _symmetrize(S)
-        for i in range(ny):
-            for j in range(ny):
-                S_all[k, i, j] = S[i, j]
         if not _cholesky(S, L):
             return P_pred, P_filt, S_all, K_all, L_all, logdet, k
-        for i in range(ny):
-            for j in range(ny):
-                L_all[k, i, j] = L[i, j]
         ld = 0.0
         for i in range(ny):
             ld += math.log(L[i, i])
         logdet[k] = 2.0 * ld
-        _cho_solve(L, CP, Kt)  # K' = S^-1 C P: the filter-form gain (3.53)
+        _cho_solve(L, CP, Kt)              # K' = S^-1 C P: the filter-form gain (3.53)
+        K_all[k] = Kt.T
+        _product(Kt.T, c, KC, False)
         for i in range(nx):
-            for j in range(ny):
-                K_all[k, i, j] = Kt[j, i]
-        for i in range(nx):  # I - K C
             for j in range(nx):
-                acc = 0.0
-                for m in range(ny):
-                    acc += Kt[m, i] * C[kc, m, j]
-                IKC[i, j] = (1.0 if i == j else 0.0) - acc
-        for i in range(nx):  # (I - K C) P and K R
-            for j in range(nx):
-                acc = 0.0
-                for m in range(nx):
-                    acc += IKC[i, m] * P[m, j]
-                T[i, j] = acc
-            for j in range(ny):
-                acc = 0.0
-                for m in range(ny):
-                    acc += Kt[m, i] * R[kr, m, j]
-                KR[i, j] = acc
-        for i in range(nx):  # Joseph form: (I - K C) P (I - K C)' + K R K'
-            for j in range(nx):
-                acc = 0.0
-                for m in range(nx):
-                    acc += T[i, m] * IKC[j, m]
-                acc2 = 0.0
-                for m in range(ny):
-                    acc2 += KR[i, m] * Kt[m, j]
-                Pf[i, j] = acc + acc2
+                IKC[i, j] = (1.0 if i == j else 0.0) - KC[i, j]
+        _product(IKC, P, T, False)         # Joseph form: (I - K C) P (I - K C)' + K R K'
+        _product(Kt.T, r, KR, False)
+        _product(T, IKC, Pf, True)
+        _product(KR, Kt.T, T2, True)
+        Pf += T2
         _symmetrize(Pf)
-        for i in range(nx):
-            for j in range(nx):
-                P_filt[k, i, j] = Pf[i, j]
-        if k + 1 < n:  # prediction (3.57): A P A' + G Q G'
-            for i in range(nx):
-                for j in range(nx):
-                    acc = 0.0
-                    for m in range(nx):
-                        acc += A[ka, i, m] * Pf[m, j]
-                    T[i, j] = acc
-            for i in range(nx):
-                for j in range(nx):
-                    acc = 0.0
-                    for m in range(nx):
-                        acc += T[i, m] * A[ka, j, m]
-                    P[i, j] = acc + GQG[kg, i, j]
+        if k + 1 < n:                      # prediction (3.57): A P A' + G Q G'
+            _product(a, Pf, T, False)
+            _product(T, a, P, True)
+            P += GQG[k if GQG.shape[0] > 1 else 0]
             _symmetrize(P)
     return P_pred, P_filt, S_all, K_all, L_all, logdet, -1
 

@@ -24,7 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ddfilter_lite.foundations.kalman import KalmanResult, _cho_solve, _cholesky, _stack, _symmetrize, kalman_filter
+from ddfilter_lite.foundations.kalman import (
+    KalmanResult,
+    _cho_solve,
+    _cholesky,
+    _product,
+    _stack,
+    _symmetrize,
+    kalman_filter,
+)
 
 __all__ = ["SmootherResult", "rts_smoother", "joint_smoothing_covariance"]
 
@@ -117,43 +125,24 @@ def _smoother_kernel(A, x_filt, P_filt, x_pred, P_pred):  # pragma: no cover - c
     L = np.zeros((nx, nx))
     AP = np.empty((nx, nx))
     Jt = np.empty((nx, nx))
+    D = np.empty((nx, nx))
     T = np.empty((nx, nx))
-    P = np.empty((nx, nx))
-    dx = np.empty(nx)
     for k in range(n - 2, -1, -1):
-        a = A[k if A.shape[0] > 1 else 0]
         if not _cholesky(P_pred[k + 1], L):
             return xs, Ps, J, k
-        for i in range(nx):  # A P_(k|k)
-            for j in range(nx):
-                acc = 0.0
-                for m in range(nx):
-                    acc += a[i, m] * P_filt[k, m, j]
-                AP[i, j] = acc
-        _cho_solve(L, AP, Jt)  # J' = P_(k+1|k)^-1 A P_(k|k)
-        for i in range(nx):
-            for j in range(nx):
-                J[k, i, j] = Jt[j, i]
-            dx[i] = xs[k + 1, i] - x_pred[k + 1, i]
-        for i in range(nx):  # x_(k|N) = x_(k|k) + J (x_(k+1|N) - x_(k+1|k))
+        _product(A[k if A.shape[0] > 1 else 0], P_filt[k], AP, False)
+        _cho_solve(L, AP, Jt)                       # J' = P_(k+1|k)^-1 A P_(k|k)
+        J[k] = Jt.T
+        for i in range(nx):                         # x_(k|N) = x_(k|k) + J (x_(k+1|N) - x_(k+1|k))
             acc = 0.0
             for m in range(nx):
-                acc += Jt[m, i] * dx[m]
+                acc += Jt[m, i] * (xs[k + 1, m] - x_pred[k + 1, m])
             xs[k, i] = x_filt[k, i] + acc
-        for i in range(nx):  # J (P_(k+1|N) - P_(k+1|k))
-            for j in range(nx):
-                acc = 0.0
-                for m in range(nx):
-                    acc += Jt[m, i] * (Ps[k + 1, m, j] - P_pred[k + 1, m, j])
-                T[i, j] = acc
-        for i in range(nx):  # P_(k|N) = P_(k|k) + J (P_(k+1|N) - P_(k+1|k)) J', symmetrized
-            for j in range(nx):
-                acc = 0.0
-                for m in range(nx):
-                    acc += T[i, m] * Jt[m, j]
-                P[i, j] = P_filt[k, i, j] + acc
-        _symmetrize(P)
-        Ps[k] = P
+        D[:, :] = Ps[k + 1] - P_pred[k + 1]
+        _product(J[k], D, T, False)                 # P_(k|N) = P_(k|k) + J (P_(k+1|N) - P_(k+1|k)) J'
+        _product(T, J[k], Ps[k], True)
+        Ps[k] += P_filt[k]
+        _symmetrize(Ps[k])
     return xs, Ps, J, -1
 
 
