@@ -20,5 +20,6 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.roster` -- a class: its students, their seeds, whose notebook a submitted file is
 - :mod:`~booktools.carry` -- carry-forward: an answer recomputed from the student's own upstream answer
 - :mod:`~booktools.sitecheck` -- the built book checked in headless Chromium
+- :mod:`~booktools.crosskernel` -- the same verdicts and printed numbers under other BLAS kernel types
 - :mod:`~booktools.chapters` -- per-chapter figure functions (one module a chapter)
 """
