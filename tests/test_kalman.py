@@ -411,3 +411,39 @@ def test_a_singular_r_dare_is_solved_on_the_pencil_and_agrees_with_the_riccati_f
     monkeypatch.setattr(K.sla, "solve_discrete_are", broken)
     fallback = steady_state_kalman(model)
     np.testing.assert_allclose(fallback.P_prior, iterated, atol=1e-12)
+
+
+_BITS = """
+import hashlib, sys
+import numpy as np
+from ddfilter_lite.foundations import LinearStateSpace, kalman_filter, kalman_filter_many, rts_smoother
+rng = np.random.default_rng(7)
+A, C, B = 0.3 * rng.normal(size=(3, 3)), rng.normal(size=(2, 3)), rng.normal(size=(3, 1))
+model = LinearStateSpace(A, C, np.diag(rng.uniform(0.1, 1, 3)), np.diag(rng.uniform(0.1, 1, 2)), B=B,
+                         x0_mean=rng.normal(size=3), P0=np.eye(3))
+y, u = rng.normal(size=(40, 2)), rng.normal(size=(40, 1))
+res, sm = kalman_filter(model, y, u), rts_smoother(model, y, u)
+h = hashlib.sha256()
+for a in (res.x_pred, res.P_pred, res.x_filt, res.P_filt, res.innovations, res.S, res.K, np.float64(res.loglik),
+          sm.x_smooth, sm.P_smooth, sm.J, kalman_filter_many(model, np.stack([y, -y]), u)[0]):
+    h.update(np.ascontiguousarray(a).tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_the_compiled_kernels_give_the_bits_of_the_same_loops_run_as_python():
+    # no BLAS and no reordering by the compiler (no fused multiply-add): the compiled filter, smoother and
+    # many-record filter agree bit for bit with their own loops executed by the interpreter (NUMBA_DISABLE_JIT)
+    import os
+    import subprocess
+    import sys
+
+    def digest(**env):
+        proc = subprocess.run([sys.executable, "-c", _BITS], capture_output=True, text=True,
+                              env={**os.environ, "OPENBLAS_NUM_THREADS": "1", **env})
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout.strip()
+
+    compiled = digest()
+    assert len(compiled) == 64
+    assert digest(NUMBA_DISABLE_JIT="1") == compiled

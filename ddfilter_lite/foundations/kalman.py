@@ -321,7 +321,7 @@ def _covariances(model, n):
     One compiled pass (:func:`_covariance_kernel`); ``L`` holds the Cholesky factors of ``S``.
     ``ValueError`` naming the step where ``S`` is not positive definite.
     """
-    x0, P0 = model.require_initial()
+    P0 = model.require_initial()[1]
     GQG = _noise_covariance_kernel(_stack(model.G), _stack(model.Q))
     out = _covariance_kernel(_stack(model.A), _stack(model.C), _stack(model.R), GQG, np.ascontiguousarray(P0), n)
     failed = out[-1]
