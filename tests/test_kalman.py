@@ -101,7 +101,7 @@ def test_compiled_filter_equals_the_step_by_step_recursion_3_53_to_3_57_to_1e_12
         assert _rel(getattr(res, name), want) <= 1e-12 * max(1.0, scale) / max(1.0, np.max(np.abs(want))), name
     assert abs(res.loglik - loglik) <= 1e-12 * max(1.0, abs(loglik))
     x_book, P_book = textbook_filter(model, y, u)
-    assert _rel(res.x_filt, x_book) <= 1e-9 and _rel(res.P_filt, P_book) <= 1e-9   # another arithmetic: rounding
+    assert _rel(res.x_filt, x_book) <= 1e-12 and _rel(res.P_filt, P_book) <= 1e-12  # another arithmetic: rounding
     np.testing.assert_array_equal(res.P_filt, np.swapaxes(res.P_filt, 1, 2))         # symmetric, exactly
     assert np.min(np.linalg.eigvalsh(res.P_filt)) >= -1e-14 * np.max(np.abs(res.P_filt))
     again = kalman_filter(model, y, u if model.nu else None)                        # same input, same bits
