@@ -7,6 +7,8 @@ import pytest
 
 from booktools.build import tool_cache_dirs
 
+REPO = Path(__file__).resolve().parents[1]
+
 # margins_plugin records how close each numerical assertion comes to its tolerance (off unless
 # DDFILTER_MARGINS names a file; see benchmarks/margins.py)
 pytest_plugins = ("margins_plugin",)
@@ -30,7 +32,10 @@ def book(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("book")
     started = time.time()
-    report = build.build_book(out=out, log=lambda *a: None)
+    # the Monte-Carlo replicas in the checkout's own store: after `./run book` they are reused
+    # (each block verified, its fingerprint covering code, data and numeric environment), and
+    # every notebook still executes
+    report = build.build_book(out=out, log=lambda *a: None, results_dir=REPO / "_build" / "montecarlo")
     return report, out, started
 
 

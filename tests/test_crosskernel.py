@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import nbformat
 import numpy as np
@@ -95,8 +96,9 @@ def test_quantile_text_prints_no_digit_finer_than_the_sampling_error():
 def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_types(tmp_path):
     """Reduced Chapter 7 (both studies) under the machine's own OpenBLAS kernels and under Prescott's."""
     kernels = ["default", "Prescott"]
+    store = Path(__file__).resolve().parents[1] / "_build" / "montecarlo"   # ./run book's replicas, if any
     runs = crosskernel.run_under_kernels(crosskernel.CHECKED, kernels, tmp_path, crosskernel.REDUCED,
-                                         log=lambda *a: None)
+                                         log=lambda *a: None, results_dir=store)
     assert not [r.errors for r in runs if r.errors]
     # the two runs really used two kernel types (OpenBLAS names its Prescott set "Katmai" in some builds)
     def architecture(**extra):

@@ -153,7 +153,7 @@ def _warm_up_matplotlib(env):
                    env={**os.environ, **{k: str(v) for k, v in env.items()}})
 
 
-def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1):
+def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1, results_dir=None):
     """Execute ``sources`` with papermill into ``site/notebooks``; returns a NotebookRun per notebook.
 
     A notebook whose cell raises is recorded with its error; the others still run. Up to
@@ -186,7 +186,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
                 figures.ENV_RUN_ID: run_id,
                 ledger.ENV_CLAIMS_DIR: (site / "claims").resolve(),
                 "MPLBACKEND": "module://matplotlib_inline.backend_inline",
-                "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
+                "DDFILTER_RESULTS_DIR": Path(results_dir or site.parent / "montecarlo").resolve(),
             }
             start = time.perf_counter()
             _RUNNING[src.stem] = start   # left there when Ctrl-C interrupts it, for the line main() prints
@@ -469,7 +469,8 @@ def _jupyter_book():
     return [str(exe)] if exe.exists() else [sys.executable, "-c", "from jupyter_book.cli.main import main; main()"]
 
 
-def build_book(root=None, out=None, only=None, parameters=None, html=True, log=print, jobs=DEFAULT_JOBS):
+def build_book(root=None, out=None, only=None, parameters=None, html=True, log=print, jobs=DEFAULT_JOBS,
+               results_dir=None):
     """Build the book; see the module docstring. Returns a :class:`BuildReport`.
 
     Parameters
@@ -489,6 +490,11 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
     jobs : int, default :data:`DEFAULT_JOBS`
         How many notebooks run at once (:func:`execute_notebooks`). The numbers do not depend
         on it; the times do.
+    results_dir : path, optional
+        Where the Monte-Carlo studies store their replicas (default ``<out>/_build/montecarlo``).
+        The tests point it at the checkout's ``_build/montecarlo``, so that after ``./run book``
+        they reuse the replicas it stored: every block is verified, and its fingerprint covers the
+        code, the data and the numeric environment, so nothing stale or foreign is reused.
 
     Raises
     ------
@@ -508,12 +514,12 @@ def build_book(root=None, out=None, only=None, parameters=None, html=True, log=p
                          f"started {holder.get('started')} ({holder.get('command', 'command unknown')}); wait for it "
                          "to end, or build elsewhere with --out DIR")
     try:
-        return _build_book(root, out, build, only, parameters, html, log, jobs)
+        return _build_book(root, out, build, only, parameters, html, log, jobs, results_dir)
     finally:
         release_lock(build / LOCK_NAME)
 
 
-def _build_book(root, out, build, only, parameters, html, log, jobs):
+def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir=None):
     site = build / "site"
     started = time.time()
     run_id = uuid.uuid4().hex
@@ -534,7 +540,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs):
     parameters = split_cores(sources, parameters, jobs)
     _warm_up_matplotlib(_tool_environment(build))
     phase = time.perf_counter()
-    runs = execute_notebooks(sources, site, run_id, parameters, log, jobs=jobs)
+    runs = execute_notebooks(sources, site, run_id, parameters, log, jobs=jobs, results_dir=results_dir)
     wall = time.perf_counter() - phase
     log(f"{len(runs)} notebooks in {wall:.1f} s, {jobs} at a time (their own times add up to "
         f"{sum(r.seconds for r in runs):.1f} s)")

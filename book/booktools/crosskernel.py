@@ -137,12 +137,15 @@ def printed_glue(nb):
     return printed
 
 
-def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=print):
+def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=print, results_dir=None):
     """Execute ``notebooks`` (stems in ``notebooks/``) once per kernel type into ``out/<kernel>/``.
 
-    Each run gets its own Monte-Carlo results folder, claim records and figure folder, so no run
-    can reuse the replicas another computed under other kernels. Up to ``jobs`` notebooks run at
-    once (each in its own kernel, :func:`booktools.execution.run_concurrently`).
+    Each run gets its own claim records and figure folder. The Monte-Carlo replicas go to
+    ``out/<kernel>/montecarlo``, or all to ``results_dir`` when it is given (the tests give the
+    checkout's store, so the machine's own kernels reuse what ``./run book`` stored): the
+    store's fingerprint covers the numeric environment, OpenBLAS's kernel type included, so a
+    run never reuses replicas computed under another kernel type. Up to ``jobs`` notebooks run
+    at once (each in its own kernel, :func:`booktools.execution.run_concurrently`).
     """
     from booktools import execution, figures
     from booktools.build import tool_cache_dirs
@@ -157,7 +160,7 @@ def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=prin
             folder = runs[kernel].folder
             (folder / "claims").mkdir(parents=True, exist_ok=True)
             env = {**tools,
-                   "DDFILTER_RESULTS_DIR": (folder / "montecarlo").resolve(),
+                   "DDFILTER_RESULTS_DIR": Path(results_dir or folder / "montecarlo").resolve(),
                    ENV_CLAIMS_DIR: (folder / "claims").resolve(),
                    figures.ENV_FIGURE_DIR: (folder / "figures").resolve(),
                    figures.ENV_FIGURE_URL: "figures",
