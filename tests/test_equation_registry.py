@@ -155,8 +155,10 @@ def test_the_appendix_counts_and_lists_every_entry_by_chapter():
     assert f"| **all** | **{len(entries)}** |" in md
     rows = [line for line in md.splitlines() if re.match(r"\| \(\d\.\d+[a-z]?\) \|", line)]
     assert [re.match(r"\| \((\S+)\)", r).group(1) for r in rows] == [n for n in NUMBERS if n in entries]
-    assert "$\\mathbf{x}_0 \\sim \\mathcal{G}(\\bar{\\mathbf{x}}_0, \\mathbf{P}_0)$" in md   # (3.7), label dropped
-    assert all(r.count(" | ") == 5 for r in rows)   # no bar of a printed p(x | y) splits a cell
+    assert "$$\n\\mathbf{x}_0 \\sim \\mathcal{G}(\\bar{\\mathbf{x}}_0, \\mathbf{P}_0) \\qquad \\text{(3.7)}\n$$" in md   # one label
+    assert all(r.count(" | ") == 4 for r in rows)
+    labelled = re.findall(r"\\qquad \\text\{\((\d\.\d+[a-z]?)\)\}\n\$\$", md)
+    assert labelled == [n for n in NUMBERS if n in entries and n != "3.28c"]   # (3.28c) lost its display in the text
 
 
 def test_run_tests_reports_outcomes_and_recorded_numbers(tmp_path):

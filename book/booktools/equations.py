@@ -361,12 +361,28 @@ def _sort_key(number):
     return int(c), int(n), letter
 
 
+def _escape(text):
+    return re.sub(r"([\\`*_\[\]<>|#])", r"\\\1", text)
+
+
 def _text(value):
     """Registry prose as MyST text: the characters Markdown would read as markup escaped."""
-    return re.sub(r"([\\`*_\[\]<>|#])", r"\\\1", " ".join(str(value).split()))
+    return _escape(" ".join(str(value).split()))
 
 
 _LABEL = re.compile(r"\s*(?:\\quad\s*)?(?:\(\d\.\d+[a-z]?\)|\\tag\{\d\.\d+[a-z]?\})\s*$")
+
+
+def _prose(value):
+    """Registry prose with the test names it mentions as code (so a table cell can wrap them)."""
+    parts = re.split(r"((?:tests/\S+::)?\btest_\w+)", " ".join(str(value).split()))
+    return "".join(f"`{p}`" if i % 2 else _escape(p) for i, p in enumerate(parts))
+
+
+def _sentence(value):
+    """Registry prose as a sentence: first letter capitalized, a full stop at the end."""
+    text = _prose(value)
+    return (text[:1].upper() + text[1:] + ("" if text.endswith(".") else ".")) if text else ""
 
 
 def _math(latex, inline=False):
@@ -414,7 +430,7 @@ def errata_markdown(entries=None, results=None, numbers=None):
         evidence = "; ".join(f"{_text(k.replace('_', ' '))} = {_number(v)}" for k, v in props.items())
         blocks.append(
             f"({erratum_target(e['number'])})=\n"
-            f"**Eq. ({e['number']})**, Sec. {e['section']}. {_text(e.get('reason', ''))}\n\n"
+            f"**Eq. ({e['number']})**, Sec. {e['section']}. {_sentence(e.get('reason', ''))}\n\n"
             f"As printed:\n\n{_math(e['latex'])}\n\nThe form that holds:\n\n{_math(e['corrected_latex'])}\n\n"
             f"*Evidence, computed when this page was built:* the test `{e['test']}` passed"
             + (f"; it recorded {evidence}." if evidence else ".") + "\n")
@@ -428,19 +444,20 @@ def _checked_by(e):
     if e.get("test"):
         parts.append(f"`{e['test'].removeprefix('tests/')}`")
     if e["status"] == "definition" or (e.get("reason") and e["status"] != "erratum"):
-        parts.append(_text(e.get("reason", "")))
+        parts.append(_prose(e.get("reason", "")))
     if e.get("follows"):
         parts.append(f"(the check follows the {e['follows']})")
     return "; ".join(parts)
 
 
 def appendix_markdown(entries=None, numbers=None, results=None):
-    """The appendix page "The thesis's equations": counts per status, then one table per chapter.
+    """The appendix page "The thesis's equations": counts per status, then each chapter's table and displays.
 
-    Each row: the number, its section, the display as printed, the status (an erratum links to
-    its row on the errata page), what checks it (function, test, reason) and the chapter pages
-    that cite it. With ``results`` (from :func:`run_tests`) each status is also required to
-    have passed its test.
+    Each row of a chapter's table: the number, its section, the status (an erratum links to its
+    row on the errata page), what checks it (function, test, reason) and the chapter pages that
+    cite it. Below the table, the chapter's equations as printed, each display under its own
+    number. With ``results`` (from :func:`run_tests`) every test the entries name is required
+    to have passed.
     """
     entries = load() if entries is None else entries
     numbers = thesis_numbers() if numbers is None else numbers
@@ -456,19 +473,23 @@ def appendix_markdown(entries=None, numbers=None, results=None):
     if missing:
         lines += [f"Not yet registered: {len(missing)} numbered equations ({', '.join(missing[:10])}"
                   + (", ..." if len(missing) > 10 else "") + ").", ""]
-    chapter = None
+    by_chapter = {}
     for number in sorted(entries, key=_sort_key):
-        e = entries[number]
-        if numbers[number]["chapter"] != chapter:
-            chapter = numbers[number]["chapter"]
-            lines += ["", f"(equations-chapter-{chapter})=", f"## Chapter {chapter}", "",
-                      "| Eq. | Sec. | as printed | status | checked by | cited on |", "| --- | --- | --- | --- | --- | --- |"]
-        status = e["status"]
-        if status == "erratum":
-            status = f"{{ref}}`erratum <{_erratum_anchor(e, hand_written)}>`"
-        used = ", ".join(f"{{doc}}`{nb} </notebooks/{nb}>`" for nb in e.get("used_on", []))
-        latex = _math(e["latex"], inline=True) if _LABEL.sub("", e["latex"]).strip() else "(not transcribed)"
-        lines.append(f"| ({number}) | {e['section']} | {latex} | {status} | {_checked_by(e)} | {used} |")
+        by_chapter.setdefault(numbers[number]["chapter"], []).append(entries[number])
+    for chapter, rows in by_chapter.items():
+        lines += ["", f"(equations-chapter-{chapter})=", f"## Chapter {chapter}", "",
+                  "| Eq. | Sec. | status | checked by | cited on |", "| --- | --- | --- | --- | --- |"]
+        displays = []
+        for e in rows:
+            number, status = e["number"], e["status"]
+            if status == "erratum":
+                status = f"{{ref}}`erratum <{_erratum_anchor(e, hand_written)}>`"
+            used = ", ".join(f"{{doc}}`{nb} </notebooks/{nb}>`" for nb in e.get("used_on", []))
+            lines.append(f"| ({number}) | {e['section']} | {status} | {_checked_by(e)} | {used} |")
+            body = _math(e["latex"])[3:-3].strip()   # Sphinx wraps a display with rows in split: no \\tag
+            displays.append(f"$$\n{body} \\qquad \\text{{({number})}}\n$$" if body
+                            else f"({number}) is not in the transcription of the thesis.")
+        lines += ["", f"### Chapter {chapter} as printed", "", *("\n\n".join(displays).split("\n")), ""]
     return "\n".join(lines) + "\n"
 
 
