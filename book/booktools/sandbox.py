@@ -147,7 +147,8 @@ def _package_dirs():
     return sorted(d for d in dirs if d.exists())
 
 
-_SYSTEM_FILES = ("/etc/ld.so.cache", "/etc/localtime", "/etc/passwd", "/etc/group", "/etc/fonts", "/etc/alternatives")
+_SYSTEM_FILES = ("/etc/ld.so.cache", "/etc/localtime", "/etc/passwd", "/etc/group", "/etc/fonts", "/etc/alternatives",
+                 "/etc/hosts", "/etc/nsswitch.conf", "/etc/host.conf")
 
 
 def bwrap_command(cmd, *, work, home, sockets, as_nobody=None, memory=MEMORY_LIMIT):
