@@ -447,3 +447,16 @@ def test_a_notebook_that_outlives_its_total_time_is_killed(tmp_path):
     assert time.monotonic() - start < 5 + 12
     assert any("longer than its 5 s" in v for _, _, v in errors), errors
     assert sum(bool(c.get("outputs")) or c.get("execution_count") is not None for c in nb.cells) < 10
+
+
+def test_a_class_is_compared_for_copies_in_well_under_a_second_a_pair():
+    lines = [f"x{i} = np.mean(data[{i}]) * {i / 7:.4f}" for i in range(150)]
+    grades = [grading.Grade(student=f"s{k}", path=f"s{k}/c.ipynb", notebook="c",
+                            own_code="\n".join(lines if k < 2 else [f"y{i}_{k} = np.std(z[{i}]) + {k}" for i in range(150)]))
+              for k in range(30)]
+    grades[2].own_code = "\n".join(lines[:140] + [f"z{i} = 0" for i in range(10)])   # 93 % the same: not flagged
+    start = time.monotonic()
+    pairs = grading.flag_similar(grades)
+    assert time.monotonic() - start < 5
+    assert pairs == [("s0/c.ipynb", "s1/c.ipynb", 1.0)]
+    assert grades[0].notes == ["similar to s1/c.ipynb (own code 100 % the same)"] and not grades[2].notes

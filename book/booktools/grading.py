@@ -325,8 +325,8 @@ def flag_similar(grades, threshold=SIMILARITY):
     """Note, in each grade concerned, the other submissions of its chapter whose own code is (nearly) the same.
 
     The own code (:func:`_own_code`: the code cells the export did not write, comments and
-    spacing dropped) of every two submissions of one chapter is compared with difflib; a
-    ratio of at least ``threshold`` flags both. Returns the flagged pairs ``(path, path, ratio)``.
+    spacing dropped) of every two submissions of one chapter is compared line by line with
+    difflib; a ratio of at least ``threshold`` (the share of lines in common) flags both. Returns the flagged pairs ``(path, path, ratio)``.
     """
     pairs = []
     by_chapter = {}
@@ -338,7 +338,13 @@ def flag_similar(grades, threshold=SIMILARITY):
             for b in group[i + 1:]:
                 if a.student == b.student:
                     continue
-                ratio = difflib.SequenceMatcher(None, a.own_code, b.own_code, autojunk=False).ratio()
+                # line by line (the lines normalized): a class's pairs in well under a second, where a
+                # character-level comparison takes seconds a pair
+                matcher = difflib.SequenceMatcher(None, a.own_code.splitlines(), b.own_code.splitlines(),
+                                                  autojunk=False)
+                if matcher.real_quick_ratio() < threshold or matcher.quick_ratio() < threshold:
+                    continue
+                ratio = matcher.ratio()
                 if ratio >= threshold:
                     pairs.append((a.path, b.path, round(ratio, 3)))
                     a.notes.append(f"similar to {b.path} (own code {100 * ratio:.0f} % the same)")
