@@ -324,17 +324,18 @@ def small_registry():
     data = {"claims": [
         {"id": "7.1.7-same", "chapter": "7", "thesis_location": {"section": "7.1.7", "figure": "7.7", "page": 95},
          "claim": "QR and Direct perform the same.", "evidence": "paired interval", "rule": "same",
-         "notebook": "ch07_univariate", "computed": {"status": "yes", "where": "cell 19"}},
+         "notebook": "ch07_univariate", "computed": {"status": "yes", "where": "cell 19"}, "scope": ["univariate"],
+         "sides": [{"term": "Direct", "solutions": ["Direct"]}, {"term": "Standard QR", "solutions": ["Standard QR"]}]},
         {"id": "4.2.5-rmse", "chapter": "4", "thesis_location": {"section": "4.2.5", "page": 62},
          "claim": "The RMSE is 24.", "evidence": "validation RMSE", "rule": "close_to", "rule_args": {"reference": 24.0},
-         "notebook": "ch04_lorenz", "computed": {"status": "yes", "where": "cell 7"},
+         "notebook": "ch04_lorenz", "computed": {"status": "yes", "where": "cell 7"}, "scope": ["lorenz"],
          "book_settings": ["n = 3 lags"]},
         {"id": "7.2.1-pile", "chapter": "7", "thesis_location": {"section": "7.2.1"}, "claim": "Q and R pile up at 0.",
          "evidence": "shares at zero", "rule": "piles_up", "notebook": "ch07_multivariate",
-         "computed": {"status": "yes", "where": "cell 6"}},
+         "computed": {"status": "yes", "where": "cell 6"}, "scope": ["multivariate"]},
         {"id": "1.3-hard", "chapter": "1", "thesis_location": {"section": "1.3"}, "claim": "Kalman is easier.",
          "evidence": "-", "rule": "not_testable", "reason": "a judgement", "notebook": "ch01_history",
-         "computed": {"status": "no", "missing": "nothing"}},
+         "computed": {"status": "no", "missing": "nothing"}, "scope": ["thesis text"]},
     ]}
     return cl.claims_from_data(data)
 
@@ -458,14 +459,18 @@ def test_median_rules_for_heavy_tailed_estimates():
 def test_the_docstring_examples_hold():
     import doctest
 
-    result = doctest.testmod(cl, optionflags=doctest.ELLIPSIS)
-    assert result.attempted >= 3 and result.failed == 0
+    for module in (cl.records, cl.rules, cl.registry, cl.stability):
+        result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+        assert result.attempted >= 3 and result.failed == 0, module.__name__
 
 
 def test_a_question_of_the_book_is_kept_apart_from_the_thesis_claims():
     base = {"id": "fd1-q", "chapter": "Conclusion", "thesis_location": {"section": "Conclusion", "page": 106},
             "claim": "Direct beats QR once B is estimated.", "evidence": "paired interval", "rule": "beats",
-            "notebook": "beyond_estimate_b", "computed": {"status": "yes", "where": "cell 3"}}
+            "notebook": "beyond_estimate_b", "computed": {"status": "yes", "where": "cell 3"},
+            "scope": ["multivariate"], "sides": [{"term": "Direct", "solutions": ["Direct"]},
+                                                 {"term": "Standard QR, B estimated",
+                                                  "solutions": ["Standard QR, B estimated"]}]}
     reg = cl.claims_from_data({"claims": [{**base, "kind": "question"}, {**base, "id": "fd1-c"}]})
     assert reg["fd1-q"].kind == "question" and reg["fd1-c"].kind == "claim"   # the default: a claim of the thesis
     recs = cl.ledger_records([cl.judge(i, {"diff_ci": (0.5, 1.5)}, claims=reg) for i in reg], reg)

@@ -1,246 +1,52 @@
-"""The claims ledger: every quantitative or comparative claim of the thesis, judged by a rule.
+"""The ledger's rules: small pure functions of numbers, each returning a :class:`~ddfilter_lite.claims.records.Finding`.
 
-A claim is data. ``data/claims.json`` holds one record per claim of Chapters 1-7 and of the
-Conclusion: an id, the chapter, where the thesis makes it (section, equation, figure,
-page), the claim in the book's own words, the kind of evidence that decides it, the id of
-the rule that decides it (with any tolerance or thesis value the claim itself fixes), the
-notebook that computes the evidence, and the settings the book chose that the verdict
-depends on. :func:`load_claims` reads and validates the file.
+A rule says whether it holds, fails, holds for some parts only, or cannot be decided from the numbers given,
+with the deciding numbers and a sentence. Tolerances are named keyword arguments whose defaults are the
+constants of :mod:`~ddfilter_lite.claims.records` (``SAME_TOL``, ``CENTRED_K``, ...), so a reader can see what
+"the same" or "centred" means. A rule given mappings ``part -> value`` is applied part by part.
 
-A rule is a small pure function of numbers (the functions of :data:`RULES`). It returns a
-:class:`Finding`: whether the rule holds, fails, holds for some parts only, or cannot be
-decided from the numbers given, with the deciding numbers and a sentence. Tolerances are
-named keyword arguments whose defaults are the module constants below (``SAME_TOL``,
-``CENTRED_K``, ...), so a reader can see what "the same" or "centred" means.
-
-:func:`judge` takes a claim id and the evidence numbers, applies the claim's rule and turns
-the finding into a :class:`Verdict` of the fixed vocabulary :data:`VERDICTS`:
-
-- *confirmed*: the rule holds and the evidence depends on no choice of the book;
-- *confirmed under the book's settings*: it holds, with settings the thesis does not state
-  (named in the verdict);
-- *partly*: some parts hold and others do not (the verdict says which);
-- *refuted*: the rule fails;
-- *not testable here*: the claim cannot be computed (the record says why), or the numbers
-  are too imprecise to decide (the verdict says so).
-
-:func:`write_ledger` writes the judged claims as JSON records, and :func:`unjudged_claims`
-lists the registered claims a run did not judge, so a build can fail on them. Nothing here
-knows about notebooks or the book's tooling: numbers in, verdict out.
+Two rules judge what a residual test shows on the *share of replicas* that show it, against what chance alone
+gives a correct model (:func:`as_often_as_chance`, :func:`more_often_than_chance`, with
+:func:`chance_all_inside`): one identification record is an illustration, not evidence.
 """
 
 from __future__ import annotations
 
 import inspect
-import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ddfilter_lite import _checks, thesis_data
+from ddfilter_lite import _checks
+from ddfilter_lite.claims.records import (
+    CENTRED_K,
+    CHANCE_LEVEL,
+    CLOSE_REL_TOL,
+    FEW_POINTS,
+    MAJORITY,
+    MATCH_ATOL,
+    PILE_UP_SHARE,
+    RESIDUAL_ALPHA,
+    SAME_TOL,
+    WHITE_ALPHA,
+    ClaimError,
+    Finding,
+    _plain,
+)
 from ddfilter_lite.foundations.sampling import max_normal_bound
 
 __all__ = [
-    "CONFIRMED", "CONFIRMED_UNDER_SETTINGS", "PARTLY", "REFUTED", "NOT_TESTABLE", "VERDICTS",
-    "CHAPTERS", "NOTEBOOKS", "COMPUTED_STATUS", "KINDS",
-    "SAME_TOL", "CENTRED_K", "CLOSE_REL_TOL", "MATCH_ATOL", "RESIDUAL_ALPHA", "CHANCE_LEVEL", "WHITE_ALPHA",
-    "FEW_POINTS", "PILE_UP_SHARE",
-    "ClaimError", "Claim", "Finding", "Verdict", "RULES",
+    "RULES", "COMPARATIVE_RULES",
     "same", "beats", "beats_any", "close_to", "matches", "equals", "same_interval", "centred", "biased",
     "median_centred", "median_biased",
     "consistent_with", "max_z_within", "inside_bounds", "outside_at", "within", "beyond", "white", "not_white",
     "none_found", "less_than", "greater_than", "at_least", "at_most", "in_range", "a_few_points", "piles_up",
-    "increasing", "decreasing", "least", "greatest",
-    "claims_from_data", "load_claims", "judge", "not_testable", "ledger_records", "write_ledger",
-    "unjudged_claims", "require_all_judged", "verdict_counts",
+    "increasing", "decreasing", "least", "greatest", "share_interval", "chance_all_inside", "as_often_as_chance",
+    "more_often_than_chance",
 ]
 
-# -- the fixed verdict vocabulary --------------------------------------------------------------------------------------
-
-CONFIRMED = "confirmed"
-CONFIRMED_UNDER_SETTINGS = "confirmed under the book's settings"
-PARTLY = "partly"
-REFUTED = "refuted"
-NOT_TESTABLE = "not testable here"
-VERDICTS = (CONFIRMED, CONFIRMED_UNDER_SETTINGS, PARTLY, REFUTED, NOT_TESTABLE)
-
-CHAPTERS = ("1", "2", "3", "4", "5", "6", "7", "Conclusion")
-NOTEBOOKS = ("ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct",
-             "ch07_univariate", "ch07_multivariate", "ch07_sweep", "errata",
-             "beyond_estimate_b", "beyond_predicted", "beyond_partial_state")
-COMPUTED_STATUS = ("yes", "partly", "no")
-KINDS = ("claim", "question")
-"""What a record is: a *claim* the thesis makes, or a *question* the thesis only raises (an open question, a future
-development) that the book turns into a hypothesis of its own and judges."""
-
-# -- named tolerances --------------------------------------------------------------------------------------------------
-
-SAME_TOL = 1.0
-"""Fit points: two solutions perform "the same" when the 95 % interval of their paired difference lies in +-1."""
-CENTRED_K = 3.0
-"""Standard errors: an estimator is "centred" on the truth when its mean is within 3 standard errors of it."""
-CLOSE_REL_TOL = 0.10
-"""Relative tolerance of "close to": within 10 % of the reference value."""
-MATCH_ATOL = 1e-8
-"""Absolute tolerance of "the same to rounding" for two computations of one quantity."""
-RESIDUAL_ALPHA = 0.01
-"""Level of the residual tests' bounds (99 % bounds, as in MATLAB's ``resid``): a white lag is outside with 1 %."""
-CHANCE_LEVEL = 0.99
-"""Violations are "by chance" while their count stays below the 99 % quantile of the count for white residuals."""
-WHITE_ALPHA = 0.01
-"""A portmanteau test rejects whiteness when its p-value is below 1 %."""
-FEW_POINTS = (2.0, 6.0)
-"""Fit points: "a few points" is a difference from 2 to 6 points."""
-PILE_UP_SHARE = 0.2
-"""Estimates "pile up" at a bound when at least a fifth of them sit on it."""
-
-
-class ClaimError(ValueError):
-    """A claim, a rule or the evidence for it is not what the ledger expects.
-
-    Examples
-    --------
-    >>> try:
-    ...     judge("no-such-claim", {})
-    ... except ClaimError as exc:
-    ...     print(type(exc).__name__, isinstance(exc, ValueError))
-    ClaimError True
-    """
-
-
-# -- records -----------------------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Claim:
-    """One claim of the thesis, as registered in ``data/claims.json``.
-
-    Attributes
-    ----------
-    id, chapter : str
-        Unique id (e.g. ``"7.1.7-qr-direct-same"``) and chapter (``"1"``-``"7"`` or ``"Conclusion"``).
-    thesis_location : dict
-        Where the thesis makes the claim: any of ``section``, ``equation``, ``figure``, ``table``, ``page``.
-    claim : str
-        The claim in the book's own words.
-    evidence : str
-        The kind of evidence that decides it.
-    rule : str
-        Id of the deciding rule (a key of :data:`RULES`, or ``"not_testable"``).
-    rule_args : dict
-        Arguments the claim fixes: tolerances and values quoted from the thesis.
-    notebook : str
-        The notebook that should compute the evidence (one of :data:`NOTEBOOKS`).
-    computed : dict
-        Whether that notebook computes the evidence now: ``status`` (yes, partly, no), ``where``, ``missing``.
-    book_settings : tuple of str
-        Choices of the book, not stated in the thesis, that the verdict depends on.
-    reason : str or None
-        Why the claim is not testable here (``rule == "not_testable"`` only).
-    note : str or None
-        Anything a reader of the verdict should know.
-    kind : str
-        ``"claim"`` (the thesis states it) or ``"question"`` (the thesis only raises it; the wording and the
-        criterion are the book's), see :data:`KINDS`.
-
-    Examples
-    --------
-    >>> c = load_claims()["2.1-average-of-two"]
-    >>> c.chapter, c.rule, c.notebook
-    ('2', 'equals', 'ch02_intuition')
-    """
-
-    id: str
-    chapter: str
-    thesis_location: dict
-    claim: str
-    evidence: str
-    rule: str
-    notebook: str
-    computed: dict
-    rule_args: dict = field(default_factory=dict)
-    book_settings: tuple = ()
-    reason: str | None = None
-    note: str | None = None
-    kind: str = "claim"
-
-    @property
-    def location(self):
-        """The thesis location as one string, e.g. ``"Sec. 7.1.7, Fig. 7.7, p. 95"``."""
-        loc = self.thesis_location
-        parts = [f"Sec. {loc['section']}" if "section" in loc else None,
-                 f"Eq. {loc['equation']}" if "equation" in loc else None,
-                 f"Fig. {loc['figure']}" if "figure" in loc else None,
-                 f"Table {loc['table']}" if "table" in loc else None,
-                 f"p. {loc['page']}" if "page" in loc else None]
-        return ", ".join(p for p in parts if p)
-
-
-@dataclass(frozen=True)
-class Finding:
-    """What a rule found: ``status`` is ``"holds"``, ``"fails"``, ``"partial"`` or ``"undecided"``.
-
-    ``numbers`` are the deciding numbers, ``sentence`` says what decided, and ``parts`` lists
-    ``(name, status, sentence)`` for a rule applied part by part.
-
-    Examples
-    --------
-    >>> f = less_than(3.0, 4.0)
-    >>> f.status, f.sentence, f.numbers
-    ('holds', '3 is less than 4', {'value': 3.0, 'reference': 4.0})
-    """
-
-    status: str
-    numbers: dict
-    sentence: str
-    parts: tuple = ()
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """A judged claim: the verdict, the numbers that decided it and a sentence saying how.
-
-    Examples
-    --------
-    >>> v = judge("2.1-average-of-two", {"value": (80 + 90) / 2})
-    >>> v.claim_id, v.verdict, v.rule
-    ('2.1-average-of-two', 'refuted', 'equals')
-    """
-
-    claim_id: str
-    verdict: str
-    sentence: str
-    evidence: dict
-    rule: str
-    tolerances: dict = field(default_factory=dict)
-    settings: tuple = ()
-    parts: tuple = ()
-    page: str | None = None
-    anchor: str | None = None
-    context: dict = field(default_factory=dict)
-
-
 # -- helpers -----------------------------------------------------------------------------------------------------------
-
-_STATUS = ("holds", "fails", "partial", "undecided")
-
-
-def _plain(x):
-    """``x`` with numpy scalars and arrays turned into JSON-ready Python values."""
-    if isinstance(x, Mapping):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, np.ndarray):
-        return [_plain(v) for v in x.tolist()]
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None if math.isnan(x) else ("inf" if x > 0 else "-inf")
-    return x
-
 
 def _number(x, name):
     try:
@@ -940,12 +746,132 @@ def greatest(values, name):
     return _extreme(values, name, lambda v, o: all(v > x for x in o), "largest")
 
 
+def share_interval(shows, n, level=0.95):
+    """The share ``shows / n`` with its Wilson score interval at ``level``.
+
+    Examples
+    --------
+    >>> share, (lo, hi) = share_interval(201, 300)
+    >>> round(share, 3), round(lo, 3), round(hi, 3)
+    (0.67, 0.615, 0.721)
+    >>> share_interval(0, 10)[1][0], round(share_interval(10, 10)[1][1], 12)
+    (0.0, 1.0)
+    """
+    from scipy import stats
+
+    k, m = int(_number(shows, "shows")), int(_number(n, "n"))
+    if m < 1 or not 0 <= k <= m:
+        raise ClaimError(f"need 0 <= shows <= n and n >= 1; got {k} of {m}")
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    p = k / m
+    centre = (p + z * z / (2 * m)) / (1 + z * z / m)
+    half = z * math.sqrt(p * (1 - p) / m + z * z / (4 * m * m)) / (1 + z * z / m)
+    return p, (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def chance_all_inside(n_lags, alpha=RESIDUAL_ALPHA):
+    """The share of records on which a correct model keeps all ``n_lags`` tested lags inside bounds of level
+    ``1 - alpha``: ``(1 - alpha) ** n_lags``.
+
+    The sample correlations of a white residual (or of a residual independent of the input) at distinct lags are
+    asymptotically independent normals, so each lag is outside its bound with probability ``alpha``.
+
+    Examples
+    --------
+    Of 25 lags at 99 % bounds, a white residual keeps all inside on about 78 % of the records:
+
+    >>> round(chance_all_inside(25), 3)
+    0.778
+    """
+    m = int(_number(n_lags, "n_lags"))
+    a = _number(alpha, "alpha")
+    if m < 1 or not 0 < a < 1:
+        raise ClaimError(f"need n_lags >= 1 and 0 < alpha < 1; got {m} and {a}")
+    return (1 - a) ** m
+
+
+def _share_numbers(shows, n, chance):
+    c = _number(chance, "chance")
+    if not 0 <= c <= 1:
+        raise ClaimError(f"chance must be a probability in [0, 1]; got {c}")
+    share, (lo, hi) = share_interval(shows, n)
+    return {"shows": int(shows), "n": int(n), "share": share, "share_ci": [lo, hi], "chance": c}, share, lo, hi, c
+
+
+@_by_part(["shows", "n", "chance"])
+def as_often_as_chance(shows, n, chance, majority=MAJORITY):
+    """Replicas show a feature that a correct model shows by ``chance`` (no lag outside the bounds) as often as
+    chance gives: the 95 % interval of the share of the ``n`` replicas that show it reaches ``chance``.
+
+    Partial when the share falls short of chance but more than ``majority`` of the replicas still show it (the
+    one-record figure is typical, the residuals less white than a correct model's); fails otherwise.
+
+    Examples
+    --------
+    White residuals tested at 25 lags keep them all inside on 78 % of the records:
+
+    >>> c = chance_all_inside(25)
+    >>> as_often_as_chance(232, 300, c).status, as_often_as_chance(201, 300, c).status
+    ('holds', 'partial')
+    >>> as_often_as_chance(90, 300, c).status
+    'fails'
+    >>> as_often_as_chance(201, 300, c).sentence
+    '201 of 300 replicas show it (67 %, 95 % interval 61.5-72.1 %), fewer than the 77.8 % a correct model shows by chance; a majority (over 50 %) still does'
+    """
+    numbers, share, lo, hi, c = _share_numbers(shows, n, chance)
+    numbers["majority"] = majority
+    head = (f"{numbers['shows']} of {numbers['n']} replicas show it ({_percent(share)} %, 95 % interval "
+            f"{_percent(lo)}-{_percent(hi)} %)")
+    if hi >= c:
+        return Finding("holds", numbers, f"{head}, as often as the {_percent(c)} % a correct model shows by chance")
+    if lo > majority:
+        return Finding("partial", numbers, f"{head}, fewer than the {_percent(c)} % a correct model shows by chance; "
+                                           f"a majority (over {_percent(majority)} %) still does")
+    return Finding("fails", numbers, f"{head}, fewer than the {_percent(c)} % a correct model shows by chance, "
+                                     f"and no majority")
+
+
+@_by_part(["shows", "n", "chance"])
+def more_often_than_chance(shows, n, chance, majority=MAJORITY):
+    """Replicas show a departure (a lag outside its bound) more often than ``chance``, the share a correct model
+    shows it by: holds when the 95 % interval of the share lies above both ``chance`` and ``majority`` (most
+    replicas show it).
+
+    Partial when the interval lies above chance but does not reach a majority (a real feature that one record
+    shows only sometimes); fails when it reaches down to chance (what a correct model shows).
+
+    Examples
+    --------
+    A lag outside 99 % bounds by chance on 1 % of the records:
+
+    >>> more_often_than_chance(240, 300, 0.01).status, more_often_than_chance(60, 300, 0.01).status
+    ('holds', 'partial')
+    >>> more_often_than_chance(4, 300, 0.01).status
+    'fails'
+    """
+    numbers, share, lo, hi, c = _share_numbers(shows, n, chance)
+    numbers["majority"] = majority
+    head = (f"{numbers['shows']} of {numbers['n']} replicas show it ({_percent(share)} %, 95 % interval "
+            f"{_percent(lo)}-{_percent(hi)} %)")
+    if lo <= c:
+        return Finding("fails", numbers, f"{head}, no more often than the {_percent(c)} % of chance")
+    if lo > majority:
+        return Finding("holds", numbers, f"{head}: most replicas, far above the {_percent(c)} % of chance")
+    return Finding("partial", numbers, f"{head}: more often than the {_percent(c)} % of chance, but not in most "
+                                       f"replicas")
+
+
 RULES = {f.__name__: f for f in (
     same, beats, beats_any, close_to, matches, equals, same_interval, centred, biased, median_centred,
     median_biased, consistent_with,
     max_z_within, inside_bounds, outside_at, within, beyond, white, not_white, none_found, less_than,
-    greater_than, at_least, at_most, in_range, a_few_points, piles_up, increasing, decreasing, least, greatest)}
-"""The rules, by id. ``"not_testable"`` is a rule id too: it needs no evidence (see :func:`not_testable`)."""
+    greater_than, at_least, at_most, in_range, a_few_points, piles_up, increasing, decreasing, least, greatest,
+    as_often_as_chance, more_often_than_chance)}
+"""The rules, by id. ``"not_testable"`` is a rule id too: it needs no evidence (see
+:func:`~ddfilter_lite.claims.registry.not_testable`)."""
+
+COMPARATIVE_RULES = ("same", "beats", "beats_any", "least", "greatest")
+"""Rules that compare solutions: a record using one must name the solutions on each side (``sides``)."""
 
 
 def _parameters(rule_id):
@@ -953,364 +879,3 @@ def _parameters(rule_id):
     required = [n for n, p in sig.parameters.items() if p.default is inspect.Parameter.empty]
     optional = {n: p.default for n, p in sig.parameters.items() if p.default is not inspect.Parameter.empty}
     return required, optional
-
-
-# -- the registry ------------------------------------------------------------------------------------------------------
-
-_REQUIRED = ("id", "chapter", "thesis_location", "claim", "evidence", "rule", "notebook", "computed")
-_OPTIONAL = ("rule_args", "book_settings", "reason", "note", "kind")
-_LOCATION_KEYS = ("section", "equation", "figure", "table", "page")
-
-
-def _problems(record, i):
-    where = f"claim {record.get('id', f'#{i}')!r}" if isinstance(record, Mapping) else f"claim #{i}"
-    if not isinstance(record, Mapping):
-        return [f"{where} is not an object"]
-    out = [f"{where} lacks the field {k!r}" for k in _REQUIRED if k not in record]
-    out += [f"{where} has the unknown field {k!r}" for k in record if k not in _REQUIRED + _OPTIONAL]
-    if out:
-        return out
-    for k in ("id", "claim", "evidence", "rule", "notebook"):
-        if not isinstance(record[k], str) or not record[k].strip():
-            out.append(f"{where}: {k} must be a non-empty string")
-    if record.get("kind", "claim") not in KINDS:
-        out.append(f"{where}: kind {record.get('kind')!r} is not one of {list(KINDS)}")
-    if record["chapter"] not in CHAPTERS:
-        out.append(f"{where}: chapter {record['chapter']!r} is not one of {list(CHAPTERS)}")
-    if record["notebook"] not in NOTEBOOKS:
-        out.append(f"{where}: notebook {record['notebook']!r} is not one of {list(NOTEBOOKS)}")
-    loc = record["thesis_location"]
-    if not isinstance(loc, Mapping) or not loc or any(k not in _LOCATION_KEYS for k in loc):
-        out.append(f"{where}: thesis_location must be an object with some of {list(_LOCATION_KEYS)}")
-    comp = record["computed"]
-    if not isinstance(comp, Mapping) or comp.get("status") not in COMPUTED_STATUS:
-        out.append(f"{where}: computed must be an object whose status is one of {list(COMPUTED_STATUS)}")
-    elif comp["status"] != "yes" and not comp.get("missing"):
-        out.append(f"{where}: computed.status is {comp['status']!r}, so computed.missing must say what would compute it")
-    elif comp["status"] != "no" and not comp.get("where"):
-        out.append(f"{where}: computed.status is {comp['status']!r}, so computed.where must name the cell or variable")
-    rule, args = record["rule"], record.get("rule_args", {})
-    if not isinstance(args, Mapping):
-        out.append(f"{where}: rule_args must be an object")
-        args = {}
-    if not isinstance(record.get("book_settings", []), list) or not all(
-            isinstance(s, str) and s for s in record.get("book_settings", [])):
-        out.append(f"{where}: book_settings must be a list of non-empty strings")
-    if rule == "not_testable":
-        if not record.get("reason"):
-            out.append(f"{where}: a not_testable claim must give its reason")
-        if args:
-            out.append(f"{where}: a not_testable claim takes no rule_args")
-    elif rule not in RULES:
-        out.append(f"{where}: unknown rule {rule!r}; known: {sorted(RULES)} and 'not_testable'")
-    else:
-        required, optional = _parameters(rule)
-        bad = [k for k in args if k not in required and k not in optional]
-        if bad:
-            out.append(f"{where}: rule {rule!r} has no parameter(s) {bad}; it takes {required + list(optional)}")
-        if record.get("reason"):
-            out.append(f"{where}: only a not_testable claim has a reason (put remarks in note)")
-    return out
-
-
-def claims_from_data(data):
-    """Validate the contents of a claims file and build the :class:`Claim` records, by id.
-
-    Raises
-    ------
-    ClaimError
-        Listing every problem: missing or unknown fields, duplicate ids, unknown chapters, rules or notebooks,
-        rule arguments the rule does not take.
-
-    Examples
-    --------
-    >>> record = {"id": "2.1-demo", "chapter": "2", "thesis_location": {"section": "2.1"},
-    ...           "claim": "The mean of two readings is below 90 kg.", "evidence": "the mean",
-    ...           "rule": "less_than", "rule_args": {"reference": 90}, "notebook": "ch02_intuition",
-    ...           "computed": {"status": "yes", "where": "the scales section"}}
-    >>> claims = claims_from_data({"claims": [record]})
-    >>> list(claims), claims["2.1-demo"].location
-    (['2.1-demo'], 'Sec. 2.1')
-    >>> judge("2.1-demo", {"value": 85.0}, claims=claims).verdict
-    'confirmed'
-    >>> try:
-    ...     claims_from_data({"claims": [dict(record, rule="no_such_rule")]})
-    ... except ClaimError as exc:
-    ...     print("rejected")
-    rejected
-    """
-    if not isinstance(data, Mapping) or not isinstance(data.get("claims"), list):
-        raise ClaimError("a claims file must be an object with a list 'claims'")
-    problems, seen = [], set()
-    for i, record in enumerate(data["claims"]):
-        problems += _problems(record, i)
-        cid = record.get("id") if isinstance(record, Mapping) else None
-        if cid in seen:
-            problems.append(f"claim id {cid!r} is used twice")
-        seen.add(cid)
-    if problems:
-        raise ClaimError("invalid claims:\n  " + "\n  ".join(problems))
-    out = {}
-    for r in data["claims"]:
-        out[r["id"]] = Claim(id=r["id"], chapter=r["chapter"], thesis_location=dict(r["thesis_location"]),
-                             claim=r["claim"], evidence=r["evidence"], rule=r["rule"], notebook=r["notebook"],
-                             computed=dict(r["computed"]), rule_args=dict(r.get("rule_args", {})),
-                             book_settings=tuple(r.get("book_settings", ())), reason=r.get("reason"),
-                             note=r.get("note"), kind=r.get("kind", "claim"))
-    return out
-
-
-def load_claims(name="claims"):
-    """The registered claims of ``data/<name>.json``, validated, as a dict id -> :class:`Claim`.
-
-    Examples
-    --------
-    >>> claims = load_claims()
-    >>> all(isinstance(c, Claim) for c in claims.values()), "2.1-average-of-two" in claims
-    (True, True)
-    """
-    return claims_from_data(thesis_data.load(name))
-
-
-# -- judging -----------------------------------------------------------------------------------------------------------
-
-def _claim(claim_id, claims):
-    claims = load_claims() if claims is None else claims
-    if isinstance(claim_id, Claim):
-        return claim_id
-    if claim_id not in claims:
-        close = [c for c in claims if c.split("-")[0] == str(claim_id).split("-")[0]]
-        raise ClaimError(f"no registered claim {claim_id!r}" + (f"; claims of that section: {close}" if close else ""))
-    return claims[claim_id]
-
-
-def not_testable(claim_id, reason=None, *, claims=None, page=None, anchor=None):
-    """The verdict *not testable here* for a claim, with the record's reason (or ``reason``).
-
-    Examples
-    --------
-    >>> c = next(c for c in load_claims().values() if c.rule == "not_testable")
-    >>> not_testable(c.id).verdict
-    'not testable here'
-    """
-    c = _claim(claim_id, claims)
-    why = reason or c.reason
-    if not why:
-        raise ClaimError(f"claim {c.id!r}: say why it is not testable here (reason)")
-    return Verdict(c.id, NOT_TESTABLE, f"Not testable here: {why}", {}, c.rule, page=page or c.notebook,
-                   anchor=anchor)
-
-
-def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, page=None, anchor=None):
-    """Judge a registered claim on the evidence numbers.
-
-    Parameters
-    ----------
-    claim_id : str or Claim
-        The claim's id in ``data/claims.json``.
-    evidence : dict
-        The rule's arguments that the claim's ``rule_args`` do not fix, by name (e.g. ``{"diff_ci": (lo, hi)}``).
-        A value may be a mapping ``part -> value`` to judge the claim part by part.
-    claims : dict, optional
-        The registry (default: :func:`load_claims`).
-    settings : sequence of str
-        Settings of this run the verdict depends on, added to the claim's ``book_settings``.
-    context : dict, optional
-        Numbers recorded with the verdict that do not decide it (replica counts, failures).
-    page, anchor : str, optional
-        Where the evidence is computed (default page: the claim's notebook) and the cell or figure label.
-
-    Returns
-    -------
-    Verdict
-
-    Raises
-    ------
-    ClaimError
-        For an unknown claim, a missing or unexpected piece of evidence (naming what the rule expects), evidence
-        for a not-testable claim, or a rule that cannot use the numbers.
-
-    Examples
-    --------
-    The average of the two scales of Section 2.1, which the thesis prints as 75 kg:
-
-    >>> judge("2.1-average-of-two", {"value": (80 + 90) / 2}).verdict
-    'refuted'
-
-    A paired comparison of Chapter 7, part by part (one interval per rival solution):
-
-    >>> v = judge("7.1.7-baseline-best", {"diff_ci": {"vs QR": (0.1, 0.3), "vs Direct": (0.2, 0.5)}})
-    >>> v.verdict
-    "confirmed under the book's settings"
-    """
-    c = _claim(claim_id, claims)
-    evidence = dict(evidence or {})
-    if c.rule == "not_testable":
-        if evidence:
-            raise ClaimError(f"claim {c.id!r} is registered as not testable ({c.reason}); it takes no evidence, "
-                             f"got {sorted(evidence)}")
-        return not_testable(c, claims=claims, page=page, anchor=anchor)
-    if c.rule not in RULES:
-        raise ClaimError(f"claim {c.id!r} names the unknown rule {c.rule!r}; known: {sorted(RULES)}")
-    required, optional = _parameters(c.rule)
-    fixed = set(c.rule_args)
-    needed = [n for n in required if n not in fixed]
-    missing = [n for n in needed if n not in evidence]
-    if missing:
-        raise ClaimError(f"claim {c.id!r} (rule {c.rule!r}) needs evidence {missing}; expected exactly {needed}, "
-                         f"got {sorted(evidence)}")
-    clash = sorted(fixed & set(evidence))
-    if clash:
-        raise ClaimError(f"claim {c.id!r}: {clash} are fixed by the claim's rule_args and cannot come as evidence")
-    extra = sorted(set(evidence) - set(needed))
-    if extra:
-        raise ClaimError(f"claim {c.id!r} (rule {c.rule!r}) does not use evidence {extra}; expected exactly {needed}"
-                         " (numbers that do not decide go in context)")
-    found = RULES[c.rule](**{**c.rule_args, **evidence})
-    if found.status not in _STATUS:
-        raise ClaimError(f"rule {c.rule!r} returned the unknown status {found.status!r}")
-    tolerances = {n: c.rule_args.get(n, d) for n, d in optional.items()}
-    all_settings = tuple(dict.fromkeys([*c.book_settings, *settings]))
-    if found.status == "holds":
-        verdict = CONFIRMED_UNDER_SETTINGS if all_settings else CONFIRMED
-        lead = "Confirmed under the book's settings" if all_settings else "Confirmed"
-        sentence = f"{lead}: {found.sentence}."
-    elif found.status == "partial":
-        verdict, sentence = PARTLY, f"Partly: {found.sentence}."
-    elif found.status == "fails":
-        verdict, sentence = REFUTED, f"Refuted: {found.sentence}."
-    else:
-        verdict, sentence = NOT_TESTABLE, f"Not testable here at this precision: {found.sentence}."
-    if all_settings and verdict != NOT_TESTABLE:
-        sentence += f" The book's settings: {'; '.join(all_settings)}."
-    return Verdict(c.id, verdict, sentence, _plain({**found.numbers}), c.rule, _plain(tolerances), all_settings,
-                   tuple((n, s, t) for n, s, t in found.parts), page or c.notebook, anchor, _plain(context or {}))
-
-
-# -- the ledger --------------------------------------------------------------------------------------------------------
-
-def ledger_records(verdicts, claims=None):
-    """The judged ledger as JSON-ready records, in the registry's order.
-
-    Each record has ``id``, ``chapter``, ``kind``, ``thesis_location`` (a string), ``claim``, ``verdict``, ``sentence``,
-    ``evidence``, ``rule``, ``tolerances``, ``settings``, ``parts``, ``page``, ``anchor`` and ``context``.
-
-    Raises
-    ------
-    ClaimError
-        When a verdict names an unregistered claim or one claim is judged twice.
-
-    Examples
-    --------
-    >>> records = ledger_records([judge("2.1-average-of-two", {"value": (80 + 90) / 2})])
-    >>> len(records), records[0]["id"], records[0]["verdict"]
-    (1, '2.1-average-of-two', 'refuted')
-    """
-    claims = load_claims() if claims is None else claims
-    by_id = {}
-    for v in verdicts:
-        if v.claim_id not in claims:
-            raise ClaimError(f"verdict for the unregistered claim {v.claim_id!r}")
-        if v.claim_id in by_id:
-            raise ClaimError(f"claim {v.claim_id!r} is judged twice")
-        by_id[v.claim_id] = v
-    out = []
-    for cid, c in claims.items():
-        if cid not in by_id:
-            continue
-        v = by_id[cid]
-        out.append({"id": cid, "chapter": c.chapter, "kind": c.kind, "thesis_location": c.location, "claim": c.claim,
-                    "verdict": v.verdict, "sentence": v.sentence, "evidence": v.evidence, "rule": v.rule,
-                    "tolerances": v.tolerances, "settings": list(v.settings),
-                    "parts": [list(p) for p in v.parts], "page": v.page, "anchor": v.anchor, "context": v.context})
-    return out
-
-
-def write_ledger(verdicts, path, claims=None):
-    """Write :func:`ledger_records` to ``path`` as JSON (a list of records); returns the path.
-
-    Examples
-    --------
-    >>> import json, tempfile
-    >>> from pathlib import Path
-    >>> with tempfile.TemporaryDirectory() as folder:
-    ...     path = write_ledger([judge("2.1-average-of-two", {"value": 85.0})], Path(folder) / "ledger.json")
-    ...     print(json.loads(path.read_text())[0]["verdict"])
-    refuted
-    """
-    path = Path(path)
-    records = ledger_records(verdicts, claims)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(records, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
-    return path
-
-
-def unjudged_claims(judged, claims=None, notebooks=None):
-    """The registered claims that a run did not judge, in the registry's order.
-
-    Parameters
-    ----------
-    judged : iterable of Verdict or str
-        The verdicts of the run (or the ids of the judged claims).
-    notebooks : iterable of str, optional
-        Only the claims of these notebooks count (a run of part of the book).
-
-    Returns
-    -------
-    list of Claim
-        Empty when every registered claim was judged; a build fails on a non-empty list.
-
-    Examples
-    --------
-    >>> claims = load_claims()
-    >>> left = unjudged_claims(["2.1-average-of-two"])
-    >>> len(left) == len(claims) - 1, "2.1-average-of-two" in [c.id for c in left]
-    (True, False)
-    >>> unjudged_claims(list(claims))
-    []
-    """
-    claims = load_claims() if claims is None else claims
-    ids = {v.claim_id if isinstance(v, Verdict) else str(v) for v in judged}
-    unknown = sorted(ids - set(claims))
-    if unknown:
-        raise ClaimError(f"judged claims that are not registered: {unknown}")
-    if notebooks is not None:
-        notebooks = set(notebooks)
-        bad = sorted(notebooks - set(NOTEBOOKS))
-        if bad:
-            raise ClaimError(f"unknown notebooks {bad}; known: {list(NOTEBOOKS)}")
-    return [c for cid, c in claims.items() if cid not in ids and (notebooks is None or c.notebook in notebooks)]
-
-
-def require_all_judged(judged, claims=None, notebooks=None):
-    """Raise :class:`ClaimError` listing every registered claim a run did not judge (see :func:`unjudged_claims`).
-
-    This is the check a build runs after executing the notebooks: a claim without a verdict is an error.
-
-    Examples
-    --------
-    >>> require_all_judged(list(load_claims()))
-    >>> try:
-    ...     require_all_judged([])
-    ... except ClaimError:
-    ...     print("a claim without a verdict is an error")
-    a claim without a verdict is an error
-    """
-    missing = unjudged_claims(judged, claims, notebooks)
-    if missing:
-        lines = [f"{c.id} ({c.notebook}): {c.claim}" for c in missing]
-        raise ClaimError(f"{len(missing)} registered claim(s) were not judged by this run:\n  " + "\n  ".join(lines))
-
-
-def verdict_counts(verdicts):
-    """How many verdicts of each kind, in the order of :data:`VERDICTS` (zeros included).
-
-    Examples
-    --------
-    >>> verdict_counts([judge("2.1-average-of-two", {"value": 85.0})])
-    {'confirmed': 0, "confirmed under the book's settings": 0, 'partly': 0, 'refuted': 1, 'not testable here': 0}
-    """
-    counts = dict.fromkeys(VERDICTS, 0)
-    for v in verdicts:
-        counts[v.verdict if isinstance(v, Verdict) else v["verdict"]] += 1
-    return counts
