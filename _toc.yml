@@ -2,6 +2,9 @@
 format: jb-book
 root: book/index
 parts:
+  - caption: The answer
+    chapters:
+      - file: notebooks/headline
   - caption: "Part I: State of the art on the filtering design problem"
     chapters:
       - file: notebooks/ch01_history
@@ -37,3 +40,4 @@ parts:
           - file: book/reference_standard
           - file: book/reference_direct
           - file: book/reference_comparison
+          - file: book/reference_claims

@@ -150,8 +150,9 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
 
     A notebook whose cell raises is recorded with its error; the others still run. Up to
     ``jobs`` notebooks run at once, each in its own kernel with its own environment (figure
-    folder, notebook name, run id); they start in the order of :func:`execution_order` and the
-    runs are returned in the order of ``sources``. Every notebook computes the same numbers
+    folder, notebook name, run id); they start in the order of :func:`execution_order`, the pages
+    of :data:`booktools.ledger.READS_EXPORTS` (which read what others export) after all the others have
+    finished, and the runs are returned in the order of ``sources``. Every notebook computes the same numbers
     whatever ``jobs`` is (each draws from its own seeds); only the times change.
     """
     out_dir = site / "notebooks"
@@ -191,7 +192,22 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
             return NotebookRun(src.stem, seconds, params, error)
         return run
 
-    done = dict(execution.run_concurrently({src: task(src) for src in order}, jobs))
+    # a page that reads what other pages export (ledger.READS_EXPORTS) starts once they have all finished
+    stems = {src.stem for src in sources}
+    waiting = {src: set(ledger.READS_EXPORTS[src.stem]) & stems for src in order if src.stem in ledger.READS_EXPORTS}
+
+    def then(key, _result):   # release a waiting page once every page it reads has ended
+        for deps in waiting.values():
+            deps.discard(key.stem)
+        ready = [src for src, deps in waiting.items() if not deps]
+        for src in ready:
+            del waiting[src]
+        return {src: task(src) for src in ready}
+
+    first = {src: task(src) for src in order if src not in waiting or not waiting[src]}
+    for src in [s for s, deps in waiting.items() if not deps]:
+        del waiting[src]
+    done = dict(execution.run_concurrently(first, jobs, then=then))
     return [done[src] for src in sources]
 
 

@@ -12,6 +12,12 @@ that belongs to it in the cell that computes the evidence (through
 
 Every verdict is also glued (myst-nb) under ``claim-<id>`` (the verdict) and
 ``claim-<id>-sentence`` (the deciding sentence), so the prose cites computed verdicts.
+
+A page that judges a claim on numbers another page computes (the headline page judges the
+Conclusion's claims on all three studies of Chapter 7) reads what that page exported with
+:meth:`ClaimsPage.export` (per-replica arrays, into ``<claims folder>/replicas``) through
+:func:`load_export`; :data:`READS_EXPORTS` names those pages and the pages they read, and the
+build runs them after the others.
 """
 
 from __future__ import annotations
@@ -23,9 +29,13 @@ from pathlib import Path
 
 from ddfilter_lite import claims as claims_mod
 
-__all__ = ["ENV_CLAIMS_DIR", "ClaimsPage", "claims_dir", "target", "collect", "ledger_markdown", "judged_summary"]
+__all__ = ["ENV_CLAIMS_DIR", "READS_EXPORTS", "ClaimsPage", "claims_dir", "target", "collect", "ledger_markdown",
+           "judged_summary", "load_export", "stability_text"]
 
 ENV_CLAIMS_DIR = "DDFILTER_CLAIMS_DIR"
+
+READS_EXPORTS = {"headline": ("ch07_univariate", "ch07_multivariate", "ch07_sweep", "beyond_estimate_b")}
+"""Pages that judge claims on what other pages exported, and those pages: the build runs them last."""
 
 
 def claims_dir():
@@ -60,12 +70,15 @@ class ClaimsPage:
     ----------
     notebook : str
         The notebook's stem (``"ch05_standard"``); claims registered for it must all be judged.
+    seed : int or sequence of int, optional
+        The page's seed, recorded with every row that does not bring its own (through ``replicas``).
     """
 
-    def __init__(self, notebook):
+    def __init__(self, notebook, seed=None):
         if notebook not in claims_mod.NOTEBOOKS:
             raise ValueError(f"notebook must be one of {list(claims_mod.NOTEBOOKS)}; got {notebook!r}")
         self.notebook = notebook
+        self.seed = seed
         self.registry = claims_mod.load_claims()
         self.verdicts = []
 
@@ -80,15 +93,33 @@ class ClaimsPage:
         _glue(target(verdict.claim_id) + "-sentence", verdict.sentence)
         return verdict
 
-    def judge(self, claim_id, evidence=None, *, settings=(), context=None):
-        """Judge ``claim_id`` on ``evidence`` (see :func:`ddfilter_lite.claims.judge`); returns the Verdict."""
+    def judge(self, claim_id, evidence=None, *, settings=(), context=None, extra=None, replicas=None):
+        """Judge ``claim_id`` on ``evidence`` or on ``replicas`` (see :func:`ddfilter_lite.claims.judge`);
+        returns the Verdict."""
         return self._keep(claims_mod.judge(claim_id, evidence, claims=self.registry, settings=settings,
-                                           context=context, page=self.notebook, anchor=target(claim_id)))
+                                           context=context, page=self.notebook, anchor=target(claim_id),
+                                           extra=extra, replicas=replicas, seed=self.seed))
 
     def not_testable(self, claim_id, reason=None):
         """Record that ``claim_id`` cannot be computed here (the registry's reason unless one is given)."""
         return self._keep(claims_mod.not_testable(claim_id, reason, claims=self.registry, page=self.notebook,
-                                                  anchor=target(claim_id)))
+                                                  anchor=target(claim_id), seed=self.seed))
+
+    def export(self, name, groups, seed=None):
+        """Write per-replica arrays for a page that reads them (:data:`READS_EXPORTS`, :func:`load_export`).
+
+        ``groups`` maps a group (an experiment, a size) to a mapping ``array name -> array`` with one row per
+        replica; ``seed`` is the run's seed. Written to ``<claims folder>/replicas/<notebook>.<name>.npz``.
+        """
+        import numpy as np
+
+        folder = claims_dir() / "replicas"
+        folder.mkdir(parents=True, exist_ok=True)
+        flat = {f"{g}\x1f{k}": np.asarray(v) for g, arrays in groups.items() for k, v in arrays.items()}
+        flat["\x1fseed"] = np.asarray(json.dumps(seed))
+        path = folder / f"{self.notebook}.{name}.npz"
+        np.savez(path, **flat)
+        return path
 
     def records(self):
         return claims_mod.ledger_records(self.verdicts, self.registry)
@@ -99,7 +130,8 @@ class ClaimsPage:
         for rec in self.records():   # the verdict's sentence names the book's settings it depends on
             blocks.append(f"({target(rec['id'])})=\n"
                           f"**{rec['thesis_location']}** ({rec['id']}). {_label(rec)}{_cell(rec['claim'])}\n"
-                          f"*Verdict:* **{rec['verdict']}**. {_cell(rec['sentence'])}\n")
+                          f"*Verdict:* **{rec['verdict']}**. {_cell(rec['sentence'])} "
+                          f"*Judged on:* {stability_text(rec)}.\n")
         return "\n".join(blocks)
 
     def show(self):
@@ -117,6 +149,51 @@ class ClaimsPage:
         summary = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
         display(Markdown(f"{judged_summary(self.records())} judged on this page: {summary}.\n\n" + self.markdown()))
         return None
+
+
+def load_export(notebook, name):
+    """What ``notebook`` exported under ``name`` (:meth:`ClaimsPage.export`): ``(groups, seed)``.
+
+    Raises
+    ------
+    FileNotFoundError
+        Naming the notebook to run first, when it has not exported in this build.
+    """
+    import numpy as np
+
+    path = claims_dir() / "replicas" / f"{notebook}.{name}.npz"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing: run {notebook} first in the same build "
+                                f"(./run book --only {notebook} ... runs it before the pages that read it)")
+    groups, seed = {}, None
+    with np.load(path) as data:
+        for key in data.files:
+            group, _, array = key.partition("\x1f")
+            if not group:
+                seed = json.loads(str(data[key]))
+            else:
+                groups.setdefault(group, {})[array] = data[key]
+    return groups, seed
+
+
+def stability_text(rec):
+    """A row's seed, replicas and stability in words: ``"seed [2022, 6], 1000 replicas; stable in 97 % of 200
+    resamples"``, flagged ``"UNSTABLE"`` below the ledger's 90 %."""
+    seed = "no random draws" if rec.get("seed") is None else f"seed {rec['seed']}"
+    n = rec.get("replicas")
+    if n is None:
+        reps = "no replicas"
+    elif isinstance(n, dict):
+        reps = ", ".join(f"{k}: {v}" for k, v in n.items()) + " replicas"
+    else:
+        reps = f"{n} replicas"
+    if rec.get("stability") is None:
+        stab = "not resampled"
+    else:
+        pct = f"{100 * rec['stability']:.0f} %"
+        flag = "" if rec.get("stable") else f" **UNSTABLE** (below {100 * claims_mod.STABLE_SHARE:.0f} %)"
+        stab = f"same verdict in {pct} of {rec['resamples']} resamples{flag}"
+    return f"{seed}; {reps}; {stab}"
 
 
 def _label(rec):
@@ -161,19 +238,28 @@ def collect(folder, executed, claims=None):
 
 
 def ledger_markdown(records):
-    """The Claims ledger page's body: counts per verdict, then every row with a link to where it was judged."""
-    counts = claims_mod.verdict_counts(records)
-    lines = ["| verdict | claims |", "| --- | --- |"]
-    lines += [f"| {k} | {n} |" for k, n in counts.items()]
-    lines += [f"| **all** | **{len(records)}** |", ""]
+    """The Claims ledger page's body: two tallies per verdict (the thesis's claims, the book's own questions),
+    the rows whose verdict is unstable, then every row with a link to where it was judged."""
+    tallies = claims_mod.tallies(records)
+    n_kind = {k: sum(tallies[k].values()) for k in tallies}
+    lines = ["| verdict | claims of the thesis | questions of the book |", "| --- | --- | --- |"]
+    lines += [f"| {k} | {tallies['claim'][k]} | {tallies['question'][k]} |" for k in claims_mod.VERDICTS]
+    lines += [f"| **all** | **{n_kind['claim']}** | **{n_kind['question']}** |", ""]
+    shaky = [r for r in records if r.get("stable") is False]
+    resampled = sum(r.get("stability") is not None for r in records)
+    lines += [f"{resampled} of the {len(records)} rows rest on replicas and were resampled; "
+              f"{len(shaky)} of them keep their verdict in fewer than {100 * claims_mod.STABLE_SHARE:.0f} % of the "
+              "resamples" + (": " + ", ".join(f"{{ref}}`{r['id']} <{r['anchor']}>`" if r.get("anchor") else r["id"]
+                                            for r in shaky) if shaky else "") + ".", ""]
     chapter = None
     for rec in records:
         if rec["chapter"] != chapter:
             chapter = rec["chapter"]
             title = "Conclusion" if chapter == "Conclusion" else f"Chapter {chapter}"
-            lines += ["", f"## {title}", "", "| thesis | claim | verdict | deciding numbers | computed in |",
-                      "| --- | --- | --- | --- | --- |"]
+            lines += ["", f"## {title}", "",
+                      "| thesis | claim | verdict | deciding numbers | judged on | computed in |",
+                      "| --- | --- | --- | --- | --- | --- |"]
         link = f"{{ref}}`{rec['page']} <{rec['anchor']}>`" if rec.get("anchor") else rec.get("page", "")
         lines.append(f"| {_cell(rec['thesis_location'])} | {_label(rec)}{_cell(rec['claim'])} | **{rec['verdict']}** | "
-                     f"{_cell(rec['sentence'])} | {link} |")
+                     f"{_cell(rec['sentence'])} | {_cell(stability_text(rec))} | {link} |")
     return "\n".join(lines) + "\n"

@@ -1,7 +1,7 @@
 """The appendix *The ddfilter_lite reference*, written by the build from the package itself.
 
 The appendix is an index page and one page per group of the package (the top-level modules,
-then ``foundations``, ``standard``, ``direct`` and ``comparison``); Sphinx autodoc renders each
+then ``foundations``, ``standard``, ``direct``, ``comparison`` and ``claims``); Sphinx autodoc renders each
 module's public names from their docstrings. It is generated at every build (into the staged
 site), so a new module can never be left off. One page per group keeps every page small enough
 for a browser to lay out quickly (one page for the whole package was 0.9 MB of HTML).
@@ -18,7 +18,8 @@ __all__ = ["SECTIONS", "INDEX_PAGE", "LINKS_TAG", "reference_modules", "referenc
 
 #: The subpackages in the thesis's order, with their section titles.
 SECTIONS = {"foundations": "Foundations (Chapters 2-3)", "standard": "The standard solution (Chapter 5)",
-            "direct": "The direct solution (Chapters 4 and 6)", "comparison": "The comparison (Chapter 7 and beyond)"}
+            "direct": "The direct solution (Chapters 4 and 6)", "comparison": "The comparison (Chapter 7 and beyond)",
+            "claims": "The claims ledger (rules, registry, stability)"}
 #: The appendix's index page, relative to the book's root (without suffix), as ``_toc.yml`` names it.
 INDEX_PAGE = "book/reference"
 _TOP = "package"

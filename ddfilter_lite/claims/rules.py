@@ -38,7 +38,7 @@ from ddfilter_lite.foundations.sampling import max_normal_bound
 
 __all__ = [
     "RULES", "COMPARATIVE_RULES",
-    "same", "beats", "beats_any", "close_to", "matches", "equals", "same_interval", "centred", "biased",
+    "same", "beats", "not_worse", "beats_any", "close_to", "matches", "equals", "same_interval", "centred", "biased",
     "median_centred", "median_biased",
     "consistent_with", "max_z_within", "inside_bounds", "outside_at", "within", "beyond", "white", "not_white",
     "none_found", "less_than", "greater_than", "at_least", "at_most", "in_range", "a_few_points", "piles_up",
@@ -217,6 +217,31 @@ def beats(diff_ci, tol=SAME_TOL):
         return Finding("fails", numbers,
                        f"the interval [{_f(lo)}, {_f(hi)}] contains zero and lies inside +-{_f(tol)}: the same, not better")
     return Finding("undecided", numbers, f"the interval [{_f(lo)}, {_f(hi)}] contains zero and is too wide to decide")
+
+
+@_by_part(["diff_ci"])
+def not_worse(diff_ci, tol=SAME_TOL):
+    """The first solution does at least as well as the second: the 95 % interval of their paired difference
+    (first minus second) lies above ``-tol`` (the same within the band, or better).
+
+    Fails when the interval lies below ``-tol``; undecided when it straddles ``-tol``.
+
+    Examples
+    --------
+    >>> not_worse((24.3, 33.0)).status, not_worse((-0.5, 0.4)).status, not_worse((-3.0, -1.5)).status
+    ('holds', 'holds', 'fails')
+    >>> not_worse((-2.0, 0.5)).status
+    'undecided'
+    """
+    lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
+    numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
+    if lo >= -tol:
+        return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above -{_f(tol)}: "
+                                         + ("better" if lo > 0 else "at least as good"))
+    if hi < -tol:
+        return Finding("fails", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies below -{_f(tol)}: worse")
+    return Finding("undecided", numbers, f"the interval [{_f(lo)}, {_f(hi)}] crosses -{_f(tol)}: more replicas "
+                                         "would decide")
 
 
 def beats_any(diff_cis, tol=SAME_TOL):
@@ -862,7 +887,7 @@ def more_often_than_chance(shows, n, chance, majority=MAJORITY):
 
 
 RULES = {f.__name__: f for f in (
-    same, beats, beats_any, close_to, matches, equals, same_interval, centred, biased, median_centred,
+    same, beats, not_worse, beats_any, close_to, matches, equals, same_interval, centred, biased, median_centred,
     median_biased, consistent_with,
     max_z_within, inside_bounds, outside_at, within, beyond, white, not_white, none_found, less_than,
     greater_than, at_least, at_most, in_range, a_few_points, piles_up, increasing, decreasing, least, greatest,
@@ -870,7 +895,7 @@ RULES = {f.__name__: f for f in (
 """The rules, by id. ``"not_testable"`` is a rule id too: it needs no evidence (see
 :func:`~ddfilter_lite.claims.registry.not_testable`)."""
 
-COMPARATIVE_RULES = ("same", "beats", "beats_any", "least", "greatest")
+COMPARATIVE_RULES = ("same", "beats", "not_worse", "beats_any", "least", "greatest")
 """Rules that compare solutions: a record using one must name the solutions on each side (``sides``)."""
 
 

@@ -12,6 +12,8 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
 - :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata: outliers,
   estimates on the bound, failures counted against the failing solution, the feedback lag sign, constrained ALS bias
+- :mod:`~ddfilter_lite.comparison.evidence_headline` -- the direct solution against each rival over every study's
+  stored fits: the Conclusion's rows and the headline page
 """
 
 from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
@@ -20,8 +22,18 @@ from ddfilter_lite.comparison.correlation_methods import (  # noqa: F401
     correlation_methods_study,
     two_state_example,
 )
+from ddfilter_lite.comparison.evidence_headline import (  # noqa: F401
+    median_loss_parts,
+    paired_parts,
+    paired_under_choices,
+    parts_replicas,
+    select_parts,
+    study_groups,
+)
 from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
     FAILURE_RULES,
+    choices_replicas,
+    mean_fits_under_choices,
     constrained_als_estimates,
     feedback_loop_cross_violations,
     norm_outlier_shares,
@@ -39,9 +51,13 @@ from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
     iqr,
     median_losses,
     paired_by_setting,
+    paired_ci,
     paired_intervals,
+    replica_share,
     replicas_for_halfwidth,
+    residual_outside,
     residual_violation_lags,
+    results_replicas,
     theta_parts,
 )
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
@@ -98,6 +114,18 @@ from ddfilter_lite.comparison.studies import (  # noqa: F401
 )
 
 __all__ = [
+    "study_groups",
+    "paired_parts",
+    "median_loss_parts",
+    "parts_replicas",
+    "paired_under_choices",
+    "select_parts",
+    "choices_replicas",
+    "mean_fits_under_choices",
+    "paired_ci",
+    "results_replicas",
+    "residual_outside",
+    "replica_share",
     "ESTIMATE_B_SOLUTIONS",
     "STORED_KINDS",
     "stored_name",

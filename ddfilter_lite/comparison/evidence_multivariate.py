@@ -20,13 +20,15 @@ from __future__ import annotations
 import numpy as np
 
 from ddfilter_lite import _checks
+from ddfilter_lite.claims.stability import Replicas
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.direct.residuals import residual_analysis
 from ddfilter_lite.foundations.models import simulate
 from ddfilter_lite.standard.covariance import autocovariance_least_squares
 
 __all__ = ["FAILURE_RULES", "verdict_under_choices", "selection_rule_effect", "tukey_outside_share", "norm_outlier_shares", "share_at_zero", "paired_difference_counting_failures",
-           "feedback_loop_cross_violations", "constrained_als_estimates"]
+           "feedback_loop_cross_violations", "constrained_als_estimates", "mean_fits_under_choices",
+           "choices_replicas"]
 
 
 def tukey_outside_share(values, k=1.5):
@@ -379,3 +381,67 @@ def selection_rule_effect(experiment, n_replicas, seed):
             except Exception:   # counted: the Riccati equation may have no stabilizing solution
                 rec["failed"][i] = True
     return out
+
+
+def mean_fits_under_choices(solutions, settings):
+    """The fit averaged over the state components, per setting and solution: ``{setting: {solution: (n,)}}``
+    (NaN where the solution failed), from the settings of :func:`verdict_under_choices`.
+
+    ``settings`` maps a setting to ``(results_a, results_b)`` as there; ``solutions`` is ``(a, b, ...)``: the
+    first is read from ``results_a``, every other from ``results_b``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison.montecarlo import ExperimentResults
+    >>> run = ExperimentResults("toy", ("Direct", "Standard QR"), {"fit_Direct": np.ones((6, 3)),
+    ...                         "fit_Standard_QR": np.zeros((6, 3)), "snr_y": np.ones((6, 1))},
+    ...                         np.zeros((6, 2), bool), np.full((6, 2), ""))
+    >>> out = mean_fits_under_choices(("Direct", "Standard QR"), {"base": (run, run)})
+    >>> out["base"]["Direct"].shape, float(out["base"]["Standard QR"][0])
+    ((6,), 0.0)
+    """
+    if len(solutions) < 2 or not settings:
+        raise ValueError("need at least two solutions and one setting")
+    out = {}
+    for name, (res_a, res_b) in settings.items():
+        _same_replicas(res_a, res_b, name)
+        out[name] = {sol: np.mean((res_a if j == 0 else res_b).fit(sol), axis=1) for j, sol in enumerate(solutions)}
+    return out
+
+
+def choices_replicas(a, b, settings, seed=None, level=0.95):
+    """:func:`verdict_under_choices` as :class:`~ddfilter_lite.claims.stability.Replicas`: one group (every
+    setting holds the same replicas, resampled together), evidence ``{"diff_ci": {"<setting>, <rule>": ci}}``
+    for the two failure rules of :data:`FAILURE_RULES`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison.montecarlo import ExperimentResults
+    >>> rng = np.random.default_rng(0)
+    >>> qr = rng.normal(50, 5, (40, 3))
+    >>> run = ExperimentResults("toy", ("Direct", "Standard QR"), {"fit_Direct": qr + 2, "fit_Standard_QR": qr,
+    ...                         "snr_y": np.ones((40, 1))}, np.zeros((40, 2), bool), np.full((40, 2), ""))
+    >>> r = choices_replicas("Direct", "Standard QR", {"base": (run, run)}, seed=1)
+    >>> r.evidence(r.arrays())["diff_ci"]["base, " + FAILURE_RULES[0]]
+    (2.0, 2.0)
+    """
+    fits = mean_fits_under_choices((a, b), settings)
+    samples = {"multivariate": {f"{s}\x1f{sol}": v for s, by_sol in fits.items() for sol, v in by_sol.items()}}
+
+    def evidence(groups):
+        g = groups["multivariate"]
+        out = {}
+        for s in fits:
+            fa, fb = g[f"{s}\x1f{a}"], g[f"{s}\x1f{b}"]
+            ok = np.isfinite(fa) & np.isfinite(fb)
+            d = np.sort(fa[ok] - fb[ok])
+            from scipy import stats
+
+            k = int(stats.binom.ppf((1 - level) / 2, d.size, 0.5))
+            out[f"{s}, {FAILURE_RULES[0]}"] = (float(d[max(k - 1, 0)]), float(d[min(d.size - k, d.size - 1)]))
+            out[f"{s}, {FAILURE_RULES[1]}"] = paired_difference_counting_failures(fa, fb, level=level)["ci"]
+        return {"diff_ci": out}
+
+    return Replicas(samples, evidence, seed=seed)

@@ -18,10 +18,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from ddfilter_lite import _checks
+from ddfilter_lite.claims.stability import Replicas
 from ddfilter_lite.comparison.paired import paired_difference
 
 __all__ = ["iqr", "estimate_spreads", "fit_quantiles", "fit_spreads", "paired_by_setting", "paired_intervals",
-           "median_losses", "better_solution", "replicas_for_halfwidth", "residual_violation_lags", "theta_parts"]
+           "median_losses", "better_solution", "replicas_for_halfwidth", "residual_violation_lags", "theta_parts",
+           "paired_ci", "results_replicas", "residual_outside", "replica_share"]
 
 
 def iqr(x):
@@ -290,3 +292,151 @@ def theta_parts(results, theta0, names, solutions):
                 est[f"{n} {s} theta_{j + 1}"] = values[:, j]
                 truth[f"{n} {s} theta_{j + 1}"] = float(th[j])
     return est, truth
+
+
+def paired_ci(a, b, level=0.95):
+    """The median of ``a - b`` over the replicas where both are finite, with the distribution-free ``level``
+    interval of :func:`~ddfilter_lite.comparison.paired.paired_difference` (the same numbers, without its
+    Wilcoxon test): the cheap form the stability resamples recompute.
+
+    Returns
+    -------
+    dict
+        ``median``, ``ci`` (low, high) and ``n``, the pairs used.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a, b = np.random.default_rng(0).normal(1.0, 1.0, 200), np.zeros(200)
+    >>> d, full = paired_ci(a, b), paired_difference(a, b)
+    >>> d["median"] == full["median"], d["ci"] == full["ci"], d["n"]
+    (True, True, 200)
+    """
+    from scipy import stats
+
+    a = np.asarray(a, dtype=float).ravel()
+    b = np.asarray(b, dtype=float).ravel()
+    if a.shape != b.shape:
+        raise ValueError(f"a and b must be paired (same shape); got {a.shape} and {b.shape}")
+    ok = np.isfinite(a) & np.isfinite(b)
+    d = np.sort(a[ok] - b[ok])
+    n = d.size
+    if n < 6:
+        raise ValueError(f"too few paired replicas for a comparison: {n}")
+    k = int(stats.binom.ppf((1 - level) / 2, n, 0.5))
+    return {"median": float(np.median(d)), "ci": (float(d[max(k - 1, 0)]), float(d[min(n - k, n - 1)])), "n": n}
+
+
+_FAILED, _MESSAGES = "failed solutions", "failure messages"
+
+
+def results_replicas(results, evidence, seed=None):
+    """The replicas of stored Monte-Carlo results as :class:`~ddfilter_lite.claims.stability.Replicas`.
+
+    Each experiment of ``results`` is a group (its arrays, failure flags and messages resampled together, so
+    every comparison stays paired); ``evidence(results)`` is called with results of the same form
+    (a mapping name -> :class:`~ddfilter_lite.comparison.montecarlo.ExperimentResults`), once on the stored
+    replicas and once per bootstrap resample.
+
+    Parameters
+    ----------
+    results : mapping str -> ExperimentResults
+    evidence : callable
+        Mapping of results -> the rule's evidence (a dict).
+    seed : int or sequence of int, optional
+        The run's seed, recorded with the verdict.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from dataclasses import replace
+    >>> from ddfilter_lite.comparison import ExperimentResults
+    >>> res = ExperimentResults("E1", ("Baseline", "Direct"), {"fit_Baseline": np.arange(8.0)[:, None],
+    ...                         "fit_Direct": np.arange(8.0)[:, None] - 1}, np.zeros((8, 2), bool),
+    ...                         np.full((8, 2), ""))
+    >>> r = results_replicas({"E1": res}, lambda rs: {"value": float(np.median(rs["E1"].fit("Direct")))}, seed=1)
+    >>> r.counts(), r.evidence(r.arrays())
+    ({'E1': 8}, {'value': 2.5})
+    """
+    from dataclasses import replace
+
+    if not isinstance(results, Mapping) or not results:
+        raise ValueError("results must be a non-empty mapping name -> ExperimentResults")
+    templates = dict(results)
+    samples = {str(name): {**r.arrays, _FAILED: r.failed, _MESSAGES: r.messages} for name, r in templates.items()}
+
+    def rebuilt(groups):
+        out = {}
+        for name, r in templates.items():
+            g = groups[str(name)]
+            out[name] = replace(r, arrays={k: v for k, v in g.items() if k not in (_FAILED, _MESSAGES)},
+                                failed=g[_FAILED], messages=g[_MESSAGES])
+        return evidence(out)
+
+    return Replicas(samples, rebuilt, seed=seed)
+
+
+def residual_outside(experiment, seed, n, max_lag=25, level=0.99):
+    """Which lags leave the bounds of the residual analysis, for the OE and the ARX direct filter, on the
+    identification sets of the first ``n`` replicas of ``experiment`` (Section 7.1.6, Figs. 7.5-7.6 over replicas).
+
+    Replica ``i`` uses the ``i``-th generator of ``replica_rngs(seed, n)``, the stream the page's one-record
+    figures use for replica 0.
+
+    Returns
+    -------
+    dict
+        ``"OE auto"``, ``"ARX auto"``: boolean arrays (n, max_lag), lags 1..max_lag of the autocorrelation
+        outside; ``"OE cross"``, ``"ARX cross"``: boolean arrays (n, 2 max_lag + 1), lags -max_lag..max_lag of
+        the cross-correlation with the input outside (lag 0 never counted: always False).
+
+    Examples
+    --------
+    >>> from ddfilter_lite.comparison.experiments import univariate_experiment
+    >>> out = residual_outside(univariate_experiment("E6"), [2022, 6], 3, max_lag=5)
+    >>> sorted(out), out["OE auto"].shape, out["OE cross"].shape, bool(out["OE cross"][:, 5].any())
+    (['ARX auto', 'ARX cross', 'OE auto', 'OE cross'], (3, 5), (3, 11), False)
+    """
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+    from ddfilter_lite.direct.fits import fit_arx, fit_oe
+    from ddfilter_lite.direct.residuals import residual_analysis
+
+    n = int(n)
+    if n < 1 or int(max_lag) < 1:
+        raise ValueError(f"n and max_lag must be positive; got {n} and {max_lag}")
+    out = {f"{s} {k}": np.zeros((n, max_lag if k == "auto" else 2 * max_lag + 1), bool)
+           for s in ("OE", "ARX") for k in ("auto", "cross")}
+    for i, rng in enumerate(replica_rngs(seed, n)):
+        d = experiment.identification(rng).data
+        for fit in (fit_oe(d), fit_arx(d)):
+            lags = residual_violation_lags(residual_analysis(fit.residuals, d.y[1:], max_lag=max_lag, level=level))
+            out[f"{fit.structure} auto"][i, [lag - 1 for lag in lags["auto"]]] = True
+            out[f"{fit.structure} cross"][i, [lag + max_lag for lag in lags["cross"]]] = True
+    return out
+
+
+def replica_share(outside, at=None, max_lag=None):
+    """How many replicas (rows of a boolean array of :func:`residual_outside`) show a feature: ``(shows, n)``.
+
+    With ``at`` None the feature is *no lag outside*; with a lag ``at`` (1.. for an autocorrelation array,
+    -max_lag..max_lag for a cross-correlation array, which needs ``max_lag``) it is *that lag outside*.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> auto = np.array([[False, False], [True, False], [False, False]])
+    >>> replica_share(auto), replica_share(auto, at=1)
+    ((2, 3), (1, 3))
+    >>> cross = np.array([[True, False, False], [False, False, True]])
+    >>> replica_share(cross, at=-1, max_lag=1)
+    (1, 2)
+    """
+    x = np.asarray(outside, dtype=bool)
+    if x.ndim != 2 or x.shape[0] < 1:
+        raise ValueError(f"outside must be a boolean array (replicas, lags); got shape {x.shape}")
+    if at is None:
+        return int((~x.any(axis=1)).sum()), int(x.shape[0])
+    col = int(at) + int(max_lag) if max_lag is not None else int(at) - 1
+    if not 0 <= col < x.shape[1]:
+        raise ValueError(f"lag {at} is not among the {x.shape[1]} lags of outside")
+    return int(x[:, col].sum()), int(x.shape[0])

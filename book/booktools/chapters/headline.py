@@ -1,0 +1,82 @@
+"""Tables and sentences of the headline page: Direct against each rival, study by study."""
+
+from __future__ import annotations
+
+from booktools.report import and_list, interval_text, markdown_table, zero_side
+
+__all__ = ["paired_text", "comparison_table", "sides_by_study", "answer_sentence"]
+
+
+def paired_text(d, digits=2):
+    """``"+0.40 [+0.31, +0.54]"``: a paired median with its interval.
+
+    Examples
+    --------
+    >>> paired_text({"median": 0.4, "ci": (0.31, 0.54)})
+    '+0.40 [+0.31, +0.54]'
+    """
+    return f"{d['median']:+.{digits}f} {interval_text(d['ci'], digits)}"
+
+
+def comparison_table(columns, first_header="part"):
+    """A markdown table, one row per part, one column per ``{header: {part: paired result}}``.
+
+    Examples
+    --------
+    >>> print(comparison_table({"Direct - X": {"E1": {"median": 1.0, "ci": (0.5, 1.5), "n": 9}}}))
+    | part | Direct - X | paired replicas |
+    | --- | --- | --- |
+    | E1 | +1.00 [+0.50, +1.50] | 9 |
+    <BLANKLINE>
+    """
+    headers = list(columns)
+    parts = list(columns[headers[0]])
+    rows = [(p, *(paired_text(columns[h][p]) for h in headers), columns[headers[0]][p]["n"]) for p in parts]
+    return markdown_table(rows, [first_header, *headers, "paired replicas"])
+
+
+def sides_by_study(paired):
+    """``{study: {"above": [parts], "below": [...], "contains": [...]}}`` of paired results keyed by ledger part
+    names (``"univariate: E6"``; a part without ``": "`` is its own study).
+
+    Examples
+    --------
+    >>> s = sides_by_study({"univariate: E1": {"ci": (0.1, 0.2)}, "univariate: E2": {"ci": (-0.1, 0.2)},
+    ...                     "multivariate": {"ci": (30.0, 40.0)}})
+    >>> s["univariate"]["above"], s["univariate"]["contains"], s["multivariate"]["above"]
+    (['E1'], ['E2'], ['multivariate'])
+    """
+    out = {}
+    for part, d in paired.items():
+        study, _, name = part.partition(": ")
+        out.setdefault(study, {"above": [], "below": [], "contains": []})[zero_side(d["ci"])].append(name or study)
+    return out
+
+
+def answer_sentence(paired, study, rival, noun):
+    """One sentence: where Direct is ahead of ``rival`` (interval above zero), behind, or not told apart, in one
+    study of :func:`sides_by_study`, with the largest and smallest median difference.
+
+    Examples
+    --------
+    >>> p = {"univariate: E1": {"median": 0.2, "ci": (0.1, 0.3)}, "univariate: E2": {"median": -0.1, "ci": (-0.2, 0.1)}}
+    >>> answer_sentence(p, "univariate", "Standard QhatRhat", "experiment")
+    'In the univariate study Direct is ahead of Standard QhatRhat in 1 of 2 experiments (E1), behind in none, not told apart in E2; the median differences run from -0.10 to +0.20 points.'
+    """
+    sides = sides_by_study(paired)[study]
+    parts = [p for p in paired if p.partition(": ")[0] == study]
+    meds = [paired[p]["median"] for p in parts]
+    n = len(parts)
+
+    def words(names):
+        return and_list(names) if names else "none"
+
+    head = f"In the {study} study Direct is ahead of {rival}"
+    if n == 1:
+        d = paired[parts[0]]
+        verb = {"above": "ahead", "below": "behind", "contains": "not told apart"}[zero_side(d["ci"])]
+        return (f"In the {study} study Direct is {verb} against {rival}: {paired_text(d)} points (median "
+                f"difference and 95 % interval).")
+    tail = f"; the median differences run from {min(meds):+.2f} to {max(meds):+.2f} points."
+    return (f"{head} in {len(sides['above'])} of {n} {noun}s ({words(sides['above'])}), behind in "
+            f"{words(sides['below'])}, not told apart in {words(sides['contains'])}" + tail)
