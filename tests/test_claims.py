@@ -493,3 +493,191 @@ def test_paired_rules_take_an_interval_end_decided_by_failures():
     assert cl.beats((-inf, 2.0)).numbers["diff_ci"] == ["-inf", 2.0]    # strict JSON in the evidence
     with pytest.raises(ClaimError, match="no NaN"):
         cl.beats((float("nan"), 1.0))
+
+
+# -- scope and sides (issue 24: the right comparator, the whole scope) ---------------------------------------------------
+
+def _comparison(**changes):
+    record = {"id": "c-demo", "chapter": "Conclusion", "thesis_location": {"section": "Conclusion", "page": 106},
+              "claim": "Direct beats the standard solution.", "evidence": "paired intervals", "rule": "beats",
+              "notebook": "headline", "computed": {"status": "yes", "where": "cell"},
+              "scope": ["univariate", "multivariate"],
+              "sides": [{"term": "the direct solution", "solutions": ["Direct"]},
+                        {"term": "the standard solution", "solutions": ["Standard QhatRhat"]}],
+              "extra_sides": [{"term": "the oracle", "solutions": ["Standard QR"]}]}
+    record.update(changes)
+    return {"claims": [{k: v for k, v in record.items() if v is not None}]}
+
+
+def test_every_registered_comparison_names_its_scope_and_both_sides():
+    # walks the registry: a comparative rule needs two sides, each in the thesis's terms with its solutions
+    for c in cl.load_claims().values():
+        assert c.scope and all(s in cl.STUDIES for s in c.scope), c.id
+        if c.rule in cl.COMPARATIVE_RULES:
+            assert len(c.sides) == 2 and all(s["term"] and s["solutions"] for s in c.sides), c.id
+        for side in c.sides:   # "the standard solution" is never the oracle
+            if "standard solution" in side["term"]:
+                assert not any(s.startswith("Standard QR") for s in side["solutions"]), c.id
+
+
+def test_a_comparison_without_its_sides_or_with_the_oracle_as_the_standard_solution_is_rejected():
+    cl.claims_from_data(_comparison())
+    with pytest.raises(ClaimError, match="must name its two sides"):
+        cl.claims_from_data(_comparison(sides=None, extra_sides=None))
+    with pytest.raises(ClaimError, match="the realizable 'Standard QhatRhat'"):
+        cl.claims_from_data(_comparison(sides=[{"term": "the direct solution", "solutions": ["Direct"]},
+                                               {"term": "the standard solution", "solutions": ["Standard QR"]}]))
+    with pytest.raises(ClaimError, match="lacks the field 'scope'"):
+        cl.claims_from_data(_comparison(scope=None))
+    with pytest.raises(ClaimError, match="scope must be a non-empty list of distinct studies"):
+        cl.claims_from_data(_comparison(scope=["univariate", "lab bench"]))
+    with pytest.raises(ClaimError, match="a list of 2 sides"):
+        cl.claims_from_data(_comparison(sides=[{"term": "the direct solution", "solutions": ["Direct"]}]))
+
+
+def test_a_comparison_is_judged_on_a_part_of_every_study_of_its_scope():
+    reg = cl.claims_from_data(_comparison())
+    oracle = {"the oracle": {"diff_ci": {"univariate: E6": (-0.5, -0.1), "multivariate": (1.0, 3.0)}}}
+    v = cl.judge("c-demo", {"diff_ci": cl.by_study({"univariate": {"E6": (0.3, 0.5)}, "multivariate": (30.0, 40.0)})},
+                 claims=reg, extra=oracle)
+    assert v.verdict == CONFIRMED
+    assert [e[0] for e in v.extra] == ["the oracle"] and v.extra[0][1] == "partial"   # shown, not deciding
+    assert "Beside it, not deciding, the oracle" in v.sentence
+    with pytest.raises(ClaimError, match=r"no part for \['multivariate'\]"):
+        cl.judge("c-demo", {"diff_ci": {"univariate: E6": (0.3, 0.5)}}, claims=reg, extra=oracle)
+    with pytest.raises(ClaimError, match="judge it part by part"):
+        cl.judge("c-demo", {"diff_ci": (0.3, 0.5)}, claims=reg, extra=oracle)
+    with pytest.raises(ClaimError, match="belong to no study of its scope"):
+        cl.judge("c-demo", {"diff_ci": {"univariate: E6": (0.3, 0.5), "multivariate": (1.0, 2.0),
+                                        "sweep: N_ID = 50": (1.0, 2.0)}}, claims=reg, extra=oracle)
+    with pytest.raises(ClaimError, match="shows the extra sides"):   # the oracle may not be left out silently
+        cl.judge("c-demo", {"diff_ci": {"univariate: E6": (0.3, 0.5), "multivariate": (1.0, 2.0)}}, claims=reg)
+
+
+def test_the_conclusion_rows_are_judged_against_the_realizable_solution_over_every_study():
+    reg = cl.load_claims()
+    for cid in ("conclusion-direct-sometimes-superior", "7.1.7-direct-few-samples"):
+        c = reg[cid]
+        assert c.sides[1]["solutions"] == [cl.STANDARD_SOLUTION] and c.sides[0]["solutions"] == ["Direct"]
+        assert [s["solutions"] for s in c.extra_sides] == [[cl.ORACLE]]
+    assert set(reg["conclusion-direct-sometimes-superior"].scope) == {"univariate", "multivariate", "sweep"}
+    assert "multivariate" in reg["conclusion-direct-viable"].scope
+
+
+# -- replica shares (issue 24: distributions, not single records) -------------------------------------------------------
+
+def test_chance_all_inside_is_the_binomial_share_and_matches_white_residuals():
+    assert cl.chance_all_inside(25) == pytest.approx(0.99 ** 25)
+    assert cl.chance_all_inside(1, alpha=0.05) == pytest.approx(0.95)
+    # independent truth: white residuals of 2000 samples, 25 lags tested at 99 % bounds (the book's analysis)
+    from ddfilter_lite.direct.residuals import residual_analysis
+
+    rng = np.random.default_rng(11)
+    n_rec, inside = 600, 0
+    for _ in range(n_rec):
+        e, u = rng.normal(size=2000), rng.normal(size=2000)
+        inside += not residual_analysis(e, u, max_lag=25).auto_violations
+    share, se = inside / n_rec, np.sqrt(0.78 * 0.22 / n_rec)
+    assert abs(share - cl.chance_all_inside(25)) < 5 * se    # about 0.085: far from the observed gap
+
+
+def test_as_often_as_chance_gives_each_verdict():
+    c = cl.chance_all_inside(25)                       # 77.8 %
+    assert cl.as_often_as_chance(233, 300, c).status == "holds"     # 77.7 %: what white residuals give
+    assert cl.as_often_as_chance(201, 300, c).status == "partial"   # 67 %: a majority, below chance
+    assert cl.as_often_as_chance(120, 300, c).status == "fails"     # 40 %: no majority
+    assert cl.as_often_as_chance(300, 300, c).status == "holds"     # more often than chance is fine
+    f = cl.as_often_as_chance({"OE": 233, "ARX": 120}, 300, c)
+    assert f.status == "partial" and f.numbers["OE"]["chance"] == pytest.approx(c)
+    with pytest.raises(ClaimError, match="0 <= shows <= n"):
+        cl.as_often_as_chance(301, 300, c)
+    with pytest.raises(ClaimError, match="chance must be a probability"):
+        cl.as_often_as_chance(1, 300, 1.5)
+
+
+def test_more_often_than_chance_gives_each_verdict():
+    assert cl.more_often_than_chance(240, 300, 0.01).status == "holds"     # most replicas
+    assert cl.more_often_than_chance(60, 300, 0.01).status == "partial"    # above chance, not most
+    assert cl.more_often_than_chance(5, 300, 0.01).status == "fails"       # what chance gives
+    assert cl.more_often_than_chance(0, 300, 0.01).status == "fails"
+
+
+def test_share_interval_covers_like_a_95_percent_interval():
+    rng = np.random.default_rng(3)
+    p, n = 0.67, 300
+    hits = sum(lo <= p <= hi for lo, hi in (cl.share_interval(rng.binomial(n, p), n)[1] for _ in range(2000)))
+    assert 0.93 <= hits / 2000 <= 0.97
+
+
+def test_the_residual_rows_of_7_1_6_are_judged_on_replicas():
+    reg = cl.load_claims()
+    assert reg["7.1.6-oe-white"].rule == "as_often_as_chance"
+    assert reg["7.1.6-oe-independent"].rule == "as_often_as_chance"
+    assert reg["7.1.6-arx-one-auto-violation"].rule == "more_often_than_chance"
+    assert reg["7.1.6-arx-cross-at-minus-1"].rule == "more_often_than_chance"
+
+
+# -- stability (issue 24: every row says how stable it is) --------------------------------------------------------------
+
+def _replicas(d, seed=5):
+    return cl.Replicas({"E6": {"d": d}}, lambda s: {"diff_ci": (float(np.quantile(s["E6"]["d"], 0.4)),
+                                                                float(np.quantile(s["E6"]["d"], 0.6)))}, seed=seed)
+
+
+def test_a_verdict_far_from_its_edge_is_stable_and_one_on_it_is_not():
+    rng = np.random.default_rng(0)
+    far = cl.judge("7.1.7-qr-direct-same", replicas=_replicas(rng.normal(0.0, 0.5, 400)))
+    assert far.stability == 1.0 and far.resamples == cl.N_RESAMPLES and far.replicas == 400 and far.seed == 5
+    # the upper end of the interval put just past the band's edge: the resamples split between "the same" and
+    # "undecided", so the verdict survives about half of them
+    d = rng.normal(0.0, 0.5, 400)
+    d += cl.SAME_TOL + 1e-9 - np.quantile(d, 0.6)
+    edge = cl.judge("7.1.7-qr-direct-same", replicas=_replicas(d))
+    assert edge.verdict == NOT_TESTABLE and 0.2 < edge.stability < 0.8
+    (far_rec,) = cl.ledger_records([far])
+    (edge_rec,) = cl.ledger_records([edge])
+    assert far_rec["stable"] is True and edge_rec["stable"] is False and edge_rec["stability"] == edge.stability
+
+
+def test_stability_is_fixed_by_the_seed_and_differs_between_seeds():
+    d = np.random.default_rng(1).normal(1.0, 0.5, 400)
+    a = cl.judge("7.1.7-qr-direct-same", replicas=_replicas(d, seed=5))
+    b = cl.judge("7.1.7-qr-direct-same", replicas=_replicas(d, seed=5))
+    c = cl.judge("7.1.7-qr-direct-same", replicas=_replicas(d, seed=6))
+    assert a.stability == b.stability and a.verdict == c.verdict
+    assert cl.resampled_verdicts(lambda e: e["diff_ci"][0] > 0.9, _replicas(d, 5), "x", 50) != \
+        cl.resampled_verdicts(lambda e: e["diff_ci"][0] > 0.9, _replicas(d, 6), "x", 50)
+
+
+def test_a_resample_keeps_the_arrays_of_a_group_paired_and_draws_groups_apart():
+    x = np.arange(50.0)
+    arrays = cl.Replicas({"g": {"a": x, "b": 2 * x}, "h": {"c": x}}, lambda s: s).arrays()
+    out = cl.resample(arrays, np.random.default_rng(0))
+    assert np.array_equal(out["g"]["b"], 2 * out["g"]["a"])
+    assert not np.array_equal(out["g"]["a"], out["h"]["c"])
+    with pytest.raises(ClaimError, match="one row per replica, the same number each"):
+        cl.Replicas({"g": {"a": x, "b": x[:10]}}, lambda s: s).arrays()
+
+
+def test_the_stability_share_matches_a_direct_bootstrap():
+    # independent check: the share of resamples whose median is above zero, computed by hand with the same draws
+    d = np.random.default_rng(2).normal(0.1, 1.0, 300)
+    r = cl.Replicas({"g": {"d": d}}, lambda s: {"m": float(np.median(s["g"]["d"]))}, seed=9)
+    got = cl.resampled_verdicts(lambda e: e["m"] > 0, r, "label", 200)
+    rng = np.random.default_rng(np.random.SeedSequence(cl.seed_entropy(9, "label")))
+    want = [float(np.median(d[rng.integers(0, 300, 300)])) > 0 for _ in range(200)]
+    assert got == want
+    assert cl.stability_share(True, got) == pytest.approx(np.mean(want))
+
+
+def test_a_verdict_on_no_replicas_records_its_seed_and_no_stability():
+    v = cl.judge("2.1-average-of-two", {"value": 85.0}, seed=7)
+    assert (v.seed, v.replicas, v.stability, v.resamples) == (7, None, None, 0)
+    with pytest.raises(ClaimError, match="either evidence or replicas"):
+        cl.judge("7.1.7-qr-direct-same", {"diff_ci": (0, 1)}, replicas=_replicas(np.zeros(10)))
+
+
+def test_tallies_keep_the_questions_of_the_book_apart():
+    t = cl.tallies([{"kind": "claim", "verdict": cl.REFUTED}, {"kind": "question", "verdict": cl.REFUTED},
+                    {"kind": "question", "verdict": cl.CONFIRMED}])
+    assert t["claim"][cl.REFUTED] == 1 and t["question"][cl.REFUTED] == 1 and sum(t["claim"].values()) == 1

@@ -9,6 +9,7 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.diagrams` -- block and graph diagrams drawn with matplotlib
 - :mod:`~booktools.report` -- Markdown tables for the pages
 - :mod:`~booktools.ledger` -- the claims ledger on the pages: each notebook judges its claims, the build collects them
+- :mod:`~booktools.ledger_diff` -- two builds' ledgers compared row by row (`./run ledger-diff A B`)
 - :mod:`~booktools.reference` -- the appendix *The ddfilter_lite reference*, written from the package
 - :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
 - :mod:`~booktools.answers` -- graded answers: answer cells, their capture, the student's self-check

@@ -93,12 +93,13 @@ class ClaimsPage:
         _glue(target(verdict.claim_id) + "-sentence", verdict.sentence)
         return verdict
 
-    def judge(self, claim_id, evidence=None, *, settings=(), context=None, extra=None, replicas=None):
+    def judge(self, claim_id, evidence=None, *, settings=(), context=None, extra=None, replicas=None,
+              n_records=None):
         """Judge ``claim_id`` on ``evidence`` or on ``replicas`` (see :func:`ddfilter_lite.claims.judge`);
         returns the Verdict."""
         return self._keep(claims_mod.judge(claim_id, evidence, claims=self.registry, settings=settings,
                                            context=context, page=self.notebook, anchor=target(claim_id),
-                                           extra=extra, replicas=replicas, seed=self.seed))
+                                           extra=extra, replicas=replicas, seed=self.seed, n_records=n_records))
 
     def not_testable(self, claim_id, reason=None):
         """Record that ``claim_id`` cannot be computed here (the registry's reason unless one is given)."""
@@ -183,6 +184,8 @@ def stability_text(rec):
     n = rec.get("replicas")
     if n is None:
         reps = "no replicas"
+    elif n == 1:
+        reps = "one record"
     elif isinstance(n, dict):
         reps = ", ".join(f"{k}: {v}" for k, v in n.items()) + " replicas"
     else:

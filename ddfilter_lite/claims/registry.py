@@ -30,6 +30,7 @@ from pathlib import Path
 
 from ddfilter_lite import thesis_data
 from ddfilter_lite.claims.records import (
+    _STATUS,
     CHAPTERS,
     COMPUTED_STATUS,
     CONFIRMED,
@@ -49,7 +50,6 @@ from ddfilter_lite.claims.records import (
     ClaimError,
     Verdict,
     _plain,
-    _STATUS,
 )
 from ddfilter_lite.claims.rules import COMPARATIVE_RULES, RULES, _parameters
 from ddfilter_lite.claims.stability import Replicas, resampled_verdicts, stability_share
@@ -332,7 +332,7 @@ def _verdict_of(status, settings):
 
 
 def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, page=None, anchor=None,
-          extra=None, replicas=None, seed=None, n_resamples=N_RESAMPLES):
+          extra=None, replicas=None, seed=None, n_records=None, n_resamples=N_RESAMPLES):
     """Judge a registered claim on the evidence numbers.
 
     Parameters
@@ -360,6 +360,9 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
         replicas that give the same verdict.
     seed : int or sequence of int, optional
         The run's seed, recorded with a verdict that rests on no replicas (``replicas.seed`` otherwise).
+    n_records : int, optional
+        For evidence from simulated records that is not resampled (one identification record, as a thesis figure
+        shows): how many records it rests on, recorded as the verdict's replica count.
 
     Returns
     -------
@@ -439,6 +442,11 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
     for term, status, text in extras:
         sentence += f" Beside it, not deciding, {term}: {text} ({status})."
     n_rep, share, drawn, run_seed = None, None, 0, seed
+    if n_records is not None:
+        if replicas is not None or int(n_records) < 1:
+            raise ClaimError(f"claim {c.id!r}: n_records is a positive count for evidence given without replicas; "
+                             f"got {n_records!r}")
+        n_rep = int(n_records)
     if replicas is not None:
         counts = replicas.counts()
         n_rep = next(iter(counts.values())) if len(counts) == 1 else counts

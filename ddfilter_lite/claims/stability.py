@@ -74,23 +74,29 @@ class Replicas:
 
 
 def seed_entropy(seed, label):
-    """Integers for :class:`numpy.random.SeedSequence` from a run's ``seed`` (None, an int or a sequence of ints)
-    and a ``label`` (the claim's id), so each claim's resamples are fixed by the run and differ between claims.
+    """Integers for :class:`numpy.random.SeedSequence` from a run's ``seed`` (None, an int, or a sequence or a
+    mapping of them: the seeds of several studies) and a ``label`` (the claim's id), so each claim's resamples are
+    fixed by the run and differ between claims.
 
     Examples
     --------
     >>> seed_entropy([2022, 6], "a") == seed_entropy([2022, 6], "a"), seed_entropy(1, "a") != seed_entropy(1, "b")
     (True, True)
+    >>> seed_entropy({"univariate": 2022, "multivariate": [2022, 7]}, "a")[:3]
+    [2022, 7, 2022]
     """
-    if seed is None:
-        ints = []
-    elif isinstance(seed, (int, np.integer)):
-        ints = [int(seed)]
-    else:
-        try:
-            ints = [int(s) for s in seed]
-        except (TypeError, ValueError):
-            raise ClaimError(f"seed must be None, an int or a sequence of ints; got {seed!r}") from None
+    def flat(x):
+        if x is None:
+            return []
+        if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+            return [int(x)]
+        if isinstance(x, Mapping):
+            return [i for k in sorted(x, key=str) for i in flat(x[k])]
+        if isinstance(x, (list, tuple)):
+            return [i for v in x for i in flat(v)]
+        raise ClaimError(f"seed must be None, an int, or a sequence or mapping of them; got {seed!r}")
+
+    ints = flat(seed)
     if any(i < 0 for i in ints):
         raise ClaimError(f"seed must be non-negative; got {seed!r}")
     return [*ints, zlib.crc32(str(label).encode())]

@@ -33,9 +33,9 @@ from ddfilter_lite.comparison.evidence_headline import (  # noqa: F401
 from ddfilter_lite.comparison.evidence_multivariate import (  # noqa: F401
     FAILURE_RULES,
     choices_replicas,
-    mean_fits_under_choices,
     constrained_als_estimates,
     feedback_loop_cross_violations,
+    mean_fits_under_choices,
     norm_outlier_shares,
     paired_difference_counting_failures,
     selection_rule_effect,

@@ -136,7 +136,7 @@ def paired_under_choices(by_setting, a, b, level=0.95):
     (9, 1)
     """
     out = {}
-    for setting, sols in by_setting.items():
+    for setting in by_setting:
         fa, fb = _fits(by_setting, setting, a), _fits(by_setting, setting, b)
         out[setting] = {FAILURE_RULES[0]: paired_ci(fa, fb, level),
                         FAILURE_RULES[1]: paired_difference_counting_failures(fa, fb, level)}
