@@ -210,7 +210,7 @@ def test_the_fingerprint_covers_the_science_not_the_tooling(tmp_path):
     assert after_tooling == folders and "resuming, 3 of 3 replicas already stored" in out
     # an edit of what only judges or describes stored numbers (the claims' rules, the wording of a claim in
     # data/claims.json, a caption in data/thesis_figures.json): reused as well
-    path = tree / "ddfilter_lite" / "claims.py"
+    path = tree / "ddfilter_lite" / "claims" / "rules.py"
     path.write_text(path.read_text() + "\n# an edit of a rule's docstring\n")
     for name, key, field in (("claims.json", "claims", "claim"), ("thesis_figures.json", "figures", "caption")):
         _edit_json(tree / "data" / name, lambda d, key=key, field=field: d[key][0].update(

@@ -122,3 +122,74 @@ def test_theta_parts_keys_every_experiment_solution_and_entry():
     np.testing.assert_array_equal(est["E1 S theta_2"], [0.2] * 4)
     with pytest.raises(ValueError, match="theta0 has 3"):
         theta_parts({"E1": r}, {"E1": [1, 2, 3]}, ["E1"], ["S"])
+
+
+# -- issue 24: replica evidence for the ledger's stability and the residual rows ----------------------------------------
+
+def test_paired_ci_gives_the_numbers_of_paired_difference():
+    from ddfilter_lite.comparison.evidence_univariate import paired_ci
+    from ddfilter_lite.comparison.paired import paired_difference
+
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(1.0, 2.0, 500), rng.normal(0.0, 2.0, 500)
+    a[:7] = np.nan
+    d, full = paired_ci(a, b), paired_difference(a, b)
+    assert (d["median"], d["ci"], d["n"]) == (full["median"], full["ci"], full["n"])
+    with pytest.raises(ValueError, match="too few paired replicas"):
+        paired_ci(np.ones(3), np.zeros(3))
+
+
+def _toy_results(n=40, seed=0):
+    from ddfilter_lite.comparison.montecarlo import ExperimentResults
+
+    rng = np.random.default_rng(seed)
+    base = rng.normal(80, 3, (n, 1))
+    arrays = {"fit_Baseline": base, "fit_Direct": base - rng.exponential(1.0, (n, 1)), "snr_y": np.ones((n, 1))}
+    return ExperimentResults("toy", ("Baseline", "Direct"), arrays, np.zeros((n, 2), bool), np.full((n, 2), ""))
+
+
+def test_results_replicas_resample_every_array_of_an_experiment_together():
+    from ddfilter_lite.comparison.evidence_univariate import results_replicas
+    from ddfilter_lite.claims import resample
+
+    res = {"E1": _toy_results(40, 0), "E2": _toy_results(30, 1)}
+    seen = []
+    r = results_replicas(res, lambda rs: seen.append(rs) or {"n": {k: v.n for k, v in rs.items()}}, seed=3)
+    assert r.counts() == {"E1": 40, "E2": 30} and r.evidence(r.arrays()) == {"n": {"E1": 40, "E2": 30}}
+    groups = resample(r.arrays(), np.random.default_rng(0))
+    r.evidence(groups)
+    out = seen[-1]["E1"]
+    # the loss of each resampled replica is one of the original replicas' losses: the pairs stayed together
+    orig = set(np.round((res["E1"].fit("Baseline") - res["E1"].fit("Direct"))[:, 0], 12))
+    assert set(np.round((out.fit("Baseline") - out.fit("Direct"))[:, 0], 12)) <= orig
+    assert out.failed.shape == (40, 2) and out.solutions == ("Baseline", "Direct")
+
+
+def test_replica_share_counts_replicas_with_no_lag_or_a_given_lag_outside():
+    from ddfilter_lite.comparison.evidence_univariate import replica_share
+
+    auto = np.zeros((10, 25), bool)
+    auto[:3, 0] = True     # lag 1 outside in three replicas
+    auto[2, 5] = True      # lag 6 outside in one of them
+    assert replica_share(auto) == (7, 10) and replica_share(auto, at=1) == (3, 10)
+    cross = np.zeros((4, 51), bool)
+    cross[1, 24] = True    # tau = -1
+    assert replica_share(cross, at=-1, max_lag=25) == (1, 4)
+    with pytest.raises(ValueError, match="lag 30 is not among"):
+        replica_share(auto, at=30)
+
+
+def test_residual_outside_matches_the_one_record_analysis_of_replica_0():
+    from ddfilter_lite.comparison.evidence_univariate import residual_outside
+    from ddfilter_lite.comparison.experiments import univariate_experiment
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct.residuals import residual_analysis
+
+    e = univariate_experiment("E6")
+    out = residual_outside(e, [2022, 6], 4, max_lag=10)
+    d = e.identification(replica_rngs([2022, 6], 4)[0]).data
+    lags = residual_violation_lags(residual_analysis(fit_oe(d).residuals, d.y[1:], max_lag=10))
+    assert list(np.flatnonzero(out["OE auto"][0]) + 1) == lags["auto"]
+    assert list(np.flatnonzero(out["OE cross"][0]) - 10) == lags["cross"]
+    assert not out["OE cross"][:, 10].any() and not out["ARX cross"][:, 10].any()   # lag 0 never counted
