@@ -149,8 +149,8 @@ def _toy_results(n=40, seed=0):
 
 
 def test_results_replicas_resample_every_array_of_an_experiment_together():
-    from ddfilter_lite.comparison.evidence_univariate import results_replicas
     from ddfilter_lite.claims import resample
+    from ddfilter_lite.comparison.evidence_univariate import results_replicas
 
     res = {"E1": _toy_results(40, 0), "E2": _toy_results(30, 1)}
     seen = []
