@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from booktools.report import and_list, interval_text, markdown_table, zero_side
+from ddfilter_lite.claims import SAME_TOL
 
 __all__ = ["paired_text", "comparison_table", "sides_by_study", "answer_sentence"]
 
@@ -53,15 +54,18 @@ def sides_by_study(paired):
     return out
 
 
-def answer_sentence(paired, study, rival, noun):
+def answer_sentence(paired, study, rival, noun, band=SAME_TOL):
     """One sentence: where Direct is ahead of ``rival`` (interval above zero), behind, or not told apart, in one
-    study of :func:`sides_by_study`, with the largest and smallest median difference.
+    study of :func:`sides_by_study`, with the largest and smallest median difference, and whether every interval
+    lies inside the ``band`` of points the ledger reads as "the same".
 
     Examples
     --------
     >>> p = {"univariate: E1": {"median": 0.2, "ci": (0.1, 0.3)}, "univariate: E2": {"median": -0.1, "ci": (-0.2, 0.1)}}
     >>> answer_sentence(p, "univariate", "Standard QhatRhat", "experiment")
-    'In the univariate study Direct is ahead of Standard QhatRhat in 1 of 2 experiments (E1), behind in none, not told apart in E2; the median differences run from -0.10 to +0.20 points.'
+    'In the univariate study Direct is ahead of Standard QhatRhat in 1 of 2 experiments (E1), behind in none, not told apart in E2; the median differences run from -0.10 to +0.20 points, every interval inside the band of 1 point that the ledger reads as the same.'
+    >>> answer_sentence({"multivariate": {"median": 42.7, "ci": (38.3, 45.5)}}, "multivariate", "X", "study")
+    'In the multivariate study Direct is ahead of X: +42.70 [+38.30, +45.50] points (median difference and 95 % interval).'
     """
     sides = sides_by_study(paired)[study]
     parts = [p for p in paired if p.partition(": ")[0] == study]
@@ -74,9 +78,12 @@ def answer_sentence(paired, study, rival, noun):
     head = f"In the {study} study Direct is ahead of {rival}"
     if n == 1:
         d = paired[parts[0]]
-        verb = {"above": "ahead", "below": "behind", "contains": "not told apart"}[zero_side(d["ci"])]
-        return (f"In the {study} study Direct is {verb} against {rival}: {paired_text(d)} points (median "
+        verb = {"above": "ahead of", "below": "behind", "contains": "not told apart from"}[zero_side(d["ci"])]
+        return (f"In the {study} study Direct is {verb} {rival}: {paired_text(d)} points (median "
                 f"difference and 95 % interval).")
-    tail = f"; the median differences run from {min(meds):+.2f} to {max(meds):+.2f} points."
+    inside = all(-band <= paired[p]["ci"][0] and paired[p]["ci"][1] <= band for p in parts)
+    tail = (f"; the median differences run from {min(meds):+.2f} to {max(meds):+.2f} points"
+            + (f", every interval inside the band of {band:g} point{'' if band == 1 else 's'} that the ledger reads "
+               "as the same." if inside else "."))
     return (f"{head} in {len(sides['above'])} of {n} {noun}s ({words(sides['above'])}), behind in "
             f"{words(sides['below'])}, not told apart in {words(sides['contains'])}" + tail)
