@@ -2,6 +2,9 @@
 format: jb-book
 root: book/index
 parts:
+  - caption: The answer
+    chapters:
+      - file: notebooks/headline
   - caption: "Part I: State of the art on the filtering design problem"
     chapters:
       - file: notebooks/ch01_history
@@ -40,3 +43,4 @@ parts:
           - file: book/reference_direct
           - file: book/reference_engine
           - file: book/reference_comparison
+          - file: book/reference_claims

@@ -11,6 +11,7 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.ledger` -- the claims ledger on the pages: each notebook judges its claims, the build collects them
 - :mod:`~booktools.equation_numbers` -- the thesis's numbered equations, read off its text into ``data/``
 - :mod:`~booktools.equations` -- the equation ledger: registry checks, the appendix and the errata rows
+- :mod:`~booktools.ledger_diff` -- two builds' ledgers compared row by row (`./run ledger-diff A B`)
 - :mod:`~booktools.reference` -- the appendix *The ddfilter_lite reference*, written from the package
 - :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
 - :mod:`~booktools.answers` -- graded answers: answer cells, their capture, the student's self-check

@@ -27,7 +27,7 @@ __all__ = ["numeric_environment", "environment_digest", "describe_environment", 
 
 #: Modules of the package that never run inside a replica: they judge or summarize stored
 #: numbers (the claims ledger's rules, the evidence of the pages), so editing them keeps the results.
-NOT_IN_REPLICAS = ("claims.py", "comparison/evidence_*.py")
+NOT_IN_REPLICAS = ("claims/*.py", "comparison/evidence_*.py")
 
 # Data files (in thesis_data.data_dir()) that no replica reads: the claims' text and the figure registry's
 # captions. Every other data file (the experiments' definitions, data/ch07_*.json) enters the fingerprint.
@@ -129,7 +129,7 @@ def science_sources():
     Examples
     --------
     >>> names = [p.name for p in science_sources()]
-    >>> "kalman.py" in names, "claims.py" in names
+    >>> "kalman.py" in names, "rules.py" in names   # the claims' rules judge stored numbers
     (True, False)
     >>> "ch07_univariate.json" in names, "claims.json" in names
     (True, False)
