@@ -84,7 +84,8 @@ def _stack(rows, solutions, layout):
 def _store_block(kernel, entropy, start, stop, folder, meta):
     """Compute replicas ``start .. stop - 1`` of ``kernel`` and store them as one block (in a worker)."""
     arrays = _stack(_replicas(kernel, entropy, start, stop), tuple(kernel.solutions), kernel.layout())
-    write_block(folder, start, stop, arrays, meta)
+    # the environment the block was computed in: this worker's (a Dask worker may run elsewhere)
+    write_block(folder, start, stop, arrays, {**meta, "environment": numeric_environment()})
     return start, stop, int(arrays["failed"].reshape(stop - start, -1).any(axis=1).sum())
 
 
@@ -221,7 +222,13 @@ def run_stored(kernel, n_mc, seed, results_dir, *, name, definition, extra=b"", 
                           f"({time.perf_counter() - start_time:.0f} s)", file=sys.stdout, flush=True)
             while any(store.held(s, e) for s, e in deferred):   # wait for the other run's blocks
                 time.sleep(0.2)
+            computed = len(store.rejected)
             blocks, missing = store.scan(n_mc)
+            if len(store.rejected) > computed:   # blocks computed just now fail: computing again cannot help
+                name_, reason = store.rejected[-1]
+                raise RuntimeError(f"{name}: the block {name_} computed by this run's workers is rejected: {reason}; "
+                                   "run the workers in this process's numeric environment, or pass "
+                                   "mix_environments=True")
     finally:
         for s, e in list(claimed):
             store.release(s, e)
