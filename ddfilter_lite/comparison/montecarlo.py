@@ -15,15 +15,36 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ddfilter_lite import _checks
 from ddfilter_lite.comparison.experiments import Experiment, ExperimentReplica, check_solutions
 from ddfilter_lite.engine.environment import NOT_IN_REPLICAS, hash_science_sources, science_sources
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.runner import load_run, map_replicas, run_stored
-from ddfilter_lite.engine.seeds import replica_rngs, seed_entropy
+from ddfilter_lite.engine.seeds import replica_seed, seed_entropy
 
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "run_sweep",
            "load_experiment", "science_sources", "hash_science_sources", "NOT_IN_REPLICAS"]
+
+def replica_rngs(seed, n):
+    """``n`` independent generators for replicas ``0..n-1`` of a run seeded by ``seed``.
+
+    Generator ``i`` is the one replica ``i`` of every run draws from
+    (:func:`~ddfilter_lite.engine.seeds.replica_seed`).
+
+    Examples
+    --------
+    The same seed gives the same generators; replicas are independent streams:
+
+    >>> a, b = replica_rngs(7, 2), replica_rngs(7, 2)
+    >>> a[0].random() == b[0].random(), a[1].random() == b[0].random()
+    (True, False)
+    """
+    n = _checks.count(n, "the number of replicas")
+    entropy = seed_entropy(seed)
+    return [np.random.default_rng(replica_seed(entropy, i)) for i in range(n)]
+
 
 #: The results of a Chapter 7 run: the engine's one results type
 #: (:class:`~ddfilter_lite.engine.results.Results`), with a failure per replica and solution.
@@ -206,6 +227,8 @@ def load_experiment(folder, name=None, n_mc=None, chunk_size=None, seconds=0.0, 
     >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
     >>> import tempfile
     >>> from pathlib import Path
+
+import numpy as np
     >>> with tempfile.TemporaryDirectory() as folder:
     ...     res = run_experiment(experiment, 2, 1, folder, solutions=("Baseline",), progress=False)
     ...     stored = next(Path(folder).iterdir())

@@ -35,7 +35,7 @@ from ddfilter_lite.engine.environment import (  # noqa: F401
 )
 from ddfilter_lite.engine.results import Results, array_name  # noqa: F401
 from ddfilter_lite.engine.runner import MESSAGE_LENGTH, load_run, map_replicas, run_fingerprint, run_stored  # noqa: F401
-from ddfilter_lite.engine.seeds import replica_rngs, replica_seed, seed_entropy  # noqa: F401
+from ddfilter_lite.engine.seeds import replica_seed, seed_entropy  # noqa: F401
 from ddfilter_lite.engine.store import (  # noqa: F401
     MANIFEST,
     RunStore,
@@ -53,6 +53,6 @@ __all__ = [
     "science_sources",
     "Results", "array_name",
     "MESSAGE_LENGTH", "load_run", "map_replicas", "run_fingerprint", "run_stored",
-    "replica_rngs", "replica_seed", "seed_entropy",
+    "replica_seed", "seed_entropy",
     "MANIFEST", "RunStore", "StoredBlockWarning", "claim_lock", "missing_ranges", "release_lock",
 ]

@@ -15,9 +15,7 @@ import numbers
 
 import numpy as np
 
-from ddfilter_lite import _checks
-
-__all__ = ["seed_entropy", "replica_seed", "replica_rngs"]
+__all__ = ["seed_entropy", "replica_seed"]
 
 
 def seed_entropy(seed, name="seed"):
@@ -88,20 +86,4 @@ def replica_seed(entropy, index):
     """
     entropy = seed_entropy(entropy)
     return np.random.SeedSequence(list(entropy) if isinstance(entropy, tuple) else entropy, spawn_key=(int(index),))
-
-
-def replica_rngs(seed, n):
-    """``n`` independent generators for replicas ``0..n-1`` of a run seeded by ``seed``.
-
-    Examples
-    --------
-    The same seed gives the same generators; replicas are independent streams:
-
-    >>> a, b = replica_rngs(7, 2), replica_rngs(7, 2)
-    >>> a[0].random() == b[0].random(), a[1].random() == b[0].random()
-    (True, False)
-    """
-    n = _checks.count(n, "the number of replicas")
-    entropy = seed_entropy(seed)
-    return [np.random.default_rng(replica_seed(entropy, i)) for i in range(n)]
 
