@@ -227,8 +227,6 @@ def load_experiment(folder, name=None, n_mc=None, chunk_size=None, seconds=0.0, 
     >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
     >>> import tempfile
     >>> from pathlib import Path
-
-import numpy as np
     >>> with tempfile.TemporaryDirectory() as folder:
     ...     res = run_experiment(experiment, 2, 1, folder, solutions=("Baseline",), progress=False)
     ...     stored = next(Path(folder).iterdir())

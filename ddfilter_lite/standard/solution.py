@@ -206,7 +206,7 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
     ------
     TypeError
         When ``data`` is not an IdentificationData.
-    ValueError, InstrumentError, DetectabilityError, NoStabilizingSolutionError, ALSSolverError
+    ValueError, InstrumentError, DetectabilityError, ~ddfilter_lite.foundations.riccati.NoStabilizingSolutionError, ALSSolverError
         From the steps, with their messages: a solver failure is never returned as an estimate.
 
     Examples
