@@ -1,18 +1,22 @@
-"""A downloaded notebook runs outside the repository with the book's wheel installed.
+"""A downloaded notebook runs outside the repository with the book's wheel installed whole.
 
-The wheel is installed into a fresh virtual environment in a temporary folder, far from the
-checkout; ``ddfilter_lite``, ``booktools`` and the thesis data then come from that
-environment only. The third-party packages (numpy, scipy, papermill, ...) are taken from the
-project's pinned environment through a path entry, which adds their folder to ``sys.path``
-without running its ``.pth`` files, so the checkout's editable install stays invisible:
-the test asserts where every import came from.
+The wheel is installed with its ``book`` and ``cluster`` extras into a fresh virtual
+environment in a temporary folder, far from the checkout, by pip with the project's pins
+(environment.txt) as constraints, from the machine's configured local package index when
+there is one (offline). Nothing of the project's own environment is visible in it (no
+``--system-site-packages``, no path entry), so a dependency that the wheel does not declare
+fails the notebooks run there; the test asserts where every import came from. The one
+environment serves the whole module (its set-up, about a minute, dominates the file's time).
 """
 
+import ast
 import json
 import os
-import site
 import subprocess
 import sys
+import time
+import tomllib
+from importlib import metadata
 from pathlib import Path
 
 import nbformat
@@ -31,26 +35,98 @@ print(json.dumps({"ddfilter_lite": ddfilter_lite.__file__, "booktools": booktool
 """
 
 
+def _local_index_options():
+    # pip's configured indexes that lie on this machine's disk (file://) become the only index:
+    # the fresh environment is then installed offline, from the same releases as .venv
+    proc = subprocess.run([sys.executable, "-m", "pip", "config", "list"], capture_output=True, text=True)
+    urls = []
+    for line in proc.stdout.splitlines():
+        key, _, value = line.partition("=")
+        if key.split(".")[-1] in ("index-url", "extra-index-url"):
+            urls += [u for u in value.strip().strip("'\"").split() if u.startswith("file:")]
+    if not urls:
+        return []
+    return ["--index-url", urls[0]] + [opt for u in urls[1:] for opt in ("--extra-index-url", u)]
+
+
+def _pins():
+    pins = {}
+    for line in (ROOT / "environment.txt").read_text(encoding="utf-8").splitlines():
+        if "==" in line and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[name.strip().lower().replace("_", "-")] = version.strip()
+    return pins
+
+
+def _declared():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    return project["dependencies"], project["optional-dependencies"]
+
+
 @pytest.fixture(scope="module")
 def fresh_env(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("elsewhere")
     wheel = build_wheel(ROOT, tmp / "dist")
     env_dir = tmp / "venv"
+    t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(env_dir)], check=True)
     py = env_dir / "bin" / "python"
-    fresh_site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                     capture_output=True, text=True, check=True).stdout.strip())
-    # install the wheel alone into the fresh environment's site-packages
-    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--disable-pip-version-check", "-q",
-                           "--target", str(fresh_site), str(wheel)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    (fresh_site / "zz_third_party.pth").write_text("\n".join(site.getsitepackages()) + "\n")
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("DDFILTER_", "PYTHON", "VIRTUAL_ENV"))}
+    # the project's pip installs into the fresh environment (--python): no pip of its own is needed there
+    proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
+                           "--disable-pip-version-check", *_local_index_options(),
+                           "-c", str(ROOT / "environment.txt"), f"{wheel}[book,cluster]"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    print(f"fresh environment with the wheel and its extras installed in {time.perf_counter() - t0:.0f} s")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("DDFILTER_", "PYTHON", "VIRTUAL_ENV", "NUMBA_"))}
     env["PATH"] = f"{env_dir / 'bin'}:{env.get('PATH', '/usr/bin:/bin')}"
     env["JUPYTER_PATH"] = str(env_dir / "share" / "jupyter")
+    env["OPENBLAS_NUM_THREADS"] = "1"
     subprocess.run([str(py), "-m", "ipykernel", "install", "--sys-prefix", "--name", "python3"], check=True,
                    capture_output=True, env=env)
     return py, env, tmp, wheel
+
+
+def test_every_dependency_range_holds_the_pinned_version():
+    from packaging.requirements import Requirement
+
+    pins = _pins()
+    base, extras = _declared()
+    for text in base + [r for group in extras.values() for r in group]:
+        req = Requirement(text)
+        name = req.name.lower().replace("_", "-")
+        assert name in pins, f"{text} of pyproject.toml is not pinned in environment.txt"
+        assert req.specifier.contains(pins[name]), f"environment.txt pins {name}=={pins[name]}, outside {text}"
+
+
+def test_every_third_party_import_of_the_package_is_a_base_dependency():
+    from packaging.requirements import Requirement
+
+    base, _ = _declared()
+    declared = {Requirement(r).name.lower().replace("_", "-") for r in base}
+    owners = metadata.packages_distributions()
+    optional = {"distributed"}   # imported only for a Dask scheduler: the cluster extra
+    stdlib = set(sys.stdlib_module_names)
+    missing = set()
+    for path in (ROOT / "ddfilter_lite").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else []
+            for top in {n.split(".")[0] for n in names} - stdlib - {"ddfilter_lite", "__future__"} - optional:
+                dists = {d.lower().replace("_", "-") for d in owners.get(top, [top])}
+                if not dists & declared and not any(_required_by(d, declared) for d in dists):
+                    missing.add(f"{top} ({path.relative_to(ROOT)})")
+    assert not missing, f"imported by ddfilter_lite but not among pyproject's dependencies: {sorted(missing)}"
+
+
+def _required_by(dist, declared):
+    # a package that a declared dependency itself requires (llvmlite by numba) comes with it
+    for parent in declared:
+        for req in metadata.requires(parent) or []:
+            if "extra ==" not in req and req.split(";")[0].split("[")[0].split("<")[0].split(">")[0].split("=")[0] \
+                    .split("~")[0].split("!")[0].strip().lower().replace("_", "-") == dist:
+                return True
+    return False
 
 
 def test_the_wheel_carries_the_package_and_the_data(fresh_env):
@@ -83,3 +159,30 @@ def test_a_downloaded_notebook_runs_in_the_fresh_environment(fresh_env, which):
     where = json.loads(executed.cells[-1].outputs[0].text)
     assert all(where[k].startswith(str(tmp / "venv")) for k in ("ddfilter_lite", "booktools", "data")), where
     assert report.exercises["ch01_history"]
+
+
+_BEYOND = {"n_mc": 10, "sizes": [200, 400], "n_mc_sweep": 4, "n_workers": 1}
+
+
+@pytest.mark.parametrize(("stem", "parameters"), [("ch02_intuition", {"n_readings": 500}),
+                                                    ("beyond_estimate_b", _BEYOND)])
+def test_a_downloaded_source_notebook_runs_with_papermill_in_the_fresh_environment(fresh_env, stem, parameters):
+    py, env, tmp, wheel = fresh_env
+    work = tmp / f"downloaded-{stem}"
+    work.mkdir()
+    nb = nbformat.read(ROOT / "notebooks" / f"{stem}.ipynb", as_version=4)
+    nb.cells.insert(0, nbformat.v4.new_markdown_cell(teaching.install_note()))
+    assert f'pip install "{wheel.name}[book]"' in nb.cells[0].source
+    nb.cells.append(nbformat.v4.new_code_cell(_WHERE))
+    nbformat.write(nb, work / f"{stem}.ipynb")
+    (work / "params.json").write_text(json.dumps({**parameters, "results_dir": str(work / "results")}
+                                                 if "n_mc" in parameters else parameters))
+    t0 = time.perf_counter()
+    proc = subprocess.run([str(py), "-m", "papermill", f"{stem}.ipynb", "out.ipynb", "-k", "python3",
+                           "-f", "params.json", "--cwd", str(work)], capture_output=True, text=True, cwd=work, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    print(f"{stem} ran in the fresh environment in {time.perf_counter() - t0:.0f} s")
+    executed = nbformat.read(work / "out.ipynb", as_version=4)
+    assert not any(o.get("output_type") == "error" for c in executed.cells for o in c.get("outputs", []))
+    where = json.loads(executed.cells[-1].outputs[0].text)
+    assert all(where[k].startswith(str(tmp / "venv")) for k in ("ddfilter_lite", "booktools", "data")), where

@@ -440,8 +440,13 @@ def write_downloads(site, sources, log=print):
     folder = site / "downloads"
     (folder / "source").mkdir(parents=True, exist_ok=True)
     wheel = build_wheel(repo_root(), folder)   # the package of this checkout, whatever book is built
+    import nbformat
+
     for src in sources:
-        shutil.copy2(src, folder / "source" / src.name)
+        # the source copy too opens with what to install (the committed notebook stays as it is)
+        nb = nbformat.read(src, as_version=4)
+        nb.cells.insert(0, nbformat.v4.new_markdown_cell(teaching.install_note()))
+        nbformat.write(nb, folder / "source" / src.name)
     export = teaching.export_notebooks(folder, [s.stem for s in sources], source_dir=sources[0].parent)
     exercises = {stem: len(labels) for stem, labels in export.exercises.items()}
     lines = ["| notebook | source | executed | student | teacher |", "| --- | --- | --- | --- | --- |"]
@@ -458,7 +463,8 @@ def write_downloads(site, sources, log=print):
             row += ["(no exercises)", "(no exercises)"]
         lines.append("| " + " | ".join(row) + " |")
     lines += ["", f"The package, with the thesis data, for running these notebooks outside the repository: "
-              f"{{download}}`{wheel.name} <../downloads/{wheel.name}>` (install it with `pip install {wheel.name}`)."]
+              f"{{download}}`{wheel.name} <../downloads/{wheel.name}>` (install it with its notebooks' dependencies: `{teaching.install_command()}`; "
+              f"add the `cluster` extra for a Dask scheduler: `{teaching.install_command(('book', 'cluster'))}`)."]
     (site / "book").mkdir(exist_ok=True)
     (site / "book" / "downloads_table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     log(f"downloads: {len(sources)} notebooks, {sum(exercises.values())} exercises in the student and teacher sets")

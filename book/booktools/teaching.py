@@ -61,7 +61,7 @@ from booktools.execution import (
     run_notebook,
 )
 
-__all__ = ["TEACHER_ONLY_TAG", "wheel_name", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "export_class", "main"]
+__all__ = ["TEACHER_ONLY_TAG", "wheel_name", "install_command", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "export_class", "main"]
 
 TEACHER_ONLY_TAG = "teacher-only"
 """Cells with this tag stay in the teacher's version only."""
@@ -228,14 +228,22 @@ def wheel_name():
     return f"ddfilter_lite-{metadata.version('ddfilter_lite')}-py3-none-any.whl"
 
 
+def install_command(extras=("book",)):
+    """The ``pip install`` line of the wheel with its ``extras`` (``book``: the notebooks; ``cluster``: Dask)."""
+    return f'pip install "{wheel_name()}[{",".join(extras)}]"'
+
+
 def install_note():
-    """The first cell of every exported notebook: how to run it outside the book's repository."""
+    """The first cell of every downloaded notebook: exactly what to install to run it outside the repository."""
     return (
         "**Running this notebook.** It needs the book's package `ddfilter_lite` (with the thesis's data and the "
-        "book's plotting helpers `booktools`). Outside a checkout of the book's repository, download "
-        f"`{wheel_name()}` from the book's Downloads page and install it into a Python 3.11 environment:\n\n"
-        f"```bash\npip install {wheel_name()}\n```\n\n"
-        "then open this notebook in Jupyter from any folder. In a checkout, `./run env` sets up `.venv` instead."
+        "book's plotting helpers `booktools`) and what the notebooks use (Jupyter's kernel, papermill, myst-nb, "
+        f"matplotlib: the wheel's `book` extra). Download `{wheel_name()}` from the book's Downloads page and "
+        "install it into a Python 3.11 environment:\n\n"
+        f"```bash\n{install_command()}\n```\n\n"
+        "then open this notebook in Jupyter from any folder. To run a Monte-Carlo notebook on a Dask cluster "
+        f"(its `scheduler` parameter), install `{install_command(('book', 'cluster'))}` instead. "
+        "In a checkout of the book's repository, `./run env` sets up `.venv` with all of it."
     )
 
 
