@@ -2,8 +2,8 @@
 
 The wheel is installed with its ``book`` and ``cluster`` extras into a fresh virtual
 environment in a temporary folder, far from the checkout, by pip with the project's pins
-(environment.txt) as constraints, from the machine's configured local package index when
-there is one (offline). Nothing of the project's own environment is visible in it (no
+(environment.txt) as constraints, from the indexes pip is configured with (the same ones
+``./run`` sets up ``.venv`` from; releases already in pip's cache are not downloaded again). Nothing of the project's own environment is visible in it (no
 ``--system-site-packages``, no path entry), so a dependency that the wheel does not declare
 fails the notebooks run there; the test asserts where every import came from. The one
 environment serves the whole module (its set-up, about a minute, dominates the file's time).
@@ -35,20 +35,6 @@ print(json.dumps({"ddfilter_lite": ddfilter_lite.__file__, "booktools": booktool
 """
 
 
-def _local_index_options():
-    # pip's configured indexes that lie on this machine's disk (file://) become the only index:
-    # the fresh environment is then installed offline, from the same releases as .venv
-    proc = subprocess.run([sys.executable, "-m", "pip", "config", "list"], capture_output=True, text=True)
-    urls = []
-    for line in proc.stdout.splitlines():
-        key, _, value = line.partition("=")
-        if key.split(".")[-1] in ("index-url", "extra-index-url"):
-            urls += [u for u in value.strip().strip("'\"").split() if u.startswith("file:")]
-    if not urls:
-        return []
-    return ["--index-url", urls[0]] + [opt for u in urls[1:] for opt in ("--extra-index-url", u)]
-
-
 def _pins():
     pins = {}
     for line in (ROOT / "environment.txt").read_text(encoding="utf-8").splitlines():
@@ -73,7 +59,7 @@ def fresh_env(tmp_path_factory):
     py = env_dir / "bin" / "python"
     # the project's pip installs into the fresh environment (--python): no pip of its own is needed there
     proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                           "--disable-pip-version-check", *_local_index_options(),
+                           "--disable-pip-version-check",
                            "-c", str(ROOT / "environment.txt"), f"{wheel}[book,cluster]"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -161,7 +147,7 @@ def test_a_downloaded_notebook_runs_in_the_fresh_environment(fresh_env, which):
     assert report.exercises["ch01_history"]
 
 
-_BEYOND = {"n_mc": 10, "sizes": [200, 400], "n_mc_sweep": 4, "n_workers": 1}
+_BEYOND = {"n_mc": 10, "sizes": [200, 400], "n_mc_sweep": 8, "n_workers": 1}
 
 
 @pytest.mark.parametrize(("stem", "parameters"), [("ch02_intuition", {"n_readings": 500}),

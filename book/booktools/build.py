@@ -121,7 +121,7 @@ def tool_cache_dirs(build_dir):
     Inside the build folder, one set per Python environment (keyed by the environment
     stamp ``./run`` writes, else by the interpreter's prefix and matplotlib's version), so
     that nothing outside the checkout (``~/.cache/matplotlib``, ``~/.config/matplotlib``,
-    ``~/.ipython``, ``~/.jupyter``, ``~/.local/share/jupyter``) can change or break a build,
+    ``~/.ipython``, ``~/.jupyter``, ``~/.local/share/jupyter``, numba's compiled kernels) can change or break a build,
     and a replaced environment never reuses a font list that names another environment's
     fonts. Returns the environment variables to set.
     """
@@ -136,7 +136,8 @@ def tool_cache_dirs(build_dir):
         key = hashlib.sha256(f"{sys.prefix}|{metadata.version('matplotlib')}".encode()).hexdigest()[:12]
     base = Path(build_dir).resolve() / ".cache" / f"env-{key}"
     return {"MPLCONFIGDIR": base / "matplotlib", "IPYTHONDIR": base / "ipython",
-            "JUPYTER_CONFIG_DIR": base / "jupyter-config", "JUPYTER_DATA_DIR": base / "jupyter-data"}
+            "JUPYTER_CONFIG_DIR": base / "jupyter-config", "JUPYTER_DATA_DIR": base / "jupyter-data",
+            "NUMBA_CACHE_DIR": base / "numba"}
 
 
 def _tool_environment(build_dir):
@@ -187,6 +188,8 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1)
                 ledger.ENV_CLAIMS_DIR: (site / "claims").resolve(),
                 "MPLBACKEND": "module://matplotlib_inline.backend_inline",
                 "DDFILTER_RESULTS_DIR": (site.parent / "montecarlo").resolve(),
+                # stderr in a cell fails the book: a cold numba cache is not announced inside notebooks here
+                "DDFILTER_COMPILE_NOTICE": "0",
             }
             start = time.perf_counter()
             _RUNNING[src.stem] = start   # left there when Ctrl-C interrupts it, for the line main() prints

@@ -6,6 +6,7 @@ Every Monte-Carlo run of the book goes through here: the Chapter 7 experiments
 and 6 (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`) are thin adapters over it.
 
 - :mod:`~ddfilter_lite.engine.seeds` -- one normal form per seed; replica ``i`` draws from child ``i``
+- :mod:`~ddfilter_lite.engine.compiling` -- the compiled kernels' first use: cached on disk, announced with its time
 - :mod:`~ddfilter_lite.engine.environment` -- the numeric environment (numpy, scipy, BLAS kernels) and the science sources
 - :mod:`~ddfilter_lite.engine.blocks` -- a stored block: self-describing, checksummed, written atomically, verified
 - :mod:`~ddfilter_lite.engine.store` -- a run's folder: verified blocks by replica index, manifest, block locks
@@ -25,6 +26,7 @@ from ddfilter_lite.engine.blocks import (  # noqa: F401
     read_block,
     write_block,
 )
+from ddfilter_lite.engine.compiling import ENV_NOTICE, cache_location, compile_notice, compile_seconds  # noqa: F401
 from ddfilter_lite.engine.environment import (  # noqa: F401
     NOT_IN_REPLICAS,
     describe_environment,
@@ -49,6 +51,7 @@ __all__ = [
     "one_blas_thread", "run_tasks", "watch_parent",
     "BLOCK_FORMAT", "Block", "BlockError", "array_checksum", "block_name", "parse_block_name", "read_block",
     "write_block",
+    "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds",
     "NOT_IN_REPLICAS", "describe_environment", "environment_digest", "hash_science_sources", "numeric_environment",
     "science_sources",
     "Results", "array_name",

@@ -29,6 +29,7 @@ import numpy as np
 from ddfilter_lite import _checks
 from ddfilter_lite.engine.backends import one_blas_thread, run_tasks
 from ddfilter_lite.engine.blocks import block_name, write_block
+from ddfilter_lite.engine.compiling import compile_notice
 from ddfilter_lite.engine.environment import environment_digest, hash_science_sources, numeric_environment
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.seeds import replica_seed, seed_entropy
@@ -44,7 +45,8 @@ _VALUE = "v_"   # prefix of a replica value's array in a block (beside "failed" 
 def _replicas(fn, entropy, start, stop, catch=True):
     """``[(value, error)]`` of replicas ``start .. stop - 1``: ``fn(rng, i)`` or the exception's text."""
     rows = []
-    with one_blas_thread():  # the same bits in any process, and no oversubscription
+    # the same bits in any process, and no oversubscription; a cold numba cache is announced
+    with one_blas_thread(), compile_notice():
         for i in range(start, stop):
             rng = np.random.default_rng(replica_seed(entropy, i))
             if not catch:
