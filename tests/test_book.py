@@ -220,7 +220,8 @@ def test_a_failing_notebook_is_reported_once_not_by_its_missing_figures(tmp_path
     with pytest.raises(build.BuildError) as info:
         build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
     message = str(info.value)
-    assert "ch02_intuition.ipynb: cell [1] raised RuntimeError: no data" in message
+    # named by its position (after the title cell), not its execution count [1]
+    assert "ch02_intuition.ipynb: cell 2 (position in the executed notebook) raised RuntimeError: no data" in message
     assert "was not written" not in message and message.count("\n  - ") == 1
 
 

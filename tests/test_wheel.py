@@ -117,7 +117,8 @@ def _required_by(dist, declared):
 
 def test_the_wheel_carries_the_package_and_the_data(fresh_env):
     py, env, tmp, wheel = fresh_env
-    out = subprocess.run([str(py), "-c", _WHERE], capture_output=True, text=True, cwd=tmp, env=env, check=True)
+    out = subprocess.run([str(py), "-c", _WHERE], capture_output=True, text=True, cwd=tmp, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
     where = json.loads(out.stdout)
     venv = str(tmp / "venv")
     assert where["ddfilter_lite"].startswith(venv) and where["booktools"].startswith(venv), where

@@ -78,10 +78,12 @@ def declared_parameters(path, parameters):
 
 
 def check_parameters(sources, parameters):
-    """Raise :class:`UnknownParameterError` when a parameter is declared by none of ``sources``.
+    """Raise :class:`UnknownParameterError` when a parameter is declared by none of ``sources``, or is bad.
 
     A mistyped name (``seeed`` for ``seed``) would otherwise do nothing, silently. The
-    message names the unknown parameters and every parameter the notebooks do declare.
+    message names the unknown parameters and every parameter the notebooks do declare. A
+    value of the wrong type or out of range for what a notebook's check cell expects
+    (:mod:`booktools.params`) is refused too, naming the notebook and the parameter.
     """
     import papermill as pm
 
@@ -97,6 +99,19 @@ def check_parameters(sources, parameters):
         raise UnknownParameterError(
             f"parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} declared by none of the selected "
             f"notebooks ({', '.join(Path(s).stem for s in sources)}); they declare: {known}")
+    # each value against what the notebook's own check cell expects (booktools.params), before any kernel starts
+    import nbformat
+
+    from booktools import params as checks
+
+    for src in sources:
+        spec = checks.notebook_spec(nbformat.read(src, as_version=4))
+        for name, value in parameters.items():
+            if name in spec:
+                try:
+                    checks.check_value(name, value, spec[name])
+                except checks.ParameterError as exc:
+                    raise UnknownParameterError(f"{Path(src).stem}: {exc}") from None
 
 
 def run_notebook(src, dst, cwd, parameters=None, env=None):
@@ -126,7 +141,9 @@ def run_notebook(src, dst, cwd, parameters=None, env=None):
                                 progress_bar=False, config=config,
                                 resources={"metadata": {"path": str(Path(cwd).resolve())}})
     except PapermillExecutionError as exc:
-        return f"cell [{exc.exec_count}] raised {exc.ename}: {exc.evalue}"
+        # the cell's position in the executed notebook (from 1, papermill's injected cell included),
+        # not its execution count
+        return f"cell {exc.cell_index + 1} (position in the executed notebook) raised {exc.ename}: {exc.evalue}"
     except Exception as exc:  # kernel death, bad notebook file, ...
         return f"could not be executed: {type(exc).__name__}: {exc}"
     return None
