@@ -173,3 +173,11 @@ def test_a_downloaded_source_notebook_runs_with_papermill_in_the_fresh_environme
     assert not any(o.get("output_type") == "error" for c in executed.cells for o in c.get("outputs", []))
     where = json.loads(executed.cells[-1].outputs[0].text)
     assert all(where[k].startswith(str(tmp / "venv")) for k in ("ddfilter_lite", "booktools", "data")), where
+
+
+def test_every_package_folder_is_in_the_wheel():
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "ddfilter_lite").rglob("__init__.py")}
+    found |= {".".join(("booktools",) + p.parent.relative_to(ROOT / "book" / "booktools").parts)
+              for p in (ROOT / "book" / "booktools").rglob("__init__.py")}
+    assert found <= listed, f"packages missing from [tool.setuptools] packages: {sorted(found - listed)}"

@@ -21,7 +21,13 @@ ENV_NOTICE = "DDFILTER_COMPILE_NOTICE"   # "0" silences the notice (the book's b
 
 
 def cache_location():
-    """Where numba keeps the compiled kernels of this process (a folder, or a description)."""
+    """Where numba keeps the compiled kernels of this process (a folder, or a description).
+
+    Examples
+    --------
+    >>> isinstance(cache_location(), str)
+    True
+    """
     from numba.core import config
 
     return config.CACHE_DIR or "__pycache__ beside the ddfilter_lite sources"
@@ -42,7 +48,14 @@ _WATCH = _Watch()
 
 
 def compile_seconds():
-    """``(count, seconds)``: the kernels this process compiled under :func:`compile_notice`, and the time."""
+    """``(count, seconds)``: the kernels this process compiled under :func:`compile_notice`, and the time.
+
+    Examples
+    --------
+    >>> count, seconds = compile_seconds()
+    >>> count >= 0 and seconds >= 0.0
+    True
+    """
     return _WATCH.count, _WATCH.seconds
 
 
@@ -62,6 +75,15 @@ def compile_notice(stream=None):
     ----------
     stream : file, optional
         Where the lines go; default ``sys.stderr``.
+
+    Examples
+    --------
+    >>> import io
+    >>> out = io.StringIO()
+    >>> with compile_notice(out):
+    ...     total = 1 + 1          # nothing compiled: nothing said
+    >>> out.getvalue()
+    ''
     """
     from numba.core import event
 
