@@ -242,7 +242,7 @@ def install_note():
         "install it into a Python 3.11 environment:\n\n"
         f"```bash\n{install_command()}\n```\n\n"
         "then open this notebook in Jupyter from any folder. To run a Monte-Carlo notebook on a Dask cluster "
-        f"(its `scheduler` parameter), install `{install_command(('book', 'cluster'))}` instead. "
+        f"(its `scheduler` parameter), run `{install_command(('book', 'cluster'))}` instead. "
         "In a checkout of the book's repository, `./run env` sets up `.venv` with all of it."
     )
 
