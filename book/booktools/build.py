@@ -121,7 +121,7 @@ def tool_cache_dirs(build_dir):
     Inside the build folder, one set per Python environment (keyed by the environment
     stamp ``./run`` writes, else by the interpreter's prefix and matplotlib's version), so
     that nothing outside the checkout (``~/.cache/matplotlib``, ``~/.config/matplotlib``,
-    ``~/.ipython``, ``~/.jupyter``, ``~/.local/share/jupyter``) can change or break a build,
+    ``~/.ipython``, ``~/.jupyter``, ``~/.local/share/jupyter``, numba's compiled kernels) can change or break a build,
     and a replaced environment never reuses a font list that names another environment's
     fonts. Returns the environment variables to set.
     """
@@ -136,7 +136,8 @@ def tool_cache_dirs(build_dir):
         key = hashlib.sha256(f"{sys.prefix}|{metadata.version('matplotlib')}".encode()).hexdigest()[:12]
     base = Path(build_dir).resolve() / ".cache" / f"env-{key}"
     return {"MPLCONFIGDIR": base / "matplotlib", "IPYTHONDIR": base / "ipython",
-            "JUPYTER_CONFIG_DIR": base / "jupyter-config", "JUPYTER_DATA_DIR": base / "jupyter-data"}
+            "JUPYTER_CONFIG_DIR": base / "jupyter-config", "JUPYTER_DATA_DIR": base / "jupyter-data",
+            "NUMBA_CACHE_DIR": base / "numba"}
 
 
 def _tool_environment(build_dir):
@@ -188,6 +189,8 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1,
                 ledger.ENV_CLAIMS_DIR: (site / "claims").resolve(),
                 "MPLBACKEND": "module://matplotlib_inline.backend_inline",
                 "DDFILTER_RESULTS_DIR": Path(results_dir or site.parent / "montecarlo").resolve(),
+                # stderr in a cell fails the book: a cold numba cache is not announced inside notebooks here
+                "DDFILTER_COMPILE_NOTICE": "0",
             }
             start = time.perf_counter()
             _RUNNING[src.stem] = start   # left there when Ctrl-C interrupts it, for the line main() prints
@@ -456,8 +459,13 @@ def write_downloads(site, sources, log=print):
     folder = site / "downloads"
     (folder / "source").mkdir(parents=True, exist_ok=True)
     wheel = build_wheel(repo_root(), folder)   # the package of this checkout, whatever book is built
+    import nbformat
+
     for src in sources:
-        shutil.copy2(src, folder / "source" / src.name)
+        # the source copy too opens with what to install (the committed notebook stays as it is)
+        nb = nbformat.read(src, as_version=4)
+        nb.cells.insert(0, nbformat.v4.new_markdown_cell(teaching.install_note()))
+        nbformat.write(nb, folder / "source" / src.name)
     export = teaching.export_notebooks(folder, [s.stem for s in sources], source_dir=sources[0].parent)
     exercises = {stem: len(labels) for stem, labels in export.exercises.items()}
     lines = ["| notebook | source | executed | student | teacher |", "| --- | --- | --- | --- | --- |"]
@@ -474,7 +482,8 @@ def write_downloads(site, sources, log=print):
             row += ["(no exercises)", "(no exercises)"]
         lines.append("| " + " | ".join(row) + " |")
     lines += ["", f"The package, with the thesis data, for running these notebooks outside the repository: "
-              f"{{download}}`{wheel.name} <../downloads/{wheel.name}>` (install it with `pip install {wheel.name}`)."]
+              f"{{download}}`{wheel.name} <../downloads/{wheel.name}>` (install it with its notebooks' dependencies: `{teaching.install_command()}`; "
+              f"add the `cluster` extra for a Dask scheduler: `{teaching.install_command(('book', 'cluster'))}`)."]
     (site / "book").mkdir(exist_ok=True)
     (site / "book" / "downloads_table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     log(f"downloads: {len(sources)} notebooks, {sum(exercises.values())} exercises in the student and teacher sets")
