@@ -174,3 +174,19 @@ def test_run_tests_reports_outcomes_and_recorded_numbers(tmp_path):
     assert got["tests/test_demo.py::test_ok"] == {"outcome": "passed", "properties": {"gap": "0.25"}}
     assert got["tests/test_demo.py::test_bad"]["outcome"] == "failed"
     assert got["tests/test_demo.py::test_many"]["outcome"] == "failed"      # one of its cases failed
+
+
+
+#: The chapter pages of Chapters 3-7 and the chapter whose equations each uses.
+CHAPTER_PAGES = {"ch03_kalman": 3, "ch04_lorenz": 4, "ch05_standard": 5, "ch06_direct": 6,
+                 "ch07_univariate": 7, "ch07_multivariate": 7, "ch07_sweep": 7}
+
+
+@pytest.mark.parametrize("page", sorted(CHAPTER_PAGES))
+def test_each_chapter_page_links_its_equations_to_the_appendix(page):
+    # the appendix renders the target "(equations-chapter-N)=" above each chapter's table
+    chapter = CHAPTER_PAGES[page]
+    assert f"(equations-chapter-{chapter})=" in equations.appendix_markdown()
+    nb = json.loads((thesis_data.data_dir().parent / "notebooks" / f"{page}.ipynb").read_text(encoding="utf-8"))
+    text = "".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
+    assert f"<equations-chapter-{chapter}>" in text
