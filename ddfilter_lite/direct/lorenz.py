@@ -167,15 +167,23 @@ class Network:
             raise ValueError(f"inputs must have shape (N, {self.n_inputs}); got {X.shape}")
         return (X - self.mu_in) / self.sd_in
 
-    def raw_output(self, Xs, params=None):
-        """Standardized output for standardized inputs ``Xs``."""
-        alpha, beta, lam, zeta = self._split(params)
-        return np.tanh(Xs @ beta.T - lam) @ alpha + zeta
+    def hidden(self, Xs, params=None):
+        """The hidden layer :math:`\\tanh(\\beta_i^\\top Y_k - \\lambda_i)` for standardized inputs ``Xs``, shape (N, r)."""
+        _, beta, lam, _ = self._split(params)
+        return np.tanh(Xs @ beta.T - lam)
 
-    def jacobian(self, Xs, params=None):
-        """Exact derivative of :meth:`raw_output` with respect to the parameters, shape (N, n_params)."""
-        alpha, beta, lam, zeta = self._split(params)
-        h = np.tanh(Xs @ beta.T - lam)  # (N, r)
+    def raw_output(self, Xs, params=None, h=None):
+        """Standardized output for standardized inputs ``Xs`` (``h``: their :meth:`hidden` layer, if known)."""
+        alpha, _, _, zeta = self._split(params)
+        return (self.hidden(Xs, params) if h is None else h) @ alpha + zeta
+
+    def jacobian(self, Xs, params=None, h=None):
+        """Exact derivative of :meth:`raw_output` with respect to the parameters, shape (N, n_params).
+
+        ``h``, when given, is the :meth:`hidden` layer of ``Xs`` at ``params`` (not computed again).
+        """
+        alpha = self._split(params)[0]
+        h = self.hidden(Xs, params) if h is None else h  # (N, r)
         g = (1 - h**2) * alpha  # d output / d pre-activation
         # columns [h, g_i x_j (i-major), -g, 1], written in one compiled pass
         return _network_jacobian(h, g, np.ascontiguousarray(Xs, dtype=float))
@@ -255,9 +263,16 @@ def fit_network(X, z, r, rng, restarts=3, max_nfev=1000, holdout=0.2, patience=1
     Xh = template.standardized(X[n_fit:])
     target_h = (z[n_fit:] - template.mu_out) / template.sd_out
 
+    last = {}   # the hidden layer and residuals of the last point: the solver asks for the Jacobian
+                # at the trial point it has just accepted, whose tanh layer is the costly part
+
     def fun(q, jac):
-        res = template.raw_output(Xs, q) - target
-        return (res, template.jacobian(Xs, q)) if jac else res
+        key = q.tobytes()
+        if last.get("key") != key:
+            h = template.hidden(Xs, q)
+            last.update(key=key, h=h, res=template.raw_output(Xs, q, h=h) - target)
+        res = last["res"]
+        return (res, template.jacobian(Xs, q, h=last["h"])) if jac else res
 
     best, costs, held, stops, nfev = None, [], [], [], 0
     for _ in range(int(restarts)):
