@@ -508,18 +508,16 @@ def _clarabel_sdp(design, target, q_pairs, r_pairs, nx, ny, what):
     Returns ``(theta, status)``; raises :class:`ALSSolverError` when every attempt fails.
     """
     import clarabel
-    from scipy import sparse
 
     n_rows, n_theta = design.shape
     pq = len(q_pairs)
-    P = sparse.block_diag([sparse.csc_matrix((n_theta, n_theta)), 2.0 * sparse.identity(n_rows)], format="csc")
+    P = _csc(np.diag(np.concatenate([np.zeros(n_theta), np.full(n_rows, 2.0)])))
     S_q = np.zeros((nx * (nx + 1) // 2, n_theta))
     S_q[:, :pq] = _svec_rows(q_pairs, nx)
     S_r = np.zeros((ny * (ny + 1) // 2, n_theta))
     S_r[:, pq:] = _svec_rows(r_pairs, ny)
     zeros = lambda rows: np.zeros((rows, n_rows))
-    A = sparse.csc_matrix(np.block([[design, -np.eye(n_rows)], [-S_q, zeros(S_q.shape[0])],
-                                    [-S_r, zeros(S_r.shape[0])]]))
+    A = _csc(np.block([[design, -np.eye(n_rows)], [-S_q, zeros(S_q.shape[0])], [-S_r, zeros(S_r.shape[0])]]))
     b = np.concatenate([target, np.zeros(S_q.shape[0] + S_r.shape[0])])
     q = np.zeros(n_theta + n_rows)
     cones = [clarabel.ZeroConeT(n_rows), clarabel.PSDTriangleConeT(nx), clarabel.PSDTriangleConeT(ny)]
@@ -539,6 +537,23 @@ def _clarabel_sdp(design, target, q_pairs, r_pairs, nx, ny, what):
             return np.array(solution.x[:n_theta]), statuses[solution.status]
         errors.append(f"status {solution.status}")
     raise ALSSolverError(f"the SDP solver failed on {what}: {'; then '.join(errors)}")
+
+
+def _csc(M):
+    """The nonzeros of the dense matrix ``M`` as a scipy CSC matrix, built from its arrays.
+
+    The same ``data``, ``indices`` and ``indptr`` (int32, rows sorted in each column) as
+    ``scipy.sparse.csc_matrix(M)``, without its general conversion path (which, with
+    ``block_diag`` for ``P``, took most of the time of a small ALS solve outside the solver).
+    """
+    from scipy import sparse
+
+    Mt = M.T
+    nonzero = Mt != 0
+    cols, rows = np.nonzero(nonzero)     # column-major order: by column, rows ascending
+    indptr = np.zeros(M.shape[1] + 1, dtype=np.int32)
+    np.cumsum(np.count_nonzero(nonzero, axis=1), out=indptr[1:])
+    return sparse.csc_matrix((Mt[cols, rows], rows.astype(np.int32), indptr), shape=M.shape)
 
 
 def _clarabel_solve(solver):
