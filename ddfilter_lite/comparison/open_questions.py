@@ -134,8 +134,10 @@ def estimate_b_replica(experiment, rng):
     data, tr = experiment.identification(rng)
     out = {"B_iv": np.full(model.B.shape, np.nan), "B_n4sid": np.full(model.B.shape, np.nan)}
 
+    shared = {}
+
     def baseline():
-        return steady_state_kalman(model).filter
+        return _steady(model).filter
 
     def qr_known():
         return standard_solution(data, Q=model.Q, R=model.R, B=model.B).filter
@@ -143,10 +145,11 @@ def estimate_b_replica(experiment, rng):
     def qr_estimated():
         sol = standard_solution(data, Q=model.Q, R=model.R, estimate_B=True)
         out["B_iv"] = sol.B
+        shared["system"] = (sol.A, sol.B, sol.C)   # the IV estimates, once for both B-estimated solutions
         return sol.filter
 
     def qhrh_estimated():
-        return standard_solution(data, estimate_B=True).filter
+        return standard_solution(data, estimate_B=True, system=shared.get("system")).filter
 
     def n4sid():
         sf = subspace_filter(data)
@@ -168,6 +171,18 @@ def estimate_b_replica(experiment, rng):
             out[key] = np.full(model.nx, np.nan)
             out[failed] = 1.0
     return out
+
+
+_OPTIMAL = {}
+
+
+def _steady(model):
+    """``steady_state_kalman(model)``, solved once per model (every replica's Baseline is the same filter)."""
+    key = tuple((M.shape, M.tobytes()) for M in (model.A, model.B, model.C, model.D, model.G, model.Q, model.R))
+    if key not in _OPTIMAL:
+        _OPTIMAL.clear()    # one model at a time: the studies run one experiment per call
+        _OPTIMAL[key] = steady_state_kalman(model)
+    return _OPTIMAL[key]
 
 
 def delayed(y):
@@ -210,7 +225,7 @@ def predictor_theta(model):
     >>> print(np.round(pred.theta, 6), round(float(np.sqrt(5) - 1) / 2, 6))
     [[0.381966 0.618034]] 0.618034
     """
-    ss = steady_state_kalman(model)
+    ss = _steady(model)
     A, C = model.A, model.C
     IKC = np.eye(model.nx) - ss.K @ C
     return SteadyStateFilter(A @ IKC, ss.K_predictor, model.B if model.nu else None)
@@ -257,8 +272,8 @@ def filtered_or_predicted_replica(experiment, rng):
     model = experiment.model
     data, tr = experiment.identification(rng)
     u = tr.u if model.nu else None
-    filt0 = steady_state_kalman(model).filter
-    pred0 = predictor_theta(model)
+    filt0 = _steady(model).filter
+    pred0 = predictor_theta(model)      # the same DARE solution (solved once)
     y_del = delayed(tr.y)
     filt = fit_oe(data).filter
     pred = fit_oe(IdentificationData(y_del[: experiment.n_id], data.z, data.u if model.nu else None)).filter
@@ -326,7 +341,7 @@ def partial_state_replica(experiment, c2, rng, orders=None, sigma_z=None):
     u = tr.u if model.nu else None
     vl = slice(n_id, None)
     truth = zt[vl, None]
-    base = steady_state_kalman(model).filter
+    base = _steady(model).filter
     out = {stored_name("fit", "baseline"): nrmse_fit(truth, (base.apply(tr.y, u) @ c2)[vl, None])[0]}
     for n in orders:
         fit = fit_rational_oe(tr.y[:n_id], z, u[:n_id] if u is not None else None, order=n)

@@ -70,7 +70,7 @@ class StandardSolution:
 
 
 def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_LAGS, L=None,
-                      q_structure="full", r_structure="full", selection="min-norm"):
+                      q_structure="full", r_structure="full", selection="min-norm", system=None):
     """The standard solution from an identification dataset.
 
     Parameters
@@ -88,6 +88,10 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         ``selection`` is the rule that picks one (Q, R) when the data do not determine them
         (default ``"min-norm"``, unique; ``als.selection`` and ``als.identifiability_report()``
         say whether it was needed).
+    system : tuple of array_like, optional
+        ``(A, B, C)`` identified from these same ``data`` by an earlier call (the ``A``, ``B``,
+        ``C`` of its :class:`StandardSolution`, with the same ``B`` / ``estimate_B``), used
+        instead of identifying them again: the same result, without repeating the IV step.
 
     Returns
     -------
@@ -121,12 +125,18 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
     if (Q is None) != (R is None):
         raise ValueError("give both Q and R (Standard QR) or neither (Standard QhatRhat: estimated by ALS)")
-    if estimate_B:
+    if system is not None:
+        A, B, C = (np.asarray(M, dtype=float) for M in system)
+        if A.shape != (data.nx, data.nx) or B.shape != (data.nx, data.nu) or C.shape != (data.ny, data.nx):
+            raise ValueError(f"system must be (A, B, C) of shapes ({data.nx}, {data.nx}), ({data.nx}, {data.nu}), "
+                             f"({data.ny}, {data.nx}) for these data; got {A.shape}, {B.shape}, {C.shape}")
+    elif estimate_B:
         A, B = a_instrumental(data, estimate_B=True)
+        C = c_instrumental(data)
     else:
         A = a_instrumental(data, B=B)
         B = np.zeros((data.nx, 0)) if data.nu == 0 else np.asarray(B, dtype=float)
-    C = c_instrumental(data)
+        C = c_instrumental(data)
     als = None
     if Q is None:
         als = autocovariance_least_squares(A, C, data.y, L=L, m=m, u=data.u if data.nu else None,
