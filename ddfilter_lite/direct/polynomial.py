@@ -227,7 +227,12 @@ def _largest_pole(f):
     n = f.size
     if n == 1:
         return abs(f[0]), np.array([np.sign(f[0])])
-    roots = np.roots(np.concatenate([[1.0], f]))
+    if f[-1] != 0:   # numpy.roots' companion matrix (leading 1, no zero root), without its general set-up
+        companion = np.diag(np.ones(n - 1), -1)
+        companion[0, :] = -f / 1.0
+        roots = np.linalg.eigvals(companion)
+    else:
+        roots = np.roots(np.concatenate([[1.0], f]))
     r = roots[np.argmax(np.abs(roots))]
     dpoly = np.polyval(np.polyder(np.concatenate([[1.0], f])), r)
     dr = -(r ** np.arange(n - 1, -1, -1)) / dpoly          # d r / d f_j = -r^(n-j) / F'(r)
