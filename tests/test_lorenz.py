@@ -143,3 +143,12 @@ def test_scan_lags_refuses_a_split_that_leaves_a_side_empty():
     for n_id, lags in ((1, [3]), (200, [1]), (100, [0])):
         with pytest.raises(ValueError, match="n - 1 < n_id < N = 200"):
             scan_lags(d, n_id, lags, r=2, restarts=1, max_nfev=5)
+
+
+def test_network_output_and_jacobian_from_a_given_hidden_layer_are_the_same_bits(rng):
+    """``raw_output``/``jacobian`` with ``h = hidden(X)`` (as fit_network passes it) equal the direct calls."""
+    net = Network(rng.normal(size=Network.n_params(4, 3)), 4, 3, np.zeros(3), np.ones(3), 0.0, 1.0)
+    X = rng.normal(size=(50, 3))
+    h = net.hidden(X)
+    assert np.array_equal(net.raw_output(X, h=h), net.raw_output(X))
+    assert np.array_equal(net.jacobian(X, h=h), net.jacobian(X))

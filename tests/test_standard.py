@@ -85,3 +85,19 @@ def test_replicas_do_not_depend_on_the_number_of_workers(capsys):
     assert "two: 23/23 done, 3 failed" in capsys.readouterr().out
     with pytest.raises(ValueError, match="n_workers must be at least 1"):
         run_replicas(fn, 3, seed=0, n_workers=0)
+
+
+def test_standard_solution_reuses_a_given_system_bit_for_bit():
+    """``system=(A, B, C)`` of an earlier solution of the same data gives the same filter as identifying again."""
+    from ddfilter_lite.comparison.experiments import aerospace_experiment
+
+    spec = aerospace_experiment()
+    data, _ = spec.identification(np.random.default_rng(5))
+    first = standard_solution(data, Q=spec.model.Q, R=spec.model.R, estimate_B=True)
+    again = standard_solution(data, estimate_B=True)
+    reused = standard_solution(data, estimate_B=True, system=(first.A, first.B, first.C))
+    for name in ("A", "B", "C", "Q", "R"):
+        assert np.array_equal(getattr(again, name), getattr(reused, name)), name
+    assert np.array_equal(again.filter.theta, reused.filter.theta)
+    with pytest.raises(ValueError, match="system must be"):
+        standard_solution(data, estimate_B=True, system=(first.A, first.B[:, :0], first.C))
