@@ -179,7 +179,7 @@ class StandardSolution:
 
 
 def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_LAGS, L=None,
-                      q_structure="full", r_structure="full", selection="min-norm"):
+                      q_structure="full", r_structure="full", selection="min-norm", system=None):
     """The standard solution from an identification dataset.
 
     Parameters
@@ -197,6 +197,10 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         ``selection`` is the rule that picks one (Q, R) when the data do not determine them
         (default ``"min-norm"``, unique; ``als.selection`` and ``als.identifiability_report()``
         say whether it was needed).
+    system : tuple of array_like, optional
+        ``(A, B, C)`` identified from these same ``data`` by an earlier call (the ``A``, ``B``,
+        ``C`` of its :class:`StandardSolution`, with the same ``B`` / ``estimate_B``), used
+        instead of identifying them again: the same result, without repeating the IV step.
 
     Returns
     -------
@@ -230,7 +234,14 @@ def standard_solution(data, Q=None, R=None, B=None, estimate_B=False, m=DEFAULT_
         raise TypeError(f"data must be an IdentificationData; got {type(data).__name__}")
     if (Q is None) != (R is None):
         raise ValueError("give both Q and R (Standard QR) or neither (Standard QhatRhat: estimated by ALS)")
-    system = identify_system(data, B=B, estimate_B=estimate_B)
+    if system is not None:
+        A, B, C = (np.asarray(M, dtype=float) for M in system)
+        if A.shape != (data.nx, data.nx) or B.shape != (data.nx, data.nu) or C.shape != (data.ny, data.nx):
+            raise ValueError(f"system must be (A, B, C) of shapes ({data.nx}, {data.nx}), ({data.nx}, {data.nu}), "
+                             f"({data.ny}, {data.nx}) for these data; got {A.shape}, {B.shape}, {C.shape}")
+        system = IdentifiedSystem(A, B, C)
+    else:
+        system = identify_system(data, B=B, estimate_B=estimate_B)
     als = None
     if Q is None:
         als = estimate_noise(system, data, m=m, L=L, q_structure=q_structure, r_structure=r_structure,
