@@ -664,7 +664,7 @@ def test_the_stability_share_matches_a_direct_bootstrap():
     d = np.random.default_rng(2).normal(0.1, 1.0, 300)
     r = cl.Replicas({"g": {"d": d}}, lambda s: {"m": float(np.median(s["g"]["d"]))}, seed=9)
     got = cl.resampled_verdicts(lambda e: e["m"] > 0, r, "label", 200)
-    rng = np.random.default_rng(np.random.SeedSequence(cl.seed_entropy(9, "label")))
+    rng = np.random.default_rng(np.random.SeedSequence(cl.resample_entropy(9, "label")))
     want = [float(np.median(d[rng.integers(0, 300, 300)])) > 0 for _ in range(200)]
     assert got == want
     assert cl.stability_share(True, got) == pytest.approx(np.mean(want))

@@ -21,7 +21,7 @@ import numpy as np
 
 from ddfilter_lite.claims.records import N_RESAMPLES, ClaimError
 
-__all__ = ["Replicas", "resample", "resampled_verdicts", "stability_share", "seed_entropy"]
+__all__ = ["Replicas", "resample", "resampled_verdicts", "stability_share", "resample_entropy"]
 
 
 @dataclass(frozen=True)
@@ -73,16 +73,16 @@ class Replicas:
         return {g: int(next(iter(a.values())).shape[0]) for g, a in self.arrays().items()}
 
 
-def seed_entropy(seed, label):
+def resample_entropy(seed, label):
     """Integers for :class:`numpy.random.SeedSequence` from a run's ``seed`` (None, an int, or a sequence or a
     mapping of them: the seeds of several studies) and a ``label`` (the claim's id), so each claim's resamples are
     fixed by the run and differ between claims.
 
     Examples
     --------
-    >>> seed_entropy([2022, 6], "a") == seed_entropy([2022, 6], "a"), seed_entropy(1, "a") != seed_entropy(1, "b")
+    >>> resample_entropy([2022, 6], "a") == resample_entropy([2022, 6], "a"), resample_entropy(1, "a") != resample_entropy(1, "b")
     (True, True)
-    >>> seed_entropy({"univariate": 2022, "multivariate": [2022, 7]}, "a")[:3]
+    >>> resample_entropy({"univariate": 2022, "multivariate": [2022, 7]}, "a")[:3]
     [2022, 7, 2022]
     """
     def flat(x):
@@ -138,7 +138,7 @@ def resampled_verdicts(decide, replicas, label, n_resamples=N_RESAMPLES):
     if int(n_resamples) < 1:
         raise ClaimError(f"n_resamples must be at least 1; got {n_resamples}")
     arrays = replicas.arrays()
-    rng = np.random.default_rng(np.random.SeedSequence(seed_entropy(replicas.seed, label)))
+    rng = np.random.default_rng(np.random.SeedSequence(resample_entropy(replicas.seed, label)))
     out = []
     for _ in range(int(n_resamples)):
         try:
