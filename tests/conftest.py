@@ -56,3 +56,17 @@ def pytest_collection_modifyitems(config, items):
                         if defs and defs[-1].scope in ("session", "module") and defs[-1].baseid.startswith("tests"))
         if shared:
             item.add_marker(pytest.mark.xdist_group("book" if "book" in shared else shared[0]))
+
+
+@pytest.fixture
+def record_property(record_property):
+    """pytest's ``record_property``, with numpy scalars stored as Python numbers.
+
+    Under pytest-xdist a test's properties travel from the worker to the controller through
+    execnet, which cannot serialize ``numpy.float64``: one such value made the whole run end in
+    an INTERNALERROR. The equation ledger's erratum tests record their computed gaps this way.
+    """
+    def record(name, value):
+        record_property(name, value.item() if isinstance(value, np.generic) else value)
+
+    return record

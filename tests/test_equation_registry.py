@@ -190,3 +190,13 @@ def test_each_chapter_page_links_its_equations_to_the_appendix(page):
     nb = json.loads((thesis_data.data_dir().parent / "notebooks" / f"{page}.ipynb").read_text(encoding="utf-8"))
     text = "".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
     assert f"<equations-chapter-{chapter}>" in text
+
+
+def test_recorded_evidence_may_be_a_numpy_scalar(record_property, request):
+    # the erratum tests record numpy gaps; under pytest-xdist they travel to the controller, which
+    # cannot serialize numpy.float64 (tests/conftest.py's record_property stores Python numbers)
+    import numpy as np
+
+    record_property("gap", np.float64(0.25))
+    assert request.node.user_properties[-1] == ("gap", 0.25)
+    assert type(request.node.user_properties[-1][1]) is float
