@@ -70,10 +70,13 @@ def _init_worker(parent_pid):
 
 
 def _executor(n_workers):
-    from joblib.externals.loky import get_reusable_executor
+    # joblib's own reusable executor (loky's, with joblib's temporary-folder manager): loky keeps one
+    # reusable executor per process, and a plain loky one left behind broke the next joblib.Parallel
+    # of the process ("'_ReusablePoolExecutor' object has no attribute '_temp_folder_manager'",
+    # the Lorenz network selection after a Monte-Carlo run)
+    from joblib.executor import get_memmapping_executor
 
-    return get_reusable_executor(max_workers=n_workers, timeout=60, initializer=_init_worker,
-                                 initargs=(os.getpid(),))
+    return get_memmapping_executor(n_workers, timeout=60, initializer=_init_worker, initargs=(os.getpid(),))
 
 
 def run_tasks(fn, tasks, n_workers=1, client=None):
