@@ -147,7 +147,9 @@ def fake_repo(tmp_path, notebooks, pages=None):
 
 def test_a_raising_cell_fails_the_build_and_names_the_cell(tmp_path):
     root = fake_repo(tmp_path, {"good": ["x = 1"], "bad": ["y = 2", "raise ValueError('boom')"]})
-    with pytest.raises(build.BuildError, match=r"bad.ipynb: cell \[2\] raised ValueError: boom"):
+    # the cell is named by its position in the executed notebook (title, y = 2, raise: the third)
+    with pytest.raises(build.BuildError,
+                       match=r"bad.ipynb: cell 3 \(position in the executed notebook\) raised ValueError: boom"):
         build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None)
     manifest = json.loads((tmp_path / "_build" / "figure-manifest.json").read_text())
     assert [n["error"] is None for n in manifest["notebooks"]] == [False, True]  # sorted: bad, good
