@@ -93,10 +93,6 @@ def test_quantile_text_prints_no_digit_finer_than_the_sampling_error():
 
 
 @pytest.mark.crosskernel
-@pytest.mark.xfail(strict=False, reason=(
-    "known, open (issue 23): at 200 replicas the bootstrap stability printed on the multivariate page differs "
-    "between the Haswell and Prescott kernels (7.2.1-outliers-in-q-r: same verdict in 70 % against 68 % of 200 "
-    "resamples), and two cells display a stray Verdict and an export path; the verdicts themselves agree"))
 def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_types(tmp_path):
     """Reduced Chapter 7 (both studies) under the machine's own OpenBLAS kernels and under Prescott's."""
     kernels = ["default", "Prescott"]
@@ -115,4 +111,12 @@ def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_
     verdicts = crosskernel.verdicts(runs[0].folder)
     assert len(verdicts) >= 30   # the rows these pages judge
     diffs = compare(runs)
-    assert not diffs, "\n".join(map(str, diffs))
+    # every verdict and every glued value must agree: strict
+    strict = [d for d in diffs if d.what != "output"]
+    assert not strict, "\n".join(map(str, strict))
+    # printed tables and lines: a known, open difference (issue 23), reported, not yet mended: the
+    # multivariate page prints its bootstrap stability to 1 % (70 % against 68 % of 200 resamples
+    # for 7.2.1-outliers-in-q-r between Haswell and Prescott) and displays a stray Verdict and path
+    outputs = [d for d in diffs if d.what == "output"]
+    if outputs:
+        pytest.xfail("printed outputs differ between kernel types:\n" + "\n".join(map(str, outputs)))
