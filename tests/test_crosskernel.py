@@ -25,6 +25,19 @@ def test_agree_to_the_digits_printed():
     assert not agree("1e-05", "2e-05")                                          # exponents are never rounded digits
 
 
+def test_stability_shares_agree_within_their_binomial_error():
+    """A share of 200 resamples has standard error sqrt(p (1 - p) / 200): 3.2 % at 70 %, 1.2 % at 97 %."""
+    row = "seed [2022, 7]; 1000 replicas; same verdict in {} % of 200 resamples"
+    assert crosskernel.stability_tolerance(70, 68, 200) == pytest.approx(2 * (0.69 * 0.31 / 200) ** 0.5 * 100)
+    assert agree(row.format(70), row.format(68))          # the Haswell / Prescott pair of issue 23: 2 < 6.5
+    assert agree(row.format(70), row.format(64))          # 6 points: inside two standard errors (6.6)
+    assert not agree(row.format(70), row.format(60))      # 10 points: outside
+    assert not agree(row.format(99), row.format(95))      # near 100 % the error is small (2.1 at 97 %)
+    assert agree(row.format(100), row.format(99))         # one unit is always allowed
+    assert not agree(row.format(70), row.format(70).replace("200", "100"))   # another count of resamples
+    assert not agree(row.format(70) + " 81.17", row.format(70) + " 81.19")   # the other numbers stay strict
+
+
 def _notebook(glued, markdown, printed=""):
     nb = nbformat.v4.new_notebook()
     code = nbformat.v4.new_code_cell("...")

@@ -18,7 +18,8 @@ its own Monte-Carlo results and claim records (no run reuses another's stored re
 
 Two runs agree when every verdict is the same and every printed number agrees to the digits it
 prints (:func:`agree`: at most one unit of the last digit apart, since a value on a rounding
-boundary rounds either way).
+boundary rounds either way), and every stability share within its own sampling error
+(:func:`stability_tolerance`).
 
 Usage::
 
@@ -38,7 +39,7 @@ from pathlib import Path
 from booktools.execution import parse_parameter_value, repo_root, run_notebook
 from booktools.ledger import ENV_CLAIMS_DIR
 
-__all__ = ["CHECKED", "REDUCED", "KernelRun", "Difference", "agree", "printed_glue", "printed_outputs",
+__all__ = ["CHECKED", "REDUCED", "KernelRun", "Difference", "agree", "stability_tolerance", "printed_glue", "printed_outputs",
            "verdicts", "run_under_kernels", "compare", "main"]
 
 #: The notebooks the test suite checks across kernel types, and their reduced parameters: both
@@ -192,6 +193,22 @@ def verdicts(folder):
 
 
 _NUMBER = re.compile(r"[-+]?\d+(?:\.(\d+))?(?:[eE][-+]?\d+)?")
+# A row's stability as the ledger prints it (booktools.ledger.stability_text): a share of R
+# bootstrap resamples, itself a Monte-Carlo estimate with binomial error sqrt(p (1 - p) / R).
+_STABILITY = re.compile(r"(\d+(?:\.\d+)?) % of (\d+) resamples")
+
+
+def stability_tolerance(p_a, p_b, resamples):
+    """Largest difference (in percent) two printed stability shares may show and still agree.
+
+    Two standard errors of a share of ``resamples`` draws at the pair's mean share
+    (:math:`2\\sqrt{p(1-p)/R}`), and never less than the 1.5 units of the last digit that any
+    printed number is allowed: the share is printed to 1 %, finer than its own sampling error
+    (about 3 % at 70 % of 200), so a few replicas that another BLAS kernel moves across a rule's edge
+    can move it by more than one printed unit without the verdict or its stability changing.
+    """
+    p = min(max((p_a + p_b) / 200.0, 0.0), 1.0)
+    return max(1.5, 200.0 * (p * (1 - p) / resamples) ** 0.5)
 
 
 def agree(a, b):
@@ -207,7 +224,18 @@ def agree(a, b):
         return True
     if _NUMBER.sub("#", a) != _NUMBER.sub("#", b):
         return False
+    # stability shares: compared within their binomial sampling error (stability_tolerance)
+    shares = {}
+    for sa, sb in zip(_STABILITY.finditer(a), _STABILITY.finditer(b)):
+        if sa.group(2) != sb.group(2):
+            return False
+        pa, pb = float(sa.group(1)), float(sb.group(1))
+        shares[sa.start(1)] = abs(pa - pb) <= stability_tolerance(pa, pb, int(sa.group(2)))
     for x, y in zip(_NUMBER.finditer(a), _NUMBER.finditer(b), strict=True):
+        if x.start() in shares:
+            if not shares[x.start()]:
+                return False
+            continue
         if x.group(0) == y.group(0):
             continue
         if "e" in x.group(0).lower() or "e" in y.group(0).lower():
