@@ -26,6 +26,7 @@ parts:
   - caption: About this book
     chapters:
       - file: book/claims_ledger
+      - file: book/glossary
       - file: book/reproduce
       - file: book/downloads
       - file: book/exercises
