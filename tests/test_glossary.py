@@ -87,6 +87,15 @@ def test_every_term_role_names_a_defined_term(name, text):
     assert not undefined, f"{name} links to terms the glossary does not define: {undefined}"
 
 
+@pytest.mark.parametrize(("name", "text"), [(n, t) for n, t in _pages() if n != GLOSSARY.name],
+                         ids=[n for n, _ in _pages() if n != GLOSSARY.name])
+def test_a_page_links_each_term_once(name, text):
+    # only its first use: a page that links a term again links it where the reader already knows it
+    uses = term_uses(text)
+    again = sorted({t for t in uses if uses.count(t) > 1})
+    assert not again, f"{name} links these terms more than once: {again}"
+
+
 def test_a_typo_in_a_term_role_is_found():
     uses = term_uses("the {term}`NRMSE` fit and the {term}`portmantau p-value`")
     assert [t for t in uses if t not in TERMS] == ["portmantau p-value"]
