@@ -23,18 +23,19 @@ from functools import partial
 import numpy as np
 
 from ddfilter_lite import _checks, thesis_data
-from ddfilter_lite.comparison.metrics import filter_fit, snr
+from ddfilter_lite.comparison.metrics import filter_fit, nrmse_fit, snr
 from ddfilter_lite.comparison.solutions import REGISTRY, ReplicaData
 from ddfilter_lite.engine.results import array_name
 from ddfilter_lite.engine.runner import map_replicas
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
-from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
+from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate, stationary_initial
 from ddfilter_lite.standard.datasets import simulate_identification
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
            "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS", "check_solutions",
-           "ExperimentReplica"]
+           "ExperimentReplica", "STATE_SOLUTIONS", "STANDARD_SOLUTIONS", "filter_order",
+           "check_experiment_solutions", "score_z"]
 
 #: The solutions compared in Section 7.1.3, in the thesis's order, plus ARX (Section 7.1.6): the names of
 #: the registry (:data:`ddfilter_lite.comparison.solutions.REGISTRY`).
@@ -75,12 +76,67 @@ def multisine(n, n_sinusoids=10, band=(0.0, 1.0), amplitude=0.1, phase_seed=7421
 
 @dataclass(frozen=True)
 class Experiment:
-    """One experiment of Chapter 7.
+    """One experiment of Chapter 7: the true system, the measured desired variable, the sizes and the input.
+
+    The desired variable is :math:`z_k = C_2 x_k` (the whole state when ``C2`` is ``None``, as in every
+    experiment of the thesis). On the identification set (the first ``n_id`` samples) it is measured with
+    white noise, :math:`z_k + e_k`, :math:`e_k \\sim N(0, \\Sigma_e)` (Eq. 5.2c); the solutions are scored on
+    the validation set (the next ``n_vl`` samples) against the noise-free :math:`C_2 x_k`.
+
+    Every value is in the units of the system's own signals (the state, the outputs ``y``, the input
+    ``u``; Chapter 7's systems are dimensionless); sizes are in samples. Every noise value is a
+    **covariance** (a variance for one component), never a standard deviation: Table 7.1 prints standard
+    deviations, which :func:`univariate_experiment` squares.
 
     Two settings are the book's choices, not the thesis's, and can be changed with
     :meth:`variant`: ``direct_barrier`` (the OE fit of the Direct solution keeps its filter
     stable with the barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`; the thesis's fit has
     none) and ``filter_start`` (one of :data:`FILTER_STARTS`).
+
+    Parameters
+    ----------
+    name : str
+        Non-empty; names the stored results (``results_dir/<name>-<fingerprint>``).
+    model : LinearStateSpace
+        The true system :math:`x_{k+1} = A x_k + B u_k + G w_k`, :math:`y_k = C x_k + v_k` with the
+        covariances ``Q`` of ``w`` and ``R`` of ``v`` (covariances, not standard deviations) and its
+        initial condition (``x0_mean``, ``P0``; :func:`~ddfilter_lite.foundations.models.stationary_initial`
+        gives the stationary one). Time invariant: ``nx`` states, ``ny`` outputs, ``nu`` inputs.
+    Sigma_e : array_like, shape (nz, nz)
+        **Covariance** of the noise ``e`` on the measured desired variable (symmetric, positive
+        semidefinite); ``nz = nx`` when ``C2`` is ``None``. A scalar is accepted when ``nz = 1``.
+    n_id : int
+        Samples of the identification set ``N_ID`` (at least 1), where ``y``, ``u`` and the measured
+        ``z`` are known.
+    n_vl : int
+        Samples of the validation set ``N_VL`` (at least 2), on which the filters are scored.
+    u : array_like, shape (n_id + n_vl, nu), optional
+        The input, the same in every replica; required exactly when the model has an input
+        (``nu > 0``, a ``B`` with columns), ``None`` otherwise.
+    snr_label : float, optional
+        The signal-to-noise ratio the experiment is labelled with (Table 7.1's ``SNR``); a label only.
+    source : str
+        Where the definition comes from (shown in reports and stored with the results).
+    direct_barrier : bool, default True
+        Whether the Direct solution's OE fit keeps its filter stable with the barrier.
+    filter_start : str, default "record"
+        One of :data:`FILTER_STARTS`.
+    C2 : array_like, shape (nz, nx), optional
+        The desired variable :math:`z = C_2 x`. ``None`` (the default) is the whole state, the
+        identity; the thesis's experiments use it.
+    Sigma_x : array_like, shape (nx, nx), optional
+        **Covariance** of the noise on a measurement of the whole state in the identification set,
+        from which the standard solutions identify ``A`` and ``C`` (instrumental variables need the
+        state; Direct fits the measured ``z`` only). Needed for the standard solutions when ``C2``
+        is given and is not the identity; with the identity (or ``None``) the measured ``z`` is that
+        measurement and ``Sigma_x`` must be ``None``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        At construction, naming the field and what it expects: a shape that does not match the
+        model, a ``Sigma_e`` or ``Sigma_x`` that is not a symmetric positive semidefinite matrix, a size
+        that is not a whole number in range, an input missing, present without ``B`` or of the wrong shape.
 
     Examples
     --------
@@ -89,11 +145,15 @@ class Experiment:
     >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
     >>> model = stationary_initial(LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]))
     >>> experiment = Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=300)
-    >>> experiment.n, experiment.variant(direct_barrier=False).name
-    (600, 'demo[no barrier]')
+    >>> experiment.n, experiment.nz, experiment.variant(direct_barrier=False).name
+    (600, 1, 'demo[no barrier]')
     >>> tr, z = experiment.simulate(np.random.default_rng(0))
     >>> tr.x.shape, z.shape
     ((600, 1), (300, 1))
+    >>> Experiment("demo", model, np.array([[0.5]]), n_id=300, n_vl=0)
+    Traceback (most recent call last):
+        ...
+    ValueError: Experiment field n_vl: expected a whole number of samples of at least 2; got 0
     """
 
     name: str
@@ -106,16 +166,34 @@ class Experiment:
     source: str = ""
     direct_barrier: bool = True
     filter_start: str = "record"
+    C2: np.ndarray | None = None
+    Sigma_x: np.ndarray | None = None
 
     def __post_init__(self):
-        if self.filter_start not in FILTER_STARTS:
-            raise ValueError(f"filter_start must be one of {FILTER_STARTS}; got {self.filter_start!r}")
-        if not isinstance(self.direct_barrier, (bool, np.bool_)):
-            raise ValueError(f"direct_barrier must be True or False; got {self.direct_barrier!r}")
+        _validate(self)
 
     @property
     def n(self):
         return self.n_id + self.n_vl
+
+    @property
+    def nz(self):
+        """Size of the desired variable ``z = C2 x``."""
+        return self.model.nx if self.C2 is None else self.C2.shape[0]
+
+    @property
+    def z_is_state(self):
+        """Whether the desired variable is the whole state (``C2`` is ``None`` or the identity)."""
+        return self.C2 is None or _is_identity(self.C2)
+
+    @property
+    def measures_state(self):
+        """Whether the identification set holds a measurement of the whole state (what the standard solutions need)."""
+        return self.z_is_state or self.Sigma_x is not None
+
+    def desired(self, x):
+        """The noise-free desired variable ``C2 x`` of a state trajectory ``x`` of shape (N, nx)."""
+        return x if self.C2 is None else x @ self.C2.T
 
     def variant(self, direct_barrier=None, filter_start=None):
         """The same experiment (same data for the same seed) with other settings of the book's choices.
@@ -136,13 +214,125 @@ class Experiment:
 
     def identification(self, rng):
         """One realization by :func:`~ddfilter_lite.standard.datasets.simulate_identification`:
-        the identification set (``N_ID`` samples) and the trajectory of all ``N`` samples."""
-        return simulate_identification(self.model, self.n, self.Sigma_e, rng, u=self.u, n_id=self.n_id)
+        the identification set (``N_ID`` samples) and the trajectory of all ``N`` samples.
+
+        With a ``C2``, the set's ``z`` is the measured ``C2 x + e`` (see :meth:`identification_sets`).
+        """
+        data, _, tr = self.identification_sets(rng)
+        return data, tr
+
+    def identification_sets(self, rng):
+        """One realization: the identification set of the measured ``z``, that of the measured state, the trajectory.
+
+        Without ``C2`` both sets are the one of
+        :func:`~ddfilter_lite.standard.datasets.simulate_identification` (the thesis's draws). With
+        one, the trajectory is drawn, then the noise of ``z`` (``Sigma_e``), then, with ``Sigma_x``, the
+        noise of the state measurement; the state set is the ``z`` set when ``C2`` is the identity and
+        ``None`` when there is no state measurement.
+        """
+        if self.C2 is None:
+            data, tr = simulate_identification(self.model, self.n, self.Sigma_e, rng, u=self.u, n_id=self.n_id)
+            return data, data, tr
+        tr = simulate(self.model, self.n, rng, u=self.u)
+        n_id = self.n_id
+        u_id = tr.u[:n_id] if self.model.nu else None
+        data = IdentificationData(tr.y[:n_id], desired_variable(self.desired(tr.x[:n_id]), self.Sigma_e, rng), u_id)
+        if self.Sigma_x is not None:
+            state = IdentificationData(tr.y[:n_id], desired_variable(tr.x[:n_id], self.Sigma_x, rng), u_id)
+        else:
+            state = data if self.z_is_state else None
+        return data, state, tr
 
     def simulate(self, rng):
-        """One realization: trajectory of ``N`` samples and the desired variable on the identification set."""
+        """One realization: trajectory of ``N`` samples and the measured desired variable on the identification set."""
         data, tr = self.identification(rng)
         return tr, data.z
+
+
+def _is_identity(M):
+    return M.shape[0] == M.shape[1] and np.array_equal(M, np.eye(M.shape[0]))
+
+
+def _field_error(name, expected, got):
+    return ValueError(f"Experiment field {name}: expected {expected}; got {got}")
+
+
+def _validate(e):
+    """The checks of :class:`Experiment` at construction; arrays are stored as float arrays (values unchanged)."""
+    if not isinstance(e.name, str) or not e.name:
+        raise TypeError(f"Experiment field name: expected a non-empty string; got {e.name!r}")
+    if not isinstance(e.model, LinearStateSpace):
+        raise TypeError(f"Experiment field model: expected a LinearStateSpace; got {type(e.model).__name__}")
+    model = e.model
+    if not model.time_invariant:
+        raise _field_error("model", "a time-invariant LinearStateSpace", "a time-varying one")
+    nx, nu = model.nx, model.nu
+    for fname, low in (("n_id", 1), ("n_vl", 2)):
+        v = getattr(e, fname)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < low:
+            raise _field_error(fname, f"a whole number of samples of at least {low}", repr(v))
+    if e.C2 is not None:
+        C2 = _float_array(e.C2, "C2")
+        if C2.ndim == 1:
+            C2 = C2[None, :]
+        if C2.ndim != 2 or C2.shape[1] != nx or C2.shape[0] < 1:
+            raise _field_error("C2", f"a matrix of shape (nz, nx) = (nz, {nx}) (z = C2 x)", f"shape {C2.shape}")
+        object.__setattr__(e, "C2", C2)
+    nz = e.nz
+    object.__setattr__(e, "Sigma_e", _cov_field(e.Sigma_e, "Sigma_e", nz,
+                                                "the covariance of the noise on the measured z"))
+    if e.Sigma_x is not None:
+        if e.z_is_state:
+            raise _field_error("Sigma_x", "None when z is the whole state (C2 None or the identity: the measured z "
+                               "is the state measurement)", "a matrix")
+        object.__setattr__(e, "Sigma_x", _cov_field(e.Sigma_x, "Sigma_x", nx,
+                                                    "the covariance of the noise on the state measurement"))
+    if e.u is None:
+        if nu:
+            raise _field_error("u", f"an input of shape (n_id + n_vl, nu) = ({e.n}, {nu}): the model has B with "
+                               f"{nu} column(s)", "None")
+    else:
+        u = _float_array(e.u, "u")
+        if not nu:
+            raise _field_error("u", "None: the model has no input (no B)", f"an array of shape {u.shape}")
+        if u.shape != (e.n, nu):
+            raise _field_error("u", f"shape (n_id + n_vl, nu) = ({e.n}, {nu})", f"shape {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise _field_error("u", "finite values", "NaN or inf")
+        object.__setattr__(e, "u", u)
+    if e.snr_label is not None:
+        try:
+            ok = np.isfinite(float(e.snr_label))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise _field_error("snr_label", "a finite number or None", repr(e.snr_label))
+    if not isinstance(e.source, str):
+        raise TypeError(f"Experiment field source: expected a string; got {e.source!r}")
+    if e.filter_start not in FILTER_STARTS:
+        raise ValueError(f"filter_start must be one of {FILTER_STARTS}; got {e.filter_start!r}")
+    if not isinstance(e.direct_barrier, (bool, np.bool_)):
+        raise ValueError(f"direct_barrier must be True or False; got {e.direct_barrier!r}")
+
+
+def _float_array(value, name):
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise _field_error(name, "an array of real numbers", repr(value)[:80]) from None
+
+
+def _cov_field(value, name, size, what):
+    M = _float_array(value, name)
+    if M.ndim == 0 and size == 1:
+        M = M.reshape(1, 1)
+    if M.shape != (size, size):
+        raise _field_error(name, f"{what}, a matrix of shape ({size}, {size})", f"shape {M.shape}")
+    try:
+        _checks.covariance(M, name)
+    except ValueError as exc:
+        raise _field_error(name, f"{what}, symmetric positive semidefinite", str(exc)) from None
+    return M
 
 
 def univariate_experiment(name, n_id=None):
@@ -220,20 +410,66 @@ def replica_layout(experiment):
     >>> layout["fit_Baseline"], layout["theta_Direct"], layout["Q"]
     ((1,), (2,), (1, 1))
     """
-    nx, ny, nu = experiment.model.nx, experiment.model.ny, experiment.model.nu
-    n_theta = nx * (nx + ny + nu)
-    layout = {"snr_y": (ny,), "snr_z": (nx,), "A": (nx, nx), "C": (ny, nx), "Q": (nx, nx), "R": (ny, ny)}
+    nx, ny, nu, nz = experiment.model.nx, experiment.model.ny, experiment.model.nu, experiment.nz
+    layout = {"snr_y": (ny,), "snr_z": (nz,), "A": (nx, nx), "C": (ny, nx), "Q": (nx, nx), "R": (ny, ny)}
     for sol in SOLUTIONS:
-        layout[array_name("fit", sol)] = (nx,)
-        layout[array_name("theta", sol)] = (n_theta,)
+        order = filter_order(experiment, sol)
+        layout[array_name("fit", sol)] = (nz,)
+        layout[array_name("theta", sol)] = (order * (order + ny + nu),)
     layout["optimality_Direct"] = ()  # relative offset of the OE fit (DirectFit.optimality)
     layout["gradient_Direct"] = ()  # its gradient norm (DirectFit.gradient_norm)
     layout["nfev_Direct"] = ()  # its residual evaluations
     return layout
 
 
+#: The solutions whose filter estimates the whole state (the Baseline's and the standard ones): they estimate
+#: ``z = C2 x`` as ``C2`` times their state estimate. The others (Direct, Direct ARX) fit ``z`` itself.
+STATE_SOLUTIONS = ("Baseline", "Standard QR", "Standard QhatRhat")
+#: The solutions identified from a measurement of the whole state (instrumental variables, Section 5.2).
+STANDARD_SOLUTIONS = ("Standard QR", "Standard QhatRhat")
+
+
+def filter_order(experiment, solution):
+    """States of a solution's filter: ``nx`` for the state-estimating solutions, ``nz`` for those fitting ``z``.
+
+    Examples
+    --------
+    >>> e = univariate_experiment("E1")
+    >>> filter_order(e, "Baseline"), filter_order(e, "Direct")
+    (1, 1)
+    """
+    return experiment.model.nx if solution in STATE_SOLUTIONS else experiment.nz
+
+
+def check_experiment_solutions(experiment, solutions):
+    """``solutions`` checked (:func:`check_solutions`) and possible for ``experiment``.
+
+    The standard solutions identify ``A`` and ``C`` from a measurement of the whole state; an
+    experiment whose ``z = C2 x`` is not the state and that has no ``Sigma_x`` has none.
+
+    Raises
+    ------
+    ValueError
+        Naming the standard solutions asked for and what is missing.
+    """
+    solutions = check_solutions(solutions)
+    if not experiment.measures_state:
+        asked = [s for s in solutions if s in STANDARD_SOLUTIONS]
+        if asked:
+            raise ValueError(f"solutions {asked} identify A and C from a measurement of the whole state, and "
+                             f"experiment {experiment.name!r} measures only z = C2 x: give its Sigma_x (the covariance "
+                             "of the noise on a state measurement) or leave them out of solutions")
+    return solutions
+
+
 def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15):
     """One Monte-Carlo replica: simulate, fit each solution, filter, score (Sections 7.1.2-7.1.7).
+
+    Every solution estimates the desired variable ``z = C2 x`` (the whole state when ``C2`` is ``None``):
+    the Baseline and the standard solutions as ``C2`` times their filter's state estimate (the standard
+    solutions identified from the state measurement, see :class:`Experiment`'s ``Sigma_x``), Direct and
+    Direct ARX by fitting the measured ``z`` on the identification set. Each is scored with the NRMSE fit
+    (7.20) against the noise-free ``C2 x`` on the validation set.
 
     Parameters
     ----------
@@ -269,7 +505,9 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     >>> bool(values["fit_Baseline"][0] > 0)
     True
     """
-    solutions = check_solutions(solutions)
+    solutions = check_experiment_solutions(experiment, solutions)
+    if experiment.C2 is not None:
+        return _run_replica_z(experiment, rng, baseline, solutions, als_lags)
     layout = replica_layout(experiment)
     values = {k: np.full(shape, np.nan) for k, shape in layout.items()}
     failures = {}
@@ -290,6 +528,37 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
             flt = solution(replica).require_stable()
             values[array_name("theta", name)] = flt.theta.ravel()
             values[array_name("fit", name)] = _score(experiment, flt, tr, u)
+        except Exception as exc:  # recorded, never silent, never fatal to the other solutions
+            failures[name] = f"{type(exc).__name__}: {exc}"
+    return values, failures
+
+
+def _run_replica_z(experiment, rng, baseline, solutions, als_lags):
+    """:func:`run_replica` for an experiment with a ``C2``: the same steps with ``z = C2 x``.
+
+    With ``C2`` the identity it draws and computes the same numbers as the path without ``C2``
+    (``x @ I.T`` is ``x`` exactly, and the scoring is the same compiled pass).
+    """
+    layout = replica_layout(experiment)
+    values = {k: np.full(shape, np.nan) for k, shape in layout.items()}
+    failures = {}
+    model = experiment.model
+    data, state, tr = experiment.identification_sets(rng)
+    n_id = experiment.n_id
+    vl = slice(n_id, None)
+    zt = experiment.desired(tr.x)
+    values["snr_y"] = snr(tr.x[vl] @ model.C.T, tr.v[vl])  # (7.4a) on the validation set
+    values["snr_z"] = snr(zt[:n_id], data.z - zt[:n_id])  # (7.4b) for z = C2 x: e exists on the identification set
+    u = tr.u if model.nu else None
+    replica = ReplicaData(data, model, direct_barrier=experiment.direct_barrier, als_lags=als_lags,
+                          baseline_filter=baseline, values=values, state_data=state)
+    for name, solution in REGISTRY.items():   # the thesis's order; one scoring for every filter
+        if name not in solutions:
+            continue
+        try:
+            flt = solution(replica).require_stable()
+            values[array_name("theta", name)] = flt.theta.ravel()
+            values[array_name("fit", name)] = score_z(experiment, flt, tr, u, name in STATE_SOLUTIONS)
         except Exception as exc:  # recorded, never silent, never fatal to the other solutions
             failures[name] = f"{type(exc).__name__}: {exc}"
     return values, failures
@@ -351,7 +620,7 @@ class ExperimentReplica:
     """
 
     def __init__(self, experiment, solutions):
-        self.experiment, self.solutions = experiment, check_solutions(solutions)
+        self.experiment, self.solutions = experiment, check_experiment_solutions(experiment, solutions)
         self._baseline = None
 
     def layout(self):
@@ -373,7 +642,9 @@ class ExperimentReplica:
                 "filter_start": e.filter_start, "source": e.source,
                 "model": {k: np.asarray(getattr(m, k)).tolist() for k in ("A", "B", "C", "Q", "R")},
                 "Sigma_e": np.asarray(e.Sigma_e).tolist(),
-                "input": None if e.u is None else f"{np.shape(e.u)} samples"}
+                "input": None if e.u is None else f"{np.shape(e.u)} samples",
+                **({} if e.C2 is None else {"C2": e.C2.tolist()}),
+                **({} if e.Sigma_x is None else {"Sigma_x": e.Sigma_x.tolist()})}
 
     def definition_bytes(self):
         """The experiment's arrays, bytes for bytes (the fingerprint's exact part)."""
@@ -381,7 +652,27 @@ class ExperimentReplica:
         parts = [np.ascontiguousarray(a).tobytes() for a in (m.A, m.B, m.C, m.Q, m.R, e.Sigma_e)]
         if e.u is not None:
             parts.append(np.ascontiguousarray(e.u).tobytes())
+        for name, extra in (("C2", e.C2), ("Sigma_x", e.Sigma_x)):   # absent from the thesis's runs (unchanged)
+            if extra is not None:
+                parts.append(name.encode() + np.ascontiguousarray(extra).tobytes())
         return b"".join(parts)
+
+
+def score_z(experiment, flt, tr, u, estimates_state):
+    """NRMSE fit (7.20) of ``z = C2 x`` on the validation set for a filter of the state or of ``z``.
+
+    ``estimates_state``: the filter estimates the whole state (``z`` is ``C2`` times its estimate),
+    else it estimates ``z`` itself. Without ``C2`` or with the identity, this is :func:`_score`.
+    """
+    if experiment.z_is_state or not estimates_state:
+        return filter_fit(flt, tr.y, experiment.desired(tr.x), experiment.n_id, u,
+                          restart=experiment.filter_start != "record")
+    n_id = experiment.n_id
+    if experiment.filter_start == "record":
+        x_hat = flt.apply(tr.y, u)[n_id:]
+    else:
+        x_hat = flt.apply(tr.y[n_id:], None if u is None else u[n_id:], u_prev=None if u is None else u[n_id - 1])
+    return nrmse_fit(experiment.desired(tr.x[n_id:]), experiment.desired(x_hat))
 
 
 def _score(experiment, flt, tr, u):
@@ -461,7 +752,7 @@ def refilter(experiment, results, seed, filter_start, n_workers=1):
 def _refilter_replica(experiment, variant, stored, solutions, seed, name, rng, i):
     """Replica ``i`` of :func:`refilter`: its data simulated again, each stored filter scored as ``variant`` says."""
     model = experiment.model
-    nx, ny, nu = model.nx, model.ny, model.nu
+    ny, nu = model.ny, model.nu
     tr, _ = experiment.simulate(rng)
     snr_y = snr(tr.x[experiment.n_id:] @ model.C.T, tr.v[experiment.n_id:])
     if np.all(np.isfinite(stored["snr_y"][i])) and not np.allclose(snr_y, stored["snr_y"][i], rtol=1e-12, atol=0):
@@ -472,5 +763,8 @@ def _refilter_replica(experiment, variant, stored, solutions, seed, name, rng, i
     for sol in solutions:
         theta = stored[sol][i]
         if np.all(np.isfinite(theta)):
-            fits[sol] = _score(variant, SteadyStateFilter.from_theta(theta.reshape(nx, nx + ny + nu), ny, nu), tr, u)
+            order = filter_order(experiment, sol)
+            flt = SteadyStateFilter.from_theta(theta.reshape(order, order + ny + nu), ny, nu)
+            fits[sol] = (_score(variant, flt, tr, u) if experiment.C2 is None
+                         else score_z(variant, flt, tr, u, sol in STATE_SOLUTIONS))
     return fits

@@ -176,7 +176,7 @@ def _filter_fit_kernel(A1, By0, Bu1, y, u, z, start, k0):  # pragma: no cover - 
     return spread, err
 
 
-def baseline_fit(model):
+def baseline_fit(model, C2=None):
     """The NRMSE fit (7.20) the Baseline (the optimal steady-state filter) reaches on a long record, per state.
 
     On a long stationary record :math:`\\|x - \\hat x\\|^2 / N \\to P` (the filtered error
@@ -188,16 +188,21 @@ def baseline_fit(model):
         \\text{fit}_i \\to 100 \\left(1 - \\sqrt{P_{ii} / \\Pi_{ii}}\\right);
 
     for the univariate example :math:`\\Pi = Q / (1 - A^2)`. A finite validation set scatters
-    around it (and sits slightly below: the square root is concave).
+    around it (and sits slightly below: the square root is concave). For a desired variable
+    :math:`z = C_2 x` estimated as :math:`C_2 \\hat x`, :math:`P` and :math:`\\Pi` become
+    :math:`C_2 P C_2^\\top` and :math:`C_2 \\Pi C_2^\\top`. Without input only: an input adds its
+    own spread to the state's.
 
     Parameters
     ----------
     model : LinearStateSpace
         Time invariant with a stable ``A``.
+    C2 : array_like, shape (nz, nx), optional
+        The desired variable ``z = C2 x``; ``None`` is the whole state.
 
     Returns
     -------
-    ndarray, shape (nx,)
+    ndarray, shape (nx,) or (nz,)
 
     Raises
     ------
@@ -224,7 +229,13 @@ def baseline_fit(model):
         raise ValueError("the closed-form Baseline fit needs a stable A (a stationary state)")
     GQG = G @ Q @ G.T
     Pi = GQG / (1 - A**2) if model.nx == 1 else sla.solve_discrete_lyapunov(A, GQG)
-    return 100 * (1 - np.sqrt(np.diag(steady_state_kalman(model).P_filt) / np.diag(Pi)))
+    P = steady_state_kalman(model).P_filt
+    if C2 is not None:
+        C2 = np.atleast_2d(np.asarray(C2, dtype=float))
+        if C2.shape[1] != model.nx:
+            raise ValueError(f"C2 must have {model.nx} columns (z = C2 x); got shape {C2.shape}")
+        P, Pi = C2 @ P @ C2.T, C2 @ Pi @ C2.T
+    return 100 * (1 - np.sqrt(np.diag(P) / np.diag(Pi)))
 
 
 def snr(signal, noise):

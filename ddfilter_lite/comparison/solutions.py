@@ -43,6 +43,9 @@ class ReplicaData:
         ALS lags of Standard QhatRhat.
     baseline_filter : SteadyStateFilter, optional
         The true model's filter, when computed already.
+    state_data : IdentificationData, optional
+        The identification set with a measurement of the whole state, from which the standard
+        solutions identify ``A`` and ``C`` (default: ``data``, whose ``z`` is the state, as in the thesis).
     values : dict
         What the solutions report beside their filter (the identified ``A, C``, the ALS ``Q, R``,
         the OE fit's optimality, gradient norm and evaluations), by the names of
@@ -67,7 +70,13 @@ class ReplicaData:
     als_lags: int = 15
     baseline_filter: object = None
     values: dict = field(default_factory=dict)
+    state_data: object = None
     _system: object = field(default=None, repr=False)
+
+    @property
+    def state_set(self):
+        """The set the standard solutions identify from: ``state_data``, or ``data`` when not given."""
+        return self.data if self.state_data is None else self.state_data
 
     @property
     def B(self):
@@ -77,7 +86,7 @@ class ReplicaData:
     def identified(self):
         """The IV identification of ``A`` and ``C`` (with the known ``B``), once per replica."""
         if self._system is None:
-            self._system = identify_system(self.data, B=self.B)
+            self._system = identify_system(self.state_set, B=self.B)
         return self._system
 
 
@@ -130,7 +139,7 @@ def standard_qhatrhat_solution(replica):
     ((1, 2), ['Q', 'R'])
     """
     system = replica.identified()
-    als = estimate_noise(system, replica.data, m=replica.als_lags)
+    als = estimate_noise(system, replica.state_set, m=replica.als_lags)
     replica.values["Q"], replica.values["R"] = als.Q, als.R
     return design_filter(system, als.Q, als.R)
 
