@@ -357,8 +357,11 @@ def univariate_experiment(name, n_id=None):
     model = stationary_initial(LinearStateSpace([[s["A"]]], [[s["C"]]], [[e["Q"] ** 2]], [[e["R"] ** 2]]))
     size = int(e["N_ID"]) if n_id is None else _size(n_id)
     label = name if n_id is None else f"{name}@N{size}"
+    # the desired variable of (7.3): z = C2 x with C2 = 1, the whole state (C2 None: the thesis's computation)
+    c2 = float(s.get("C2", 1.0))
     return Experiment(label, model, np.array([[e["Sigma_e"] ** 2]]), size, int(table["N_VL"]),
-                      snr_label=float(e["SNR"]), source="Table 7.1 (values read as standard deviations)")
+                      snr_label=float(e["SNR"]), source="Table 7.1 (values read as standard deviations)",
+                      C2=None if c2 == 1.0 else np.array([[c2]]))
 
 
 def _size(n_id):

@@ -21,11 +21,12 @@ from ddfilter_lite import _checks
 from ddfilter_lite.comparison.experiments import Experiment, ExperimentReplica, check_solutions
 from ddfilter_lite.engine.environment import NOT_IN_REPLICAS, hash_science_sources, science_sources
 from ddfilter_lite.engine.results import Results
-from ddfilter_lite.engine.runner import load_run, map_replicas, run_stored
+from ddfilter_lite.engine.runner import load_run, map_replicas, run_fingerprint, run_stored
 from ddfilter_lite.engine.seeds import replica_seed, seed_entropy
 
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "run_sweep",
-           "load_experiment", "science_sources", "hash_science_sources", "NOT_IN_REPLICAS"]
+           "load_experiment", "experiment_run_folder", "science_sources", "hash_science_sources",
+           "NOT_IN_REPLICAS"]
 
 def replica_rngs(seed, n):
     """``n`` independent generators for replicas ``0..n-1`` of a run seeded by ``seed``.
@@ -208,6 +209,27 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     return run_stored(kernel, n_mc, seed, results_dir, name=experiment.name, definition=kernel.definition(),
                       extra=kernel.definition_bytes(), block_size=chunk_size, n_workers=n_workers, client=client,
                       progress=progress, mix_environments=mix_environments)
+
+
+def experiment_run_folder(experiment, seed, results_dir, solutions=None):
+    """The folder :func:`run_experiment` stores this run in: ``results_dir/<experiment>-<fingerprint>``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from ddfilter_lite.comparison.experiments import univariate_experiment
+    >>> e = univariate_experiment("E2")
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = run_experiment(e, 2, 1, d, solutions=("Baseline",), progress=False)
+    ...     same = next(Path(d).iterdir()) == experiment_run_folder(e, 1, d, ("Baseline",))
+    >>> same
+    True
+    """
+    kernel = ExperimentReplica(experiment, check_solutions(solutions))
+    _, fingerprint = run_fingerprint(experiment.name, seed_entropy(seed), kernel.solutions, kernel.definition(),
+                                     kernel.definition_bytes())
+    return Path(results_dir) / f"{experiment.name}-{fingerprint}"
 
 
 def load_experiment(folder, name=None, n_mc=None, chunk_size=None, seconds=0.0, n_stored=None):
