@@ -64,6 +64,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.engine.backends` -- this process, local workers that die with their parent, or Dask
 - :mod:`~ddfilter_lite.engine.results` -- the one results type: arrays by replica, failures with type and message
 - :mod:`~ddfilter_lite.engine.runner` -- the loop: missing replicas in blocks, stored, resumed, loaded verified
+- :mod:`~ddfilter_lite.engine.export` -- a stored run as CSV (and Parquet) with its seed and definition; two runs compared
 
 :mod:`~ddfilter_lite.comparison` (Chapter 7)
 
@@ -74,6 +75,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
 - :mod:`~ddfilter_lite.comparison.studies` -- seeded, resumable Monte-Carlo runs of any replica function
+- :mod:`~ddfilter_lite.comparison.study_files` -- a Chapter 7 comparison described by a TOML file: the loader
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 - :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
 - :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata

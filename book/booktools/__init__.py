@@ -13,6 +13,7 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.equation_numbers` -- the thesis's numbered equations, read off its text into ``data/``
 - :mod:`~booktools.equations` -- the equation ledger: registry checks, the appendix and the errata rows
 - :mod:`~booktools.ledger_diff` -- two builds' ledgers compared row by row (`./run ledger-diff A B`)
+- :mod:`~booktools.study_report` -- `./run study FILE.toml`: a study file run and its HTML/CSV report; `./run compare-runs`
 - :mod:`~booktools.reference` -- the appendix *The ddfilter_lite reference*, written from the package
 - :mod:`~booktools.teaching` -- the teacher's export: student and teacher notebooks
 - :mod:`~booktools.answers` -- graded answers: answer cells, their capture, the student's self-check

@@ -9,6 +9,7 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
 - :mod:`~ddfilter_lite.comparison.studies` -- seeded, resumable Monte-Carlo runs of any replica function
+- :mod:`~ddfilter_lite.comparison.study_files` -- a Chapter 7 comparison described by a TOML file: the loader
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 - :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
 - :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata: outliers,
@@ -64,15 +65,20 @@ from ddfilter_lite.comparison.evidence_univariate import (  # noqa: F401
 from ddfilter_lite.comparison.experiments import (  # noqa: F401
     FILTER_STARTS,
     SOLUTIONS,
+    STANDARD_SOLUTIONS,
+    STATE_SOLUTIONS,
     Experiment,
     ExperimentReplica,
     aerospace_experiment,
     array_name,
+    check_experiment_solutions,
     check_solutions,
+    filter_order,
     multisine,
     refilter,
     replica_layout,
     run_replica,
+    score_z,
     univariate_experiment,
 )
 from ddfilter_lite.comparison.metrics import (  # noqa: F401
@@ -85,6 +91,7 @@ from ddfilter_lite.comparison.montecarlo import (  # noqa: F401
     NOT_IN_REPLICAS,
     ExperimentResults,
     ReplicaRun,
+    experiment_run_folder,
     hash_science_sources,
     load_experiment,
     replica_rngs,
@@ -125,8 +132,26 @@ from ddfilter_lite.comparison.studies import (  # noqa: F401
     cluster_client,
     run_study,
 )
+from ddfilter_lite.comparison.study_files import (  # noqa: F401
+    StudyFileError,
+    StudySettings,
+    load_study,
+    read_study,
+    studies_dir,
+)
 
 __all__ = [
+    "STANDARD_SOLUTIONS",
+    "STATE_SOLUTIONS",
+    "check_experiment_solutions",
+    "filter_order",
+    "score_z",
+    "experiment_run_folder",
+    "StudyFileError",
+    "StudySettings",
+    "load_study",
+    "read_study",
+    "studies_dir",
     "study_groups",
     "paired_parts",
     "median_loss_parts",

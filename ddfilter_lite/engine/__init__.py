@@ -13,6 +13,7 @@ and 6 (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`) are thin adapt
 - :mod:`~ddfilter_lite.engine.backends` -- this process, local workers that die with their parent, or Dask
 - :mod:`~ddfilter_lite.engine.results` -- the one results type: arrays by replica, failures with type and message
 - :mod:`~ddfilter_lite.engine.runner` -- the loop: missing replicas in blocks, stored, resumed, loaded verified
+- :mod:`~ddfilter_lite.engine.export` -- a stored run as CSV (and Parquet) with its seed and definition; two runs compared
 """
 
 from ddfilter_lite.engine.backends import one_blas_thread, run_tasks, watch_parent  # noqa: F401
@@ -35,6 +36,13 @@ from ddfilter_lite.engine.environment import (  # noqa: F401
     numeric_environment,
     science_sources,
 )
+from ddfilter_lite.engine.export import (  # noqa: F401
+    compare_runs,
+    export_run,
+    replica_rows,
+    run_manifest,
+    summary_table,
+)
 from ddfilter_lite.engine.results import Results, array_name  # noqa: F401
 from ddfilter_lite.engine.runner import MESSAGE_LENGTH, load_run, map_replicas, run_fingerprint, run_stored  # noqa: F401
 from ddfilter_lite.engine.seeds import replica_seed, seed_entropy  # noqa: F401
@@ -54,6 +62,7 @@ __all__ = [
     "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds",
     "NOT_IN_REPLICAS", "describe_environment", "environment_digest", "hash_science_sources", "numeric_environment",
     "science_sources",
+    "compare_runs", "export_run", "replica_rows", "run_manifest", "summary_table",
     "Results", "array_name",
     "MESSAGE_LENGTH", "load_run", "map_replicas", "run_fingerprint", "run_stored",
     "replica_seed", "seed_entropy",
