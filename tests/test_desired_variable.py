@@ -124,3 +124,16 @@ def test_standard_solutions_need_a_state_measurement():
         run_replica(e, np.random.default_rng(0), solutions=("Baseline", "Standard QR"))
     values, failures = run_replica(e, np.random.default_rng(0), solutions=("Baseline", "Direct ARX"))
     assert failures == {} and values["fit_Direct_ARX"].shape == (1,)
+
+
+def test_refilter_of_a_partial_desired_variable(tmp_path):
+    from ddfilter_lite.comparison.experiments import refilter
+
+    e = Experiment("z=x2", TWO, np.array([[0.01]]), 400, 400, C2=np.array([[0.0, 1.0]]), Sigma_x=0.01 * np.eye(2))
+    sols = ("Baseline", "Standard QR", "Direct ARX")
+    res = run_experiment(e, 3, 9, tmp_path, solutions=sols, progress=False)
+    same = refilter(e, res, 9, "record")   # the stored filters scored again as the run scored them: the same fits
+    for s in sols:
+        np.testing.assert_allclose(same.fit(s), res.fit(s), rtol=1e-12)
+    later = refilter(e, res, 9, "validation")
+    assert later.experiment == "z=x2[start N_ID]" and all(np.all(np.isfinite(later.fit(s))) for s in sols)
