@@ -47,7 +47,8 @@ The format (every matrix a list of rows; a number is accepted for a 1 x 1 matrix
     direct_barrier = true
     filter_start = "record"         # or "validation"
     snr_label = 10.0                # optional label
-    source = "..."                  # optional: where the definition comes from
+    source = "..."                  # optional: where the definition comes from (default: "study file <file name>",
+                                    # not its folder, so a copy elsewhere reuses the same stored replicas)
 """
 
 from __future__ import annotations
@@ -226,7 +227,7 @@ def load_study(source, base=None):
     label = options.get("snr_label")
     if label is not None and (isinstance(label, bool) or not isinstance(label, (int, float))):
         r.fail("options.snr_label", "a number", repr(label))
-    src = r.string(options, "source", "options.") if "source" in options else (str(path) if path else "study file")
+    src = r.string(options, "source", "options.") if "source" in options else (f"study file {path.name}" if path else "study file")
     try:
         core = LinearStateSpace(A, C, Q, R, G=G)
         P0 = stationary_initial(core).P0
