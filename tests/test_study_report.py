@@ -124,3 +124,13 @@ def test_study_tables_without_baseline_closed_form_for_an_input():
     tables = study_tables(res, e)
     assert [r["closed_form"] for r in tables["baseline"]] == [None, None, None]
     assert [r["component"] for r in tables["summary"]] == [0, 1, 2]
+
+
+def test_study_command_refuses_a_bad_file(tmp_path, capsys):
+    assert main(["study", str(tmp_path / "none.toml")]) == 2
+    assert "no study file" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "b"\nseed = 1\nn_mc = 5\n[system]\nA = [[0.9]]\n[sizes]\nN_ID = 50\nN_VL = 50\n')
+    assert main(["study", str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert "system.C is missing" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()   # refused before any work
