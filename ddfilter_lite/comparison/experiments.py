@@ -29,7 +29,7 @@ from ddfilter_lite.engine.results import array_name
 from ddfilter_lite.engine.runner import map_replicas
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate, stationary_initial
-from ddfilter_lite.standard.datasets import simulate_identification
+from ddfilter_lite.standard.datasets import SimulatedIdentification, simulate_identification
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
@@ -218,8 +218,10 @@ class Experiment:
 
         With a ``C2``, the set's ``z`` is the measured ``C2 x + e`` (see :meth:`identification_sets`).
         """
+        if self.C2 is None:   # the thesis's draws, as they always were
+            return simulate_identification(self.model, self.n, self.Sigma_e, rng, u=self.u, n_id=self.n_id)
         data, _, tr = self.identification_sets(rng)
-        return data, tr
+        return SimulatedIdentification(data, tr)
 
     def identification_sets(self, rng):
         """One realization: the identification set of the measured ``z``, that of the measured state, the trajectory.
@@ -454,6 +456,20 @@ def check_experiment_solutions(experiment, solutions):
     ------
     ValueError
         Naming the standard solutions asked for and what is missing.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.6, 0.5], [0.0, 0.9]], C=[[1.0, 0.0]], Q=0.1 * np.eye(2),
+    ...                                             R=[[0.1]]))
+    >>> e = Experiment("z=x2", model, [[0.01]], 300, 300, C2=[[0.0, 1.0]])
+    >>> check_experiment_solutions(e, ("Baseline", "Direct"))
+    ('Baseline', 'Direct')
+    >>> check_experiment_solutions(e, "Standard QR")
+    Traceback (most recent call last):
+        ...
+    ValueError: solutions ['Standard QR'] identify A and C from a measurement of the whole state, and experiment 'z=x2' measures only z = C2 x: give its Sigma_x (the covariance of the noise on a state measurement) or leave them out of solutions
     """
     solutions = check_solutions(solutions)
     if not experiment.measures_state:
@@ -666,6 +682,22 @@ def score_z(experiment, flt, tr, u, estimates_state):
 
     ``estimates_state``: the filter estimates the whole state (``z`` is ``C2`` times its estimate),
     else it estimates ``z`` itself. Without ``C2`` or with the identity, this is :func:`_score`.
+
+    Examples
+    --------
+    The Baseline's state estimate scored on ``z = x2``, against the fit computed by hand:
+
+    >>> import numpy as np
+    >>> from ddfilter_lite.comparison.metrics import nrmse_fit
+    >>> from ddfilter_lite.foundations import LinearStateSpace, stationary_initial, steady_state_kalman
+    >>> model = stationary_initial(LinearStateSpace(A=[[0.6, 0.5], [0.0, 0.9]], C=[[1.0, 0.0]], Q=0.1 * np.eye(2),
+    ...                                             R=[[0.1]]))
+    >>> e = Experiment("z=x2", model, [[0.01]], 300, 300, C2=[[0.0, 1.0]])
+    >>> tr, _ = e.simulate(np.random.default_rng(0))
+    >>> flt = steady_state_kalman(model).filter
+    >>> by_hand = nrmse_fit(tr.x[300:, 1:], flt.apply(tr.y)[300:, 1:])
+    >>> bool(np.allclose(score_z(e, flt, tr, None, estimates_state=True), by_hand))
+    True
     """
     if experiment.z_is_state or not estimates_state:
         return filter_fit(flt, tr.y, experiment.desired(tr.x), experiment.n_id, u,

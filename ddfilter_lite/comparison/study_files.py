@@ -81,7 +81,16 @@ NOISE_VALUES = ("covariance", "standard deviation")
 
 
 class StudyFileError(ValueError):
-    """A study file that cannot be read: the message names the file and the key."""
+    """A study file that cannot be read: the message names the file and the key.
+
+    Examples
+    --------
+    >>> try:
+    ...     load_study({"name": "x"})
+    ... except StudyFileError as exc:
+    ...     print(exc)
+    study: n_mc is missing (a value)
+    """
 
 
 @dataclass(frozen=True)
@@ -99,6 +108,12 @@ class StudySettings:
     description : str
     path : Path or None
         The file it was read from.
+
+    Examples
+    --------
+    >>> s = load_study(studies_dir() / "example-two-state.toml")
+    >>> s.name, s.seed, s.n_mc, s.experiment.nz
+    ('example-two-state', 1, 200, 1)
     """
 
     experiment: Experiment
@@ -135,6 +150,12 @@ def read_study(path):
         When there is no such file.
     StudyFileError
         When it is not valid TOML.
+
+    Examples
+    --------
+    >>> doc = read_study(studies_dir() / "E1.toml")
+    >>> doc["name"], doc["system"]["noise_values"], doc["sizes"]["N_ID"]
+    ('E1', 'standard deviation', 6000)
     """
     path = Path(path)
     if not path.is_file():

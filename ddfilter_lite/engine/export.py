@@ -35,6 +35,17 @@ def run_manifest(folder):
     ------
     FileNotFoundError
         When ``folder`` is not the folder of a stored run.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from ddfilter_lite.comparison import univariate_experiment, run_experiment
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = run_experiment(univariate_experiment("E2"), 2, [3, 1], d, solutions=("Baseline",), progress=False)
+    ...     m = run_manifest(next(Path(d).iterdir()))
+    >>> m["run"], m["seed"], m["definition"]["n_vl"]
+    ('E2', [3, 1], 4000)
     """
     path = Path(folder) / "manifest.json"
     if not path.is_file():
@@ -133,6 +144,20 @@ def export_run(folder, out, formats=("csv",)):
         For ``"parquet"`` without ``pyarrow``, saying so (the CSV is written first).
     ValueError
         For an unknown format.
+
+    Examples
+    --------
+    >>> import csv, tempfile
+    >>> from pathlib import Path
+    >>> from ddfilter_lite.comparison import univariate_experiment, run_experiment
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = run_experiment(univariate_experiment("E2"), 3, 4, Path(d, "runs"), solutions=("Baseline", "Direct ARX"),
+    ...                        progress=False)
+    ...     written = export_run(next(Path(d, "runs").iterdir()), Path(d, "out"))
+    ...     with written["csv"].open() as f:
+    ...         rows = list(csv.DictReader(f))
+    >>> sorted(written), len(rows), rows[1]["solution"], rows[1]["seed"]
+    (['csv', 'json'], 6, 'Direct ARX', '4')
     """
     formats = tuple(formats)
     bad = [f for f in formats if f not in ("csv", "parquet")]
@@ -177,6 +202,15 @@ def summary_table(results):
     dict
         ``(solution, component) -> {"n_ok", "n_failed", "mean", "median"}``; for a study,
         ``(array, component)`` over its arrays.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.engine.results import Results
+    >>> res = Results("demo", ("Baseline",), {"fit_Baseline": np.array([[80.0], [82.0], [np.nan]])},
+    ...               np.array([[False], [False], [True]]), np.array([[""], [""], ["ValueError: no"]]))
+    >>> summary_table(res)[("Baseline", 0)]
+    {'n_ok': 2, 'n_failed': 1, 'mean': 81.0, 'median': 81.0}
     """
     out = {}
     if results.solutions:
