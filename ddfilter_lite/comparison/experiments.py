@@ -9,7 +9,8 @@ noise values are standard deviations, see the errata) and ``data/ch07_aerospace.
 :func:`run_replica` is one replica of Section 7.1.2: simulate ``N = N_ID + N_VL`` samples,
 fit every solution of Section 7.1.3 on the identification set, run each filter over the
 outputs and score it on the validation set with the NRMSE fit (7.20) against the true
-state (the "ground truth" the thesis scores against). Every solution ends as a
+desired variable (the "ground truth" the thesis scores against): the state, or ``z = C2 x`` for an
+experiment with a ``C2`` (every solution then estimates ``z``, see :func:`run_replica`). Every solution ends as a
 :class:`~ddfilter_lite.foundations.kalman.SteadyStateFilter` (Eq. 7.7), so one function applies and
 scores them all. A solution that fails (a solver error, a DARE without a stabilizing
 solution, an unstable filter) is recorded as failed with its reason; the others go on.
