@@ -31,7 +31,9 @@ _WHERE = """
 import json, ddfilter_lite, booktools
 from ddfilter_lite import thesis_data
 print(json.dumps({"ddfilter_lite": ddfilter_lite.__file__, "booktools": booktools.__file__,
-                  "data": str(thesis_data.data_dir()), "n_data": len(list(thesis_data.data_dir().glob("*.json")))}))
+                  "data": str(thesis_data.data_dir()), "n_data": len(list(thesis_data.data_dir().glob("*.json"))),
+                  "n_equations": len(list(thesis_data.data_dir().glob("equations/*.json"))),
+                  "n_studies": len(list(thesis_data.data_dir().glob("studies/*.toml")))}))
 """
 
 
@@ -124,6 +126,8 @@ def test_the_wheel_carries_the_package_and_the_data(fresh_env):
     assert where["ddfilter_lite"].startswith(venv) and where["booktools"].startswith(venv), where
     assert where["data"].startswith(venv) and where["data"].endswith("ddfilter_lite/data"), where
     assert where["n_data"] == len(list((ROOT / "data").glob("*.json")))
+    assert where["n_equations"] == len(list((ROOT / "data").glob("equations/*.json"))) > 0
+    assert where["n_studies"] == len(list((ROOT / "data").glob("studies/*.toml"))) > 0   # ./run study's files
     assert str(ROOT) not in out.stdout
 
 
