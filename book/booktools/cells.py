@@ -1,0 +1,582 @@
+"""How the book shows a notebook's code cells: what is folded, and what fits the column.
+
+A reader of a chapter page comes for the prose, the maths, the figures and the tables. The
+code stays on the page (every number is computed there) but out of the way:
+
+* the papermill ``parameters`` cell, its check cell (:data:`booktools.params.CHECK_TAG`) and a
+  cell that only imports (and sets up the page's claims) are folded: MyST-NB's ``hide-input``
+  shows their source behind a "Show code cell source" toggle;
+* a cell that only does the ledger's and the prose's bookkeeping (``claims.judge``,
+  ``claims.not_testable``, ``claims.export``, ``glue``) shows nothing: ``remove-input`` (its
+  outputs, if any, would still show; these cells are written to have none);
+* papermill's injected ``# Parameters`` cell (tag ``injected-parameters``) is removed from the
+  HTML in the executed copy the build renders (:func:`hide_injected_parameters`).
+
+:func:`fold_tag` decides a cell's tag from its source and tags alone; :func:`sync_folds` writes
+the tags into the committed notebooks (``python -m booktools.cells``), and the tests fail when a
+notebook's tags are not what the rule says. The tags only change the HTML: the downloaded
+notebooks (:mod:`booktools.teaching`) keep every cell and every line.
+
+A cell that mixes bookkeeping statements with code a reader should see is split
+(:func:`mixed_bookkeeping` finds them), so that the bookkeeping can be hidden on its own.
+
+Widths: a code line longer than :data:`CODE_WIDTH` characters, or a printed line longer than
+:data:`OUTPUT_WIDTH`, scrolls sideways in the content column of the book's theme at 1280 px
+(measured in Chromium: 77 characters of the 14 px monospace font fit in a code cell's ``pre``,
+75 in an output's). :func:`long_code_lines` and :func:`wide_outputs` find them;
+:func:`wrap_source` rewraps a cell's long lines inside its brackets without changing its syntax
+tree.
+"""
+
+from __future__ import annotations
+
+import ast
+import io
+import json
+import re
+import tokenize
+from pathlib import Path
+
+__all__ = ["CODE_WIDTH", "OUTPUT_WIDTH", "FOLD_TAGS", "HIDE", "REMOVE_INPUT", "REMOVE_CELL", "INJECTED_TAG",
+           "statement_kind", "fold_tag", "mixed_bookkeeping", "sync_folds", "long_code_lines", "wide_outputs",
+           "stray_displays", "displays_last_value", "wrap_source", "hide_injected_parameters", "in_solution"]
+
+CODE_WIDTH = 76
+"""The longest code line (characters) that fits a code cell at 1280 px without scrolling."""
+OUTPUT_WIDTH = 74
+"""The longest printed line (characters) that fits an output block at 1280 px without scrolling."""
+
+HIDE, REMOVE_INPUT, REMOVE_CELL = "hide-input", "remove-input", "remove-cell"
+FOLD_TAGS = (HIDE, REMOVE_INPUT, REMOVE_CELL)
+"""The MyST-NB tags this module decides; a cell carries at most one of them."""
+INJECTED_TAG = "injected-parameters"
+_PARAMETER_TAGS = ("parameters", "parameters-check")
+
+# calls whose only use is the ledger (booktools.ledger.ClaimsPage) or the prose's glued numbers
+_CLAIM_METHODS = {"judge", "not_testable", "export"}
+_SETUP_CLASSES = {"ClaimsPage"}
+_SOLUTION_START = re.compile(r"```\{solution-start\}")
+_SOLUTION_END = re.compile(r"```\{solution-end\}")
+# the repr of an object a cell displays by accident (its last line returns it)
+_STRAY = re.compile(r"^(Verdict\(|Finding\(|PosixPath\(|WindowsPath\(|\[None(, None)*\]$|<matplotlib\.|"
+                    r"\[<matplotlib\.|Text\(|FigureRecord\(|<Figure size)")
+
+
+def _source(cell):
+    src = cell.get("source", "")
+    return "".join(src) if isinstance(src, list) else src
+
+
+def _tags(cell):
+    return list(cell.get("metadata", {}).get("tags", []))
+
+
+def _is_bookkeeping_call(node):
+    if not isinstance(node, ast.Call):
+        return False
+    func = node.func
+    if isinstance(func, ast.Name):
+        return func.id == "glue" or func.id in _SETUP_CLASSES
+    return (isinstance(func, ast.Attribute) and func.attr in _CLAIM_METHODS
+            and isinstance(func.value, ast.Name) and func.value.id == "claims")
+
+
+def statement_kind(node):
+    """``"import"``, ``"bookkeeping"`` or ``"code"``: what a top-level statement of a cell does.
+
+    Bookkeeping is a call of ``glue``, of ``claims.judge``/``not_testable``/``export`` or of
+    ``ClaimsPage``, bare or assigned to names, or a ``for`` loop whose body is only that.
+    """
+    if isinstance(node, ast.Import | ast.ImportFrom):
+        return "import"
+    if isinstance(node, ast.Expr | ast.Assign | ast.AnnAssign) and _is_bookkeeping_call(node.value):
+        return "bookkeeping"
+    if isinstance(node, ast.For) and not node.orelse and all(statement_kind(s) == "bookkeeping" for s in node.body):
+        return "bookkeeping"
+    return "code"
+
+
+def _statements(source):
+    try:
+        return ast.parse(source).body
+    except SyntaxError:
+        return None
+
+
+def fold_tag(cell):
+    """The one fold tag (:data:`FOLD_TAGS`) cell ``cell`` must carry in the book, or None.
+
+    ``hide-input`` for the parameters cell, its check cell, and a cell of imports (with, at
+    most, the page's claims set up); ``remove-cell`` for papermill's injected parameters;
+    ``remove-input`` for a cell of bookkeeping only (:func:`statement_kind`); None for the
+    rest, markdown cells included.
+    """
+    if cell.get("cell_type") != "code":
+        return None
+    tags = _tags(cell)
+    if INJECTED_TAG in tags:
+        return REMOVE_CELL
+    if any(t in tags for t in _PARAMETER_TAGS):
+        return HIDE
+    body = _statements(_source(cell))
+    if not body:
+        return None
+    kinds = {statement_kind(s) for s in body}
+    if kinds == {"bookkeeping"}:
+        return REMOVE_INPUT
+    if "import" in kinds and kinds <= {"import", "bookkeeping"}:
+        return HIDE
+    return None
+
+
+def in_solution(cells):
+    """For each cell of ``cells``, whether it lies inside an exercise's solution (between the markers)."""
+    inside, out = False, []
+    for cell in cells:
+        out.append(inside and cell.get("cell_type") == "code")
+        text = _source(cell) if cell.get("cell_type") == "markdown" else ""
+        marks = sorted([(m.start(), True) for m in _SOLUTION_START.finditer(text)]
+                       + [(m.start(), False) for m in _SOLUTION_END.finditer(text)])
+        if marks:
+            inside = marks[-1][1]   # the cell's last marker decides what follows it
+    return out
+
+
+def mixed_bookkeeping(nb):
+    """Cells of ``nb`` outside the solutions that mix bookkeeping with code: ``[(cell index, [lines])]``.
+
+    ``lines`` are the first lines (from 1) of the bookkeeping statements; such a cell should
+    be split so that its bookkeeping can be folded on its own. The solutions are left alone:
+    they are folded whole, and their answer cells are what the grader checks.
+    """
+    found = []
+    for i, (cell, solution) in enumerate(zip(nb["cells"], in_solution(nb["cells"]))):
+        if cell.get("cell_type") != "code" or solution or fold_tag(cell) is not None:
+            continue
+        body = _statements(_source(cell)) or []
+        kinds = [statement_kind(s) for s in body]
+        if "bookkeeping" in kinds and "code" in kinds:
+            found.append((i, [s.lineno for s, k in zip(body, kinds) if k == "bookkeeping"]))
+    return found
+
+
+def _with_tag(cell, tag):
+    """Whether ``cell``'s fold tags already equal ``tag``; sets them when not."""
+    tags = _tags(cell)
+    want = [t for t in tags if t not in FOLD_TAGS] + ([tag] if tag else [])
+    if tags == want:
+        return True
+    if want:
+        cell.setdefault("metadata", {})["tags"] = want
+    else:
+        cell.get("metadata", {}).pop("tags", None)
+    return False
+
+
+def sync_folds(notebook_paths, check=False):
+    """Give every cell of each notebook the fold tag of :func:`fold_tag`; returns the paths that were out of date.
+
+    With ``check`` nothing is written. A fold tag the rule does not give is removed, so the
+    rule alone decides what the pages fold.
+    """
+    stale = []
+    for path in map(Path, notebook_paths):
+        nb = json.loads(path.read_text(encoding="utf-8"))
+        same = [_with_tag(cell, fold_tag(cell)) for cell in nb["cells"]]
+        if all(same):
+            continue
+        stale.append(path)
+        if not check:
+            path.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+    return stale
+
+
+def hide_injected_parameters(path):
+    """Tag papermill's injected parameters cell of executed notebook ``path`` ``remove-cell``; how many were tagged.
+
+    The build calls it on the executed copy before jupyter-book renders it; the committed
+    notebooks and the downloads never have that cell.
+    """
+    path = Path(path)
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    count = 0
+    for cell in nb["cells"]:
+        tags = _tags(cell)
+        if INJECTED_TAG in tags and REMOVE_CELL not in tags:
+            cell.setdefault("metadata", {})["tags"] = tags + [REMOVE_CELL]
+            count += 1
+    if count:
+        path.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+    return count
+
+
+def long_code_lines(nb, width=CODE_WIDTH):
+    """The code lines of ``nb`` longer than ``width``: ``[(cell index, line number from 1, length)]``."""
+    return [(i, n, len(line)) for i, cell in enumerate(nb["cells"]) if cell.get("cell_type") == "code"
+            for n, line in enumerate(_source(cell).splitlines(), 1) if len(line) > width]
+
+
+def _shown(cell):
+    tags = _tags(cell)
+    return REMOVE_CELL not in tags and "remove-output" not in tags
+
+
+def wide_outputs(nb, width=OUTPUT_WIDTH):
+    """Printed lines of executed ``nb`` that scroll sideways: ``[(cell index, length, the line's start)]``.
+
+    Looks at the stream outputs and the plain-text results a page shows (not those of
+    removed cells or outputs); Markdown, HTML and images wrap or scale, so they do not count.
+    """
+    found = []
+    for i, cell in enumerate(nb["cells"]):
+        if cell.get("cell_type") != "code" or not _shown(cell):
+            continue
+        for out in cell.get("outputs", []):
+            if out.get("output_type") == "stream":
+                text = out.get("text", "")
+            elif out.get("output_type") in ("execute_result", "display_data"):
+                data = out.get("data", {})
+                if any(k != "text/plain" for k in data):
+                    continue
+                text = data.get("text/plain", "")
+            else:
+                continue
+            text = "".join(text) if isinstance(text, list) else text
+            found += [(i, len(line), line[:40]) for line in text.splitlines() if len(line) > width]
+    return found
+
+
+def stray_displays(nb):
+    """Results an executed ``nb`` displays by accident (a Verdict, a path, a list of None, a matplotlib object).
+
+    ``[(cell index, the repr's start)]``: the cell's last line returns an object whose repr
+    IPython shows; end that line with ``;`` or assign it.
+    """
+    found = []
+    for i, cell in enumerate(nb["cells"]):
+        for out in cell.get("outputs", []) if cell.get("cell_type") == "code" else []:
+            if out.get("output_type") != "execute_result":
+                continue
+            text = out.get("data", {}).get("text/plain", "")
+            text = "".join(text) if isinstance(text, list) else text
+            if _STRAY.match(text.strip()):
+                found.append((i, text.strip()[:60]))
+    return found
+
+
+# calls whose returned value IPython would show by accident: the ledger's, a figure's record, matplotlib's artists
+_FIGURE_CALLS = {"show_figure"}
+_ARTIST_OWNERS = {"plt", "ax", "axes", "fig"}
+
+
+def _displays_by_accident(call):
+    func = call.func
+    if isinstance(func, ast.Name):
+        return func.id in _FIGURE_CALLS
+    if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name):
+        return (func.value.id == "claims" and func.attr in _CLAIM_METHODS) or func.value.id in _ARTIST_OWNERS
+    return False
+
+
+def displays_last_value(source):
+    """Whether a cell of ``source`` ends with a call whose value IPython would display by accident.
+
+    True when the last statement is a call of ``claims.judge``/``not_testable``/``export`` (a
+    Verdict, a path), of ``show_figure`` (its record) or of a method of ``plt``, ``ax``,
+    ``axes`` or ``fig`` (an artist), not followed by ``;``.
+    """
+    body = _statements(source)
+    if not body or not isinstance(body[-1], ast.Expr) or not isinstance(body[-1].value, ast.Call):
+        return False
+    if not _displays_by_accident(body[-1].value):
+        return False
+    skip = (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.ENDMARKER, tokenize.INDENT, tokenize.DEDENT)
+    last = [tok for tok in _tokens(source) if tok.type not in skip][-1]
+    return last.string != ";"
+
+
+# -- rewrapping ---------------------------------------------------------------------------------------------------
+
+_OPEN, _CLOSE = "([{", ")]}"
+_BREAK_BEFORE = {"+", "-", "*", "/", "//", "@", "%", "and", "or", "if", "else", "for", "|", "&"}
+
+
+def _tokens(source):
+    return list(tokenize.generate_tokens(io.StringIO(source).readline))
+
+
+def _breaks(source, row, width=CODE_WIDTH):
+    """Candidate breaks on line ``row`` (from 1): ``[(column, indent of the continuation)]``.
+
+    After a comma and before a binary operator or a comprehension's ``for``, inside brackets;
+    the continuation lines up with the first character after the innermost open bracket
+    (or, when that is deeper than half the width, with the bracket's line indented by four,
+    the break then going right after the bracket).
+    """
+    stack, found, prev, logical = [], [], None, 0
+    toks = _tokens(source)
+    for k, tok in enumerate(toks):
+        if tok.start[0] > row:
+            break
+        on_row = tok.start[0] == row
+        if not stack and (prev is None or prev.type in (tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT)):
+            logical = tok.start[1]   # the indent of the statement this token starts
+        if stack and stack[-1][1] is None and tok.type not in (tokenize.NL, tokenize.COMMENT):
+            stack[-1][1] = tok.start[1]   # where the bracket's contents start: its visual indent
+        if tok.type == tokenize.OP and tok.string in _OPEN:
+            hanging = logical + 4 * (len(stack) + 1)
+            stack.append([tok.start, None, hanging])
+            nxt = toks[k + 1] if k + 1 < len(toks) else None
+            if (on_row and nxt is not None and nxt.start[0] == row and nxt.string not in _CLOSE
+                    and nxt.type not in (tokenize.NL, tokenize.NEWLINE, tokenize.COMMENT)
+                    and tok.start[1] + 1 > width // 2 and hanging < tok.start[1] + 1):
+                found.append((nxt.start[1], hanging, 1))
+        elif tok.type == tokenize.OP and tok.string in _CLOSE:
+            if stack:
+                stack.pop()
+        elif stack and on_row:
+            nxt = toks[k + 1] if k + 1 < len(toks) else None
+            indent = stack[-1][1] if stack[-1][1] is not None else stack[-1][0][1] + 1
+            if (tok.type == tokenize.OP and tok.string == "," and nxt is not None and nxt.start[0] == row
+                    and nxt.type not in (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE)
+                    and nxt.string not in _CLOSE):
+                found.append((nxt.start[1], indent, 0))
+            elif (tok.string in _BREAK_BEFORE and prev is not None and prev.start[0] == row
+                  and (prev.type in (tokenize.NAME, tokenize.NUMBER, tokenize.STRING) or prev.string in _CLOSE)
+                  and prev.string not in ("lambda", "not", "in", "is", "else", "if", "and", "or", "for")
+                  and tok.type in (tokenize.OP, tokenize.NAME)):
+                found.append((tok.start[1], indent, 0))
+        if tok.type not in (tokenize.NL, tokenize.COMMENT):
+            prev = tok
+    text = source.split("\n")[row - 1]
+    found = [(col, ind, hang) for col, ind, hang in found if text[:col].strip() and text[col:].strip() and ind < col]
+    visual = [(col, ind) for col, ind, hang in found if not hang and ind <= width // 2]
+    return visual + [(col, ind) for col, ind, hang in found if hang or ind > width // 2]
+
+
+def _parenthesized(line, source, row):
+    """``line`` (a whole statement at depth 0) with its import list or assigned value in parentheses, or None."""
+    body = _statements(line.strip())
+    if not body or len(body) != 1 or body[0].lineno != body[0].end_lineno:
+        return None
+    node, lead = body[0], len(line) - len(line.lstrip())
+    if isinstance(node, ast.ImportFrom) and " import " in line and "(" not in line:
+        head, names = line.split(" import ", 1)
+        return f"{head} import ({names.strip()})"
+    if isinstance(node, ast.Assign | ast.AugAssign | ast.AnnAssign) and node.value is not None:
+        start = lead + node.value.col_offset
+        value = line[start:].rstrip()
+        if value.startswith("(") and value.endswith(")"):
+            return None
+        return f"{line[:start]}({value})"
+    return None
+
+
+def _split_string(line, row, source, width):
+    """``line`` with its string literal that crosses ``width`` split in two adjacent literals, or None."""
+    stack = 0
+    for tok in _tokens(source):
+        if tok.start[0] > row:
+            break
+        if tok.type == tokenize.OP and tok.string in _OPEN:
+            stack += 1
+        elif tok.type == tokenize.OP and tok.string in _CLOSE:
+            stack -= 1
+        elif (tok.type == tokenize.STRING and tok.start[0] == row == tok.end[0] and stack > 0
+              and tok.end[1] > width):
+            m = re.match(r"(?i)([rfu]{0,2})(['\"])", tok.string)
+            if not m or tok.string.startswith(m.group(0) * 3) or "b" in m.group(1).lower():
+                continue
+            prefix, quote = m.group(1), m.group(2)
+            body = tok.string[len(prefix) + 1:-1]
+            depth, cut = 0, None
+            for j, ch in enumerate(body):
+                if "f" in prefix.lower():
+                    depth += (ch == "{") - (ch == "}")
+                col = tok.start[1] + len(prefix) + 1 + j
+                if ch == " " and depth == 0 and col + 2 <= width and j > 0 and not body[:j + 1].endswith("\\ "):
+                    cut = j + 1
+            if cut is None or cut >= len(body):
+                continue
+            first, second = body[:cut], body[cut:]
+            new = f"{prefix}{quote}{first}{quote}", f"{prefix}{quote}{second}{quote}"
+            indent = tok.start[1]
+            return line[:tok.start[1]] + new[0] + "\n" + " " * indent + new[1] + line[tok.end[1]:]
+    return None
+
+
+def _same_tree(a, b):
+    try:
+        return ast.dump(ast.parse(a)) == ast.dump(ast.parse(b))
+    except SyntaxError:
+        return False
+
+
+def wrap_source(source, width=CODE_WIDTH):
+    """``source`` with its lines longer than ``width`` rewrapped; its syntax tree unchanged.
+
+    A long line is broken inside its brackets after a comma (or before a binary operator),
+    its continuation lined up under the first character after the open bracket; a string
+    literal that still crosses the width is split at a space into two adjacent literals
+    (Python joins them back); a trailing comment goes to its own line above. Each change is
+    kept only when the source parses to the same tree. Lines it cannot shorten stay as they are.
+    """
+    if _statements(source) is None:
+        return source
+    lines = source.split("\n")
+    row, guard = 1, 0
+    while row <= len(lines) and guard < 10_000:
+        guard += 1
+        line = lines[row - 1]
+        if len(line) <= width:
+            row += 1
+            continue
+        text = "\n".join(lines)
+        new = None
+        fits = [(col, ind) for col, ind in _breaks(text, row, width) if len(line[:col].rstrip()) <= width and ind < col]
+        good = [(col, ind) for col, ind in fits if ind <= width // 2] or fits
+        if good:
+            col, ind = max(good)
+            new = line[:col].rstrip() + "\n" + " " * ind + line[col:].lstrip()
+        if new is None:
+            new = _split_string(line, row, text, width)
+        if new is None:
+            comment = _comment_start(text, row)
+            if comment is not None and line[:comment].strip():
+                lead = len(line) - len(line.lstrip())
+                new = " " * lead + line[comment:].rstrip() + "\n" + line[:comment].rstrip()
+        if new is None and len(lines) >= row and _depth_zero_line(text, row):
+            new = _parenthesized(line, text, row)
+        if new is None:
+            short = [(col, ind) for col, ind in _breaks(text, row, width) if ind < col]
+            if short:   # the first break, even if its head is still long: the rest may fit
+                col, ind = min(short)
+                new = line[:col].rstrip() + "\n" + " " * ind + line[col:].lstrip()
+        candidate = "\n".join(lines[:row - 1] + [new] + lines[row:]) if new is not None else None
+        if candidate is None or not _same_tree(source, candidate):
+            row += 1
+            continue
+        lines = candidate.split("\n")
+    return "\n".join(lines)
+
+
+def _depth_zero_line(source, row):
+    """Whether line ``row`` of ``source`` is one whole logical line (it starts and ends at bracket depth 0)."""
+    depth, start_depth = 0, None
+    for tok in _tokens(source):
+        if tok.start[0] == row and start_depth is None:
+            start_depth = depth
+        if tok.start[0] > row:
+            break
+        if tok.type == tokenize.OP:
+            depth += (tok.string in _OPEN) - (tok.string in _CLOSE)
+    return start_depth == 0 and depth == 0
+
+
+def _comment_start(source, row):
+    for tok in _tokens(source):
+        if tok.start[0] == row and tok.type == tokenize.COMMENT:
+            return tok.start[1]
+        if tok.start[0] > row:
+            break
+    return None
+
+
+if __name__ == "__main__":
+    import sys
+
+    paths = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
+    out = sync_folds(paths, check="--check" in sys.argv)
+    print("\n".join(f"{'out of date' if '--check' in sys.argv else 'updated'}: {p.name}" for p in out)
+          or "fold tags up to date")
+
+
+# -- splitting the bookkeeping out of a cell -------------------------------------------------------------------------
+
+def _names(node):
+    """(names it reads, names it binds, names whose objects it may change in place) of statement ``node``."""
+    loads, stores, changes = set(), set(), set()
+    for sub in ast.walk(node):
+        if isinstance(sub, ast.Name):
+            (loads if isinstance(sub.ctx, ast.Load) else stores).add(sub.id)
+        elif isinstance(sub, ast.Attribute | ast.Subscript) and isinstance(sub.ctx, ast.Store | ast.Del):
+            base = sub.value
+            while isinstance(base, ast.Attribute | ast.Subscript):
+                base = base.value
+            if isinstance(base, ast.Name):
+                changes.add(base.id)
+        elif isinstance(sub, ast.Call) and isinstance(sub.func, ast.Attribute):
+            base = sub.func.value
+            while isinstance(base, ast.Attribute | ast.Subscript):
+                base = base.value
+            if isinstance(base, ast.Name):
+                changes.add(base.id)   # a method may change its object (rows.append)
+    return loads, stores, changes
+
+
+def _can_follow(later, earlier):
+    """Whether statement ``earlier`` may run after statement ``later`` instead of before it."""
+    l1, s1, c1 = _names(earlier)
+    l2, s2, c2 = _names(later)
+    return not (s1 & (l2 | s2) or l1 & (s2 | c2) or c1 & (l2 | s2 | c2))
+
+
+def _quiet(text, node):
+    """``text`` of statement ``node`` ending with ``;`` when it is an expression IPython would display."""
+    if displays_last_value(text) and text.rstrip()[-1:] != ";":
+        if "#" in text.splitlines()[-1]:
+            return text   # a trailing comment: leave it (the caller's check refuses the split)
+        return text.rstrip() + ";"
+    return text
+
+
+def split_bookkeeping(source):
+    """``source`` as a list of cell sources: its code first, its bookkeeping (:func:`statement_kind`) apart.
+
+    A bookkeeping statement moves to the end of the cell when nothing the later code does
+    depends on it, or changes what it reads (names read, bound, or whose objects a method
+    call may change); otherwise the cell is cut there. Statements run in an order that
+    computes the same values, and a part whose last statement would now be displayed ends
+    with ``;``. A cell with nothing to split comes back as ``[source]``.
+    """
+    body = _statements(source)
+    if not body:
+        return [source]
+    lines = source.split("\n")
+    starts = [0] + [s.end_lineno for s in body[:-1]]   # each statement takes the comments before it
+    pieces = ["\n".join(lines[a:s.end_lineno]).strip("\n") for a, s in zip(starts, body)]
+    tail = "\n".join(lines[body[-1].end_lineno:]).strip()
+    if tail:
+        pieces[-1] += "\n" + tail
+    kinds = [statement_kind(s) for s in body]
+    if "bookkeeping" not in kinds or "code" not in kinds or "import" in kinds:
+        return [source]
+    # each bookkeeping statement is pushed later, past every code statement it may follow
+    order = list(range(len(body)))
+    for i in reversed(range(len(body))):
+        if kinds[i] != "bookkeeping":
+            continue
+        pos = order.index(i)
+        while pos + 1 < len(order) and kinds[order[pos + 1]] == "code" and _can_follow(body[order[pos + 1]], body[i]):
+            order[pos], order[pos + 1] = order[pos + 1], order[pos]
+            pos += 1
+    # then each one joins the bookkeeping before it when it may run before the code in between
+    for i in [j for j in order if kinds[j] == "bookkeeping"]:
+        pos = order.index(i)
+        back = pos
+        while back > 0 and kinds[order[back - 1]] == "code" and _can_follow(body[i], body[order[back - 1]]):
+            back -= 1
+        if back < pos and back > 0 and kinds[order[back - 1]] == "bookkeeping":
+            order.insert(back, order.pop(pos))
+    groups = []
+    for i in order:
+        kind = "bookkeeping" if kinds[i] == "bookkeeping" else "code"
+        if groups and groups[-1][0] == kind:
+            groups[-1][1].append(i)
+        else:
+            groups.append((kind, [i]))
+    parts = []
+    for _kind, idx in groups:
+        text = "\n".join(pieces[i] for i in idx)
+        parts.append(_quiet(text, body[idx[-1]]))
+    return parts
