@@ -50,6 +50,7 @@ HIDE, REMOVE_INPUT, REMOVE_CELL = "hide-input", "remove-input", "remove-cell"
 FOLD_TAGS = (HIDE, REMOVE_INPUT, REMOVE_CELL)
 """The MyST-NB tags this module decides; a cell carries at most one of them."""
 INJECTED_TAG = "injected-parameters"
+TEACHER_ONLY = "teacher-only"   # booktools.teaching.TEACHER_ONLY_TAG (the claims section)
 _PARAMETER_TAGS = ("parameters", "parameters-check")
 
 # calls whose only use is the ledger (booktools.ledger.ClaimsPage) or the prose's glued numbers
@@ -108,8 +109,8 @@ def fold_tag(cell):
 
     ``hide-input`` for the parameters cell, its check cell, and a cell of imports (with, at
     most, the page's claims set up); ``remove-cell`` for papermill's injected parameters;
-    ``remove-input`` for a cell of bookkeeping only (:func:`statement_kind`); None for the
-    rest, markdown cells included.
+    ``remove-input`` for a cell of bookkeeping only (:func:`statement_kind`), with perhaps the
+    imports it needs; None for the rest, markdown cells included.
     """
     if cell.get("cell_type") != "code":
         return None
@@ -122,7 +123,8 @@ def fold_tag(cell):
     if not body:
         return None
     kinds = {statement_kind(s) for s in body}
-    if kinds == {"bookkeeping"}:
+    if kinds == {"bookkeeping"} or (kinds == {"import", "bookkeeping"} and not all(
+            _is_setup(s) for s in body if statement_kind(s) == "bookkeeping")):
         return REMOVE_INPUT
     if "import" in kinds and kinds <= {"import", "bookkeeping"}:
         return HIDE
@@ -145,18 +147,21 @@ def in_solution(cells):
 def mixed_bookkeeping(nb):
     """Cells of ``nb`` outside the solutions that mix bookkeeping with code: ``[(cell index, [lines])]``.
 
-    ``lines`` are the first lines (from 1) of the bookkeeping statements; such a cell should
-    be split so that its bookkeeping can be folded on its own. The solutions are left alone:
-    they are folded whole, and their answer cells are what the grader checks.
+    ``lines`` are the first lines (from 1) of the bookkeeping statements (the page's claims
+    set up does not count); such a cell should be split so that its bookkeeping can be
+    folded on its own. The solutions are left alone (they are folded whole, and their answer
+    cells are what the grader checks), and so is the teacher's claims section.
     """
     found = []
     for i, (cell, solution) in enumerate(zip(nb["cells"], in_solution(nb["cells"]))):
-        if cell.get("cell_type") != "code" or solution or fold_tag(cell) is not None:
+        if (cell.get("cell_type") != "code" or solution or fold_tag(cell) is not None
+                or TEACHER_ONLY in _tags(cell)):
             continue
         body = _statements(_source(cell)) or []
         kinds = [statement_kind(s) for s in body]
-        if "bookkeeping" in kinds and "code" in kinds:
-            found.append((i, [s.lineno for s, k in zip(body, kinds) if k == "bookkeeping"]))
+        lines = [s.lineno for s, k in zip(body, kinds) if k == "bookkeeping" and not _is_setup(s)]
+        if lines and "code" in kinds:
+            found.append((i, lines))
     return found
 
 
@@ -482,22 +487,15 @@ def _comment_start(source, row):
     return None
 
 
-if __name__ == "__main__":
-    import sys
-
-    paths = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
-    out = sync_folds(paths, check="--check" in sys.argv)
-    print("\n".join(f"{'out of date' if '--check' in sys.argv else 'updated'}: {p.name}" for p in out)
-          or "fold tags up to date")
-
-
 # -- splitting the bookkeeping out of a cell -------------------------------------------------------------------------
 
 def _names(node):
     """(names it reads, names it binds, names whose objects it may change in place) of statement ``node``."""
     loads, stores, changes = set(), set(), set()
     for sub in ast.walk(node):
-        if isinstance(sub, ast.Name):
+        if isinstance(sub, ast.alias):
+            stores.add(sub.asname or sub.name.split(".")[0])
+        elif isinstance(sub, ast.Name):
             (loads if isinstance(sub.ctx, ast.Load) else stores).add(sub.id)
         elif isinstance(sub, ast.Attribute | ast.Subscript) and isinstance(sub.ctx, ast.Store | ast.Del):
             base = sub.value
@@ -549,6 +547,8 @@ def split_bookkeeping(source):
     if tail:
         pieces[-1] += "\n" + tail
     kinds = [statement_kind(s) for s in body]
+    if "import" in kinds and "code" in kinds:
+        return _split_imports(body, kinds, pieces, source)
     if "bookkeeping" not in kinds or "code" not in kinds or "import" in kinds:
         return [source]
     # each bookkeeping statement is pushed later, past every code statement it may follow
@@ -580,3 +580,28 @@ def split_bookkeeping(source):
         text = "\n".join(pieces[i] for i in idx)
         parts.append(_quiet(text, body[idx[-1]]))
     return parts
+
+
+def _is_setup(node):
+    return (isinstance(node, ast.Assign) and isinstance(node.value, ast.Call) and isinstance(node.value.func, ast.Name)
+            and node.value.func.id in _SETUP_CLASSES)
+
+
+def _split_imports(body, kinds, pieces, source):
+    """The imports (and the page's claims set up) of a cell that also computes, first and apart; then the rest split."""
+    head = [i for i, k in enumerate(kinds) if k == "import" or _is_setup(body[i])]
+    for i in head:   # each may run before every statement above it that is not moved too
+        if not all(_can_follow(body[i], body[j]) for j in range(i) if j not in head):
+            return [source]
+    rest = [i for i in range(len(body)) if i not in head]
+    first = "\n".join(pieces[i] for i in head)
+    return [first] + split_bookkeeping("\n".join(pieces[i] for i in rest))
+
+
+if __name__ == "__main__":
+    import sys
+
+    paths = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
+    out = sync_folds(paths, check="--check" in sys.argv)
+    print("\n".join(f"{'out of date' if '--check' in sys.argv else 'updated'}: {p.name}" for p in out)
+          or "fold tags up to date")
