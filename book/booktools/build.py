@@ -12,7 +12,9 @@ Steps, in order:
    ``<out>/_build/site``; the committed notebooks are never written to.
 2. Execute each ``notebooks/*.ipynb`` with papermill into ``<out>/_build/site/notebooks``,
    with the figure folder, notebook name and a fresh run id in the environment, so that
-   :func:`booktools.figures.show_figure` saves there and logs every figure.
+   :func:`booktools.figures.show_figure` saves there and logs every figure. In the executed
+   copy, papermill's injected parameters cell is tagged ``remove-cell``
+   (:func:`booktools.cells.hide_injected_parameters`): the page does not show it.
 3. Check the figures: every figure that ``data/thesis_figures.json`` assigns to an
    executed notebook, and every figure file the pages refer to, must have been written
    by this run. Write ``<out>/_build/figure-manifest.json``. Check the claims: every claim
@@ -42,7 +44,7 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from booktools import execution, figures, ledger, reference
+from booktools import cells, execution, figures, ledger, reference
 from booktools.execution import (
     UnknownParameterError,
     check_parameters,
@@ -200,6 +202,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1,
                 error = f"{src.name}: {error}"
             if (out_dir / src.name).is_file():
                 merge_stream_outputs(out_dir / src.name)
+                cells.hide_injected_parameters(out_dir / src.name)   # papermill's "# Parameters" cell: not a page's
             seconds = time.perf_counter() - start
             log(f"      {src.name} {'FAILED' if error else 'ok'} in {seconds:.1f} s" + (f": {error}" if error else ""))
             return NotebookRun(src.stem, seconds, params, error)

@@ -75,6 +75,8 @@ def reference_markdown():
 
 #: Tag of the markdown cell of a chapter notebook that links to the package functions it uses.
 LINKS_TAG = "package-links"
+#: The heading of that cell, the notebook's last: the links close the page, out of the reader's way.
+LINKS_HEADING = "## Functions used on this page"
 
 
 def used_names(nb):
@@ -112,15 +114,15 @@ def links_markdown(names):
     if not names:
         return ""
     roles = ", ".join(f"{{py:{kind}}}`~{name}`" for name, kind in names.items())
-    return ("The package functions and classes this page calls, each linked to its entry in the\n"
+    return (f"{LINKS_HEADING}\n\nThe package functions and classes this page calls, each linked to its entry in the\n"
             f"{{doc}}`reference </{INDEX_PAGE}>`: {roles}.\n")
 
 
 def sync_links(notebook_paths, check=False):
     """Write (or, with ``check``, only compare) the links cell of each notebook; returns the paths out of date.
 
-    The cell is the markdown cell tagged :data:`LINKS_TAG`, placed after the notebook's first
-    cell when it is missing.
+    The cell is the markdown cell tagged :data:`LINKS_TAG`, the notebook's last cell (after
+    the teacher's claims section): it is moved there, or added there when it is missing.
     """
     import json
 
@@ -131,16 +133,16 @@ def sync_links(notebook_paths, check=False):
         text = links_markdown(used_names(nb))
         cells = [c for c in nb["cells"] if LINKS_TAG in c.get("metadata", {}).get("tags", [])]
         current = "".join(cells[0]["source"]) if cells else None
-        if current == text or (not text and current is None):
+        last = bool(cells) and nb["cells"][-1] is cells[0] and len(cells) == 1
+        if (current == text and last) or (not text and current is None):
             continue
         stale.append(path)
         if check:
             continue
-        if cells:
-            cells[0]["source"] = text.splitlines(keepends=True)
-        else:
-            nb["cells"].insert(1, {"cell_type": "markdown", "id": "package-links",
-                                   "metadata": {"tags": [LINKS_TAG]}, "source": text.splitlines(keepends=True)})
+        cell = cells[0] if cells else {"cell_type": "markdown", "id": "package-links",
+                                       "metadata": {"tags": [LINKS_TAG]}, "source": []}
+        cell["source"] = text.splitlines(keepends=True)
+        nb["cells"] = [c for c in nb["cells"] if c not in cells] + [cell]
         path.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
     return stale
 
