@@ -417,6 +417,18 @@ def _same_tree(a, b):
         return False
 
 
+def _wrap_comment(line, width):
+    """A comment line longer than ``width`` as two comment lines, cut at a space; None when it cannot be."""
+    lead = len(line) - len(line.lstrip())
+    text = line.strip()
+    if not text.startswith("#") or len(text) < 3:
+        return None
+    cut = line.rfind(" ", lead + 2, width + 1)
+    if cut <= lead + 2 or not line[cut:].strip():
+        return None
+    return line[:cut].rstrip() + "\n" + " " * lead + "# " + line[cut:].strip()
+
+
 def wrap_source(source, width=CODE_WIDTH):
     """``source`` with its lines longer than ``width`` rewrapped; its syntax tree unchanged.
 
@@ -437,10 +449,10 @@ def wrap_source(source, width=CODE_WIDTH):
             row += 1
             continue
         text = "\n".join(lines)
-        new = None
+        new = _wrap_comment(line, width) if line.lstrip().startswith("#") else None
         fits = [(col, ind) for col, ind in _breaks(text, row, width) if len(line[:col].rstrip()) <= width and ind < col]
         good = [(col, ind) for col, ind in fits if ind <= width // 2] or fits
-        if good:
+        if good and new is None:
             col, ind = max(good)
             new = line[:col].rstrip() + "\n" + " " * ind + line[col:].lstrip()
         if new is None:
@@ -590,6 +602,8 @@ def _is_setup(node):
 def _split_imports(body, kinds, pieces, source):
     """The imports (and the page's claims set up) of a cell that also computes, first and apart; then the rest split."""
     head = [i for i, k in enumerate(kinds) if k == "import" or _is_setup(body[i])]
+    # a setup that needs what the code above it computes stays; every import must be able to go first
+    head = [i for i in head if kinds[i] == "import" or all(_can_follow(body[i], body[j]) for j in range(i) if j not in head)]
     for i in head:   # each may run before every statement above it that is not moved too
         if not all(_can_follow(body[i], body[j]) for j in range(i) if j not in head):
             return [source]
