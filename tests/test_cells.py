@@ -135,10 +135,10 @@ def test_imports_and_the_claims_setup_go_first_and_apart():
            "claims = ClaimsPage('ch', seed=1)")
     first, *rest = cells.split_bookkeeping(src)
     assert cells.fold_tag(code(first)) == "hide-input" and rest == ["rng = np.random.default_rng(1)"]
-    # a setup that needs what the code computes stays with it
+    # a setup that needs what the code computes comes after it, as bookkeeping
     src = "from booktools.ledger import ClaimsPage\nseeds = {'a': 1}\nclaims = ClaimsPage('ch', seed=seeds)"
-    assert cells.split_bookkeeping(src) == ["from booktools.ledger import ClaimsPage",
-                                            "seeds = {'a': 1}\nclaims = ClaimsPage('ch', seed=seeds)"]
+    assert cells.split_bookkeeping(src) == ["from booktools.ledger import ClaimsPage", "seeds = {'a': 1}",
+                                            "claims = ClaimsPage('ch', seed=seeds)"]
 
 
 # -- stray displays -------------------------------------------------------------------------------------------------
