@@ -33,6 +33,7 @@ from __future__ import annotations
 import ast
 import io
 import json
+import keyword
 import re
 import tokenize
 from pathlib import Path
@@ -311,12 +312,13 @@ def _tokens(source):
 
 
 def _breaks(source, row, width=CODE_WIDTH):
-    """Candidate breaks on line ``row`` (from 1): ``[(column, indent of the continuation)]``.
+    """Candidate breaks on line ``row`` (from 1): ``[(column, indent, depth, opener)]``, the best first.
 
-    After a comma and before a binary operator or a comprehension's ``for``, inside brackets;
-    the continuation lines up with the first character after the innermost open bracket
-    (or, when that is deeper than half the width, with the bracket's line indented by four,
-    the break then going right after the bracket).
+    After a comma and before a binary operator or a comprehension's ``for``, inside brackets
+    (not inside a subscript); the continuation lines up with the first character after the
+    innermost open bracket. When that is deeper than half the width, the break may go right
+    after the bracket, the continuation indented by four (``opener`` is then the bracket's
+    position, else None). Breaks at the outermost bracket come first, then the later ones.
     """
     stack, found, prev, logical = [], [], None, 0
     toks = _tokens(source)
@@ -329,34 +331,74 @@ def _breaks(source, row, width=CODE_WIDTH):
         if stack and stack[-1][1] is None and tok.type not in (tokenize.NL, tokenize.COMMENT):
             stack[-1][1] = tok.start[1]   # where the bracket's contents start: its visual indent
         if tok.type == tokenize.OP and tok.string in _OPEN:
+            subscript = tok.string == "[" and prev is not None and (
+                (prev.type == tokenize.NAME and not keyword.iskeyword(prev.string))
+                or prev.string in (")", "]") or prev.type == tokenize.STRING)
             hanging = logical + 4 * (len(stack) + 1)
-            stack.append([tok.start, None, hanging])
+            subscript = subscript or any(b[2] for b in stack)   # nothing breaks inside a subscript
+            stack.append([tok.start, None, subscript])
             nxt = toks[k + 1] if k + 1 < len(toks) else None
-            if (on_row and nxt is not None and nxt.start[0] == row and nxt.string not in _CLOSE
+            if (on_row and not subscript and nxt is not None and nxt.start[0] == row and nxt.string not in _CLOSE
                     and nxt.type not in (tokenize.NL, tokenize.NEWLINE, tokenize.COMMENT)
                     and tok.start[1] + 1 > width // 2 and hanging < tok.start[1] + 1):
-                found.append((nxt.start[1], hanging, 1))
+                found.append((nxt.start[1], hanging, len(stack), tok.start))
         elif tok.type == tokenize.OP and tok.string in _CLOSE:
             if stack:
                 stack.pop()
-        elif stack and on_row:
+        elif stack and on_row and not any(b[2] for b in stack):
             nxt = toks[k + 1] if k + 1 < len(toks) else None
             indent = stack[-1][1] if stack[-1][1] is not None else stack[-1][0][1] + 1
             if (tok.type == tokenize.OP and tok.string == "," and nxt is not None and nxt.start[0] == row
                     and nxt.type not in (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE)
                     and nxt.string not in _CLOSE):
-                found.append((nxt.start[1], indent, 0))
+                found.append((nxt.start[1], indent, len(stack), None))
             elif (tok.string in _BREAK_BEFORE and prev is not None and prev.start[0] == row
                   and (prev.type in (tokenize.NAME, tokenize.NUMBER, tokenize.STRING) or prev.string in _CLOSE)
                   and prev.string not in ("lambda", "not", "in", "is", "else", "if", "and", "or", "for")
                   and tok.type in (tokenize.OP, tokenize.NAME)):
-                found.append((tok.start[1], indent, 0))
+                found.append((tok.start[1], indent, len(stack), None))
         if tok.type not in (tokenize.NL, tokenize.COMMENT):
             prev = tok
     text = source.split("\n")[row - 1]
-    found = [(col, ind, hang) for col, ind, hang in found if text[:col].strip() and text[col:].strip() and ind < col]
-    visual = [(col, ind) for col, ind, hang in found if not hang and ind <= width // 2]
-    return visual + [(col, ind) for col, ind, hang in found if hang or ind > width // 2]
+    found = [c for c in found if text[:c[0]].strip() and text[c[0]:].strip() and c[1] < c[0]]
+    visual = sorted((c for c in found if c[3] is None and c[1] <= width // 2), key=lambda c: (c[2], -c[0]))
+    rest = sorted((c for c in found if not (c[3] is None and c[1] <= width // 2)), key=lambda c: (c[2], -c[0]))
+    return visual + rest
+
+
+def _rows_inside(source, row, col):
+    """The later lines whose first token sits inside a bracket opened on line ``row`` at column ``col`` or after."""
+    stack, seen, out = [], set(), []
+    for tok in _tokens(source):
+        if tok.type in (tokenize.NL, tokenize.NEWLINE, tokenize.COMMENT, tokenize.INDENT, tokenize.DEDENT):
+            continue
+        if tok.start[0] > row and tok.start[0] not in seen:
+            seen.add(tok.start[0])
+            if not stack:
+                break
+            if stack[-1][0] == row and stack[-1][1] >= col:
+                out.append(tok.start[0])
+        if tok.type == tokenize.OP and tok.string in _OPEN:
+            stack.append(tok.start)
+        elif tok.type == tokenize.OP and tok.string in _CLOSE and stack:
+            stack.pop()
+    return out
+
+
+def _closing_row(source, opener):
+    """The line (from 1) of the bracket that closes the one opened at ``opener`` (row, column)."""
+    depth = None
+    for tok in _tokens(source):
+        if tok.type != tokenize.OP:
+            continue
+        if tok.start == opener:
+            depth = 0
+        if depth is None:
+            continue
+        depth += (tok.string in _OPEN) - (tok.string in _CLOSE)
+        if depth == 0:
+            return tok.start[0]
+    return opener[0]
 
 
 def _parenthesized(line, source, row):
@@ -448,13 +490,23 @@ def wrap_source(source, width=CODE_WIDTH):
         if len(line) <= width:
             row += 1
             continue
-        text = "\n".join(lines)
+        text, saved = "\n".join(lines), list(lines)
         new = _wrap_comment(line, width) if line.lstrip().startswith("#") else None
-        fits = [(col, ind) for col, ind in _breaks(text, row, width) if len(line[:col].rstrip()) <= width and ind < col]
-        good = [(col, ind) for col, ind in fits if ind <= width // 2] or fits
-        if good and new is None:
-            col, ind = max(good)
+        breaks = _breaks(text, row, width)
+        fits = [c for c in breaks if len(line[:c[0]].rstrip()) <= width]
+        if fits and new is None:
+            col, ind, _depth, opener = fits[0]
             new = line[:col].rstrip() + "\n" + " " * ind + line[col:].lstrip()
+            shift = col - len(line[col:]) + len(line[col:].lstrip()) - ind
+            if opener is not None:   # the lines after, inside that bracket, move left with it
+                end = _closing_row(text, opener)
+                for r in range(row + 1, end + 1):
+                    old = lines[r - 1]
+                    lines[r - 1] = old[min(shift, len(old) - len(old.lstrip())):]
+            else:   # the lines aligned inside brackets that open on the part moved, move with it
+                for r in _rows_inside(text, row, col):
+                    old = lines[r - 1]
+                    lines[r - 1] = old[min(shift, len(old) - len(old.lstrip())):] if shift > 0 else " " * -shift + old
         if new is None:
             new = _split_string(line, row, text, width)
         if new is None:
@@ -465,12 +517,13 @@ def wrap_source(source, width=CODE_WIDTH):
         if new is None and len(lines) >= row and _depth_zero_line(text, row):
             new = _parenthesized(line, text, row)
         if new is None:
-            short = [(col, ind) for col, ind in _breaks(text, row, width) if ind < col]
+            short = [c for c in breaks if c[3] is None]
             if short:   # the first break, even if its head is still long: the rest may fit
-                col, ind = min(short)
+                col, ind = min(short)[:2]
                 new = line[:col].rstrip() + "\n" + " " * ind + line[col:].lstrip()
         candidate = "\n".join(lines[:row - 1] + [new] + lines[row:]) if new is not None else None
         if candidate is None or not _same_tree(source, candidate):
+            lines = saved
             row += 1
             continue
         lines = candidate.split("\n")
