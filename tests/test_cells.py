@@ -220,3 +220,24 @@ def test_wide_outputs_are_found_in_printed_text_only():
                     dict(code("rm", ["remove-cell"]), outputs=[{"output_type": "stream", "name": "stdout", "text": "d" * 90}]),
                     dict(code("res"), outputs=[{"output_type": "execute_result", "data": {"text/plain": "e" * 75}}])]}
     assert [(i, n) for i, n, _ in cells.wide_outputs(nb, width=74)] == [(0, 80), (3, 75)]
+
+
+def test_logical_lines_count_a_wrapped_statement_once():
+    assert cells.logical_lines("x = f(1,\n      2)\ny = 3\n") == 2
+    assert cells.logical_lines("for k in ks:\n    print(k)\n") == 2
+    assert cells.logical_lines("# a comment\n") == 0
+
+
+def test_long_code_lines_skip_what_the_page_does_not_show_and_the_imports():
+    nb = {"cells": [code("x = 1  # " + "c" * 80, ["remove-input"]),
+                    code("from a import " + ", ".join(f"n{i}" for i in range(30))),
+                    code("y = 2  # " + "c" * 80, ["hide-input"])]}
+    assert [i for i, _, _ in cells.long_code_lines(nb, width=76)] == [2]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_no_code_line_a_page_shows_scrolls_sideways(path):
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    long = cells.long_code_lines(nb)
+    assert not long, (f"{path.name}: code lines (cell, line, length) longer than {cells.CODE_WIDTH} characters, "
+                      f"the code column at 1280 px: {long}; rewrap them (booktools.cells.wrap_source)")

@@ -160,9 +160,12 @@ def _figure_numbers(source):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_no_code_cell_is_longer_than_twenty_lines(path):
-    # the study code lives in tested functions (ddfilter_lite) and chapter figure functions (booktools.chapters)
-    long = [(i, len(src.splitlines())) for i, src in _code_cells(path) if len(src.splitlines()) > MAX_CELL_LINES]
-    assert not long, f"{path.name}: code cells (index, lines) over {MAX_CELL_LINES} lines: {long}"
+    # the study code lives in tested functions (ddfilter_lite) and chapter figure functions (booktools.chapters);
+    # a statement wrapped to the page's code column (booktools.cells.CODE_WIDTH) counts once
+    from booktools.cells import logical_lines
+
+    long = [(i, logical_lines(src)) for i, src in _code_cells(path) if logical_lines(src) > MAX_CELL_LINES]
+    assert not long, f"{path.name}: code cells (index, logical lines) over {MAX_CELL_LINES}: {long}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

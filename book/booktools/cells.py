@@ -39,7 +39,7 @@ import tokenize
 from pathlib import Path
 
 __all__ = ["CODE_WIDTH", "OUTPUT_WIDTH", "FOLD_TAGS", "HIDE", "REMOVE_INPUT", "REMOVE_CELL", "INJECTED_TAG",
-           "statement_kind", "fold_tag", "mixed_bookkeeping", "sync_folds", "long_code_lines", "wide_outputs",
+           "statement_kind", "fold_tag", "mixed_bookkeeping", "sync_folds", "long_code_lines", "logical_lines", "wide_outputs",
            "stray_displays", "displays_last_value", "wrap_source", "hide_injected_parameters", "in_solution"]
 
 CODE_WIDTH = 76
@@ -217,9 +217,32 @@ def hide_injected_parameters(path):
 
 
 def long_code_lines(nb, width=CODE_WIDTH):
-    """The code lines of ``nb`` longer than ``width``: ``[(cell index, line number from 1, length)]``."""
-    return [(i, n, len(line)) for i, cell in enumerate(nb["cells"]) if cell.get("cell_type") == "code"
-            for n, line in enumerate(_source(cell).splitlines(), 1) if len(line) > width]
+    """The code lines a page shows longer than ``width``: ``[(cell index, line number from 1, length)]``.
+
+    Cells whose code the page does not show (``remove-input``, ``remove-cell``) do not count,
+    nor do the lines of import statements (their layout is ruff's isort's, at the project's
+    line length; they sit in folded cells).
+    """
+    found = []
+    for i, cell in enumerate(nb["cells"]):
+        if cell.get("cell_type") != "code" or {REMOVE_INPUT, REMOVE_CELL} & set(_tags(cell)):
+            continue
+        source = _source(cell)
+        imports = set()
+        for node in _statements(source) or []:
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                imports.update(range(node.lineno, node.end_lineno + 1))
+        found += [(i, n, len(line)) for n, line in enumerate(source.splitlines(), 1)
+                  if len(line) > width and n not in imports]
+    return found
+
+
+def logical_lines(source):
+    """How many logical lines (statements' lines, not their continuations) ``source`` has."""
+    try:
+        return sum(tok.type == tokenize.NEWLINE for tok in _tokens(source))
+    except (tokenize.TokenError, IndentationError, SyntaxError):
+        return len(source.splitlines())
 
 
 def _shown(cell):
@@ -362,7 +385,8 @@ def _breaks(source, row, width=CODE_WIDTH):
     text = source.split("\n")[row - 1]
     found = [c for c in found if text[:c[0]].strip() and text[c[0]:].strip() and c[1] < c[0]]
     visual = sorted((c for c in found if c[3] is None and c[1] <= width // 2), key=lambda c: (c[2], -c[0]))
-    rest = sorted((c for c in found if not (c[3] is None and c[1] <= width // 2)), key=lambda c: (c[2], -c[0]))
+    rest = sorted((c for c in found if not (c[3] is None and c[1] <= width // 2)),
+                  key=lambda c: (c[3] is None, c[2], -c[0]))   # a hanging break before a deep visual one
     return visual + rest
 
 
@@ -492,6 +516,10 @@ def wrap_source(source, width=CODE_WIDTH):
             continue
         text, saved = "\n".join(lines), list(lines)
         new = _wrap_comment(line, width) if line.lstrip().startswith("#") else None
+        comment = _comment_start(text, row)
+        if new is None and comment is not None and line[:comment].strip():   # a trailing comment goes above first
+            lead = len(line) - len(line.lstrip())
+            new = " " * lead + line[comment:].rstrip() + "\n" + line[:comment].rstrip()
         breaks = _breaks(text, row, width)
         fits = [c for c in breaks if len(line[:c[0]].rstrip()) <= width]
         if fits and new is None:
