@@ -122,6 +122,39 @@ def test_committed_notebooks_untouched_by_the_build(book):
         assert all(c.outputs == [] for c in nb.cells if c.cell_type == "code")
 
 
+# pages whose source has prints estimated wider than the output column (booktools.cells.OUTPUT_WIDTH), not yet
+# shortened or made tables: known failures until they are (a page that passes should leave this set)
+WIDE_OUTPUT_PENDING = {"beyond_partial_state", "ch01_history", "ch02_intuition", "ch04_lorenz", "ch05_standard",
+                       "ch06_direct", "ch07_univariate"}
+EXECUTED = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+
+
+@pytest.mark.parametrize("notebook", [pytest.param(n, marks=pytest.mark.xfail(reason="prints not yet shortened"))
+                                      if n in WIDE_OUTPUT_PENDING else n for n in EXECUTED])
+def test_no_printed_line_scrolls_sideways(book, notebook):
+    from booktools import cells
+
+    report, _, _ = book
+    nb = json.loads((report.site / "notebooks" / f"{notebook}.ipynb").read_text(encoding="utf-8"))
+    wide = cells.wide_outputs(nb)
+    assert not wide, f"{notebook}: printed lines (cell, length, start) wider than {cells.OUTPUT_WIDTH}: {wide}"
+
+
+def test_no_page_displays_a_stray_verdict_path_or_artist_and_papermill_cell_is_removed(book):
+    from booktools import cells
+
+    report, out, _ = book
+    for path in sorted((report.site / "notebooks").glob("*.ipynb")):
+        nb = json.loads(path.read_text(encoding="utf-8"))
+        assert cells.stray_displays(nb) == [], path.name
+        for cell in nb["cells"]:
+            if "injected-parameters" in cell["metadata"].get("tags", []):
+                assert "remove-cell" in cell["metadata"]["tags"], path.name
+    # on the page: no injected "# Parameters" cell, and the folded cells folded
+    page = (out / "_build" / "html" / "notebooks" / "ch05_standard.html").read_text()
+    assert "tag_injected-parameters" not in page and "tag_hide-input" in page
+
+
 # --- the build fails when it should -------------------------------------------------
 
 
