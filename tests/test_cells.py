@@ -24,7 +24,7 @@ def markdown(source):
 
 def test_the_rule_folds_parameters_imports_and_bookkeeping_and_nothing_else():
     assert cells.fold_tag(code("seed = 1", ["parameters"])) == "hide-input"
-    assert cells.fold_tag(code("params.check(globals(), {})", ["parameters-check"])) == "hide-input"
+    assert cells.fold_tag(code("params.check(globals(), {})", ["parameters-check"])) == "remove-input"
     assert cells.fold_tag(code("seed = 7", ["injected-parameters"])) == "remove-cell"
     assert cells.fold_tag(code("import numpy as np\nfrom myst_nb import glue\n")) == "hide-input"
     assert cells.fold_tag(code("from booktools.ledger import ClaimsPage\nclaims = ClaimsPage('ch', seed=1)")) == "hide-input"

@@ -64,6 +64,9 @@ def test_run_book_refuses_a_bad_value_before_any_kernel_starts(value, expected):
 def test_plain_papermill_gets_the_same_message_from_the_check_cell(tmp_path):
     src = ROOT / "notebooks" / "ch01_history.ipynb"
     error = run_notebook(src, tmp_path / "out.ipynb", tmp_path, {"seed": "ten"})
-    # the check cell is at position 5 of the executed notebook: after papermill's injected parameters cell
-    assert error is not None and "cell 5 (position in the executed notebook)" in error, error
+    # the check cell's position in the executed notebook (from 1): after papermill's injected parameters cell
+    cells = nbformat.read(src, as_version=4).cells
+    position = next(i for i, c in enumerate(cells) if params.CHECK_TAG in c.metadata.get("tags", [])) + 2
+    assert position == 4   # title, parameters, injected parameters, check (the package links close the page)
+    assert error is not None and f"cell {position} (position in the executed notebook)" in error, error
     assert "ParameterError: parameter 'seed' must be an integer >= 0 (a seed); got 'ten' (str)" in error, error

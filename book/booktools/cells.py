@@ -3,12 +3,13 @@
 A reader of a chapter page comes for the prose, the maths, the figures and the tables. The
 code stays on the page (every number is computed there) but out of the way:
 
-* the papermill ``parameters`` cell, its check cell (:data:`booktools.params.CHECK_TAG`) and a
-  cell that only imports (and sets up the page's claims) are folded: MyST-NB's ``hide-input``
-  shows their source behind a "Show code cell source" toggle;
-* a cell that only does the ledger's and the prose's bookkeeping (``claims.judge``,
-  ``claims.not_testable``, ``claims.export``, ``glue``) shows nothing: ``remove-input`` (its
-  outputs, if any, would still show; these cells are written to have none);
+* the papermill ``parameters`` cell and a cell that only imports (and sets up the page's
+  claims) are folded: MyST-NB's ``hide-input`` shows their source behind a "Show code cell
+  source" toggle;
+* the parameters' check cell (:data:`booktools.params.CHECK_TAG`) and a cell that only does
+  the ledger's and the prose's bookkeeping (``claims.judge``, ``claims.not_testable``,
+  ``claims.export``, ``glue``) show nothing: ``remove-input`` (their outputs, if any, would
+  still show; these cells are written to have none);
 * papermill's injected ``# Parameters`` cell (tag ``injected-parameters``) is removed from the
   HTML in the executed copy the build renders (:func:`hide_injected_parameters`).
 
@@ -52,7 +53,6 @@ FOLD_TAGS = (HIDE, REMOVE_INPUT, REMOVE_CELL)
 """The MyST-NB tags this module decides; a cell carries at most one of them."""
 INJECTED_TAG = "injected-parameters"
 TEACHER_ONLY = "teacher-only"   # booktools.teaching.TEACHER_ONLY_TAG (the claims section)
-_PARAMETER_TAGS = ("parameters", "parameters-check")
 
 # calls whose only use is the ledger (booktools.ledger.ClaimsPage) or the prose's glued numbers
 _CLAIM_METHODS = {"judge", "not_testable", "export"}
@@ -108,18 +108,20 @@ def _statements(source):
 def fold_tag(cell):
     """The one fold tag (:data:`FOLD_TAGS`) cell ``cell`` must carry in the book, or None.
 
-    ``hide-input`` for the parameters cell, its check cell, and a cell of imports (with, at
-    most, the page's claims set up); ``remove-cell`` for papermill's injected parameters;
-    ``remove-input`` for a cell of bookkeeping only (:func:`statement_kind`), with perhaps the
-    imports it needs; None for the rest, markdown cells included.
+    ``hide-input`` for the parameters cell and a cell of imports (with, at most, the page's
+    claims set up); ``remove-cell`` for papermill's injected parameters; ``remove-input`` for
+    the parameters' check cell and a cell of bookkeeping only (:func:`statement_kind`), with
+    perhaps the imports it needs; None for the rest, markdown cells included.
     """
     if cell.get("cell_type") != "code":
         return None
     tags = _tags(cell)
     if INJECTED_TAG in tags:
         return REMOVE_CELL
-    if any(t in tags for t in _PARAMETER_TAGS):
+    if "parameters" in tags:
         return HIDE
+    if "parameters-check" in tags:   # the check of the parameters shown just above: no output, nothing to read
+        return REMOVE_INPUT
     body = _statements(_source(cell))
     if not body:
         return None

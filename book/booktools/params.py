@@ -40,7 +40,7 @@ import numbers
 
 __all__ = ["CHECK_TAG", "ParameterError", "check", "check_value", "notebook_spec"]
 
-CHECK_TAG = "parameters-check"   # the cell that calls check(); also tagged hide-input
+CHECK_TAG = "parameters-check"   # the cell that calls check(); also tagged remove-input (booktools.cells)
 
 
 class ParameterError(ValueError):
