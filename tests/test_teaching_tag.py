@@ -3,7 +3,7 @@
 import nbformat
 import pytest
 
-from booktools import teaching
+from booktools import reference, teaching
 from booktools.teaching import TEACHER_ONLY_TAG, ExerciseError, split_notebook
 
 
@@ -35,4 +35,7 @@ def test_the_claims_rows_of_chapters_1_to_3_are_teacher_only(tmp_path, name):
     student = nbformat.read(report.student[0], as_version=4)
     teacher = nbformat.read(report.teacher[0], as_version=4)
     assert not any("claims.show()" in c.source for c in student.cells)
-    assert teacher.cells[-1].source.strip().endswith("claims.show()")
+    # the claims rows are the last code; only the page's links to the functions it uses come after them
+    assert [c for c in teacher.cells if c.cell_type == "code"][-1].source.strip().endswith("claims.show()")
+    assert teacher.cells[-1].source.startswith(reference.LINKS_HEADING)
+    assert student.cells[-1].source.startswith(reference.LINKS_HEADING)

@@ -5,6 +5,7 @@ It imports the science and is never imported by it. Modules:
 - :mod:`~booktools.build` -- executes every notebook with papermill, checks the figures, builds the HTML
 - :mod:`~booktools.execution` -- the papermill helpers the build and the export share
 - :mod:`~booktools.params` -- a notebook's parameters checked by name before its work starts
+- :mod:`~booktools.cells` -- how a page shows its code cells: what is folded, code and output widths
 - :mod:`~booktools.figures` -- the thesis figure registry, saving under the thesis number, the run manifest
 - :mod:`~booktools.plots` -- the book's plotting vocabulary
 - :mod:`~booktools.diagrams` -- block and graph diagrams drawn with matplotlib
