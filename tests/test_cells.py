@@ -241,3 +241,29 @@ def test_no_code_line_a_page_shows_scrolls_sideways(path):
     long = cells.long_code_lines(nb)
     assert not long, (f"{path.name}: code lines (cell, line, length) longer than {cells.CODE_WIDTH} characters, "
                       f"the code column at 1280 px: {long}; rewrap them (booktools.cells.wrap_source)")
+
+
+def test_a_printed_sentence_is_wrapped_and_a_lined_up_table_is_not():
+    sentence = "the largest relative difference over 5000 steps is 4.7e-16, " * 2
+    wrapped = cells.wrap_printed_line("  " + sentence.strip(), width=40)
+    assert all(len(line) <= 40 for line in wrapped.split("\n"))
+    assert wrapped.split("\n")[1].startswith("    ")   # continuations indented two more
+    assert " ".join(wrapped.split()) == " ".join(sentence.split())   # every character kept
+    assert cells.wrap_printed_line("name            value 1   value 2 " * 3, width=40) is None
+    assert cells.wrap_printed_line("short", width=40) is None
+    assert cells.wrap_printed_line("x" * 50, width=40) is None
+
+
+def test_the_build_wraps_printed_sentences_in_the_executed_copy(tmp_path):
+    long = "reference equation (6.18) vs time-varying filter over 5000 steps: largest relative difference 4.7e-16"
+    table = "measurements y          lag-1 autocorrelation +0.690, portmanteau p 0, white: False and more"
+    nb = {"cells": [dict(code("print"), outputs=[{"output_type": "stream", "name": "stdout",
+                                                  "text": f"{long}\n{table}\nshort\n"}])],
+          "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+    path = tmp_path / "executed.ipynb"
+    path.write_text(json.dumps(nb))
+    assert cells.wide_outputs(nb) != []
+    assert cells.wrap_printed_outputs(path) == 1
+    out = json.loads(path.read_text())
+    assert [n for _, n, _ in cells.wide_outputs(out)] == [len(table)]   # only the table is left, for a person
+    assert out["cells"][0]["outputs"][0]["text"].endswith("short\n")

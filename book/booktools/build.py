@@ -14,7 +14,9 @@ Steps, in order:
    with the figure folder, notebook name and a fresh run id in the environment, so that
    :func:`booktools.figures.show_figure` saves there and logs every figure. In the executed
    copy, papermill's injected parameters cell is tagged ``remove-cell``
-   (:func:`booktools.cells.hide_injected_parameters`): the page does not show it.
+   (:func:`booktools.cells.hide_injected_parameters`): the page does not show it; printed
+   sentences longer than the output column are wrapped at spaces
+   (:func:`booktools.cells.wrap_printed_outputs`).
 3. Check the figures: every figure that ``data/thesis_figures.json`` assigns to an
    executed notebook, and every figure file the pages refer to, must have been written
    by this run. Write ``<out>/_build/figure-manifest.json``. Check the claims: every claim
@@ -203,6 +205,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1,
             if (out_dir / src.name).is_file():
                 merge_stream_outputs(out_dir / src.name)
                 cells.hide_injected_parameters(out_dir / src.name)   # papermill's "# Parameters" cell: not a page's
+                cells.wrap_printed_outputs(out_dir / src.name)   # no printed sentence scrolls sideways
             seconds = time.perf_counter() - start
             log(f"      {src.name} {'FAILED' if error else 'ok'} in {seconds:.1f} s" + (f": {error}" if error else ""))
             return NotebookRun(src.stem, seconds, params, error)

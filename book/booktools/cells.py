@@ -41,7 +41,7 @@ from pathlib import Path
 
 __all__ = ["CODE_WIDTH", "OUTPUT_WIDTH", "FOLD_TAGS", "HIDE", "REMOVE_INPUT", "REMOVE_CELL", "INJECTED_TAG",
            "statement_kind", "fold_tag", "mixed_bookkeeping", "sync_folds", "long_code_lines", "logical_lines", "wide_outputs",
-           "stray_displays", "displays_last_value", "wrap_source", "hide_injected_parameters", "in_solution"]
+           "stray_displays", "displays_last_value", "wrap_printed_line", "wrap_printed_outputs", "wrap_source", "hide_injected_parameters", "in_solution"]
 
 CODE_WIDTH = 76
 """The longest code line (characters) that fits a code cell at 1280 px without scrolling."""
@@ -275,6 +275,53 @@ def wide_outputs(nb, width=OUTPUT_WIDTH):
             text = "".join(text) if isinstance(text, list) else text
             found += [(i, len(line), line[:40]) for line in text.splitlines() if len(line) > width]
     return found
+
+
+_ALIGNED = re.compile(r"\S(  +|\t)\S")   # a run of spaces between words: columns lined up, not a sentence
+
+
+def wrap_printed_line(line, width=OUTPUT_WIDTH):
+    """``line`` of printed text cut into lines of at most ``width`` characters at spaces, or None.
+
+    The continuation lines are indented two spaces more than the line. A line whose words are
+    lined up in columns (two spaces or a tab between them) is a table, not a sentence: None, as
+    for a line that fits or has no space to cut at.
+    """
+    import textwrap
+
+    lead = line[:len(line) - len(line.lstrip())]
+    if len(line) <= width or _ALIGNED.search(line.strip()) or " " not in line.strip():
+        return None
+    lines = textwrap.wrap(line.strip(), width, initial_indent=lead, subsequent_indent=lead + "  ",
+                          break_long_words=False, break_on_hyphens=False)
+    return "\n".join(lines) if len(lines) > 1 else None
+
+
+def wrap_printed_outputs(path, width=OUTPUT_WIDTH):
+    """Wrap the long sentences executed notebook ``path`` printed (stdout) to ``width``; how many lines were wrapped.
+
+    The build calls it on the executed copy before jupyter-book renders it, so that no printed
+    sentence scrolls sideways; every character printed stays (only spaces become line breaks).
+    Lined-up tables are left as they are (:func:`wide_outputs` still finds them). The committed
+    notebooks and their downloads are not touched.
+    """
+    path = Path(path)
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    count = 0
+    for cell in nb["cells"]:
+        for out in cell.get("outputs", []) if cell.get("cell_type") == "code" else []:
+            if out.get("output_type") != "stream" or out.get("name") != "stdout":
+                continue
+            text = "".join(out["text"]) if isinstance(out["text"], list) else out["text"]
+            lines = []
+            for line in text.split("\n"):
+                wrapped = wrap_printed_line(line, width)
+                count += wrapped is not None
+                lines.append(line if wrapped is None else wrapped)
+            out["text"] = "\n".join(lines)
+    if count:
+        path.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+    return count
 
 
 def stray_displays(nb):
