@@ -122,10 +122,10 @@ def test_committed_notebooks_untouched_by_the_build(book):
         assert all(c.outputs == [] for c in nb.cells if c.cell_type == "code")
 
 
-# pages whose source has prints estimated wider than the output column (booktools.cells.OUTPUT_WIDTH), not yet
-# shortened or made tables: known failures until they are (a page that passes should leave this set)
-WIDE_OUTPUT_PENDING = {"beyond_partial_state", "ch01_history", "ch02_intuition", "ch04_lorenz", "ch05_standard",
-                       "ch06_direct", "ch07_univariate"}
+# the build wraps printed sentences (booktools.cells.wrap_printed_outputs); these pages have prints estimated wider
+# than the output column that were not checked on an executed copy yet (a lined-up table or an array would stay
+# wide): known possible failures until they are (a page that passes should leave this set)
+WIDE_OUTPUT_PENDING = {"beyond_partial_state", "ch05_standard", "ch06_direct", "ch07_univariate"}
 EXECUTED = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
 
 
