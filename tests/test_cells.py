@@ -267,3 +267,20 @@ def test_the_build_wraps_printed_sentences_in_the_executed_copy(tmp_path):
     out = json.loads(path.read_text())
     assert [n for _, n, _ in cells.wide_outputs(out)] == [len(table)]   # only the table is left, for a person
     assert out["cells"][0]["outputs"][0]["text"].endswith("short\n")
+
+
+def test_the_downloads_keep_every_folded_cell(tmp_path):
+    """The tags fold the HTML only: the student and teacher notebooks keep each cell and each line."""
+    import nbformat
+
+    from booktools import teaching
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("seed = 1", metadata={"tags": ["parameters", "hide-input"]}),
+                nbformat.v4.new_code_cell("import numpy as np", metadata={"tags": ["hide-input"]}),
+                nbformat.v4.new_code_cell("x = np.ones(2)"),
+                nbformat.v4.new_code_cell("glue('x', float(x.sum()), display=False)",
+                                          metadata={"tags": ["remove-input"]})]
+    student, teacher, _, _ = teaching.split_notebook(nb)
+    for version in (student, teacher):
+        assert [c.source for c in version.cells] == [c.source for c in nb.cells]

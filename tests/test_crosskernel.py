@@ -116,7 +116,8 @@ def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_
     assert not strict, "\n".join(map(str, strict))
     # printed tables and lines: a known, open difference (issue 23), reported, not yet mended: the
     # multivariate page prints its bootstrap stability to 1 % (70 % against 68 % of 200 resamples
-    # for 7.2.1-outliers-in-q-r between Haswell and Prescott) and displays a stray Verdict and path
+    # for 7.2.1-outliers-in-q-r between Haswell and Prescott); its stray Verdict and path are no longer displayed
+    # (booktools.cells.displays_last_value, tests/test_cells.py)
     outputs = [d for d in diffs if d.what == "output"]
     if outputs:
         pytest.xfail("printed outputs differ between kernel types:\n" + "\n".join(map(str, outputs)))
