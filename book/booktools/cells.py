@@ -19,14 +19,15 @@ notebook's tags are not what the rule says. The tags only change the HTML: the d
 notebooks (:mod:`booktools.teaching`) keep every cell and every line.
 
 A cell that mixes bookkeeping statements with code a reader should see is split
-(:func:`mixed_bookkeeping` finds them), so that the bookkeeping can be hidden on its own.
+(:func:`mixed_bookkeeping` finds them, :func:`split_bookkeeping` splits one without changing
+what it computes), so that the bookkeeping can be hidden on its own.
 
 Widths: a code line longer than :data:`CODE_WIDTH` characters, or a printed line longer than
 :data:`OUTPUT_WIDTH`, scrolls sideways in the content column of the book's theme at 1280 px
 (measured in Chromium: 77 characters of the 14 px monospace font fit in a code cell's ``pre``,
 75 in an output's). :func:`long_code_lines` and :func:`wide_outputs` find them;
 :func:`wrap_source` rewraps a cell's long lines inside its brackets without changing its syntax
-tree.
+tree, and the build wraps printed sentences in the executed copy (:func:`wrap_printed_outputs`).
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ import tokenize
 from pathlib import Path
 
 __all__ = ["CODE_WIDTH", "OUTPUT_WIDTH", "FOLD_TAGS", "HIDE", "REMOVE_INPUT", "REMOVE_CELL", "INJECTED_TAG",
-           "statement_kind", "fold_tag", "mixed_bookkeeping", "sync_folds", "long_code_lines", "logical_lines", "wide_outputs",
-           "stray_displays", "displays_last_value", "wrap_printed_line", "wrap_printed_outputs", "wrap_source", "hide_injected_parameters", "in_solution"]
+           "statement_kind", "fold_tag", "in_solution", "mixed_bookkeeping", "split_bookkeeping", "sync_folds",
+           "hide_injected_parameters", "long_code_lines", "logical_lines", "wide_outputs", "wrap_printed_line",
+           "wrap_printed_outputs", "stray_displays", "displays_last_value", "wrap_source"]
 
 CODE_WIDTH = 76
 """The longest code line (characters) that fits a code cell at 1280 px without scrolling."""
