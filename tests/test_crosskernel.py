@@ -124,13 +124,6 @@ def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_
     verdicts = crosskernel.verdicts(runs[0].folder)
     assert len(verdicts) >= 30   # the rows these pages judge
     diffs = compare(runs)
-    # every verdict and every glued value must agree: strict
-    strict = [d for d in diffs if d.what != "output"]
-    assert not strict, "\n".join(map(str, strict))
-    # printed tables and lines: a known, open difference (issue 23), reported, not yet mended: the
-    # multivariate page prints its bootstrap stability to 1 % (70 % against 68 % of 200 resamples
-    # for 7.2.1-outliers-in-q-r between Haswell and Prescott); its stray Verdict and path are no longer displayed
-    # (booktools.cells.displays_last_value, tests/test_cells.py)
-    outputs = [d for d in diffs if d.what == "output"]
-    if outputs:
-        pytest.xfail("printed outputs differ between kernel types:\n" + "\n".join(map(str, outputs)))
+    # every verdict, every glued value and every printed line must agree: the stability shares within
+    # their binomial error (agree, stability_tolerance), everything else to one unit of its last digit
+    assert not diffs, "\n".join(map(str, diffs))
