@@ -70,3 +70,35 @@ def test_plain_papermill_gets_the_same_message_from_the_check_cell(tmp_path):
     assert position == 4   # title, parameters, injected parameters, check (the package links close the page)
     assert error is not None and f"cell {position} (position in the executed notebook)" in error, error
     assert "ParameterError: parameter 'seed' must be an integer >= 0 (a seed); got 'ten' (str)" in error, error
+
+
+def test_a_subset_of_experiments_runs_and_keeps_each_study_s_replicas(tmp_path):
+    """``experiments`` works for any subset (issue 27 item 7): beyond_predicted with E3 alone runs, and its E3
+    replicas are those of the full run's E3 (each study draws from its own stream, not from its position in
+    the subset)."""
+    import numpy as np
+
+    from ddfilter_lite.comparison.experiments import univariate_experiment
+    from ddfilter_lite.comparison.open_questions import filtered_or_predicted_replica
+    from ddfilter_lite.comparison.studies import run_study
+
+    src = ROOT / "notebooks" / "beyond_predicted.ipynb"
+    store = tmp_path / "store"
+    error = run_notebook(src, tmp_path / "out.ipynb", tmp_path,
+                         {"experiments": ["E3"], "n_mc": 8, "n_workers": 1, "results_dir": str(store)})
+    assert error is None, error
+    executed = nbformat.read(tmp_path / "out.ipynb", as_version=4)
+    printed = "".join(o.get("text", "") for c in executed.cells for o in c.get("outputs", []))
+    assert "The multivariate study is not among `experiments`" in printed
+    # the notebook's E3 replicas, read back from its store, against E3 run as the third study of the full list
+    seed = 2024
+    before = sorted(p.relative_to(store) for p in store.rglob("*") if p.is_file() and "lock" not in p.name)
+    alone = run_study("filtered-or-predicted-E3", filtered_or_predicted_replica, 8, [seed, 2], store,
+                      args=(univariate_experiment("E3"),), n_workers=1, chunk_size=10, progress=False)
+    after = sorted(p.relative_to(store) for p in store.rglob("*") if p.is_file() and "lock" not in p.name)
+    assert after == before, "the notebook stored E3 under another stream than the full run's [seed, 2]"
+    fresh = run_study("filtered-or-predicted-E3", filtered_or_predicted_replica, 8, [seed, 2], tmp_path / "fresh",
+                      args=(univariate_experiment("E3"),), n_workers=1, chunk_size=10, progress=False)
+    assert alone.arrays.keys() == fresh.arrays.keys()
+    for key, value in fresh.arrays.items():
+        np.testing.assert_array_equal(alone.arrays[key], value, err_msg=key)
