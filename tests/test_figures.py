@@ -38,6 +38,7 @@ def test_show_figure_saves_and_records(tmp_path, monkeypatch):
     monkeypatch.setenv(figures.ENV_NOTEBOOK, "nb")
     fig, ax = plt.subplots()
     ax.plot([0, 1], [0, 1])
+    ax.set(xlabel="day", ylabel="weight (kg)")
     rec = figures.show_figure(fig, "2.4")
     assert (tmp_path / "fig-2-4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     (logged,) = figures.read_manifest(tmp_path)
@@ -59,11 +60,12 @@ def test_outside_the_build_the_saved_png_is_shown_not_drawn_again(tmp_path, monk
     monkeypatch.delenv(figures.ENV_RUN_ID, raising=False)
     fig, ax = plt.subplots(figsize=(3.0, 2.0))
     ax.plot([0, 1], [0, 1])
-    figures.show_figure(fig, "2.4", dpi=150)
+    ax.set(xlabel="day", ylabel="weight (kg)")
+    figures.show_figure(fig, "2.4", dpi=450)
     image, caption = shown
     assert image.data == (tmp_path / "fig-2-4.png").read_bytes()  # the file just written, bit for bit
     png_width = int.from_bytes(image.data[16:20], "big")
-    assert image.width == round(png_width * figures.SCREEN_DPI / 150) and 150 < png_width < 3.0 * 150 + 60
+    assert image.width == round(png_width * figures.SCREEN_DPI / 450) and 450 < png_width < 3.0 * 450 + 180
     assert "**Figure 2.4**" in caption.data
     assert not plt.fignum_exists(fig.number)
 
@@ -73,6 +75,7 @@ def test_figure_markdown_directive():
     text = figures.figure_markdown(info, "../figures")
     assert text.startswith("```{figure} ../figures/fig-2-5c.png\n")
     assert ":name: fig-2-5c" in text and "**Figure 2.5c** (thesis p. 21)" in text
+    assert ":width: 100%" in text  # the column's width, at which lint_figure sizes the text
 
 
 def test_a_figure_drawn_for_the_book_says_so_instead_of_a_thesis_page():
@@ -85,3 +88,159 @@ def test_a_figure_drawn_for_the_book_says_so_instead_of_a_thesis_page():
 def test_registry_file_is_valid_json_with_pages():
     data = json.loads((figures.thesis_data.data_dir() / "thesis_figures.json").read_text())
     assert all(isinstance(e["page"], int) and e["page"] > 0 for e in data["figures"])
+
+
+# -- the figure lint: planted bad figures ----------------------------------------------------
+
+def _good(width=6.4):
+    fig, ax = plt.subplots(figsize=(width, 3.6))
+    ax.plot([0, 1, 2], [1, 3, 2], "o-", label="readings")
+    ax.set_xlabel("day")
+    ax.set_ylabel("weight (kg)")
+    ax.legend(fontsize=9)
+    return fig, ax
+
+
+def test_a_clean_figure_passes_the_lint():
+    fig, _ = _good()
+    assert figures.lint_figure(fig) == []
+    plt.close(fig)
+
+
+def test_an_axis_with_data_but_no_label_is_found():
+    fig, ax = _good()
+    ax.set_ylabel("")
+    (problem,) = figures.lint_figure(fig)
+    assert "the y axis shows a scale but has no label" in problem
+    ax.set_xlabel("")
+    assert len(figures.lint_figure(fig)) == 2
+    # a registered diagram, and an axis without a scale (no tick labels), need no label
+    assert figures.lint_figure(fig, diagram=True) == []
+    ax.set_yticks([])
+    assert len(figures.lint_figure(fig)) == 1
+    plt.close(fig)
+
+
+def test_a_label_on_a_shared_panel_of_the_same_row_or_column_counts():
+    fig, axes = plt.subplots(2, 2, figsize=(6.4, 5), sharex="col", sharey="row")
+    for ax in axes.flat:
+        ax.plot([0, 1], [0, 1])
+    axes[1, 0].set_xlabel("lag")
+    axes[1, 1].set_xlabel("lag")
+    axes[0, 0].set_ylabel("autocorrelation")
+    axes[1, 0].set_ylabel("cross-correlation")
+    assert figures.lint_figure(fig) == []
+    axes[1, 1].set_xlabel("")
+    (problem,) = figures.lint_figure(fig)
+    assert problem.startswith("panel 4") and "x axis" in problem
+    plt.close(fig)
+
+
+def test_a_colourbar_needs_a_label():
+    import numpy as np
+
+    fig, ax = _good()
+    im = ax.imshow(np.eye(3), extent=(0, 2, 0, 3))
+    cb = fig.colorbar(im)
+    assert figures.lint_figure(fig) == ["panel 2: the colourbar has no label"]
+    cb.set_label("spectral radius")
+    assert figures.lint_figure(fig) == []
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("plant", ["no line no marker", "zero marker size", "transparent", "white on white",
+                                   "empty patch", "no data", "off the axes", "hidden"])
+def test_a_legend_entry_without_a_visible_mark_is_found(plant):
+    from matplotlib.patches import Patch
+
+    fig, ax = _good()
+    handles = None
+    if plant == "no line no marker":
+        ax.plot([0, 2], [2, 2], ls="none", marker="none", label="ghost")
+    elif plant == "zero marker size":
+        ax.plot([0, 2], [2, 2], ls="none", marker="o", ms=0, label="ghost")
+    elif plant == "transparent":
+        ax.plot([0, 2], [2, 2], alpha=0.0, label="ghost")
+    elif plant == "white on white":
+        ax.plot([0, 2], [2, 2], color="white", label="ghost")
+    elif plant == "empty patch":
+        handles = [*ax.get_legend_handles_labels()[0], Patch(facecolor="none", edgecolor="none", label="ghost")]
+    elif plant == "no data":
+        ax.plot([], [], "s", color="red", label="ghost")
+    elif plant == "off the axes":
+        ax.plot([0, 2], [50, 50], color="red", label="ghost")
+        ax.set_ylim(0, 4)
+    elif plant == "hidden":
+        (line,) = ax.plot([0, 2], [2, 2], color="red", label="ghost")
+        line.set_visible(False)
+    ax.legend(handles=handles, fontsize=9)
+    problems = figures.lint_figure(fig)
+    assert len(problems) == 1 and problems[0].startswith("legend entry 'ghost'"), problems
+    plt.close(fig)
+
+
+def test_a_proxy_patch_standing_for_a_drawn_box_is_a_visible_entry():
+    from matplotlib.patches import Patch
+
+    fig, ax = _good()
+    ax.legend(handles=[Patch(facecolor="#e6b800", alpha=0.75, label="solution")], fontsize=9)
+    assert figures.lint_figure(fig) == []
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("text, found", [
+    ("x-hat and x_hat", "'x-hat'"), ("Standard QhatRhat", "'Qhat"), ("xhat", "'xhat'"), ("var(w) = Q^2", "'^'"),
+    ("theta_0", "'theta_0'"), ("sigma of e", "'sigma'"), ("mean +- 2 s.e.", "'+-'"), ("||A_hat||_2", "'A_hat'"),
+    ("2 sigma/sqrt(n)", "'sigma'"),
+])
+def test_maths_typed_as_plain_text_is_found(text, found):
+    fig, ax = _good()
+    ax.set_title(text, fontsize=10)
+    problems = figures.lint_figure(fig)
+    assert problems and all(text in p for p in problems) and any(found in p for p in problems), problems
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("text", [r"$\hat{x}_k$ and $\hat{Q}\hat{R}$", r"$\|\hat{A}\|_2$", "what is that",
+                                  r"mean $\pm 2$ s.e., $\theta_0$", "NRMSE fit (%)"])
+def test_maths_in_mathtext_and_plain_words_pass(text):
+    fig, ax = _good()
+    ax.set_title(text, fontsize=10)
+    assert figures.lint_figure(fig) == []
+    plt.close(fig)
+
+
+def test_text_too_small_at_the_displayed_width_is_found():
+    fig, ax = _good(width=12.0)  # a 12 in figure in a 624 px column: 9 pt is 6.5 px
+    problems = figures.lint_figure(fig)
+    assert problems and all("px on screen" in p for p in problems)
+    assert figures.lint_figure(fig, min_text_px=6.0) == []
+    fig.set_size_inches(6.4, 3.6)
+    assert figures.lint_figure(fig) == []
+    plt.close(fig)
+
+
+def test_a_saved_image_below_twice_its_displayed_width_is_found():
+    assert figures.lint_resolution(2 * figures.COLUMN_PX) == []
+    (problem,) = figures.lint_resolution(2 * figures.COLUMN_PX - 1)
+    assert "below 2x its displayed width" in problem
+
+
+def test_show_figure_refuses_a_bad_figure_and_records_nothing(tmp_path, monkeypatch):
+    monkeypatch.setenv(figures.ENV_FIGURE_DIR, str(tmp_path))
+    fig, ax = _good()
+    ax.set_xlabel("")
+    with pytest.raises(figures.FigureLintError, match="(?s)Figure 2.4 does not pass the figure lint.*x axis"):
+        figures.show_figure(fig, "2.4")
+    fig, _ = _good()
+    with pytest.raises(figures.FigureLintError, match="below 2x"):
+        figures.show_figure(fig, "2.4", dpi=100)   # 640 px for a 624 px column
+    assert not (tmp_path / "fig-2-4.png").exists() and figures.read_manifest(tmp_path) == []
+    fig, _ = _good()
+    figures.show_figure(fig, "2.4")                # the default dpi: sharp
+    assert figures.png_width(tmp_path / "fig-2-4.png") >= 2 * figures.COLUMN_PX
+
+
+def test_the_registered_diagrams_are_the_schemes():
+    diagrams = {n for n, info in figures.figure_registry().items() if info.diagram}
+    assert diagrams == {"3.1", "3.3", "4.1", "4.2", "4.3"}

@@ -32,6 +32,13 @@ __all__ = [
     "figure_dir",
     "read_manifest",
     "show_figure",
+    "lint_figure",
+    "lint_resolution",
+    "FigureLintError",
+    "COLUMN_PX",
+    "MIN_TEXT_PX",
+    "RESOLUTION",
+    "png_width",
     "ENV_FIGURE_DIR",
     "ENV_FIGURE_URL",
     "ENV_NOTEBOOK",
@@ -46,6 +53,14 @@ ENV_RUN_ID = "DDFILTER_RUN_ID"
 MANIFEST_LOG = "manifest.jsonl"
 #: Pixels per inch a figure is shown at in a notebook outside the build (the PNG is saved at ``dpi``).
 SCREEN_DPI = 100
+#: CSS width in pixels of the book's text column in a 1280 px wide window (sphinx-book-theme 1.3: the page
+#: less the primary sidebar's 25 %, the secondary sidebar's 17rem and the article's 2 x 2rem padding).
+#: Every figure is shown at the column's full width (:func:`figure_markdown`).
+COLUMN_PX = 624
+#: The smallest text, in CSS pixels on screen at :data:`COLUMN_PX`, that :func:`lint_figure` accepts.
+MIN_TEXT_PX = 9.0
+#: Saved pixels per displayed CSS pixel (2: sharp on a high-density screen and when zoomed to 200 %).
+RESOLUTION = 2
 
 # a thesis number ("2.5c", "7.14"), or B<chapter>.<n> for a figure drawn for this book ("B5.1")
 _NUMBER = re.compile(r"^B?\d+\.\d+[a-z]?$")
@@ -67,6 +82,7 @@ class ThesisFigure:
     notebook: str | None
     caption: str
     note: str | None = None
+    kind: str = "plot"
 
     @property
     def source(self):
@@ -76,6 +92,11 @@ class ThesisFigure:
     @property
     def file(self):
         return figure_filename(self.figure)
+
+    @property
+    def diagram(self):
+        """A scheme of boxes, nodes and arrows (``"kind": "diagram"``): its axes carry no scale to label."""
+        return self.kind == "diagram"
 
     @property
     def book_only(self):
@@ -105,11 +126,14 @@ def figure_filename(number):
 def figure_registry():
     """All thesis figures by number, from ``data/thesis_figures.json``."""
     entries = thesis_data.load("thesis_figures")["figures"]
-    out = {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"], e.get("note"))
+    out = {e["figure"]: ThesisFigure(e["figure"], int(e["page"]), e["notebook"], e["caption"], e.get("note"),
+                                     e.get("kind", "plot"))
            for e in entries}
     for number, info in out.items():
         if number.startswith("B") and not info.note:
             raise ValueError(f"figure {number} is numbered as drawn for this book but has no 'note' saying so")
+        if info.kind not in ("plot", "diagram"):
+            raise ValueError(f"figure {number}: kind must be 'plot' or 'diagram'; got {info.kind!r}")
     return out
 
 
@@ -131,20 +155,291 @@ def _in_build():
     return ENV_FIGURE_DIR in os.environ and ENV_RUN_ID in os.environ
 
 
-def show_figure(fig, number, *, dpi=150):
-    """Save ``fig`` as thesis figure ``number``, record it, and show it with its caption.
+# -- the figure lint --------------------------------------------------------------------------
+
+class FigureLintError(ValueError):
+    """A figure that would not teach: a problem found by :func:`lint_figure` or :func:`lint_resolution`."""
+
+
+# maths typed as plain text, looked for outside $...$ (matplotlib's mathtext)
+_ASCII_MATHS = [
+    (re.compile(r"\b[A-Za-z]+[_-]hat\b"), "a hat written as a word ('x-hat', 'S_hat'): use $\\hat{x}$"),
+    (re.compile(r"\b[A-Z]hat"), "a hat written as a word ('Qhat'): use $\\hat{Q}$"),
+    (re.compile(r"\b(?!(?:that|what|chat)\b)[a-z]hat\b"), "a hat written as a word ('xhat'): use $\\hat{x}$"),
+    (re.compile(r"\^"), "a power or superscript with '^' ('^2', 'A^[1]'): use $Q^2$, $A^{[1]}$"),
+    (re.compile(r"\b[A-Za-z]+_(?:\{|[A-Za-z0-9])"), "a subscript with '_' ('theta_0', 'N_ID'): use $\\theta_0$"),
+    (re.compile(r"\b(?:theta|sigma|rho|tau|epsilon|eps|lambda|Sigma|Delta)\b"),
+     "a Greek letter spelled out: use $\\theta$, $\\sigma$, ..."),
+    (re.compile(r"\+-"), "'+-': use $\\pm$"),
+    (re.compile(r"\|\|"), "a norm written '||A||': use $\\|A\\|$"),
+    (re.compile(r"\bsqrt\("), "'sqrt(': use $\\sqrt{n}$"),
+]
+_MATH = re.compile(r"(?<!\\)\$.*?(?<!\\)\$")
+_NO_MARKER = (None, "None", "none", "", " ")
+_NO_LINE = ("None", "none", "", " ")
+
+
+def _visible_rgba(color, alpha=None):
+    """True when ``color`` (with the artist's ``alpha``) leaves a mark on a white background."""
+    from matplotlib.colors import to_rgba
+
+    r, g, b, a = to_rgba(color)
+    a *= 1.0 if alpha is None else alpha
+    return a > 0.05 and min(r, g, b) < 0.95
+
+
+def _handle_visible(handle):
+    """Whether a legend's own handle (the mark drawn in the legend box) can be seen."""
+    import numpy as np
+    from matplotlib.collections import Collection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    if not handle.get_visible() or handle.get_alpha() == 0:
+        return False
+    alpha = handle.get_alpha()
+    if isinstance(handle, Line2D):
+        line = (handle.get_linestyle() not in _NO_LINE and handle.get_linewidth() > 0
+                and _visible_rgba(handle.get_color(), alpha))
+        marker = (handle.get_marker() not in _NO_MARKER and handle.get_markersize() > 0
+                  and (_visible_rgba(handle.get_markerfacecolor(), alpha)
+                       or (handle.get_markeredgewidth() > 0 and _visible_rgba(handle.get_markeredgecolor(), alpha))))
+        return bool(line or marker)
+    if isinstance(handle, Patch):
+        face = handle.get_fill() and _visible_rgba(handle.get_facecolor())
+        edge = handle.get_linewidth() > 0 and _visible_rgba(handle.get_edgecolor())
+        return bool(face or edge)
+    if isinstance(handle, Collection):
+        sizes = handle.get_sizes() if hasattr(handle, "get_sizes") else np.array([1.0])
+        if len(sizes) and not np.any(np.asarray(sizes) > 0):
+            return False
+        face = any(_visible_rgba(c) for c in handle.get_facecolors())
+        widths = np.asarray(handle.get_linewidths(), dtype=float)
+        edge = widths.size and np.any(widths > 0) and any(_visible_rgba(c) for c in handle.get_edgecolors())
+        return bool(face or edge)
+    return True
+
+
+def _overlaps(box, ax_box, tol=1.0):
+    import numpy as np
+
+    if not np.all(np.isfinite([box.x0, box.x1, box.y0, box.y1])):
+        return False
+    return (box.x1 >= ax_box.x0 - tol and box.x0 <= ax_box.x1 + tol
+            and box.y1 >= ax_box.y0 - tol and box.y0 <= ax_box.y1 + tol)
+
+
+def _drawn_in_view(artist, ax, renderer):
+    """Whether ``artist`` (drawn on ``ax``) leaves a mark inside the axes: visible, with data in the view."""
+    import numpy as np
+    from matplotlib.container import Container
+    from matplotlib.lines import Line2D
+    from matplotlib.transforms import Bbox
+
+    if isinstance(artist, Container):
+        return any(_drawn_in_view(child, ax, renderer) for child in artist.get_children() if child is not None)
+    if not artist.get_visible() or artist.get_alpha() == 0:
+        return False
+    if isinstance(artist, Line2D):
+        xy = np.asarray(artist.get_xydata(), dtype=float)
+        xy = xy[np.all(np.isfinite(xy), axis=1)] if xy.size else xy.reshape(0, 2)
+        if not len(xy):
+            return False
+        pts = artist.get_transform().transform(xy)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if not len(pts):
+            return False
+        return _overlaps(Bbox([pts.min(axis=0), pts.max(axis=0)]), ax.bbox)
+    try:
+        box = artist.get_window_extent(renderer)
+    except Exception:  # an artist that cannot say where it is: take it as drawn
+        return True
+    return _overlaps(box, ax.bbox) and (box.width > 0 or box.height > 0)
+
+
+def _axis_shows_scale(axis):
+    return axis.get_visible() and any(t.get_visible() and t.get_text().strip() for t in axis.get_ticklabels())
+
+
+def _has_data(ax):
+    return bool(any(len(line.get_xdata()) for line in ax.lines) or ax.collections or ax.patches or ax.images)
+
+
+def _cell(ax):
+    spec = ax.get_subplotspec() if hasattr(ax, "get_subplotspec") else None
+    if spec is None:
+        return None, None
+    return (spec.rowspan.start, spec.rowspan.stop), (spec.colspan.start, spec.colspan.stop)
+
+
+def _label_from_sibling(ax, name, axes):
+    """An axis without its own label is labelled by a panel sharing it in the same column (x) or row (y)."""
+    shared = ax.get_shared_x_axes() if name == "x" else ax.get_shared_y_axes()
+    rows, cols = _cell(ax)
+    for other in axes:
+        if other is ax or not shared.joined(ax, other):
+            continue
+        o_rows, o_cols = _cell(other)
+        same = (o_cols == cols) if name == "x" else (o_rows == rows)
+        if same and getattr(other, f"get_{name}label")().strip():
+            return True
+    return False
+
+
+def _text_px(size_pt, width_in, display_px):
+    """On-screen CSS pixels of a ``size_pt`` font in a figure ``width_in`` wide shown ``display_px`` wide."""
+    return size_pt / 72.0 * display_px / width_in
+
+
+def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEXT_PX):
+    """What keeps ``fig`` from teaching: a list of problems, empty when there is none.
+
+    The checks, for a figure shown ``display_px`` CSS pixels wide (the book's column):
+
+    * every axis that shows a scale (tick labels) on axes with data has a label, its own or
+      that of a panel sharing the axis in the same column (x) or row (y); a colourbar has a
+      label; ``diagram=True`` (a registered scheme of boxes and arrows) skips this check;
+    * every legend entry has a visible mark in the legend box, and the artist it names is
+      drawn inside its axes (visible, with data in the view); a proxy artist that is on no
+      axes (a coloured patch standing for a solution) needs only the visible mark;
+    * no text writes maths as plain text outside ``$...$`` ('x-hat', 'Qhat', '^2', 'theta_0',
+      '+-', '||A||');
+    * every text is at least ``min_text_px`` CSS pixels tall on screen, the figure being saved
+      with a tight bounding box and shown ``display_px`` wide.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    diagram : bool, default False
+    display_px : float, default :data:`COLUMN_PX`
+    min_text_px : float, default :data:`MIN_TEXT_PX`
+
+    Returns
+    -------
+    list of str
+    """
+    from matplotlib.text import Text
+
+    problems = []
+    fig.canvas.draw()  # tick labels, legend handles and extents exist only once drawn
+    renderer = fig.canvas.get_renderer()
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+
+    def where(ax):
+        title = ax.get_title() or ax.get_title("left") or ax.get_title("right")
+        return f"panel {fig.axes.index(ax) + 1}" + (f" ({title!r})" if title else "")
+
+    # labels
+    for ax in axes:
+        colorbar = getattr(ax, "_colorbar", None)
+        if colorbar is not None:
+            if not (ax.get_ylabel().strip() or ax.get_xlabel().strip()):
+                problems.append(f"{where(ax)}: the colourbar has no label")
+            continue
+        if diagram or not ax.axison or not _has_data(ax):
+            continue
+        names = ("x", "y", "z") if getattr(ax, "name", "") == "3d" else ("x", "y")
+        for name in names:
+            axis = getattr(ax, f"{name}axis")
+            if not _axis_shows_scale(axis):
+                continue
+            if getattr(ax, f"get_{name}label")().strip() or (name != "z" and _label_from_sibling(ax, name, axes)):
+                continue
+            problems.append(f"{where(ax)}: the {name} axis shows a scale but has no label (quantity and unit)")
+
+    # legends
+    legends = [(ax.get_legend(), [ax]) for ax in axes if ax.get_legend() is not None]
+    legends += [(leg, axes) for leg in fig.legends]
+    for leg, owners in legends:
+        drawn = {}
+        for ax in owners:
+            for artist, label in zip(*ax.get_legend_handles_labels()):
+                drawn.setdefault(label, []).append((artist, ax))
+        for handle, text in zip(leg.legend_handles, leg.get_texts()):
+            label = text.get_text()
+            if handle is None or not _handle_visible(handle):
+                problems.append(f"legend entry {label!r}: its mark in the legend is invisible")
+                continue
+            artists = drawn.get(label, [])
+            if artists and not any(_drawn_in_view(a, ax, renderer) for a, ax in artists):
+                problems.append(f"legend entry {label!r}: what it names is not drawn inside the axes "
+                                "(invisible, no data, or outside the view)")
+
+    # maths as plain text, and text size
+    box = fig.get_tightbbox(renderer)
+    width_in = box.width + 2 * 0.1  # savefig(bbox_inches="tight") pads 0.1 in on each side
+    seen = set()
+    for text in fig.findobj(Text):
+        content = text.get_text()
+        if not (text.get_visible() and content.strip()):
+            continue
+        if not _overlaps(text.get_window_extent(renderer), fig.bbox, tol=2.0):  # a tick label outside the view
+            continue
+        plain = _MATH.sub(" ", content)
+        for pattern, advice in _ASCII_MATHS:
+            m = pattern.search(plain)
+            if m and (content, advice) not in seen:
+                seen.add((content, advice))
+                problems.append(f"text {content!r}: maths as plain text ({m.group(0)!r}); {advice}")
+        px = _text_px(text.get_fontsize(), width_in, display_px)
+        if px < min_text_px - 1e-9 and (content, "size") not in seen:
+            seen.add((content, "size"))
+            problems.append(f"text {content!r}: {text.get_fontsize():g} pt in a figure {width_in:.1f} in wide is "
+                            f"{px:.1f} px on screen at {display_px:g} px (at least {min_text_px:g} px): a larger font "
+                            "or a narrower figure")
+    return problems
+
+
+def lint_resolution(pixel_width, display_px=COLUMN_PX, resolution=RESOLUTION):
+    """Problems with a saved image ``pixel_width`` pixels wide shown ``display_px`` CSS pixels wide (empty when sharp).
+
+    The image must hold at least ``resolution`` saved pixels per displayed pixel.
+    """
+    if pixel_width < resolution * display_px:
+        return [f"the saved image is {pixel_width} px wide, shown {display_px:g} px wide: below {resolution}x its "
+                "displayed width, it blurs (raise the dpi)"]
+    return []
+
+
+def png_width(path):
+    """Pixel width of a PNG file, from its header."""
+    data = Path(path).read_bytes()[:24]
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError(f"{path} is not a PNG file")
+    return int.from_bytes(data[16:20], "big")
+
+
+def _auto_dpi(fig, display_px=COLUMN_PX, resolution=RESOLUTION):
+    """The smallest whole dpi, at least 150, at which the tight-cropped figure is ``resolution`` x ``display_px`` wide."""
+    import math
+
+    fig.canvas.draw()
+    width_in = fig.get_tightbbox(fig.canvas.get_renderer()).width + 0.2
+    return max(150, math.ceil(resolution * display_px / width_in) + 2)
+
+
+def show_figure(fig, number, *, dpi=None):
+    """Check ``fig`` (:func:`lint_figure`), save it as thesis figure ``number``, record it, show it with its caption.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     number : str
         Thesis figure number, e.g. ``"2.5c"``; must be in the registry.
-    dpi : int, default 150
+    dpi : int, optional
+        Default: the smallest at which the saved PNG is :data:`RESOLUTION` times as wide as
+        the column it is shown in (at least 150).
 
     Returns
     -------
     FigureRecord
         The manifest record written.
+
+    Raises
+    ------
+    FigureLintError
+        When the figure has a problem :func:`lint_figure` finds, or the saved PNG is too
+        coarse for its displayed width (:func:`lint_resolution`); nothing is recorded then.
     """
     registry = figure_registry()
     if number not in registry:
@@ -153,7 +448,16 @@ def show_figure(fig, number, *, dpi=150):
     folder = figure_dir()
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / info.file
+    problems = lint_figure(fig, diagram=info.diagram)
+    dpi = _auto_dpi(fig) if dpi is None else dpi
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    problems += lint_resolution(png_width(path))
+    if problems:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        path.unlink()
+        raise FigureLintError(f"Figure {number} does not pass the figure lint:\n  - " + "\n  - ".join(problems))
     record = FigureRecord(
         file=info.file,
         figure=number,
@@ -169,13 +473,17 @@ def show_figure(fig, number, *, dpi=150):
 
 
 def figure_markdown(info, url_prefix):
-    """The MyST figure directive showing ``info`` with its thesis number and caption."""
+    """The MyST figure directive showing ``info`` with its thesis number and caption.
+
+    The image fills the column (:data:`COLUMN_PX` wide at 1280 px), the width
+    :func:`lint_figure` checks the size of the figure's text at.
+    """
     alt = info.caption.replace("\n", " ")
     return (
         f"```{{figure}} {url_prefix}/{info.file}\n"
         f":name: {info.file[:-4]}\n"
         f":alt: Figure {info.figure}: {alt}\n"
-        f":width: 85%\n\n"
+        f":width: 100%\n\n"
         f"**Figure {info.figure}** ({info.source}). {info.caption}\n"
         "```\n"
     )
@@ -200,6 +508,6 @@ def _display(fig, info, path, dpi):
     else:
         plt.close(fig)
         data = Path(path).read_bytes()
-        width = int.from_bytes(data[16:20], "big")  # the PNG header's width in pixels, at the saved dpi
+        width = png_width(path)  # in pixels, at the saved dpi
         display(Image(data=data, format="png", width=max(1, round(width * SCREEN_DPI / dpi))))
         display(Markdown(f"**Figure {info.figure}** ({info.source}). {info.caption}"))
