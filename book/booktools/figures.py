@@ -232,6 +232,7 @@ def _overlaps(box, ax_box, tol=1.0):
 def _drawn_in_view(artist, ax, renderer):
     """Whether ``artist`` (drawn on ``ax``) leaves a mark inside the axes: visible, with data in the view."""
     import numpy as np
+    from matplotlib.collections import Collection, PathCollection
     from matplotlib.container import Container
     from matplotlib.lines import Line2D
     from matplotlib.transforms import Bbox
@@ -249,6 +250,23 @@ def _drawn_in_view(artist, ax, renderer):
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if not len(pts):
             return False
+        return _overlaps(Bbox([pts.min(axis=0), pts.max(axis=0)]), ax.bbox)
+    if isinstance(artist, Collection):
+        if isinstance(artist, PathCollection):  # a scatter: markers at the offsets
+            sizes = artist.get_sizes()
+            if len(sizes) and not np.any(np.asarray(sizes) > 0):
+                return False
+            pts = np.asarray(artist.get_offsets(), dtype=float)
+            transform = artist.get_offset_transform()
+        else:  # lines, polygons: their vertices
+            paths = [path.vertices for path in artist.get_paths() if len(path.vertices)]
+            if not paths:
+                return False
+            pts, transform = np.concatenate(paths), artist.get_transform()
+        pts = pts[np.all(np.isfinite(pts), axis=1)] if pts.size else pts.reshape(0, 2)
+        if not len(pts):
+            return False
+        pts = transform.transform(pts)
         return _overlaps(Bbox([pts.min(axis=0), pts.max(axis=0)]), ax.bbox)
     try:
         box = artist.get_window_extent(renderer)
@@ -365,13 +383,21 @@ def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEX
                 problems.append(f"legend entry {label!r}: what it names is not drawn inside the axes "
                                 "(invisible, no data, or outside the view)")
 
-    # maths as plain text, and text size
+    # maths as plain text, and text size (tick labels of ticks outside the view are not drawn)
+    hidden = set()
+    for ax in axes:
+        for axis in ax._axis_map.values():
+            lo, hi = sorted(axis.get_view_interval())
+            span = (hi - lo) * 1e-6
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                if not lo - span <= tick.get_loc() <= hi + span:
+                    hidden.update({id(tick.label1), id(tick.label2)})
     box = fig.get_tightbbox(renderer)
     width_in = box.width + 2 * 0.1  # savefig(bbox_inches="tight") pads 0.1 in on each side
     seen = set()
     for text in fig.findobj(Text):
         content = text.get_text()
-        if not (text.get_visible() and content.strip()):
+        if not (text.get_visible() and content.strip()) or id(text) in hidden:
             continue
         if not _overlaps(text.get_window_extent(renderer), fig.bbox, tol=2.0):  # a tick label outside the view
             continue

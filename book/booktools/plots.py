@@ -1,10 +1,16 @@
-"""The book's small plotting vocabulary, shared by every chapter.
+r"""The book's small plotting vocabulary, shared by every chapter.
 
 One colour per role, the same in every figure: readings blue, predictions red, filter
 estimates and the truth black or dark, admissible regions shaded. Chapter 7's four
 solutions keep the colours of the thesis captions (Baseline blue, Standard QR red,
-Standard QhatRhat yellow, Direct purple). Nothing here runs at import time; every helper
-draws on the axes it is given and returns what it drew.
+Standard $\hat{Q}\hat{R}$ yellow, Direct purple). The solutions keep their ASCII names in
+code (``"Standard QhatRhat"``); a figure shows them as maths (:func:`solution_label`).
+Nothing here runs at import time; every helper draws on the axes it is given and returns
+what it drew.
+
+Every figure is shown at the width of the book's column and checked by
+:func:`booktools.figures.lint_figure`: a figure 6.4 in wide keeps its text at 7 pt or
+more, a wider one proportionally more (:data:`TEXT_PT`).
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ import numpy as np
 __all__ = [
     "COLORS",
     "SOLUTION_COLORS",
+    "TEXT_PT",
+    "solution_label",
     "new_figure",
     "plot_readings",
     "plot_track",
@@ -42,6 +50,15 @@ SOLUTION_COLORS = {
     "Direct": "#7b3fa0",
     "Direct ARX": "#8c8c8c",
 }
+
+
+#: Font size (pt) of legends and small titles in a figure about 6.4 in wide shown at the column's width.
+TEXT_PT = 8
+
+
+def solution_label(name):
+    """A solution's name as a figure shows it: ``"Standard QhatRhat, B estimated"`` -> ``"Standard $\\hat{Q}\\hat{R}$, B estimated"``."""
+    return str(name).replace("QhatRhat", r"$\hat{Q}\hat{R}$")
 
 
 def new_figure(nrows=1, ncols=1, *, width=6.4, height=3.6, **kwargs):
@@ -99,7 +116,8 @@ def plot_residual_analysis(analysis, *, residual_names=None, input_names=None, t
     """Figs. 7.5/7.6 style: residual autocorrelation (left) and residual-input cross-correlation.
 
     One row per residual component; the first column shows the whiteness test, the others
-    the independence test for each filter input, with the confidence band shaded.
+    the independence test for each filter input, with the confidence band shaded (in the
+    legend of the first panel). The panels of a column share their lag axis.
 
     Returns
     -------
@@ -107,23 +125,27 @@ def plot_residual_analysis(analysis, *, residual_names=None, input_names=None, t
     """
     ne = analysis.acf.shape[1]
     nu = analysis.ccf.shape[2]
-    residual_names = residual_names or [f"e{i + 1}" for i in range(ne)]
-    input_names = input_names or [f"u{j + 1}" for j in range(nu)]
-    fig, axes = new_figure(ne, 1 + nu, width=3.6, height=2.4)
+    residual_names = residual_names or [f"$e_{i + 1}$" for i in range(ne)]
+    input_names = input_names or [f"$u_{j + 1}$" for j in range(nu)]
+    width = 3.4 if nu == 1 else 2.5
+    fig, axes = new_figure(ne, 1 + nu, width=width, height=2.3, sharex="col")
     band = dict(color="0.85", label=f"{100 * analysis.level:.0f} % bounds")
     lags_auto = np.arange(analysis.acf.shape[0])
     for i in range(ne):
         ax = axes[i, 0]
         ax.axhspan(-analysis.bound, analysis.bound, **band)
         ax.vlines(lags_auto[1:], 0, analysis.acf[1:, i], color=COLORS["reading"], lw=2)
-        ax.set_title(f"autocorrelation of {residual_names[i]}", fontsize=9)
+        ax.set_title(f"autocorrelation of {residual_names[i]}", fontsize=TEXT_PT + 1)
+        ax.set_ylabel("autocorrelation")
         for j in range(nu):
             ax = axes[i, 1 + j]
             ax.axhspan(-analysis.bound, analysis.bound, **band)
             ax.vlines(analysis.lags, 0, analysis.ccf[:, i, j], color=COLORS["prediction"], lw=2)
-            ax.set_title(f"{residual_names[i]} vs {input_names[j]}", fontsize=9)
+            ax.set_title(f"{residual_names[i]} against {input_names[j]}", fontsize=TEXT_PT + 1)
+            ax.set_ylabel("cross-correlation")
     for ax in axes[-1]:
         ax.set_xlabel("lag")
+    axes[0, 0].legend(fontsize=TEXT_PT, loc="upper right")
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -176,10 +198,14 @@ def boxplot_by_solution(ax, groups, solutions, *, truth=None, positions_per_grou
 
 
 def legend_for_solutions(ax, solutions, **kwargs):
-    """A legend with one coloured patch per solution."""
+    """A legend with one coloured patch per solution (named by :func:`solution_label`).
+
+    ``extra=[artists]`` appends entries (a dashed line standing for the truth); other keywords go to ``ax.legend``.
+    """
     from matplotlib.patches import Patch
 
-    handles = [Patch(facecolor=SOLUTION_COLORS[s], alpha=0.75, label=s) for s in solutions]
+    handles = [Patch(facecolor=SOLUTION_COLORS[s], alpha=0.75, label=solution_label(s)) for s in solutions]
+    handles += kwargs.pop("extra", [])
     return ax.legend(handles=handles, **kwargs)
 
 
@@ -195,7 +221,8 @@ def histogram_by_solution(ax, values, solutions, *, truth=None, bins=40, range_=
         pad = 0.05 * (hi - lo or 1.0)
         range_ = (lo - pad, hi + pad)
     for s, v in zip(solutions, finite):
-        ax.hist(np.clip(v, *range_), bins=bins, range=range_, color=SOLUTION_COLORS[s], alpha=0.55, label=s)
+        ax.hist(np.clip(v, *range_), bins=bins, range=range_, color=SOLUTION_COLORS[s], alpha=0.55,
+                label=solution_label(s))
     if truth is not None:
         ax.axvline(truth, color="black", lw=1.2, ls="--", label="truth")
     return range_
@@ -214,4 +241,4 @@ def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
     ax.errorbar(sizes * shift, [st["mean"] for st in stats], yerr=[k * st[spread] for st in stats], fmt="o",
                 capsize=3, **kwargs)
     ax.set_xscale("log")
-    ax.set_xlabel("identification samples N")
+    ax.set_xlabel("identification samples $N$")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from booktools import plots
@@ -84,15 +86,18 @@ def estimate_b_table(res, solutions):
 
 
 def estimate_b_figure(res, solutions):
-    fig, ax = plots.new_figure(width=7.6, height=3.8)
+    """Fig. B8.1: boxplots of the state-averaged fit of each solution (B known or estimated)."""
+    fig, ax = plots.new_figure(width=7.2, height=3.6)
     data = [res[stored_name("fit", s)].mean(axis=1) for s in solutions]
     data = [d[np.isfinite(d)] for d in data]
     box = ax.boxplot(data, showfliers=False, patch_artist=True)
     for patch, s in zip(box["boxes"], solutions):
         patch.set_facecolor(plots.SOLUTION_COLORS.get(s.split(",")[0], "0.8"))
         patch.set_alpha(0.6)
-    ax.set_xticks(range(1, len(solutions) + 1), [s.replace(", ", ",\n") for s in solutions], fontsize=8)
-    ax.set_ylabel("NRMSE fit, mean over the states")
+    ax.set_xticks(range(1, len(solutions) + 1), [plots.solution_label(s).replace(", ", ",\n") for s in solutions],
+                  fontsize=8)
+    ax.set_xlabel("solution")
+    ax.set_ylabel("NRMSE fit (%), mean over the states")
     ax.grid(axis="y", alpha=0.3)
     return fig
 
@@ -137,7 +142,11 @@ def predicted_rows(results):
 
 
 def predicted_figure(results):
-    fig, ax = plots.new_figure(width=7.2, height=3.6)
+    """Fig. B8.3: boxplots of the relative parameter error of the direct filter fitted on each estimate."""
+    from matplotlib.patches import Patch
+
+    fig, ax = plots.new_figure(width=6.4, height=3.4)
+    handles = []
     names = list(results)
     pos = np.arange(len(names))
     for shift, kind, color in ((-0.18, "filtered", plots.COLORS["estimate"]), (0.18, "predicted", plots.COLORS["prediction"])):
@@ -147,11 +156,12 @@ def predicted_figure(results):
         for patch in box["boxes"]:
             patch.set_facecolor(color)
             patch.set_alpha(0.5)
-        ax.plot([], [], "s", color=color, alpha=0.5, label=label)
+        handles.append(Patch(facecolor=color, alpha=0.5, label=label))
     ax.set_xticks(pos, names)
     ax.set_yscale("log")
+    ax.set_xlabel("experiment")
     ax.set_ylabel(r"$\|\hat\theta - \theta_0\| / \|\theta_0\|$")
-    ax.legend(fontsize=8)
+    ax.legend(handles=handles, fontsize=9)
     ax.grid(axis="y", alpha=0.3)
     return fig
 
@@ -194,21 +204,27 @@ def partial_rows(results, orders):
 
 def partial_figure(results, orders, sizes):
     """Median loss to the Baseline against the order, one panel per size (``results[(z, size)]``)."""
-    fig, axes = plots.new_figure(ncols=len(sizes), width=3.6, height=3.4, sharey=True)
+    fig, axes = plots.new_figure(ncols=len(sizes), width=min(3.3, 6.8 / len(sizes)), height=3.0, sharey=True)
     axes = np.atleast_1d(axes).ravel()
     losses = partial_losses(results, orders)
     for ax, size in zip(axes, sizes):
         for (name, n_id), loss in losses.items():
             if n_id == size:
-                ax.plot(orders, [loss[n] for n in orders], "o-", label=name)
+                ax.plot(orders, [loss[n] for n in orders], "o-", label=_desired_label(name))
         ax.axhline(0, color="black", lw=0.8)
         ax.set_xticks(list(orders))
         ax.set_xlabel("order of the direct filter")
         ax.set_title(f"$N_{{ID}}$ = {size}", fontsize=9)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("median loss of fit to the Baseline")
-    axes[0].legend(fontsize=7)
+    axes[0].set_ylabel("median loss of fit to the Baseline (%)")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
     return fig
+
+
+def _desired_label(name):
+    """A desired variable as maths: ``"x1 - x2 + x3"`` -> ``"$z = x_1 - x_2 + x_3$"``."""
+    return "$z = " + re.sub(r"\bx(\d)\b", r"x_\1", str(name)) + "$"
 
 
 def sweep_medians(by_size, solutions):
@@ -227,14 +243,15 @@ def sweep_medians(by_size, solutions):
 
 
 def sweep_figure(by_size, solutions):
-    fig, ax = plots.new_figure(width=6.6, height=3.8)
+    """Fig. B8.2: the median state-averaged fit of each solution against the identification size."""
+    fig, ax = plots.new_figure(width=6.4, height=3.6)
     sizes = list(by_size)
     for s, med in sweep_medians(by_size, solutions).items():
-        ax.plot(sizes, med, marker="o", label=s, color=plots.SOLUTION_COLORS.get(s.split(",")[0]),
+        ax.plot(sizes, med, marker="o", label=plots.solution_label(s), color=plots.SOLUTION_COLORS.get(s.split(",")[0]),
                 ls="--" if "estimated" in s or "N4SID" in s else "-")
     ax.set_xscale("log")
     ax.set_xlabel("identification samples $N_{ID}$")
-    ax.set_ylabel("median NRMSE fit, mean over states")
-    ax.legend(fontsize=7)
+    ax.set_ylabel("median NRMSE fit (%), mean over states")
+    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig

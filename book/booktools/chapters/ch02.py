@@ -8,6 +8,7 @@ Each function draws from numbers the chapter computed and returns the figure for
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from booktools import plots
 from ddfilter_lite.foundations import scales
@@ -21,8 +22,10 @@ def two_scales_figure(readings, errors):
     band = scales.consistent_interval(readings, errors)
     fig, ax = plots.new_figure(width=5.0, height=3.4)
     plots.plot_readings(ax, [0, 1], readings, error=errors, label="readings with max. error")
-    plots.shade_band(ax, band.lo, band.hi, label=f"admissible: {band.lo:g}-{band.hi:g} kg")
+    admissible = f"{band.lo:g} kg" if band.lo == band.hi else f"{band.lo:g} to {band.hi:g} kg"
+    plots.shade_band(ax, band.lo, band.hi, label=f"weights both admit: {admissible}")
     ax.set_xticks([0, 1], ["scale A", "scale B"])
+    ax.set_xlabel("scale")
     ax.set_xlim(-0.6, 1.6)
     ax.set_ylim(68, 102)
     ax.set_ylabel("weight (kg)")
@@ -55,7 +58,8 @@ def paths_figure(days, z, e, paths, lines, example, ls_line):
         plots.plot_track(ax, days, path, "hypothesis", label="admissible paths" if i == 0 else None)
     for (a, b), what in zip(lines, ("steepest loss", "steepest gain")):
         plots.plot_track(ax, days, a + b * days, "hypothesis", ls="--", lw=1.5, label=f"{what}: {b:+.1f} kg/day")
-    ax.plot(example["day"], example["weight"], "--", color=plots.COLORS["hypothesis"], lw=2, label="82 -> 86 kg")
+    ax.plot(example["day"], example["weight"], "--", color=plots.COLORS["hypothesis"], lw=2,
+            label=f"the thesis's example: {example['weight'][0]:g} to {example['weight'][-1]:g} kg")
     plots.plot_readings(ax, days, z, error=e, label="readings $z_k$")
     a_ls, b_ls = ls_line
     plots.plot_track(ax, days, a_ls + b_ls * days, "truth", label=r"estimate $\hat{x}_k$ (least squares)")
@@ -80,15 +84,20 @@ def readings_figure(days, z, error, hypothesis, label):
 
 def step_figure(first, reading, prediction, estimate):
     """Fig. 2.4: one predict-correct step: estimate, prediction, reading, residual, new estimate."""
-    fig, ax = plots.new_figure(width=5.0, height=3.6)
-    ax.plot([0], [first], "s", color=plots.COLORS["estimate"], ms=8, label="estimate, day 0")
+    fig, ax = plots.new_figure(width=5.6, height=3.8)
+    ax.plot([0], [first], "s", color=plots.COLORS["estimate"], ms=8, label=r"estimate $\hat{x}_0$ (day 0)")
     ax.plot([0, 1], [first, prediction], ":", color=plots.COLORS["prediction"])
-    ax.plot([1], [prediction], "v", color=plots.COLORS["prediction"], ms=9, label=f"prediction {prediction:.1f} kg")
-    ax.plot([1], [reading], "o", color=plots.COLORS["reading"], ms=8, label=f"reading {reading:.1f} kg")
-    ax.vlines(1.0, prediction, reading, color=plots.COLORS["residual"], lw=2, label="residual")
-    ax.plot([1], [estimate], "*", color="tab:green", ms=14, label=f"new estimate {estimate:.2f} kg")
+    ax.plot([1], [prediction], "v", color=plots.COLORS["prediction"], ms=9,
+            label=rf"prediction $\bar{{x}}_1$ = {prediction:.1f} kg")
+    ax.plot([1], [reading], "o", color=plots.COLORS["reading"], ms=8, label=f"reading $z_1$ = {reading:.1f} kg")
+    ax.vlines(1.0, prediction, reading, color=plots.COLORS["residual"], lw=2, label=r"residual $z_1 - \bar{x}_1$")
+    ax.plot([1], [estimate], "*", color="tab:green", ms=14, label=rf"new estimate $\hat{{x}}_1$ = {estimate:.2f} kg")
+    share = (estimate - prediction) / (reading - prediction) if reading != prediction else 0.0
+    ax.annotate(rf"$\hat{{x}}_1 = \bar{{x}}_1 + {share:.2g}\,(z_1 - \bar{{x}}_1)$", (1, estimate), xytext=(14, 0),
+                textcoords="offset points", va="center", fontsize=9)
     ax.set_xticks([0, 1], ["day 0", "day 1"])
-    ax.set_xlim(-0.4, 1.6)
+    ax.set_xlabel("time")
+    ax.set_xlim(-0.4, 2.1)
     ax.set_ylabel("weight (kg)")
     ax.legend(fontsize=8, loc="upper left")
     return fig
@@ -104,7 +113,7 @@ def gh_run_figure(days, z, x0, result, truth_day0, gain_book, gain_printed, titl
     plots.plot_track(ax, d_all, truth_day0 + gain_book * d_all, "truth", label="true weight (1 lb/day)")
     ax.plot(d_all, truth_day0 + gain_printed * d_all, "--", color="0.6", lw=1, label="truth as printed (1 kg/day)")
     ax.set_title(title, fontsize=10)
-    ax.set_xlabel("day")
+    ax.set_xlabel("day k")
     ax.set_ylabel("weight (kg)")
     ax.legend(fontsize=8, loc="upper left")
     return fig
@@ -114,12 +123,17 @@ def stability_figure(G, H, rho, points):
     """Fig. B2.2: the spectral radius of (I - KH)F over the (g, h) plane, its unit contour, the triangle, ``points``."""
     fig, ax = plots.new_figure(width=5.2, height=4.0)
     cs = ax.contourf(G, H, np.minimum(rho, 1.5), levels=np.linspace(0, 1.5, 16), cmap="viridis")
-    ax.contour(G, H, rho, levels=[1.0], colors="white", linewidths=2)
-    ax.plot([0, 2, 0, 0], [0, 0, 4, 0], "r--", lw=1, label="0 < g < 2, 0 < h < 4 - 2g")
-    for name, (g, h) in points.items():
-        ax.plot(g, h, "o", ms=7, label=f"Fig. {name}")
-    fig.colorbar(cs, label="spectral radius of (I - KH)F (clipped at 1.5)")
-    ax.set_xlabel("g")
-    ax.set_ylabel("h")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.contour(G, H, rho, levels=[1.0], colors="black", linewidths=2)
+    ax.plot([0, 2, 0, 0], [0, 0, 4, 0], "r--", lw=1.2, label=r"$0 < g < 2,\ 0 < h < 4 - 2g$")
+    at = {}  # figures run with the same gains share one dot (Figs. 2.5a and 2.5b)
+    for name, gh_pair in points.items():
+        at.setdefault(tuple(float(v) for v in gh_pair), []).append(name)
+    for (g, h), names in at.items():
+        ax.plot(g, h, "o", ms=7, mec="black", label=("Figs. " if len(names) > 1 else "Fig. ") + ", ".join(names))
+    fig.colorbar(cs, label=r"spectral radius of $(I - KH)F$ (clipped at 1.5)")
+    ax.set_xlabel("gain $g$ (level)")
+    ax.set_ylabel("gain $h$ (rate)")
+    handles, _ = ax.get_legend_handles_labels()
+    unit = Line2D([], [], color="black", lw=2, label="spectral radius = 1")
+    ax.legend(handles=[unit, *handles], fontsize=8, loc="upper right")
     return fig

@@ -6,6 +6,7 @@ density computed twice (:func:`table_3_1_rows`)."""
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from booktools import diagrams, plots
 from ddfilter_lite.foundations.densities import brute_force_density, table_3_1
@@ -51,18 +52,24 @@ def table_3_1_rows(model, y, u, *, k, T, lag):
 def moments_figure(theory, sample_mean, sample_P):
     """Fig. B3.1: means (3.15) and variances (3.18d) per state, formula as lines, sample as dots."""
     n_steps, nx = theory["x_mean"].shape
-    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.2)
+    fig, axes = plots.new_figure(1, 2, width=3.4, height=3.0)
     k_axis = np.arange(n_steps)
     for i in range(nx):
-        axes[0, 0].plot(k_axis, theory["x_mean"][:, i], color=f"C{i}", label=f"(3.15) state {i + 1}")
+        axes[0, 0].plot(k_axis, theory["x_mean"][:, i], color=f"C{i}", label=f"state {i + 1}")
         axes[0, 0].plot(k_axis, sample_mean[:, i], "o", color=f"C{i}", ms=3)
-        axes[0, 1].plot(k_axis, theory["P"][:, i, i], color=f"C{i}", label=f"(3.18d) state {i + 1}")
+        axes[0, 1].plot(k_axis, theory["P"][:, i, i], color=f"C{i}", label=f"state {i + 1}")
         axes[0, 1].plot(k_axis, sample_P[:, i, i], "o", color=f"C{i}", ms=3)
-    axes[0, 0].set_title("means: formula (lines), sample (dots)", fontsize=9)
-    axes[0, 1].set_title("variances: formula (lines), sample (dots)", fontsize=9)
+    axes[0, 0].set_title(r"means: (3.15) against the sample", fontsize=9)
+    axes[0, 1].set_title(r"variances: (3.18d) against the sample", fontsize=9)
+    axes[0, 0].set_ylabel(r"mean of $x_k^i$")
+    axes[0, 1].set_ylabel(r"variance of $x_k^i$")
     for ax in axes[0]:
-        ax.set_xlabel("k")
-    axes[0, 1].legend(fontsize=7)
+        ax.set_xlabel("time step $k$")
+    handles = [Line2D([], [], color="0.3", label="formula"), Line2D([], [], ls="none", marker="o", ms=3,
+                                                                      color="0.3", label="sample")]
+    handles += axes[0, 1].get_legend_handles_labels()[0]
+    axes[0, 1].legend(handles=handles, fontsize=8)
+    fig.tight_layout()
     return fig
 
 
@@ -78,7 +85,7 @@ def network_figure(n_steps=5):
 
 def posterior_figure(grid, dens, x_true, y):
     """Fig. 3.2: prior, scaled likelihood and posterior on the grid for the first three steps."""
-    fig, axes = plots.new_figure(1, 3, width=3.4, height=3.0, sharey=True)
+    fig, axes = plots.new_figure(1, 3, width=2.3, height=2.6, sharey=True)
     for j, k in enumerate((0, 1, 2)):
         ax = axes[0, j]
         lik = dens.likelihood[k] / (dens.likelihood[k].sum() * (grid[1] - grid[0]))
@@ -88,9 +95,12 @@ def posterior_figure(grid, dens, x_true, y):
                         label=r"posterior $p(x_k\mid Y_k)$")
         ax.axvline(x_true[k], color="black", lw=0.8, label="true state" if j == 0 else None)
         ax.set_xlim(-7, 7)
-        ax.set_title(f"k = {k}: predict, then correct with y = {y[k]:.2f}", fontsize=8)
-        ax.set_xlabel("x")
-    axes[0, 0].legend(fontsize=7, loc="upper left")
+        ax.set_title(f"$k = {k}$: reading $y_k$ = {y[k]:.2f}", fontsize=8)
+        ax.set_xlabel("state $x_k$")
+    axes[0, 0].set_ylabel("density")
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="lower center", ncols=2,
+               bbox_to_anchor=(0.5, -0.16), frameon=False)
+    fig.tight_layout()
     return fig
 
 
@@ -124,21 +134,22 @@ def convergence_figure(gap_P, gap_K):
     fig, ax = plots.new_figure(width=5.6, height=3.2)
     ax.semilogy(gap_P, label=r"$\|P_{k|k-1} - P_\infty\| / \|P_\infty\|$")
     ax.semilogy(gap_K, label=r"$\|K_k - K_\infty\| / \|K_\infty\|$")
-    ax.set_xlabel("k")
-    ax.legend(fontsize=8)
+    ax.set_xlabel("time step $k$")
+    ax.set_ylabel("relative distance")
+    ax.legend(fontsize=9)
     return fig
 
 
 def whiteness_figure(tests):
     """Fig. B3.3: autocorrelations of the standardized innovations per filter, with the 95 % bounds."""
-    fig, axes = plots.new_figure(1, len(tests), width=4.4, height=3.0, sharey=True)
+    fig, axes = plots.new_figure(1, len(tests), width=3.3, height=2.8, sharey=True)
     for ax, (name, t) in zip(axes[0], tests.items()):
         lags = np.arange(1, t.acf.shape[0])
         for i in range(t.acf.shape[1]):
-            ax.vlines(lags + 0.2 * i, 0, t.acf[1:, i], color=f"C{i}", lw=2, label=f"component {i + 1}")
+            ax.vlines(lags + 0.2 * i, 0, t.acf[1:, i], color=f"C{i}", lw=2, label=f"innovation {i + 1}")
         ax.axhspan(-t.bound, t.bound, color="0.85", label="95 % bounds")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("lag")
     axes[0, 0].set_ylabel("autocorrelation")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=8)
     return fig

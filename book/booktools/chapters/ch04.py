@@ -21,11 +21,11 @@ def _scheme(width=7.4, height=3.6):
 def paradigms_figure():
     """Fig. 4.1: the standard (two steps) and the direct (one step) data-driven filter design."""
     fig, ax = _scheme(7.6, 4.2)
-    diagrams.draw_box(ax, (3.0, 4.2), "data  (u, y, z)\nidentification set", width=3.2, height=0.9, color="white")
-    diagrams.draw_box(ax, (0.6, 2.4), "system identification\nS_hat = M(theta_N)", width=3.0, height=0.9)
-    diagrams.draw_box(ax, (0.6, 0.6), "model-based filter design\n(Kalman, on S_hat)", width=3.0, height=0.9)
-    diagrams.draw_box(ax, (5.4, 1.5), "direct filter design\nmin J_N(theta_DF)  (6.7)", width=3.0, height=1.1, color="#efe3f5")
-    diagrams.draw_box(ax, (3.0, -1.1), "filter  theta = [A1, By0, Bu1]\n(the same form for both)", width=3.6, height=0.9,
+    diagrams.draw_box(ax, (3.0, 4.2), "data $(u, y, z)$\nidentification set", width=3.2, height=0.9, color="white")
+    diagrams.draw_box(ax, (0.6, 2.4), "system identification\n" + r"$\hat{S} = \mathcal{M}(\hat{\theta}_N)$", width=3.0, height=0.9)
+    diagrams.draw_box(ax, (0.6, 0.6), "model-based filter design\n" + r"(Kalman, on $\hat{S}$)", width=3.0, height=0.9)
+    diagrams.draw_box(ax, (5.4, 1.5), "direct filter design\n" + r"$\min\ J_N(\theta_{DF})$  (6.7)", width=3.0, height=1.1, color="#efe3f5")
+    diagrams.draw_box(ax, (3.0, -1.1), r"filter $\theta = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]$" + "\n(the same form for both)", width=3.6, height=0.9,
                       color="#e3f2e1")
     diagrams.draw_arrow(ax, (2.2, 3.75), (1.0, 2.85), shrink=2)
     diagrams.draw_arrow(ax, (0.6, 1.95), (0.6, 1.05), shrink=2)
@@ -42,15 +42,15 @@ def paradigms_figure():
 def feedback_figure():
     """Fig. 4.2: the feedback architecture for estimating the noise covariances."""
     fig, ax = _scheme()
-    diagrams.draw_box(ax, (0.0, 1.0), "measurements\ny_k", width=2.0, height=0.9, color="white")
-    diagrams.draw_box(ax, (3.4, 1.0), "joint (nonlinear) estimator\nof x_k and Q, R", width=3.4, height=1.1)
-    diagrams.draw_box(ax, (7.2, 1.8), "x_hat_k", width=1.6, height=0.7, color="white")
-    diagrams.draw_box(ax, (7.2, 0.2), "Q_hat, R_hat", width=1.6, height=0.7, color="white")
+    diagrams.draw_box(ax, (0.0, 1.0), "measurements\n$y_k$", width=2.0, height=0.9, color="white")
+    diagrams.draw_box(ax, (3.4, 1.0), "joint (nonlinear) estimator\nof $x_k$ and $Q$, $R$", width=3.4, height=1.1)
+    diagrams.draw_box(ax, (7.2, 1.8), r"$\hat{x}_k$", width=1.6, height=0.7, color="white")
+    diagrams.draw_box(ax, (7.2, 0.2), r"$\hat{Q}$, $\hat{R}$", width=1.6, height=0.7, color="white")
     diagrams.draw_arrow(ax, (1.0, 1.0), (1.7, 1.0), shrink=2)
     diagrams.draw_arrow(ax, (5.1, 1.3), (6.4, 1.8), shrink=2)
     diagrams.draw_arrow(ax, (5.1, 0.7), (6.4, 0.2), shrink=2)
     diagrams.draw_arrow(ax, (7.2, -0.15), (3.4, 0.45), rad=-0.35, shrink=2)
-    ax.text(5.6, -0.75, "feedback: the covariance estimates drive the state estimator", ha="center", fontsize=8)
+    ax.text(5.6, -0.75, "feedback: the covariance estimates drive the state estimator", ha="center", fontsize=9)
     ax.set_xlim(-1.2, 8.2)
     ax.set_ylim(-1.1, 2.6)
     return fig
@@ -59,12 +59,12 @@ def feedback_figure():
 def feedback_free_figure():
     """Fig. 4.3: the feedback-free (correlation) architecture of Section 4.2.4."""
     fig, ax = _scheme()
-    diagrams.draw_box(ax, (0.0, 1.0), "measurements\ny_k", width=2.0, height=0.9, color="white")
-    diagrams.draw_box(ax, (3.0, 1.0), "fixed non-optimal\nfilter (gain L)", width=2.6, height=1.0)
-    diagrams.draw_box(ax, (6.6, 1.0), "statistics of the\ninnovations -> Q_hat, R_hat", width=3.2, height=1.0)
+    diagrams.draw_box(ax, (0.0, 1.0), "measurements\n$y_k$", width=2.0, height=0.9, color="white")
+    diagrams.draw_box(ax, (3.0, 1.0), "fixed non-optimal\nfilter (gain $L$)", width=2.6, height=1.0)
+    diagrams.draw_box(ax, (6.6, 1.0), "statistics of the\n" + r"innovations $\to \hat{Q}, \hat{R}$", width=3.2, height=1.0)
     diagrams.draw_arrow(ax, (1.0, 1.0), (1.7, 1.0), shrink=2)
-    diagrams.draw_arrow(ax, (4.3, 1.0), (5.0, 1.0), text="eps_k", shrink=2)
-    ax.text(3.3, -0.1, "feedback-free: the estimates never reach the filter", ha="center", fontsize=8)
+    diagrams.draw_arrow(ax, (4.3, 1.0), (5.0, 1.0), text=r"$\varepsilon_k$", shrink=2)
+    ax.text(3.3, -0.1, "feedback-free: the estimates never reach the filter", ha="center", fontsize=9)
     ax.set_xlim(-1.2, 8.4)
     ax.set_ylim(-0.6, 2.0)
     return fig
@@ -76,33 +76,36 @@ def attractor_figure(x):
     fig.clf()
     ax = fig.add_subplot(projection="3d")
     ax.plot(*x.T, lw=0.3, color=plots.COLORS["reading"])
-    ax.set_xlabel("$x^1$")
-    ax.set_ylabel("$x^2$")
-    ax.set_zlabel("$x^3$")
+    ax.set_xlabel("$x^1_k$")
+    ax.set_ylabel("$x^2_k$")
+    ax.set_zlabel("$x^3_k$")
     return fig
 
 
 def validation_figure(k, z_true, z_hat, label, window=800):
     """Fig. 4.5: the noise-free ``z`` and the direct filter's estimate over the first ``window`` validation steps."""
     fig, ax = plots.new_figure(width=6.8, height=3.4)
-    ax.plot(k, z_true, color="black", lw=0.8, label="z = x2 x3 (noise free)")
+    ax.plot(k, z_true, color="black", lw=0.8, label=r"$z_k = x^2_k x^3_k$ (noise free)")
     ax.plot(k, z_hat, color=plots.COLORS["prediction"], lw=0.8, label=label)
     ax.set_xlim(k[0], k[0] + window)
-    ax.set_xlabel("k (validation set)")
-    ax.set_ylabel("z")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.set_xlabel("time step $k$ (validation set)")
+    ax.set_ylabel("desired variable $z_k$")
+    ax.legend(fontsize=9, loc="upper right")
     return fig
 
 
 def selection_figure(table, thesis_rmse, err):
     """Fig. B4.1: validation RMSE against the neurons ``r`` (``table`` of :func:`select_network`), error histogram."""
-    fig, axes = plots.new_figure(1, 2, width=4.4, height=3.2)
-    axes[0, 0].plot(list(table), [np.sqrt(v[0]) for v in table.values()], "o-", color=plots.SOLUTION_COLORS["Direct"])
-    axes[0, 0].set_xlabel("neurons r")
-    axes[0, 0].set_ylabel("validation RMSE (noisy z)")
+    fig, axes = plots.new_figure(1, 2, width=3.4, height=3.0)
+    axes[0, 0].plot(list(table), [np.sqrt(v[0]) for v in table.values()], "o-", color=plots.SOLUTION_COLORS["Direct"],
+                    label="this run")
+    axes[0, 0].set_xlabel("neurons $r$")
+    axes[0, 0].set_ylabel("validation RMSE (noisy $z_k$)")
     axes[0, 0].axhline(thesis_rmse, color="black", ls="--", lw=1, label=f"thesis: {thesis_rmse:g}")
-    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].legend(fontsize=9)
     axes[0, 1].hist(err, bins=50, color=plots.SOLUTION_COLORS["Direct"], alpha=0.7)
-    axes[0, 1].set_xlabel("z_hat - x2 x3 (validation)")
-    axes[0, 1].set_title(f"estimation error: mean {err.mean():+.2f}, sd {err.std():.2f}", fontsize=9)
+    axes[0, 1].set_xlabel(r"error $\hat{z}_k - x^2_k x^3_k$ (validation)")
+    axes[0, 1].set_ylabel("time steps")
+    axes[0, 1].set_title(f"mean {err.mean():+.2f}, sd {err.std():.2f}", fontsize=9)
+    fig.tight_layout()
     return fig

@@ -7,6 +7,9 @@ Each function draws one figure from the chapter's Monte-Carlo results and return
 
 from __future__ import annotations
 
+import re
+
+import numpy as np
 from matplotlib.ticker import NullFormatter
 
 from booktools import plots
@@ -21,31 +24,37 @@ def _by_size(runs, name):
 
 def identification_figure(ident, truth, limit):
     """Fig. B5.1: LS and IV estimates of A and C against N; ``truth`` and ``limit`` (5.8d) by matrix name."""
-    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
+    fig, axes = plots.new_figure(1, 2, width=3.4, height=3.0)
     for ax, name in zip(axes[0], ("A", "C")):
         plots.errorbars_by_size(ax, _by_size(ident, f"{name}_LS"), shift=0.97, color=plots.COLORS["prediction"],
-                          label="least squares (5.8)/(5.16)")
+                                label="least squares (5.8)/(5.16)")
         plots.errorbars_by_size(ax, _by_size(ident, f"{name}_IV"), shift=1.03, color=plots.COLORS["estimate"],
-                          label="instrumental variable (5.11)/(5.19)")
+                                label="instrumental variable (5.11)/(5.19)")
         ax.axhline(truth[name], color="black", lw=1, label="truth")
         ax.axhline(limit[name], color=plots.COLORS["prediction"], ls=":", lw=1, label="LS limit from (5.8d)")
-        ax.set_title(f"estimates of {name}", fontsize=10)
-    axes[0, 0].legend(fontsize=7)
+        ax.set_title(rf"estimates of ${name}$ (mean $\pm$ 2 s.e.)", fontsize=9)
+        ax.set_ylabel(rf"$\hat{{{name}}}$")
+    fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=9, loc="upper center", ncols=2,
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
 def als_figure(als_runs, truth):
     """Fig. B5.2: ALS estimates of Q and R against N, three variants; ``truth`` = {"Q": .., "R": ..}."""
-    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
-    variants = (("true_ls", "unconstrained, true A, C", "0.3", 0.95),
-                ("iv_ls", "unconstrained, A_IV, C_IV", plots.COLORS["estimate"], 1.0),
-                ("constrained", "constrained (5.44), A_IV, C_IV", plots.COLORS["prediction"], 1.05))
+    fig, axes = plots.new_figure(1, 2, width=3.4, height=3.0)
+    variants = (("true_ls", "unconstrained, true $A$, $C$", "0.3", 0.95),
+                ("iv_ls", r"unconstrained, $\hat{A}_{IV}$, $\hat{C}_{IV}$", plots.COLORS["estimate"], 1.0),
+                ("constrained", r"constrained (5.44), $\hat{A}_{IV}$, $\hat{C}_{IV}$", plots.COLORS["prediction"], 1.05))
     for ax, name in zip(axes[0], ("Q", "R")):
         for variant, label, color, shift in variants:
             plots.errorbars_by_size(ax, _by_size(als_runs, f"{name}_{variant}"), shift=shift, color=color, label=label)
-        ax.axhline(truth[name], color="black", lw=1)
-        ax.set_title(f"ALS estimates of {name} (mean +- 2 s.e.)", fontsize=9)
-    axes[0, 1].legend(fontsize=7)
+        ax.axhline(truth[name], color="black", lw=1, label="truth")
+        ax.set_title(rf"ALS estimates of ${name}$ (mean $\pm$ 2 s.e.)", fontsize=9)
+        ax.set_ylabel(rf"$\hat{{{name}}}$")
+    fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=9, loc="upper center", ncols=2,
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
@@ -60,10 +69,10 @@ def constraint_figure(e, truth, title):
     ax.axvline(0, color="black", lw=0.8)
     ax.axhline(0, color="black", lw=0.8)
     ax.plot(truth["Q"], truth["R"], "k*", ms=14, label="truth")
-    ax.set_xlabel("Q estimate")
-    ax.set_ylabel("R estimate")
+    ax.set_xlabel(r"estimate $\hat{Q}$")
+    ax.set_ylabel(r"estimate $\hat{R}$")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=8)
     return fig
 
 
@@ -71,22 +80,34 @@ def correlation_variance_figure(studies, methods=("ICM", "DCM (ALS, 5.42)")):
     """Fig. B5.4: variance of each free element of Q and R against N, ICM (solid) and DCM (dashed), one panel per
     example; ``studies`` maps an example's name to its
     :class:`~ddfilter_lite.comparison.correlation_methods.CorrelationStudy`."""
-    fig, axes = plots.new_figure(1, len(studies), width=3.4, height=3.4)
-    for ax, (name, st) in zip(axes[0], studies.items()):
+    ncols = min(2, len(studies))
+    nrows = -(-len(studies) // ncols)
+    fig, axes = plots.new_figure(nrows, ncols, width=3.3, height=3.0)
+    axes = np.atleast_1d(axes).ravel()
+    for ax, (name, st) in zip(axes, studies.items()):
         sizes = list(st.sizes)
         for j, element in enumerate(st.names):
             color = f"C{j}"
             for meth, style, marker in zip(methods, ("-", "--"), ("o", "x")):
                 var = [st.variance(meth, n)[j] for n in sizes]
                 ax.loglog(sizes, var, ls=style, marker=marker, color=color, ms=5, lw=1,
-                          label=f"{element}, {meth.split(' ')[0]}")
+                          label=f"{_element_label(element)}, {meth.split(' ')[0]}")
         ax.set_xticks(sizes, [str(n) for n in sizes])
         ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.set_xlabel("record length N")
+        ax.set_xlabel("record length $N$")
+        ax.set_ylabel("variance over the replicas")
         ax.set_title(name, fontsize=9)
-        ax.legend(fontsize=6, ncol=2)
-    axes[0, 0].set_ylabel("variance over the replicas")
+        ax.legend(fontsize=7, ncol=2)
+    for ax in axes[len(studies):]:
+        ax.set_visible(False)
+    fig.tight_layout()
     return fig
+
+
+def _element_label(name):
+    """``"Q[0,1]"`` -> ``"$Q_{12}$"`` (indices from 1, as in the text); any other name unchanged."""
+    m = re.fullmatch(r"([A-Za-z]+)\[(\d+),\s*(\d+)\]", name)
+    return f"${m.group(1)}_{{{int(m.group(2)) + 1}{int(m.group(3)) + 1}}}$" if m else name
 
 
 def variance_ratio_rows(studies, sizes):

@@ -10,21 +10,25 @@ from __future__ import annotations
 
 from booktools import plots
 
-__all__ = ["PARAMETERS", "estimates_figure"]
+__all__ = ["PARAMETERS", "PARAMETER_LABELS", "estimates_figure"]
 
 #: The univariate direct filter's parameters, by name: ``theta = [A^[1], B_y^[0]]`` (7.11).
 PARAMETERS = {"A1": "A^[1]", "By0": "B_y^[0]"}
+#: The same parameters as a figure shows them (matplotlib's mathtext).
+PARAMETER_LABELS = {"A1": r"$A^{[1]}$", "By0": r"$B_y^{[0]}$"}
 
 
 def estimates_figure(fits, theta0):
     """Fig. B6.1: mean +- 1 sd of the OE and ARX estimates of ``A^[1]`` and ``B_y^[0]``; ``theta0`` by parameter name."""
-    fig, axes = plots.new_figure(1, 2, width=4.6, height=3.3)
-    for ax, (par, label) in zip(axes[0], PARAMETERS.items()):
+    fig, axes = plots.new_figure(1, 2, width=3.4, height=3.0)
+    for ax, (par, label) in zip(axes[0], PARAMETER_LABELS.items()):
         for structure, color, shift in (("OE", plots.SOLUTION_COLORS["Direct"], 0.96),
                                         ("ARX", plots.COLORS["prediction"], 1.04)):
             plots.errorbars_by_size(ax, {n: f[f"{par}_{structure}"] for n, f in fits.items()}, k=1, spread="sd",
-                                    shift=shift, color=color, label=f"{structure} (mean +- 1 sd)")
-        ax.axhline(theta0[par], color="black", lw=1, label="theta_0")
-        ax.set_title(f"direct estimates of {label}", fontsize=10)
-    axes[0, 0].legend(fontsize=7)
+                                    shift=shift, color=color, label=rf"{structure} (mean $\pm$ 1 sd)")
+        ax.axhline(theta0[par], color="black", lw=1, label=r"Kalman filter's $\theta_0$")
+        ax.set_title(f"direct estimates of {label}", fontsize=9)
+        ax.set_ylabel(f"estimate of {label}")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
     return fig

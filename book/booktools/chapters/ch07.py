@@ -8,6 +8,8 @@ by experiment name where there are several) and returns the figure for
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from booktools import plots
 from booktools.report import and_list, interval_text, markdown_table, quantile_text, zero_side
@@ -28,6 +30,16 @@ DATA_DRIVEN = FOUR[1:]
 QHAT = "Standard QhatRhat"
 #: The fewest finite pairs :func:`ddfilter_lite.comparison.paired.paired_difference` takes.
 MIN_PAIRS = 6
+
+
+#: The truth in a boxplot figure: the dashed black line of :func:`booktools.plots.boxplot_by_solution`.
+_TRUTH = Line2D([], [], color="black", ls="--", lw=1.2, label="truth (Baseline)")
+
+
+def _solution_handles(solutions, *extra):
+    """Legend handles: one coloured patch per solution (named as maths), then ``extra`` artists."""
+    return [Patch(facecolor=plots.SOLUTION_COLORS[s], alpha=0.75, label=plots.solution_label(s)) for s in solutions] + [
+        *extra]
 
 
 def _finite(values):
@@ -72,39 +84,45 @@ def estimate_table_rows(res, truth, keys=("A", "C", "Q", "R")):
 
 def matrix_figure(results, specs, names):
     """Figs. 7.1/7.2: boxplots of the identified A, C, Q, R per experiment, with the truth dashed."""
-    fig, axes = plots.new_figure(1, 4, width=3.0, height=3.2)
-    for ax, key in zip(axes[0], ("A", "C", "Q", "R")):
+    fig, axes = plots.new_figure(2, 2, width=3.3, height=2.6)
+    for ax, key in zip(axes.flat, ("A", "C", "Q", "R")):
         groups = [{QHAT: results[n].arrays[key][:, 0, 0]} for n in names]
         truths = [getattr(specs[n].model, key)[0, 0] for n in names]
         plots.boxplot_by_solution(ax, groups, [QHAT], truth=truths, group_labels=names)
-        ax.set_title(f"estimates of {key}", fontsize=9)
-    plots.legend_for_solutions(axes[0, 0], [QHAT], fontsize=7, loc="lower left")
-    axes[0, 0].text(0.02, 0.98, "dashed: truth (Baseline)", transform=axes[0, 0].transAxes, fontsize=7, va="top")
+        ax.set_ylabel(rf"$\hat{{{key}}}$")
+        ax.set_xlabel("experiment")
     fig.tight_layout()
+    fig.legend(handles=_solution_handles([QHAT], _TRUTH), fontsize=9, loc="upper center", ncols=2,
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
 def theta_figure(results, specs, names):
     """Figs. 7.3/7.4: boxplots of the two filter parameters per experiment, with the Kalman filter's theta_0."""
-    fig, axes = plots.new_figure(1, 2, width=5.2, height=3.4)
+    fig, axes = plots.new_figure(1, 2, width=3.4, height=3.0)
     for j, ax in enumerate(axes[0]):
         groups = [{s: results[n].theta(s)[:, j] for s in DATA_DRIVEN} for n in names]
         th0 = [steady_state_kalman(specs[n].model).filter.theta[0, j] for n in names]
         plots.boxplot_by_solution(ax, groups, DATA_DRIVEN, truth=th0, group_labels=names)
-        ax.set_title(["theta_1 = A^[1]", "theta_2 = B_y^[0]"][j], fontsize=9)
-    plots.legend_for_solutions(axes[0, 0], FOUR, fontsize=7, loc="best")
+        ax.set_ylabel([r"$\theta_1 = A^{[1]}$", r"$\theta_2 = B_y^{[0]}$"][j])
+        ax.set_xlabel("experiment")
     fig.tight_layout()
+    truth = Line2D([], [], color="black", ls="--", lw=1.2, label=r"$\theta_0$ (Baseline: the Kalman filter)")
+    fig.legend(handles=_solution_handles(DATA_DRIVEN, truth), fontsize=9, loc="upper center", ncols=2,
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
 def fit_figure(results, names):
     """Figs. 7.7/7.8: boxplots of the NRMSE fit of the four solutions per experiment."""
-    fig, ax = plots.new_figure(width=2.2 + 1.4 * len(names), height=3.8)
+    fig, ax = plots.new_figure(width=min(6.4, 2.4 + 1.0 * len(names)), height=3.4)
     groups = [{s: results[n].fit(s)[:, 0] for s in FOUR} for n in names]
     lo = min(np.nanpercentile(g[s], 1) for g in groups for s in FOUR)
     plots.boxplot_by_solution(ax, groups, FOUR, group_labels=names, ylabel="NRMSE fit (%)")
     ax.set_ylim(max(lo - 3, -50), 100)
-    plots.legend_for_solutions(ax, FOUR, fontsize=7, loc="lower left")
+    ax.set_xlabel("experiment")
+    plots.legend_for_solutions(ax, FOUR, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
+                               frameon=False)
     return fig
 
 
@@ -114,13 +132,15 @@ def _norm2(M):
 
 def norms_figure(res, truth):
     """Fig. 7.9: histograms of the spectral norms of the identified A, C, Q, R (multivariate example)."""
-    fig, axes = plots.new_figure(1, 4, width=3.0, height=3.0)
-    for ax, key in zip(axes[0], ("A", "C", "Q", "R")):
+    fig, axes = plots.new_figure(2, 2, width=3.3, height=2.5)
+    for ax, key in zip(axes.flat, ("A", "C", "Q", "R")):
         vals = np.array([_norm2(M) for M in res.arrays[key]])
         plots.histogram_by_solution(ax, {QHAT: vals}, [QHAT], truth=_norm2(getattr(truth, key)))
-        ax.set_title(f"||{key}_hat||_2", fontsize=9)
-    axes[0, 0].legend(fontsize=7)
+        ax.set_xlabel(rf"spectral norm $\|\hat{{{key}}}\|_2$")
+        ax.set_ylabel("replicas")
     fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=9, loc="upper center", ncols=2,
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
@@ -128,26 +148,33 @@ def element_figure(res, truth, key):
     """Figs. 7.10-7.13: one histogram per element of the identified matrix ``key``."""
     true_m = getattr(truth, key)
     rows, cols = true_m.shape
-    fig, axes = plots.new_figure(rows, cols, width=2.6, height=2.2)
+    fig, axes = plots.new_figure(rows, cols, width=2.2 if cols > 2 else 3.2, height=1.9, sharey=True)
     axes = np.atleast_2d(axes)
     for i, j in np.ndindex(true_m.shape):
         ax = axes[i, j]
         plots.histogram_by_solution(ax, {QHAT: res.arrays[key][:, i, j]}, [QHAT], truth=true_m[i, j])
-        ax.set_title(f"{key}[{i},{j}]", fontsize=8)
-        ax.tick_params(labelsize=7)
+        ax.set_xlabel(rf"$\hat{{{key}}}_{{{i + 1}{j + 1}}}$", fontsize=9)
+        ax.tick_params(labelsize=8)
+        ax.xaxis.get_offset_text().set_fontsize(8)
+        if j == 0:
+            ax.set_ylabel("replicas", fontsize=9)
     fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=9, loc="upper center", ncols=2,
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
 
 
 def state_fit_figure(res, n_states=3):
     """Fig. 7.14: boxplots of the NRMSE fit of the four solutions per state."""
-    fig, ax = plots.new_figure(width=7.0, height=3.8)
+    fig, ax = plots.new_figure(width=6.4, height=3.4)
     groups = [{s: res.fit(s)[:, i] for s in FOUR} for i in range(n_states)]
-    plots.boxplot_by_solution(ax, groups, FOUR, group_labels=[f"state {i + 1}" for i in range(n_states)],
+    plots.boxplot_by_solution(ax, groups, FOUR, group_labels=[f"$x^{i + 1}$" for i in range(n_states)],
                               ylabel="NRMSE fit (%)")
     lo = min(np.nanpercentile(g[s], 2) for g in groups for s in FOUR)
     ax.set_ylim(max(lo - 5, -100), 100)
-    plots.legend_for_solutions(ax, FOUR, fontsize=7, loc="lower left")
+    ax.set_xlabel("state")
+    plots.legend_for_solutions(ax, FOUR, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=4,
+                               frameon=False)
     return fig
 
 
@@ -156,8 +183,9 @@ def input_figure(spec):
     fig, ax = plots.new_figure(width=6.4, height=2.4)
     ax.plot(spec.u[:, 0], lw=0.6)
     ax.axvline(spec.n_id, color="black", ls="--", lw=1)
-    ax.set_xlabel("k")
-    ax.set_title("multisine input (identification set left of the dashed line)", fontsize=9)
+    ax.set_xlabel("time step $k$")
+    ax.set_ylabel("input $u_k$")
+    ax.set_title("multisine input: identification set left of the dashed line, validation right", fontsize=9)
     return fig
 
 
@@ -174,13 +202,13 @@ def sweep_figure(out, component_mean, title, ylim=None):
         med = np.array([np.nanmedian(f) for f in fits])
         q1 = np.array([np.nanpercentile(f, 25) for f in fits])
         q3 = np.array([np.nanpercentile(f, 75) for f in fits])
-        ax.plot(sizes, med, "o-", color=plots.SOLUTION_COLORS[s], label=s)
+        ax.plot(sizes, med, "o-", color=plots.SOLUTION_COLORS[s], label=plots.solution_label(s))
         ax.fill_between(sizes, q1, q3, color=plots.SOLUTION_COLORS[s], alpha=0.15)
     ax.set_xscale("log")
-    ax.set_xlabel("identification samples N_ID")
-    ax.set_ylabel("NRMSE fit (%), median and quartiles")
+    ax.set_xlabel("identification samples $N_{ID}$")
+    ax.set_ylabel("NRMSE fit (%): median, quartiles")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     if ylim is not None:
         ax.set_ylim(*ylim)
     return fig
