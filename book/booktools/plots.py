@@ -145,10 +145,11 @@ def plot_residual_analysis(analysis, *, residual_names=None, input_names=None, t
             ax.set_ylabel("cross-correlation")
     for ax in axes[-1]:
         ax.set_xlabel("lag")
-    axes[0, 0].legend(fontsize=TEXT_PT, loc="upper right")
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=TEXT_PT + 1, loc="upper center",
+               bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig, axes
 
 

@@ -64,7 +64,7 @@ def paths_figure(days, z, e, paths, lines, example, ls_line):
     a_ls, b_ls = ls_line
     plots.plot_track(ax, days, a_ls + b_ls * days, "truth", label=r"estimate $\hat{x}_k$ (least squares)")
     ax.set_xticks(days)
-    ax.set_xlabel("day k")
+    ax.set_xlabel("day $k$")
     ax.set_ylabel("weight (kg)")
     ax.legend(fontsize=7, loc="upper center", ncols=2)
     ax.set_ylim(68, 104)
@@ -113,7 +113,7 @@ def gh_run_figure(days, z, x0, result, truth_day0, gain_book, gain_printed, titl
     plots.plot_track(ax, d_all, truth_day0 + gain_book * d_all, "truth", label="true weight (1 lb/day)")
     ax.plot(d_all, truth_day0 + gain_printed * d_all, "--", color="0.6", lw=1, label="truth as printed (1 kg/day)")
     ax.set_title(title, fontsize=10)
-    ax.set_xlabel("day k")
+    ax.set_xlabel("day $k$")
     ax.set_ylabel("weight (kg)")
     ax.legend(fontsize=8, loc="upper left")
     return fig

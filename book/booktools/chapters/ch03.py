@@ -95,7 +95,7 @@ def posterior_figure(grid, dens, x_true, y):
                         label=r"posterior $p(x_k\mid Y_k)$")
         ax.axvline(x_true[k], color="black", lw=0.8, label="true state" if j == 0 else None)
         ax.set_xlim(-7, 7)
-        ax.set_title(f"$k = {k}$: reading $y_k$ = {y[k]:.2f}", fontsize=8)
+        ax.set_title(f"$k = {k}$: reading $y_k$ = {y[k]:.2f}", fontsize=9)
         ax.set_xlabel("state $x_k$")
     axes[0, 0].set_ylabel("density")
     fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="lower center", ncols=2,
