@@ -7,6 +7,7 @@ mathtext, text at least 9 px on screen at the column's width. The registry's kin
 whether a figure is a diagram. A new figure function must be added to FIGURES.
 """
 
+import io
 from types import SimpleNamespace
 
 import matplotlib
@@ -291,4 +292,6 @@ def test_the_figure_passes_the_lint(number):
     info = figures.figure_registry()[number]
     fig = FIGURES[number]()
     assert figures.lint_figure(fig, diagram=info.diagram) == []
-    assert figures.lint_resolution(round(fig.get_figwidth() * figures._auto_dpi(fig))) == []
+    png = io.BytesIO()
+    fig.savefig(png, dpi=figures._auto_dpi(fig), bbox_inches="tight")   # as show_figure saves it
+    assert figures.lint_resolution(int.from_bytes(png.getvalue()[16:20], "big")) == []

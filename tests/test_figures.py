@@ -61,11 +61,11 @@ def test_outside_the_build_the_saved_png_is_shown_not_drawn_again(tmp_path, monk
     fig, ax = plt.subplots(figsize=(3.0, 2.0))
     ax.plot([0, 1], [0, 1])
     ax.set(xlabel="day", ylabel="weight (kg)")
-    figures.show_figure(fig, "2.4", dpi=450)
+    figures.show_figure(fig, "2.4", dpi=600)
     image, caption = shown
     assert image.data == (tmp_path / "fig-2-4.png").read_bytes()  # the file just written, bit for bit
     png_width = int.from_bytes(image.data[16:20], "big")
-    assert image.width == round(png_width * figures.SCREEN_DPI / 450) and 450 < png_width < 3.0 * 450 + 180
+    assert image.width == round(png_width * figures.SCREEN_DPI / 600) and 600 < png_width < 3.0 * 600 + 240
     assert "**Figure 2.4**" in caption.data
     assert not plt.fignum_exists(fig.number)
 
@@ -211,7 +211,7 @@ def test_maths_in_mathtext_and_plain_words_pass(text):
 
 
 def test_text_too_small_at_the_displayed_width_is_found():
-    fig, ax = _good(width=12.0)  # a 12 in figure in a 624 px column: 9 pt is 6.5 px
+    fig, ax = _good(width=12.0)  # a 12 in figure in a 672 px column: 9 pt is 7 px
     problems = figures.lint_figure(fig)
     assert problems and all("px on screen" in p for p in problems)
     assert figures.lint_figure(fig, min_text_px=6.0) == []
@@ -221,8 +221,8 @@ def test_text_too_small_at_the_displayed_width_is_found():
 
 
 def test_a_saved_image_below_twice_its_displayed_width_is_found():
-    assert figures.lint_resolution(2 * figures.COLUMN_PX) == []
-    (problem,) = figures.lint_resolution(2 * figures.COLUMN_PX - 1)
+    assert figures.lint_resolution(2 * figures.WIDEST_PX) == []
+    (problem,) = figures.lint_resolution(2 * figures.WIDEST_PX - 1)
     assert "below 2x its displayed width" in problem
 
 
@@ -234,13 +234,27 @@ def test_show_figure_refuses_a_bad_figure_and_records_nothing(tmp_path, monkeypa
         figures.show_figure(fig, "2.4")
     fig, _ = _good()
     with pytest.raises(figures.FigureLintError, match="below 2x"):
-        figures.show_figure(fig, "2.4", dpi=100)   # 640 px for a 624 px column
+        figures.show_figure(fig, "2.4", dpi=200)   # 1280 px, for a column up to 800 px wide
     assert not (tmp_path / "fig-2-4.png").exists() and figures.read_manifest(tmp_path) == []
     fig, _ = _good()
     figures.show_figure(fig, "2.4")                # the default dpi: sharp
-    assert figures.png_width(tmp_path / "fig-2-4.png") >= 2 * figures.COLUMN_PX
+    assert figures.png_width(tmp_path / "fig-2-4.png") >= 2 * figures.WIDEST_PX
 
 
 def test_the_registered_diagrams_are_the_schemes():
     diagrams = {n for n, info in figures.figure_registry().items() if info.diagram}
     assert diagrams == {"3.1", "3.3", "4.1", "4.2", "4.3"}
+
+
+def test_vertical_lines_and_scatters_count_as_drawn_when_in_view():
+    fig, ax = _good()
+    ax.vlines(1.0, 1.5, 2.5, color="black", label="residual")          # zero width, still drawn
+    ax.scatter([1.5], [2.0], color="red", label="point")
+    ax.legend(fontsize=9)
+    assert figures.lint_figure(fig) == []
+    ax.scatter([1.5], [90.0], color="green", label="far point")        # outside the view
+    ax.set_ylim(0, 4)
+    ax.legend(fontsize=9)
+    (problem,) = figures.lint_figure(fig)
+    assert problem.startswith("legend entry 'far point'")
+    plt.close(fig)

@@ -36,6 +36,7 @@ __all__ = [
     "lint_resolution",
     "FigureLintError",
     "COLUMN_PX",
+    "WIDEST_PX",
     "MIN_TEXT_PX",
     "RESOLUTION",
     "png_width",
@@ -53,10 +54,13 @@ ENV_RUN_ID = "DDFILTER_RUN_ID"
 MANIFEST_LOG = "manifest.jsonl"
 #: Pixels per inch a figure is shown at in a notebook outside the build (the PNG is saved at ``dpi``).
 SCREEN_DPI = 100
-#: CSS width in pixels of the book's text column in a 1280 px wide window (sphinx-book-theme 1.3: the page
-#: less the primary sidebar's 25 %, the secondary sidebar's 17rem and the article's 2 x 2rem padding).
-#: Every figure is shown at the column's full width (:func:`figure_markdown`).
-COLUMN_PX = 624
+#: CSS width in pixels at which a figure is shown in a 1280 px wide window: every figure fills the text
+#: column (:func:`figure_markdown`), measured in Chromium on a page of the book's theme (sphinx-book-theme
+#: 1.3: 672 px at 1280, 774 at 1600, 352 at 400). :func:`lint_figure` sizes the text at this width.
+COLUMN_PX = 672
+#: The widest a figure is shown (a 1600 px window and up, where the theme stops widening the column):
+#: :func:`lint_resolution` asks for :data:`RESOLUTION` saved pixels per CSS pixel at this width.
+WIDEST_PX = 800
 #: The smallest text, in CSS pixels on screen at :data:`COLUMN_PX`, that :func:`lint_figure` accepts.
 MIN_TEXT_PX = 9.0
 #: Saved pixels per displayed CSS pixel (2: sharp on a high-density screen and when zoomed to 200 %).
@@ -416,7 +420,7 @@ def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEX
     return problems
 
 
-def lint_resolution(pixel_width, display_px=COLUMN_PX, resolution=RESOLUTION):
+def lint_resolution(pixel_width, display_px=WIDEST_PX, resolution=RESOLUTION):
     """Problems with a saved image ``pixel_width`` pixels wide shown ``display_px`` CSS pixels wide (empty when sharp).
 
     The image must hold at least ``resolution`` saved pixels per displayed pixel.
@@ -435,7 +439,7 @@ def png_width(path):
     return int.from_bytes(data[16:20], "big")
 
 
-def _auto_dpi(fig, display_px=COLUMN_PX, resolution=RESOLUTION):
+def _auto_dpi(fig, display_px=WIDEST_PX, resolution=RESOLUTION):
     """The smallest whole dpi, at least 150, at which the tight-cropped figure is ``resolution`` x ``display_px`` wide."""
     import math
 
