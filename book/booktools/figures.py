@@ -7,8 +7,16 @@ build (:mod:`booktools.build`) points the folder at its own output through the
 environment, then checks the manifest: a figure the run did not write fails the build.
 
 Inside the build the figure is shown as a MyST ``{figure}`` directive carrying the
-thesis number and caption from ``data/thesis_figures.json``; in an interactive session
-it is displayed inline and saved under ``./figures``.
+thesis number and caption from ``data/thesis_figures.json``, at the full width of the
+text column; in an interactive session it is displayed inline and saved under ``./figures``.
+
+Before saving, :func:`show_figure` checks the figure with :func:`lint_figure` (every axis
+with a scale labelled, every legend entry with a visible mark that stands for something
+drawn in view, maths as mathtext rather than 'x-hat' or '^2', text at least
+:data:`MIN_TEXT_PX` pixels tall at the column's width) and the saved PNG with
+:func:`lint_resolution` (at least :data:`RESOLUTION` pixels per displayed pixel); a
+problem raises :class:`FigureLintError`, which fails the build. A registry entry with
+``"kind": "diagram"`` (a scheme of boxes and arrows) is exempt from the label check.
 """
 
 from __future__ import annotations
@@ -390,7 +398,7 @@ def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEX
     # maths as plain text, and text size (tick labels of ticks outside the view are not drawn)
     hidden = set()
     for ax in axes:
-        for axis in ax._axis_map.values():
+        for axis in (ax.xaxis, ax.yaxis) + ((ax.zaxis,) if getattr(ax, "name", "") == "3d" else ()):
             lo, hi = sorted(axis.get_view_interval())
             span = (hi - lo) * 1e-6
             for tick in axis.get_major_ticks() + axis.get_minor_ticks():
