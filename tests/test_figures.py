@@ -258,3 +258,13 @@ def test_vertical_lines_and_scatters_count_as_drawn_when_in_view():
     (problem,) = figures.lint_figure(fig)
     assert problem.startswith("legend entry 'far point'")
     plt.close(fig)
+
+
+def test_overlapping_tick_labels_are_found():
+    fig, ax = _good()
+    ax.set_xscale("log")
+    ax.plot([200, 1000, 6000], [1, 2, 3])   # less than two decades: the minor ticks are labelled
+    ax.set_xticks([200, 210, 1000], ["200", "210", "1000"])
+    problems = figures.lint_figure(fig)
+    assert any("tick labels '200' and '210' of the x axis overlap" in p for p in problems), problems
+    plt.close(fig)

@@ -332,6 +332,7 @@ def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEX
     * every legend entry has a visible mark in the legend box, and the artist it names is
       drawn inside its axes (visible, with data in the view); a proxy artist that is on no
       axes (a coloured patch standing for a solution) needs only the visible mark;
+    * no two tick labels of an axis overlap;
     * no text writes maths as plain text outside ``$...$`` ('x-hat', 'Qhat', '^2', 'theta_0',
       '+-', '||A||');
     * every text is at least ``min_text_px`` CSS pixels tall on screen, the figure being saved
@@ -404,6 +405,18 @@ def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEX
             for tick in axis.get_major_ticks() + axis.get_minor_ticks():
                 if not lo - span <= tick.get_loc() <= hi + span:
                     hidden.update({id(tick.label1), id(tick.label2)})
+    # tick labels that overlap one another (a log axis over less than a decade labels its minor ticks)
+    for ax in axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            labels = [t for t in axis.get_ticklabels(which="both")
+                      if t.get_visible() and t.get_text().strip() and id(t) not in hidden]
+            boxes = [t.get_window_extent(renderer) for t in labels]
+            clash = next(((labels[i], labels[j]) for i in range(len(boxes)) for j in range(i + 1, len(boxes))
+                          if min(boxes[i].x1, boxes[j].x1) - max(boxes[i].x0, boxes[j].x0) > 1
+                          and min(boxes[i].y1, boxes[j].y1) - max(boxes[i].y0, boxes[j].y0) > 1), None)
+            if clash:
+                problems.append(f"{where(ax)}: tick labels {clash[0].get_text()!r} and {clash[1].get_text()!r} of the "
+                                f"{axis.axis_name} axis overlap")
     box = fig.get_tightbbox(renderer)
     width_in = box.width + 2 * 0.1  # savefig(bbox_inches="tight") pads 0.1 in on each side
     seen = set()

@@ -235,6 +235,8 @@ def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
     ``values`` maps a sample size ``N`` to the Monte-Carlo estimates at that size; the sizes
     are drawn on a log axis, multiplied by ``shift`` (to set several estimators side by side).
     """
+    from matplotlib.ticker import NullFormatter
+
     from ddfilter_lite.comparison.paired import mean_with_error
 
     sizes = np.array(sorted(values))
@@ -242,4 +244,6 @@ def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
     ax.errorbar(sizes * shift, [st["mean"] for st in stats], yerr=[k * st[spread] for st in stats], fmt="o",
                 capsize=3, **kwargs)
     ax.set_xscale("log")
+    ax.set_xticks(sizes, [str(n) for n in sizes])   # the sizes drawn, not a log axis's minor labels
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N$")

@@ -68,8 +68,9 @@ def moments_figure(theory, sample_mean, sample_P):
     handles = [Line2D([], [], color="0.3", label="formula"), Line2D([], [], ls="none", marker="o", ms=3,
                                                                       color="0.3", label="sample")]
     handles += axes[0, 1].get_legend_handles_labels()[0]
-    axes[0, 1].legend(handles=handles, fontsize=8)
     fig.tight_layout()
+    fig.legend(handles=handles, fontsize=9, loc="upper center", ncols=len(handles), bbox_to_anchor=(0.5, 0.0),
+               frameon=False)
     return fig
 
 
