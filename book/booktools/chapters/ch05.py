@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from booktools import plots
@@ -91,16 +92,20 @@ def correlation_variance_figure(studies, methods=("ICM", "DCM (ALS, 5.42)")):
             for meth, style, marker in zip(methods, ("-", "--"), ("o", "x")):
                 var = [st.variance(meth, n)[j] for n in sizes]
                 ax.loglog(sizes, var, ls=style, marker=marker, color=color, ms=5, lw=1,
-                          label=f"{_element_label(element)}, {meth.split(' ')[0]}")
+                          label=_element_label(element) if meth == methods[0] else None)
         ax.set_xticks(sizes, [str(n) for n in sizes])
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("record length $N$")
         ax.set_ylabel("variance over the replicas")
         ax.set_title(name, fontsize=9)
-        ax.legend(fontsize=7, ncol=2)
+        ax.legend(fontsize=7, ncol=3, loc="best", handlelength=1.2, columnspacing=0.8)  # colour: the element
     for ax in axes[len(studies):]:
         ax.set_visible(False)
     fig.tight_layout()
+    methods_legend = [Line2D([], [], color="0.3", ls=style, marker=marker, ms=5, lw=1, label=meth)
+                      for meth, style, marker in zip(methods, ("-", "--"), ("o", "x"))]
+    fig.legend(handles=methods_legend, fontsize=9, loc="upper center", ncols=2, bbox_to_anchor=(0.5, 0.0),
+               frameon=False)
     return fig
 
 
