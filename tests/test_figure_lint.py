@@ -35,6 +35,9 @@ def _close_figures():
     plt.close("all")
 
 
+CH05_SIZES = (100, 200, 500, 1000, 2000, 6000)   # the sizes of the notebooks' parameters: the tick labels' test
+
+
 def _rng(k=0):
     return np.random.default_rng([29, k])
 
@@ -146,14 +149,14 @@ def fig_b4_1():
 
 def fig_b5_1():
     rng = _rng(8)
-    ident = {n: {k: rng.normal(size=12) for k in ("A_LS", "A_IV", "C_LS", "C_IV")} for n in (100, 1000)}
+    ident = {n: {k: rng.normal(size=12) for k in ("A_LS", "A_IV", "C_LS", "C_IV")} for n in CH05_SIZES}
     return ch05.identification_figure(ident, {"A": 0.8, "C": 3.0}, {"A": 0.7, "C": 2.5})
 
 
 def fig_b5_2():
     rng = _rng(9)
     runs = {n: {f"{q}_{v}": rng.normal(size=12) for q in "QR" for v in ("true_ls", "iv_ls", "constrained")}
-            for n in (200, 2000)}
+            for n in CH05_SIZES}
     return ch05.als_figure(runs, {"Q": 0.01, "R": 0.1})
 
 
@@ -176,7 +179,7 @@ def fig_b5_4():
 
 def fig_b6_1():
     rng = _rng(11)
-    fits = {n: {f"{p}_{s}": rng.normal(size=10) for p in ch06.PARAMETERS for s in ("OE", "ARX")} for n in (200, 6000)}
+    fits = {n: {f"{p}_{s}": rng.normal(size=10) for p in ch06.PARAMETERS for s in ("OE", "ARX")} for n in (200, 1000, 6000)}
     return ch06.estimates_figure(fits, {"A1": 0.5, "By0": 0.3})
 
 
@@ -209,7 +212,8 @@ def _multivariate():
 
 def _sweep(nz):
     rng = _rng(15)
-    return {n: _results(f"N{n}", rng, nz=nz) for n in (100, 200, 400, 800)}
+    sizes = (50, 100, 200, 500, 1000, 2000, 6000) if nz == 1 else (100, 200, 400, 800)   # ch07_sweep's
+    return {n: _results(f"N{n}", rng, nz=nz) for n in sizes}
 
 
 def _beyond_res(n=30):

@@ -31,6 +31,7 @@ __all__ = [
     "histogram_by_solution",
     "legend_for_solutions",
     "errorbars_by_size",
+    "size_labels",
 ]
 
 COLORS = {
@@ -229,6 +230,23 @@ def histogram_by_solution(ax, values, solutions, *, truth=None, bins=40, range_=
     return range_
 
 
+def size_labels(sizes, ratio=2.5):
+    """Tick labels for sample sizes on a log axis: a size is labelled when it is at least ``ratio`` times the last
+    labelled one (the first always is), so that labels do not run into one another; the others get ``""``.
+
+    Examples
+    --------
+    >>> size_labels([100, 200, 500, 1000, 2000, 6000])
+    ['100', '', '500', '', '2000', '6000']
+    """
+    labels, last = [], None
+    for n in sizes:
+        keep = last is None or n >= ratio * last
+        labels.append(str(n) if keep else "")
+        last = n if keep else last
+    return labels
+
+
 def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
     """Mean +- ``k`` standard errors (``spread="se"``) or deviations (``"sd"``) against the sample size.
 
@@ -244,6 +262,6 @@ def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
     ax.errorbar(sizes * shift, [st["mean"] for st in stats], yerr=[k * st[spread] for st in stats], fmt="o",
                 capsize=3, **kwargs)
     ax.set_xscale("log")
-    ax.set_xticks(sizes, [str(n) for n in sizes])   # the sizes drawn, not a log axis's minor labels
+    ax.set_xticks(sizes, size_labels(sizes))   # the sizes drawn, not a log axis's minor labels
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N$")

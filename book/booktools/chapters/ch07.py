@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
+from matplotlib.ticker import NullFormatter
 
 from booktools import plots
 from booktools.report import and_list, interval_text, markdown_table, quantile_text, zero_side
@@ -205,6 +206,8 @@ def sweep_figure(out, component_mean, title, ylim=None):
         ax.plot(sizes, med, "o-", color=plots.SOLUTION_COLORS[s], label=plots.solution_label(s))
         ax.fill_between(sizes, q1, q3, color=plots.SOLUTION_COLORS[s], alpha=0.15)
     ax.set_xscale("log")
+    ax.set_xticks(sizes, plots.size_labels(sizes))
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N_{ID}$")
     ax.set_ylabel("NRMSE fit (%): median, quartiles")
     ax.set_title(title, fontsize=10)
