@@ -91,7 +91,7 @@ def estimate_b_figure(res, solutions):
     fig, ax = plots.new_figure(width=7.2, height=3.6)
     data = [res[stored_name("fit", s)].mean(axis=1) for s in solutions]
     data = [d[np.isfinite(d)] for d in data]
-    box = ax.boxplot(data, showfliers=False, patch_artist=True)
+    box = ax.boxplot(data, showfliers=False, patch_artist=True, medianprops=dict(color="black"))
     for patch, s in zip(box["boxes"], solutions):
         patch.set_facecolor(plots.SOLUTION_COLORS.get(s.split(",")[0], "0.8"))
         patch.set_alpha(0.6)
@@ -153,7 +153,8 @@ def predicted_figure(results):
     for shift, kind, color in ((-0.18, "filtered", plots.COLORS["estimate"]), (0.18, "predicted", plots.COLORS["prediction"])):
         key, label = stored_name("theta_error", kind), f"{kind} estimate"
         data = [results[n][key][np.isfinite(results[n][key])] for n in names]
-        box = ax.boxplot(data, positions=pos + shift, widths=0.3, showfliers=False, patch_artist=True)
+        box = ax.boxplot(data, positions=pos + shift, widths=0.3, showfliers=False, patch_artist=True,
+                         medianprops=dict(color="black"))
         for patch in box["boxes"]:
             patch.set_facecolor(color)
             patch.set_alpha(0.5)
