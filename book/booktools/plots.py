@@ -192,7 +192,7 @@ def boxplot_by_solution(ax, groups, solutions, *, truth=None, positions_per_grou
     centres = [g * (n_sol + 1) + (n_sol - 1) / 2 for g in range(len(groups))]
     if truth is not None:
         for c, t in zip(centres, truth):
-            ax.hlines(t, c - n_sol / 2, c + n_sol / 2, color="black", lw=1.2, ls="--")
+            ax.hlines(t, c - n_sol / 2, c + n_sol / 2, color=SOLUTION_COLORS["Baseline"], lw=1.6, ls="--")
     ax.set_xticks(centres, group_labels or [str(g + 1) for g in range(len(groups))])
     if ylabel:
         ax.set_ylabel(ylabel)

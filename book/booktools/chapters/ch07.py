@@ -33,8 +33,8 @@ QHAT = "Standard QhatRhat"
 MIN_PAIRS = 6
 
 
-#: The truth in a boxplot figure: the dashed black line of :func:`booktools.plots.boxplot_by_solution`.
-_TRUTH = Line2D([], [], color="black", ls="--", lw=1.2, label="truth (Baseline)")
+#: The truth in a boxplot figure: the dashed blue (Baseline) line of :func:`booktools.plots.boxplot_by_solution`.
+_TRUTH = Line2D([], [], color=plots.SOLUTION_COLORS["Baseline"], ls="--", lw=1.6, label="truth (Baseline)")
 
 
 def _solution_handles(solutions, *extra):
@@ -108,7 +108,8 @@ def theta_figure(results, specs, names):
         ax.set_ylabel([r"$\theta_1 = A^{[1]}$", r"$\theta_2 = B_y^{[0]}$"][j])
         ax.set_xlabel("experiment")
     fig.tight_layout()
-    truth = Line2D([], [], color="black", ls="--", lw=1.2, label=r"$\theta_0$ (Baseline: the Kalman filter)")
+    truth = Line2D([], [], color=plots.SOLUTION_COLORS["Baseline"], ls="--", lw=1.6,
+                   label=r"$\theta_0$ (Baseline: the Kalman filter)")
     fig.legend(handles=_solution_handles(DATA_DRIVEN, truth), fontsize=9, loc="upper center", ncols=2,
                bbox_to_anchor=(0.5, 0.0), frameon=False)
     return fig
