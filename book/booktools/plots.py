@@ -226,7 +226,7 @@ def histogram_by_solution(ax, values, solutions, *, truth=None, bins=40, range_=
         ax.hist(np.clip(v, *range_), bins=bins, range=range_, color=SOLUTION_COLORS[s], alpha=0.55,
                 label=solution_label(s))
     if truth is not None:
-        ax.axvline(truth, color="black", lw=1.2, ls="--", label="truth")
+        ax.axvline(truth, color=SOLUTION_COLORS["Baseline"], lw=1.6, ls="--", label="truth (Baseline)")
     return range_
 
 
