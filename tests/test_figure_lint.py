@@ -299,3 +299,12 @@ def test_the_figure_passes_the_lint(number):
     png = io.BytesIO()
     fig.savefig(png, dpi=figures._auto_dpi(fig), bbox_inches="tight")   # as show_figure saves it
     assert figures.lint_resolution(int.from_bytes(png.getvalue()[16:20], "big")) == []
+
+
+def test_size_labels_thin_out_on_a_narrow_axis_only():
+    sizes = [100, 200, 400, 800]
+    wide = plots.new_figure(width=6.4)[1]
+    narrow = plots.new_figure(width=1.6)[1]
+    assert plots.size_labels(sizes, wide) == ["100", "200", "400", "800"]
+    assert plots.size_labels(sizes, narrow) == ["100", "", "400", ""]
+    assert plots.size_labels([100, 200, 500, 1000, 2000, 6000]) == ["100", "", "500", "", "2000", "6000"]

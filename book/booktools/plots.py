@@ -230,15 +230,22 @@ def histogram_by_solution(ax, values, solutions, *, truth=None, bins=40, range_=
     return range_
 
 
-def size_labels(sizes, ratio=2.5):
+def size_labels(sizes, ax=None, ratio=2.5, spacing_in=0.5):
     """Tick labels for sample sizes on a log axis: a size is labelled when it is at least ``ratio`` times the last
     labelled one (the first always is), so that labels do not run into one another; the others get ``""``.
+
+    With ``ax``, the ratio follows from the axes' width instead: labels at least ``spacing_in`` inches apart.
 
     Examples
     --------
     >>> size_labels([100, 200, 500, 1000, 2000, 6000])
     ['100', '', '500', '', '2000', '6000']
     """
+    sizes = [int(n) for n in sizes]
+    if ax is not None and len(sizes) > 1 and max(sizes) > min(sizes):
+        width_in = ax.get_position().width * ax.figure.get_figwidth()
+        decades = np.log10(max(sizes) / min(sizes)) / 0.9   # the data span about 90 % of the axis
+        ratio = 10 ** (spacing_in * decades / width_in)
     labels, last = [], None
     for n in sizes:
         keep = last is None or n >= ratio * last
@@ -262,6 +269,6 @@ def errorbars_by_size(ax, values, *, k=2, spread="se", shift=1.0, **kwargs):
     ax.errorbar(sizes * shift, [st["mean"] for st in stats], yerr=[k * st[spread] for st in stats], fmt="o",
                 capsize=3, **kwargs)
     ax.set_xscale("log")
-    ax.set_xticks(sizes, size_labels(sizes))   # the sizes drawn, not a log axis's minor labels
+    ax.set_xticks(sizes, size_labels(sizes, ax))   # the sizes drawn, not a log axis's minor labels
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N$")

@@ -252,7 +252,7 @@ def sweep_figure(by_size, solutions):
         ax.plot(sizes, med, marker="o", label=plots.solution_label(s), color=plots.SOLUTION_COLORS.get(s.split(",")[0]),
                 ls="--" if "estimated" in s or "N4SID" in s else "-")
     ax.set_xscale("log")
-    ax.set_xticks(sizes, plots.size_labels(sizes))
+    ax.set_xticks(sizes, plots.size_labels(sizes, ax))
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N_{ID}$")
     ax.set_ylabel("median NRMSE fit (%), mean over states")

@@ -207,7 +207,7 @@ def sweep_figure(out, component_mean, title, ylim=None):
         ax.plot(sizes, med, "o-", color=plots.SOLUTION_COLORS[s], label=plots.solution_label(s))
         ax.fill_between(sizes, q1, q3, color=plots.SOLUTION_COLORS[s], alpha=0.15)
     ax.set_xscale("log")
-    ax.set_xticks(sizes, plots.size_labels(sizes))
+    ax.set_xticks(sizes, plots.size_labels(sizes, ax))
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N_{ID}$")
     ax.set_ylabel("NRMSE fit (%): median, quartiles")
