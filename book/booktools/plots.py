@@ -50,6 +50,7 @@ SOLUTION_COLORS = {
     "Standard QhatRhat": "#e6b800",
     "Direct": "#7b3fa0",
     "Direct ARX": "#8c8c8c",
+    "Standard N4SID": "#2ca02c",
 }
 
 

@@ -256,6 +256,6 @@ def sweep_figure(by_size, solutions):
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("identification samples $N_{ID}$")
     ax.set_ylabel("median NRMSE fit (%), mean over states")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncols=2, frameon=False)
     ax.grid(alpha=0.3)
     return fig
