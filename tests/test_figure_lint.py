@@ -7,7 +7,6 @@ mathtext, text at least 9 px on screen at the column's width. The registry's kin
 whether a figure is a diagram. A new figure function must be added to FIGURES.
 """
 
-import io
 from types import SimpleNamespace
 
 import matplotlib
@@ -292,13 +291,13 @@ def test_every_registered_figure_has_a_builder_here():
 
 
 @pytest.mark.parametrize("number", sorted(FIGURES))
-def test_the_figure_passes_the_lint(number):
+def test_the_figure_passes_the_lint(number, tmp_path, monkeypatch):
     info = figures.figure_registry()[number]
     fig = FIGURES[number]()
     assert figures.lint_figure(fig, diagram=info.diagram) == []
-    png = io.BytesIO()
-    fig.savefig(png, dpi=figures._auto_dpi(fig), bbox_inches="tight")   # as show_figure saves it
-    assert figures.lint_resolution(int.from_bytes(png.getvalue()[16:20], "big")) == []
+    monkeypatch.setenv(figures.ENV_FIGURE_DIR, str(tmp_path))
+    figures.show_figure(fig, number)   # saved as the build saves it, and its resolution checked
+    assert figures.png_width(tmp_path / info.file) >= figures.RESOLUTION * figures.WIDEST_PX
 
 
 def test_size_labels_thin_out_on_a_narrow_axis_only():

@@ -268,3 +268,15 @@ def test_overlapping_tick_labels_are_found():
     problems = figures.lint_figure(fig)
     assert any("tick labels '200' and '210' of the x axis overlap" in p for p in problems), problems
     plt.close(fig)
+
+
+def test_the_default_dpi_makes_every_figure_wide_enough(tmp_path, monkeypatch):
+    monkeypatch.setenv(figures.ENV_FIGURE_DIR, str(tmp_path))
+    for width in (2.0, 3.3, 6.4):   # a narrow figure's tight box moves most with the dpi
+        fig, ax = _good(width=width)
+        ax.legend(fontsize=7)
+        ax.tick_params(labelsize=7)
+        ax.xaxis.label.set_size(7)
+        ax.yaxis.label.set_size(7)
+        figures.show_figure(fig, "2.4")
+        assert figures.png_width(tmp_path / "fig-2-4.png") >= 2 * figures.WIDEST_PX

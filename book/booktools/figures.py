@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import re
 from dataclasses import asdict, dataclass
@@ -462,8 +463,6 @@ def png_width(path):
 
 def _auto_dpi(fig, display_px=WIDEST_PX, resolution=RESOLUTION):
     """The smallest whole dpi, at least 150, at which the tight-cropped figure is ``resolution`` x ``display_px`` wide."""
-    import math
-
     fig.canvas.draw()
     width_in = fig.get_tightbbox(fig.canvas.get_renderer()).width + 0.2
     return max(150, math.ceil(resolution * display_px / width_in) + 2)
@@ -500,8 +499,15 @@ def show_figure(fig, number, *, dpi=None):
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / info.file
     problems = lint_figure(fig, diagram=info.diagram)
-    dpi = _auto_dpi(fig) if dpi is None else dpi
+    auto = dpi is None
+    dpi = _auto_dpi(fig) if auto else dpi
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    for _ in range(3):  # the tight box moves a little with the dpi: scale up until the PNG is wide enough
+        short = RESOLUTION * WIDEST_PX - png_width(path)
+        if not auto or short <= 0:
+            break
+        dpi = math.ceil(dpi * RESOLUTION * WIDEST_PX / png_width(path)) + 1
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")
     problems += lint_resolution(png_width(path))
     if problems:
         import matplotlib.pyplot as plt
