@@ -26,13 +26,13 @@ ALLOWED = {
     ("ex-5-3", "more_precise"): "which of Q and R is estimated better: a verdict from two choices",
     ("ex-6-3", "arx_white_at_lag1"): "a yes/no verdict of a whiteness test",
     ("ex-6-3", "oe_white_at_lag1"): "a yes/no verdict of a whiteness test",
+    ("ex-2-2", "lag"): "a function the student writes, probed at fixed arguments: the formula is the lesson",
     ("ex-5-2", "rank_m1"): "the rank of the m = 1 design is a property of the method, not of the data",
 }
 
 NOT_YET_PERSONAL = {   # shared for every seed; their exercises still use the page's fixed system or data
-    ("ex-2-2", "lag"), ("ex-2-2", "lag_sim"),
     ("ex-2-4", "roughness_fast"), ("ex-2-4", "roughness_slow"), ("ex-2-4", "settle_day"), ("ex-2-4", "settle_day_fast"),
-    ("ex-3-2", "z_bound"), ("ex-5-1", "cov_formula"), ("ex-6-2", "acf_formula"), ("ex-6-3", "bound_99"),
+    ("ex-5-1", "cov_formula"), ("ex-6-2", "acf_formula"), ("ex-6-3", "bound_99"),
 }
 
 
@@ -61,5 +61,6 @@ def test_no_answer_value_is_the_same_for_three_students(answers_by_seed):
     personal = {(label, name) for stem in CHAPTERS for label, names in answers_by_seed[stem, SEEDS[0]].items()
                 for name in names} - shared
     for key in (("ex-3-1", "P_inf"), ("ex-3-1", "K_inf"), ("ex-3-1", "pole"), ("ex-6-1", "n_two_state"),
-                ("ex-6-1", "n_separate"), ("ex-6-1", "n_univariate"), ("ex-2-3", "n_needed")):
+                ("ex-6-1", "n_separate"), ("ex-6-1", "n_univariate"), ("ex-2-3", "n_needed"),
+                ("ex-2-2", "lag_sim"), ("ex-3-2", "z_bound")):
         assert key in personal, key   # the exercises given personal systems
