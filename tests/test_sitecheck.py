@@ -167,3 +167,127 @@ def test_a_missing_browser_is_named(monkeypatch, tmp_path):
     monkeypatch.setenv(sitecheck.ENV_CHROMIUM, str(tmp_path / "no-chromium"))
     with pytest.raises(sitecheck.SiteCheckError, match="no Chromium at .*no-chromium.*apt-get install chromium"):
         sitecheck.chromium_executable()
+
+
+# --- a tiny generated site: equations that do not fit, a page too wide for a phone, a late first heading ---------
+
+
+_WIDE_SUM = " + ".join(f"a_{{{i}}} x_{{{i}}}" for i in range(1, 41))
+
+
+def _mathjax_dir():
+    """MathJax as the book serves it (sphinx-mathjax-offline's copy, in the environment's site-packages)."""
+    import sysconfig
+
+    found = Path(sysconfig.get_paths()["purelib"]) / "sphinx-mathjax-offline" / "static" / "mathjax"
+    assert (found / "tex-chtml.js").is_file(), f"MathJax not found at {found}"
+    return found
+
+
+def _page(title, body):
+    return ('<!DOCTYPE html><html><head><meta charset="utf-8">'
+            '<meta name="viewport" content="width=device-width, initial-scale=1"><link rel="icon" href="data:,">'
+            f"<title>{title}</title><style>body {{ margin: 0; font: 16px/1.5 sans-serif; }} "
+            "main { display: block; max-width: 760px; margin: 0 auto; padding: 0 16px; } "
+            ".wide-display { overflow-x: auto; }</style>"
+            "<script>window.MathJax = {tex: {tags: 'none'}};</script>"
+            '<script defer src="../_static/mathjax/tex-chtml.js"></script></head>'
+            f'<body><main><article><h1 id="t">{title}</h1>{body}</article></main></body></html>')
+
+
+TINY = {
+    "notebooks/clean.html": _page("A clean page", "<p>Short prose and a short display:</p>"
+                                  r"<div class='math'>\[x_{k+1} = A x_k + w_k.\]</div>"
+                                  '<h2 id="s1">1.1 A section</h2><p>More prose.</p>'
+                                  "<pre>short code</pre><table><tr><td>1</td><td>2</td></tr></table>"),
+    "notebooks/wide_equation.html": _page("A clipped equation", "<p>The sum below is wider than any column.</p>"
+                                          rf"<div class='math'>\[y = {_WIDE_SUM}\]</div>"
+                                          '<h2 id="s1">1.1 A section</h2>'),
+    "notebooks/narrow_equation.html": _page("Fits only when wide", "<p>Fits at 1280 px, not at 400 px.</p>"
+                                            r"<div class='math'>\[y = a_1 x_1 + a_2 x_2 + a_3 x_3 + a_4 x_4 + "
+                                            r"a_5 x_5 + a_6 x_6 + a_7 x_7 + a_8 x_8 + a_9 x_9\]</div>"
+                                            '<h2 id="s1">1.1 A section</h2>'),
+    "notebooks/tagged_equation.html": _page("A numbered equation", "<p>With its number.</p>"
+                                            rf"<div class='math'>\[y = {_WIDE_SUM} \tag{{9.9}}\]</div>"
+                                            '<h2 id="s1">1.1 A section</h2>'),
+    "notebooks/scrolls_by_design.html": _page("An equation meant to scroll", "<p>A registry transcription.</p>"
+                                              rf"<div class='math wide-display'>\[y = {_WIDE_SUM}\]</div>"
+                                              '<h2 id="s1">1.1 A section</h2>'),
+    "notebooks/wide_table.html": _page("A wide table", '<h2 id="s1">1.1 A section</h2>'
+                                       "<table><tr>" + "".join(f"<td>column{i}_value</td>" for i in range(12))
+                                       + "</tr></table>"),
+    "notebooks/wide_pre.html": _page("A wide printout", '<h2 id="s1">1.1 A section</h2>'
+                                     "<pre>" + "printed output that runs on " * 12 + "</pre>"),
+    "notebooks/late_heading.html": _page("Code before content", '<div style="height: 1500px">a long preamble</div>'
+                                         '<h2 id="s1">1.1 The first section</h2>'),
+    "book/late_heading.html": _page("Not a chapter page", '<div style="height: 1500px">a long preamble</div>'
+                                    '<h2 id="s1">A section</h2>'),
+}
+
+
+@pytest.fixture(scope="module")
+def tiny_site(tmp_path_factory):
+    """TINY's pages with the book's MathJax, checked in one browser session."""
+    site = tmp_path_factory.mktemp("tiny")
+    (site / "_static").mkdir()
+    (site / "_static" / "mathjax").symlink_to(_mathjax_dir(), target_is_directory=True)
+    (site / "index.html").write_text(_page("Home", "<p>home</p>"))
+    for rel, text in TINY.items():
+        (site / rel).parent.mkdir(parents=True, exist_ok=True)
+        (site / rel).write_text(text)
+    report = sitecheck.check_site(site, pages=list(TINY), site_checks=False)
+    print(report.summary())
+    return report
+
+
+def _found(report, page, kind):
+    return [p for p in report.problems if p.page == page and p.kind == kind]
+
+
+def test_a_clean_tiny_page_passes(tiny_site):
+    assert not [p for p in tiny_site.problems if p.page == "notebooks/clean.html"], tiny_site.summary()
+
+
+def test_an_equation_wider_than_its_column_is_reported_at_both_widths_with_its_tex(tiny_site):
+    found = _found(tiny_site, "notebooks/wide_equation.html", "equation")
+    assert [re.match(r"at (\d+) px", p.detail).group(1) for p in found] == ["1280", "400"], tiny_site.summary()
+    for p in found:
+        wide, column = map(float, re.search(r"is (\d+) px wide in a (\d+) px column", p.detail).groups())
+        assert wide > column > 300
+        assert "'y = a_{1} x_{1} + a_{2} x_{2}" in p.detail and p.detail.endswith("...'")
+    narrow = re.search(r"in a (\d+) px column", found[1].detail).group(1)
+    assert int(narrow) <= 400 - 2 * 16
+    # the page itself does not scroll: the display is the one thing too wide ... unless it pushes the body out
+    tagged = _found(tiny_site, "notebooks/tagged_equation.html", "equation")
+    assert [re.match(r"at (\d+) px", p.detail).group(1) for p in tagged] == ["1280", "400"], tiny_site.summary()
+
+
+def test_an_equation_that_fits_only_on_a_wide_screen_is_reported_at_400_px(tiny_site):
+    found = _found(tiny_site, "notebooks/narrow_equation.html", "equation")
+    assert [re.match(r"at (\d+) px", p.detail).group(1) for p in found] == ["400"], tiny_site.summary()
+
+
+def test_an_equation_marked_to_scroll_is_counted_not_reported(tiny_site):
+    assert not _found(tiny_site, "notebooks/scrolls_by_design.html", "equation"), tiny_site.summary()
+    assert tiny_site.wide_by_design == 2   # measured at 1280 and at 400 px
+
+
+def test_a_table_or_printout_wider_than_a_phone_is_reported(tiny_site):
+    for page in ("notebooks/wide_table.html", "notebooks/wide_pre.html"):
+        found = _found(tiny_site, page, "overflow")
+        assert len(found) == 1, tiny_site.summary()
+        width = int(re.search(r"the page is (\d+) px wide", found[0].detail).group(1))
+        assert width > 400 and "at 400 px" in found[0].detail
+        assert re.search(r"reaching past the edge: (table|pre)", found[0].detail), found[0].detail
+    # at 1280 px the same pages fit: nothing else is reported on them
+    assert all(p.kind == "overflow" for p in tiny_site.problems if p.page in ("notebooks/wide_table.html",
+                                                                               "notebooks/wide_pre.html"))
+
+
+def test_a_chapter_page_whose_first_section_is_below_the_first_screen_is_reported(tiny_site):
+    found = _found(tiny_site, "notebooks/late_heading.html", "heading")
+    assert len(found) == 1, tiny_site.summary()
+    assert "'1.1 The first section'" in found[0].detail
+    assert int(re.search(r"starts (\d+) px down", found[0].detail).group(1)) > 1500
+    assert not _found(tiny_site, "book/late_heading.html", "heading")   # only chapter pages
+    assert not _found(tiny_site, "notebooks/wide_equation.html", "heading")

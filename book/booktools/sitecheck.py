@@ -9,7 +9,14 @@ On each page the check records a problem when
   target page does not define;
 * MathJax has not rendered the page's equations: math left as source, raw TeX such as
   ``\\(`` or ``\\frac`` visible outside code, or a MathJax error box;
-* an exercise solution is not folded when the page opens, or does not open on click.
+* an exercise solution is not folded when the page opens, or does not open on click;
+* a displayed equation is wider than its column (clipped, or scrolling sideways) at 1280 px
+  or at 400 px viewport width: the report names the equation by the start of its TeX and
+  gives both widths (a display inside an element of class ``wide-display`` scrolls by
+  design and is only counted);
+* at 400 px, the page body is wider than the screen (the reader would scroll sideways);
+* on a chapter page (``notebooks/*.html``), the first section heading (the first ``h2`` of
+  the article, after the page title) is not within the first screen: 900 px at 1300 x 900.
 
 Once per site it also checks that the search page finds a word (``"Kalman"``) and that
 the theme switcher toggles dark mode. A screenshot of every page is saved on request.
@@ -38,13 +45,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote, urljoin, urlsplit
 
-__all__ = ["Problem", "SiteReport", "SiteCheckError", "check_site", "serve", "site_pages", "chromium_executable", "main"]
+__all__ = ["Problem", "NARROW", "WIDE", "FIRST_SCREEN", "SiteReport", "SiteCheckError", "check_site", "serve", "site_pages", "chromium_executable", "main"]
 
 ENV_CHROMIUM = "DDFILTER_CHROMIUM"
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
+WIDE = {"width": 1280, "height": 900}
+"""The viewport every page is opened at (and its displayed equations measured at)."""
+NARROW = {"width": 400, "height": 900}
+"""The small screen: displayed equations measured again, and the page body must not be wider."""
+FIRST_SCREEN = {"width": 1300, "height": 900}
+"""A chapter page's first section heading must lie within this first screen."""
+_CHAPTER_PAGE = re.compile(r"(^|/)notebooks/[^/]+\.html$")
 SKIPPED_PAGES = {"genindex.html", "search.html", "py-modindex.html"}
 _REFRESH = re.compile(r"""<meta[^>]+http-equiv=["']refresh["'][^>]+content=["'][^"']*url=([^"']+)["']""", re.I)
 
@@ -93,6 +107,74 @@ async () => {
 """
 
 
+# Where the displayed equations, the page body and the first section heading lie at the current viewport.
+_LAYOUT_PROBE = r"""
+() => {
+  const px = v => parseFloat(v) || 0;
+  const article = document.querySelector('article') || document.querySelector('main') || document.body;
+  const artStyle = getComputedStyle(article);
+  const artColumn = article.clientWidth - px(artStyle.paddingLeft) - px(artStyle.paddingRight);
+  const source = new Map();   // mjx-container -> its TeX, from MathJax's own list of the page's math
+  const mj = window.MathJax;
+  if (mj && mj.startup && mj.startup.document && mj.startup.document.math) {
+    for (const item of mj.startup.document.math) {
+      if (item.typesetRoot) { source.set(item.typesetRoot, item.math); }
+    }
+  }
+  const equations = [];
+  let byDesign = 0;
+  for (const c of document.querySelectorAll('mjx-container[display="true"]')) {
+    if (c.getClientRects().length === 0) { continue; }        // folded away: measured when shown
+    if (c.closest('.wide-display')) { byDesign += 1; continue; }
+    const math = c.querySelector('mjx-math') || c;
+    const width = Math.max(math.getBoundingClientRect().width, math.scrollWidth, c.scrollWidth,
+                           c.getBoundingClientRect().width, px(c.style.minWidth), px(math.style.minWidth));
+    const parent = c.parentElement;
+    const ps = getComputedStyle(parent);
+    const column = Math.min(parent.clientWidth - px(ps.paddingLeft) - px(ps.paddingRight), artColumn);
+    const mml = c.querySelector('mjx-assistive-mml');
+    let tex = source.get(c) || (mml ? mml.textContent : c.textContent) || '';
+    tex = tex.replace(/\s+/g, ' ').trim();
+    equations.push({tex: tex.slice(0, 60) + (tex.length > 60 ? '...' : ''), width: width, column: column});
+  }
+  const inner = window.innerWidth;
+  // what makes the page too wide: the outermost elements reaching past the right edge, else the innermost
+  // ones whose own content spills past it (a long line of a printout)
+  const wide = [];
+  if (document.documentElement.scrollWidth > inner + 1) {
+    const reach = [], spill = [];
+    for (const el of document.body.querySelectorAll('*')) {
+      const r = el.getBoundingClientRect();
+      if (r.width === 0) { continue; }
+      const p = el.parentElement && el.parentElement.getBoundingClientRect();
+      if (r.right > inner + 1) {
+        if (!(p && p.right > inner + 1)) { reach.push([el, r.right]); }
+      } else if (r.left + el.scrollWidth > inner + 1 && getComputedStyle(el).overflowX === 'visible') {
+        spill.push([el, r.left + el.scrollWidth]);
+      }
+    }
+    const innermost = spill.filter(([el]) => !spill.some(([d]) => d !== el && el.contains(d)) &&
+                                             !reach.some(([d]) => el.contains(d) || d.contains(el)));
+    for (const [el, right] of reach.concat(innermost).slice(0, 3)) {
+      const cls = typeof el.className === 'string' ? el.className.trim() : '';
+      wide.push(el.tagName.toLowerCase() + (el.id ? '#' + el.id : '') + (cls ? '.' + cls.split(/\s+/).join('.') : '')
+                + ' (' + Math.round(right) + ' px)');
+    }
+  }
+  let heading = null;
+  const h2 = article.querySelector('h2');
+  if (h2) {
+    const r = h2.getBoundingClientRect();
+    heading = {text: h2.textContent.replace(/[#¶\s]+$/, '').replace(/\s+/g, ' ').trim().slice(0, 60),
+               top: r.top + window.scrollY, bottom: r.bottom + window.scrollY};
+  }
+  return {equations: equations, byDesign: byDesign, innerWidth: inner,
+          scrollWidth: document.documentElement.scrollWidth,
+          articleWidth: article.getBoundingClientRect().width, wide: wide, heading: heading};
+}
+"""
+
+
 class SiteCheckError(RuntimeError):
     """The browser check could not run (no site, no browser)."""
 
@@ -100,7 +182,8 @@ class SiteCheckError(RuntimeError):
 @dataclass(frozen=True)
 class Problem:
     """One thing wrong with one page: ``kind`` is console, request, image, alt, link,
-    anchor, math, solution, search or theme."""
+    anchor, math, equation (wider than its column), overflow (page body wider than a small
+    screen), heading (first section heading below the first screen), solution, search or theme."""
 
     page: str
     kind: str
@@ -120,6 +203,8 @@ class SiteReport:
     links_checked: int = 0
     images_checked: int = 0
     equations_rendered: int = 0
+    equations_measured: int = 0
+    wide_by_design: int = 0
     seconds: float = 0.0
 
     @property
@@ -128,7 +213,8 @@ class SiteReport:
 
     def summary(self):
         head = (f"{len(self.pages)} pages, {self.images_checked} images, {self.links_checked} internal links, "
-                f"{self.equations_rendered} equations rendered, {len(self.problems)} problems, {self.seconds:.1f} s")
+                f"{self.equations_rendered} equations rendered, {self.equations_measured} display widths measured "
+                f"({self.wide_by_design} scrolling by design), {len(self.problems)} problems, {self.seconds:.1f} s")
         return "\n".join([head] + [f"  - {p}" for p in self.problems])
 
 
@@ -357,7 +443,7 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
         except Exception as exc:
             raise SiteCheckError(f"could not start Chromium ({executable}): {exc}") from exc
         try:
-            context = browser.new_context(viewport={"width": 1280, "height": 900})
+            context = browser.new_context(viewport=WIDE)
             context.set_default_timeout(timeout_ms)
             for rel in pages:
                 if rel in redirects:  # jupyter-book's root index.html forwards to the landing page
@@ -378,17 +464,64 @@ def check_site(html_dir, *, pages=None, screenshot_dir=None, search_term="Kalman
     return report
 
 
+def _layout(page_obj, viewport):
+    """Resize the tab to ``viewport``, let it lay out again, and return :data:`_LAYOUT_PROBE`'s answer."""
+    page_obj.set_viewport_size(viewport)
+    page_obj.evaluate("() => new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))")
+    page_obj.evaluate("window.scrollTo(0, 0)")
+    return page_obj.evaluate(_LAYOUT_PROBE)
+
+
+def _equation_problems(rel, layout, viewport, report):
+    """A problem for every displayed equation wider than its column at this viewport."""
+    report.equations_measured += len(layout["equations"])
+    report.wide_by_design += layout["byDesign"]
+    return [Problem(rel, "equation", f"at {viewport['width']} px a displayed equation is {eq['width']:.0f} px wide in a "
+                                     f"{eq['column']:.0f} px column (clipped or scrolling): {eq['tex']!r}")
+            for eq in layout["equations"] if eq["width"] > eq["column"] + 1]
+
+
+def _overflow_problems(rel, layout):
+    """A problem when the page body (or its article) is wider than the small screen."""
+    inner = layout["innerWidth"]
+    if layout["scrollWidth"] <= inner + 1 and layout["articleWidth"] <= inner + 1:
+        return []
+    culprits = f"; reaching past the edge: {', '.join(layout['wide'])}" if layout["wide"] else ""
+    return [Problem(rel, "overflow", f"at {inner} px the page is {layout['scrollWidth']} px wide and its article "
+                                     f"{layout['articleWidth']:.0f} px: the reader scrolls sideways{culprits}")]
+
+
+def _heading_problems(rel, layout, screen=FIRST_SCREEN):
+    """A problem when the article's first section heading ends below the first screen."""
+    heading = layout["heading"]
+    if heading is None or heading["bottom"] <= screen["height"]:
+        return []
+    return [Problem(rel, "heading", f"the first section heading {heading['text']!r} starts {heading['top']:.0f} px down, "
+                                    f"below the first screen ({screen['height']} px at {screen['width']} x "
+                                    f"{screen['height']})")]
+
+
 def _open_page(context, rel, base, html_dir, anchor_cache, report, screenshot_dir):
-    """Open one page in a new tab and return its problems, browser events included."""
+    """Open one page in a new tab and return its problems, browser events included.
+
+    At :data:`WIDE` (the context's viewport): the page's own checks and its displayed equations; at
+    :data:`FIRST_SCREEN`, on a chapter page, its first section heading; back at :data:`WIDE`, the
+    solutions and the screenshot; at :data:`NARROW`, the displayed equations again and the body's width.
+    """
     page_obj = context.new_page()
     events = []
     page_obj.on("console", lambda m: events.append(("console", m.text)) if m.type == "error" else None)
     page_obj.on("pageerror", lambda exc: events.append(("console", f"script error: {exc}")))
     page_obj.on("requestfailed", lambda r: events.append(("request", f"{r.url} failed: {r.failure}")))
     page_obj.on("response", lambda r: events.append(("request", f"{r.url} answered {r.status}")) if r.status >= 400 else None)
+    page_obj.set_viewport_size(WIDE)
     page_obj.goto(base + rel, wait_until="load")
     probe = page_obj.evaluate(_PAGE_PROBE)
     problems = _page_problems(rel, probe, base, html_dir, anchor_cache, report)
+    problems += _equation_problems(rel, _layout(page_obj, WIDE), WIDE, report)
+    if _CHAPTER_PAGE.search(rel):
+        problems += _heading_problems(rel, _layout(page_obj, FIRST_SCREEN))
+        _layout(page_obj, WIDE)
     if probe["solutions"]:
         problems += _check_solutions(page_obj, rel)
     if screenshot_dir is not None:
@@ -396,6 +529,9 @@ def _open_page(context, rel, base, html_dir, anchor_cache, report, screenshot_di
         shot = screenshot_dir / (rel.replace("/", "__").removesuffix(".html") + ".png")
         page_obj.screenshot(path=str(shot))
         report.screenshots.append(shot)
+    narrow = _layout(page_obj, NARROW)
+    problems += _equation_problems(rel, narrow, NARROW, report)
+    problems += _overflow_problems(rel, narrow)
     problems += [Problem(rel, kind, detail) for kind, detail in events]
     page_obj.close()
     return problems
