@@ -47,6 +47,8 @@ sphinx:
     # book.css hides the sequential number Sphinx adds (sphinx-exercise forces numfig on).
     html_static_path: ["book/_static"]
     html_css_files: ["book.css"]
+    # the claims ledger's filter (book/_static/ledger.js; does nothing on other pages)
+    html_js_files: ["ledger.js"]
     # show_figure() emits a MyST {figure} directive as a markdown output.
     nb_render_markdown_format: myst
     # Anything a cell prints to stderr (a stray warning) is a build warning, hence an error.

@@ -1,6 +1,7 @@
 """The claims ledger's tooling: a page judges its claims, the build collects them and fails on an unjudged one."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -82,7 +83,7 @@ def test_questions_of_the_book_are_counted_and_labelled_apart():
     assert ledger.judged_summary([claim, claim, question]) == "2 claims of the thesis and 1 question of the book"
     assert ledger.judged_summary([]) == "0 claims of the thesis"
     md = ledger.ledger_markdown([claim, question])
-    assert "| *The book's question (the thesis only raises it):* x |" in md
+    assert "\n*The book's question (the thesis only raises it):* x\n" in md   # the question's row, labelled
     assert md.count("The book's question") == 1
 
 
@@ -106,7 +107,7 @@ def test_the_ledger_page_counts_claims_and_questions_apart_and_flags_unstable_ro
     assert "2 of the 4 rows rest on replicas and were resampled; 1 of them keep" in md
     assert "{ref}`d <claim-d>`" in md
     assert "same verdict in 60 % of 200 resamples **UNSTABLE**" in md
-    assert "seed 7; 300 replicas; same verdict in 97 % of 200 resamples |" in md
+    assert "*Judged on:* seed 7; 300 replicas; same verdict in 97 % of 200 resamples." in md
 
 
 def test_stability_text_says_what_a_row_rests_on():
@@ -197,3 +198,146 @@ def test_ledger_diff_reports_changed_verdicts(tmp_path, capsys):
     twice.write_text(json.dumps([_rec("x"), _rec("x")]))
     with pytest.raises(ValueError, match="appears twice"):
         ledger_diff.load_ledger(twice)
+
+
+# -- issue 29: a ledger one can read -----------------------------------------------------------------------------------
+
+def _mixed_records():
+    """Records in the registry's own order, which is not the chapters' order (a question of Chapter 6 is
+    registered after the Conclusion's claims, and the Conclusion has more after it)."""
+    verdicts = list(claims_mod.VERDICTS)
+    spec = [("1", "claim"), ("6", "claim"), ("7", "claim"), ("7", "claim"), ("Conclusion", "claim"),
+            ("6", "question"), ("Conclusion", "question"), ("2", "claim"), ("Conclusion", "claim")]
+    return [_rec(f"r{i}", kind=kind, verdict=verdicts[i % len(verdicts)], chapter=chapter)
+            for i, (chapter, kind) in enumerate(spec)]
+
+
+def test_the_ledger_has_one_heading_per_chapter_in_the_thesiss_order():
+    md = ledger.ledger_markdown(_mixed_records())
+    headings = [line for line in md.splitlines() if line.startswith("## ")]
+    assert headings == ["## Summary", "## Chapter 1", "## Chapter 2", "## Chapter 6", "## Chapter 7", "## Conclusion"]
+    # every row once, under its own chapter's heading, in the registry's order within the chapter
+    sections = md.split("\n## ")[1:]
+    rows = {s.splitlines()[0]: re.findall(r'<div class="ledger-row"[^>]* id="ledger-(r\d+)"', s) for s in sections}
+    assert rows["Chapter 6"] == ["r1", "r5"] and rows["Conclusion"] == ["r4", "r6", "r8"]
+    assert sorted(sum(rows.values(), [])) == sorted(r["id"] for r in _mixed_records())
+
+
+def test_every_row_carries_what_the_filter_selects_on_and_its_numbers_folded():
+    recs = _mixed_records()
+    md = ledger.ledger_markdown(recs)
+    cards = re.findall(r'<div class="ledger-row" data-chapter="([^"]+)" data-verdict="([^"]+)" data-kind="([^"]+)"', md)
+    slug = {"1": "1", "2": "2", "6": "6", "7": "7", "Conclusion": "conclusion"}
+    assert sorted(cards) == sorted((slug[r["chapter"]], ledger.VERDICT_CLASSES[r["verdict"]], r["kind"]) for r in recs)
+    assert md.count('<details class="ledger-numbers"><summary>Deciding numbers</summary>') == len(recs)
+    for r in recs:   # the deciding sentence sits inside its row's fold
+        fold = md.split(f'id="ledger-{r["id"]}"', 1)[1].split("</details>", 1)[0]
+        assert f"\n{r['sentence']}\n" in fold
+    # the filter offers every verdict, both kinds and exactly the chapters present, each value one a row can have
+    form = re.search(r'<form class="ledger-filter".*?</form>', md).group(0)
+    values = {name: re.findall(r'<option value="([^"]*)"', body)
+              for name, body in re.findall(r'<select name="(\w+)"[^>]*>(.*?)</select>', form)}
+    assert values["chapter"] == ["", "1", "2", "6", "7", "conclusion"]
+    assert values["verdict"] == [""] + [ledger.VERDICT_CLASSES[v] for v in claims_mod.VERDICTS]
+    assert values["kind"] == ["", "claim", "question"]
+
+
+def test_the_chart_counts_each_chapters_verdicts():
+    recs = _mixed_records()
+    chart = ledger.verdict_chart_html(recs)
+    bars = re.findall(r'<div class="ledger-chart-row" data-chapter="([^"]+)" data-total="(\d+)">.*?'
+                      r'style="width: ([\d.]+)%">(.*?)</span><span class="ledger-chart-total">', chart, re.S)
+    assert [b[0] for b in bars] == ["1", "2", "6", "7", "Conclusion"]
+    largest = max(int(b[1]) for b in bars)
+    for chapter, total, width, segments in bars:
+        mine = [r for r in recs if r["chapter"] == chapter]
+        assert int(total) == len(mine)
+        assert float(width) == pytest.approx(100 * len(mine) / largest, abs=0.05)
+        got = {v: int(n) for v, n in re.findall(r'data-verdict="([^"]+)" data-count="(\d+)"', segments)}
+        want = {v.replace("'", "&#x27;"): n for v, n in claims_mod.verdict_counts(mine).items() if n}
+        assert got == want
+    legend = re.search(r'<p class="ledger-legend">(.*?)</p>', chart).group(1)
+    for verdict, n in claims_mod.verdict_counts(recs).items():
+        assert f'ledger-v-{ledger.VERDICT_CLASSES[verdict]}">{verdict.replace(chr(39), "&#x27;")}</span>&nbsp;{n}' in legend
+
+
+def test_every_verdict_has_a_badge_colour_in_light_and_dark_mode():
+    css = (Path(__file__).resolve().parents[1] / "book" / "_static" / "book.css").read_text()
+    for slug in ledger.VERDICT_CLASSES.values():
+        assert re.search(rf"\.ledger-v-{slug} \{{ background: var\(--ledger-[\w-]+-bg\); color: var\(--ledger-[\w-]+-fg\); \}}",
+                         css), slug
+    light, dark = (re.search(rf"{sel} \{{(.*?)\}}", css, re.S).group(1) for sel in (":root", r'html\[data-theme="dark"\]'))
+    assert set(re.findall(r"--ledger-[\w-]+", light)) == set(re.findall(r"--ledger-[\w-]+", dark))
+
+
+def _ledger_site(tmp_path, records):
+    """A one-page Sphinx site (the book's theme, MyST, the book's CSS and ledger.js) whose page is the ledger of
+    ``records`` as the book's build writes it: the include of ledger_markdown's output."""
+    import subprocess
+    import sys
+
+    src, out = tmp_path / "src", tmp_path / "html"
+    src.mkdir()
+    static = Path(__file__).resolve().parents[1] / "book" / "_static"
+    (src / "conf.py").write_text(
+        "extensions = ['myst_parser']\n"
+        "myst_enable_extensions = ['dollarmath', 'colon_fence']\n"
+        "html_theme = 'sphinx_book_theme'\n"
+        f"html_static_path = [{str(static)!r}]\n"
+        "html_css_files = ['book.css']\nhtml_js_files = ['ledger.js']\n"
+        f"html_favicon = {str(static / 'favicon.svg')!r}\nhtml_context = {{'default_mode': 'auto'}}\n"
+        "root_doc = 'index'\nsuppress_warnings = ['ref.ref', 'myst.xref_missing']\n")
+    (src / "index.md").write_text("# Claims ledger\n\n```{include} claims_ledger_table.md\n```\n")
+    (src / "claims_ledger_table.md").write_text(ledger.ledger_markdown(records))
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-b", "html", "-q", str(src), str(out)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0 and (out / "index.html").is_file(), proc.stdout + proc.stderr
+    return out
+
+
+def test_the_ledger_filter_shows_exactly_the_chosen_rows_in_a_real_browser(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    from booktools import sitecheck
+
+    recs = [{**r, "anchor": None} for r in _mixed_records()]   # no chapter pages to link to in this site
+    site = _ledger_site(tmp_path, recs)
+    refuted = [r["id"] for r in recs if r["verdict"] == claims_mod.REFUTED]
+    assert 0 < len(refuted) < len(recs)
+
+    def visible(page):
+        return sorted(page.evaluate("""() => Array.from(document.querySelectorAll('div.ledger-row'))
+            .filter(r => r.offsetParent !== null).map(r => r.id.replace('ledger-', ''))"""))
+
+    with sitecheck.serve(site) as base, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=sitecheck.chromium_executable(), args=sitecheck.CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            errors = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.goto(base + "index.html", wait_until="load")
+            assert page.locator("form.ledger-filter").is_visible()        # ledger.js ran and showed the form
+            assert visible(page) == sorted(r["id"] for r in recs)
+            page.select_option("select[data-filter=verdict]", "refuted")
+            assert visible(page) == sorted(refuted)
+            assert page.locator(".ledger-shown").text_content() == f"{len(refuted)} of {len(recs)} rows shown"
+            # a chapter without a refuted row hides its heading; one with a refuted row keeps it
+            shown_chapters = {r["chapter"] for r in recs if r["verdict"] == claims_mod.REFUTED}
+            for chapter, title in (("1", "Chapter 1"), ("2", "Chapter 2"), ("6", "Chapter 6"), ("7", "Chapter 7"),
+                                   ("Conclusion", "Conclusion")):
+                assert page.get_by_role("heading", name=title).is_visible() == (chapter in shown_chapters), title
+            page.select_option("select[data-filter=verdict]", "")       # back to all, then by chapter and kind
+            page.select_option("select[data-filter=chapter]", "conclusion")
+            page.select_option("select[data-filter=kind]", "question")
+            assert visible(page) == [r["id"] for r in recs if r["chapter"] == "Conclusion" and r["kind"] == "question"]
+            # the deciding numbers are folded until asked for
+            row = page.locator("div.ledger-row:visible").first
+            assert not row.locator("details.ledger-numbers > p").first.is_visible()
+            row.locator("details.ledger-numbers > summary").click()
+            assert row.locator("details.ledger-numbers > p").first.is_visible()
+            assert not errors, errors
+        finally:
+            browser.close()
+    # and the page passes the site check, at 400 px too: no card, chart or filter wider than a phone
+    report = sitecheck.check_site(site, pages=["index.html"], site_checks=False)
+    assert report.ok, report.summary()

@@ -396,6 +396,12 @@ def _math(latex, inline=False):
     return f"$$\n{latex}\n$$"
 
 
+def _wide(display):
+    """A display transcribed as the thesis prints it, in a box that scrolls sideways when it is wider than the
+    column (class ``wide-display``, ``book/_static/book.css``): the transcription is not split by hand."""
+    return f"```{{container}} wide-display\n{display}\n```"
+
+
 def _number(value):
     try:
         x = float(value)
@@ -431,7 +437,7 @@ def errata_markdown(entries=None, results=None, numbers=None):
         blocks.append(
             f"({erratum_target(e['number'])})=\n"
             f"**Eq. ({e['number']})**, Sec. {e['section']}. {_sentence(e.get('reason', ''))}\n\n"
-            f"As printed:\n\n{_math(e['latex'])}\n\nThe form that holds:\n\n{_math(e['corrected_latex'])}\n\n"
+            f"As printed:\n\n{_wide(_math(e['latex']))}\n\nThe form that holds:\n\n{_wide(_math(e['corrected_latex']))}\n\n"
             f"*Evidence, computed when this page was built:* the test `{e['test']}` passed"
             + (f"; it recorded {evidence}." if evidence else ".") + "\n")
     return "\n".join(blocks)
@@ -487,7 +493,7 @@ def appendix_markdown(entries=None, numbers=None, results=None):
             used = ", ".join(f"{{doc}}`{nb} </notebooks/{nb}>`" for nb in e.get("used_on", []))
             lines.append(f"| ({number}) | {e['section']} | {status} | {_checked_by(e)} | {used} |")
             body = _math(e["latex"])[3:-3].strip()   # Sphinx wraps a display with rows in split: no \\tag
-            displays.append(f"$$\n{body} \\qquad \\text{{({number})}}\n$$" if body
+            displays.append(_wide(f"$$\n{body} \\qquad \\text{{({number})}}\n$$") if body
                             else f"({number}) is not in the transcription of the thesis.")
         lines += ["", f"### Chapter {chapter} as printed", "", *("\n\n".join(displays).split("\n")), ""]
     return "\n".join(lines) + "\n"

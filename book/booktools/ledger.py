@@ -22,6 +22,7 @@ build runs them after the others.
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import re
@@ -30,7 +31,7 @@ from pathlib import Path
 from ddfilter_lite import claims as claims_mod
 
 __all__ = ["ENV_CLAIMS_DIR", "READS_EXPORTS", "ClaimsPage", "claims_dir", "target", "collect", "ledger_markdown",
-           "judged_summary", "load_export", "stability_text"]
+           "judged_summary", "load_export", "stability_text", "by_chapter", "verdict_chart_html", "VERDICT_CLASSES"]
 
 ENV_CLAIMS_DIR = "DDFILTER_CLAIMS_DIR"
 
@@ -240,12 +241,135 @@ def collect(folder, executed, claims=None):
     return sorted(by_id.values(), key=lambda r: order.index(r["id"])), problems
 
 
+VERDICT_CLASSES = {claims_mod.CONFIRMED: "confirmed", claims_mod.CONFIRMED_UNDER_SETTINGS: "confirmed-settings",
+                   claims_mod.PARTLY: "partly", claims_mod.REFUTED: "refuted", claims_mod.NOT_TESTABLE: "not-testable"}
+"""Verdict -> the slug of its badge's CSS class (``ledger-v-<slug>``, ``book/_static/book.css``) and of a row's
+``data-verdict`` (what the ledger page's filter, ``book/_static/ledger.js``, selects on)."""
+
+KIND_NAMES = {"claim": "claims of the thesis", "question": "questions of the book"}
+
+
+def _chapter_title(chapter):
+    return "Conclusion" if chapter == "Conclusion" else f"Chapter {chapter}"
+
+
+def _chapter_slug(chapter):
+    return re.sub(r"[^a-z0-9]+", "-", str(chapter).lower()).strip("-")
+
+
+def by_chapter(records):
+    """The records grouped by chapter, chapters in the thesis's order (:data:`ddfilter_lite.claims.CHAPTERS`),
+    each group in the records' order: one group, hence one heading, per chapter.
+
+    Examples
+    --------
+    >>> [(ch, [r["id"] for r in rows]) for ch, rows in by_chapter(
+    ...     [{"id": "a", "chapter": "Conclusion"}, {"id": "b", "chapter": "6"}, {"id": "c", "chapter": "Conclusion"}])]
+    [('6', ['b']), ('Conclusion', ['a', 'c'])]
+    """
+    order = list(claims_mod.CHAPTERS)
+    groups = {}
+    for rec in records:
+        groups.setdefault(rec["chapter"], []).append(rec)
+    return sorted(groups.items(), key=lambda kv: (order.index(kv[0]) if kv[0] in order else len(order), str(kv[0])))
+
+
+def _esc(text):
+    return html.escape(" ".join(str(text).split()), quote=True)
+
+
+def _flat(text):
+    return " ".join(str(text).split())
+
+
+def verdict_chart_html(records):
+    """The verdict counts per chapter as an HTML/CSS bar chart (no image, no script): one bar per chapter, as
+    long as its number of rows relative to the largest chapter, cut into one segment per verdict (its width the
+    verdict's share of the chapter), then a legend with the totals of each verdict.
+
+    Every segment carries ``data-verdict`` and ``data-count``; the chapter's row carries ``data-chapter`` and
+    ``data-total``, so the chart can be checked against the records.
+    """
+    groups = by_chapter(records)
+    largest = max((len(rows) for _, rows in groups), default=1)
+    out = ['<div class="ledger-chart" role="img" aria-label="Verdicts per chapter">']
+    for chapter, rows in groups:
+        counts = claims_mod.verdict_counts(rows)
+        label = "Concl." if chapter == "Conclusion" else f"Ch. {chapter}"
+        out.append(f'<div class="ledger-chart-row" data-chapter="{_esc(chapter)}" data-total="{len(rows)}">'
+                   f'<span class="ledger-chart-label">{label}</span>'
+                   f'<span class="ledger-chart-bar" style="width: {100 * len(rows) / largest:.1f}%">')
+        for verdict, n in counts.items():
+            if n:
+                out.append(f'<span class="ledger-seg ledger-v-{VERDICT_CLASSES[verdict]}" data-verdict="{_esc(verdict)}" '
+                           f'data-count="{n}" style="width: {100 * n / len(rows):.1f}%" '
+                           f'title="{_esc(_chapter_title(chapter))}: {n} {_esc(verdict)}">{n}</span>')
+        out.append(f'</span><span class="ledger-chart-total">{len(rows)}</span></div>')
+    totals = claims_mod.verdict_counts(records)
+    out.append('<p class="ledger-legend">' + " ".join(
+        f'<span class="ledger-badge ledger-v-{VERDICT_CLASSES[v]}">{_esc(v)}</span>&nbsp;{n}'
+        for v, n in totals.items()) + "</p>")
+    out.append("</div>")
+    return "\n".join(out)
+
+
+def _filter_html(records):
+    """The ledger's filter: three selects (chapter, verdict, kind), hidden until ``ledger.js`` runs."""
+    def select(name, label, options):
+        opts = "".join(f'<option value="{_esc(v)}">{_esc(t)}</option>' for v, t in [("", "all"), *options])
+        return (f'<label class="ledger-filter-field">{label} '
+                f'<select name="{name}" data-filter="{name}">{opts}</select></label>')
+
+    chapters = [(_chapter_slug(ch), _chapter_title(ch)) for ch, _ in by_chapter(records)]
+    verdicts = [(VERDICT_CLASSES[v], v) for v in claims_mod.VERDICTS]
+    kinds = [(k, KIND_NAMES[k]) for k in claims_mod.KINDS]
+    return ('<form class="ledger-filter" hidden aria-label="Filter the rows">'
+            + select("chapter", "Chapter", chapters) + select("verdict", "Verdict", verdicts)
+            + select("kind", "Kind", kinds)
+            + '<output class="ledger-shown" aria-live="polite"></output></form>')
+
+
+def _row(rec):
+    """One row as a card: raw HTML around MyST paragraphs (so the claim's maths and the link are parsed)."""
+    kind = rec.get("kind", "claim")
+    verdict = rec["verdict"]
+    link = f"{{ref}}`{rec['page']} <{rec['anchor']}>`" if rec.get("anchor") else rec.get("page", "")
+    kind_badge = ('<span class="ledger-kind">question of the book</span>' if kind == "question"
+                  else '<span class="ledger-kind">claim of the thesis</span>')
+    return [f'<div class="ledger-row" data-chapter="{_chapter_slug(rec["chapter"])}" '
+            f'data-verdict="{VERDICT_CLASSES[verdict]}" data-kind="{_esc(kind)}" id="ledger-{_chapter_slug(rec["id"])}">',
+            f'<p class="ledger-head"><span class="ledger-badge ledger-v-{VERDICT_CLASSES[verdict]}">{_esc(verdict)}</span> '
+            f'<span class="ledger-where">{_esc(rec["thesis_location"])}</span> {kind_badge} '
+            f'<code class="ledger-id">{_esc(rec["id"])}</code></p>',
+            "",
+            f"{_label(rec)}{_flat(rec['claim'])}",
+            "",
+            '<details class="ledger-numbers"><summary>Deciding numbers</summary>',
+            "",
+            _flat(rec["sentence"]),
+            "",
+            "</details>",
+            "",
+            f"*Judged on:* {_flat(stability_text(rec))}. *Computed in* {link}.",
+            "",
+            "</div>",
+            ""]
+
+
 def ledger_markdown(records):
-    """The Claims ledger page's body: two tallies per verdict (the thesis's claims, the book's own questions),
-    the rows whose verdict is unstable, then every row with a link to where it was judged."""
+    """The Claims ledger page's body.
+
+    A summary first: the verdicts per chapter as a bar chart (:func:`verdict_chart_html`), the two tallies per
+    verdict (the thesis's claims, the book's own questions) and the rows whose verdict is unstable. Then a filter
+    (chapter, verdict, kind; ``book/_static/ledger.js``) and every row as a card under its chapter's heading (one
+    heading per chapter, in the thesis's order): a coloured verdict badge, where the thesis says it, the claim,
+    the deciding numbers folded, what it was judged on and a link to where it was judged. Each card carries
+    ``data-chapter``, ``data-verdict`` (:data:`VERDICT_CLASSES`) and ``data-kind`` for the filter.
+    """
     tallies = claims_mod.tallies(records)
     n_kind = {k: sum(tallies[k].values()) for k in tallies}
-    lines = ["| verdict | claims of the thesis | questions of the book |", "| --- | --- | --- |"]
+    lines = ["## Summary", "", verdict_chart_html(records), "",
+             "| verdict | claims of the thesis | questions of the book |", "| --- | --- | --- |"]
     lines += [f"| {k} | {tallies['claim'][k]} | {tallies['question'][k]} |" for k in claims_mod.VERDICTS]
     lines += [f"| **all** | **{n_kind['claim']}** | **{n_kind['question']}** |", ""]
     shaky = [r for r in records if r.get("stable") is False]
@@ -254,15 +378,9 @@ def ledger_markdown(records):
               f"{len(shaky)} of them keep their verdict in fewer than {100 * claims_mod.STABLE_SHARE:.0f} % of the "
               "resamples" + (": " + ", ".join(f"{{ref}}`{r['id']} <{r['anchor']}>`" if r.get("anchor") else r["id"]
                                             for r in shaky) if shaky else "") + ".", ""]
-    chapter = None
-    for rec in records:
-        if rec["chapter"] != chapter:
-            chapter = rec["chapter"]
-            title = "Conclusion" if chapter == "Conclusion" else f"Chapter {chapter}"
-            lines += ["", f"## {title}", "",
-                      "| thesis | claim | verdict | deciding numbers | judged on | computed in |",
-                      "| --- | --- | --- | --- | --- | --- |"]
-        link = f"{{ref}}`{rec['page']} <{rec['anchor']}>`" if rec.get("anchor") else rec.get("page", "")
-        lines.append(f"| {_cell(rec['thesis_location'])} | {_label(rec)}{_cell(rec['claim'])} | **{rec['verdict']}** | "
-                     f"{_cell(rec['sentence'])} | {_cell(stability_text(rec))} | {link} |")
+    lines += [_filter_html(records), ""]
+    for chapter, rows in by_chapter(records):
+        lines += [f"## {_chapter_title(chapter)}", ""]
+        for rec in rows:
+            lines += _row(rec)
     return "\n".join(lines) + "\n"
