@@ -142,8 +142,21 @@ _LAYOUT_PROBE = r"""
   // ones whose own content spills past it (a long line of a printout)
   const wide = [];
   if (document.documentElement.scrollWidth > inner + 1) {
-    const reach = [], spill = [];
+    const reach = [], spill = [], clips = new Map();
+    const clipped = el => {   // inside a box that clips or scrolls its overflow: not the page's overflow
+      const chain = [];
+      let hit = false;
+      for (let a = el.parentElement; a && a !== document.body; a = a.parentElement) {
+        if (clips.has(a)) { hit = clips.get(a); break; }
+        chain.push(a);
+        if (getComputedStyle(a).overflowX !== 'visible') { hit = true; break; }
+      }
+      for (const a of chain) { clips.set(a, hit); }
+      return hit;
+    };
     for (const el of document.body.querySelectorAll('*')) {
+      if (clipped(el)) { continue; }
+      if (getComputedStyle(el).position === 'fixed') { clips.set(el, true); continue; }   // never scrolls the page
       const r = el.getBoundingClientRect();
       if (r.width === 0) { continue; }
       const p = el.parentElement && el.parentElement.getBoundingClientRect();
