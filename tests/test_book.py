@@ -125,7 +125,7 @@ def test_committed_notebooks_untouched_by_the_build(book):
 # the build wraps printed sentences (booktools.cells.wrap_printed_outputs); these pages have prints estimated wider
 # than the output column that were not checked on an executed copy yet (a lined-up table or an array would stay
 # wide): known possible failures until they are (a page that passes should leave this set)
-WIDE_OUTPUT_PENDING = {"beyond_partial_state", "ch05_standard", "ch06_direct", "ch07_univariate"}
+WIDE_OUTPUT_PENDING: set[str] = set()   # every page's prints fit the output column
 EXECUTED = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
 
 
