@@ -85,11 +85,14 @@ def test_export_one_row_per_replica_and_solution(example, tmp_path):
     ident = json.loads(written["json"].read_text())
     assert ident["definition"]["C2"] == [[0.0, 1.0]] and ident["seed"] == 1
     assert len(replica_rows(folder)) == len(rows)
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        with pytest.raises(ImportError, match="Parquet needs pyarrow"):
-            export_run(folder, tmp_path, formats=("csv", "parquet"))
+    # Parquet (the parquet extra, in the book's environment): the same rows and the same numbers, typed
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(export_run(folder, tmp_path / "pq", formats=("parquet",))["parquet"]).to_pylist()
+    assert len(table) == len(rows)
+    t = next(t for t in table if t["replica"] == 7 and t["solution"] == "Standard QR")
+    assert t["fit_0"] == results.fit("Standard QR")[7, 0] and t["theta_5"] == results.theta("Standard QR")[7, 5]
+    assert t["seed"] == "1" and t["n_id"] == 1000   # the seed as text, as in the CSV (a seed may be a list)
     with pytest.raises(ValueError, match="formats"):
         export_run(folder, tmp_path, formats=("xlsx",))
 

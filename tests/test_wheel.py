@@ -62,7 +62,7 @@ def fresh_env(tmp_path_factory):
     # the project's pip installs into the fresh environment (--python): no pip of its own is needed there
     proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
                            "--disable-pip-version-check",
-                           "-c", str(ROOT / "environment.txt"), f"{wheel}[book,cluster]"],
+                           "-c", str(ROOT / "environment.txt"), f"{wheel}[book,cluster,parquet]"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
     print(f"fresh environment with the wheel and its extras installed in {time.perf_counter() - t0:.0f} s")
@@ -93,7 +93,8 @@ def test_every_third_party_import_of_the_package_is_a_base_dependency():
     base, _ = _declared()
     declared = {Requirement(r).name.lower().replace("_", "-") for r in base}
     owners = metadata.packages_distributions()
-    optional = {"distributed"}   # imported only for a Dask scheduler: the cluster extra
+    # imported only for a Dask scheduler (the cluster extra) or a Parquet export (the parquet extra)
+    optional = {"distributed", "pyarrow"}
     stdlib = set(sys.stdlib_module_names)
     missing = set()
     for path in (ROOT / "ddfilter_lite").rglob("*.py"):

@@ -300,8 +300,7 @@ def _validate(e):
             raise _field_error("u", "None: the model has no input (no B)", f"an array of shape {u.shape}")
         if u.shape != (e.n, nu):
             raise _field_error("u", f"shape (n_id + n_vl, nu) = ({e.n}, {nu})", f"shape {u.shape}")
-        if not np.all(np.isfinite(u)):
-            raise _field_error("u", "finite values", "NaN or inf")
+        _checks.finite(u, "Experiment field u", rows=True)
         object.__setattr__(e, "u", u)
     if e.snr_label is not None:
         try:

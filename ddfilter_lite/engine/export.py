@@ -5,8 +5,8 @@ A stored run (the folder ``results_dir/<name>-<fingerprint>/`` of
 ``manifest.json`` (the seed, the definition of the experiment, the environment). :func:`replica_rows`
 flattens it into one row per replica and solution (one per replica for a run without named
 solutions), with the seed and the experiment's definition beside the numbers; :func:`export_run`
-writes them as CSV (always) and Parquet (when ``pyarrow`` is installed: it is not in the project's
-environment), with the whole definition as JSON beside them. :func:`compare_runs` lists what
+writes them as CSV (always) and Parquet (with ``pyarrow``: the package's ``parquet`` extra, in the
+book's environment), with the whole definition as JSON beside them. :func:`compare_runs` lists what
 differs between two runs: identity, replica counts, failures, every array and the summary table,
 within tolerances. The command line is ``./run compare-runs`` (:mod:`booktools.study_report`).
 """
@@ -131,7 +131,7 @@ def export_run(folder, out, formats=("csv",)):
     out : path
         A folder (created).
     formats : sequence of {"csv", "parquet"}
-        Parquet needs ``pyarrow``, which the project's environment does not install.
+        Parquet needs ``pyarrow`` (``pip install ddfilter_lite[parquet]``; the book's environment has it).
 
     Returns
     -------
@@ -186,8 +186,8 @@ def export_run(folder, out, formats=("csv",)):
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
-            raise ImportError("Parquet needs pyarrow, which the project's environment (environment.txt) does not "
-                              "install: `pip install pyarrow`, or use the CSV written beside it") from None
+            raise ImportError("Parquet needs pyarrow, which is not installed: `pip install ddfilter_lite[parquet]` "
+                              "(or pyarrow), or use the CSV written beside it") from None
         table = pa.table({k: [row.get(k) for row in rows] for k in columns})
         written["parquet"] = out / f"{stem}.parquet"
         pq.write_table(table, written["parquet"])
