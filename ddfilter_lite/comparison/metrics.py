@@ -78,9 +78,9 @@ def filter_fit(flt, y, z, start, u=None, restart=False):
 
     .. math::
 
-        \hat z_k = A^{[1]} \hat z_{k-1} + B^{[0]}_y y_k + B^{[1]}_u u_{k-1},
-        \qquad \text{fit}_i = 100 \left(1 - \frac{\|z_i - \hat z_i\|}{\|z_i - \bar z_i\|}\right)
-        \text{ over } k \ge \texttt{start}.
+        \hat z_k &= A^{[1]} \hat z_{k-1} + B^{[0]}_y y_k + B^{[1]}_u u_{k-1},\\
+        \text{fit}_i &= 100 \left(1 - \frac{\|z_i - \hat z_i\|}{\|z_i - \bar z_i\|}\right)\\
+        &\quad \text{ over } k \ge \texttt{start}.
 
     Parameters
     ----------

@@ -13,8 +13,9 @@ The steady-state Kalman filter gives both :math:`\\hat x_{k|k}` (the reference e
 
 .. math::
 
-    \\hat x_{k|k-1} = A(I - KC)\\,\\hat x_{k-1|k-2} + AK\\,y_{k-1} + B\\,u_{k-1},
-    \\qquad \\theta_0^{pred} = [A(I-KC),\\ AK,\\ B],
+    \\hat x_{k|k-1} &= A(I - KC)\\,\\hat x_{k-1|k-2}\\\\
+    &\\quad + AK\\,y_{k-1} + B\\,u_{k-1},\\\\
+    \\theta_0^{pred} &= [A(I-KC),\\ AK,\\ B],
 
 the same structure with ``y`` delayed one sample and the predictor-form gain ``AK``. A
 direct fit of either is an OE fit (:func:`~ddfilter_lite.direct.fits.fit_oe`) of ``z`` on

@@ -5,9 +5,10 @@ reference equation (6.18) (Section 6.3, Eqs. 6.35-6.39):
 
 .. math::
 
-    \\hat z_{k|k} = A^{[1]}\\hat z_{k-1|k-1} + B_y^{[0]} y_k + B_u^{[1]} u_{k-1}
-                 = \\theta_{DF}\\,\\Phi_k, \\qquad
-    \\Phi_k = [\\hat z_{k-1|k-1};\\ y_k;\\ u_{k-1}],
+    \\hat z_{k|k} &= A^{[1]}\\hat z_{k-1|k-1}\\\\
+    &\\quad + B_y^{[0]} y_k + B_u^{[1]} u_{k-1}\\\\
+    &= \\theta_{DF}\\,\\Phi_k,\\\\
+    \\Phi_k &= [\\hat z_{k-1|k-1};\\ y_k;\\ u_{k-1}],
 
 with :math:`\\theta_{DF} = [A^{[1]}, B_y^{[0]}, B_u^{[1]}] \\in \\mathbb{R}^{n_x\\times(n_x+n_y+n_u)}`
 and one dynamics matrix :math:`A^{[1]}` shared by all outputs (the common denominator
@@ -40,8 +41,9 @@ one extra residual, a barrier
 
 .. math::
 
-    b = \\sqrt{\\mu}\\,\\frac{t^2}{\\sqrt{1 - t}}, \\qquad
-    t = \\frac{(\\rho_L(A^{[1]}) - \\rho_s)_+}{\\rho_{max} - \\rho_s}, \\qquad \\rho_s = \\rho_{max} - w,
+    b &= \\sqrt{\\mu}\\,\\frac{t^2}{\\sqrt{1 - t}},\\\\
+    t &= \\frac{(\\rho_L(A^{[1]}) - \\rho_s)_+}{\\rho_{max} - \\rho_s},\\\\
+    \\rho_s &= \\rho_{max} - w,
 
 on the *Lyapunov radius* :math:`\\rho_L` (:func:`lyapunov_radius`), which is zero while
 :math:`\\rho_L \\le \\rho_s` and grows without bound as :math:`\\rho(A^{[1]}) \\to \\rho_{max}`; trial

@@ -10,8 +10,11 @@ in :math:`\\hat z` alone, the structure (6.18) with ``nz = 1``, cannot represent
 
 .. math::
 
-    F(q)\\,\\hat z_k = \\sum_{i=1}^{n_y} B_{y,i}(q)\\,y_{i,k} + \\sum_{i=1}^{n_u} B_{u,i}(q)\\,u_{i,k},\\qquad
-    F = 1 + \\sum_{j=1}^{n} f_jq^{-j},\\ B_{y,i} = \\sum_{j=0}^{n-1} b_{ij}q^{-j},\\ B_{u,i} = \\sum_{j=1}^{n} c_{ij}q^{-j},
+    F(q)\\,\\hat z_k &= \\sum_{i=1}^{n_y} B_{y,i}(q)\\,y_{i,k}\\\\
+    &\\quad + \\sum_{i=1}^{n_u} B_{u,i}(q)\\,u_{i,k},\\\\
+    F &= 1 + \\sum_{j=1}^{n} f_jq^{-j},\\\\
+    B_{y,i} &= \\sum_{j=0}^{n-1} b_{ij}q^{-j},\\\\
+    B_{u,i} &= \\sum_{j=1}^{n} c_{ij}q^{-j},
 
 by output error (the criterion of the thesis's OE, Eq. 6.36) with the exact Jacobian
 :math:`\\partial\\hat z/\\partial b_{ij} = q^{-j}y_i/F`, :math:`\\partial\\hat z/\\partial c_{ij} = q^{-j}u_i/F`,
@@ -410,7 +413,7 @@ def rational_filter_of(steady_filter, c2):
     Parameters
     ----------
     steady_filter : SteadyStateFilter
-        :math:`\\hat x_{k|k} = A_1\\hat x_{k-1|k-1} + B_{y0}y_k + B_{u1}u_{k-1}`.
+        :math:`\\hat x_{k|k} = A_1\\hat x_{k-1|k-1}` :math:`{} + B_{y0}y_k + B_{u1}u_{k-1}`.
     c2 : array_like, shape (nx,)
 
     Returns

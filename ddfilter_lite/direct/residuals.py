@@ -357,7 +357,8 @@ def oe_residual_autocorrelation(model, Sigma_e, max_lag):
 
     .. math::
 
-        E[\\rho_{k+\\tau}\\rho_k^\\top] = A_1^\\tau P \\;(\\tau \\ge 1), \\qquad P + \\Sigma_e \\;(\\tau = 0):
+        E[\\rho_{k+\\tau}\\rho_k^\\top] = {}& A_1^\\tau P \\;(\\tau \\ge 1),\\\\
+        & P + \\Sigma_e \\;(\\tau = 0):
 
     the residuals are coloured (the univariate lag-1 value is :math:`A_1 P / (P + \\Sigma_e)`,
     Exercise 6.2), so a whiteness test on them rejects even the optimal filter.

@@ -6,8 +6,10 @@ the state on a fine grid:
 
 .. math::
 
-    p(x_{k+1} \\mid Y_k) &= \\int f(x_{k+1} \\mid x_k)\\, p(x_k \\mid Y_k)\\, dx_k,\\\\
-    p(x_k \\mid Y_k) &\\propto g(y_k \\mid x_k)\\, p(x_k \\mid Y_{k-1}).
+    &p(x_{k+1} \\mid Y_k)\\\\
+    &\\quad = \\int f(x_{k+1} \\mid x_k)\\, p(x_k \\mid Y_k)\\, dx_k,\\\\
+    &p(x_k \\mid Y_k)\\\\
+    &\\quad \\propto g(y_k \\mid x_k)\\, p(x_k \\mid Y_{k-1}).
 
 For the linear Gaussian model these densities are Gaussian and the Kalman filter gives
 their means and variances in closed form (Section 3.2.7); the grid filter is an

@@ -8,8 +8,8 @@ on the outputs with the partitioned-Gaussian formulas (Appendix A.2.2):
 
 .. math::
 
-    \\mu_{a|b} = \\mu_a + \\Sigma_{ab}\\Sigma_{bb}^{-1}(b - \\mu_b), \\qquad
-    \\Sigma_{a|b} = \\Sigma_{aa} - \\Sigma_{ab}\\Sigma_{bb}^{-1}\\Sigma_{ba}.
+    \\mu_{a|b} &= \\mu_a + \\Sigma_{ab}\\Sigma_{bb}^{-1}(b - \\mu_b),\\\\
+    \\Sigma_{a|b} &= \\Sigma_{aa} - \\Sigma_{ab}\\Sigma_{bb}^{-1}\\Sigma_{ba}.
 """
 
 from __future__ import annotations

@@ -6,20 +6,20 @@ taken every ``dt``. Each step predicts, then corrects on the residual
 
 .. math::
 
-    \\bar x_k &= \\hat x_{k-1} + \\widehat{dx}_{k-1}\\, \\Delta t, \\qquad
-    \\overline{dx}_k = \\widehat{dx}_{k-1}            && \\text{(predict)}\\\\
-    r_k &= z_k - \\bar x_k                                && \\text{(residual)}\\\\
-    \\widehat{dx}_k &= \\overline{dx}_k + h\\, r_k / \\Delta t, \\qquad
-    \\hat x_k = \\bar x_k + g\\, r_k                      && \\text{(correct)}
+    \\bar x_k &= \\hat x_{k-1} + \\widehat{dx}_{k-1}\\, \\Delta t, && \\text{(predict)}\\\\
+    \\overline{dx}_k &= \\widehat{dx}_{k-1}\\\\
+    r_k &= z_k - \\bar x_k && \\text{(residual)}\\\\
+    \\widehat{dx}_k &= \\overline{dx}_k + h\\, r_k / \\Delta t, && \\text{(correct)}\\\\
+    \\hat x_k &= \\bar x_k + g\\, r_k
 
 With ``h = 0`` the rate is never corrected and the filter is Algorithm 2.1 (fixed gain
 rate). Written as a state recursion in ``s_k = [x_k, dx_k]`` the filter is
 
 .. math::
 
-    s_k = (I - K H) F s_{k-1} + K z_k,\\qquad
-    F = \\begin{bmatrix}1 & \\Delta t\\\\ 0 & 1\\end{bmatrix},\\;
-    H = [1\\;\\; 0],\\; K = [g,\\; h/\\Delta t]^\\top,
+    s_k &= (I - K H) F s_{k-1} + K z_k,\\\\
+    F &= \\begin{bmatrix}1 & \\Delta t\\\\ 0 & 1\\end{bmatrix},\\\\
+    H &= [1\\;\\; 0],\\; K = [g,\\; h/\\Delta t]^\\top,
 
 which is the steady-state Kalman filter of a constant-velocity model in the filter form
 of Eq. (6.18) (Chapter 3 computes the ``(g, h)`` implied by given noise covariances).
@@ -391,8 +391,8 @@ def gh_lag_error(g, h, acceleration, dt=1.0):
 
     .. math::
 
-        e_{\\text{pred}} = \\frac{a\\,\\Delta t^2}{h}, \\qquad
-        e_{\\text{est}} = (1 - g)\\,\\frac{a\\,\\Delta t^2}{h},
+        e_{\\text{pred}} &= \\frac{a\\,\\Delta t^2}{h},\\\\
+        e_{\\text{est}} &= (1 - g)\\,\\frac{a\\,\\Delta t^2}{h},
 
     for the prediction and the corrected estimate (truth minus filter). Derived from the
     error recursion ``eps_k = (I - K H)(F eps_{k-1} + d)`` with

@@ -5,17 +5,15 @@ Time-varying filter (Section 3.2.7), for ``k = 0 .. N-1`` from the prior
 
 .. math::
 
-    e_k &= y_k - C_k x_{k|k-1} - D_k u_k,\\qquad S_k = C_k P_{k|k-1} C_k^\\top + R_k
-        && (3.54)\\\\
-    K_k &= P_{k|k-1} C_k^\\top S_k^{-1}
-        && (3.53)\\\\
-    x_{k|k} &= x_{k|k-1} + K_k e_k
-        && (3.55a)\\\\
-    P_{k|k} &= (I - K_k C_k) P_{k|k-1} (I - K_k C_k)^\\top + K_k R_k K_k^\\top
-        && \\text{(Joseph form of 3.55b)}\\\\
-    x_{k+1|k} &= A_k x_{k|k} + B_k u_k, \\qquad
-    P_{k+1|k} = A_k P_{k|k} A_k^\\top + G_k Q_k G_k^\\top
-        && (3.57)
+    e_k &= y_k - C_k x_{k|k-1} - D_k u_k,\\\\
+    S_k &= C_k P_{k|k-1} C_k^\\top + R_k \\quad (3.54)\\\\
+    K_k &= P_{k|k-1} C_k^\\top S_k^{-1} \\quad (3.53)\\\\
+    x_{k|k} &= x_{k|k-1} + K_k e_k \\quad (3.55a)\\\\
+    P_{k|k} &= (I - K_k C_k) P_{k|k-1} (I - K_k C_k)^\\top\\\\
+    &\\quad + K_k R_k K_k^\\top\\\\
+    &\\quad \\text{(Joseph form of 3.55b)}\\\\
+    x_{k+1|k} &= A_k x_{k|k} + B_k u_k,\\\\
+    P_{k+1|k} &= A_k P_{k|k} A_k^\\top + G_k Q_k G_k^\\top \\quad (3.57)
 
 The gain :math:`K_k` is the **filter form** (it maps the innovation to the *filtered*
 estimate). The thesis prints (3.53) without the inverse of :math:`S_k`; see the errata.
@@ -35,9 +33,9 @@ the reference equation (6.18)
 
 .. math::
 
-    \\hat x_{k|k} = \\underbrace{(I - K_\\infty C) A}_{A^{[1]}} \\hat x_{k-1|k-1}
-        + \\underbrace{K_\\infty}_{B_y^{[0]}} y_k
-        + \\underbrace{(I - K_\\infty C) B}_{B_u^{[1]}} u_{k-1},
+    \\hat x_{k|k} &= \\underbrace{(I - K_\\infty C) A}_{A^{[1]}} \\hat x_{k-1|k-1}\\\\
+    &\\quad + \\underbrace{K_\\infty}_{B_y^{[0]}} y_k
+    + \\underbrace{(I - K_\\infty C) B}_{B_u^{[1]}} u_{k-1},
 
 with parameter :math:`\\theta_0 = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]` (6.21), (6.25):
 :class:`SteadyStateFilter`, the one representation every solution of the thesis ends in.
@@ -128,7 +126,7 @@ class KalmanResult:
     K : (N, nx, ny)
         Filter-form gains :math:`K_k`.
     loglik : float
-        :math:`\\log p(y_0, \\dots, y_{N-1}) = \\sum_k \\log N(e_k; 0, S_k)`.
+        :math:`\\log p(y_0, \\dots, y_{N-1})` :math:`{} = \\sum_k \\log N(e_k; 0, S_k)`.
 
     Examples
     --------
@@ -563,8 +561,9 @@ def kalman_filter_many(model, y, u=None):
 
     .. math::
 
-        \\hat x_{k|k} = \\hat x_{k|k-1} + K_k (y_k - C_k \\hat x_{k|k-1} - D_k u_k), \\qquad
-        \\hat x_{k+1|k} = A_k \\hat x_{k|k} + B_k u_k.
+        \\hat x_{k|k} &= \\hat x_{k|k-1}\\\\
+        &\\quad + K_k (y_k - C_k \\hat x_{k|k-1} - D_k u_k),\\\\
+        \\hat x_{k+1|k} &= A_k \\hat x_{k|k} + B_k u_k.
 
     Parameters
     ----------

@@ -4,8 +4,10 @@ The model is Eq. (3.1) with the noise assumptions 3.1-3.5 (Eq. 3.11):
 
 .. math::
 
-    x_{k+1} &= A_k x_k + B_k u_k + G_k w_k, \\qquad w_k \\sim N(0, Q_k),\\\\
-    y_k &= C_k x_k + D_k u_k + v_k, \\qquad\\;\\; v_k \\sim N(0, R_k),\\\\
+    x_{k+1} &= A_k x_k + B_k u_k + G_k w_k,\\\\
+    w_k &\\sim N(0, Q_k),\\\\
+    y_k &= C_k x_k + D_k u_k + v_k,\\\\
+    v_k &\\sim N(0, R_k),\\\\
     x_0 &\\sim N(\\bar x_0, P_0),
 
 with ``w``, ``v`` and ``x_0`` mutually independent and white.
@@ -473,10 +475,10 @@ def propagate_moments(model, n, u=None):
 
     .. math::
 
-        \\bar x_{k+1} = A_k \\bar x_k + B_k u_k, \\quad
-        P_{k+1} = A_k P_k A_k^\\top + G_k Q_k G_k^\\top, \\quad
-        \\bar y_k = C_k \\bar x_k + D_k u_k, \\quad
-        \\mathbb{V}[y_k] = C_k P_k C_k^\\top + R_k.
+        \\bar x_{k+1} &= A_k \\bar x_k + B_k u_k,\\\\
+        P_{k+1} &= A_k P_k A_k^\\top + G_k Q_k G_k^\\top,\\\\
+        \\bar y_k &= C_k \\bar x_k + D_k u_k,\\\\
+        \\mathbb{V}[y_k] &= C_k P_k C_k^\\top + R_k.
 
     Returns
     -------

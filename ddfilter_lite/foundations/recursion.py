@@ -4,7 +4,9 @@ Every filter of the book, once in steady state, is a linear time-invariant recur
 
 .. math::
 
-    s_k = M s_{k-1} + v_k, \\qquad k = 0, 1, \\dots, N-1, \\qquad s_{-1} = 0,
+    s_k &= M s_{k-1} + v_k,\\\\
+    &\\qquad k = 0, 1, \\dots, N-1,\\\\
+    s_{-1} &= 0,
 
 (the g-h filter of Chapter 2, the steady-state Kalman filter written as the reference
 equation (6.18)). A Python loop over ``k`` costs microseconds per sample;
@@ -14,8 +16,9 @@ the transfer matrix from ``v`` to ``s``,
 
 .. math::
 
-    (I - M q^{-1})^{-1} = \\frac{\\sum_{j=0}^{n-1} C_j q^{-j}}{a(q^{-1})},
-    \\qquad C_0 = I,\\quad C_j = M C_{j-1} + c_j I,
+    (I - M q^{-1})^{-1} &= \\frac{\\sum_{j=0}^{n-1} C_j q^{-j}}{a(q^{-1})},\\\\
+    C_0 &= I,\\\\
+    C_j &= M C_{j-1} + c_j I,
 
 with :math:`a(q^{-1}) = 1 + c_1 q^{-1} + \\dots + c_n q^{-n}` the characteristic
 polynomial of ``M`` (Cayley-Hamilton gives :math:`M C_{n-1} + c_n I = 0`). A non-zero

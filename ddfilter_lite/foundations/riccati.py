@@ -5,8 +5,10 @@ obeys the Riccati difference equation
 
 .. math::
 
-    P_{k+1|k} = A P_{k|k-1} A^\\top - A K_k S_k K_k^\\top A^\\top + G Q G^\\top, \\qquad
-    K_k = P_{k|k-1} C^\\top S_k^{-1}, \\quad S_k = C P_{k|k-1} C^\\top + R,
+    P_{k+1|k} &= A P_{k|k-1} A^\\top - A K_k S_k K_k^\\top A^\\top\\\\
+    &\\quad + G Q G^\\top,\\\\
+    K_k &= P_{k|k-1} C^\\top S_k^{-1},\\\\
+    S_k &= C P_{k|k-1} C^\\top + R,
 
 with the filter-form gain :math:`K_k` (3.53) (:func:`filter_form_gain`). Its fixed point
 :math:`P_\\infty` is the stabilizing solution of the discrete algebraic Riccati equation (DARE)
@@ -183,17 +185,19 @@ def solve_filter_dare(A, C, Q, R):
 
     .. math::
 
-        P = A P A^\\top - A P C^\\top (C P C^\\top + R)^{-1} C P A^\\top + Q
+        P &= A P A^\\top\\\\
+        &\\quad - A P C^\\top (C P C^\\top + R)^{-1} C P A^\\top\\\\
+        &\\quad + Q
 
     Solved by the structure-preserving doubling algorithm (Chu, Fan and Lin, 2005): with
     :math:`A_0 = A^\\top`, :math:`G_0 = C^\\top R^{-1} C`, :math:`H_0 = Q`,
 
     .. math::
 
-        W_k = I + G_k H_k,\\quad
-        A_{k+1} = A_k W_k^{-1} A_k,\\quad
-        G_{k+1} = G_k + A_k W_k^{-1} G_k A_k^\\top,\\quad
-        H_{k+1} = H_k + A_k^\\top H_k W_k^{-1} A_k,
+        W_k &= I + G_k H_k,\\\\
+        A_{k+1} &= A_k W_k^{-1} A_k,\\\\
+        G_{k+1} &= G_k + A_k W_k^{-1} G_k A_k^\\top,\\\\
+        H_{k+1} &= H_k + A_k^\\top H_k W_k^{-1} A_k,
 
     and :math:`H_k \\to P_\\infty` quadratically (the error falls as
     :math:`\\rho^{2^{k+1}}`, :math:`\\rho` the closed-loop spectral radius) while :math:`A_k`,

@@ -5,7 +5,8 @@ stable but non-optimal one-step predictor with a user gain ``L`` (Eq. 5.28),
 
 .. math::
 
-    \\hat x^-_{k+1} = A(\\hat x^-_k + L\\epsilon_k) + B u_k,\\qquad \\epsilon_k = y_k - C\\hat x^-_k,
+    \\hat x^-_{k+1} &= A(\\hat x^-_k + L\\epsilon_k) + B u_k,\\\\
+    \\epsilon_k &= y_k - C\\hat x^-_k,
 
 whose prediction error :math:`\\delta_k` obeys :math:`\\delta_{k+1} = \\bar A\\delta_k + w_k - ALv_k`
 with :math:`\\bar A = A - ALC` (5.29)-(5.31). The autocovariances of the innovations are then
@@ -13,8 +14,9 @@ linear in the unknown covariances (5.33)-(5.35):
 
 .. math::
 
-    P_\\epsilon(0) = CP_\\delta C^\\top + R,\\qquad
-    P_\\epsilon(\\tau) = C\\bar A^{\\tau}P_\\delta C^\\top - C\\bar A^{\\tau-1}ALR,\\quad \\tau \\ge 1,
+    P_\\epsilon(0) &= CP_\\delta C^\\top + R,\\\\
+    P_\\epsilon(\\tau) &= C\\bar A^{\\tau}P_\\delta C^\\top - C\\bar A^{\\tau-1}ALR,\\\\
+    &\\qquad \\tau \\ge 1,
 
 and stacking lags ``0..m-1`` gives :math:`\\mathcal A\\,[\\mathrm{vec}\\,Q;\\ \\mathrm{vec}\\,R] = b`
 (5.36)-(5.41) with :math:`\\mathcal A = [\\mathcal D,\\ \\mathcal D(AL\\otimes AL) + (I_{n_y}\\otimes\\Gamma)]`,
@@ -35,8 +37,8 @@ of :math:`\\mathcal A` and the optimal set
 
 .. math::
 
-    \\Theta^* = \\{\\theta:\\ Q(\\theta) \\succeq 0,\\ R(\\theta) \\succeq 0,\\
-    \\|\\mathcal A\\theta - \\hat b\\|^2 = \\Phi^*\\}
+    \\Theta^* = \\{\\theta:\\ & Q(\\theta) \\succeq 0,\\ R(\\theta) \\succeq 0,\\\\
+    & \\|\\mathcal A\\theta - \\hat b\\|^2 = \\Phi^*\\}
 
 is a convex set, not a point: which of its points a solver returns depends on its rounding,
 hence on the machine, the library versions and, for a solver that reuses its previous
@@ -45,10 +47,10 @@ adds a small penalty on the null-space component of the unknowns,
 
 .. math::
 
-    \\hat\\theta = \\arg\\min_{Q(\\theta)\\succeq 0,\\ R(\\theta)\\succeq 0}\\;
-    \\frac{\\|\\mathcal A\\theta - \\hat b\\|^2}{\\|\\hat b\\|^2}
-    + \\rho\\,\\frac{\\|N^\\top\\theta\\|^2}{\\|\\theta_{LS}\\|^2},
-    \\qquad \\rho = 10^{-6},
+    \\hat\\theta &= \\arg\\min_{Q(\\theta)\\succeq 0,\\ R(\\theta)\\succeq 0}\\;
+    \\frac{\\|\\mathcal A\\theta - \\hat b\\|^2}{\\|\\hat b\\|^2}\\\\
+    &\\quad + \\rho\\,\\frac{\\|N^\\top\\theta\\|^2}{\\|\\theta_{LS}\\|^2},\\\\
+    \\rho &= 10^{-6},
 
 where the columns of :math:`N` are an orthonormal basis of the null space of
 :math:`\\mathcal A` (from its SVD; :math:`NN^\\top` does not depend on the basis chosen) and

@@ -9,8 +9,9 @@ off the autocovariances of its innovations :math:`\\epsilon_k = y_k - C\\hat x^-
 
 .. math::
 
-    P_\\epsilon(0) = CPC^\\top + R, \\qquad
-    P_\\epsilon(\\tau) = C\\bar A^{\\tau-1}A\\,(PC^\\top - L P_\\epsilon(0)), \\quad \\tau \\ge 1,
+    P_\\epsilon(0) &= CPC^\\top + R,\\\\
+    P_\\epsilon(\\tau) &= C\\bar A^{\\tau-1}A\\,(PC^\\top - L P_\\epsilon(0)),\\\\
+    &\\qquad \\tau \\ge 1,
 
 and :math:`P` solves the Lyapunov equation (4.20),
 :math:`P = \\bar AP\\bar A^\\top + ALRL^\\top A^\\top + Q`. The ICM solves these in three steps

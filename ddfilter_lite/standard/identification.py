@@ -6,8 +6,10 @@ whose regressor is the noisy :math:`z_k` (Eqs. 5.3, 5.12):
 
 .. math::
 
-    z_{k+1} = A z_k + B u_k + \\eta_k,\\quad \\eta_k = e_{k+1} - A e_k + w_k; \\qquad
-    y_k = C z_k + \\kappa_k,\\quad \\kappa_k = v_k - C e_k.
+    z_{k+1} &= A z_k + B u_k + \\eta_k,\\\\
+    \\eta_k &= e_{k+1} - A e_k + w_k;\\\\
+    y_k &= C z_k + \\kappa_k,\\\\
+    \\kappa_k &= v_k - C e_k.
 
 Both noises are correlated with :math:`z_k` (:math:`\\Sigma_{\\eta z} = -A\\Sigma_e`, Eq. 5.7;
 :math:`\\Sigma_{\\kappa z} = -C\\Sigma_e`, Eq. 5.15), so least squares is biased (5.8d),
@@ -16,9 +18,10 @@ serves as an instrument:
 
 .. math::
 
-    \\hat A_{IV} = \\Big(\\sum_k z_{k+1}\\phi_k^\\top\\Big)\\Big(\\sum_k z_k \\phi_k^\\top\\Big)^{-1}
-    \\;(5.11),\\qquad
-    \\hat C_{IV} = \\Big(\\sum_k y_k\\phi_k^\\top\\Big)\\Big(\\sum_k z_k \\phi_k^\\top\\Big)^{-1}\\;(5.19).
+    \\hat A_{IV} = {}&\\Big(\\sum_k z_{k+1}\\phi_k^\\top\\Big)\\\\
+    &\\Big(\\sum_k z_k \\phi_k^\\top\\Big)^{-1} \\;(5.11),\\\\
+    \\hat C_{IV} = {}&\\Big(\\sum_k y_k\\phi_k^\\top\\Big)\\\\
+    &\\Big(\\sum_k z_k \\phi_k^\\top\\Big)^{-1}\\;(5.19).
 
 Signals are time first: ``z`` (N, nx), ``y`` (N, ny), ``u`` (N, nu), row ``k`` at time ``k``.
 """

@@ -6,7 +6,8 @@ inputs and outputs alone the *innovation form*
 
 .. math::
 
-    \\xi_{k+1} = A_s\\xi_k + B_s u_k + K_p\\epsilon_k,\\qquad y_k = C_s\\xi_k + \\epsilon_k,
+    \\xi_{k+1} &= A_s\\xi_k + B_s u_k + K_p\\epsilon_k,\\\\
+    y_k &= C_s\\xi_k + \\epsilon_k,
 
 in a state basis of its own (:math:`\\xi = T^{-1}x` for an unknown :math:`T`). With ``i`` block
 rows, the block Hankel matrices of past and future inputs and outputs (:math:`U_p, U_f, Y_p, Y_f`,
