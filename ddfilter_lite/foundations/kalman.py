@@ -12,8 +12,8 @@ Time-varying filter (Section 3.2.7), for ``k = 0 .. N-1`` from the prior
     P_{k|k} &= (I - K_k C_k) P_{k|k-1} (I - K_k C_k)^\\top\\\\
     &\\quad + K_k R_k K_k^\\top\\\\
     &\\quad \\text{(Joseph form of 3.55b)}\\\\
-    x_{k+1|k} &= A_k x_{k|k} + B_k u_k,\\\\
-    P_{k+1|k} &= A_k P_{k|k} A_k^\\top + G_k Q_k G_k^\\top \\quad (3.57)
+    x_{k+1|k} &= A_k x_{k|k} + B_k u_k, \\quad (3.57)\\\\
+    P_{k+1|k} &= A_k P_{k|k} A_k^\\top + G_k Q_k G_k^\\top
 
 The gain :math:`K_k` is the **filter form** (it maps the innovation to the *filtered*
 estimate). The thesis prints (3.53) without the inverse of :math:`S_k`; see the errata.
