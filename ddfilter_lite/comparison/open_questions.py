@@ -14,7 +14,7 @@ The steady-state Kalman filter gives both :math:`\\hat x_{k|k}` (the reference e
 .. math::
 
     \\hat x_{k|k-1} &= A(I - KC)\\,\\hat x_{k-1|k-2}\\\\
-    &\\quad + AK\\,y_{k-1} + B\\,u_{k-1},\\\\
+    &\\quad {}+ AK\\,y_{k-1} + B\\,u_{k-1},\\\\
     \\theta_0^{pred} &= [A(I-KC),\\ AK,\\ B],
 
 the same structure with ``y`` delayed one sample and the predictor-form gain ``AK``. A

@@ -6,7 +6,7 @@ reference equation (6.18) (Section 6.3, Eqs. 6.35-6.39):
 .. math::
 
     \\hat z_{k|k} &= A^{[1]}\\hat z_{k-1|k-1}\\\\
-    &\\quad + B_y^{[0]} y_k + B_u^{[1]} u_{k-1}\\\\
+    &\\quad {}+ B_y^{[0]} y_k + B_u^{[1]} u_{k-1}\\\\
     &= \\theta_{DF}\\,\\Phi_k,\\\\
     \\Phi_k &= [\\hat z_{k-1|k-1};\\ y_k;\\ u_{k-1}],
 

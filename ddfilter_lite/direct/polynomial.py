@@ -11,7 +11,7 @@ in :math:`\\hat z` alone, the structure (6.18) with ``nz = 1``, cannot represent
 .. math::
 
     F(q)\\,\\hat z_k &= \\sum_{i=1}^{n_y} B_{y,i}(q)\\,y_{i,k}\\\\
-    &\\quad + \\sum_{i=1}^{n_u} B_{u,i}(q)\\,u_{i,k},\\\\
+    &\\quad {}+ \\sum_{i=1}^{n_u} B_{u,i}(q)\\,u_{i,k},\\\\
     F &= 1 + \\sum_{j=1}^{n} f_jq^{-j},\\\\
     B_{y,i} &= \\sum_{j=0}^{n-1} b_{ij}q^{-j},\\\\
     B_{u,i} &= \\sum_{j=1}^{n} c_{ij}q^{-j},

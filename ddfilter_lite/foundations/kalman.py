@@ -10,7 +10,7 @@ Time-varying filter (Section 3.2.7), for ``k = 0 .. N-1`` from the prior
     K_k &= P_{k|k-1} C_k^\\top S_k^{-1} \\quad (3.53)\\\\
     x_{k|k} &= x_{k|k-1} + K_k e_k \\quad (3.55a)\\\\
     P_{k|k} &= (I - K_k C_k) P_{k|k-1} (I - K_k C_k)^\\top\\\\
-    &\\quad + K_k R_k K_k^\\top\\\\
+    &\\quad {}+ K_k R_k K_k^\\top\\\\
     &\\quad \\text{(Joseph form of 3.55b)}\\\\
     x_{k+1|k} &= A_k x_{k|k} + B_k u_k, \\quad (3.57)\\\\
     P_{k+1|k} &= A_k P_{k|k} A_k^\\top + G_k Q_k G_k^\\top
@@ -34,7 +34,7 @@ the reference equation (6.18)
 .. math::
 
     \\hat x_{k|k} &= \\underbrace{(I - K_\\infty C) A}_{A^{[1]}} \\hat x_{k-1|k-1}\\\\
-    &\\quad + \\underbrace{K_\\infty}_{B_y^{[0]}} y_k
+    &\\quad {}+ \\underbrace{K_\\infty}_{B_y^{[0]}} y_k
     + \\underbrace{(I - K_\\infty C) B}_{B_u^{[1]}} u_{k-1},
 
 with parameter :math:`\\theta_0 = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]` (6.21), (6.25):
@@ -561,8 +561,8 @@ def kalman_filter_many(model, y, u=None):
 
     .. math::
 
-        \\hat x_{k|k} &= \\hat x_{k|k-1}\\\\
-        &\\quad + K_k (y_k - C_k \\hat x_{k|k-1} - D_k u_k),\\\\
+        \\hat x_{k|k} &= \\hat x_{k|k-1} + K_k (y_k - C_k \\hat x_{k|k-1}\\\\
+        &\\qquad {}- D_k u_k),\\\\
         \\hat x_{k+1|k} &= A_k \\hat x_{k|k} + B_k u_k.
 
     Parameters

@@ -6,7 +6,7 @@ obeys the Riccati difference equation
 .. math::
 
     P_{k+1|k} &= A P_{k|k-1} A^\\top - A K_k S_k K_k^\\top A^\\top\\\\
-    &\\quad + G Q G^\\top,\\\\
+    &\\quad {}+ G Q G^\\top,\\\\
     K_k &= P_{k|k-1} C^\\top S_k^{-1},\\\\
     S_k &= C P_{k|k-1} C^\\top + R,
 
@@ -186,8 +186,8 @@ def solve_filter_dare(A, C, Q, R):
     .. math::
 
         P &= A P A^\\top\\\\
-        &\\quad - A P C^\\top (C P C^\\top + R)^{-1} C P A^\\top\\\\
-        &\\quad + Q
+        &\\quad {}- A P C^\\top (C P C^\\top + R)^{-1} C P A^\\top\\\\
+        &\\quad {}+ Q
 
     Solved by the structure-preserving doubling algorithm (Chu, Fan and Lin, 2005): with
     :math:`A_0 = A^\\top`, :math:`G_0 = C^\\top R^{-1} C`, :math:`H_0 = Q`,

@@ -49,7 +49,7 @@ adds a small penalty on the null-space component of the unknowns,
 
     \\hat\\theta &= \\arg\\min_{Q(\\theta)\\succeq 0,\\ R(\\theta)\\succeq 0}\\;
     \\frac{\\|\\mathcal A\\theta - \\hat b\\|^2}{\\|\\hat b\\|^2}\\\\
-    &\\quad + \\rho\\,\\frac{\\|N^\\top\\theta\\|^2}{\\|\\theta_{LS}\\|^2},\\\\
+    &\\quad {}+ \\rho\\,\\frac{\\|N^\\top\\theta\\|^2}{\\|\\theta_{LS}\\|^2},\\\\
     \\rho &= 10^{-6},
 
 where the columns of :math:`N` are an orthonormal basis of the null space of
