@@ -217,6 +217,19 @@ def test_a_block_of_another_openblas_kernel_is_refused_unless_asked(tmp_path, cl
 
 # -- storage by replica index --------------------------------------------------------------------------------------
 
+def test_the_default_block_size_scales_with_the_run_and_its_workers(tmp_path, clean):
+    """No chunk_size: at least four blocks per worker, at most MAX_BLOCK replicas each (issue 27 item 7)."""
+    from ddfilter_lite.engine import MAX_BLOCK, default_block_size
+
+    assert [default_block_size(n, w) for n, w in ((6, 1), (8, 2), (400, 1), (10_000, 2), (3, 16))] == [2, 1, 100, 100, 1]
+    assert default_block_size(10**6, 1) == MAX_BLOCK
+    res = run(tmp_path, n_mc=6, chunk=None)
+    folder = only_folder(tmp_path)
+    assert sorted(p.name for p in folder.glob("replicas_*.npz")) == [
+        "replicas_000000_000002.npz", "replicas_000002_000004.npz", "replicas_000004_000006.npz"]
+    assert_same(clean, res)   # the same replicas as any other block size
+
+
 def test_a_block_size_change_reuses_every_stored_replica(tmp_path, clean):
     run(tmp_path, n_mc=6, chunk=2)
     folder = only_folder(tmp_path)

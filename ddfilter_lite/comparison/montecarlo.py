@@ -19,6 +19,7 @@ import numpy as np
 
 from ddfilter_lite import _checks
 from ddfilter_lite.comparison.experiments import Experiment, ExperimentReplica, check_solutions
+from ddfilter_lite.engine.blocks import default_block_size
 from ddfilter_lite.engine.environment import NOT_IN_REPLICAS, hash_science_sources, science_sources
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.runner import load_run, map_replicas, run_fingerprint, run_stored
@@ -131,7 +132,7 @@ def run_replicas(fn, n, seed, label="replicas", progress=True, n_workers=1):
     return ReplicaRun(results, failures, seconds)
 
 
-def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=50, solutions=None,
+def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=None, solutions=None,
                    progress=True, client=None, mix_environments=False):
     """Run (or resume) ``n_mc`` replicas of an experiment in parallel and load the results, verified.
 
@@ -157,8 +158,9 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     results_dir : path
     n_workers : int, default 1
         Worker processes; 1 runs in this process.
-    chunk_size : int, default 50
-        Replicas per stored block (any size reuses the stored replicas).
+    chunk_size : int, optional
+        Replicas per stored block (any size reuses the stored replicas). Default: it scales with
+        ``n_mc`` and the workers (:func:`~ddfilter_lite.engine.blocks.default_block_size`).
     solutions : str or sequence of str, optional
         Names from :data:`ddfilter_lite.comparison.experiments.SOLUTIONS` (a string is one name).
         Default: all of them.
@@ -202,8 +204,9 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
                         f"got {type(experiment).__name__} {experiment!r}")
     solutions = check_solutions(solutions)
     n_mc = _checks.count(n_mc, "n_mc")
-    chunk_size = _checks.count(chunk_size, "chunk_size")
     n_workers = _checks.worker_count(n_workers)
+    chunk_size = (default_block_size(n_mc, n_workers, client) if chunk_size is None
+                  else _checks.count(chunk_size, "chunk_size"))
     seed = seed_entropy(seed)
     kernel = ExperimentReplica(experiment, solutions)
     return run_stored(kernel, n_mc, seed, results_dir, name=experiment.name, definition=kernel.definition(),

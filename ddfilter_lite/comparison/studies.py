@@ -21,6 +21,7 @@ from __future__ import annotations
 import pickle
 
 from ddfilter_lite import _checks
+from ddfilter_lite.engine.blocks import default_block_size
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.runner import run_stored
 from ddfilter_lite.engine.seeds import seed_entropy
@@ -93,7 +94,7 @@ class StudyReplica:
         return self.replica(*self.args, rng), {}
 
 
-def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, chunk_size=50, progress=True,
+def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, chunk_size=None, progress=True,
               client=None, mix_environments=False):
     """Run (or resume) ``n_mc`` replicas of ``replica(*args, rng)`` and load them.
 
@@ -111,7 +112,9 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
         Leading arguments of ``replica``; they enter the fingerprint.
     n_workers : int, default 1
         Processes (joblib's loky backend); 1 runs in this process.
-    chunk_size : int, default 50
+    chunk_size : int, optional
+        Replicas per stored block (any size reuses the stored replicas). Default: it scales with
+        ``n_mc`` and the workers (:func:`~ddfilter_lite.engine.blocks.default_block_size`).
     progress : bool
         A line per finished chunk on stdout.
     client : distributed.Client, optional
@@ -144,8 +147,9 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
     (100, 0, (100,), 0.05, 0.05)
     """
     n_mc = _checks.count(n_mc, "n_mc")
-    chunk_size = _checks.count(chunk_size, "chunk_size")
     n_workers = _checks.worker_count(n_workers)
+    chunk_size = (default_block_size(n_mc, n_workers, client) if chunk_size is None
+                  else _checks.count(chunk_size, "chunk_size"))
     if not callable(replica) or "<locals>" in replica.__qualname__ or replica.__name__ == "<lambda>":
         raise TypeError("replica must be a module-level function (workers import it by name)")
     if not isinstance(name, str) or not name:

@@ -19,10 +19,13 @@ and 6 (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`) are thin adapt
 from ddfilter_lite.engine.backends import one_blas_thread, run_tasks, watch_parent  # noqa: F401
 from ddfilter_lite.engine.blocks import (  # noqa: F401
     BLOCK_FORMAT,
+    BLOCKS_PER_WORKER,
+    MAX_BLOCK,
     Block,
     BlockError,
     array_checksum,
     block_name,
+    default_block_size,
     parse_block_name,
     read_block,
     write_block,
@@ -58,7 +61,7 @@ from ddfilter_lite.engine.store import (  # noqa: F401
 __all__ = [
     "one_blas_thread", "run_tasks", "watch_parent",
     "BLOCK_FORMAT", "Block", "BlockError", "array_checksum", "block_name", "parse_block_name", "read_block",
-    "write_block",
+    "write_block", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size",
     "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds",
     "NOT_IN_REPLICAS", "describe_environment", "environment_digest", "hash_science_sources", "numeric_environment",
     "science_sources",

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import re
 import uuid
@@ -30,7 +31,33 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["BLOCK_FORMAT", "BlockError", "Block", "block_name", "parse_block_name", "write_block", "read_block",
-           "array_checksum"]
+           "array_checksum", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size"]
+
+#: Most replicas in one block when the caller names no size: a block is the unit of storage and of
+#: resume, so an interrupted run recomputes at most this many replicas per worker.
+MAX_BLOCK = 100
+#: Blocks each worker gets at least, when there are replicas enough: a worker that finishes early takes
+#: another block, so unequal replica times do not leave workers idle at the end.
+BLOCKS_PER_WORKER = 4
+
+
+def default_block_size(n_mc, n_workers=1, client=None):
+    """Replicas per block when the caller names no size: it scales with the run and with its workers.
+
+    :math:`\\min(\\text{MAX\\_BLOCK}, \\lceil n_{mc} / (4 w) \\rceil)` replicas, at least 1, for
+    :math:`w` workers: ``n_workers`` processes, or the workers of ``client``'s Dask cluster when it is
+    given (``n_workers`` is then ignored, as by the runner). The size changes nothing stored: replicas
+    are stored and reused by index, whatever the block they were computed in.
+
+    Examples
+    --------
+    >>> default_block_size(1000, 2), default_block_size(200, 2), default_block_size(30), default_block_size(5, 8)
+    (100, 25, 8, 1)
+    """
+    workers = n_workers
+    if client is not None:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+    return max(1, min(MAX_BLOCK, math.ceil(n_mc / (BLOCKS_PER_WORKER * workers))))
 
 #: Version of the block layout; a block of another format is not read.
 BLOCK_FORMAT = 1
