@@ -60,7 +60,11 @@ def test_printed_glue_formats_as_the_page_does():
 def test_printed_outputs_mask_the_seconds():
     a = printed_outputs(_notebook({}, "", "E6 done in 12.3 s, median 81.17\n"))
     b = printed_outputs(_notebook({}, "", "E6 done in 9.8 s, median 81.17\n"))
-    assert a == b == {"cell 1": "E6 done in <time>, median 81.17"}
+    assert a == b == {"cell 1": "E6 done <computed or stored>, median 81.17"}
+    # one kernel type found the replicas stored by an earlier run, the other computed them
+    c = printed_outputs(_notebook({}, "", "E1: 200 replicas (stored results); failed 0\n"))
+    d = printed_outputs(_notebook({}, "", "E1: 200 replicas in 31.2 s; failed 0\n"))
+    assert c == d == {"cell 1": "E1: 200 replicas <computed or stored>; failed 0"}
 
 
 def _write_run(folder, verdict, value, table):

@@ -90,6 +90,9 @@ def _glued_values(nb):
 # what differs between two runs of the same computation however the numbers come out: the seconds
 # a step took, and the memory address in a default repr
 _VOLATILE = re.compile(r"\b\d+(?:\.\d+)?\s*(?:s|ms|seconds?|min)\b|\bat 0x[0-9a-f]+\b")
+# How a run got its replicas: computed ("in 12.3 s", masked to "in <time>") or read back from the store
+# ("(stored results)", where a run of the same kernel type and seed had stored them): not a number of the run.
+_OBTAINED = re.compile(r"\bin <time>|\(stored results\)")
 
 
 def printed_outputs(nb):
@@ -108,7 +111,7 @@ def printed_outputs(nb):
                 data = out.get("data", {})
                 text = data.get("text/markdown") or ("" if "image/png" in data else data.get("text/plain", ""))
                 parts.append(text)
-        text = _VOLATILE.sub("<time>", "".join(parts)).strip()
+        text = _OBTAINED.sub("<computed or stored>", _VOLATILE.sub("<time>", "".join(parts))).strip()
         if text:
             printed[f"cell {i}"] = text
     return printed
