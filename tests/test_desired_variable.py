@@ -74,24 +74,43 @@ def test_table_7_1_values_are_squared_standard_deviations():
 
 
 # The hashes of 3 replicas (seed 2027) of every array and failure flag of run_experiment, all solutions,
-# computed on the code of commit 5645a0b (before C2 existed) in this environment with
-# /tmp ref script: run_experiment(univariate_experiment("E1"), 3, 2027, dir) and the same for
-# aerospace_experiment(); sha256 over sorted(array name, array bytes) then failed.tobytes() (_digest above).
-REFERENCE = {"E1": "73aa5d52063198bfee35cff49579054142253a9503324b603a8a21296ad8e4ec",
-             "aerospace": "6d2548b6f12f7f3b41d4d39cd476b56172e7bee7cfd6f1578556c26f88e39595"}
+# computed on the code of commit 5645a0b (before C2 existed) in this environment, once per OpenBLAS kernel
+# type (the last bits of a fit depend on it; threadpoolctl's name for it is the key): run_experiment(
+# univariate_experiment("E1"), 3, 2027, dir) and the same for aerospace_experiment(); sha256 over
+# sorted(array name, array bytes) then failed.tobytes() (_digest above). Recorded under OPENBLAS_CORETYPE=Haswell
+# and =Prescott (which OpenBLAS reports as "Katmai"), and unset on a CPU where OpenBLAS picks SkylakeX.
+REFERENCE = {
+    "Haswell": {"E1": "73aa5d52063198bfee35cff49579054142253a9503324b603a8a21296ad8e4ec",
+                "aerospace": "6d2548b6f12f7f3b41d4d39cd476b56172e7bee7cfd6f1578556c26f88e39595"},
+    "Katmai": {"E1": "f6177c5d165e94e58ce9f7ecdabac7a481334c478708010713fd5ad3480f4b8a",
+               "aerospace": "1925be2727f6f25e940d1f69f562c3e838ce45f4a8424acf92701e3ab117c31f"},
+    "SkylakeX": {"E1": "85265b8b8dc5fb57ef5d86d8a66adf2333a76bb7110d95db06fe8840fbc3bed3",
+                 "aerospace": "0cb0ef95dd9711d890a1b722b137d0306bf36d901054d63a7a66e9200ea91868"},
+}
+
+
+def _kernel():
+    import threadpoolctl
+
+    return next((i.get("architecture") for i in threadpoolctl.threadpool_info() if i.get("internal_api") == "openblas"),
+                None)
 
 
 @pytest.mark.parametrize("make", [lambda: univariate_experiment("E1"), aerospace_experiment], ids=["E1", "aerospace"])
 def test_thesis_experiments_unchanged_bit_for_bit(make, tmp_path):
     e = make()
     old = run_experiment(e, 3, 2027, tmp_path, progress=False)
-    assert _digest(old) == REFERENCE[e.name]   # the same arrays as before C2 existed
     eye = run_experiment(dataclasses.replace(e, name=f"{e.name}-eye", C2=np.eye(e.model.nx)), 3, 2027, tmp_path,
                          progress=False)
     assert sorted(eye.arrays) == sorted(old.arrays)
     for k in old.arrays:   # C2 = I explicitly: every array identical, NaN where NaN
         assert np.array_equal(eye.arrays[k], old.arrays[k], equal_nan=True), k
     assert np.array_equal(eye.failed, old.failed)
+    kernel = _kernel()
+    if kernel not in REFERENCE:   # the C2 = I check above ran; the stored hashes are per kernel type
+        pytest.skip(f"no hash recorded before C2 existed for OpenBLAS kernel type {kernel!r} "
+                    f"(recorded: {sorted(REFERENCE)}); run under OPENBLAS_CORETYPE=Haswell or Prescott")
+    assert _digest(old) == REFERENCE[kernel][e.name]   # the same arrays as before C2 existed
 
 
 def test_partial_desired_variable_in_the_comparison():
