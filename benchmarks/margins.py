@@ -36,6 +36,9 @@ NOT_NUMERICAL = {
     "test_book.py", "test_execution.py", "test_sitecheck.py", "test_grading.py", "test_teaching.py",
     "test_teaching_tag.py", "test_wheel.py", "test_prose.py", "test_repository.py", "test_architecture.py",
     "test_reference_links.py", "test_margins.py",
+    # layout, lint, grading and storage tests: widths, counts, deadlines, hashes; no computed error
+    "test_cells.py", "test_glossary.py", "test_build_lock.py", "test_grading_attacks.py", "test_teaching_class.py",
+    "test_personal_answers.py", "test_ledger.py", "test_figures.py", "test_figure_lint.py",
 }
 
 # Sites allowed a smaller margin, each with its reason. Keys are "file:function" (line numbers move).
@@ -52,7 +55,16 @@ _SAMPLING = ("sampling bound: a seeded Monte-Carlo statistic (or a brute-force g
 ACCEPTED = {
     "test_direct.py:test_lyapunov_radius_closed_forms_and_gradient":
         "not a tolerance: a limit, rho_L of diag(0.99949, 0.1) = 0.99899 > 0.998 (it tends to rho_max = 0.9995)",
-    "test_determinism.py:kill_after_first_chunk": "not a tolerance: a hang guard's deadline (the clock's value)",
+    "test_determinism.py:test_a_run_killed_mid_chunk_resumes_to_the_uninterrupted_results":
+        "not a tolerance: a hang guard's deadline (the clock's value)",
+    "test_determinism.py:test_a_study_killed_mid_chunk_resumes_to_the_uninterrupted_results":
+        "not a tolerance: a hang guard's deadline (the clock's value)",
+    "test_engine.py:test_no_worker_outlives_a_sigkilled_two_worker_run_by_10_s":
+        "not a tolerance: a count of worker processes and a deadline",
+    "test_equations_ch03.py:test_eq_3_2_to_3_11_simulated_noises_and_initial_state_have_the_assumed_moments":
+        _SAMPLING,
+    "test_crosskernel.py:test_stability_shares_agree_within_their_binomial_error":
+        "not a tolerance: inputs placed on purpose near the rule's edge (6 points against 6.6)",
     "test_covariance.py:test_rule_returns_the_unconstrained_min_norm_solution_when_it_is_psd": _NOT_TOL,
     "test_covariance.py:test_rank_deficient_design_gets_the_min_norm_rule_and_says_so": _NOT_TOL,
     "test_scales.py:test_fig_2_3_thresholds_decide_both_hypotheses": _NOT_TOL,
@@ -126,7 +138,11 @@ def _accepted(site, info):
     """The stated reason a site may keep less than a tenfold margin, or None."""
     key = _function_key({"site": site, "test": info["test"]})
     reason = ACCEPTED.get(f"{key}:{info['kind']}", ACCEPTED.get(key))
-    if reason is None or len(info["use"]) < 2 or _spread(info) > SPREAD_LIMIT:
+    if reason is None:
+        return None
+    if reason.startswith("not a tolerance"):   # an ordering, count or deadline: its spread measures no accuracy
+        return reason
+    if len(info["use"]) < 2 or _spread(info) > SPREAD_LIMIT:
         return None
     return reason
 
@@ -137,6 +153,8 @@ def report(runs, threshold=1e-3):
         for r in worst_by_site(run["records"]):
             sites.setdefault(r["site"], {"kind": r["kind"], "test": r["test"], "use": {}})
             sites[r["site"]]["use"][run["kernel"]] = r["use"]
+    # a whole-suite record file (--records) holds the non-numerical files too: they are left out here
+    sites = {k: v for k, v in sites.items() if k.split("/")[-1].split(":")[0] not in NOT_NUMERICAL}
     rows = sorted(sites.items(), key=lambda kv: -max(kv[1]["use"].values()))
     kernels = [run["kernel"] for run in runs]
     lines = [

@@ -272,8 +272,10 @@ def test_rule_returns_the_unconstrained_min_norm_solution_when_it_is_psd():
         Q, R, status, rule = covariance._estimate(design, b, q_pairs, [(0, 0)], 3, 1, method, "min-norm", rank_, null,
                                                   np.linalg.lstsq(design, b, rcond=None)[0])
         assert rule == "min-norm" and status == "optimal"
+        # the SDP solver's accuracy (about 4e-7 |theta| here) against a tolerance ten times wider than that and
+        # five orders below what a wrong rule gives (a null-space part of the order of |theta|)
         np.testing.assert_allclose(covariance._theta(Q, R, q_pairs, [(0, 0)]), theta_r,
-                                   atol=1e-6 * np.linalg.norm(theta_r))
+                                   atol=1e-5 * np.linalg.norm(theta_r))
 
 
 def test_diagonal_q_with_rank_deficiency_uses_the_rule_on_the_nnls_path():
