@@ -63,6 +63,9 @@ ACCEPTED = {
         "not a tolerance: a count of worker processes and a deadline",
     "test_equations_ch03.py:test_eq_3_2_to_3_11_simulated_noises_and_initial_state_have_the_assumed_moments":
         _SAMPLING,
+    "test_crosskernel.py:test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_types":
+        "not a tolerance: a count of the rows the pages judge (at least 30)",
+    "test_crosskernel.py:test_quantile_standard_error_matches_the_sampling_spread": _SAMPLING,
     "test_crosskernel.py:test_stability_shares_agree_within_their_binomial_error":
         "not a tolerance: inputs placed on purpose near the rule's edge (6 points against 6.6)",
     "test_covariance.py:test_rule_returns_the_unconstrained_min_norm_solution_when_it_is_psd": _NOT_TOL,
