@@ -540,15 +540,7 @@ def run_replica(experiment, rng, baseline=None, solutions=SOLUTIONS, als_lags=15
     data = IdentificationData(tr.y[:n_id], z, u[:n_id] if u is not None else None)
     replica = ReplicaData(data, model, direct_barrier=experiment.direct_barrier, als_lags=als_lags,
                           baseline_filter=baseline, values=values)
-    for name, solution in REGISTRY.items():   # the thesis's order; one scoring for every filter
-        if name not in solutions:
-            continue
-        try:
-            flt = solution(replica).require_stable()
-            values[array_name("theta", name)] = flt.theta.ravel()
-            values[array_name("fit", name)] = _score(experiment, flt, tr, u)
-        except Exception as exc:  # recorded, never silent, never fatal to the other solutions
-            failures[name] = f"{type(exc).__name__}: {exc}"
+    _fit_solutions(replica, solutions, values, failures, lambda name, flt: _score(experiment, flt, tr, u))
     return values, failures
 
 
@@ -571,16 +563,26 @@ def _run_replica_z(experiment, rng, baseline, solutions, als_lags):
     u = tr.u if model.nu else None
     replica = ReplicaData(data, model, direct_barrier=experiment.direct_barrier, als_lags=als_lags,
                           baseline_filter=baseline, values=values, state_data=state)
+    _fit_solutions(replica, solutions, values, failures,
+                   lambda name, flt: score_z(experiment, flt, tr, u, name in STATE_SOLUTIONS))
+    return values, failures
+
+
+def _fit_solutions(replica, solutions, values, failures, score):
+    """Design each of ``solutions`` on ``replica`` in the thesis's order and score it with ``score(name, filter)``.
+
+    Each solution's ``theta`` and fit go into ``values``; a solution that raises is recorded in
+    ``failures`` (never silent, never fatal to the other solutions).
+    """
     for name, solution in REGISTRY.items():   # the thesis's order; one scoring for every filter
         if name not in solutions:
             continue
         try:
             flt = solution(replica).require_stable()
             values[array_name("theta", name)] = flt.theta.ravel()
-            values[array_name("fit", name)] = score_z(experiment, flt, tr, u, name in STATE_SOLUTIONS)
+            values[array_name("fit", name)] = score(name, flt)
         except Exception as exc:  # recorded, never silent, never fatal to the other solutions
             failures[name] = f"{type(exc).__name__}: {exc}"
-    return values, failures
 
 
 def check_solutions(solutions, known=SOLUTIONS):
