@@ -1,0 +1,298 @@
+"""The computations behind ledger rows of Chapters 2-4 that no figure function holds: each keeps one claim's
+evidence to one call from its chapter's notebook.
+
+- :func:`rate_change_errors` -- Section 2.1: a g-h filter with a fixed rate on a weight whose rate changes,
+  beside one that learns the rate;
+- :func:`gains_out_of_sample` -- Section 2.1: the gains (4/10, 1/3) of Algorithm 2.2 against a pair tuned on
+  other simulated records, scored on fresh ones;
+- :func:`markov_checks` -- Remarks 3.3-3.4: the state process is Markov, the output process is not, read off
+  the joint Gaussian of the stacked model;
+- :func:`hankel_check` -- Eqs. (4.5)-(4.6): the Hankel matrix of the Markov parameters factors into the
+  observability and controllability matrices, with rank n_x for a minimal system;
+- :func:`fir_class_check` -- Section 4.2.5: within a class of finite-memory linear filters, the filter fitted
+  directly to data reaches the class's minimum variance, whatever error a model of the system would carry.
+
+Random draws come only from the ``rng`` a caller passes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from ddfilter_lite.comparison.paired import paired_difference
+from ddfilter_lite.foundations import gh
+from ddfilter_lite.foundations.gaussian import stacked_moments
+from ddfilter_lite.foundations.models import simulate, stationary_initial
+
+__all__ = ["rate_change_errors", "gains_out_of_sample", "markov_checks", "hankel_check", "fir_class_check"]
+
+
+def _quiet_gh(z, **kw):
+    """:func:`gh.gh_filter` with the edge-of-region warning of h = 0 silenced (the caller chose it)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", gh.GainRegionWarning)
+        return gh.gh_filter(z, **kw)
+
+
+def rate_change_errors(x0, rate_before, rate_after, change_day, n_days, g, h, dt=1.0):
+    """Errors of two g-h filters on noise-free readings of a weight whose daily rate changes once.
+
+    The weight starts at ``x0`` on day 0, grows by ``rate_before`` a day up to ``change_day`` and by
+    ``rate_after`` after it; the readings are the weight itself (no noise), so every error is the filter's own.
+    Both filters start from the true weight and the true initial rate: the *fixed-rate* filter (Algorithm 2.1,
+    h = 0) keeps that rate; the *learned-rate* filter (Algorithm 2.2) corrects it with ``h``.
+
+    Returns
+    -------
+    dict
+        ``days`` (1..n_days), ``truth``, ``fixed`` and ``learned`` (absolute errors per day), ``final_fixed``,
+        ``final_learned`` (last day's errors) and ``offset``, the fixed-rate filter's limiting error
+        :math:`(1 - g)\\,|r_{after} - r_{before}|/g` (from :math:`e_k = (1 - g)(e_{k-1} + \\Delta r)`).
+
+    Raises
+    ------
+    ValueError
+        When ``change_day`` is not between 1 and ``n_days - 1``.
+
+    Examples
+    --------
+    >>> out = rate_change_errors(70.0, 1.0, -1.0, 10, 60, g=0.4, h=1 / 3)
+    >>> bool(out["fixed"][:10].max() < 1e-12), round(out["final_fixed"], 6), round(out["offset"], 6)
+    (True, 3.0, 3.0)
+    >>> bool(out["final_learned"] < 1e-4)
+    True
+    """
+    if not 1 <= change_day < n_days:
+        raise ValueError(f"change_day must lie in [1, n_days - 1] = [1, {n_days - 1}]; got {change_day}")
+    days = np.arange(1, n_days + 1, dtype=float)
+    rates = np.where(days <= change_day, rate_before, rate_after)
+    truth = x0 + np.cumsum(rates) * dt
+    fixed = _quiet_gh(truth, x0=x0, dx0=rate_before, g=g, h=0.0, dt=dt)
+    learned = _quiet_gh(truth, x0=x0, dx0=rate_before, g=g, h=h, dt=dt)
+    e_fixed, e_learned = np.abs(fixed.estimates - truth), np.abs(learned.estimates - truth)
+    return {"days": days, "truth": truth, "fixed": e_fixed, "learned": e_learned,
+            "final_fixed": float(e_fixed[-1]), "final_learned": float(e_learned[-1]),
+            "offset": float((1 - g) * abs(rate_after - rate_before) * dt / g)}
+
+
+def gains_out_of_sample(truth0, rate, noise_sd, n_days, pair, gs, hs, x0, dx0, n_train, n_test, rng, dt=1.0):
+    """A fixed (g, h) pair against the pair tuned on other records of the same problem, scored on fresh ones.
+
+    Records are ``n_days`` readings of a weight ``truth0 + rate * day`` with Gaussian noise of standard deviation
+    ``noise_sd``. The tuned pair minimises the mean squared error over ``n_train`` records on the grid
+    ``gs`` x ``hs`` (stable pairs only, :func:`gh.gh_rmse_grid`); both pairs then run on ``n_test`` new records,
+    from the same start ``(x0, dx0)``.
+
+    Returns
+    -------
+    dict
+        ``tuned`` (g, h), ``rms_pair`` and ``rms_tuned`` (per test record), and ``diff``, the
+        :func:`~ddfilter_lite.comparison.paired.paired_difference` of ``rms_pair - rms_tuned`` (above zero: the
+        tuned pair does better out of sample).
+
+    Examples
+    --------
+    A pair far from the tuned one loses on fresh records:
+
+    >>> import numpy as np
+    >>> out = gains_out_of_sample(70.0, 0.5, 1.0, 12, (0.05, 0.001), np.linspace(0.05, 1.5, 20),
+    ...                           np.linspace(0.001, 1.0, 20), 70.0, 0.0, 40, 40, np.random.default_rng(1))
+    >>> bool(out["diff"]["ci"][0] > 0)
+    True
+    """
+    days = np.arange(1, n_days + 1, dtype=float) * dt
+    truth = truth0 + rate * days
+
+    def records(n):
+        return truth + noise_sd * rng.standard_normal((n, n_days))
+
+    train = records(n_train)
+    mse = np.mean([gh.gh_rmse_grid(z, truth, gs, hs, x0=x0, dx0=dx0, dt=dt) ** 2 for z in train], axis=0)
+    i, j = np.unravel_index(np.argmin(mse), mse.shape)
+    tuned = (float(np.asarray(gs, dtype=float)[i]), float(np.asarray(hs, dtype=float)[j]))
+    test = records(n_test)
+
+    def rms(g, h):
+        return np.array([np.sqrt(np.mean((_quiet_gh(z, x0=x0, dx0=dx0, g=g, h=h, dt=dt).estimates - truth) ** 2))
+                         for z in test])
+
+    rms_pair, rms_tuned = rms(*pair), rms(*tuned)
+    return {"tuned": tuned, "rms_pair": rms_pair, "rms_tuned": rms_tuned,
+            "diff": paired_difference(rms_pair, rms_tuned)}
+
+
+def _given(cov, target, given):
+    """Regression weights and conditional covariance of components ``target`` given ``given`` (joint Gaussian)."""
+    S_gg = cov[np.ix_(given, given)]
+    S_tg = cov[np.ix_(target, given)]
+    W = sla.solve(S_gg, S_tg.T, assume_a="pos").T
+    return W, cov[np.ix_(target, target)] - W @ S_tg.T
+
+
+def markov_checks(model, n):
+    """Remarks 3.3-3.4 on the joint Gaussian of ``[x_0..x_{N-1}, y_0..y_{N-1}]`` (:func:`stacked_moments`).
+
+    At the last step ``k = N - 1``: the state's conditional distribution given all earlier states puts no weight
+    on states before ``k - 1`` and has the covariance it has given ``x_{k-1}`` alone (Markov, Remark 3.3); the
+    output's conditional variance given all earlier outputs is smaller than given ``y_{k-1}`` alone (the earlier
+    outputs add information: not Markov, Remark 3.4).
+
+    Returns
+    -------
+    dict
+        ``state_old_weight`` (largest absolute weight on ``x_0..x_{k-2}``), ``state_cov_gap`` (largest absolute
+        difference of the two conditional covariances of ``x_k``), ``output_var_last`` and ``output_var_all``
+        (trace of the conditional covariance of ``y_k`` given ``y_{k-1}`` alone and given ``y_0..y_{k-1}``) and
+        ``output_old_weight`` (largest absolute weight on ``y_0..y_{k-2}``).
+
+    Raises
+    ------
+    ValueError
+        When ``n < 3``.
+
+    Examples
+    --------
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> m = LinearStateSpace(A=[[0.8]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> out = markov_checks(m, 6)
+    >>> out["state_old_weight"] < 1e-12, out["output_var_all"] < out["output_var_last"]
+    (True, True)
+    """
+    if n < 3:
+        raise ValueError(f"markov_checks needs n >= 3 steps; got {n}")
+    _, cov = stacked_moments(model, n)
+    nx, ny, k = model.nx, model.ny, n - 1
+
+    def xs(i0, i1):
+        return list(range(i0 * nx, i1 * nx))
+
+    def ys(i0, i1):
+        return [n * nx + i for i in range(i0 * ny, i1 * ny)]
+
+    W_all, P_all = _given(cov, xs(k, k + 1), xs(0, k))
+    _, P_last = _given(cov, xs(k, k + 1), xs(k - 1, k))
+    Wy_all, V_all = _given(cov, ys(k, k + 1), ys(0, k))
+    _, V_last = _given(cov, ys(k, k + 1), ys(k - 1, k))
+    return {"state_old_weight": float(np.max(np.abs(W_all[:, :(k - 1) * nx]))),
+            "state_cov_gap": float(np.max(np.abs(P_all - P_last))),
+            "output_var_last": float(np.trace(V_last)), "output_var_all": float(np.trace(V_all)),
+            "output_old_weight": float(np.max(np.abs(Wy_all[:, :(k - 1) * ny])))}
+
+
+def hankel_check(A, B, C, n_blocks):
+    """Eqs. (4.5)-(4.6): the block Hankel matrix of the Markov parameters and its factorization.
+
+    The Markov parameters :math:`H_k` are read off the simulated impulse response of
+    :math:`x_{k+1} = A x_k + B u_k`, :math:`y_k = C x_k` (one input at a time), not from the formula
+    :math:`C A^{k-1} B`; the Hankel matrix of ``n_blocks`` x ``n_blocks`` blocks is compared with the product of
+    the observability matrix (``n_blocks`` block rows) and the controllability matrix (``n_blocks`` block
+    columns).
+
+    Returns
+    -------
+    dict
+        ``hankel`` (the matrix), ``max_abs_diff`` (against the product), ``rank`` (numerical rank, numpy's
+        default tolerance), ``n_x``, and ``minimal`` (whether (A, B) is controllable and (A, C) observable).
+
+    Examples
+    --------
+    A controllable and observable pair of modes gives rank two; dropping the input of one mode leaves one:
+
+    >>> out = hankel_check([[0.5, 0.0], [0.0, -0.3]], [[1.0], [1.0]], [[1.0, 1.0]], 4)
+    >>> out["max_abs_diff"] < 1e-12, out["rank"], out["n_x"], out["minimal"]
+    (True, 2, 2, True)
+    >>> hankel_check([[0.5, 0.0], [0.0, -0.3]], [[1.0], [0.0]], [[1.0, 1.0]], 4)["rank"]
+    1
+    """
+    A, B, C = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C))
+    nx, nu, ny = A.shape[0], B.shape[1], C.shape[0]
+    n_markov = 2 * n_blocks - 1
+    H = np.zeros((n_markov, ny, nu))
+    for j in range(nu):   # impulse on input j at time 0: x_1 = B e_j, y_k = C x_k
+        x = B[:, j].copy()
+        for k in range(n_markov):
+            H[k, :, j] = C @ x
+            x = A @ x
+    hankel = np.block([[H[r + c] for c in range(n_blocks)] for r in range(n_blocks)])
+    powers = [np.linalg.matrix_power(A, i) for i in range(n_blocks)]
+    obs = np.vstack([C @ P for P in powers])
+    ctrb = np.hstack([P @ B for P in powers])
+    big_o = np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(nx)])
+    big_c = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(nx)])
+    minimal = bool(np.linalg.matrix_rank(big_o) == nx and np.linalg.matrix_rank(big_c) == nx)
+    return {"hankel": hankel, "max_abs_diff": float(np.max(np.abs(hankel - obs @ ctrb))),
+            "rank": int(np.linalg.matrix_rank(hankel)), "n_x": nx, "minimal": minimal}
+
+
+def _fir_moments(model, L, var_e, n_taps):
+    """Stationary covariances of the regressor ``[y_k .. y_{k-n+1}]`` and its cross-covariance with
+    ``z_k = L x_k + e_k`` (scalar output, scalar z)."""
+    st = stationary_initial(model)
+    A, C, R, P = st.A, st.C, st.R, st.P0
+    L = np.atleast_2d(np.asarray(L, dtype=float))
+    ry = [float((C @ np.linalg.matrix_power(A, j) @ P @ C.T)[0, 0]) + (float(R[0, 0]) if j == 0 else 0.0)
+          for j in range(n_taps)]
+    rzy = np.array([float((L @ np.linalg.matrix_power(A, j) @ P @ C.T)[0, 0]) for j in range(n_taps)])
+    return sla.toeplitz(ry), rzy, float((L @ P @ L.T)[0, 0]) + var_e
+
+
+def _fir_mse(w, Ryy, rzy, var_z):
+    return float(var_z - 2 * w @ rzy + w @ Ryy @ w)
+
+
+def _lags(y, n_taps):
+    """Rows ``[y_k, y_{k-1}, .., y_{k-n+1}]`` for ``k = n-1 .. N-1``."""
+    return np.column_stack([y[n_taps - 1 - j: len(y) - j] for j in range(n_taps)])
+
+
+def fir_class_check(model, L, sd_e, n_taps, wrong_model, n_id, n_vl, rng):
+    """Section 4.2.5 in a linear example: the class is the filters :math:`\\hat z_k = w^\\top [y_k .. y_{k-n+1}]`.
+
+    Three members of the class are scored by their mean-square error on the true system
+    (scalar ``y``, scalar ``z = L x + e`` with ``e`` of standard deviation ``sd_e``, stationary):
+
+    - the class's minimum variance, from the true system's covariances (the Wiener solution in the class);
+    - the *direct* filter: least squares of ``z`` on the regressor over ``n_id`` simulated samples, then scored
+      exactly (with the true covariances) and on ``n_vl`` fresh simulated samples;
+    - the *two-step* filter of the class: the Wiener solution computed from ``wrong_model`` (the identified
+      model with its modelling error), scored exactly on the true system.
+
+    Returns
+    -------
+    dict
+        ``mse_min``, ``mse_direct`` (exact), ``mse_direct_vl`` (on the validation samples), ``mse_two_step``
+        (exact), and the weights ``w_min``, ``w_direct``, ``w_two_step``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> true = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    >>> wrong = LinearStateSpace(A=[[0.5]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    >>> out = fir_class_check(true, [[1.0]], 0.5, 5, wrong, 20000, 20000, np.random.default_rng(0))
+    >>> out["mse_min"] <= out["mse_direct"] < out["mse_two_step"]
+    True
+    """
+    Ryy, rzy, var_z = _fir_moments(model, L, sd_e**2, n_taps)
+    w_min = sla.solve(Ryy, rzy, assume_a="pos")
+    Rw, rw, _ = _fir_moments(wrong_model, L, sd_e**2, n_taps)
+    w_two = sla.solve(Rw, rw, assume_a="pos")
+    L2 = np.atleast_2d(np.asarray(L, dtype=float))
+    st = stationary_initial(model)
+
+    def draw(n):
+        tr = simulate(st, n + n_taps - 1, rng)
+        z = (tr.x @ L2.T)[:, 0] + sd_e * rng.standard_normal(tr.x.shape[0])
+        return _lags(tr.y[:, 0], n_taps), z[n_taps - 1:]
+
+    X_id, z_id = draw(n_id)
+    w_dir = np.linalg.lstsq(X_id, z_id, rcond=None)[0]
+    X_vl, z_vl = draw(n_vl)
+    return {"mse_min": _fir_mse(w_min, Ryy, rzy, var_z), "mse_direct": _fir_mse(w_dir, Ryy, rzy, var_z),
+            "mse_direct_vl": float(np.mean((X_vl @ w_dir - z_vl) ** 2)),
+            "mse_two_step": _fir_mse(w_two, Ryy, rzy, var_z),
+            "w_min": w_min, "w_direct": w_dir, "w_two_step": w_two}
+

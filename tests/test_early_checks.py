@@ -1,0 +1,134 @@
+"""booktools.chapters.early_checks: the evidence of ledger rows of Chapters 2-4, each against a truth computed
+another way (a closed form, the steady-state Kalman filter, a brute-force loop)."""
+
+import numpy as np
+import pytest
+
+from booktools.chapters import early_checks as ec
+from ddfilter_lite.foundations import LinearStateSpace, gh
+from ddfilter_lite.foundations.kalman import steady_state_kalman
+
+
+# -- Section 2.1: a fixed rate after the rate changes ------------------------------------------------------------------
+
+@pytest.mark.parametrize("g, before, after", [(0.4, 1.0, -1.0), (0.2, 0.5, 1.5), (0.7, 1 / 2.2, 0.0)])
+def test_the_fixed_rate_error_follows_its_closed_form(g, before, after):
+    out = ec.rate_change_errors(72.7, before, after, change_day=5, n_days=200, g=g, h=0.2)
+    dr = after - before
+    # e_k = (1 - g)(e_{k-1} + dr) from the change on, e = 0 before it
+    e, want = 0.0, []
+    for k in range(1, 201):
+        e = (1 - g) * (e + (dr if k > 5 else 0.0))
+        want.append(abs(e))
+    np.testing.assert_allclose(out["fixed"], want, atol=1e-9)
+    assert out["offset"] == pytest.approx((1 - g) * abs(dr) / g)
+    assert out["final_learned"] < 1e-6 * max(1.0, abs(dr))   # the learned rate recovers a ramp exactly
+
+
+def test_rate_change_rejects_a_change_outside_the_record():
+    with pytest.raises(ValueError, match="change_day"):
+        ec.rate_change_errors(70.0, 1.0, 0.0, 0, 10, 0.4, 0.3)
+
+
+# -- Section 2.1: gains judged out of sample ---------------------------------------------------------------------------
+
+def test_the_tuned_pair_is_the_brute_force_minimum_of_the_training_records():
+    gs, hs = np.linspace(0.1, 1.2, 6), np.linspace(0.02, 0.8, 5)
+    rng = np.random.default_rng(3)
+    out = ec.gains_out_of_sample(70.0, 0.45, 1.2, 12, (0.4, 1 / 3), gs, hs, 70.0, -1.0, 30, 30, rng)
+    # redraw the same training records and score every stable pair with the plain filter
+    rng = np.random.default_rng(3)
+    days = np.arange(1, 13, dtype=float)
+    truth = 70.0 + 0.45 * days
+    train = truth + 1.2 * rng.standard_normal((30, 12))
+    best, arg = np.inf, None
+    for g in gs:
+        for h in hs:
+            if not gh.in_stability_region(g, h):
+                continue
+            mse = np.mean([np.mean((gh.gh_filter(z, x0=70.0, dx0=-1.0, g=g, h=h).estimates - truth) ** 2)
+                           for z in train])
+            if mse < best:
+                best, arg = mse, (float(g), float(h))
+    assert out["tuned"] == pytest.approx(arg)
+
+
+def test_a_pair_scored_against_itself_differs_by_nothing():
+    out = ec.gains_out_of_sample(70.0, 0.45, 1.0, 12, (0.4, 1 / 3), [0.4], [1 / 3], 70.0, -1.0, 10, 20,
+                                 np.random.default_rng(0))
+    assert out["tuned"] == pytest.approx((0.4, 1 / 3))
+    np.testing.assert_array_equal(out["rms_pair"], out["rms_tuned"])
+    assert out["diff"]["ci"] == (0.0, 0.0) or tuple(out["diff"]["ci"]) == (0.0, 0.0)
+
+
+# -- Remarks 3.3-3.4 ---------------------------------------------------------------------------------------------------
+
+def test_markov_checks_against_the_scalar_closed_forms():
+    a, q, r = 0.8, 1.0, 0.5
+    p = q / (1 - a**2)
+    model = LinearStateSpace(A=[[a]], C=[[1.0]], Q=[[q]], R=[[r]], x0_mean=[0.0], P0=[[p]])
+    out = ec.markov_checks(model, 60)
+    assert out["state_old_weight"] < 1e-10 and out["state_cov_gap"] < 1e-10
+    # given y_{k-1} alone: Var(y) - Cov(y_k, y_{k-1})^2 / Var(y)
+    assert out["output_var_last"] == pytest.approx(p + r - (a * p) ** 2 / (p + r), rel=1e-10)
+    # given the whole (long) past: the steady-state innovation variance C P_prior C' + R
+    ss = steady_state_kalman(model)
+    assert out["output_var_all"] == pytest.approx(float(ss.P_prior[0, 0]) + r, rel=1e-8)
+    assert out["output_old_weight"] > 0.01
+
+
+def test_markov_checks_see_no_extra_information_in_noise_free_outputs_of_a_scalar_state():
+    # y = x exactly (R = 0 would be singular; tiny R): the outputs are then (almost) Markov too
+    model = LinearStateSpace(A=[[0.8]], C=[[1.0]], Q=[[1.0]], R=[[1e-10]], x0_mean=[0.0], P0=[[1.0]])
+    out = ec.markov_checks(model, 8)
+    assert out["output_var_last"] - out["output_var_all"] < 1e-8
+
+
+def test_markov_checks_need_three_steps():
+    model = LinearStateSpace(A=[[0.8]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    with pytest.raises(ValueError, match="n >= 3"):
+        ec.markov_checks(model, 2)
+
+
+# -- Eqs. (4.5)-(4.6) --------------------------------------------------------------------------------------------------
+
+def test_hankel_blocks_are_the_closed_form_markov_parameters():
+    lam, b, c = np.array([0.5, -0.3]), np.array([1.0, 2.0]), np.array([3.0, -1.0])
+    out = ec.hankel_check(np.diag(lam), b[:, None], c[None, :], 5)
+    h = [float(np.sum(c * b * lam ** (k - 1))) for k in range(1, 10)]   # H_k = sum_i c_i b_i lam_i^(k-1)
+    want = np.array([[h[r + s] for s in range(5)] for r in range(5)])
+    np.testing.assert_allclose(out["hankel"], want, atol=1e-14)
+    assert out["max_abs_diff"] < 1e-12 and out["rank"] == 2 and out["minimal"]
+
+
+def test_hankel_rank_drops_for_a_non_minimal_system_and_holds_for_a_random_minimal_one():
+    rng = np.random.default_rng(7)
+    A = np.diag([0.9, 0.5, -0.4])
+    assert ec.hankel_check(A, [[1.0], [1.0], [0.0]], [[1.0, 1.0, 1.0]], 6)["rank"] == 2   # mode 3 not driven
+    assert ec.hankel_check(A, [[1.0], [1.0], [1.0]], [[1.0, 0.0, 1.0]], 6)["rank"] == 2   # mode 2 not seen
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    A2 = Q @ A @ Q.T
+    out = ec.hankel_check(A2, rng.normal(size=(3, 2)), rng.normal(size=(2, 3)), 5)
+    assert out["rank"] == 3 == out["n_x"] and out["minimal"] and out["max_abs_diff"] < 1e-12
+
+
+# -- Section 4.2.5: the direct filter is the minimum variance of its class ---------------------------------------------
+
+def test_the_fir_class_minimum_approaches_the_kalman_filters_error_for_many_taps():
+    a, q, r, sd_e = 0.9, 1.0, 1.0, 0.5
+    model = LinearStateSpace(A=[[a]], C=[[1.0]], Q=[[q]], R=[[r]])
+    out = ec.fir_class_check(model, [[1.0]], sd_e, 80, model, 200, 200, np.random.default_rng(0))
+    ss = steady_state_kalman(model)
+    p_filt = float(((1 - ss.K @ model.C) @ ss.P_prior)[0, 0])
+    assert out["mse_min"] == pytest.approx(p_filt + sd_e**2, rel=1e-6)
+    # the two-step filter of the exact model is the class's minimum
+    assert out["mse_two_step"] == pytest.approx(out["mse_min"], rel=1e-10)
+
+
+def test_the_direct_filter_reaches_the_class_minimum_and_a_wrong_model_does_not():
+    true = LinearStateSpace(A=[[0.95, 0.1], [0.0, 0.7]], C=[[1.0, 0.0]], Q=[[0.2, 0.0], [0.0, 1.0]], R=[[0.5]])
+    wrong = LinearStateSpace(A=[[0.8, 0.1], [0.0, 0.7]], C=[[1.0, 0.0]], Q=[[0.2, 0.0], [0.0, 1.0]], R=[[0.5]])
+    out = ec.fir_class_check(true, [[0.0, 1.0]], 0.3, 6, wrong, 40000, 40000, np.random.default_rng(2))
+    assert out["mse_min"] <= out["mse_direct"] <= 1.01 * out["mse_min"]
+    assert out["mse_direct_vl"] == pytest.approx(out["mse_direct"], rel=0.05)
+    assert out["mse_two_step"] > 1.05 * out["mse_min"]
