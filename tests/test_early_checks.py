@@ -132,3 +132,26 @@ def test_the_direct_filter_reaches_the_class_minimum_and_a_wrong_model_does_not(
     assert out["mse_min"] <= out["mse_direct"] <= 1.01 * out["mse_min"]
     assert out["mse_direct_vl"] == pytest.approx(out["mse_direct"], rel=0.05)
     assert out["mse_two_step"] > 1.05 * out["mse_min"]
+
+
+# -- Eqs. (3.20)-(3.21) ------------------------------------------------------------------------------------------------
+
+def test_transition_form_means_match_the_recursion_and_catch_a_wrong_mean():
+    from ddfilter_lite.foundations import propagate_moments, random_model, simulate_many
+
+    rng = np.random.default_rng(5)
+    model = random_model(3, 2, 1, rng)
+    u = rng.normal(size=(15, 1))
+    xs, ys = simulate_many(model, 15, 3000, rng, u=u)
+    z = ec.transition_form_z(model, xs, ys, u)
+    assert max(float(np.abs(v).max()) for v in z.values()) < 4.5
+    # with the sample means replaced by the recursion's means (3.15)-(3.16), every z is zero: the two routes agree
+    theory = propagate_moments(model, 15, u)
+    xs0 = np.broadcast_to(theory["x_mean"], xs.shape)
+    ys0 = np.broadcast_to(theory["y_mean"], ys.shape)
+    z0 = ec.transition_form_z(model, xs0, ys0, u)
+    assert max(float(np.abs(v).max()) for v in z0.values()) < 1e-8
+    # a shifted initial mean is caught
+    shifted = model.with_initial(model.x0_mean + 0.3, model.P0)
+    zs = ec.transition_form_z(shifted, xs, ys, u)
+    assert float(np.abs(zs["state means, transition form (3.20)"]).max()) > 10

@@ -5,6 +5,8 @@ evidence to one call from its chapter's notebook.
   beside one that learns the rate;
 - :func:`gains_out_of_sample` -- Section 2.1: the gains (4/10, 1/3) of Algorithm 2.2 against a pair tuned on
   other simulated records, scored on fresh ones;
+- :func:`transition_form_z` -- Eqs. (3.20)-(3.21): the means written through the transition matrix, against
+  sample means of simulated trajectories;
 - :func:`markov_checks` -- Remarks 3.3-3.4: the state process is Markov, the output process is not, read off
   the joint Gaussian of the stacked model;
 - :func:`hankel_check` -- Eqs. (4.5)-(4.6): the Hankel matrix of the Markov parameters factors into the
@@ -22,10 +24,11 @@ import scipy.linalg as sla
 
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.foundations import gh
-from ddfilter_lite.foundations.gaussian import stacked_moments
-from ddfilter_lite.foundations.models import simulate, stationary_initial
+from ddfilter_lite.foundations.gaussian import stacked_moments, transition_matrix
+from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, stationary_initial
+from ddfilter_lite.foundations.sampling import mean_standard_error, standardized_error
 
-__all__ = ["rate_change_errors", "gains_out_of_sample", "markov_checks", "hankel_check", "fir_class_check"]
+__all__ = ["rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "fir_class_check"]
 
 
 def _quiet_gh(z, **kw):
@@ -124,6 +127,59 @@ def gains_out_of_sample(truth0, rate, noise_sd, n_days, pair, gs, hs, x0, dx0, n
             "diff": paired_difference(rms_pair, rms_tuned)}
 
 
+def transition_form_z(model, xs, ys, u=None):
+    """Standardized errors of the sample means against the transition form of the means, Eqs. (3.20)-(3.21).
+
+    The means are written in closed form through the transition matrix (Eq. 3.12, with the input terms the
+    thesis drops by setting B = 0): :math:`\\mathbb{E}[x_k] = \\Phi_{k,0}\\bar x_0 + \\sum_{i<k}
+    \\Phi_{k,i+1} B_i u_i` and :math:`\\mathbb{E}[y_k] = C_k \\mathbb{E}[x_k] + D_k u_k`, with the time index
+    of the state's mean on both sides (the thesis prints :math:`x_{k+1}` on the left of (3.20) and
+    :math:`\\Phi_{k-1,0}` in (3.21); the errata row ``3.1.5-transition-indices`` checks the printed indices). The
+    standard errors are those of a sample mean, :math:`\\sqrt{\\Sigma_{ii}/n}`, with the propagated covariances
+    (valid for any noise shape).
+
+    Parameters
+    ----------
+    model : LinearStateSpace
+    xs, ys : ndarray, shapes (n_runs, N, nx) and (n_runs, N, ny)
+    u : array_like, shape (N, nu), optional
+
+    Returns
+    -------
+    dict
+        ``"state means, transition form (3.20)"`` and ``"output means, transition form (3.21)"`` -> arrays of
+        standardized errors, roughly standard normal when the formulas hold.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace, simulate_many
+    >>> m = LinearStateSpace(A=[[0.5]], C=[[2.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[3.0], P0=[[1.0]])
+    >>> x, y = simulate_many(m, 5, 4000, np.random.default_rng(0))
+    >>> z = transition_form_z(m, x, y)
+    >>> list(z), bool(max(np.abs(v).max() for v in z.values()) < 4)
+    (['state means, transition form (3.20)', 'output means, transition form (3.21)'], True)
+    """
+    xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+    n_runs, n = xs.shape[:2]
+    u = check_input(u, n, model.nu)
+    x0_mean, _ = model.require_initial()
+    x_mean = np.empty((n, model.nx))
+    y_mean = np.empty((n, model.ny))
+    for k in range(n):
+        m = transition_matrix(model, k, 0) @ x0_mean
+        for i in range(k):
+            m = m + transition_matrix(model, k, i + 1) @ model.at(i)[1] @ u[i]
+        x_mean[k] = m
+        _, _, C, D, *_ = model.at(k)
+        y_mean[k] = C @ m + D @ u[k]
+    theory = propagate_moments(model, n, u)   # only for the covariances of the standard errors
+    return {"state means, transition form (3.20)":
+            standardized_error(xs.mean(0), x_mean, mean_standard_error(theory["P"], n_runs)),
+            "output means, transition form (3.21)":
+            standardized_error(ys.mean(0), y_mean, mean_standard_error(theory["Vy"], n_runs))}
+
+
 def _given(cov, target, given):
     """Regression weights and conditional covariance of components ``target`` given ``given`` (joint Gaussian)."""
     S_gg = cov[np.ix_(given, given)]
@@ -163,7 +219,7 @@ def markov_checks(model, n):
     """
     if n < 3:
         raise ValueError(f"markov_checks needs n >= 3 steps; got {n}")
-    _, cov = stacked_moments(model, n)
+    _, cov = stacked_moments(model, n, np.zeros((n, model.nu)))   # the covariances do not depend on u
     nx, ny, k = model.nx, model.ny, n - 1
 
     def xs(i0, i1):
