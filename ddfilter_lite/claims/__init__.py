@@ -18,13 +18,16 @@ Three modules, one concept each:
   the ledger (:func:`write_ledger`, :func:`unjudged_claims`);
 
 and :mod:`~ddfilter_lite.claims.stability`, the share of bootstrap resamples of a verdict's replicas that give
-the same verdict. Nothing here knows about notebooks or the book's tooling: numbers in, verdict out.
+the same verdict; :mod:`~ddfilter_lite.claims.coverage`, the coverage registry (``data/claim_coverage/``): every
+quantitative or comparative sentence of a chapter, with the row that judges it or the reason it has none.
+Nothing here knows about notebooks or the book's tooling: numbers in, verdict out.
 """
 
-from ddfilter_lite.claims import records, registry, rules, stability
+from ddfilter_lite.claims import coverage, records, registry, rules, stability
+from ddfilter_lite.claims.coverage import *  # noqa: F403
 from ddfilter_lite.claims.records import *  # noqa: F403
 from ddfilter_lite.claims.registry import *  # noqa: F403
 from ddfilter_lite.claims.rules import *  # noqa: F403
 from ddfilter_lite.claims.stability import *  # noqa: F403
 
-__all__ = [*records.__all__, *rules.__all__, *registry.__all__, *stability.__all__]
+__all__ = [*records.__all__, *rules.__all__, *registry.__all__, *stability.__all__, *coverage.__all__]
