@@ -155,3 +155,18 @@ def test_transition_form_means_match_the_recursion_and_catch_a_wrong_mean():
     shifted = model.with_initial(model.x0_mean + 0.3, model.P0)
     zs = ec.transition_form_z(shifted, xs, ys, u)
     assert float(np.abs(zs["state means, transition form (3.20)"]).max()) > 10
+
+
+# -- Section 2.1: the truth between two readings -----------------------------------------------------------------------
+
+def test_the_share_between_two_readings_is_one_half_for_symmetric_errors():
+    from scipy import stats
+
+    n = 40_000
+    out = ec.between_share(n, np.random.default_rng(11), noises=("gaussian", "uniform", "laplace"))
+    for v in out.values():
+        # binomial(n, 1/2): within 4 standard deviations of n/2
+        assert abs(v["shows"] - n / 2) < 4 * np.sqrt(n / 4)
+        assert stats.binomtest(v["shows"], n, 0.5).pvalue > 1e-4
+    with pytest.raises(ValueError, match="noise must be one of"):
+        ec.between_share(10, np.random.default_rng(0), noises=("cauchy",))

@@ -341,3 +341,18 @@ def test_the_ledger_filter_shows_exactly_the_chosen_rows_in_a_real_browser(tmp_p
     # and the page passes the site check, at 400 px too: no card, chart or filter wider than a phone
     report = sitecheck.check_site(site, pages=["index.html"], site_checks=False)
     assert report.ok, report.summary()
+
+
+def test_the_ledger_page_counts_the_coverage_per_chapter():
+    recs = _mixed_records()
+    md = ledger.ledger_markdown(recs, coverage={"4": {"sentences": 10, "row": 4, "reason": 6},
+                                                "1": {"sentences": 5, "row": 5, "reason": 0}})
+    table = md.split("### Coverage of the thesis's sentences", 1)[1].split("<form", 1)[0]
+    assert table.index("| Chapter 1 | 5 | 5 (100 %) | 0 |") < table.index("| Chapter 4 | 10 | 4 (40 %) | 6 |")
+    assert md.index("### Coverage") < md.index("## Chapter 1")   # in the summary, before the rows
+    assert "### Coverage" not in ledger.ledger_markdown(recs, coverage={})
+    # by default the counts of the data folder's coverage files
+    counts = claims_mod.coverage_counts(claims_mod.load_coverage())
+    default = ledger.ledger_markdown(recs)
+    for ch, c in counts.items():
+        assert f"| {ledger._chapter_title(ch)} | {c['sentences']} | {c['row']} (" in default

@@ -31,7 +31,8 @@ from pathlib import Path
 from ddfilter_lite import claims as claims_mod
 
 __all__ = ["ENV_CLAIMS_DIR", "READS_EXPORTS", "ClaimsPage", "claims_dir", "target", "collect", "ledger_markdown",
-           "judged_summary", "load_export", "stability_text", "by_chapter", "verdict_chart_html", "VERDICT_CLASSES"]
+           "judged_summary", "load_export", "stability_text", "by_chapter", "verdict_chart_html", "VERDICT_CLASSES",
+           "coverage_markdown"]
 
 ENV_CLAIMS_DIR = "DDFILTER_CLAIMS_DIR"
 
@@ -356,7 +357,45 @@ def _row(rec):
             ""]
 
 
-def ledger_markdown(records):
+def coverage_markdown(counts=None):
+    """The coverage summary of the ledger page: per chapter with a coverage file (``data/claim_coverage/``), how
+    many of its checkable sentences have a row and how many a one-line reason instead. Empty when no chapter has
+    a file.
+
+    Parameters
+    ----------
+    counts : dict, optional
+        Chapter -> ``{"sentences", "row", "reason"}`` (:func:`ddfilter_lite.claims.coverage_counts`); default: the
+        counts of the coverage files the data folder holds.
+
+    Examples
+    --------
+    >>> print(coverage_markdown({"2": {"sentences": 3, "row": 2, "reason": 1}}))
+    ### Coverage of the thesis's sentences
+    <BLANKLINE>
+    Each quantitative or comparative sentence of the chapters listed has a row on this page or a one-line reason why it has none (a definition, a citation of another work, history; `data/claim_coverage/`).
+    <BLANKLINE>
+    | chapter | checkable sentences | with a row | with a reason |
+    | --- | --- | --- | --- |
+    | Chapter 2 | 3 | 2 (67 %) | 1 |
+    <BLANKLINE>
+    """
+    counts = claims_mod.coverage_counts(claims_mod.load_coverage()) if counts is None else counts
+    if not counts:
+        return ""
+    order = list(claims_mod.CHAPTERS)
+    lines = ["### Coverage of the thesis's sentences", "",
+             "Each quantitative or comparative sentence of the chapters listed has a row on this page or a one-line "
+             "reason why it has none (a definition, a citation of another work, history; `data/claim_coverage/`).", "",
+             "| chapter | checkable sentences | with a row | with a reason |", "| --- | --- | --- | --- |"]
+    for ch in sorted(counts, key=lambda c: order.index(c) if c in order else len(order)):
+        c = counts[ch]
+        share = f" ({100 * c['row'] / c['sentences']:.0f} %)" if c["sentences"] else ""
+        lines.append(f"| {_chapter_title(ch)} | {c['sentences']} | {c['row']}{share} | {c['reason']} |")
+    return "\n".join(lines) + "\n"
+
+
+def ledger_markdown(records, coverage=None):
     """The Claims ledger page's body.
 
     A summary first: the verdicts per chapter as a bar chart (:func:`verdict_chart_html`), the two tallies per
@@ -364,7 +403,9 @@ def ledger_markdown(records):
     (chapter, verdict, kind; ``book/_static/ledger.js``) and every row as a card under its chapter's heading (one
     heading per chapter, in the thesis's order): a coloured verdict badge, where the thesis says it, the claim,
     the deciding numbers folded, what it was judged on and a link to where it was judged. Each card carries
-    ``data-chapter``, ``data-verdict`` (:data:`VERDICT_CLASSES`) and ``data-kind`` for the filter.
+    ``data-chapter``, ``data-verdict`` (:data:`VERDICT_CLASSES`) and ``data-kind`` for the filter. The summary
+    ends with the coverage of the thesis's sentences (:func:`coverage_markdown`, from ``coverage``, the counts per
+    chapter, by default those of the data folder's coverage files).
     """
     tallies = claims_mod.tallies(records)
     n_kind = {k: sum(tallies[k].values()) for k in tallies}
@@ -378,6 +419,8 @@ def ledger_markdown(records):
               f"{len(shaky)} of them keep their verdict in fewer than {100 * claims_mod.STABLE_SHARE:.0f} % of the "
               "resamples" + (": " + ", ".join(f"{{ref}}`{r['id']} <{r['anchor']}>`" if r.get("anchor") else r["id"]
                                             for r in shaky) if shaky else "") + ".", ""]
+    cov = coverage_markdown(coverage)
+    lines += [cov] if cov else []
     lines += [_filter_html(records), ""]
     for chapter, rows in by_chapter(records):
         lines += [f"## {_chapter_title(chapter)}", ""]

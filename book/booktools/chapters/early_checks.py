@@ -1,6 +1,8 @@
 """The computations behind ledger rows of Chapters 2-4 that no figure function holds: each keeps one claim's
 evidence to one call from its chapter's notebook.
 
+- :func:`between_share` -- Section 2.1: how often the truth lies between two readings whose errors are as likely
+  above as below;
 - :func:`rate_change_errors` -- Section 2.1: a g-h filter with a fixed rate on a weight whose rate changes,
   beside one that learns the rate;
 - :func:`gains_out_of_sample` -- Section 2.1: the gains (4/10, 1/3) of Algorithm 2.2 against a pair tuned on
@@ -28,7 +30,7 @@ from ddfilter_lite.foundations.gaussian import stacked_moments, transition_matri
 from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, stationary_initial
 from ddfilter_lite.foundations.sampling import mean_standard_error, standardized_error
 
-__all__ = ["rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "fir_class_check"]
+__all__ = ["between_share", "rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "fir_class_check"]
 
 
 def _quiet_gh(z, **kw):
@@ -38,6 +40,40 @@ def _quiet_gh(z, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", gh.GainRegionWarning)
         return gh.gh_filter(z, **kw)
+
+
+def between_share(n, rng, noises=("gaussian", "uniform")):
+    """How often the truth lies strictly between two readings of it, each with an independent error of the same
+    symmetric distribution (as likely above the truth as below).
+
+    Returns
+    -------
+    dict
+        Noise name -> ``{"shows": count, "n": n}``: the draws in which one reading is above the truth and the other
+        below. For two independent errors symmetric about zero the chance is exactly one half (both above with
+        chance 1/4, both below with chance 1/4).
+
+    Raises
+    ------
+    ValueError
+        For an unknown noise name.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = between_share(100_000, np.random.default_rng(0))
+    >>> {k: round(v["shows"] / v["n"], 2) for k, v in out.items()}
+    {'gaussian': 0.5, 'uniform': 0.5}
+    """
+    draw = {"gaussian": lambda: rng.standard_normal((n, 2)), "uniform": lambda: rng.uniform(-1.0, 1.0, (n, 2)),
+            "laplace": lambda: rng.laplace(size=(n, 2))}
+    out = {}
+    for name in noises:
+        if name not in draw:
+            raise ValueError(f"noise must be one of {sorted(draw)}; got {name!r}")
+        e = draw[name]()
+        out[name] = {"shows": int(np.sum(e[:, 0] * e[:, 1] < 0)), "n": int(n)}
+    return out
 
 
 def rate_change_errors(x0, rate_before, rate_after, change_day, n_days, g, h, dt=1.0):
