@@ -8,7 +8,6 @@ from booktools.chapters import early_checks as ec
 from ddfilter_lite.foundations import LinearStateSpace, gh
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 
-
 # -- Section 2.1: a fixed rate after the rate changes ------------------------------------------------------------------
 
 @pytest.mark.parametrize("g, before, after", [(0.4, 1.0, -1.0), (0.2, 0.5, 1.5), (0.7, 1 / 2.2, 0.0)])
@@ -170,3 +169,27 @@ def test_the_share_between_two_readings_is_one_half_for_symmetric_errors():
         assert stats.binomtest(v["shows"], n, 0.5).pvalue > 1e-4
     with pytest.raises(ValueError, match="noise must be one of"):
         ec.between_share(10, np.random.default_rng(0), noises=("cauchy",))
+
+
+# -- Section 1.3: whiteness record by record ---------------------------------------------------------------------------
+
+def test_the_innovations_are_those_of_the_kalman_filter_record_by_record():
+    from ddfilter_lite.foundations import kalman_filter
+
+    model = LinearStateSpace(A=[[0.95]], C=[[1.0]], Q=[[1.0]], R=[[4.0]], x0_mean=[0.5], P0=[[3.0]])
+    y = np.random.default_rng(4).normal(size=(3, 50, 1))
+    e = ec._innovations(model, y)
+    for i in range(3):
+        np.testing.assert_allclose(e[i], kalman_filter(model, y[i]).innovations, atol=1e-12)
+
+
+def test_whiteness_replicas_reject_at_the_tests_level_for_the_right_filter_and_often_for_a_mistuned_one():
+    from scipy import stats
+
+    truth = LinearStateSpace(A=[[0.95]], C=[[1.0]], Q=[[1.0]], R=[[4.0]], x0_mean=[0.0], P0=[[1 / (1 - 0.95**2)]])
+    wrong = LinearStateSpace(A=[[0.95]], C=[[1.0]], Q=[[1.0]], R=[[0.4]], x0_mean=[0.0], P0=[[10.0]])
+    p = ec.whiteness_replicas(truth, wrong, 1000, 200, 20, np.random.default_rng(9))
+    # the right filter's p-values are uniform: rejections at 5 % follow a binomial(200, 0.05)
+    k = int(np.sum(p["right"] < 0.05))
+    assert stats.binomtest(k, 200, 0.05).pvalue > 1e-3
+    assert np.mean(p["wrong"] < 0.01) > 0.9

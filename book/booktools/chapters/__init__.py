@@ -13,5 +13,7 @@
   (Figs. 7.1-7.4, 7.7-7.14, B7.1, B7.3, B7.4)
 - :mod:`~booktools.chapters.beyond` -- the pages beyond the thesis: B estimated, predicted or filtered,
   a desired variable that is not the whole state (Figs. B8.1-B8.4)
+- :mod:`~booktools.chapters.early_checks` -- the evidence of ledger rows of Chapters 2-4 that no figure holds
+  (a rate change, gains out of sample, Remarks 3.3-3.4, the Hankel matrix, the best filter of a class)
 - :mod:`~booktools.chapters.headline` -- the headline page's tables and sentences: Direct against each rival
 """

@@ -1,6 +1,8 @@
 """The computations behind ledger rows of Chapters 2-4 that no figure function holds: each keeps one claim's
 evidence to one call from its chapter's notebook.
 
+- :func:`whiteness_replicas` -- Section 1.3: the portmanteau p-values of the innovations of the right filter and
+  of a mistuned one, record by record;
 - :func:`between_share` -- Section 2.1: how often the truth lies between two readings whose errors are as likely
   above as below;
 - :func:`rate_change_errors` -- Section 2.1: a g-h filter with a fixed rate on a weight whose rate changes,
@@ -25,12 +27,14 @@ import numpy as np
 import scipy.linalg as sla
 
 from ddfilter_lite.comparison.paired import paired_difference
+from ddfilter_lite.direct.residuals import whiteness_test
 from ddfilter_lite.foundations import gh
 from ddfilter_lite.foundations.gaussian import stacked_moments, transition_matrix
-from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, stationary_initial
+from ddfilter_lite.foundations.kalman import kalman_filter_many
+from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, simulate_many, stationary_initial
 from ddfilter_lite.foundations.sampling import mean_standard_error, standardized_error
 
-__all__ = ["between_share", "rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "fir_class_check"]
+__all__ = ["whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "fir_class_check"]
 
 
 def _quiet_gh(z, **kw):
@@ -40,6 +44,56 @@ def _quiet_gh(z, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", gh.GainRegionWarning)
         return gh.gh_filter(z, **kw)
+
+
+def _innovations(model, y):
+    """Innovations ``y_k - C x_(k|k-1)`` of the Kalman filter of ``model`` on records ``y`` (R, N, ny), no input."""
+    x_filt, _ = kalman_filter_many(model, y)
+    x0, _ = model.require_initial()
+    x_pred = np.concatenate([np.broadcast_to(x0, (y.shape[0], 1, model.nx)), x_filt[:, :-1] @ model.A.T], axis=1)
+    return y - x_pred @ model.C.T
+
+
+def whiteness_replicas(truth, wrong, n, n_records, max_lag, rng):
+    """Portmanteau p-values (:func:`~ddfilter_lite.direct.residuals.whiteness_test`) of the innovations of the
+    Kalman filter of ``truth`` and of the one of the mistuned ``wrong`` model, on ``n_records`` records of ``n``
+    samples simulated from ``truth`` (time-invariant models without input, scalar output).
+
+    Returns
+    -------
+    dict
+        ``"right"`` and ``"wrong"`` -> arrays of ``n_records`` p-values (first output).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> t = LinearStateSpace(A=[[0.95]], C=[[1.0]], Q=[[1.0]], R=[[4.0]], x0_mean=[0.0], P0=[[10.0]])
+    >>> w = LinearStateSpace(A=[[0.95]], C=[[1.0]], Q=[[1.0]], R=[[0.4]], x0_mean=[0.0], P0=[[10.0]])
+    >>> p = whiteness_replicas(t, w, 2000, 20, 20, np.random.default_rng(0))
+    >>> bool(np.mean(p["right"] >= 0.01) > 0.8), bool(np.mean(p["wrong"] < 0.01) > 0.8)
+    (True, True)
+    """
+    _, ys = simulate_many(truth, n, n_records, rng)
+    return {name: np.array([whiteness_test(e, max_lag=max_lag).p_value[0] for e in _innovations(model, ys)])
+            for name, model in (("right", truth), ("wrong", wrong))}
+
+
+def p_share(p, alpha, rejected):
+    """The evidence of a replica-share rule from per-record p-values: how many of the records are rejected at
+    ``alpha`` (``rejected=True``; chance ``alpha`` for a correct model) or kept (``rejected=False``; chance
+    ``1 - alpha``).
+
+    Examples
+    --------
+    >>> p_share([0.5, 0.002, 0.3, 0.04], 0.01, rejected=False)
+    {'shows': 3, 'n': 4, 'chance': 0.99}
+    >>> p_share([0.5, 0.002, 0.3, 0.04], 0.01, rejected=True)
+    {'shows': 1, 'n': 4, 'chance': 0.01}
+    """
+    p = np.asarray(p, dtype=float)
+    shows = int(np.sum(p < alpha)) if rejected else int(np.sum(p >= alpha))
+    return {"shows": shows, "n": int(p.size), "chance": float(alpha if rejected else 1 - alpha)}
 
 
 def between_share(n, rng, noises=("gaussian", "uniform")):
