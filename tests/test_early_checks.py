@@ -193,3 +193,31 @@ def test_whiteness_replicas_reject_at_the_tests_level_for_the_right_filter_and_o
     k = int(np.sum(p["right"] < 0.05))
     assert stats.binomtest(k, 200, 0.05).pvalue > 1e-3
     assert np.mean(p["wrong"] < 0.01) > 0.9
+
+
+# -- Section 4.2.2: prediction-error fits ------------------------------------------------------------------------------
+
+def test_the_best_ar_model_from_the_impulse_responses_autocovariances():
+    a, c, order = 0.7, 0.5, 3
+    psi = np.r_[1.0, (a + c) * a ** np.arange(400)]          # ARMA(1,1) impulse response
+    gamma = [float(psi[: len(psi) - k] @ psi[k:]) for k in range(order + 1)]
+    R = np.array([[gamma[abs(i - j)] for j in range(order)] for i in range(order)])
+    want = np.linalg.solve(R, gamma[1:])
+    out = ec.pem_convergence(a, c, order, [300], 5, np.random.default_rng(0))
+    np.testing.assert_allclose(out["theta_star"], want, atol=1e-10)
+    # inside the family (c = 0, AR(1)) the best model is the truth
+    assert ec.pem_convergence(0.6, 0.0, 1, [300], 5, np.random.default_rng(0))["theta_star"] == pytest.approx([0.6])
+
+
+def test_the_prediction_error_fit_converges_like_one_over_root_n():
+    out = ec.pem_convergence(0.7, 0.5, 2, [250, 1000, 4000], 200, np.random.default_rng(1))
+    r = out["rms"]
+    assert r[0] > r[1] > r[2]
+    assert r[0] / r[2] == pytest.approx(4.0, rel=0.25)       # sqrt(4000 / 250)
+
+
+def test_the_least_squares_ar1_estimate_reaches_the_cramer_rao_bound():
+    out = ec.ar1_efficiency(0.8, 2000, 3000, np.random.default_rng(2))
+    assert out["crb"] == pytest.approx((1 - 0.64) / 2000)
+    assert out["variance"] == pytest.approx(out["crb"], rel=0.08)
+    assert out["mean"] == pytest.approx(0.8, abs=5 * np.sqrt(out["crb"] / 3000) + 2 / 2000)

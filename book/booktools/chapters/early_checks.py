@@ -15,6 +15,8 @@ evidence to one call from its chapter's notebook.
   the joint Gaussian of the stacked model;
 - :func:`hankel_check` -- Eqs. (4.5)-(4.6): the Hankel matrix of the Markov parameters factors into the
   observability and controllability matrices, with rank n_x for a minimal system;
+- :func:`pem_convergence` and :func:`ar1_efficiency` -- Section 4.2.2: a prediction-error (least-squares) fit
+  tends to the best model of its family, (4.15)-(4.16), and is asymptotically efficient;
 - :func:`fir_class_check` -- Section 4.2.5: within a class of finite-memory linear filters, the filter fitted
   directly to data reaches the class's minimum variance, whatever error a model of the system would carry.
 
@@ -34,7 +36,7 @@ from ddfilter_lite.foundations.kalman import kalman_filter_many
 from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, simulate_many, stationary_initial
 from ddfilter_lite.foundations.sampling import mean_standard_error, standardized_error
 
-__all__ = ["whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "fir_class_check"]
+__all__ = ["whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "pem_convergence", "ar1_efficiency", "fir_class_check"]
 
 
 def _quiet_gh(z, **kw):
@@ -371,6 +373,76 @@ def hankel_check(A, B, C, n_blocks):
     minimal = bool(np.linalg.matrix_rank(big_o) == nx and np.linalg.matrix_rank(big_c) == nx)
     return {"hankel": hankel, "max_abs_diff": float(np.max(np.abs(hankel - obs @ ctrb))),
             "rank": int(np.linalg.matrix_rank(hankel)), "n_x": nx, "minimal": minimal}
+
+
+def _arma11(a, c, n, n_records, rng, burn_in=500):
+    """``n_records`` records of ``y_k = a y_(k-1) + e_k + c e_(k-1)``, unit-variance white ``e``, after a burn-in."""
+    from scipy.signal import lfilter
+
+    e = rng.standard_normal((n_records, n + burn_in))
+    return lfilter([1.0, c], [1.0, -a], e, axis=1)[:, burn_in:]
+
+
+def _ar_ls(y, order):
+    """Least-squares AR(order) coefficients of each record (rows of ``y``): the prediction-error estimate."""
+    out = []
+    for rec in y:
+        X = np.column_stack([rec[order - j - 1: len(rec) - j - 1] for j in range(order)])
+        out.append(np.linalg.lstsq(X, rec[order:], rcond=None)[0])
+    return np.array(out)
+
+
+def pem_convergence(a, c, order, ns, n_records, rng):
+    """Eqs. (4.15)-(4.16): a least-squares AR(``order``) fit to an ARMA(1,1) process (outside the AR family) tends
+    to :math:`\\theta^*`, the AR model of least expected squared prediction error.
+
+    :math:`\\theta^*` solves the normal equations with the process's true autocovariances
+    (:math:`\\gamma_0 = (1 + 2ac + c^2)/(1 - a^2)`, :math:`\\gamma_1 = (1 + ac)(a + c)/(1 - a^2)`,
+    :math:`\\gamma_j = a\\gamma_{j-1}`).
+
+    Returns
+    -------
+    dict
+        ``theta_star`` and ``rms`` (root mean square over the records of :math:`|\\hat\\theta_N - \\theta^*|`, one per
+        ``N`` of ``ns``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = pem_convergence(0.7, 0.5, 2, [200, 3200], 100, np.random.default_rng(0))
+    >>> bool(out["rms"][1] < out["rms"][0] / 2)
+    True
+    """
+    g = [(1 + 2 * a * c + c * c) / (1 - a * a), (1 + a * c) * (a + c) / (1 - a * a)]
+    while len(g) < order + 1:
+        g.append(a * g[-1])
+    theta = sla.solve(sla.toeplitz(g[:order]), g[1:order + 1], assume_a="pos")
+    rms = []
+    for n in ns:
+        est = _ar_ls(_arma11(a, c, int(n), n_records, rng), order)
+        rms.append(float(np.sqrt(np.mean(np.sum((est - theta) ** 2, axis=1)))))
+    return {"theta_star": theta, "rms": rms}
+
+
+def ar1_efficiency(a, n, n_records, rng):
+    """Asymptotic efficiency of the prediction-error estimate: the variance over ``n_records`` records of the
+    least-squares estimate of ``a`` in :math:`y_k = a y_{k-1} + e_k` (Gaussian ``e``), against the Cramer-Rao bound
+    :math:`(1 - a^2)/N`.
+
+    Returns
+    -------
+    dict
+        ``variance`` (of the estimates), ``crb`` and ``mean`` (of the estimates).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = ar1_efficiency(0.8, 1000, 2000, np.random.default_rng(0))
+    >>> bool(abs(out["variance"] / out["crb"] - 1) < 0.1)
+    True
+    """
+    est = _ar_ls(_arma11(a, 0.0, n, n_records, rng), 1)[:, 0]
+    return {"variance": float(np.var(est, ddof=1)), "crb": (1 - a * a) / n, "mean": float(np.mean(est))}
 
 
 def _fir_moments(model, L, var_e, n_taps):
