@@ -221,3 +221,22 @@ def test_the_least_squares_ar1_estimate_reaches_the_cramer_rao_bound():
     assert out["crb"] == pytest.approx((1 - 0.64) / 2000)
     assert out["variance"] == pytest.approx(out["crb"], rel=0.08)
     assert out["mean"] == pytest.approx(0.8, abs=5 * np.sqrt(out["crb"] / 3000) + 2 / 2000)
+
+
+# -- Section 2.2: gains of one problem on another ----------------------------------------------------------------------
+
+def test_mismatched_gains_against_a_brute_force_run_of_the_filter():
+    gs, hs = np.linspace(0.1, 1.9, 7), np.linspace(0.02, 1.2, 6)
+    small = (("train", 60, 1.0), ("balloon", 60, 1.0))
+    out = ec.mismatched_gains(gs, hs, 4, np.random.default_rng(8), scenarios_=small)
+    # redraw the same records and score the train's best pair on the balloon with the plain filter
+    from ddfilter_lite.foundations import scenarios
+
+    rng = np.random.default_rng(8)
+    recs = {kind: [scenarios.simulate_scenario(kind, n, rng, dt=dt) for _ in range(4)] for kind, n, dt in small}
+    g, h = out["best"]["train"]
+    rms = np.mean([np.sqrt(np.mean((gh.gh_filter(z, x0=z[0], dx0=z[1] - z[0], g=g, h=h).estimates - t) ** 2))
+                   for t, z in recs["balloon"]])
+    assert out["rms"][("train", "balloon")] == pytest.approx(rms, rel=1e-9)
+    for kind in ("train", "balloon"):
+        assert out["rms"][(kind, kind)] == out["own"][kind] <= min(out["rms"][(d, kind)] for d in ("train", "balloon"))

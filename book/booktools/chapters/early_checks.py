@@ -9,6 +9,7 @@ evidence to one call from its chapter's notebook.
   beside one that learns the rate;
 - :func:`gains_out_of_sample` -- Section 2.1: the gains (4/10, 1/3) of Algorithm 2.2 against a pair tuned on
   other simulated records, scored on fresh ones;
+- :func:`mismatched_gains` -- Section 2.2: the gains best for one tracking problem used on another;
 - :func:`transition_form_z` -- Eqs. (3.20)-(3.21): the means written through the transition matrix, against
   sample means of simulated trajectories;
 - :func:`markov_checks` -- Remarks 3.3-3.4: the state process is Markov, the output process is not, read off
@@ -30,13 +31,13 @@ import scipy.linalg as sla
 
 from ddfilter_lite.comparison.paired import paired_difference
 from ddfilter_lite.direct.residuals import whiteness_test
-from ddfilter_lite.foundations import gh
+from ddfilter_lite.foundations import gh, scenarios
 from ddfilter_lite.foundations.gaussian import stacked_moments, transition_matrix
 from ddfilter_lite.foundations.kalman import kalman_filter_many
 from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, simulate_many, stationary_initial
 from ddfilter_lite.foundations.sampling import mean_standard_error, standardized_error
 
-__all__ = ["whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "transition_form_z", "markov_checks", "hankel_check", "pem_convergence", "ar1_efficiency", "fir_class_check"]
+__all__ = ["whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "mismatched_gains", "transition_form_z", "markov_checks", "hankel_check", "pem_convergence", "ar1_efficiency", "fir_class_check"]
 
 
 def _quiet_gh(z, **kw):
@@ -217,6 +218,47 @@ def gains_out_of_sample(truth0, rate, noise_sd, n_days, pair, gs, hs, x0, dx0, n
     rms_pair, rms_tuned = rms(*pair), rms(*tuned)
     return {"tuned": tuned, "rms_pair": rms_pair, "rms_tuned": rms_tuned,
             "diff": paired_difference(rms_pair, rms_tuned)}
+
+
+SCENARIOS = (("train", 200, 1.0), ("ball", 40, 0.1), ("balloon", 200, 1.0))
+"""The three tracking problems of Section 2.2 as Chapter 2's exercise simulates them: (kind, readings, time step)."""
+
+
+def mismatched_gains(gs, hs, n_records, rng, scenarios_=SCENARIOS):
+    """The (g, h) pair best for each tracking problem of Section 2.2, and what it costs on the others.
+
+    Each problem is simulated ``n_records`` times (:func:`~ddfilter_lite.foundations.scenarios.simulate_scenario`);
+    the RMS error of every stable pair of the grid is averaged over the records, from the start
+    ``x0 = z[0]``, ``dx0 = (z[1] - z[0]) / dt``.
+
+    Returns
+    -------
+    dict
+        ``best`` (problem -> (g, h)), ``own`` (problem -> its least mean RMS error) and ``rms`` ((design, use) ->
+        mean RMS error on problem ``use`` of the pair best for problem ``design``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = mismatched_gains(np.linspace(0.05, 1.95, 20), np.linspace(0.01, 1.5, 20), 3, np.random.default_rng(0))
+    >>> all(out["rms"][(k, k)] == out["own"][k] for k in out["own"])
+    True
+    >>> bool(out["rms"][("train", "balloon")] > out["own"]["balloon"])
+    True
+    """
+    gs, hs = np.asarray(gs, dtype=float), np.asarray(hs, dtype=float)
+    grids, best, own = {}, {}, {}
+    for kind, n, dt in scenarios_:
+        runs = []
+        for _ in range(n_records):
+            truth, z = scenarios.simulate_scenario(kind, n, rng, dt=dt)
+            runs.append(gh.gh_rmse_grid(z, truth, gs, hs, x0=z[0], dx0=(z[1] - z[0]) / dt, dt=dt))
+        grids[kind] = np.mean(runs, axis=0)
+        i, j = np.unravel_index(np.argmin(grids[kind]), grids[kind].shape)
+        best[kind], own[kind] = (float(gs[i]), float(hs[j])), float(grids[kind][i, j])
+    index = {k: np.unravel_index(np.argmin(g), g.shape) for k, g in grids.items()}
+    rms = {(d, u): float(grids[u][index[d]]) for d in grids for u in grids}
+    return {"best": best, "own": own, "rms": rms}
 
 
 def transition_form_z(model, xs, ys, u=None):
