@@ -240,3 +240,14 @@ def test_mismatched_gains_against_a_brute_force_run_of_the_filter():
     assert out["rms"][("train", "balloon")] == pytest.approx(rms, rel=1e-9)
     for kind in ("train", "balloon"):
         assert out["rms"][(kind, kind)] == out["own"][kind] <= min(out["rms"][(d, kind)] for d in ("train", "balloon"))
+
+
+def test_output_whiteness_replicas_reject_white_outputs_at_the_level_and_correlated_ones_always():
+    from scipy import stats
+
+    white = LinearStateSpace(A=[[0.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], B=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    p = ec.output_whiteness_replicas(white, 800, 300, 15, np.random.default_rng(12))
+    assert p.shape == (300, 1)
+    assert stats.binomtest(int(np.sum(p < 0.05)), 300, 0.05).pvalue > 1e-3
+    corr = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], B=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    assert np.all(ec.output_whiteness_replicas(corr, 800, 50, 15, np.random.default_rng(13)) < 0.01)

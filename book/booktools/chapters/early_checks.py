@@ -3,6 +3,8 @@ evidence to one call from its chapter's notebook.
 
 - :func:`whiteness_replicas` -- Section 1.3: the portmanteau p-values of the innovations of the right filter and
   of a mistuned one, record by record;
+- :func:`output_whiteness_replicas` -- Remark 3.4: the portmanteau p-values of the outputs themselves, record by
+  record;
 - :func:`between_share` -- Section 2.1: how often the truth lies between two readings whose errors are as likely
   above as below;
 - :func:`rate_change_errors` -- Section 2.1: a g-h filter with a fixed rate on a weight whose rate changes,
@@ -26,6 +28,8 @@ Random draws come only from the ``rng`` a caller passes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import scipy.linalg as sla
 
@@ -37,7 +41,7 @@ from ddfilter_lite.foundations.kalman import kalman_filter_many
 from ddfilter_lite.foundations.models import check_input, propagate_moments, simulate, simulate_many, stationary_initial
 from ddfilter_lite.foundations.sampling import mean_standard_error, standardized_error
 
-__all__ = ["whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "mismatched_gains", "transition_form_z", "markov_checks", "hankel_check", "pem_convergence", "ar1_efficiency", "fir_class_check"]
+__all__ = ["whiteness_replicas", "output_whiteness_replicas", "p_share", "between_share", "rate_change_errors", "gains_out_of_sample", "mismatched_gains", "transition_form_z", "markov_checks", "hankel_check", "pem_convergence", "ar1_efficiency", "fir_class_check"]
 
 
 def _quiet_gh(z, **kw):
@@ -82,10 +86,32 @@ def whiteness_replicas(truth, wrong, n, n_records, max_lag, rng):
             for name, model in (("right", truth), ("wrong", wrong))}
 
 
+def output_whiteness_replicas(model, n, n_records, max_lag, rng):
+    """Portmanteau p-values of each output of ``model`` itself (not of a filter's innovations) on ``n_records``
+    simulated records of ``n`` samples, with the input held at zero so that only the white noises drive the
+    outputs.
+
+    Returns
+    -------
+    ndarray, shape (n_records, ny)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddfilter_lite.foundations import LinearStateSpace
+    >>> m = LinearStateSpace(A=[[0.9]], C=[[1.0]], Q=[[1.0]], R=[[1.0]], x0_mean=[0.0], P0=[[1.0]])
+    >>> p = output_whiteness_replicas(m, 500, 10, 10, np.random.default_rng(0))
+    >>> p.shape, bool(np.all(p < 0.01))
+    ((10, 1), True)
+    """
+    _, ys = simulate_many(model, n, n_records, rng, u=np.zeros((n, model.nu)))
+    return np.array([whiteness_test(y, max_lag=max_lag).p_value for y in ys])
+
+
 def p_share(p, alpha, rejected):
     """The evidence of a replica-share rule from per-record p-values: how many of the records are rejected at
     ``alpha`` (``rejected=True``; chance ``alpha`` for a correct model) or kept (``rejected=False``; chance
-    ``1 - alpha``).
+    ``1 - alpha``). ``p`` may be a mapping part -> p-values: the evidence is then given part by part.
 
     Examples
     --------
@@ -93,11 +119,15 @@ def p_share(p, alpha, rejected):
     {'shows': 3, 'n': 4, 'chance': 0.99}
     >>> p_share([0.5, 0.002, 0.3, 0.04], 0.01, rejected=True)
     {'shows': 1, 'n': 4, 'chance': 0.01}
+    >>> p_share({"y1": [0.001, 0.2], "y2": [0.001, 0.003]}, 0.01, rejected=True)["shows"]
+    {'y1': 1, 'y2': 2}
     """
+    if isinstance(p, Mapping):
+        parts = {k: p_share(v, alpha, rejected) for k, v in p.items()}
+        return {key: {k: v[key] for k, v in parts.items()} for key in ("shows", "n", "chance")}
     p = np.asarray(p, dtype=float)
     shows = int(np.sum(p < alpha)) if rejected else int(np.sum(p >= alpha))
     return {"shows": shows, "n": int(p.size), "chance": float(alpha if rejected else 1 - alpha)}
-
 
 def between_share(n, rng, noises=("gaussian", "uniform")):
     """How often the truth lies strictly between two readings of it, each with an independent error of the same
