@@ -46,6 +46,9 @@ def test_same_fails_outside_and_is_undecided_across_the_edge():
 
 def test_beats_every_verdict():
     assert status(cl.beats((0.01, 2.0))) == "holds"
+    assert status(cl.beats((0.31, 0.54))) == "partial"                 # ahead, within the equivalence band
+    assert status(cl.beats((0.2, SAME_TOL))) == "partial"              # the band's edge belongs to the band
+    assert status(cl.beats((0.2, SAME_TOL + 1e-9))) == "holds"
     assert status(cl.beats((0.0, 2.0))) == "undecided"                 # zero is not above zero, band exceeded
     assert status(cl.beats((-0.4, 0.3))) == "fails"                    # the same, not better
     assert status(cl.beats((-SAME_TOL, SAME_TOL))) == "fails"
@@ -53,8 +56,20 @@ def test_beats_every_verdict():
     assert status(cl.beats((-0.2, 3.0))) == "undecided"
 
 
+def test_beats_never_reads_as_the_same():
+    # one difference reads as "beats" or as "the same" (issue 24 review): never as both
+    grid = [(lo, hi) for lo in np.linspace(-2.5, 2.5, 21) for hi in np.linspace(-2.5, 2.5, 21) if lo <= hi]
+    for ci in grid:
+        b, s = cl.beats(ci).status, cl.same(ci).status
+        assert not (b == "holds" and s == "holds"), ci
+        if s == "holds" and ci[0] > 0:
+            assert b == "partial" and "within the equivalence band" in cl.beats(ci).sentence, ci
+
+
 def test_beats_any():
     assert status(cl.beats_any({"E1": (-0.2, 0.2), "multi": (1.0, 3.0)})) == "holds"
+    assert status(cl.beats_any({"E1": (-0.2, 0.2), "E2": (0.3, 0.6)})) == "partial"   # ahead only within the band
+    assert status(cl.beats_any({"E1": (1.2, 1.4), "E2": (0.3, 0.6)})) == "holds"
     assert status(cl.beats_any({"E1": (-0.2, 0.2), "E2": (-3.0, -1.0)})) == "fails"
     assert status(cl.beats_any({"E1": (-0.2, 0.2), "E2": (-0.5, 3.0)})) == "undecided"
     with pytest.raises(ClaimError, match="non-empty mapping"):
@@ -538,9 +553,13 @@ def test_a_comparison_without_its_sides_or_with_the_oracle_as_the_standard_solut
 def test_a_comparison_is_judged_on_a_part_of_every_study_of_its_scope():
     reg = cl.claims_from_data(_comparison())
     oracle = {"the oracle": {"diff_ci": {"univariate: E6": (-0.5, -0.1), "multivariate": (1.0, 3.0)}}}
-    v = cl.judge("c-demo", {"diff_ci": cl.by_study({"univariate": {"E6": (0.3, 0.5)}, "multivariate": (30.0, 40.0)})},
+    v = cl.judge("c-demo", {"diff_ci": cl.by_study({"univariate": {"E6": (1.3, 1.5)}, "multivariate": (30.0, 40.0)})},
                  claims=reg, extra=oracle)
     assert v.verdict == CONFIRMED
+    # ahead in the univariate study only within the equivalence band: the claim holds in part
+    v = cl.judge("c-demo", {"diff_ci": cl.by_study({"univariate": {"E6": (0.3, 0.5)}, "multivariate": (30.0, 40.0)})},
+                 claims=reg, extra=oracle)
+    assert v.verdict == PARTLY and "within the equivalence band" in v.sentence
     assert [e[0] for e in v.extra] == ["the oracle"] and v.extra[0][1] == "partial"   # shown, not deciding
     assert "Beside it, not deciding, the oracle" in v.sentence
     with pytest.raises(ClaimError, match=r"no part for \['multivariate'\]"):

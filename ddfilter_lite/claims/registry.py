@@ -384,7 +384,7 @@ def judge(claim_id, evidence=None, *, claims=None, settings=(), context=None, pa
 
     A paired comparison of Chapter 7, part by part (one interval per rival solution):
 
-    >>> v = judge("7.1.7-baseline-best", {"diff_ci": {"vs QR": (0.1, 0.3), "vs Direct": (0.2, 0.5)}})
+    >>> v = judge("7.1.7-baseline-best", {"diff_ci": {"vs QR": (1.1, 1.3), "vs Direct": (1.2, 1.5)}})
     >>> v.verdict
     "confirmed under the book's settings"
 

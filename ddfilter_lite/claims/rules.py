@@ -191,26 +191,40 @@ def same(diff_ci, tol=SAME_TOL):
 @_by_part(["diff_ci"])
 def beats(diff_ci, tol=SAME_TOL):
     """The first solution beats the second: the 95 % interval of their paired difference (first minus second)
-    lies above zero.
+    lies above zero *and* is not inside the equivalence band ``+-tol`` that :func:`same` reads as "the same".
 
-    Fails when it lies below zero, or straddles zero inside ``+-tol`` (the two are then the same); undecided
-    when it straddles zero and reaches beyond ``+-tol``. An end may be infinite (a failed fit counted
-    against its solution can decide it, see
+    One difference never reads both as "beats" and as "the same". The outcomes:
+
+    - holds (*beats*): the interval lies above zero and reaches beyond ``tol``;
+    - partial (*ahead, within the equivalence band*): the interval lies above zero but inside ``+-tol``: the first
+      is ahead, by less than the band in which :func:`same` holds;
+    - fails: the interval lies below zero (the other is better), or contains zero inside ``+-tol`` (the same);
+    - undecided: the interval contains zero and reaches beyond ``+-tol``.
+
+    An end may be infinite (a failed fit counted against its solution can decide it, see
     :func:`~ddfilter_lite.comparison.evidence_multivariate.paired_difference_counting_failures`).
 
     Examples
     --------
-    >>> beats((0.2, 0.9)).status, beats((-0.3, 0.4)).status, beats((-3.0, 4.0)).status
-    ('holds', 'fails', 'undecided')
-    >>> beats({"E1": (0.2, 0.9), "E2": (-0.9, -0.2)}).status
+    >>> beats((0.2, 1.9)).status, beats((0.2, 0.9)).status, beats((-0.3, 0.4)).status, beats((-3.0, 4.0)).status
+    ('holds', 'partial', 'fails', 'undecided')
+    >>> beats((0.2, 0.9)).sentence
+    'the interval [0.2, 0.9] lies above zero but inside +-1: ahead, within the equivalence band'
+    >>> same((0.2, 0.9)).status
+    'holds'
+    >>> beats({"E1": (1.2, 1.9), "E2": (-0.9, -0.2)}).status
     'partial'
-    >>> beats((-float("inf"), 2.0)).status, beats((-float("inf"), -1.0)).status
-    ('undecided', 'fails')
+    >>> beats((-float("inf"), 2.0)).status, beats((-float("inf"), -1.0)).status, beats((0.5, float("inf"))).status
+    ('undecided', 'fails', 'holds')
     """
     lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
     numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
+    if lo > 0 and hi > tol:
+        return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above zero and reaches beyond "
+                                         f"+-{_f(tol)}")
     if lo > 0:
-        return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above zero")
+        return Finding("partial", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above zero but inside "
+                                           f"+-{_f(tol)}: ahead, within the equivalence band")
     if hi < 0:
         return Finding("fails", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies below zero: the other is better")
     if -tol <= lo and hi <= tol:
@@ -245,23 +259,36 @@ def not_worse(diff_ci, tol=SAME_TOL):
 
 
 def beats_any(diff_cis, tol=SAME_TOL):
-    """In at least one of several settings (a mapping ``setting -> interval``) the first solution beats the second.
+    """In at least one of several settings (a mapping ``setting -> interval``) the first solution beats the second
+    (:func:`beats`: above zero and beyond the equivalence band).
+
+    Partial when it beats nowhere but is ahead, within the equivalence band, somewhere; undecided when it beats
+    nowhere for sure and some setting is undecided; fails otherwise.
 
     Examples
     --------
     >>> f = beats_any({"E1": (-0.5, 0.5), "E2": (0.3, 1.2)})
     >>> f.status, f.sentence
     ('holds', 'beats in E2')
+    >>> f = beats_any({"E1": (-0.5, 0.5), "E2": (0.3, 0.6)})
+    >>> f.status, f.sentence
+    ('partial', 'beats in none of the settings; ahead, within the equivalence band, in E2')
     """
     if not isinstance(diff_cis, Mapping) or not diff_cis:
         raise ClaimError(f"diff_cis must be a non-empty mapping setting -> (low, high); got {diff_cis!r}")
     found = beats(diff_cis, tol=tol)
     won = [name for name, status, _ in found.parts if status == "holds"]
+    ahead = [name for name, status, _ in found.parts if status == "partial"]
     undecided = [name for name, status, _ in found.parts if status == "undecided"]
     if won:
         return Finding("holds", found.numbers, f"beats in {', '.join(won)}", found.parts)
     if undecided:
-        return Finding("undecided", found.numbers, f"beats nowhere for sure; undecided in {', '.join(undecided)}",
+        return Finding("undecided", found.numbers, f"beats nowhere for sure; undecided in {', '.join(undecided)}"
+                       + (f"; ahead, within the equivalence band, in {', '.join(ahead)}" if ahead else ""),
+                       found.parts)
+    if ahead:
+        return Finding("partial", found.numbers,
+                       f"beats in none of the settings; ahead, within the equivalence band, in {', '.join(ahead)}",
                        found.parts)
     return Finding("fails", found.numbers, "beats in none of the settings", found.parts)
 
