@@ -16,7 +16,7 @@ from matplotlib.ticker import NullFormatter
 from booktools import plots
 
 __all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure",
-           "variance_ratio_rows"]
+           "variance_ratio_rows", "regression_noise_covariance", "mean_with_batch_error"]
 
 
 def _by_size(runs, name):
@@ -131,3 +131,44 @@ def variance_ratio_rows(studies, sizes):
             rows.append((name, element, f"{st.truth[j]:g}",
                          *(f"{ratio[n][j]:.3f} [{interval[n][0][j]:.3f}, {interval[n][1][j]:.3f}]" for n in sizes)))
     return rows
+
+
+def regression_noise_covariance(A, Q, Sigma_e):
+    """The covariance (5.5d) of the noise :math:`\\eta_k = e_{k+1} - A e_k + w_k` of the regression (5.3):
+    :math:`\\Sigma_\\eta = \\Sigma_e + A \\Sigma_e A^\\top + Q` (white, mutually independent ``e`` and ``w``).
+
+    Examples
+    --------
+    >>> float(regression_noise_covariance([[0.8]], [[0.01]], [[0.04]])[0, 0])
+    0.0756
+    """
+    A, Q, S = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (A, Q, Sigma_e))
+    if not (A.shape == Q.shape == S.shape and A.shape[0] == A.shape[1]):
+        raise ValueError(f"A, Q and Sigma_e must be square of one size; got {A.shape}, {Q.shape}, {S.shape}")
+    return S + A @ S @ A.T + Q
+
+
+def mean_with_batch_error(x, n_batches=100):
+    """The mean of a long, serially dependent series with its standard error by batch means: the series cut into
+    ``n_batches`` consecutive batches, the error the standard deviation of the batch means over
+    :math:`\\sqrt{n_{batches}}` (valid when a batch is much longer than the series' correlation time).
+
+    Returns
+    -------
+    dict
+        ``mean``, ``se``, ``n`` (samples used: a multiple of ``n_batches``), ``n_batches``.
+
+    Examples
+    --------
+    >>> d = mean_with_batch_error(np.arange(1000.0) % 2, n_batches=10)
+    >>> d["mean"], d["se"], d["n"]
+    (0.5, 0.0, 1000)
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    b = int(n_batches)
+    if b < 2 or x.size < 2 * b or not np.all(np.isfinite(x)):
+        raise ValueError(f"need finite values, at least two per batch and n_batches >= 2; got {x.size} values, "
+                         f"{n_batches} batches")
+    m = x.size // b
+    means = x[: m * b].reshape(b, m).mean(axis=1)
+    return {"mean": float(means.mean()), "se": float(means.std(ddof=1) / np.sqrt(b)), "n": m * b, "n_batches": b}

@@ -1,4 +1,5 @@
-"""Chapter 6's figure: the OE and ARX estimates of the univariate direct filter against N (Fig. B6.1).
+"""Chapter 6's figure: the OE and ARX estimates of the univariate direct filter against N (Fig. B6.1), and the
+full parameter (6.27) of a direct filter (:func:`full_parameter`).
 
 ``fits`` is ``{N: {"A1_OE": (n_mc,), "By0_OE": (n_mc,), "A1_ARX": ..., "By0_ARX": ..., ...}}``:
 the two parameters ``A^[1]`` and ``B_y^[0]`` of each structure, replica by replica
@@ -8,9 +9,11 @@ The residual figures use :func:`booktools.plots.plot_residual_analysis`.
 
 from __future__ import annotations
 
+import numpy as np
+
 from booktools import plots
 
-__all__ = ["PARAMETERS", "PARAMETER_LABELS", "estimates_figure"]
+__all__ = ["PARAMETERS", "PARAMETER_LABELS", "estimates_figure", "full_parameter"]
 
 #: The univariate direct filter's parameters, by name: ``theta = [A^[1], B_y^[0]]`` (7.11).
 PARAMETERS = {"A1": "A^[1]", "By0": "B_y^[0]"}
@@ -32,3 +35,20 @@ def estimates_figure(fits, theta0):
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def full_parameter(flt):
+    """The full parameter (6.27) of a direct filter, :math:`[A^{[0]}, A^{[1]}, B_y^{[0]}, B_u^{[0]}, B_u^{[1]}]`,
+    with the fixed blocks :math:`A^{[0]} = I` and :math:`B_u^{[0]} = 0` of (6.22) put back beside the free ones of
+    the filter's ``A1``, ``By0``, ``Bu1``: an array of shape ``(n_x, 2 n_x + n_y + 2 n_u)``.
+
+    Examples
+    --------
+    >>> from ddfilter_lite.foundations.kalman import SteadyStateFilter
+    >>> full_parameter(SteadyStateFilter(A1=[[0.5]], By0=[[0.5]])).tolist()
+    [[1.0, 0.5, 0.5]]
+    """
+    A1, By0, Bu1 = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (flt.A1, flt.By0, flt.Bu1))
+    nx = A1.shape[0]
+    Bu1 = Bu1.reshape(nx, -1) if Bu1.size else np.zeros((nx, 0))
+    return np.hstack([np.eye(nx), A1, By0, np.zeros_like(Bu1), Bu1])
