@@ -247,6 +247,10 @@ def test_interval_sides_and_their_prose():
     with pytest.raises(ValueError, match="interval of 1: an interval needs two numbers, the lower one first"):
         ch07.interval_sides({1: {"ci": (2.0, 1.0)}})
     assert [ch07.at_sizes(s) for s in ([], [200], (400, 800))] == ["at no size", "at size 200", "at sizes 400, 800"]
+    # decided as printed (two decimals): [-0.004, -0.001] prints as [-0.00, -0.00] and holds zero (issue 24 review)
+    tiny = {6000: {"ci": (-0.004, -0.001)}, 2000: {"ci": (-0.02, -0.006)}}
+    assert ch07.interval_sides(tiny) == {"above": [], "below": [2000], "across": [6000], "undecided": []}
+    assert ch07.interval_sides(tiny, digits=3)["below"] == [6000, 2000]
 
 
 def test_overlap_phrase_compares_two_intervals():

@@ -262,12 +262,15 @@ def sweep_paired(out, a, b, component_mean):
     return result
 
 
-def interval_sides(paired):
+def interval_sides(paired, digits=2):
     """Where zero falls in each interval: ``{"above": [...], "below": [...], "across": [...], "undecided": [...]}``.
 
     ``paired`` maps a setting to a :func:`sweep_paired` entry (anything with ``"ci"`` = (low,
     high), or None for no interval): its key goes to "above" when the interval lies above zero,
     "below" when below, "across" when it holds zero, "undecided" without one. Keys keep their order.
+    The side is decided on the interval as the page prints it, with ``digits`` decimals
+    (:func:`booktools.report.zero_side` of the rounded ends): an interval printed ``[-0.00, -0.00]``
+    holds zero, it is not below it.
     """
     sides = {"above": [], "below": [], "across": [], "undecided": []}
     for key, d in paired.items():
@@ -275,7 +278,9 @@ def interval_sides(paired):
             sides["undecided"].append(key)
             continue
         try:
-            side = zero_side(d["ci"])
+            zero_side(d["ci"])      # checks the interval
+            lo, hi = (round(float(v), int(digits)) + 0.0 for v in d["ci"])
+            side = zero_side((lo, hi))
         except ValueError as exc:
             raise ValueError(f"interval of {key!r}: {exc}") from None
         sides["across" if side == "contains" else side].append(key)
