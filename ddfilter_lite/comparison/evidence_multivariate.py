@@ -507,7 +507,7 @@ def multivariate_residual_shares(outside, max_lag):
     (failed fits left out): ``(shows, n)`` pairs.
 
     ``"e<c>: lag 1"``: replicas whose component ``c`` has its autocorrelation outside at lag 1;
-    ``"e<c>: any lag"``: at any lag; ``"cross, residual before the input"``: replicas with a cross-correlation
+    ``"e<c>: any lag"``: at any lag; ``"e<c>: beyond lag 1"``: at some lag from 2 on; ``"cross, residual before the input"``: replicas with a cross-correlation
     outside at some negative lag (the thesis's "positive lags", the residual before the input);
     ``"cross, residual after the input"``: at some positive lag (Ljung's convention). ``"n_cross_lags"`` is the
     number of lags each cross count looks at (components x inputs x max_lag).
@@ -518,8 +518,10 @@ def multivariate_residual_shares(outside, max_lag):
     >>> auto = np.zeros((4, 2, 3), bool); auto[:3, 0, 0] = True; auto[0, 1, 2] = True
     >>> cross = np.zeros((4, 2, 1, 7), bool); cross[1, 0, 0, 0] = True; cross[2, 1, 0, 6] = True
     >>> s = multivariate_residual_shares({"auto": auto, "cross": cross, "failed": np.arange(4) == 3}, 3)
-    >>> s["e1: lag 1"], s["e2: lag 1"], s["e2: any lag"], s["cross, residual before the input"], s["n_cross_lags"]
-    ((3, 3), (0, 3), (1, 3), (1, 3), 6)
+    >>> s["e1: lag 1"], s["e2: lag 1"], s["e2: any lag"], s["e2: beyond lag 1"], s["e1: beyond lag 1"]
+    ((3, 3), (0, 3), (1, 3), (1, 3), (0, 3))
+    >>> s["cross, residual before the input"], s["cross, residual after the input"], s["n_cross_lags"]
+    ((1, 3), (1, 3), 6)
     """
     auto, cross = np.asarray(outside["auto"], bool), np.asarray(outside["cross"], bool)
     keep = ~np.asarray(outside.get("failed", np.zeros(auto.shape[0], bool)), bool)
@@ -533,6 +535,7 @@ def multivariate_residual_shares(outside, max_lag):
     for c in range(auto.shape[1]):
         out[f"e{c + 1}: lag 1"] = (int(auto[:, c, 0].sum()), n)
         out[f"e{c + 1}: any lag"] = (int(auto[:, c].any(axis=1).sum()), n)
+        out[f"e{c + 1}: beyond lag 1"] = (int(auto[:, c, 1:].any(axis=1).sum()), n)
     out["cross, residual before the input"] = (int(cross[..., :max_lag].any(axis=(1, 2, 3)).sum()), n)
     out["cross, residual after the input"] = (int(cross[..., max_lag + 1:].any(axis=(1, 2, 3)).sum()), n)
     out["n_cross_lags"] = int(cross.shape[1] * cross.shape[2] * max_lag)
