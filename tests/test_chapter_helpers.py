@@ -382,3 +382,61 @@ def test_sweep_figure_draws_the_median_of_each_solution_per_size():
     for line, s in zip(lines, ch07.FOUR):
         np.testing.assert_array_equal(line.get_xdata(), sorted(out))
         np.testing.assert_allclose(line.get_ydata(), [np.nanmedian(out[n].fit(s)[:, 0]) for n in sorted(out)])
+
+
+# -- Section 7.2.2 over replicas (issue 24: one record is an illustration, not evidence) -------------------------------
+
+def test_residual_outside_multivariate_matches_correlations_computed_by_hand():
+    from booktools.chapters.ch07 import residual_outside_multivariate
+    from ddfilter_lite.comparison.experiments import aerospace_experiment
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+    from ddfilter_lite.direct.fits import fit_oe
+
+    spec, max_lag = aerospace_experiment(), 6
+    out = residual_outside_multivariate(spec, [2022, 7], 2, max_lag=max_lag)
+    assert out["auto"].shape == (2, 3, max_lag) and out["cross"].shape == (2, 3, 2, 2 * max_lag + 1)
+    assert not out["failed"].any() and not out["cross"][..., max_lag].any()      # lag 0 is never counted
+    # replica 1 by hand: sample correlations of the OE residual, 99 % bounds z / sqrt(N)
+    d = spec.identification(replica_rngs([2022, 7], 2)[1]).data
+    e = fit_oe(d).residuals
+    u = np.hstack([d.y[1:], d.u[:-1]])
+    n = e.shape[0]
+    e0, u0 = e - e.mean(axis=0), u - u.mean(axis=0)
+    bound = 2.5758293035489 / np.sqrt(n)
+    for c in range(3):
+        for lag in range(1, max_lag + 1):
+            r = np.sum(e0[lag:, c] * e0[:-lag, c]) / np.sum(e0[:, c] ** 2)
+            assert out["auto"][1, c, lag - 1] == (abs(r) > bound), (c, lag)
+        for j in range(2):
+            scale = np.sqrt(np.sum(e0[:, c] ** 2) * np.sum(u0[:, j] ** 2))
+            for lag in range(-max_lag, max_lag + 1):
+                if lag == 0:
+                    continue
+                # a positive lag: the residual after the input, e_(k+lag) against u_k
+                r = (np.sum(e0[lag:, c] * u0[:n - lag, j]) if lag > 0 else np.sum(e0[:n + lag, c] * u0[-lag:, j])) / scale
+                if abs(abs(r) - bound) > 1e-9:
+                    assert out["cross"][1, c, j, lag + max_lag] == (abs(r) > bound), (c, j, lag)
+
+
+def test_multivariate_residual_shares_and_the_evidence_they_give():
+    from booktools.chapters.ch07 import multivariate_residual_shares, residual_share_evidence
+    from ddfilter_lite.claims import RESIDUAL_ALPHA, chance_all_inside, judge
+
+    n, L = 200, 20
+    auto = np.zeros((n, 3, L), bool)
+    auto[:190, 0, 0] = True            # the first component outside at lag 1 in 95 %
+    auto[:20, 2, 0] = True             # the third in 10 %: above the 1 % of chance, but no majority
+    cross = np.zeros((n, 3, 2, 2 * L + 1), bool)
+    cross[:100, 1, 0, 3] = True        # a negative lag in half of them
+    out = {"auto": auto, "cross": cross, "failed": np.zeros(n, bool)}
+    s = multivariate_residual_shares(out, L)
+    assert s["e1: lag 1"] == (190, n) and s["e3: lag 1"] == (20, n) and s["e2: any lag"] == (0, n)
+    assert s["cross, residual before the input"] == (100, n) and s["cross, residual after the input"] == (0, n)
+    v = judge("7.2.2-oe-auto-violations", residual_share_evidence(out, ["e1: lag 1", "e3: lag 1"], RESIDUAL_ALPHA, L))
+    assert v.verdict == "partly" and [p[1] for p in v.parts] == ["holds", "partial"]
+    cross_chance = 1 - chance_all_inside(s["n_cross_lags"])
+    v = judge("7.2.2-positive-lag-cross", residual_share_evidence(
+        out, ["cross, residual before the input", "cross, residual after the input"], cross_chance, L))
+    assert v.verdict == "refuted"          # 50 % and 0 %: no more often than the 70 % of chance over 120 lags
+    out["failed"][:10] = True              # failed fits are left out of every count
+    assert multivariate_residual_shares(out, L)["e1: lag 1"] == (180, n - 10)

@@ -1,8 +1,11 @@
 """Chapter 7's figures: the Monte-Carlo comparisons of the univariate and multivariate examples and the sweeps.
 
-Every function takes the stored results (:class:`ddfilter_lite.comparison.montecarlo.ExperimentResults`,
+Every figure function takes the stored results (:class:`ddfilter_lite.comparison.montecarlo.ExperimentResults`,
 by experiment name where there are several) and returns the figure for
-:func:`booktools.figures.show_figure`.
+:func:`booktools.figures.show_figure`. The residual analyses of Section 7.2.2 over replicas
+(:func:`residual_outside_multivariate`, :func:`multivariate_residual_shares`, :func:`residual_share_evidence`) live
+here too: they fit no replica that is stored, so keeping them out of the science package leaves the stored
+replicas' fingerprint as it is.
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ __all__ = ["FOUR", "DATA_DRIVEN", "QHAT", "sweep_losses", "sweep_table", "sweep_
            "sweep_paired", "interval_sides", "paired_interval_text", "at_sizes", "sides_phrase", "overlap_phrase",
            "count_of_sizes", "behind_ahead", "matrix_figure",
            "theta_figure", "fit_figure", "norms_figure", "element_figure", "state_fit_figure", "input_figure",
-           "sweep_figure", "summary_table_rows", "estimate_table_rows"]
+           "sweep_figure", "summary_table_rows", "estimate_table_rows", "residual_outside_multivariate",
+           "multivariate_residual_shares", "residual_share_evidence"]
 
 #: The four solutions of Section 7.1.3, in the thesis's order (ARX is reported apart).
 FOUR = ["Baseline", "Standard QR", "Standard QhatRhat", "Direct"]
@@ -348,3 +352,118 @@ def behind_ahead(behind, ahead, n):
     if behind + ahead > n:
         raise ValueError(f"behind ({behind}) and ahead ({ahead}) cannot together exceed the {n} sizes")
     return f"at {count_of_sizes(behind, n)}, " + ("never ahead" if ahead == 0 else f"ahead at {count_of_sizes(ahead, n)}")
+
+
+def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99):
+    """Which lags leave the bounds of the OE direct filter's residual analysis on the identification sets of the
+    first ``n`` replicas of the multivariate ``experiment`` (Section 7.2.2 over replicas, not one record).
+
+    Replica ``i`` uses the ``i``-th generator of ``replica_rngs(seed, n)``, the stream of the page's one-record
+    figure (replica 0). The filter's inputs are the output ``y_k`` and the exogenous input ``u_(k-1)``.
+
+    Returns
+    -------
+    dict
+        ``"auto"``: boolean array (n, n_components, max_lag), lags 1..max_lag of each residual component's
+        autocorrelation outside the bounds; ``"cross"``: boolean array (n, n_components, n_inputs, 2 max_lag + 1),
+        lags -max_lag..max_lag of its cross-correlation with each input outside (lag 0 never counted: always
+        False; a positive lag means the residual comes after the input); ``"failed"``: boolean array (n,), the
+        replicas whose OE fit failed (their rows are False and are left out of every count).
+
+    Examples
+    --------
+    >>> from ddfilter_lite.comparison.experiments import aerospace_experiment
+    >>> out = residual_outside_multivariate(aerospace_experiment(), [2022, 7], 2, max_lag=4)
+    >>> out["auto"].shape, out["cross"].shape, bool(out["cross"][..., 4].any()), out["failed"].tolist()
+    ((2, 3, 4), (2, 3, 2, 9), False, [False, False])
+    """
+    from ddfilter_lite.comparison.montecarlo import replica_rngs
+    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct.residuals import residual_analysis
+
+    n, max_lag = int(n), int(max_lag)
+    if n < 1 or max_lag < 1:
+        raise ValueError(f"n and max_lag must be positive; got {n} and {max_lag}")
+    auto = cross = None
+    failed = np.zeros(n, bool)
+    for i, rng in enumerate(replica_rngs(seed, n)):
+        d = experiment.identification(rng).data
+        inputs = np.hstack([d.y[1:], d.u[:-1]])
+        try:
+            fit = fit_oe(d)
+        except Exception:   # a failed fit (convergence, instability) shows nothing; it is counted apart
+            failed[i] = True
+            continue
+        ra = residual_analysis(fit.residuals, inputs, max_lag=max_lag, level=level)
+        if auto is None:
+            nc, ni = ra.acf.shape[1], ra.ccf.shape[2]
+            auto = np.zeros((n, nc, max_lag), bool)
+            cross = np.zeros((n, nc, ni, 2 * max_lag + 1), bool)
+        for comp, lag in ra.auto_violations:
+            auto[i, comp, lag - 1] = True
+        for comp, j, lag in ra.cross_violations:
+            if lag:
+                cross[i, comp, j, lag + max_lag] = True
+    if auto is None:
+        raise ValueError(f"every one of the {n} OE fits failed")
+    return {"auto": auto, "cross": cross, "failed": failed}
+
+
+def multivariate_residual_shares(outside, max_lag):
+    """The counts the rows of Section 7.2.2 are judged on, from :func:`residual_outside_multivariate`'s arrays
+    (failed fits left out): ``(shows, n)`` pairs.
+
+    ``"e<c>: lag 1"``: replicas whose component ``c`` has its autocorrelation outside at lag 1;
+    ``"e<c>: any lag"``: at any lag; ``"e<c>: beyond lag 1"``: at some lag from 2 on; ``"cross, residual before the input"``: replicas with a cross-correlation
+    outside at some negative lag (the thesis's "positive lags", the residual before the input);
+    ``"cross, residual after the input"``: at some positive lag (Ljung's convention). ``"n_cross_lags"`` is the
+    number of lags each cross count looks at (components x inputs x max_lag).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> auto = np.zeros((4, 2, 3), bool); auto[:3, 0, 0] = True; auto[0, 1, 2] = True
+    >>> cross = np.zeros((4, 2, 1, 7), bool); cross[1, 0, 0, 0] = True; cross[2, 1, 0, 6] = True
+    >>> s = multivariate_residual_shares({"auto": auto, "cross": cross, "failed": np.arange(4) == 3}, 3)
+    >>> s["e1: lag 1"], s["e2: lag 1"], s["e2: any lag"], s["e2: beyond lag 1"], s["e1: beyond lag 1"]
+    ((3, 3), (0, 3), (1, 3), (1, 3), (0, 3))
+    >>> s["cross, residual before the input"], s["cross, residual after the input"], s["n_cross_lags"]
+    ((1, 3), (1, 3), 6)
+    """
+    auto, cross = np.asarray(outside["auto"], bool), np.asarray(outside["cross"], bool)
+    keep = ~np.asarray(outside.get("failed", np.zeros(auto.shape[0], bool)), bool)
+    auto, cross = auto[keep], cross[keep]
+    n = int(keep.sum())
+    if n < 1:
+        raise ValueError("no replica with a fit to count")
+    if cross.shape[-1] != 2 * int(max_lag) + 1 or auto.shape[-1] != int(max_lag):
+        raise ValueError(f"the arrays do not hold the lags of max_lag = {max_lag}")
+    out = {}
+    for c in range(auto.shape[1]):
+        out[f"e{c + 1}: lag 1"] = (int(auto[:, c, 0].sum()), n)
+        out[f"e{c + 1}: any lag"] = (int(auto[:, c].any(axis=1).sum()), n)
+        out[f"e{c + 1}: beyond lag 1"] = (int(auto[:, c, 1:].any(axis=1).sum()), n)
+    out["cross, residual before the input"] = (int(cross[..., :max_lag].any(axis=(1, 2, 3)).sum()), n)
+    out["cross, residual after the input"] = (int(cross[..., max_lag + 1:].any(axis=(1, 2, 3)).sum()), n)
+    out["n_cross_lags"] = int(cross.shape[1] * cross.shape[2] * max_lag)
+    return out
+
+
+def residual_share_evidence(outside, keys, chance, max_lag):
+    """The evidence of a replica-share rule (:func:`~ddfilter_lite.claims.rules.more_often_than_chance`) from
+    :func:`multivariate_residual_shares`: ``{"shows": {key: k}, "n": {key: n}, "chance": chance}`` for the parts
+    ``keys``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> auto = np.zeros((4, 2, 3), bool); auto[:3, 0, 0] = True
+    >>> out = {"auto": auto, "cross": np.zeros((4, 2, 1, 7), bool), "failed": np.zeros(4, bool)}
+    >>> residual_share_evidence(out, ["e1: lag 1"], 0.01, 3)
+    {'shows': {'e1: lag 1': 3}, 'n': {'e1: lag 1': 4}, 'chance': 0.01}
+    """
+    shares = multivariate_residual_shares(outside, max_lag)
+    missing = [k for k in keys if k not in shares or k == "n_cross_lags"]
+    if missing or not keys:
+        raise ValueError(f"unknown parts {missing}; known: {sorted(k for k in shares if k != 'n_cross_lags')}")
+    return {"shows": {k: shares[k][0] for k in keys}, "n": {k: shares[k][1] for k in keys}, "chance": float(chance)}
