@@ -72,3 +72,17 @@ def test_batch_means_error_against_the_long_run_variance_of_an_ar1_series():
     assert d["se"] > 1.5 * x.std() / np.sqrt(n)                  # the naive error is too small by ~2
     with pytest.raises(ValueError, match="at least two per batch"):
         mean_with_batch_error(np.ones(10), n_batches=10)
+
+
+def test_output_noise_covariance_matches_a_simulation_of_its_definition():
+    from booktools.chapters.ch05 import output_noise_covariance
+
+    # kappa_k = v_k - C e_k simulated directly: two outputs, three states
+    rng = np.random.default_rng(4)
+    C = np.array([[1.0, 0.5, 0.0], [0.0, 2.0, -1.0]])
+    R, S = np.array([[0.3, 0.05], [0.05, 0.2]]), np.diag([0.5, 0.2, 0.4])
+    n = 400_000
+    kappa = rng.multivariate_normal(np.zeros(2), R, size=n) - rng.multivariate_normal(np.zeros(3), S, size=n) @ C.T
+    assert np.allclose(kappa.T @ kappa / n, output_noise_covariance(C, R, S), atol=0.01)
+    with pytest.raises(ValueError, match="need C"):
+        output_noise_covariance(C, R[:1, :1], S)

@@ -16,7 +16,8 @@ from matplotlib.ticker import NullFormatter
 from booktools import plots
 
 __all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure",
-           "variance_ratio_rows", "regression_noise_covariance", "mean_with_batch_error"]
+           "variance_ratio_rows", "regression_noise_covariance", "output_noise_covariance",
+           "mean_with_batch_error"]
 
 
 def _by_size(runs, name):
@@ -146,6 +147,21 @@ def regression_noise_covariance(A, Q, Sigma_e):
     if not (A.shape == Q.shape == S.shape and A.shape[0] == A.shape[1]):
         raise ValueError(f"A, Q and Sigma_e must be square of one size; got {A.shape}, {Q.shape}, {S.shape}")
     return S + A @ S @ A.T + Q
+
+
+def output_noise_covariance(C, R, Sigma_e):
+    """The covariance (5.14d) of the noise :math:`\\kappa_k = v_k - C e_k` of the output regression (5.12):
+    :math:`\\Sigma_\\kappa = C \\Sigma_e C^\\top + R` (``v`` and ``e`` white and independent).
+
+    Examples
+    --------
+    >>> round(float(output_noise_covariance([[3.0]], [[0.1]], [[0.04]])[0, 0]), 12)
+    0.46
+    """
+    C, R, S = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (C, R, Sigma_e))
+    if not (S.shape[0] == S.shape[1] == C.shape[1] and R.shape == (C.shape[0], C.shape[0])):
+        raise ValueError(f"need C (ny, nx), R (ny, ny), Sigma_e (nx, nx); got {C.shape}, {R.shape}, {S.shape}")
+    return C @ S @ C.T + R
 
 
 def mean_with_batch_error(x, n_batches=100):
