@@ -126,4 +126,3 @@ def test_verdict_under_choices_pairs_runs_of_the_same_replicas():
         verdict_under_choices("Direct", "Standard QR", {"x": (other_data, base)})
     with pytest.raises(ValueError, match="has no solution 'Standard QR'"):
         verdict_under_choices("Direct", "Standard QR", {"x": (alone, alone)})
-
