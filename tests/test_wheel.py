@@ -33,7 +33,8 @@ from ddfilter_lite import thesis_data
 print(json.dumps({"ddfilter_lite": ddfilter_lite.__file__, "booktools": booktools.__file__,
                   "data": str(thesis_data.data_dir()), "n_data": len(list(thesis_data.data_dir().glob("*.json"))),
                   "n_equations": len(list(thesis_data.data_dir().glob("equations/*.json"))),
-                  "n_studies": len(list(thesis_data.data_dir().glob("studies/*.toml")))}))
+                  "n_studies": len(list(thesis_data.data_dir().glob("studies/*.toml"))),
+                  "n_coverage": len(list(thesis_data.data_dir().glob("claim_coverage/*.json")))}))
 """
 
 
@@ -129,6 +130,7 @@ def test_the_wheel_carries_the_package_and_the_data(fresh_env):
     assert where["n_data"] == len(list((ROOT / "data").glob("*.json")))
     assert where["n_equations"] == len(list((ROOT / "data").glob("equations/*.json"))) > 0
     assert where["n_studies"] == len(list((ROOT / "data").glob("studies/*.toml"))) > 0   # ./run study's files
+    assert where["n_coverage"] == len(list((ROOT / "data").glob("claim_coverage/*.json"))) > 0   # the ledger's coverage
     assert str(ROOT) not in out.stdout
 
 
@@ -186,3 +188,13 @@ def test_every_package_folder_is_in_the_wheel():
     found |= {".".join(("booktools",) + p.parent.relative_to(ROOT / "book" / "booktools").parts)
               for p in (ROOT / "book" / "booktools").rglob("__init__.py")}
     assert found <= listed, f"packages missing from [tool.setuptools] packages: {sorted(found - listed)}"
+
+
+def test_every_data_file_is_in_the_wheel():
+    """Every file under data/ matches a package-data pattern, so a new data folder cannot be left out of the wheel."""
+    patterns = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"][
+        "package-data"]["ddfilter_lite.data"]
+    data = ROOT / "data"
+    files = {p.relative_to(data).as_posix() for p in data.rglob("*") if p.is_file()}
+    carried = {p.relative_to(data).as_posix() for pattern in patterns for p in data.glob(pattern) if p.is_file()}
+    assert files <= carried, f"data files no package-data pattern carries into the wheel: {sorted(files - carried)}"
