@@ -84,7 +84,9 @@ def test_the_copy_check_finds_a_copied_gist_and_passes_a_paraphrase():
 
 def test_the_loader_takes_any_chapter_file_it_finds(tmp_path):
     folder = tmp_path / "claim_coverage"
-    shutil.copytree(FOLDER, folder)
+    folder.mkdir()
+    for name in ("ch1.json", "ch2.json", "ch3.json", "ch4.json"):
+        shutil.copy(FOLDER / name, folder / name)
     (folder / "ch5.json").write_text(json.dumps({"chapter": "5", "description": "d", "sentences": [
         {"section": "5.1", "page": 66, "gist": "a gist", "reason": "a definition"}]}))
     (folder / "conclusion.json").write_text(json.dumps({"chapter": "Conclusion", "description": "d", "sentences": [
