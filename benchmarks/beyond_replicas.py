@@ -32,9 +32,9 @@ from ddfilter_lite.comparison.open_questions import (
     partial_state_replica,
     stored_name,
 )
-from ddfilter_lite.direct.fits import fit_oe
 from ddfilter_lite.direct.levenberg import levenberg_marquardt
 from ddfilter_lite.direct.lorenz import Network, lag_matrix, simulate_lorenz
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.standard.solution import standard_solution
 from ddfilter_lite.standard.subspace import subspace_filter

@@ -28,8 +28,9 @@ from scipy.optimize import least_squares
 from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
 from ddfilter_lite.comparison.metrics import filter_fit
 from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
-from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.arx import fit_arx
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace
 from ddfilter_lite.standard.covariance import als_design, autocovariance_least_squares, default_predictor_gain

@@ -17,8 +17,8 @@ import numpy as np
 from joblib import Parallel, delayed
 
 from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
-from ddfilter_lite.direct.fits import fit_oe
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.standard.identification import IdentificationData
 
 

@@ -14,7 +14,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ddfilter_lite import thesis_data
-from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.arx import fit_arx
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.foundations.models import (
     LinearStateSpace,
     desired_variable,

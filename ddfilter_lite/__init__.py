@@ -47,7 +47,10 @@ Modules, by subpackage (one concept each):
 
 :mod:`~ddfilter_lite.direct` (Chapters 4 and 6, the direct one-step solution)
 
-- :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (Section 6.3)
+- :mod:`~ddfilter_lite.direct.structure` -- the reference equation (6.18) as a regression; the fit it gives
+- :mod:`~ddfilter_lite.direct.oe` -- the OE fit of the reference equation: problem, sensitivities, starts (Section 6.3)
+- :mod:`~ddfilter_lite.direct.arx` -- the ARX fit: linear least squares on the measured z (Section 6.3)
+- :mod:`~ddfilter_lite.direct.barrier` -- the OE fit's stability barrier on the Lyapunov radius of A1
 - :mod:`~ddfilter_lite.direct.polynomial` -- a rational direct filter of any order for a scalar z = c2 x
 - :mod:`~ddfilter_lite.direct.levenberg` -- Levenberg-Marquardt with first-order optimality (relative offset)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence (Section 7.1.6)

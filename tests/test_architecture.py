@@ -147,7 +147,7 @@ def test_every_public_name_is_re_exported_at_the_top():
             continue  # private modules (ddfilter_lite._checks) are not re-exported
         for name in getattr(mod, "__all__", ()):
             assert getattr(ddfilter_lite, name, None) is getattr(mod, name), f"ddfilter_lite.{name} is not {sub}.{name}"
-    assert ddfilter_lite.fit_oe is importlib.import_module("ddfilter_lite.direct.fits").fit_oe
+    assert ddfilter_lite.fit_oe is importlib.import_module("ddfilter_lite.direct.oe").fit_oe
 
 
 def test_every_science_module_declares_all_with_real_names():

@@ -21,7 +21,8 @@ from ddfilter_lite.comparison.experiments import (
 from ddfilter_lite.comparison.metrics import baseline_fit, nrmse_fit
 from ddfilter_lite.comparison.montecarlo import run_experiment
 from ddfilter_lite.comparison.paired import columns
-from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.arx import fit_arx
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.direct.parameters import parameter_counts
 from ddfilter_lite.direct.residuals import autocorrelation, oe_residual_autocorrelation
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, UnstableFilterError, steady_state_kalman

@@ -23,7 +23,8 @@ from ddfilter_lite.comparison.experiments import (  # noqa: E402
     univariate_experiment,
 )
 from ddfilter_lite.comparison.montecarlo import ExperimentResults, run_experiment, run_replicas, run_sweep  # noqa: E402
-from ddfilter_lite.direct.fits import fit_arx, fit_oe  # noqa: E402
+from ddfilter_lite.direct.arx import fit_arx  # noqa: E402
+from ddfilter_lite.direct.oe import fit_oe  # noqa: E402
 from ddfilter_lite.direct.replicas import barrier_replica, oe_arx_replica, oe_replica  # noqa: E402
 from ddfilter_lite.foundations.models import LinearStateSpace, random_model, simulate, stationary_initial  # noqa: E402
 from ddfilter_lite.standard import identification  # noqa: E402

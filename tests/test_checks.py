@@ -120,7 +120,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCANNED = ("ddfilter_lite", "book/booktools")
 # Files where a pattern is justified, each with its reason. Numba kernels (functions decorated with a ``jit``)
 # are exempt by construction, below: compiled code cannot call the Python helpers, so a kernel writes
-# ``0.5 * (P + P.T)`` itself (direct/fits.py's Lyapunov kernels). Docstrings are not code: a doctest that
+# ``0.5 * (P + P.T)`` itself (direct/barrier.py's Lyapunov kernels). Docstrings are not code: a doctest that
 # writes the spectral radius out is the independent check a reader can follow.
 ALLOWED = {
     "ddfilter_lite/_checks.py": "the vocabulary itself",

@@ -7,9 +7,8 @@ from scipy import stats
 from ddfilter_lite import thesis_data
 from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
 from ddfilter_lite.comparison.montecarlo import run_replicas
-from ddfilter_lite.direct.fits import (
+from ddfilter_lite.direct import (
     ConvergenceError,
-    eigenvalue_moduli_gradient,
     fit_arx,
     fit_oe,
     lyapunov_radius,
@@ -17,8 +16,8 @@ from ddfilter_lite.direct.fits import (
     oe_jacobian,
     oe_residuals,
     oe_start,
-    spectral_radius_gradient,
 )
+from ddfilter_lite.direct.barrier import _barrier_kernel, _lyapunov_hessian_kernel, _lyapunov_kernel
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt, relative_offset
 from ddfilter_lite.direct.residuals import cross_correlation, residual_analysis
 from ddfilter_lite.foundations.kalman import steady_state_kalman
@@ -33,6 +32,21 @@ from ddfilter_lite.standard.identification import IdentificationData
 
 E3 = thesis_data.load("ch07_univariate")["experiments"]["E3"]
 UNI = stationary_initial(LinearStateSpace([[0.8]], [[3.0]], [[E3["Q"]]], [[E3["R"]]]))
+
+
+def lyapunov_gradient(A, rho_max=0.9995):
+    """The compiled gradient of the Lyapunov radius (what the barrier's Jacobian row is made of)."""
+    return _lyapunov_kernel(np.ascontiguousarray(A, dtype=float), rho_max, True)[1]
+
+
+def central_gradient(f, A, h):
+    """Central finite differences of the scalar ``f`` at the matrix ``A``: the independent truth of a gradient."""
+    num = np.empty_like(A)
+    for idx in np.ndindex(A.shape):
+        E = np.zeros_like(A)
+        E[idx] = h
+        num[idx] = (f(A + E) - f(A - E)) / (2 * h)
+    return num
 
 
 def dataset(model, n, Sigma_e, rng, u=None):
@@ -96,17 +110,6 @@ def test_exact_jacobian_matches_finite_differences(rng):
         num[:, j] = (oe_residuals(theta + step.reshape(3, 5), d).ravel()
                      - oe_residuals(theta - step.reshape(3, 5), d).ravel()) / (2 * h)
     np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-7 * np.max(np.abs(num)))
-
-
-def test_spectral_radius_gradient_matches_finite_differences(rng):
-    for A in (rng.normal(size=(3, 3)), np.array([[0.5, -0.8], [0.9, 0.4]])):  # real and complex dominant
-        rho, g = spectral_radius_gradient(A)
-        num = np.empty_like(A)
-        for idx in np.ndindex(A.shape):
-            E = np.zeros_like(A)
-            E[idx] = 1e-7
-            num[idx] = (spectral_radius_gradient(A + E)[0] - spectral_radius_gradient(A - E)[0]) / 2e-7
-        np.testing.assert_allclose(g, num, atol=1e-6)
 
 
 def test_stability_barrier_keeps_the_filter_stable():
@@ -214,16 +217,6 @@ def test_compiled_kernel_matches_the_lfilter_reference(rng):
     np.testing.assert_allclose(S2, num, rtol=1e-5, atol=1e-7 * np.max(np.abs(num)))
 
 
-def test_eigenvalue_moduli_gradient_matches_finite_differences(rng):
-    for A in (rng.normal(size=(3, 3)), np.array([[0.5, -0.8], [0.9, 0.4]])):
-        mod, g = eigenvalue_moduli_gradient(A)
-        for idx in np.ndindex(A.shape):
-            E = np.zeros_like(A)
-            E[idx] = 1e-7
-            num = (np.sort(np.abs(np.linalg.eigvals(A + E))) - np.sort(np.abs(np.linalg.eigvals(A - E)))) / 2e-7
-            np.testing.assert_allclose(g[np.argsort(mod)][(slice(None),) + idx], num, atol=1e-6)
-
-
 def test_lyapunov_radius_closed_forms_and_gradient(rng):
     assert lyapunov_radius(np.array([[-0.9]])) == pytest.approx(0.9, rel=1e-12)  # scalar: |a|
     assert lyapunov_radius(np.array([[0.9996]])) == np.inf  # past rho_max
@@ -234,13 +227,10 @@ def test_lyapunov_radius_closed_forms_and_gradient(rng):
     # it tends to rho_max with the spectral radius, and its gradient matches finite differences
     assert lyapunov_radius(np.diag([0.99949, 0.1])) > 0.998
     A = 0.3 * rng.normal(size=(3, 3))
-    value, g = lyapunov_radius(A, gradient=True)
-    num = np.empty_like(A)
-    for idx in np.ndindex(A.shape):
-        E = np.zeros_like(A)
-        E[idx] = 1e-7
-        num[idx] = (lyapunov_radius(A + E) - lyapunov_radius(A - E)) / 2e-7
-    np.testing.assert_allclose(g, num, atol=1e-7)
+    value, g = _lyapunov_kernel(A, 0.9995, True)
+    assert value == lyapunov_radius(A)
+    np.testing.assert_allclose(g, central_gradient(lyapunov_radius, A, 1e-7), atol=1e-7)
+    assert not _lyapunov_kernel(A, 0.9995, False)[1].any()  # no gradient unless asked for
 
 
 def test_relative_offset_is_the_gauss_newton_fraction_and_the_solver_reports_it():
@@ -294,12 +284,13 @@ def test_every_direct_fit_of_a_seeded_chapter7_run_converges(name):
 
 def test_adjoint_second_order_term_matches_the_forward_recursion(rng):
     # the adjoint S2 of oe_evaluate against the O(N nx^2 p^2) forward recursion of T in _oe_kernel
-    from ddfilter_lite.direct.fits import _oe_kernel, _oe_second_order, _regressor_inputs
+    from ddfilter_lite.direct.oe import _oe_kernel, _oe_second_order
+    from ddfilter_lite.direct.structure import regressor_inputs
 
     model = three_state()
     d = dataset(model, 250, 0.02 * np.eye(3), rng, u=rng.normal(size=(250, 1)))
     theta = steady_state_kalman(model).filter.theta + 0.05 * rng.normal(size=(3, 5))
-    r, J, S2_forward, amax = _oe_kernel(theta, d.z, _regressor_inputs(d), True, True, 2)
+    r, J, S2_forward, amax = _oe_kernel(theta, d.z, regressor_inputs(d), True, True, 2)
     assert r.shape == (249 * 3 + 2,) and J.shape == (249 * 3 + 2, 15) and not r[-2:].any() and not J[-2:].any()
     assert amax == np.max(np.abs(r))
     S2 = _oe_second_order(theta, r, J)
@@ -309,28 +300,28 @@ def test_adjoint_second_order_term_matches_the_forward_recursion(rng):
 
 
 def test_lyapunov_radius_hessian_and_barrier_curvature_match_finite_differences(rng):
-    from ddfilter_lite.direct.fits import _barrier_kernel, _lyapunov_radius_hessian
-
     def barrier(th, hess=True):  # (b, row, hb or None) of the compiled barrier
         b, row, hb, has_hess = _barrier_kernel(np.ascontiguousarray(th), 3, 50.0, 0.9955, 0.9995, True, hess)
         return b, row, (hb if has_hess else None)
 
     for A in (0.3 * rng.normal(size=(3, 3)), np.array([[0.99, -0.3, -0.4], [0.0, 0.09, 0.0], [0.0, 0.75, 0.0]])):
-        value, g, H = _lyapunov_radius_hessian(A, 0.9995)
-        v0, g0 = lyapunov_radius(A, gradient=True)
-        assert value == pytest.approx(v0, rel=1e-13)
-        np.testing.assert_allclose(g, g0, atol=1e-14)
+        value, g, H = _lyapunov_hessian_kernel(np.ascontiguousarray(A), 0.9995)
+        assert value == pytest.approx(lyapunov_radius(A), rel=1e-13)
+        np.testing.assert_allclose(g, lyapunov_gradient(A), atol=1e-14)
         num = np.empty((9, 9))
         for j in range(9):
             E = np.zeros(9)
             E[j] = 1e-6
             E = E.reshape(3, 3)
-            num[j] = ((lyapunov_radius(A + E, gradient=True)[1] - lyapunov_radius(A - E, gradient=True)[1]) / 2e-6).ravel()
+            num[j] = ((lyapunov_gradient(A + E) - lyapunov_gradient(A - E)) / 2e-6).ravel()
         np.testing.assert_allclose(H, num, atol=1e-6 * max(1.0, np.max(np.abs(num))))
     # the barrier's second-order term b Hess(b), in the band (rho_L > 0.9955), against differences of its row
     theta = np.hstack([np.array([[0.9975, -0.3, -0.4], [0.0, 0.09, 0.0], [0.0, 0.75, 0.0]]), rng.normal(size=(3, 2))])
     b, row, hb = barrier(theta)
     assert 0.9955 < lyapunov_radius(theta[:, :3]) < 0.9995 and b > 0 and hb is not None
+    # its Jacobian row against differences of the residual b itself: zero off A1, the barrier's slope on it
+    np.testing.assert_allclose(row.reshape(3, 5), central_gradient(lambda th: barrier(th, hess=False)[0], theta, 1e-8),
+                               rtol=1e-5, atol=1e-6 * np.max(np.abs(row)))
     num = np.empty((15, 15))
     for j in range(15):
         e = np.zeros(15)
@@ -399,9 +390,8 @@ def test_replicas_that_crawled_near_the_barrier_now_converge(index):
     # stationarity on the level set of the Lyapunov radius through the fit (free of the barrier's weight):
     # the data residuals are orthogonal to the model's tangent directions that keep rho_L fixed
     theta = polished.theta
-    _, g = lyapunov_radius(theta[:, :3], gradient=True)
     row = np.zeros((3, 5))
-    row[:, :3] = g
+    row[:, :3] = central_gradient(lyapunov_radius, theta[:, :3], 1e-7)  # the gradient of rho_L, by differences
     _, _, Vt = np.linalg.svd(row.reshape(1, -1))
     tangent = Vt[1:].T  # 14 directions with d rho_L = 0
     r = oe_residuals(theta, d).ravel()

@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 from scipy.signal import lfilter
 
-from ddfilter_lite.direct.fits import fit_oe, oe_residuals
+from ddfilter_lite.direct import fit_oe, oe_residuals
 from ddfilter_lite.direct.parameters import parameter_counts
 from ddfilter_lite.foundations.gaussian import condition, stacked_moments
 from ddfilter_lite.foundations.kalman import kalman_filter, solve_filter_dare, steady_state_kalman

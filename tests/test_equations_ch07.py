@@ -19,7 +19,7 @@ from scipy.signal import lfilter
 
 from ddfilter_lite.comparison.experiments import aerospace_experiment, univariate_experiment
 from ddfilter_lite.comparison.metrics import filter_fit, nrmse_fit, snr
-from ddfilter_lite.direct.fits import fit_oe
+from ddfilter_lite.direct import fit_oe
 from ddfilter_lite.foundations.gaussian import condition, stacked_moments
 from ddfilter_lite.foundations.kalman import kalman_filter, steady_state_kalman
 from ddfilter_lite.foundations.models import LinearStateSpace, desired_variable, simulate

@@ -183,7 +183,7 @@ def test_residual_outside_matches_the_one_record_analysis_of_replica_0():
     from ddfilter_lite.comparison.evidence_univariate import residual_outside
     from ddfilter_lite.comparison.experiments import univariate_experiment
     from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct import fit_oe
     from ddfilter_lite.direct.residuals import residual_analysis
 
     e = univariate_experiment("E6")

@@ -17,7 +17,7 @@ from ddfilter_lite.comparison.experiments import (
 )
 from ddfilter_lite.comparison.metrics import filter_fit, nrmse_fit, snr
 from ddfilter_lite.comparison.montecarlo import replica_rngs, run_experiment
-from ddfilter_lite.direct.fits import MAX_STARTS, fit_arx, fit_oe
+from ddfilter_lite.direct import MAX_STARTS, fit_arx, fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.standard.identification import IdentificationData
 from ddfilter_lite.standard.solution import standard_solution

@@ -73,7 +73,7 @@ def test_estimate_b_replica_is_the_step_by_step_computation(monkeypatch):
     from ddfilter_lite.comparison import open_questions as oq
     from ddfilter_lite.comparison.experiments import aerospace_experiment
     from ddfilter_lite.comparison.metrics import nrmse_fit
-    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct import fit_oe
     from ddfilter_lite.standard.solution import standard_solution
     from ddfilter_lite.standard.subspace import subspace_filter
 

@@ -103,7 +103,7 @@ def test_order_one_is_the_oe_fit_of_chapter_6_barrier_included():
     # N_ID = 200, where the unconstrained optimum often sits on the unit circle (the barrier then acts)
     from ddfilter_lite.comparison.experiments import aerospace_experiment
     from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct import fit_oe
     from ddfilter_lite.standard.identification import IdentificationData
 
     spec = aerospace_experiment()

@@ -26,10 +26,10 @@ def documented(name, kind):
 
 
 def test_the_resolver_rejects_what_the_reference_does_not_document():
-    assert documented("ddfilter_lite.direct.fits.fit_oe", "func")
+    assert documented("ddfilter_lite.direct.oe.fit_oe", "func")
     assert documented("ddfilter_lite.foundations.kalman.SteadyStateFilter", "class")
-    assert not documented("ddfilter_lite.direct.fits.fit_oe", "class")
-    assert not documented("ddfilter_lite.direct.fits._oe_kernel", "func")      # private: not in __all__
+    assert not documented("ddfilter_lite.direct.oe.fit_oe", "class")
+    assert not documented("ddfilter_lite.direct.oe._oe_kernel", "func")      # private: not in __all__
     assert not documented("ddfilter_lite.fits.fit_oe", "func")                 # no such module
 
 
@@ -37,7 +37,7 @@ def test_used_names_follow_the_imports_to_the_defining_module():
     nb = {"cells": [{"cell_type": "code", "source": "from ddfilter_lite import fit_oe, RHO_MAX\n%matplotlib inline\n"
                                                      "from ddfilter_lite.foundations.kalman import SteadyStateFilter"},
                     {"cell_type": "markdown", "source": "from ddfilter_lite import fit_arx"}]}
-    assert reference.used_names(nb) == {"ddfilter_lite.direct.fits.fit_oe": "func",
+    assert reference.used_names(nb) == {"ddfilter_lite.direct.oe.fit_oe": "func",
                                         "ddfilter_lite.foundations.kalman.SteadyStateFilter": "class"}
 
 

@@ -83,7 +83,7 @@ def used_names(nb):
     """The public functions and classes of ``ddfilter_lite`` a notebook imports, as ``{full name: kind}``.
 
     ``kind`` is ``"func"`` or ``"class"``; the full name is where the object is defined
-    (``ddfilter_lite.direct.fits.fit_oe``), which is where the reference documents it.
+    (``ddfilter_lite.direct.oe.fit_oe``), which is where the reference documents it.
     Constants and modules are left out: the reference documents them in their module.
     """
     import ast

@@ -398,7 +398,8 @@ def residual_outside(experiment, seed, n, max_lag=25, level=0.99):
     (['ARX auto', 'ARX cross', 'OE auto', 'OE cross'], (3, 5), (3, 11), False)
     """
     from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct.fits import fit_arx, fit_oe
+    from ddfilter_lite.direct.arx import fit_arx
+    from ddfilter_lite.direct.oe import fit_oe
     from ddfilter_lite.direct.residuals import residual_analysis
 
     n = int(n)

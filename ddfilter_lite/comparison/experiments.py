@@ -91,7 +91,7 @@ class Experiment:
 
     Two settings are the book's choices, not the thesis's, and can be changed with
     :meth:`variant`: ``direct_barrier`` (the OE fit of the Direct solution keeps its filter
-    stable with the barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`; the thesis's fit has
+    stable with the barrier of :func:`~ddfilter_lite.direct.oe.fit_oe`; the thesis's fit has
     none) and ``filter_start`` (one of :data:`FILTER_STARTS`).
 
     Parameters

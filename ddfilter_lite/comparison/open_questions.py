@@ -18,7 +18,7 @@ The steady-state Kalman filter gives both :math:`\\hat x_{k|k}` (the reference e
     \\theta_0^{pred} &= [A(I-KC),\\ AK,\\ B],
 
 the same structure with ``y`` delayed one sample and the predictor-form gain ``AK``. A
-direct fit of either is an OE fit (:func:`~ddfilter_lite.direct.fits.fit_oe`) of ``z`` on
+direct fit of either is an OE fit (:func:`~ddfilter_lite.direct.oe.fit_oe`) of ``z`` on
 ``(y, u)`` or on ``(y delayed, u)``. :func:`filtered_or_predicted_replica` fits both on one
 identification set and scores each against its own optimum: the relative parameter error
 :math:`\\|\\hat\\theta - \\theta_0\\|_F/\\|\\theta_0\\|_F` and the NRMSE fit (7.20) on the validation set.
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from ddfilter_lite.comparison.metrics import filter_fit, nrmse_fit
-from ddfilter_lite.direct.fits import fit_oe
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.direct.polynomial import fit_rational_oe
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import desired_variable, simulate

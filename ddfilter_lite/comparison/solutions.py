@@ -18,7 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ddfilter_lite.direct.fits import ConvergenceError, fit_arx, fit_oe
+from ddfilter_lite.direct.arx import fit_arx
+from ddfilter_lite.direct.oe import ConvergenceError, fit_oe
 from ddfilter_lite.foundations.kalman import steady_state_kalman
 from ddfilter_lite.standard.solution import design_filter, estimate_noise, identify_system
 
@@ -148,7 +149,7 @@ def direct_solution(replica):
     """Direct: the OE fit of the reference equation (Section 6.3), with the barrier when ``direct_barrier``.
 
     Records the fit's optimality, gradient norm and evaluations; a fit that did not converge raises
-    :class:`~ddfilter_lite.direct.fits.ConvergenceError` (a failure of the solution, with its reason).
+    :class:`~ddfilter_lite.direct.oe.ConvergenceError` (a failure of the solution, with its reason).
 
     Examples
     --------

@@ -2,7 +2,10 @@
 
 Modules:
 
-- :mod:`~ddfilter_lite.direct.fits` -- OE and ARX fits of the reference equation (6.18) (Section 6.3)
+- :mod:`~ddfilter_lite.direct.structure` -- the reference equation (6.18) as a regression, and the fit it gives
+- :mod:`~ddfilter_lite.direct.oe` -- the OE fit: the least-squares problem, its compiled sensitivities, the starts
+- :mod:`~ddfilter_lite.direct.arx` -- the ARX fit: linear least squares on the measured z (Section 6.3)
+- :mod:`~ddfilter_lite.direct.barrier` -- the OE fit's stability barrier on the Lyapunov radius of A1
 - :mod:`~ddfilter_lite.direct.polynomial` -- a rational direct filter of any order for a scalar z = c2 x
 - :mod:`~ddfilter_lite.direct.levenberg` -- Levenberg-Marquardt with first-order optimality (relative offset)
 - :mod:`~ddfilter_lite.direct.residuals` -- residual analysis: whiteness and independence tests (Section 7.1.6)
@@ -11,22 +14,11 @@ Modules:
 - :mod:`~ddfilter_lite.direct.replicas` -- one Monte-Carlo replica of each of Chapter 6's studies
 """
 
-from ddfilter_lite.direct.fits import (  # noqa: F401
+from ddfilter_lite.direct.arx import fit_arx  # noqa: F401
+from ddfilter_lite.direct.barrier import (  # noqa: F401
     BARRIER_WIDTH,
-    MAX_STARTS,
-    PLR_ITERATIONS,
     RHO_MAX,
-    ConvergenceError,
-    DirectFit,
-    eigenvalue_moduli_gradient,
-    fit_arx,
-    fit_oe,
     lyapunov_radius,
-    oe_evaluate,
-    oe_jacobian,
-    oe_residuals,
-    oe_start,
-    spectral_radius_gradient,
 )
 from ddfilter_lite.direct.levenberg import (  # noqa: F401
     OPTIMALITY_TOL,
@@ -45,6 +37,17 @@ from ddfilter_lite.direct.lorenz import (  # noqa: F401
     scan_lags,
     select_network,
     simulate_lorenz,
+)
+from ddfilter_lite.direct.oe import (  # noqa: F401
+    MAX_STARTS,
+    PLR_ITERATIONS,
+    ConvergenceError,
+    OEProblem,
+    fit_oe,
+    oe_evaluate,
+    oe_jacobian,
+    oe_residuals,
+    oe_start,
 )
 from ddfilter_lite.direct.parameters import (  # noqa: F401
     ParameterCounts,
@@ -72,6 +75,7 @@ from ddfilter_lite.direct.residuals import (  # noqa: F401
     residual_analysis,
     whiteness_test,
 )
+from ddfilter_lite.direct.structure import DirectFit  # noqa: F401
 
 __all__ = [
     "oe_arx_replica",
@@ -84,14 +88,13 @@ __all__ = [
     "rational_sensitivity",
     "DirectFit",
     "ConvergenceError",
+    "OEProblem",
     "fit_arx",
     "fit_oe",
     "oe_start",
     "oe_evaluate",
     "oe_residuals",
     "oe_jacobian",
-    "spectral_radius_gradient",
-    "eigenvalue_moduli_gradient",
     "lyapunov_radius",
     "RHO_MAX",
     "BARRIER_WIDTH",

@@ -21,13 +21,13 @@ by output error (the criterion of the thesis's OE, Eq. 6.36) with the exact Jaco
 :math:`\\partial\\hat z/\\partial f_j = -q^{-j}\\hat z/F` (every one an ``lfilter`` call), started from the
 ARX estimate of the same orders (linear least squares of :math:`z_k` on past ``z`` and the
 inputs). With ``n = 1`` it is the structure (6.18) for a scalar ``z`` and the criterion is that of
-:func:`~ddfilter_lite.direct.fits.fit_oe`, in its two choices:
+:func:`~ddfilter_lite.direct.oe.fit_oe`, in its two choices:
 
 * the fitted recursion starts from the measured first samples, :math:`\\hat z_k = z_k` for ``k < n``
   (fixed, not estimated), and is scored on ``k = n .. N-1``. A recursion from rest would have to
   explain the initial state's transient with the filter itself: on the aerospace system (a pole at
   0.994) at :math:`N_{ID} = 200` that drove the fitted pole onto the unit circle;
-* a stability barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`'s form and threshold (one extra
+* a stability barrier of :func:`~ddfilter_lite.direct.oe.fit_oe`'s form and threshold (one extra
   residual :math:`\\sqrt{\\mu}\\,t^2/\\sqrt{1 - t}`, acting in ``(rho_max - barrier_width, rho_max)``,
   trial steps past ``rho_max`` rejected), since with few samples the unconstrained optimum can sit
   on or past the unit circle. It acts on the largest pole modulus of the denominator, where
@@ -45,7 +45,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ddfilter_lite import _checks
-from ddfilter_lite.direct.fits import BARRIER_WIDTH, RHO_MAX
+from ddfilter_lite.direct.barrier import BARRIER_WIDTH, RHO_MAX
 
 __all__ = ["RationalFilter", "RationalFit", "fit_rational_oe", "rational_sensitivity", "rational_filter_of"]
 
@@ -306,9 +306,9 @@ def fit_rational_oe(y, z, u=None, order=1, max_nfev=200, rho_max=RHO_MAX, barrie
     order : int, default 1
         ``n``, the denominator's degree.
     max_nfev : int, default 200
-    rho_max : float, default :data:`~ddfilter_lite.direct.fits.RHO_MAX` (0.9995)
+    rho_max : float, default :data:`~ddfilter_lite.direct.barrier.RHO_MAX` (0.9995)
         Bound on the largest pole modulus (the stability barrier of the module docstring).
-    barrier_width : float, default :data:`~ddfilter_lite.direct.fits.BARRIER_WIDTH` (0.004)
+    barrier_width : float, default :data:`~ddfilter_lite.direct.barrier.BARRIER_WIDTH` (0.004)
         The barrier acts for pole moduli in ``(rho_max - barrier_width, rho_max)``.
 
     Returns

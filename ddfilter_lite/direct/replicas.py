@@ -15,14 +15,15 @@ Every function has the signature ``replica(rng, i, **settings) -> dict`` that
 
 Each replica draws one identification set with
 :func:`~ddfilter_lite.standard.datasets.simulate_identification` and fits it with
-:func:`~ddfilter_lite.direct.fits.fit_oe` / :func:`~ddfilter_lite.direct.fits.fit_arx`.
+:func:`~ddfilter_lite.direct.oe.fit_oe` / :func:`~ddfilter_lite.direct.arx.fit_arx`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ddfilter_lite.direct.fits import fit_arx, fit_oe
+from ddfilter_lite.direct.arx import fit_arx
+from ddfilter_lite.direct.oe import fit_oe
 from ddfilter_lite.foundations.models import check_model
 from ddfilter_lite.standard.datasets import simulate_identification
 
