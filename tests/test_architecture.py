@@ -15,6 +15,7 @@ import re
 import shutil
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -232,6 +233,39 @@ def _edit_json(path, change):
     data = json.loads(path.read_text(encoding="utf-8"))
     change(data)
     path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+
+
+def _documented_twice(modules):
+    """The names that two modules' ``__all__`` list for one object (a list, a tuple, a dict), or that a module lists for another's function or
+    class under that object's own name: the reference (autodoc ``:members:`` follows ``__all__``) would document
+    them twice. An alias under another name (``ExperimentResults = Results``) is its own entry."""
+    seen, twice = {}, []
+    for sub, mod in modules:
+        for name in getattr(mod, "__all__", ()):
+            obj = getattr(mod, name)
+            if isinstance(obj, type | types.FunctionType):
+                if obj.__module__ != sub and obj.__name__ == name:
+                    twice.append(f"{sub}.{name} (defined in {obj.__module__})")
+            elif not isinstance(obj, int | float | str | type(None)):
+                if id(obj) in seen:
+                    twice.append(f"{sub}.{name} (also {seen[id(obj)]})")
+                seen[id(obj)] = f"{sub}.{name}"
+    return twice
+
+
+def test_no_name_is_documented_twice_in_the_reference():
+    modules = [(sub, importlib.import_module(sub)) for sub in _modules(ddfilter_lite)]
+    modules = [(sub, mod) for sub, mod in modules if not hasattr(mod, "__path__")]   # the reference documents modules
+    assert _documented_twice(modules) == []
+    # the check finds a re-export, and a shared object, and lets an alias under another name pass
+    fake = types.ModuleType("p.b")
+    fake.__all__ = ["solve_filter_dare", "SHARED", "Alias"]
+    fake.solve_filter_dare = ddfilter_lite.solve_filter_dare
+    fake.SHARED = ddfilter_lite.engine.environment.NOT_IN_REPLICAS
+    fake.Alias = ddfilter_lite.engine.results.Results
+    found = _documented_twice([("ddfilter_lite.engine.environment", ddfilter_lite.engine.environment), ("p.b", fake)])
+    assert found == ["p.b.solve_filter_dare (defined in ddfilter_lite.foundations.riccati)",
+                     "p.b.SHARED (also ddfilter_lite.engine.environment.NOT_IN_REPLICAS)"]
 
 
 def test_the_readme_architecture_matches_the_tree():

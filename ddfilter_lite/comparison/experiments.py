@@ -34,7 +34,7 @@ from ddfilter_lite.standard.datasets import SimulatedIdentification, simulate_id
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
-           "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS", "check_solutions",
+           "run_replica", "replica_layout", "refilter", "FILTER_STARTS", "check_solutions",
            "ExperimentReplica", "STATE_SOLUTIONS", "STANDARD_SOLUTIONS", "filter_order",
            "check_experiment_solutions", "score_z"]
 

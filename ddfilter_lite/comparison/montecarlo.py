@@ -20,14 +20,12 @@ import numpy as np
 from ddfilter_lite import _checks
 from ddfilter_lite.comparison.experiments import Experiment, ExperimentReplica, check_solutions
 from ddfilter_lite.engine.blocks import default_block_size
-from ddfilter_lite.engine.environment import NOT_IN_REPLICAS, hash_science_sources, science_sources
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.runner import load_run, map_replicas, run_fingerprint, run_stored
 from ddfilter_lite.engine.seeds import replica_seed, seed_entropy
 
 __all__ = ["replica_rngs", "ReplicaRun", "run_replicas", "ExperimentResults", "run_experiment", "run_sweep",
-           "load_experiment", "experiment_run_folder", "science_sources", "hash_science_sources",
-           "NOT_IN_REPLICAS"]
+           "load_experiment", "experiment_run_folder"]
 
 def replica_rngs(seed, n):
     """``n`` independent generators for replicas ``0..n-1`` of a run seeded by ``seed``.
@@ -141,7 +139,7 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     (:mod:`ddfilter_lite.engine.blocks`, ``.npz``, no pickles) under
     ``results_dir/<experiment>-<fingerprint>/``; the fingerprint covers the experiment, the seed
     (an int and its one-element list are one seed), the solutions, the package's source and data
-    files (:func:`science_sources`) and the numeric environment (numpy, scipy, the BLAS and its
+    files (:func:`~ddfilter_lite.engine.environment.science_sources`) and the numeric environment (numpy, scipy, the BLAS and its
     kernels: :func:`~ddfilter_lite.engine.environment.numeric_environment`), so changed code,
     data or kernels never reuse old results. An interrupted run resumes with the blocks it had
     finished; a later call with another ``chunk_size`` or a larger ``n_mc`` reuses every stored

@@ -61,7 +61,7 @@ def stored_name(kind, name, order=None):
     """Name of an array the replicas of this module store; the one place that names them.
 
     ``kind`` is one of :data:`STORED_KINDS`; ``name`` a solution or estimate (``,`` dropped, spaces
-    as ``_``, as :func:`~ddfilter_lite.comparison.experiments.array_name` does); ``order``, when given,
+    as ``_``, as :func:`~ddfilter_lite.engine.results.array_name` does); ``order``, when given,
     the order of a filter, appended.
 
     Raises

@@ -25,8 +25,10 @@ them in one compiled pass over time, then the estimates of the record in a secon
 :func:`kalman_filter_many` the estimates of every record from the same gains).
 
 Steady state: :math:`P_\\infty` (the prior covariance) solves the DARE (5.27)/(6.17)
-(:mod:`~ddfilter_lite.foundations.riccati`, which also holds :func:`filter_form_gain`,
-:func:`solve_filter_dare` and :class:`NoStabilizingSolutionError`, re-exported here);
+(:mod:`~ddfilter_lite.foundations.riccati`, which also holds
+:func:`~ddfilter_lite.foundations.riccati.filter_form_gain`,
+:func:`~ddfilter_lite.foundations.riccati.solve_filter_dare` and
+:class:`~ddfilter_lite.foundations.riccati.NoStabilizingSolutionError`, importable from here too);
 :math:`K_\\infty = P_\\infty C^\\top (C P_\\infty C^\\top + R)^{-1}` (filter form); the
 predictor-form gain of python-control's ``dlqe`` is :math:`A K_\\infty`. The filter is then
 the reference equation (6.18)
@@ -52,7 +54,7 @@ from numba import njit
 from ddfilter_lite import _checks
 from ddfilter_lite.foundations.models import check_covariance, check_input, check_model
 from ddfilter_lite.foundations.recursion import state_recursion
-from ddfilter_lite.foundations.riccati import (
+from ddfilter_lite.foundations.riccati import (  # noqa: F401 - the Riccati names, importable from here too
     NoStabilizingSolutionError,
     _dare,
     _singular_dare,
@@ -65,15 +67,12 @@ __all__ = [
     "KalmanResult",
     "kalman_filter",
     "kalman_filter_many",
-    "filter_form_gain",
     "SteadyStateKalman",
     "steady_state_kalman",
     "SteadyStateFilter",
     "DetectabilityError",
-    "NoStabilizingSolutionError",
     "UnstableFilterError",
     "unobservable_modes",
-    "solve_filter_dare",
 ]
 
 
