@@ -19,7 +19,7 @@ import numpy as np
 
 from ddfilter_lite import _checks
 from ddfilter_lite.comparison.experiments import Experiment, ExperimentReplica, check_solutions
-from ddfilter_lite.engine.blocks import default_block_size
+from ddfilter_lite.engine.blocks import run_sizes
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.runner import load_run, map_replicas, run_fingerprint, run_stored
 from ddfilter_lite.engine.seeds import replica_seed, seed_entropy
@@ -201,10 +201,7 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
         raise TypeError(f"experiment must be an Experiment (e.g. univariate_experiment('E1')); "
                         f"got {type(experiment).__name__} {experiment!r}")
     solutions = check_solutions(solutions)
-    n_mc = _checks.count(n_mc, "n_mc")
-    n_workers = _checks.worker_count(n_workers)
-    chunk_size = (default_block_size(n_mc, n_workers, client) if chunk_size is None
-                  else _checks.count(chunk_size, "chunk_size"))
+    n_mc, chunk_size, n_workers = run_sizes(n_mc, chunk_size, n_workers, client, "chunk_size")
     seed = seed_entropy(seed)
     kernel = ExperimentReplica(experiment, solutions)
     return run_stored(kernel, n_mc, seed, results_dir, name=experiment.name, definition=kernel.definition(),

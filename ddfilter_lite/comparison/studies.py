@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import pickle
 
-from ddfilter_lite import _checks
-from ddfilter_lite.engine.blocks import default_block_size
+from ddfilter_lite.engine.blocks import run_sizes
 from ddfilter_lite.engine.results import Results
 from ddfilter_lite.engine.runner import run_stored
 from ddfilter_lite.engine.seeds import seed_entropy
@@ -146,10 +145,7 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
     >>> res.n, res.n_failed, res["mean"].shape, round(float(np.std(res["mean"])), 2), round(float(1 / np.sqrt(400)), 2)
     (100, 0, (100,), 0.05, 0.05)
     """
-    n_mc = _checks.count(n_mc, "n_mc")
-    n_workers = _checks.worker_count(n_workers)
-    chunk_size = (default_block_size(n_mc, n_workers, client) if chunk_size is None
-                  else _checks.count(chunk_size, "chunk_size"))
+    n_mc, chunk_size, n_workers = run_sizes(n_mc, chunk_size, n_workers, client, "chunk_size")
     if not callable(replica) or "<locals>" in replica.__qualname__ or replica.__name__ == "<lambda>":
         raise TypeError("replica must be a module-level function (workers import it by name)")
     if not isinstance(name, str) or not name:

@@ -28,6 +28,7 @@ from ddfilter_lite.engine.blocks import (  # noqa: F401
     default_block_size,
     parse_block_name,
     read_block,
+    run_sizes,
     write_block,
 )
 from ddfilter_lite.engine.compiling import ENV_NOTICE, cache_location, compile_notice, compile_seconds  # noqa: F401
@@ -61,7 +62,7 @@ from ddfilter_lite.engine.store import (  # noqa: F401
 __all__ = [
     "one_blas_thread", "run_tasks", "watch_parent",
     "BLOCK_FORMAT", "Block", "BlockError", "array_checksum", "block_name", "parse_block_name", "read_block",
-    "write_block", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size",
+    "write_block", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size", "run_sizes",
     "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds",
     "NOT_IN_REPLICAS", "describe_environment", "environment_digest", "hash_science_sources", "numeric_environment",
     "science_sources",

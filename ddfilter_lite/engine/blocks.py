@@ -30,7 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["BLOCK_FORMAT", "BlockError", "Block", "block_name", "parse_block_name", "write_block", "read_block",
+from ddfilter_lite import _checks
+
+__all__ = ["BLOCK_FORMAT", "run_sizes", "BlockError", "Block", "block_name", "parse_block_name", "write_block", "read_block",
            "array_checksum", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size"]
 
 #: Most replicas in one block when the caller names no size: a block is the unit of storage and of
@@ -58,6 +60,28 @@ def default_block_size(n_mc, n_workers=1, client=None):
     if client is not None:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
     return max(1, min(MAX_BLOCK, math.ceil(n_mc / (BLOCKS_PER_WORKER * workers))))
+
+
+def run_sizes(n_mc, block_size=None, n_workers=1, client=None, block_label="block_size"):
+    """The sizes of a run checked at the door: ``(n_mc, block_size, n_workers)``, each a whole number of at least 1.
+
+    ``block_size`` ``None`` is :func:`default_block_size`; ``block_label`` is the name the caller's
+    argument has in an error (``chunk_size`` for the runs of the comparison).
+
+    Examples
+    --------
+    >>> run_sizes(400, None, 2), run_sizes(6, 4)
+    ((400, 50, 2), (6, 4, 1))
+    >>> run_sizes(6, 1.5, block_label="chunk_size")
+    Traceback (most recent call last):
+        ...
+    ValueError: chunk_size must be a whole number; got 1.5
+    """
+    n_mc = _checks.count(n_mc, "n_mc")
+    n_workers = _checks.worker_count(n_workers)
+    block_size = (default_block_size(n_mc, n_workers, client) if block_size is None
+                  else _checks.count(block_size, block_label))
+    return n_mc, block_size, n_workers
 
 #: Version of the block layout; a block of another format is not read.
 BLOCK_FORMAT = 1

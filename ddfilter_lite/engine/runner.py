@@ -28,7 +28,7 @@ import numpy as np
 
 from ddfilter_lite import _checks
 from ddfilter_lite.engine.backends import one_blas_thread, run_tasks
-from ddfilter_lite.engine.blocks import block_name, write_block
+from ddfilter_lite.engine.blocks import block_name, run_sizes, write_block
 from ddfilter_lite.engine.compiling import compile_notice
 from ddfilter_lite.engine.environment import environment_digest, hash_science_sources, numeric_environment
 from ddfilter_lite.engine.results import Results
@@ -177,9 +177,7 @@ def run_stored(kernel, n_mc, seed, results_dir, *, name, definition, extra=b"", 
     >>> a.n, b.n_stored, bool((a["x"] == b["x"]).all())
     (5, 5, True)
     """
-    n_mc = _checks.count(n_mc, "n_mc")
-    block_size = _checks.count(block_size, "block_size")
-    n_workers = _checks.worker_count(n_workers)
+    n_mc, block_size, n_workers = run_sizes(n_mc, block_size, n_workers, client)
     entropy = seed_entropy(seed)
     solutions = tuple(kernel.solutions)
     science, fingerprint = run_fingerprint(name, entropy, solutions, definition, extra)
