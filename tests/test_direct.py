@@ -9,6 +9,7 @@ from ddfilter_lite.comparison.experiments import aerospace_experiment, univariat
 from ddfilter_lite.comparison.montecarlo import run_replicas
 from ddfilter_lite.direct import (
     ConvergenceError,
+    OEProblem,
     fit_arx,
     fit_oe,
     lyapunov_radius,
@@ -139,6 +140,10 @@ def test_bad_input_and_non_convergence(rng):
         fit_oe(d, init=[[1.2, 0.3]])
     with pytest.raises(ValueError, match=r"init must have shape \(1, 2\)"):
         fit_oe(d, init=[[0.2]])
+    with pytest.raises(ValueError, match=r"start must have shape \(1, 2\)"):
+        OEProblem(d, [[0.2]])
+    with pytest.raises(ValueError, match=r"barrier_width must be in \(0, rho_max\)"):
+        OEProblem(d, [[0.5, 0.1]], barrier_width=1.0)
     with pytest.raises(ValueError, match=r"y must have shape \(300, ny\)"):
         IdentificationData(d.y[:-1], d.z)
     with pytest.raises(ValueError, match="z contains NaN"):

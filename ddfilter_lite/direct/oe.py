@@ -407,6 +407,9 @@ class OEProblem:
         _check_barrier(rho_max, barrier_width)
         self.data, self.stable, self.newton = data, bool(stable), bool(newton)
         self.nx = data.nx
+        start = np.asarray(start, dtype=float)
+        if start.shape != (self.nx, self.nphi):
+            raise ValueError(f"start must have shape ({self.nx}, {self.nphi}) = (nx, nx + ny + nu); got {start.shape}")
         self.rho_max, self.rho_safe = rho_max, rho_max - barrier_width
         scale = max(float(np.sqrt(np.mean(data.z**2))), 1e-12)
         self.big = 1e6 * scale
@@ -452,7 +455,7 @@ class OEProblem:
     def solve(self, start, gtol=OPTIMALITY_TOL, max_nfev=2000):
         """Levenberg-Marquardt from ``start`` (normal equations; the SVD when they lose precision): an ``LMResult``."""
         fun = self.residuals
-        sol = levenberg_marquardt(fun, start.ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
+        sol = levenberg_marquardt(fun, np.asarray(start, dtype=float).ravel(), gtol=gtol, max_nfev=max_nfev, normal_equations=True)
         if sol.status == "stalled" and sol.nfev < max_nfev:  # the normal equations lost precision: use the SVD
             nfev = sol.nfev
             sol = levenberg_marquardt(fun, sol.x, gtol=gtol, max_nfev=max_nfev - nfev)
