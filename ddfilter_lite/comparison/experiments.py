@@ -34,7 +34,7 @@ from ddfilter_lite.standard.datasets import SimulatedIdentification, simulate_id
 from ddfilter_lite.standard.identification import IdentificationData
 
 __all__ = ["SOLUTIONS", "Experiment", "univariate_experiment", "aerospace_experiment", "multisine",
-           "run_replica", "replica_layout", "array_name", "refilter", "FILTER_STARTS", "check_solutions",
+           "run_replica", "replica_layout", "refilter", "FILTER_STARTS", "check_solutions",
            "ExperimentReplica", "STATE_SOLUTIONS", "STANDARD_SOLUTIONS", "filter_order",
            "check_experiment_solutions", "score_z"]
 
@@ -91,7 +91,7 @@ class Experiment:
 
     Two settings are the book's choices, not the thesis's, and can be changed with
     :meth:`variant`: ``direct_barrier`` (the OE fit of the Direct solution keeps its filter
-    stable with the barrier of :func:`~ddfilter_lite.direct.fits.fit_oe`; the thesis's fit has
+    stable with the barrier of :func:`~ddfilter_lite.direct.oe.fit_oe`; the thesis's fit has
     none) and ``filter_start`` (one of :data:`FILTER_STARTS`).
 
     Parameters
