@@ -391,7 +391,7 @@ def test_residual_outside_multivariate_matches_correlations_computed_by_hand():
     from booktools.chapters.ch07 import residual_outside_multivariate
     from ddfilter_lite.comparison.experiments import aerospace_experiment
     from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct import fit_oe
 
     spec, max_lag = aerospace_experiment(), 6
     out = residual_outside_multivariate(spec, [2022, 7], 2, max_lag=max_lag)

@@ -378,7 +378,7 @@ def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99):
     ((2, 3, 4), (2, 3, 2, 9), False, [False, False])
     """
     from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct.fits import fit_oe
+    from ddfilter_lite.direct import fit_oe
     from ddfilter_lite.direct.residuals import residual_analysis
 
     n, max_lag = int(n), int(max_lag)
