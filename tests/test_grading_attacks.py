@@ -420,6 +420,50 @@ def test_the_chapters_tolerances_accept_every_standard_convention():
     assert not answers.is_right(ddof0 * 1.01, ddof0, spec.get("tol", 0), spec.get("rtol", 0))
 
 
+
+def _autocorrelations(r, lags):
+    """The lag-1..lags sample autocorrelations of ``r`` by four standard conventions (mean removed or not,
+    each lagged sum divided by N or N - tau), written out here rather than taken from the package."""
+    import numpy as np
+
+    r = np.asarray(r, dtype=float).ravel()
+    n, out = r.size, []
+    for x in (r, r - r.mean()):
+        for shrink in (False, True):
+            out.append([(x[t:] @ x[:-t] / (n - t if shrink else n)) / (x @ x / n) for t in range(1, lags + 1)])
+    return out
+
+
+def test_the_residual_exercises_accept_every_convention_on_the_students_own_systems():
+    """Ex. 6.2 and 6.3 on the own systems their statements draw: the four conventions agree within the
+    answers' tolerance for every one of twelve seeds, and the formula's values (the other answer) do not
+    pass as the sample's."""
+    import numpy as np
+
+    from ddfilter_lite.comparison.experiments import univariate_experiment
+    from ddfilter_lite.direct.fits import fit_arx, fit_oe
+    from ddfilter_lite.direct.residuals import oe_residual_autocorrelation
+    from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
+    from ddfilter_lite.standard.datasets import simulate_identification
+
+    oe_spec, arx_spec = _spec("ch06_direct", "ex-6-2", "acf_oe"), _spec("ch06_direct", "ex-6-3", "acf1_arx")
+    page = univariate_experiment("E3")
+    formula_rejected = 0
+    for seed in range(1, 13):
+        rng62 = np.random.default_rng([seed, 6, 2])   # as the statement of Ex. 6.2 draws them
+        a6, f6 = rng62.uniform([0.6, 0.5], [0.95, 2.0])
+        n6 = int(rng62.integers(50_000, 100_001))
+        plant = stationary_initial(LinearStateSpace([[a6]], page.model.C, page.model.Q, page.model.R))
+        d6 = simulate_identification(plant, n6, f6 * page.Sigma_e, np.random.default_rng([seed, 6, 3])).data
+        for residuals, lags, spec in ((fit_oe(d6).residuals, 3, oe_spec), (fit_arx(d6).residuals, 1, arx_spec)):
+            ways = _autocorrelations(residuals, lags)
+            for way in ways[1:]:
+                assert answers.is_right(way, ways[0], spec.get("tol", 0), spec.get("rtol", 0)), (seed, way, ways[0])
+        formula = oe_residual_autocorrelation(plant, f6 * page.Sigma_e, 3)[1:4, 0].tolist()
+        sample = _autocorrelations(fit_oe(d6).residuals, 3)[0]
+        formula_rejected += not answers.is_right(formula, sample, oe_spec.get("tol", 0), oe_spec.get("rtol", 0))
+    assert formula_rejected >= 10, formula_rejected
+
 def test_an_answer_is_found_in_its_section_even_without_the_tagged_cell(tmp_path):
     report = teaching.export_notebooks(tmp_path / "export", source_dir=toy_source(tmp_path / "src"),
                                        parameters={"seed": 5})
