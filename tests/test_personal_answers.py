@@ -3,9 +3,10 @@
 The teacher's notebooks of Chapters 2, 3, 5 and 6 are executed (at small parameters) for seeds
 101, 202 and 303, as the grader computes its references; an answer value that is the same
 for all three is a value one student can hand another. The allowlist names the few that must
-be the same for everyone, each with its reason; ``NOT_YET_PERSONAL`` names those still shared
-because their exercise has not yet been given personal data (issue 26, item 4: open for them),
-and the test fails as soon as one of those becomes personal too, so the list can only shrink.
+be the same for everyone, each with its reason. Every other answer value must differ across
+the three seeds (issue 26, item 4): the exercises whose page works on the thesis's fixed system
+or data give each student their own (their own A, Q, R, readings or record length), while the
+claims rows keep the page's system.
 """
 
 from functools import partial
@@ -30,11 +31,6 @@ ALLOWED = {
     ("ex-5-2", "rank_m1"): "the rank of the m = 1 design is a property of the method, not of the data",
 }
 
-NOT_YET_PERSONAL = {   # shared for every seed; their exercises still use the page's fixed system or data
-    ("ex-2-4", "roughness_fast"), ("ex-2-4", "roughness_slow"), ("ex-2-4", "settle_day"), ("ex-2-4", "settle_day_fast"),
-    ("ex-5-1", "cov_formula"), ("ex-6-2", "acf_formula"), ("ex-6-3", "bound_99"),
-}
-
 
 @pytest.fixture(scope="module")
 def answers_by_seed(tmp_path_factory):
@@ -55,12 +51,11 @@ def test_no_answer_value_is_the_same_for_three_students(answers_by_seed):
             for name, value in names.items():
                 if all(answers_by_seed[stem, seed][label][name] == value for seed in SEEDS[1:]):
                     shared.add((label, name))
-    assert shared - set(ALLOWED) == NOT_YET_PERSONAL, (
-        f"shared now but not listed: {sorted(shared - set(ALLOWED) - NOT_YET_PERSONAL)}; personal now, "
-        f"remove from NOT_YET_PERSONAL: {sorted(NOT_YET_PERSONAL - shared)}")
+    assert not shared - set(ALLOWED), f"the same for all three seeds: {sorted(shared - set(ALLOWED))}"
     personal = {(label, name) for stem in CHAPTERS for label, names in answers_by_seed[stem, SEEDS[0]].items()
                 for name in names} - shared
     for key in (("ex-3-1", "P_inf"), ("ex-3-1", "K_inf"), ("ex-3-1", "pole"), ("ex-6-1", "n_two_state"),
                 ("ex-6-1", "n_separate"), ("ex-6-1", "n_univariate"), ("ex-2-3", "n_needed"),
-                ("ex-2-2", "lag_sim"), ("ex-3-2", "z_bound")):
+                ("ex-2-2", "lag_sim"), ("ex-3-2", "z_bound"), ("ex-2-4", "settle_day"), ("ex-2-4", "roughness_fast"),
+                ("ex-5-1", "cov_formula"), ("ex-6-2", "acf_formula"), ("ex-6-3", "bound_99")):
         assert key in personal, key   # the exercises given personal systems
