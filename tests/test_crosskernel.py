@@ -12,7 +12,15 @@ import pytest
 
 from booktools import crosskernel
 from booktools.crosskernel import KernelRun, agree, compare, printed_glue, printed_outputs
-from booktools.report import quantile_se, quantile_text, sampling_decimals
+from booktools.report import (
+    median_ci_text,
+    median_interval_text,
+    median_text,
+    quantile_se,
+    quantile_text,
+    sampling_decimals,
+)
+from ddfilter_lite.claims.digits import interval_text_to_error, rounded_text
 
 
 def test_agree_to_the_digits_printed():
@@ -23,6 +31,8 @@ def test_agree_to_the_digits_printed():
     assert not agree("3 failed", "3 passed") and not agree("a 1", "a 1 2")      # words and layout exactly
     assert agree("214 failed", "215 failed") and not agree("214 failed", "216 failed")
     assert not agree("1e-05", "2e-05")                                          # exponents are never rounded digits
+    assert agree("27000", "26000") and agree("-1020", "-1030") and not agree("-1020", "-1040")   # to thousands, tens
+    assert not agree("27000", "26500") and not agree("0", "2")
 
 
 def test_stability_shares_agree_within_their_binomial_error():
@@ -98,20 +108,79 @@ def test_quantile_standard_error_matches_the_sampling_spread():
 
 
 def test_quantile_text_prints_no_digit_finer_than_the_sampling_error():
-    assert sampling_decimals(0.03) == 2 and sampling_decimals(0.0099) == 3 and sampling_decimals(40.0) == 0
+    # the last digit's unit is the power of ten nearest the error (within a factor sqrt(10))
+    assert sampling_decimals(0.03) == 2 and sampling_decimals(0.0099) == 2 and sampling_decimals(0.0029) == 3
+    assert sampling_decimals(40.0) == -2 and sampling_decimals(7.1) == -1 and sampling_decimals(3.0) == 0
     assert sampling_decimals(0.0) == 4 and sampling_decimals(float("nan")) == 4
     rng = np.random.default_rng(3)
     wide = 100 * rng.normal(size=200)
-    assert "." not in quantile_text(wide, 0.05)                   # se about 20: whole numbers
+    assert quantile_text(wide, 0.05).endswith("0") and "." not in quantile_text(wide, 0.05)   # se about 20: tens
     assert quantile_text(rng.normal(size=20000), 0.5).count(".") == 1
     assert quantile_text([np.nan, np.inf], 0.5) == "-"
     with pytest.raises(ValueError, match="q must lie in"):
         quantile_se([1.0, 2.0], 1.5)
 
 
+def test_rounded_text_to_tens_and_never_minus_zero():
+    assert rounded_text(-1022.4, -1) == "-1020" and rounded_text(-1024.9, -1) == "-1020"   # the pair of issue 23
+    assert rounded_text(-0.3, 0) == "0" and rounded_text(-0.3, 0, signed=True) == "+0"
+    assert rounded_text(3.16, 1, signed=True) == "+3.2" and rounded_text(float("-inf"), 2) == "-inf"
+
+
+def test_two_runs_closer_than_the_printed_unit_agree_on_the_page():
+    """The guarantee behind the rule: values less than one printed unit apart print at most one unit apart."""
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        se = 10 ** rng.uniform(-3, 3)
+        a = rng.normal(scale=100 * se)
+        unit = 10.0 ** -sampling_decimals(se)
+        b = a + rng.uniform(-0.999, 0.999) * unit
+        d = sampling_decimals(se)
+        assert agree(rounded_text(a, d), rounded_text(b, d))
+    # and what they may not do: two units apart is a difference
+    assert not agree(rounded_text(31.23, 0), rounded_text(32.64, 0))
+
+
+def test_paired_medians_print_to_their_interval():
+    """The multivariate page's no-barrier medians under SkylakeX and Prescott (200 replicas): +3.16 [+0.16,
+    +5.67] against +3.07 [+0.39, +5.26], and the counted ones with an interval that failures made infinite."""
+    skx = {"median": 3.16, "ci": (0.16, 5.67)}
+    prescott = {"median": 3.07, "ci": (0.39, 5.26)}
+    assert median_interval_text(skx) == "+3 [+0, +6]" and median_interval_text(prescott) == "+3 [+0, +5]"
+    assert agree(median_interval_text(skx), median_interval_text(prescott))
+    # an interval a fifth as wide (25 times the replicas) gives a decimal
+    assert median_interval_text({"median": 3.12, "ci": (2.6, 3.6)}) == "+3.1 [+2.6, +3.6]"
+    counted = {"median": -1.72, "ci": (-np.inf, 2.25)}
+    assert median_text(counted) == "-2" and median_ci_text(counted) == "[-inf, +2]"
+    # the ALS-selection medians (100 replicas): the solver's pick moved one replica from a fit to a failure
+    assert interval_text_to_error((31.23, 58.93), signed=False) == interval_text_to_error((32.64, 58.93), signed=False)
+
+
+def test_a_variable_mapped_to_none_is_removed_from_the_kernel_environment(tmp_path, monkeypatch):
+    """The cross-kernel check's "default" kernel type: OPENBLAS_CORETYPE removed, whatever this process has."""
+    from booktools.execution import run_notebook
+
+    monkeypatch.setenv("OPENBLAS_CORETYPE", "Prescott")
+    monkeypatch.setenv("DDFILTER_TEST_KEPT", "kept")
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("import os; print(os.environ.get('OPENBLAS_CORETYPE', '(unset)'), "
+                                          "os.environ['DDFILTER_TEST_KEPT'], os.environ['DDFILTER_TEST_ADDED'])")]
+    src = tmp_path / "env.ipynb"
+    nbformat.write(nb, src)
+    assert run_notebook(src, tmp_path / "out.ipynb", tmp_path,
+                        env={"OPENBLAS_CORETYPE": None, "DDFILTER_TEST_ADDED": "added"}) is None
+    out = nbformat.read(tmp_path / "out.ipynb", as_version=4)
+    assert out.cells[0].outputs[0]["text"].split() == ["(unset)", "kept", "added"]
+
+
 @pytest.mark.crosskernel
 def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_types(tmp_path):
-    """Reduced Chapter 7 (both studies) under the machine's own OpenBLAS kernels and under Prescott's."""
+    """Reduced Chapter 7 (both studies) under the machine's own OpenBLAS kernels and under Prescott's.
+
+    "default" removes OPENBLAS_CORETYPE from the notebooks' environment (a session or CI job that sets it
+    would otherwise compare one kernel type with itself or a chosen one): the CPU picks, SkylakeX on an
+    AVX-512 machine, Haswell on one with AVX2 only (Zen), so on CI's unknown CPU too the pair is the
+    CPU's own kernels against Prescott's, checked to be two kernel types below."""
     kernels = ["default", "Prescott"]
     store = Path(__file__).resolve().parents[1] / "_build" / "montecarlo"   # ./run book's replicas, if any
     runs = crosskernel.run_under_kernels(crosskernel.CHECKED, kernels, tmp_path, crosskernel.REDUCED,
@@ -131,11 +200,9 @@ def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_
     # every verdict must agree: strict
     flipped = [d for d in diffs if d.what == "verdict"]
     assert not flipped, "\n".join(map(str, flipped))
-    # every glued value and printed line should agree to the digits it prints (stability shares within their
-    # binomial error): a known, open difference (issue 23) where a page prints digits that the kernel type
-    # moves. Between Haswell and Prescott none is left; between SkylakeX (this CPU's own choice) and Prescott
-    # the multivariate page's no-barrier paired medians differ (+3.16 against +3.07, intervals about
-    # [+0.2, +5.7]), as do its ALS-selection fits: printed to two decimals, finer than the machine determines
+    # every glued value and printed line agrees to the digits it prints (stability shares within their binomial
+    # error): strict. Between SkylakeX and Prescott the multivariate page printed paired medians (+3.16 against
+    # +3.07 in intervals about five points wide) and its ALS-selection medians to two decimals, finer than the
+    # replicas determine; they are now printed to their sampling error (ddfilter_lite.claims.digits)
     printed = [d for d in diffs if d.what != "verdict"]
-    if printed:
-        pytest.xfail("printed numbers differ between kernel types:\n" + "\n".join(map(str, printed)))
+    assert not printed, "printed numbers differ between kernel types:\n" + "\n".join(map(str, printed))

@@ -93,6 +93,9 @@ _VOLATILE = re.compile(r"\b\d+(?:\.\d+)?\s*(?:s|ms|seconds?|min)\b|\bat 0x[0-9a-
 # How a run got its replicas: computed ("in 12.3 s", masked to "in <time>") or read back from the store
 # ("(stored results)", where a run of the same kernel type and seed had stored them): not a number of the run.
 _OBTAINED = re.compile(r"\bin <time>|\(stored results\)")
+# What the numba cache did on the way (ddfilter_lite.engine.compiling): how many kernels a run compiled depends
+# on what an earlier run had cached, not on the computation.
+_COMPILED = re.compile(r"\bcompiled \d+ numba kernels?\b")
 
 
 def printed_outputs(nb):
@@ -111,7 +114,8 @@ def printed_outputs(nb):
                 data = out.get("data", {})
                 text = data.get("text/markdown") or ("" if "image/png" in data else data.get("text/plain", ""))
                 parts.append(text)
-        text = _OBTAINED.sub("<computed or stored>", _VOLATILE.sub("<time>", "".join(parts))).strip()
+        text = _OBTAINED.sub("<computed or stored>", _VOLATILE.sub("<time>", "".join(parts)))
+        text = _COMPILED.sub("compiled <cached> numba kernels", text).strip()
         if text:
             printed[f"cell {i}"] = text
     return printed
@@ -144,6 +148,10 @@ def printed_glue(nb):
 def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=print, results_dir=None):
     """Execute ``notebooks`` (stems in ``notebooks/``) once per kernel type into ``out/<kernel>/``.
 
+    A kernel type is an ``OPENBLAS_CORETYPE`` name (``"Prescott"``, ``"Haswell"``, ``"SkylakeX"``), or
+    ``"default"``: the variable is removed from the kernel's environment, whatever this process has,
+    so OpenBLAS picks what the CPU supports.
+
     Each run gets its own claim records and figure folder. The Monte-Carlo replicas go to
     ``out/<kernel>/montecarlo``, or all to ``results_dir`` when it is given (the tests give the
     checkout's store, so the machine's own kernels reuse what ``./run book`` stored): the
@@ -171,8 +179,9 @@ def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=prin
                    figures.ENV_NOTEBOOK: name,
                    figures.ENV_RUN_ID: f"crosskernel-{kernel}",
                    "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
-            if kernel != "default":
-                env["OPENBLAS_CORETYPE"] = kernel
+            # "default": the CPU's own choice, so OPENBLAS_CORETYPE is removed from the kernel's environment
+            # (a session that sets it would otherwise run the same kernel type twice)
+            env["OPENBLAS_CORETYPE"] = None if kernel == "default" else kernel
             src = root / "notebooks" / f"{name}.ipynb"
             error = run_notebook(src, folder / f"{name}.ipynb", cwd=folder, parameters=parameters, env=env)
             log(f"{kernel}: {name} " + (f"failed: {error}" if error else "done"))
@@ -218,7 +227,8 @@ def agree(a, b):
     """Whether two printed texts agree to the digits they print.
 
     The texts must be the same outside their numbers, and each pair of numbers must differ by at
-    most one unit of the last digit both print: a value
+    most one unit of the last digit both print (of whole numbers that both end in zeros, the last
+    non-zero digit both show: ``27000`` and ``26000`` are to thousands): a value
     that sits on a rounding boundary rounds either way on two machines, and that is all the
     printed digits can say. A difference of two units or more means the page prints digits the
     computation does not determine.
@@ -246,9 +256,19 @@ def agree(a, b):
         # to the digits both print (one run may print a digit more, where a number's sampling
         # error sits on a decade and the decimals chosen from it differ)
         decimals = min(len(x.group(1) or ""), len(y.group(1) or ""))
+        if x.group(1) is None and y.group(1) is None:
+            # whole numbers: rounded to tens or hundreds (a statistic printed to its sampling error,
+            # ddfilter_lite.claims.digits) where both end in zeros; the unit is the last digit both show
+            decimals = -min(_trailing_zeros(x.group(0)), _trailing_zeros(y.group(0)))
         if abs(float(x.group(0)) - float(y.group(0))) > 1.5 * 10.0 ** -decimals:
             return False
     return True
+
+
+def _trailing_zeros(text):
+    """Zeros that end a whole number's digits; a zero itself has as many as the number it is compared with."""
+    digits = text.lstrip("+-")
+    return len(digits) - len(digits.rstrip("0")) if digits.strip("0") else 99
 
 
 def _differ(vals):

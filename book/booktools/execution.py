@@ -118,7 +118,7 @@ def run_notebook(src, dst, cwd, parameters=None, env=None):
     """Execute notebook ``src`` with papermill into ``dst``; ``None`` when it ran, else what went wrong.
 
     ``env`` (a mapping of names to values) is added to this process's environment for the
-    kernel alone: this process's own ``os.environ`` is not changed, so notebooks that run at
+    kernel alone (a name mapped to ``None`` is removed from it): this process's own ``os.environ`` is not changed, so notebooks that run at
     once from threads of one process (:func:`run_concurrently`) each see their own values.
 
     The kernel talks to papermill over local IPC sockets (files in Jupyter's runtime folder),
@@ -161,17 +161,19 @@ def kernel_config(sockets, env=None):
     config.KernelManager.transport = "ipc"
     config.KernelManager.ip = os.path.join(sockets, "kernel")
     config.NotebookClient.kernel_manager_class = f"{__name__}.EnvKernelManager"
-    config.EnvKernelManager.extra_env = {str(k): str(v) for k, v in (env or {}).items()}
+    config.EnvKernelManager.extra_env = {str(k): (None if v is None else str(v)) for k, v in (env or {}).items()}
     return config
 
 
 class EnvKernelManager(AsyncKernelManager):
     """jupyter_client's kernel manager, with ``extra_env`` added to the kernel's environment (:func:`run_notebook`)."""
 
-    extra_env = Dict(config=True, help="Variables added to the kernel's environment (this process's is kept).")
+    extra_env = Dict(config=True, help="Variables added to the kernel's environment (this process's is kept; "
+                                       "a variable mapped to None is removed).")
 
     async def start_kernel(self, **kw):
-        kw["env"] = {**kw.get("env", os.environ), **self.extra_env}
+        env = {**kw.get("env", os.environ), **self.extra_env}
+        kw["env"] = {k: v for k, v in env.items() if v is not None}   # None: removed from the kernel's environment
         await super().start_kernel(**kw)
 
     async def _async_interrupt_kernel(self):

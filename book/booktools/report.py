@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["markdown_table", "mean_pm", "quantile_se", "sampling_decimals", "quantile_text", "percent_text", "interval_text", "zero_side", "zero_words", "and_list"]
+__all__ = ["markdown_table", "mean_pm", "quantile_se", "sampling_decimals", "quantile_text", "median_text", "median_ci_text", "median_interval_text", "percent_text", "interval_text", "zero_side", "zero_words", "and_list"]
 
 
 def _cell(value):
@@ -71,26 +71,55 @@ def quantile_se(values, q):
 
 
 def sampling_decimals(se, most=4):
-    """Decimals to print a statistic with standard error ``se``: the last digit's unit is at most ``se``.
+    """:func:`ddfilter_lite.claims.digits.sampling_decimals` (imported when called: the package is not
+    loaded with this module)."""
+    from ddfilter_lite.claims.digits import sampling_decimals as decimals
 
-    A digit finer than the sampling error is set by the draw, and by the machine where a fit is
-    ill-conditioned (other BLAS kernels move it): it is not printed. ``0 <= decimals <= most``;
-    ``most`` when ``se`` is zero or not finite.
-    """
-    if not (se > 0 and math.isfinite(se)):
-        return most
-    return int(min(most, max(0, -math.floor(math.log10(se)))))
+    return decimals(se, most)
 
 
 def quantile_text(values, q, most=4):
-    """The sample ``q``-quantile of ``values`` printed to its sampling error (:func:`sampling_decimals`)."""
+    """The sample ``q``-quantile of ``values`` printed to its sampling error
+    (:func:`ddfilter_lite.claims.digits.sampling_decimals`: the last digit's unit is the power of ten
+    nearest the error, tens or hundreds where the error is that large)."""
     import numpy as np
+
+    from ddfilter_lite.claims.digits import rounded_text
 
     v = np.asarray(values, dtype=float).ravel()
     v = v[np.isfinite(v)]
     if v.size == 0:
         return "-"
-    return f"{np.quantile(v, q):.{sampling_decimals(quantile_se(v, q), most)}f}"
+    return rounded_text(np.quantile(v, q), sampling_decimals(quantile_se(v, q), most))
+
+
+def median_interval_text(d, signed=True, most=4):
+    """``"median [lo, hi]"`` of a paired difference (a dict with ``median`` and ``ci``, as
+    :func:`ddfilter_lite.comparison.paired.paired_difference` returns), all three to the digits the
+    interval's width determines (:func:`ddfilter_lite.claims.digits.interval_se`), e.g. ``"+3 [+0, +6]"``.
+
+    Examples
+    --------
+    >>> median_interval_text({"median": 3.16, "ci": (0.16, 5.67)}), median_interval_text({"median": 3.1, "ci": (2.6, 3.5)})
+    ('+3 [+0, +6]', '+3.1 [+2.6, +3.5]')
+    """
+    return f"{median_text(d, signed, most)} {median_ci_text(d, signed, most)}"
+
+
+def median_ci_text(d, signed=True, most=4):
+    """The interval of a paired difference (``median`` and ``ci`` as in :func:`median_interval_text`) to the
+    digits its width determines, e.g. ``"[+0, +6]"``; an infinite end (failures counted) is read from the median."""
+    from ddfilter_lite.claims.digits import interval_text_to_error
+
+    return interval_text_to_error(d["ci"], signed, most, center=d["median"])
+
+
+def median_text(d, signed=True, most=4):
+    """The median of a paired difference (``median`` and ``ci`` as in :func:`median_interval_text`) to the
+    digits its interval determines, e.g. ``"+3"`` for a median 3.16 in [0.16, 5.67]."""
+    from ddfilter_lite.claims.digits import interval_se, rounded_text
+
+    return rounded_text(d["median"], sampling_decimals(interval_se(d["ci"], d["median"]), most), signed)
 
 
 def percent_text(percent, digits=1):

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ddfilter_lite import _checks
+from ddfilter_lite.claims.digits import interval_se, interval_text_to_error, rounded_text, sampling_decimals
 from ddfilter_lite.claims.records import (
     CENTRED_K,
     CHANCE_LEVEL,
@@ -90,6 +91,24 @@ def _finite_values(x, name, min_len=2):
 
 def _f(v):
     return f"{v:.4g}"
+
+
+def _ci(lo, hi, center=None):
+    """``"[lo, hi]"``, a Monte-Carlo interval, each end to the digits its width determines
+    (:func:`ddfilter_lite.claims.digits.interval_text_to_error`): the ends move with the replicas (and
+    with the machine, where fits are ill-conditioned) by a fraction of that error, so finer digits
+    would differ between two correct runs. Four significant digits where the width says nothing (zero,
+    or an infinite end without a centre)."""
+    se = interval_se((lo, hi), center)
+    if not (se > 0 and math.isfinite(se)):
+        return f"[{_f(lo)}, {_f(hi)}]"
+    return interval_text_to_error((lo, hi), signed=False, most=12, center=center)
+
+
+def _at_error(v, lo, hi):
+    """``v`` (the centre of the interval ``[lo, hi]``) to the digits of :func:`_ci`."""
+    se = interval_se((lo, hi), v)
+    return rounded_text(v, sampling_decimals(se, 12)) if se > 0 and math.isfinite(se) else _f(v)
 
 
 def _json_number(v):
@@ -181,11 +200,11 @@ def same(diff_ci, tol=SAME_TOL):
     lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
     numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
     if -tol <= lo and hi <= tol:
-        return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies inside +-{_f(tol)}")
+        return Finding("holds", numbers, f"the interval {_ci(lo, hi)} lies inside +-{_f(tol)}")
     if hi < -tol or lo > tol:
-        return Finding("fails", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies outside +-{_f(tol)}")
+        return Finding("fails", numbers, f"the interval {_ci(lo, hi)} lies outside +-{_f(tol)}")
     return Finding("undecided", numbers,
-                   f"the interval [{_f(lo)}, {_f(hi)}] crosses the edge of +-{_f(tol)}: more replicas would decide")
+                   f"the interval {_ci(lo, hi)} crosses the edge of +-{_f(tol)}: more replicas would decide")
 
 
 @_by_part(["diff_ci"])
@@ -210,13 +229,13 @@ def beats(diff_ci, tol=SAME_TOL):
     lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
     numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
     if lo > 0:
-        return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above zero")
+        return Finding("holds", numbers, f"the interval {_ci(lo, hi)} lies above zero")
     if hi < 0:
-        return Finding("fails", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies below zero: the other is better")
+        return Finding("fails", numbers, f"the interval {_ci(lo, hi)} lies below zero: the other is better")
     if -tol <= lo and hi <= tol:
         return Finding("fails", numbers,
-                       f"the interval [{_f(lo)}, {_f(hi)}] contains zero and lies inside +-{_f(tol)}: the same, not better")
-    return Finding("undecided", numbers, f"the interval [{_f(lo)}, {_f(hi)}] contains zero and is too wide to decide")
+                       f"the interval {_ci(lo, hi)} contains zero and lies inside +-{_f(tol)}: the same, not better")
+    return Finding("undecided", numbers, f"the interval {_ci(lo, hi)} contains zero and is too wide to decide")
 
 
 @_by_part(["diff_ci"])
@@ -236,11 +255,11 @@ def not_worse(diff_ci, tol=SAME_TOL):
     lo, hi = _interval(diff_ci, "diff_ci", infinite=True)
     numbers = {"diff_ci": [_json_number(lo), _json_number(hi)], "tol": tol}
     if lo >= -tol:
-        return Finding("holds", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies above -{_f(tol)}: "
+        return Finding("holds", numbers, f"the interval {_ci(lo, hi)} lies above -{_f(tol)}: "
                                          + ("better" if lo > 0 else "at least as good"))
     if hi < -tol:
-        return Finding("fails", numbers, f"the interval [{_f(lo)}, {_f(hi)}] lies below -{_f(tol)}: worse")
-    return Finding("undecided", numbers, f"the interval [{_f(lo)}, {_f(hi)}] crosses -{_f(tol)}: more replicas "
+        return Finding("fails", numbers, f"the interval {_ci(lo, hi)} lies below -{_f(tol)}: worse")
+    return Finding("undecided", numbers, f"the interval {_ci(lo, hi)} crosses -{_f(tol)}: more replicas "
                                          "would decide")
 
 
@@ -410,7 +429,7 @@ def median_centred(estimates, truth, level=0.95):
     n, inside = _median_ci(estimates, truth, level)
     lo, hi = n["median_ci"]
     return Finding("holds" if inside else "fails", n,
-                   f"median {_f(n['median'])}, {100 * level:g} % interval [{_f(lo)}, {_f(hi)}] "
+                   f"median {_at_error(n['median'], lo, hi)}, {100 * level:g} % interval {_ci(lo, hi, n['median'])} "
                    f"{'contains' if inside else 'excludes'} the truth {_f(n['truth'])} (n = {n['n']})")
 
 
@@ -429,7 +448,7 @@ def median_biased(estimates, truth, level=0.95):
     n, inside = _median_ci(estimates, truth, level)
     lo, hi = n["median_ci"]
     return Finding("fails" if inside else "holds", n,
-                   f"median {_f(n['median'])}, {100 * level:g} % interval [{_f(lo)}, {_f(hi)}] "
+                   f"median {_at_error(n['median'], lo, hi)}, {100 * level:g} % interval {_ci(lo, hi, n['median'])} "
                    f"{'contains' if inside else 'excludes'} the truth {_f(n['truth'])} (n = {n['n']})")
 
 

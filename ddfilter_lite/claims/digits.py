@@ -1,0 +1,98 @@
+"""A statistic printed to the digits its sampling error determines (issue 23).
+
+A Monte-Carlo summary (a median, a quantile, the ends of a 95 % interval) is known only to its
+standard error; the digits below it are set by the draw, and where a fit is ill-conditioned by the
+machine too (another BLAS kernel moves a few replicas, and the summary moves by a fraction of its
+error). Printing them makes two correct runs disagree on the page. The rule here: the unit of the
+last printed digit is the power of ten nearest the standard error (within a factor
+:math:`\\sqrt{10}` of it, by its logarithm), tens or hundreds when the error is that large.
+
+Two runs that differ by less than that unit print numbers at most one unit apart, which is what
+a rounding boundary can do and what :func:`booktools.crosskernel.agree` allows.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["Z95", "sampling_decimals", "rounded_text", "interval_se", "interval_text_to_error"]
+
+#: The normal quantile of a two-sided 95 % interval: an interval of width ``w`` around a roughly
+#: normal estimate has standard error ``w / (2 Z95)``.
+Z95 = 1.959963984540054
+
+
+def sampling_decimals(se, most=4):
+    """Decimals to print a statistic with standard error ``se``: its last digit's unit is the power of ten nearest ``se``.
+
+    Negative for errors of about 10 or more (``-1``: to tens). At most ``most``; ``most`` when ``se``
+    is zero or not finite (nothing says the digits are not determined).
+
+    Examples
+    --------
+    >>> sampling_decimals(0.03), sampling_decimals(0.3), sampling_decimals(1.4), sampling_decimals(7.1), sampling_decimals(450)
+    (2, 1, 0, -1, -3)
+    >>> sampling_decimals(1e-9), sampling_decimals(0.0), sampling_decimals(float("inf"))
+    (4, 4, 4)
+    """
+    if not (se > 0 and math.isfinite(se)):
+        return most
+    return int(min(most, -round(math.log10(se))))
+
+
+def rounded_text(value, decimals, signed=False):
+    """``value`` rounded to ``decimals`` (negative: to tens, hundreds, ...), ``"+"`` before a positive one if ``signed``.
+
+    Never prints ``-0``; infinite values print as ``inf``/``-inf``.
+
+    Examples
+    --------
+    >>> rounded_text(3.16, 0, signed=True), rounded_text(31.23, -1), rounded_text(-1022.0, -1), rounded_text(-0.4, 0)
+    ('+3', '30', '-1020', '0')
+    >>> rounded_text(0.5117, 1), rounded_text(float("-inf"), 1)
+    ('0.5', '-inf')
+    """
+    value = float(value)
+    sign = "+" if signed else ""
+    if not math.isfinite(value):
+        return f"{value:{sign}}"
+    d = int(decimals)
+    r = round(value, d) if d < 0 else value
+    text = f"{r:{sign}.{max(d, 0)}f}"
+    if float(text) == 0:   # "-0", "-0.0": a value that rounds to zero prints as zero
+        text = f"{0.0:{sign}.{max(d, 0)}f}"
+    return text
+
+
+def interval_se(ci, center=None):
+    """Standard error read off a 95 % interval ``(lo, hi)``: its width over :math:`2 z_{0.975}`.
+
+    Where one end is infinite (a failure counted against a solution decides it), the finite half
+    from ``center`` (the point estimate) to the finite end, over :math:`z_{0.975}`; ``nan`` when
+    that is not available.
+
+    Examples
+    --------
+    >>> round(interval_se((0.16, 5.67)), 3), round(interval_se((float("-inf"), 2.0), center=-1.0), 3)
+    (1.406, 1.531)
+    """
+    lo, hi = (float(v) for v in ci)
+    if math.isfinite(lo) and math.isfinite(hi):
+        return (hi - lo) / (2 * Z95)
+    if center is None or not math.isfinite(float(center)):
+        return math.nan
+    ends = [abs(e - float(center)) for e in (lo, hi) if math.isfinite(e)]
+    return ends[0] / Z95 if ends else math.nan
+
+
+def interval_text_to_error(ci, signed=True, most=4, center=None):
+    """``"[lo, hi]"`` with both ends to the digits the interval's own width determines (:func:`interval_se`).
+
+    Examples
+    --------
+    >>> interval_text_to_error((0.16, 5.67)), interval_text_to_error((31.23, 58.93), signed=False)
+    ('[+0, +6]', '[30, 60]')
+    """
+    d = sampling_decimals(interval_se(ci, center), most)
+    lo, hi = ci
+    return f"[{rounded_text(lo, d, signed)}, {rounded_text(hi, d, signed)}]"
