@@ -18,13 +18,16 @@ Three modules, one concept each:
   the ledger (:func:`write_ledger`, :func:`unjudged_claims`);
 
 and :mod:`~ddfilter_lite.claims.stability`, the share of bootstrap resamples of a verdict's replicas that give
-the same verdict. Nothing here knows about notebooks or the book's tooling: numbers in, verdict out.
+the same verdict, and :mod:`~ddfilter_lite.claims.digits`, a statistic printed to the digits its sampling
+error determines (the rules' intervals, the book's medians). Nothing here knows about notebooks or the book's
+tooling: numbers in, verdict out.
 """
 
-from ddfilter_lite.claims import records, registry, rules, stability
+from ddfilter_lite.claims import digits, records, registry, rules, stability
+from ddfilter_lite.claims.digits import *  # noqa: F403
 from ddfilter_lite.claims.records import *  # noqa: F403
 from ddfilter_lite.claims.registry import *  # noqa: F403
 from ddfilter_lite.claims.rules import *  # noqa: F403
 from ddfilter_lite.claims.stability import *  # noqa: F403
 
-__all__ = [*records.__all__, *rules.__all__, *registry.__all__, *stability.__all__]
+__all__ = [*digits.__all__, *records.__all__, *rules.__all__, *registry.__all__, *stability.__all__]
