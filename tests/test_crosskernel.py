@@ -206,3 +206,31 @@ def test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_
     # replicas determine; they are now printed to their sampling error (ddfilter_lite.claims.digits)
     printed = [d for d in diffs if d.what != "verdict"]
     assert not printed, "printed numbers differ between kernel types:\n" + "\n".join(map(str, printed))
+
+
+def test_an_undrawn_figure_is_made_closed_and_writes_nothing(tmp_path, monkeypatch):
+    """The cross-kernel runs compare text and verdicts; their figures are made but not drawn (ENV_FIGURES_UNDRAWN)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from booktools import figures
+
+    monkeypatch.setenv(figures.ENV_FIGURE_DIR, str(tmp_path))
+    monkeypatch.setenv(figures.ENV_FIGURES_UNDRAWN, "1")
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    assert figures.show_figure(fig, "7.9") is None
+    assert not plt.fignum_exists(fig.number) and not list(tmp_path.iterdir())
+    with pytest.raises(KeyError, match="not in data/thesis_figures.json"):   # the number is still checked
+        figures.show_figure(fig, "99.99")
+    monkeypatch.setenv(figures.ENV_FIGURES_UNDRAWN, "0")          # any other value: drawn, linted, saved
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    try:
+        figures.show_figure(fig, "7.9")
+        drawn = (tmp_path / figures.figure_registry()["7.9"].file).exists()
+    except figures.FigureLintError:
+        drawn = True                                      # the lint ran on the drawn figure
+    assert drawn

@@ -152,7 +152,8 @@ def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=prin
     ``"default"``: the variable is removed from the kernel's environment, whatever this process has,
     so OpenBLAS picks what the CPU supports.
 
-    Each run gets its own claim records and figure folder. The Monte-Carlo replicas go to
+    Each run gets its own claim records and figure folder; the figures are made but not drawn, linted or
+    saved (:data:`booktools.figures.ENV_FIGURES_UNDRAWN`): what is compared is printed text and verdicts. The Monte-Carlo replicas go to
     ``out/<kernel>/montecarlo``, or all to ``results_dir`` when it is given (the tests give the
     checkout's store, so the machine's own kernels reuse what ``./run book`` stored): the
     store's fingerprint covers the numeric environment, OpenBLAS's kernel type included, so a
@@ -178,6 +179,8 @@ def run_under_kernels(notebooks, kernels, out, parameters=None, jobs=2, log=prin
                    figures.ENV_FIGURE_URL: "figures",
                    figures.ENV_NOTEBOOK: name,
                    figures.ENV_RUN_ID: f"crosskernel-{kernel}",
+                   # the figures are made but not drawn: their pixels are the book build's check, not this one's
+                   figures.ENV_FIGURES_UNDRAWN: "1",
                    "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
             # "default": the CPU's own choice, so OPENBLAS_CORETYPE is removed from the kernel's environment
             # (a session that sets it would otherwise run the same kernel type twice)

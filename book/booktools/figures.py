@@ -53,6 +53,7 @@ __all__ = [
     "ENV_FIGURE_URL",
     "ENV_NOTEBOOK",
     "ENV_RUN_ID",
+    "ENV_FIGURES_UNDRAWN",
     "MANIFEST_LOG",
 ]
 
@@ -60,6 +61,10 @@ ENV_FIGURE_DIR = "DDFILTER_FIGURE_DIR"
 ENV_FIGURE_URL = "DDFILTER_FIGURE_URL"  # path from the executed notebook to the figure folder
 ENV_NOTEBOOK = "DDFILTER_NOTEBOOK"
 ENV_RUN_ID = "DDFILTER_RUN_ID"
+#: Set to "1" by a run that compares only a page's numbers and verdicts (the cross-kernel check,
+#: :mod:`booktools.crosskernel`): :func:`show_figure` then builds nothing further from the figure (no lint, no
+#: PNG, no record) and closes it. The figure itself is still made, so a cell that fails making it still fails.
+ENV_FIGURES_UNDRAWN = "DDFILTER_FIGURES_UNDRAWN"
 MANIFEST_LOG = "manifest.jsonl"
 #: Pixels per inch a figure is shown at in a notebook outside the build (the PNG is saved at ``dpi``).
 SCREEN_DPI = 100
@@ -482,8 +487,8 @@ def show_figure(fig, number, *, dpi=None):
 
     Returns
     -------
-    FigureRecord
-        The manifest record written.
+    FigureRecord or None
+        The manifest record written; ``None`` when :data:`ENV_FIGURES_UNDRAWN` is ``"1"`` (nothing drawn).
 
     Raises
     ------
@@ -494,6 +499,11 @@ def show_figure(fig, number, *, dpi=None):
     registry = figure_registry()
     if number not in registry:
         raise KeyError(f"figure {number!r} is not in data/thesis_figures.json; known: {sorted(registry)}")
+    if os.environ.get(ENV_FIGURES_UNDRAWN) == "1":
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        return None
     info = registry[number]
     folder = figure_dir()
     folder.mkdir(parents=True, exist_ok=True)
