@@ -19,15 +19,18 @@ Three modules, one concept each:
 
 and :mod:`~ddfilter_lite.claims.stability`, the share of bootstrap resamples of a verdict's replicas that give
 the same verdict; :mod:`~ddfilter_lite.claims.coverage`, the coverage registry (``data/claim_coverage/``): every
-quantitative or comparative sentence of a chapter, with the row that judges it or the reason it has none.
-Nothing here knows about notebooks or the book's tooling: numbers in, verdict out.
+quantitative or comparative sentence of a chapter, with the row that judges it or the reason it has none; and
+:mod:`~ddfilter_lite.claims.digits`, a statistic printed to the digits its sampling error determines (the rules'
+intervals, the book's medians). Nothing here knows about notebooks or the book's tooling: numbers in, verdict out.
 """
 
-from ddfilter_lite.claims import coverage, records, registry, rules, stability
+from ddfilter_lite.claims import coverage, digits, records, registry, rules, stability
 from ddfilter_lite.claims.coverage import *  # noqa: F403
+from ddfilter_lite.claims.digits import *  # noqa: F403
 from ddfilter_lite.claims.records import *  # noqa: F403
 from ddfilter_lite.claims.registry import *  # noqa: F403
 from ddfilter_lite.claims.rules import *  # noqa: F403
 from ddfilter_lite.claims.stability import *  # noqa: F403
 
-__all__ = [*records.__all__, *rules.__all__, *registry.__all__, *stability.__all__, *coverage.__all__]
+__all__ = [*digits.__all__, *records.__all__, *rules.__all__, *registry.__all__, *stability.__all__,
+           *coverage.__all__]
