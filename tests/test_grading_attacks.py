@@ -504,3 +504,28 @@ def test_a_class_is_compared_for_copies_in_well_under_a_second_a_pair():
     assert time.monotonic() - start < 5
     assert pairs == [("s0/c.ipynb", "s1/c.ipynb", 1.0)]
     assert grades[0].notes == ["similar to s1/c.ipynb (own code 100 % the same)"] and not grades[2].notes
+
+
+@needs_bwrap
+def test_a_reference_of_another_version_of_the_chapter_is_recomputed_and_reported(attacked_class, tmp_path):
+    refs = tmp_path / "references"
+    shutil.copytree(attacked_class["out"] / "references", refs)
+    src = tmp_path / "src"
+    shutil.copytree(attacked_class["src"], src)
+    seed = attacked_class["seeds"]["ana"]
+    before = answers.load_reference(refs, "toy", {"seed": seed},
+                                    source=answers.source_digest(attacked_class["src"] / "toy.ipynb"))
+    assert before is not None                                 # the export's references hold for its chapter
+    nb = nbformat.read(src / "toy.ipynb", as_version=4)
+    nb.cells.append(nbformat.v4.new_markdown_cell("A note the teacher added after the export."))
+    nbformat.write(nb, src / "toy.ipynb")                     # the chapter changed since its references
+    with pytest.raises(answers.StaleReferenceError, match="another version of toy"):
+        answers.load_reference(refs, "toy", {"seed": seed}, source=answers.source_digest(src / "toy.ipynb"))
+    subs = tmp_path / "subs"
+    shutil.copytree(attacked_class["subs"] / "ana", subs / "ana")
+    lines = []
+    grades = grading.grade_submissions(subs, tmp_path / "grades", timeout=20, source_dir=src,
+                                       references=refs, roster=attacked_class["roster"], log=lines.append)
+    assert grades[0].points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}
+    assert any("another version of toy" in line for line in lines), lines
+    assert answers.load_reference(refs, "toy", {"seed": seed}, source=answers.source_digest(src / "toy.ipynb"))

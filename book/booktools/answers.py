@@ -41,7 +41,7 @@ from pathlib import Path
 __all__ = ["REFERENCE_TIMEOUT", "ANSWER_TAG", "SELF_CHECK_TAG", "CAPTURE_TAG", "CAPTURE_MIME", "answer_label", "answer_specs", "encode",
            "is_right", "capture", "capture_source", "self_check_source", "check_data", "self_check", "prepare", "captured",
            "cell_errors", "execute_captured", "error_text", "exercise_number", "fill_self_checks", "reference_path",
-           "store_reference", "load_reference",
+           "store_reference", "load_reference", "source_digest", "StaleReferenceError",
            "ReferenceIntegrityError", "tolerance"]
 
 ANSWER_TAG = "answer:"
@@ -466,8 +466,42 @@ class ReferenceIntegrityError(ValueError):
     """A stored reference file fails its keyed digest (:mod:`booktools.signing`): written by someone else."""
 
 
-def store_reference(folder, stem, parameters, values, specs):
+class StaleReferenceError(ValueError):
+    """A stored reference file was computed from another version of the chapter or of the code (its
+    :func:`source_digest` differs): its answers may no longer be the chapter's."""
+
+
+def source_digest(notebook):
+    """A digest of what the teacher's answers of chapter ``notebook`` (a path) are computed from.
+
+    The SHA-256 of the source notebook's bytes, of every module of ``ddfilter_lite`` with its data
+    files (:func:`ddfilter_lite.engine.hash_science_sources`) and of the book's tooling
+    (``booktools``, which exports and runs it). A reference stored under another digest is stale:
+    the chapter or the code changed between the export and the grading.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> (d / "a.ipynb").write_text("{}") and (d / "b.ipynb").write_text("{ }") and None
+    >>> source_digest(d / "a.ipynb") == source_digest(d / "a.ipynb") != source_digest(d / "b.ipynb")
+    True
+    """
+    from ddfilter_lite.engine import hash_science_sources
+
+    h = hashlib.sha256(Path(notebook).read_bytes())
+    hash_science_sources(h)
+    for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def store_reference(folder, stem, parameters, values, specs, source=None):
     """Write the teacher's captured answers (see :func:`reference_path`) with their keyed digest; returns the path.
+
+    ``source``: the :func:`source_digest` of the chapter the answers were computed from, kept in the
+    file so that :func:`load_reference` can tell a stale file.
 
     The file is written under a temporary name and renamed: a grader reading it while it is
     written (another ``./run grade`` on the same folder) finds the whole file or none.
@@ -480,7 +514,7 @@ def store_reference(folder, stem, parameters, values, specs):
     path = reference_path(folder, stem, parameters)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
-    payload = {"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs}
+    payload = {"stem": stem, "parameters": parameters or {}, "values": values, "specs": specs, "source": source}
     try:
         tmp.write_text(json.dumps(signing.sign(payload)))
         os.replace(tmp, path)
@@ -489,14 +523,19 @@ def store_reference(folder, stem, parameters, values, specs):
     return path
 
 
-def load_reference(folder, stem, parameters):
+def load_reference(folder, stem, parameters, source=None):
     """The stored ``(values, specs)`` of :func:`store_reference`, or None when there are none.
+
+    ``source``: the current :func:`source_digest` of the chapter; when given, a file stored under
+    another digest is refused as stale.
 
     Raises
     ------
     ReferenceIntegrityError
         The file exists but its keyed digest does not match its content (or it is not JSON, or
         it is the file of another chapter or parameter set): it was not written by this grader.
+    StaleReferenceError
+        The file is sound but was computed from another version of the chapter or the code.
     """
     from booktools import signing
 
@@ -512,4 +551,7 @@ def load_reference(folder, stem, parameters):
     if data.get("stem") != stem or data.get("parameters") != (parameters or {}):
         raise ReferenceIntegrityError(f"reference file {path} holds {data.get('stem')} {data.get('parameters')}, "
                                       f"not {stem} {parameters or {}}")
+    if source is not None and data.get("source") != source:
+        raise StaleReferenceError(f"reference file {path} was computed from another version of {stem} or of the "
+                                  f"code (source digest {data.get('source')}, now {source})")
     return data["values"], data["specs"]

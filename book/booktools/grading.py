@@ -112,8 +112,10 @@ def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=
     With a ``cache`` folder, each chapter and parameter set is computed once: a grade that
     needs a reference another thread of this process is computing waits for it and reads the
     stored file (``./run grade --jobs N``). A stored file that fails its keyed digest
-    (:class:`booktools.answers.ReferenceIntegrityError`) is computed again and replaced; the
-    event is appended to the list ``events``.
+    (:class:`booktools.answers.ReferenceIntegrityError`), or was computed from another version of
+    the chapter or the code (:class:`booktools.answers.StaleReferenceError`, by
+    :func:`booktools.answers.source_digest`), is computed again and replaced; the event is
+    appended to the list ``events``.
 
     Raises
     ------
@@ -122,17 +124,18 @@ def reference_answers(stem, parameters, *, cache=None, source_dir=None, timeout=
     """
     if cache is None:
         return _compute_reference(stem, parameters, source_dir, timeout)
+    source = answers.source_digest(Path(source_dir or repo_root() / "notebooks") / f"{stem}.ipynb")
     with _reference_lock(answers.reference_path(cache, stem, parameters)):
         try:
-            stored = answers.load_reference(cache, stem, parameters)
-        except answers.ReferenceIntegrityError as exc:
+            stored = answers.load_reference(cache, stem, parameters, source=source)
+        except (answers.ReferenceIntegrityError, answers.StaleReferenceError) as exc:
             stored = None
             if events is not None:
                 events.append(f"{exc}: recomputed")
         if stored is not None:
             return stored
         values, specs = _compute_reference(stem, parameters, source_dir, timeout)
-        answers.store_reference(cache, stem, parameters, values, specs)
+        answers.store_reference(cache, stem, parameters, values, specs, source=source)
         return values, specs
 
 

@@ -286,6 +286,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     for path, nb in read.items():
         student, teacher, labels, removed = split_notebook(nb, path.name)
         params = declared_parameters(path, parameters)
+        digest = _answers.source_digest(path)   # what its answers are computed from (stale references)
         for sub, version, bucket in (("student", student, report.student), ("teacher", teacher, report.teacher)):
             if params:
                 version.metadata.setdefault("papermill", {})  # papermill records the parameters here
@@ -297,7 +298,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
                         cell.metadata.pop("tags", None)
             version.cells.insert(0, nbformat.v4.new_markdown_cell(install_note()))
             version.metadata.setdefault("ddfilter_lite", {})["export"] = {"set": sub, "source": f"notebooks/{path.name}",
-                                                                          "parameters": params}
+                                                                          "parameters": params, "digest": digest}
             target = out / sub / path.name
             nbformat.write(version, target)
             bucket.append(target)
@@ -362,7 +363,7 @@ def _execute_teacher(out, path, references):
     if error is None and all(label in values for label in specs):
         # one file per chapter and parameter set: teacher notebooks running at once never share one
         _answers.store_reference(references, Path(export.get("source", path.name)).stem,
-                                 dict(export.get("parameters") or {}), values, specs)
+                                 dict(export.get("parameters") or {}), values, specs, source=export.get("digest"))
     student = out / "student" / path.name
     if student.exists():
         nbformat.write(_answers.fill_self_checks(nbformat.read(student, as_version=4), values, specs), student)
