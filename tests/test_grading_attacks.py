@@ -441,7 +441,7 @@ def test_the_residual_exercises_accept_every_convention_on_the_students_own_syst
     import numpy as np
 
     from ddfilter_lite.comparison.experiments import univariate_experiment
-    from ddfilter_lite.direct.fits import fit_arx, fit_oe
+    from ddfilter_lite.direct import fit_arx, fit_oe
     from ddfilter_lite.direct.residuals import oe_residual_autocorrelation
     from ddfilter_lite.foundations.models import LinearStateSpace, stationary_initial
     from ddfilter_lite.standard.datasets import simulate_identification
