@@ -7,7 +7,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from booktools import teaching
+from booktools import answers, teaching
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -111,8 +111,9 @@ def test_the_command_line_reports_what_it_wrote(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "1 student and 1 teacher notebooks with 4 exercises" in proc.stdout
     nb = nbformat.read(tmp_path / "student" / "ch02_intuition.ipynb", as_version=4)
+    digest = answers.source_digest(teaching.repo_root() / "notebooks" / "ch02_intuition.ipynb")
     assert nb.metadata["ddfilter_lite"]["export"] == {"set": "student", "source": "notebooks/ch02_intuition.ipynb",
-                                                      "parameters": {"seed": 7}}
+                                                      "parameters": {"seed": 7}, "digest": digest}
     bad = subprocess.run([sys.executable, "-m", "booktools.teaching", "--out", str(tmp_path), "--only", "nope"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "no notebook named ['nope']" in bad.stderr
