@@ -11,7 +11,7 @@ import re
 
 import numpy as np
 from matplotlib.lines import Line2D
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import MaxNLocator, NullFormatter
 
 from booktools import plots
 
@@ -73,6 +73,10 @@ def constraint_figure(e, truth, title):
     ax.plot(truth["Q"], truth["R"], "k*", ms=14, label="truth")
     ax.set_xlabel(r"estimate $\hat{Q}$")
     ax.set_ylabel(r"estimate $\hat{R}$")
+    # at most five ticks a side: with the default count, the small estimates of some seeds
+    # (ticks 0.0000, 0.0025, ...) gave labels wider than their spacing
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
+    ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     return fig
