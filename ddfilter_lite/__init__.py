@@ -77,6 +77,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.metrics` -- the NRMSE fit (Eq. 7.20) and the SNR (Eq. 7.4)
 - :mod:`~ddfilter_lite.comparison.correlation_methods` -- ICM against DCM (ALS): the variance claim of Section 4.2.4
 - :mod:`~ddfilter_lite.comparison.open_questions` -- the thesis's open questions as replicas: predicted or filtered, z = c2 x
+- :mod:`~ddfilter_lite.comparison.warmup` -- compile the package's numba kernels once, before a run: warm_up
 - :mod:`~ddfilter_lite.comparison.studies` -- seeded, resumable Monte-Carlo runs of any replica function
 - :mod:`~ddfilter_lite.comparison.study_files` -- a Chapter 7 comparison described by a TOML file: the loader
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results

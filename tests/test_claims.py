@@ -700,3 +700,21 @@ def test_tallies_keep_the_questions_of_the_book_apart():
     t = cl.tallies([{"kind": "claim", "verdict": cl.REFUTED}, {"kind": "question", "verdict": cl.REFUTED},
                     {"kind": "question", "verdict": cl.CONFIRMED}])
     assert t["claim"][cl.REFUTED] == 1 and t["question"][cl.REFUTED] == 1 and sum(t["claim"].values()) == 1
+
+
+def test_a_lazy_resample_gives_the_rows_of_an_eager_one():
+    """A resample indexes each array when it is first read (ResampledGroup); the rows are those the same
+    generator gives when every array of every group is indexed at once."""
+    from ddfilter_lite.claims.stability import resample
+
+    rng = np.random.default_rng(3)
+    arrays = {"E1": {"a": rng.normal(size=(40, 2)), "b": np.arange(40.0)},
+              "E2": {"c": rng.normal(size=(25, 1, 1)), "m": np.array(["x"] * 25, dtype=object)}}
+    lazy = resample(arrays, np.random.default_rng(9))
+    eager_rng = np.random.default_rng(9)
+    for g, group in arrays.items():
+        n = next(iter(group.values())).shape[0]
+        idx = eager_rng.integers(0, n, size=n)
+        for k, a in group.items():
+            assert np.array_equal(lazy[g][k], a[idx])
+        assert lazy[g].read() == sorted(group)

@@ -158,6 +158,28 @@ def _warm_up_matplotlib(env):
                    env={**os.environ, **{k: str(v) for k, v in env.items()}})
 
 
+def _warm_up_kernels(env, sources, jobs, log):
+    # Compile the package's numba kernels into the build's cache before the first notebook starts
+    # (ddfilter_lite.comparison.warmup): on a cold cache two notebooks that start together would
+    # each compile the same kernels. A warm cache only loads them.
+    if not any("ddfilter_lite" in src.read_text(encoding="utf-8") for src in sources):
+        return None
+    started = time.perf_counter()
+    code = ("import json; from ddfilter_lite.comparison.warmup import warm_up; "
+            f"print(json.dumps(warm_up({max(1, int(jobs))})))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, **{k: str(v) for k, v in env.items()},
+                               "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1"),
+                               "DDFILTER_COMPILE_NOTICE": "0"})
+    if done.returncode:
+        raise BuildError(f"compiling the package's numba kernels failed:\n{done.stderr.strip()[-3000:]}")
+    groups = json.loads(done.stdout.strip().splitlines()[-1])
+    seconds = time.perf_counter() - started
+    log(f"numba kernels ready in {seconds:.1f} s ("
+        + ", ".join(f"{name} {t:.1f} s" for name, t in groups.items()) + ")")
+    return seconds
+
+
 def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1, results_dir=None):
     """Execute ``sources`` with papermill into ``site/notebooks``; returns a NotebookRun per notebook.
 
@@ -570,6 +592,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir
     jobs = min(jobs, len(sources))   # how many notebooks can run at once
     parameters = split_cores(sources, parameters, jobs)
     _warm_up_matplotlib(_tool_environment(build))
+    warm_up_seconds = _warm_up_kernels(_tool_environment(build), sources, jobs, log)
     phase = time.perf_counter()
     runs = execute_notebooks(sources, site, run_id, parameters, log, jobs=jobs, results_dir=results_dir)
     wall = time.perf_counter() - phase
@@ -593,6 +616,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir
         "started_at": report.started_at,
         "jobs": jobs,
         "notebook_seconds": wall,
+        "kernel_warm_up_seconds": warm_up_seconds,   # before the first notebook (None: no notebook needs them)
         "notebooks": [asdict(r) for r in runs],
         "figures": [asdict(r) for r in records],
     }

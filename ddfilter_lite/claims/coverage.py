@@ -18,6 +18,7 @@ with the thesis's text.
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from collections.abc import Mapping
@@ -283,8 +284,16 @@ def copied_runs(gist, text, n=8):
     >>> copied_runs("a fixed rate breaks once the rate moves", "the filter fails as soon as that rate changes")
     []
     """
-    g, t = _words(gist), _words(text)
+    g = _words(gist)
     if len(g) < n:
         return []
-    grams = {tuple(t[i:i + n]) for i in range(len(t) - n + 1)}
+    grams = _grams(text, int(n))
     return [" ".join(g[i:i + n]) for i in range(len(g) - n + 1) if tuple(g[i:i + n]) in grams]
+
+
+@functools.lru_cache(maxsize=4)
+def _grams(text, n):
+    """The runs of ``n`` consecutive words of ``text``: made once per text (a whole thesis is checked
+    against every gist)."""
+    t = _words(text)
+    return frozenset(tuple(t[i:i + n]) for i in range(len(t) - n + 1))

@@ -21,7 +21,7 @@ import numpy as np
 
 from ddfilter_lite.claims.records import N_RESAMPLES, ClaimError
 
-__all__ = ["Replicas", "resample", "resampled_verdicts", "stability_share", "resample_entropy"]
+__all__ = ["Replicas", "ResampledGroup", "resample", "resampled_verdicts", "stability_share", "resample_entropy"]
 
 
 @dataclass(frozen=True)
@@ -102,9 +102,44 @@ def resample_entropy(seed, label):
     return [*ints, zlib.crc32(str(label).encode())]
 
 
+class ResampledGroup(Mapping):
+    """The arrays of one group of a bootstrap resample: ``group[k][rows]``, each made when first read.
+
+    A rule's evidence usually reads a few of a group's arrays (the fits of one experiment, say) out of many
+    (every estimate, every failure message); indexing only those keeps a resample's cost to what the rule
+    uses. The values are the same as indexing every array at once.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = ResampledGroup({"a": np.arange(5), "b": np.arange(5) * 10}, np.array([4, 4, 0]))
+    >>> g["b"].tolist(), len(g), sorted(g), g.read()
+    ([40, 40, 0], 2, ['a', 'b'], ['b'])
+    """
+
+    def __init__(self, group, rows):
+        self._group, self._rows, self._made = group, rows, {}
+
+    def __getitem__(self, key):
+        if key not in self._made:
+            self._made[key] = self._group[key][self._rows]
+        return self._made[key]
+
+    def __iter__(self):
+        return iter(self._group)
+
+    def __len__(self):
+        return len(self._group)
+
+    def read(self):
+        """The names of the arrays made so far."""
+        return sorted(self._made)
+
+
 def resample(arrays, rng):
     """One bootstrap resample of checked ``arrays`` (see :meth:`Replicas.arrays`): per group, rows drawn with
-    replacement, the same rows for every array of the group.
+    replacement, the same rows for every array of the group (each array indexed when first read:
+    :class:`ResampledGroup`).
 
     Examples
     --------
@@ -116,8 +151,7 @@ def resample(arrays, rng):
     out = {}
     for g, group in arrays.items():
         n = next(iter(group.values())).shape[0]
-        idx = rng.integers(0, n, size=n)
-        out[g] = {k: a[idx] for k, a in group.items()}
+        out[g] = ResampledGroup(group, rng.integers(0, n, size=n))
     return out
 
 

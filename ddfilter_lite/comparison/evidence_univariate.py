@@ -18,7 +18,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ddfilter_lite import _checks
-from ddfilter_lite.claims.stability import Replicas
+from ddfilter_lite.claims.stability import Replicas, ResampledGroup
 from ddfilter_lite.comparison.paired import paired_difference
 
 __all__ = ["iqr", "estimate_spreads", "fit_quantiles", "fit_spreads", "paired_by_setting", "paired_intervals",
@@ -330,6 +330,25 @@ def paired_ci(a, b, level=0.95):
 _FAILED, _MESSAGES = "failed solutions", "failure messages"
 
 
+class _ArraysOf(Mapping):
+    """A run's arrays inside one group of :func:`results_replicas`: the group without its failure flags and
+    messages, read through (a resample's arrays are indexed when first read)."""
+
+    def __init__(self, group):
+        self._group = group
+
+    def __getitem__(self, key):
+        if key in (_FAILED, _MESSAGES):
+            raise KeyError(key)
+        return self._group[key]
+
+    def __iter__(self):
+        return (k for k in self._group if k not in (_FAILED, _MESSAGES))
+
+    def __len__(self):
+        return len(self._group) - 2
+
+
 def results_replicas(results, evidence, seed=None):
     """The replicas of stored Monte-Carlo results as :class:`~ddfilter_lite.claims.stability.Replicas`.
 
@@ -363,14 +382,18 @@ def results_replicas(results, evidence, seed=None):
     if not isinstance(results, Mapping) or not results:
         raise ValueError("results must be a non-empty mapping name -> ExperimentResults")
     templates = dict(results)
-    samples = {str(name): {**r.arrays, _FAILED: r.failed, _MESSAGES: r.messages} for name, r in templates.items()}
+    # the messages as Python strings (an object array): a resample copies references, not 300
+    # characters a cell
+    samples = {str(name): {**r.arrays, _FAILED: r.failed, _MESSAGES: np.asarray(r.messages, dtype=object)}
+               for name, r in templates.items()}
 
     def rebuilt(groups):
         out = {}
         for name, r in templates.items():
             g = groups[str(name)]
-            out[name] = replace(r, arrays={k: v for k, v in g.items() if k not in (_FAILED, _MESSAGES)},
-                                failed=g[_FAILED], messages=g[_MESSAGES])
+            # a resample's arrays stay lazy (each indexed when the evidence first reads it)
+            arrays = g if isinstance(g, ResampledGroup) else dict(g)
+            out[name] = replace(r, arrays=_ArraysOf(arrays), failed=g[_FAILED], messages=g[_MESSAGES])
         return evidence(out)
 
     return Replicas(samples, rebuilt, seed=seed)

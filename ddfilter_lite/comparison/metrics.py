@@ -7,6 +7,7 @@ import scipy.linalg as sla
 from numba import njit
 
 from ddfilter_lite import _checks
+from ddfilter_lite.engine.compiling import kernel_array
 from ddfilter_lite.foundations.kalman import SteadyStateFilter, steady_state_kalman
 from ddfilter_lite.foundations.models import check_input
 
@@ -131,9 +132,10 @@ def filter_fit(flt, y, z, start, u=None, restart=False):
     start = int(start)
     if restart and flt.nu and start == 0:
         raise ValueError("restart=True needs start >= 1 when the filter has an input (u[start - 1] is used)")
-    spread2, err2 = _filter_fit_kernel(np.ascontiguousarray(flt.A1), np.ascontiguousarray(flt.By0),
-                                       np.ascontiguousarray(flt.Bu1), np.ascontiguousarray(y), np.ascontiguousarray(u),
-                                       np.ascontiguousarray(z), start, start if restart else 0)
+    # writable float copies where needed: one compiled version of the kernel (engine.compiling.kernel_array)
+    spread2, err2 = _filter_fit_kernel(kernel_array(flt.A1), kernel_array(flt.By0), kernel_array(flt.Bu1),
+                                       kernel_array(y), kernel_array(u), kernel_array(z),
+                                       start, start if restart else 0)
     with np.errstate(invalid="ignore", over="ignore"):
         return _fit_percent(np.sqrt(err2), np.sqrt(spread2))
 

@@ -294,7 +294,7 @@ def oe_evaluate(theta, data, jacobian=True, hessian=False):
     theta = np.ascontiguousarray(theta, dtype=float)
     hessian = bool(hessian)
     jacobian = bool(jacobian) or hessian
-    r, J, _, _ = _oe_kernel(theta, data.z, regressor_inputs(data), jacobian, False)
+    r, J, _, _ = _oe_kernel(theta, data.z, regressor_inputs(data), jacobian, False, 0)   # as OEProblem calls it
     S2 = _oe_second_order(theta, r, J) if hessian else None
     r = r.reshape(data.n - 1, theta.shape[0])
     J = J if jacobian else None

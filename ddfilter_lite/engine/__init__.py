@@ -31,7 +31,7 @@ from ddfilter_lite.engine.blocks import (  # noqa: F401
     run_sizes,
     write_block,
 )
-from ddfilter_lite.engine.compiling import ENV_NOTICE, cache_location, compile_notice, compile_seconds  # noqa: F401
+from ddfilter_lite.engine.compiling import ENV_NOTICE, cache_location, compile_notice, compile_seconds, kernel_array  # noqa: F401
 from ddfilter_lite.engine.environment import (  # noqa: F401
     NOT_IN_REPLICAS,
     describe_environment,
@@ -63,7 +63,7 @@ __all__ = [
     "one_blas_thread", "run_tasks", "watch_parent",
     "BLOCK_FORMAT", "Block", "BlockError", "array_checksum", "block_name", "parse_block_name", "read_block",
     "write_block", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size", "run_sizes",
-    "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds",
+    "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds", "kernel_array",
     "NOT_IN_REPLICAS", "describe_environment", "environment_digest", "hash_science_sources", "numeric_environment",
     "science_sources",
     "compare_runs", "export_run", "replica_rows", "run_manifest", "summary_table",

@@ -15,9 +15,34 @@ import sys
 import time
 from contextlib import contextmanager
 
-__all__ = ["ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds"]
+__all__ = ["ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds", "kernel_array"]
 
 ENV_NOTICE = "DDFILTER_COMPILE_NOTICE"   # "0" silences the notice (the book's build logs its own)
+
+
+def kernel_array(a):
+    """``a`` as a C-ordered, writable float64 array (a copy only when it is not one already).
+
+    numba compiles one machine-code version of a kernel per argument type, and a read-only
+    array (a model's frozen matrix) is a type of its own: passing every array through here
+    keeps each kernel at one version, so a cold cache compiles it once, not once per mix of
+    read-only and writable arguments. The values are unchanged.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> frozen = np.eye(2)
+    >>> frozen.flags.writeable = False
+    >>> out = kernel_array(frozen)
+    >>> out.flags.writeable, out.flags.c_contiguous, out.dtype.name, bool(np.all(out == frozen))
+    (True, True, 'float64', True)
+    >>> ready = np.zeros((2, 2))
+    >>> kernel_array(ready) is ready
+    True
+    """
+    import numpy as np
+
+    return np.require(a, dtype=np.float64, requirements=("C", "W"))
 
 
 def cache_location():
@@ -112,3 +137,4 @@ def compile_notice(stream=None):
             count, seconds = _WATCH.count - before[0], _WATCH.seconds - before[1]
             if count:
                 _say(f"compiled {count} numba kernel{'s' if count > 1 else ''} in {seconds:.1f} s", stream)
+

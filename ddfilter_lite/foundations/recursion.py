@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from ddfilter_lite import _checks
+from ddfilter_lite.engine.compiling import kernel_array
 
 __all__ = ["state_recursion", "state_recursion_loop", "state_recursion_lfilter", "transfer_coefficients",
            "MAX_POLYNOMIAL_ORDER"]
@@ -130,7 +131,7 @@ def state_recursion(M, v):
     True
     """
     M, v = _check(M, v)
-    return _recursion_kernel(np.ascontiguousarray(M), np.ascontiguousarray(v))
+    return _recursion_kernel(kernel_array(M), kernel_array(v))   # one compiled version (engine.compiling)
 
 
 def state_recursion_lfilter(M, v):

@@ -28,6 +28,7 @@ import scipy.linalg as sla
 from numba import njit
 
 from ddfilter_lite import _checks
+from ddfilter_lite.engine.compiling import kernel_array
 from ddfilter_lite.foundations.models import check_covariance
 
 __all__ = ["NoStabilizingSolutionError", "filter_form_gain", "solve_filter_dare"]
@@ -256,8 +257,8 @@ def solve_filter_dare(A, C, Q, R):
 
 def _dare(A, C, GQG, R):
     """:func:`solve_filter_dare` without the argument checks (``R`` positive definite)."""
-    P, steps, residual = _doubling_kernel(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(C, dtype=float),
-                                          np.ascontiguousarray(GQG, dtype=float), np.ascontiguousarray(R, dtype=float),
+    # writable copies where needed: one compiled version of the kernel (engine.compiling.kernel_array)
+    P, steps, residual = _doubling_kernel(kernel_array(A), kernel_array(C), kernel_array(GQG), kernel_array(R),
                                           1e-14, 64)
     if steps > 0 and residual <= 1e-10 and np.all(np.isfinite(P)):
         return P
