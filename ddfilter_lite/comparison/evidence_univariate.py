@@ -149,7 +149,11 @@ def paired_intervals(results, a, b, component=0, level=0.95):
     >>> bool(1.0 < lo < 2.0 < hi < 3.0)
     True
     """
-    return {key: d["ci"] for key, d in paired_by_setting(results, a, b, component, level).items()}
+    if not isinstance(results, Mapping) or not results:
+        raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
+    # the intervals of paired_by_setting, without its Wilcoxon test (the stability resamples recompute them)
+    return {key: paired_ci(r.fit(a)[:, component], r.fit(b)[:, component], level=level)["ci"]
+            for key, r in results.items()}
 
 
 def median_losses(results, solution, reference="Baseline", component=0):
@@ -166,7 +170,11 @@ def median_losses(results, solution, reference="Baseline", component=0):
     >>> {k: round(v, 1) for k, v in median_losses({"demo": res}, "Direct").items()}
     {'demo': 1.8}
     """
-    return {key: d["median"] for key, d in paired_by_setting(results, reference, solution, component).items()}
+    if not isinstance(results, Mapping) or not results:
+        raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
+    # the median of paired_by_setting, without its Wilcoxon test (the stability resamples recompute it)
+    return {key: paired_ci(r.fit(reference)[:, component], r.fit(solution)[:, component])["median"]
+            for key, r in results.items()}
 
 
 def better_solution(result, candidates, component=0):
