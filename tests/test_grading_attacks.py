@@ -529,3 +529,22 @@ def test_a_reference_of_another_version_of_the_chapter_is_recomputed_and_reporte
     assert grades[0].points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}
     assert any("another version of toy" in line for line in lines), lines
     assert answers.load_reference(refs, "toy", {"seed": seed}, source=answers.source_digest(src / "toy.ipynb"))
+
+
+def test_the_sandbox_gets_the_graders_compiled_kernels(tmp_path, monkeypatch):
+    """The grader's numba cache (./run's NUMBA_CACHE_DIR, inside the checkout) is copied into the
+    kernel's private home, where the kernel's NUMBA_CACHE_DIR points: a submission loads the compiled
+    kernels instead of compiling them all again (a fresh clone has none beside the sources)."""
+    cache = tmp_path / "numba"
+    (cache / "direct_0123abcd").mkdir(parents=True)
+    (cache / "direct_0123abcd" / "oe._oe_kernel-147.py311.nbi").write_bytes(b"index")
+    (cache / "direct_0123abcd" / "oe._oe_kernel-147.py311.1.nbc").write_bytes(b"code")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    box = sandbox.Sandbox.create("process")
+    try:
+        box.seed_caches()
+        inside = Path(box.environment()["NUMBA_CACHE_DIR"].replace("/home/student", str(box.home)))
+        assert (inside / "direct_0123abcd" / "oe._oe_kernel-147.py311.1.nbc").read_bytes() == b"code"
+        assert (inside / "direct_0123abcd" / "oe._oe_kernel-147.py311.nbi").read_bytes() == b"index"
+    finally:
+        box.cleanup()

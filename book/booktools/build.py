@@ -144,8 +144,15 @@ def tool_cache_dirs(build_dir):
             "NUMBA_CACHE_DIR": base / "numba"}
 
 
-def _tool_environment(build_dir):
+def _tool_environment(build_dir, root=None):
+    """:func:`tool_cache_dirs` of ``build_dir``, created; with ``root`` (the checkout whose notebooks
+    run), numba's compiled kernels are the checkout's own (``root/_build``), shared by every build of
+    it wherever it writes: numba keys each kernel by its source file's path and checks the file's
+    stamp before it loads one, so a shared cache can only save compiling, never change a number,
+    and a build into a fresh folder (the tests') does not compile every kernel again."""
     dirs = tool_cache_dirs(build_dir)
+    if root is not None:
+        dirs["NUMBA_CACHE_DIR"] = tool_cache_dirs(Path(root) / "_build")["NUMBA_CACHE_DIR"]
     for path in dirs.values():
         path.mkdir(parents=True, exist_ok=True)
     return dirs
@@ -191,7 +198,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1,
     whatever ``jobs`` is (each draws from its own seeds); only the times change.
     """
     out_dir = site / "notebooks"
-    tools = _tool_environment(site.parent)
+    tools = _tool_environment(site.parent, root=Path(sources[0]).resolve().parents[1] if sources else None)
     lock = threading.Lock()
     say = log
 
@@ -592,7 +599,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir
     jobs = min(jobs, len(sources))   # how many notebooks can run at once
     parameters = split_cores(sources, parameters, jobs)
     _warm_up_matplotlib(_tool_environment(build))
-    warm_up_seconds = _warm_up_kernels(_tool_environment(build), sources, jobs, log)
+    warm_up_seconds = _warm_up_kernels(_tool_environment(build, root), sources, jobs, log)
     phase = time.perf_counter()
     runs = execute_notebooks(sources, site, run_id, parameters, log, jobs=jobs, results_dir=results_dir)
     wall = time.perf_counter() - phase
@@ -633,7 +640,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir
             shutil.rmtree(html_dir)
         cmd = _jupyter_book() + ["build", str(site), "--path-output", str(out), "-W", "--keep-going", "--builder", "html"]
         log("running: jupyter-book build (warnings are errors)")
-        env = {**os.environ, **{k: str(v) for k, v in _tool_environment(build).items()}}
+        env = {**os.environ, **{k: str(v) for k, v in _tool_environment(build, root).items()}}
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if proc.returncode != 0 or not (html_dir / "index.html").is_file():
             tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-60:])

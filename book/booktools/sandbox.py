@@ -316,8 +316,10 @@ class Sandbox:
 
         Else every kernel builds them anew: the font list takes seconds, and numba, which
         cannot write beside the read-only package, would compile every kernel of the book's
-        fits again (minutes for Chapter 6). Numba finds the copies under ``NUMBA_CACHE_DIR``
-        by the source folder's path, as it names its own cache folders.
+        fits again (minutes for Chapter 6). The kernels come from the grader's own
+        ``NUMBA_CACHE_DIR`` (``./run`` points it at the checkout's cache) and from ``__pycache__``
+        beside the sources; numba finds the copies under the kernel's ``NUMBA_CACHE_DIR`` by the
+        source folder's path, as it names its own cache folders.
         """
         import hashlib
 
@@ -329,6 +331,13 @@ class Sandbox:
             target.mkdir(parents=True, exist_ok=True)
             for font_list in Path(source).glob("fontlist-*.json"):
                 shutil.copy(font_list, target / font_list.name)
+        # numba's own cache folder (./run points NUMBA_CACHE_DIR at the checkout's): its subfolders
+        # are already named as numba names them, by the source folder's path
+        active = os.environ.get("NUMBA_CACHE_DIR")
+        if active and Path(active).is_dir():
+            for folder in Path(active).iterdir():
+                if folder.is_dir():
+                    shutil.copytree(folder, self.home / ".cache" / "numba" / folder.name, dirs_exist_ok=True)
         for cache in Path(ddfilter_lite.__file__).resolve().parent.rglob("__pycache__"):
             compiled = [p for p in cache.iterdir() if p.suffix in (".nbi", ".nbc")]
             if not compiled:
