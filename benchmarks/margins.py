@@ -94,6 +94,13 @@ ACCEPTED = {
     "test_lorenz.py:test_noise_levels_and_lag_matrix": _SAMPLING,
     "test_polynomial.py:test_a_long_record_reaches_the_baseline_with_the_right_order": _SAMPLING,
     "test_evidence_multivariate.py:test_tukey_share_by_hand_and_normal_closed_form": _SAMPLING,
+    "test_early_checks.py:test_transition_form_means_match_the_recursion_and_catch_a_wrong_mean":
+        "sampling bound: z-scores of 3000 seeded records' sample means against (3.20)-(3.21), below 4.5; the same "
+        "value on every kernel",
+    "test_early_checks.py:test_the_prediction_error_fit_converges_like_one_over_root_n": _SAMPLING,
+    "test_early_checks.py:test_the_least_squares_ar1_estimate_reaches_the_cramer_rao_bound": _SAMPLING,
+    "test_early_checks.py:test_mismatched_gains_against_a_brute_force_run_of_the_filter":
+        "not a tolerance: an ordering, a grid's own best pair is the minimum of its column (equal by construction)",
 }
 #: Largest spread of a site's use across kernel types that still counts as "the same on every kernel".
 SPREAD_LIMIT = 1e-6
