@@ -466,9 +466,14 @@ def png_width(path):
     return int.from_bytes(data[16:20], "big")
 
 
-def _auto_dpi(fig, display_px=WIDEST_PX, resolution=RESOLUTION):
-    """The smallest whole dpi, at least 150, at which the tight-cropped figure is ``resolution`` x ``display_px`` wide."""
-    fig.canvas.draw()
+def _auto_dpi(fig, display_px=WIDEST_PX, resolution=RESOLUTION, drawn=False):
+    """The smallest whole dpi, at least 150, at which the tight-cropped figure is ``resolution`` x ``display_px`` wide.
+
+    ``drawn``: the figure was drawn since its last change (:func:`lint_figure` draws it), so its
+    extents are current and it is not drawn again.
+    """
+    if not drawn:
+        fig.canvas.draw()
     width_in = fig.get_tightbbox(fig.canvas.get_renderer()).width + 0.2
     return max(150, math.ceil(resolution * display_px / width_in) + 2)
 
@@ -510,7 +515,7 @@ def show_figure(fig, number, *, dpi=None):
     path = folder / info.file
     problems = lint_figure(fig, diagram=info.diagram)
     auto = dpi is None
-    dpi = _auto_dpi(fig) if auto else dpi
+    dpi = _auto_dpi(fig, drawn=True) if auto else dpi   # lint_figure has just drawn it
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     for _ in range(3):  # the tight box moves a little with the dpi: scale up until the PNG is wide enough
         short = RESOLUTION * WIDEST_PX - png_width(path)
