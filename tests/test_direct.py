@@ -50,6 +50,18 @@ def central_gradient(f, A, h):
     return num
 
 
+def five_point_gradient(f, A, h):
+    """Five-point finite differences of the scalar ``f`` at ``A``: error O(h^4) from truncation and about
+    eps |f| / h from rounding, against O(h^2) and eps |f| / h for :func:`central_gradient`. At h = 1e-4 both
+    stay near 1e-12, where the central stencil at h = 1e-7 rounds to about 1e-9."""
+    num = np.empty_like(A)
+    for idx in np.ndindex(A.shape):
+        E = np.zeros_like(A)
+        E[idx] = h
+        num[idx] = (-f(A + 2 * E) + 8 * f(A + E) - 8 * f(A - E) + f(A - 2 * E)) / (12 * h)
+    return num
+
+
 def dataset(model, n, Sigma_e, rng, u=None):
     tr = simulate(model, n, rng, u=u)
     return IdentificationData(tr.y, desired_variable(tr.x, np.atleast_2d(Sigma_e), rng), u)
@@ -396,7 +408,11 @@ def test_replicas_that_crawled_near_the_barrier_now_converge(index):
     # the data residuals are orthogonal to the model's tangent directions that keep rho_L fixed
     theta = polished.theta
     row = np.zeros((3, 5))
-    row[:, :3] = central_gradient(lyapunov_radius, theta[:, :3], 1e-7)  # the gradient of rho_L, by differences
+    # the gradient of rho_L by five-point differences (independent of the barrier's analytic gradient the fit
+    # uses). The central stencil at h = 1e-7 rounded to ~1e-9, and that error in the tangent directions,
+    # times the large data gradient along the normal, put the check at 4e-7 to 1e-6 (a use of 0.044 to 0.097,
+    # moving with the BLAS kernel type); five points at h = 1e-4 put it at 1e-8 to 8e-8.
+    row[:, :3] = five_point_gradient(lyapunov_radius, theta[:, :3], 1e-4)
     _, _, Vt = np.linalg.svd(row.reshape(1, -1))
     tangent = Vt[1:].T  # 14 directions with d rho_L = 0
     r = oe_residuals(theta, d).ravel()
