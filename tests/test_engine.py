@@ -337,3 +337,48 @@ def test_no_worker_outlives_a_sigkilled_two_worker_run_by_10_s(tmp_path):
     for p in alive:   # leave nothing behind, whatever the verdict
         os.kill(p, signal.SIGKILL)
     assert not alive, f"{len(alive)} of the run's processes outlived it by 10 s"
+
+
+_CLAIMING = """
+import sys
+from pathlib import Path
+from ddfilter_lite.engine.store import claim_lock, release_lock
+folder = Path(sys.argv[1])
+print("ready", flush=True)
+i = 0
+while True:   # claim and release locks until killed
+    lock = folder / f"block_{i % 4}.lock"
+    claim_lock(lock, what="a block")
+    release_lock(lock)
+    i += 1
+"""
+
+
+def test_a_process_killed_while_it_claims_a_lock_leaves_none_or_a_complete_one(tmp_path):
+    """A lock is written whole before it appears: an empty lock (a kill between creating and writing it) was
+    unreadable, so only its age could clear it, and a resumed run waited a minute (62 s seen in the
+    kill-and-resume tests)."""
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from ddfilter_lite.engine.store import claim_lock
+
+    rng = random.Random(4)
+    for trial in range(12):
+        folder = tmp_path / f"t{trial}"
+        folder.mkdir()
+        with subprocess.Popen([sys.executable, "-c", _CLAIMING, str(folder)], stdout=subprocess.PIPE,
+                              text=True) as proc:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(rng.uniform(0.005, 0.05))
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+        for lock in folder.glob("*.lock"):
+            record = json.loads(lock.read_text())   # complete: never empty or half written
+            assert record["pid"] == proc.pid
+            started = time.monotonic()
+            assert claim_lock(lock) is None          # the dead holder's lock is taken over at once
+            assert time.monotonic() - started < 1.0

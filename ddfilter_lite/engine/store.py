@@ -225,24 +225,44 @@ def claim_lock(path, **about):
     path = Path(path)
     record = {"pid": os.getpid(), "host": socket.gethostname(),
               "started": datetime.now(UTC).isoformat(timespec="seconds"), **about}
-    for _ in range(3):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            if not _stale(path):
-                try:
-                    return json.loads(path.read_text())
-                except (OSError, ValueError):
-                    return {"pid": "?", "host": "?", "started": "?"}
+    # The record is written whole to a private file first and then hard-linked to ``path`` (which
+    # fails when ``path`` exists, as O_EXCL does): a process killed at any instant leaves either no
+    # lock or a complete one that names it, never an empty file, which only ageing could clear
+    # (a resumed run then waited a minute for it).
+    draft = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    draft.write_text(json.dumps(record))
+    try:
+        for _ in range(3):
             try:
-                path.unlink()
-            except FileNotFoundError:
-                pass
-            continue
+                _link_exclusive(draft, path)
+            except FileExistsError:
+                if not _stale(path):
+                    try:
+                        return json.loads(path.read_text())
+                    except (OSError, ValueError):
+                        return {"pid": "?", "host": "?", "started": "?"}
+                try:
+                    path.unlink()
+                except FileNotFoundError:
+                    pass
+                continue
+            return None
+        return {"pid": "?", "host": "?", "started": "?"}
+    finally:
+        draft.unlink(missing_ok=True)
+
+
+def _link_exclusive(draft, path):
+    """``path`` as a new name of ``draft`` (``FileExistsError`` when it exists); on a filesystem without hard
+    links, an exclusive create and one write."""
+    try:
+        os.link(draft, path)
+    except FileExistsError:
+        raise
+    except OSError:   # no hard links here: create exclusively, then write
+        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         with os.fdopen(fd, "w") as fh:
-            json.dump(record, fh)
-        return None
-    return {"pid": "?", "host": "?", "started": "?"}
+            fh.write(draft.read_text())
 
 
 def release_lock(path):
