@@ -158,11 +158,16 @@ def _tool_environment(build_dir, root=None):
     return dirs
 
 
+def _with_tools(tools):
+    """This process's environment with the tool folders ``tools`` (:func:`_tool_environment`) set."""
+    return {**os.environ, **{k: str(v) for k, v in tools.items()}}
+
+
 def _warm_up_matplotlib(env):
     # A fresh cache folder makes matplotlib build its font cache on first import, and say so on
     # stderr; do it here so no notebook cell prints it (stderr in a cell fails the book).
     subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, capture_output=True,
-                   env={**os.environ, **{k: str(v) for k, v in env.items()}})
+                   env=_with_tools(env))
 
 
 def _warm_up_kernels(env, sources, jobs, log):
@@ -175,9 +180,8 @@ def _warm_up_kernels(env, sources, jobs, log):
     code = ("import json; from ddfilter_lite.comparison.warmup import warm_up; "
             f"print(json.dumps(warm_up({max(1, int(jobs))})))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={**os.environ, **{k: str(v) for k, v in env.items()},
-                               "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1"),
-                               "DDFILTER_COMPILE_NOTICE": "0"})
+                          env={**_with_tools(env), "DDFILTER_COMPILE_NOTICE": "0",
+                               "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")})
     if done.returncode:
         raise BuildError(f"compiling the package's numba kernels failed:\n{done.stderr.strip()[-3000:]}")
     groups = json.loads(done.stdout.strip().splitlines()[-1])
@@ -640,7 +644,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir
             shutil.rmtree(html_dir)
         cmd = _jupyter_book() + ["build", str(site), "--path-output", str(out), "-W", "--keep-going", "--builder", "html"]
         log("running: jupyter-book build (warnings are errors)")
-        env = {**os.environ, **{k: str(v) for k, v in _tool_environment(build, root).items()}}
+        env = _with_tools(_tool_environment(build, root))
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if proc.returncode != 0 or not (html_dir / "index.html").is_file():
             tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-60:])

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ddfilter_lite import _checks
-from ddfilter_lite.claims.stability import Replicas, ResampledGroup
+from ddfilter_lite.claims.stability import Replicas
 from ddfilter_lite.comparison.paired import paired_difference
 
 __all__ = ["iqr", "estimate_spreads", "fit_quantiles", "fit_spreads", "paired_by_setting", "paired_intervals",
@@ -128,8 +128,7 @@ def paired_by_setting(results, a, b, component=0, level=0.95):
     >>> round(d["median"], 1), d["frac_a_better"], d["n"]
     (1.8, 1.0, 40)
     """
-    if not isinstance(results, Mapping) or not results:
-        raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
+    _check_settings(results)
     return {key: paired_difference(r.fit(a)[:, component], r.fit(b)[:, component], level=level)
             for key, r in results.items()}
 
@@ -149,11 +148,8 @@ def paired_intervals(results, a, b, component=0, level=0.95):
     >>> bool(1.0 < lo < 2.0 < hi < 3.0)
     True
     """
-    if not isinstance(results, Mapping) or not results:
-        raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
     # the intervals of paired_by_setting, without its Wilcoxon test (the stability resamples recompute them)
-    return {key: paired_ci(r.fit(a)[:, component], r.fit(b)[:, component], level=level)["ci"]
-            for key, r in results.items()}
+    return {key: d["ci"] for key, d in _paired_cis(results, a, b, component, level).items()}
 
 
 def median_losses(results, solution, reference="Baseline", component=0):
@@ -170,11 +166,19 @@ def median_losses(results, solution, reference="Baseline", component=0):
     >>> {k: round(v, 1) for k, v in median_losses({"demo": res}, "Direct").items()}
     {'demo': 1.8}
     """
+    # the median of paired_by_setting, without its Wilcoxon test (the stability resamples recompute it)
+    return {key: d["median"] for key, d in _paired_cis(results, reference, solution, component).items()}
+
+
+def _paired_cis(results, a, b, component, level=0.95):
+    """``key -> paired_ci(...)`` of fit ``a - b`` in each setting: :func:`paired_by_setting` without the Wilcoxon test."""
+    _check_settings(results)
+    return {key: paired_ci(r.fit(a)[:, component], r.fit(b)[:, component], level=level) for key, r in results.items()}
+
+
+def _check_settings(results):
     if not isinstance(results, Mapping) or not results:
         raise ValueError("results must be a non-empty mapping setting -> ExperimentResults")
-    # the median of paired_by_setting, without its Wilcoxon test (the stability resamples recompute it)
-    return {key: paired_ci(r.fit(reference)[:, component], r.fit(solution)[:, component])["median"]
-            for key, r in results.items()}
 
 
 def better_solution(result, candidates, component=0):
@@ -399,9 +403,8 @@ def results_replicas(results, evidence, seed=None):
         out = {}
         for name, r in templates.items():
             g = groups[str(name)]
-            # a resample's arrays stay lazy (each indexed when the evidence first reads it)
-            arrays = g if isinstance(g, ResampledGroup) else dict(g)
-            out[name] = replace(r, arrays=_ArraysOf(arrays), failed=g[_FAILED], messages=g[_MESSAGES])
+            # read through: a resample's arrays stay lazy (each indexed when the evidence first reads it)
+            out[name] = replace(r, arrays=_ArraysOf(g), failed=g[_FAILED], messages=g[_MESSAGES])
         return evidence(out)
 
     return Replicas(samples, rebuilt, seed=seed)

@@ -137,4 +137,3 @@ def compile_notice(stream=None):
             count, seconds = _WATCH.count - before[0], _WATCH.seconds - before[1]
             if count:
                 _say(f"compiled {count} numba kernel{'s' if count > 1 else ''} in {seconds:.1f} s", stream)
-
