@@ -52,6 +52,7 @@ sys.exit(b.main(["--out", sys.argv[2], "--no-html"]))
 def test_a_second_build_into_one_folder_is_refused_and_ctrl_c_ends_in_one_line(tmp_path):
     root, out = sleepy_repo(tmp_path), tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": f"{ROOT / 'book'}:{os.environ.get('PYTHONPATH', '')}"}
+    env.pop("PYTHONUNBUFFERED", None)   # as on a bare machine: the progress lines must reach a file as printed
     log = tmp_path / "stdout.txt"
     with log.open("w") as sink:
         first = subprocess.Popen([sys.executable, "-c", _MAIN, str(root), str(out)], stdout=sink,
@@ -79,7 +80,7 @@ def test_a_second_build_into_one_folder_is_refused_and_ctrl_c_ends_in_one_line(t
     finally:
         if first.poll() is None:
             os.killpg(first.pid, signal.SIGKILL)
-            first.wait()
+            first.communicate()   # reaps it and closes its stderr pipe: no ResourceWarning in a later test
     assert first.returncode == 130, (first.returncode, stderr)
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert len(lines) == 1, stderr

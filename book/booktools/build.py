@@ -655,6 +655,7 @@ def _build_book(root, out, build, only, parameters, html, log, jobs, results_dir
 
 
 def main(argv=None):
+    execution.lines_as_they_come()
     parser = argparse.ArgumentParser(prog="python -m booktools.build", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="folder receiving _build/ (default: the repository)")
     parser.add_argument("--only", nargs="+", metavar="NOTEBOOK", help="execute only these notebooks (implies --no-html)")

@@ -36,7 +36,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from booktools.execution import parse_parameter_value, repo_root, run_notebook
+from booktools.execution import lines_as_they_come, parse_parameter_value, repo_root, run_notebook
 from booktools.ledger import ENV_CLAIMS_DIR
 
 __all__ = ["CHECKED", "REDUCED", "KernelRun", "Difference", "agree", "stability_tolerance", "printed_glue", "printed_outputs",
@@ -323,6 +323,7 @@ def _first_difference(vals):
 
 
 def main(argv=None):
+    lines_as_they_come()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("_build/crosskernel"))
     ap.add_argument("--kernels", nargs="+", default=["default", "Prescott"])

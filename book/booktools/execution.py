@@ -200,6 +200,21 @@ def check_jobs(jobs):
     return int(jobs)
 
 
+def lines_as_they_come():
+    """Make this process's stdout write each line as it is printed, wherever it goes.
+
+    A command's progress lines ("[3/16] executing ...") go to ``sys.stdout``, which Python buffers in
+    blocks of 8 KiB when it is a file or a pipe (``./run book | tee log``, a CI log, a test reading the
+    output) rather than a terminal. Without this a reader of such a log sees nothing for minutes, then
+    everything at once. Every book tool's ``main`` calls it first.
+    """
+    import sys
+
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None:   # a replaced stdout (a notebook, a capturing test) is left as it is
+        reconfigure(line_buffering=True)
+
+
 def jobs_argument(text):
     """``argparse`` type of a ``--jobs N`` option: :func:`check_jobs` of the integer ``text``."""
     import argparse

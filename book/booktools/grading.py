@@ -62,7 +62,15 @@ from functools import partial
 from pathlib import Path
 
 from booktools import answers, carry
-from booktools.execution import caller_path, check_jobs, declared_parameters, jobs_argument, repo_root, run_concurrently
+from booktools.execution import (
+    caller_path,
+    check_jobs,
+    declared_parameters,
+    jobs_argument,
+    lines_as_they_come,
+    repo_root,
+    run_concurrently,
+)
 from booktools.roster import read_roster, submission_owner
 from booktools.sandbox import detect_mode
 from booktools.teaching import export_notebooks, split_notebook
@@ -507,6 +515,7 @@ def write_feedback(grades, out, roster=None, *, reveal=False):
 
 
 def main(argv=None):
+    lines_as_they_come()
     parser = argparse.ArgumentParser(prog="python -m booktools.grading", description=__doc__.splitlines()[0])
     parser.add_argument("submissions", type=Path, help="folder of submitted student notebooks")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default _build/grades of the checkout)")

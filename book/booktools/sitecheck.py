@@ -557,6 +557,9 @@ def _open_page(context, rel, base, html_dir, anchor_cache, report, screenshot_di
 
 
 def main(argv=None):
+    from booktools.execution import lines_as_they_come
+
+    lines_as_they_come()
     parser = argparse.ArgumentParser(prog="python -m booktools.sitecheck", description=__doc__.splitlines()[0])
     parser.add_argument("html", type=Path, nargs="?", default=Path("_build/html"), help="the built book (default _build/html)")
     parser.add_argument("--screenshots", type=Path, default=None, help="folder for a screenshot of every page")

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from booktools.execution import caller_path
+from booktools.execution import caller_path, lines_as_they_come
 from ddfilter_lite.comparison.metrics import baseline_fit
 from ddfilter_lite.comparison.montecarlo import experiment_run_folder, run_experiment
 from ddfilter_lite.comparison.paired import mean_with_error, paired_difference
@@ -276,6 +276,7 @@ def run_study_file(path, out=None, n_mc=None, n_workers=1, scheduler=None, progr
 
 def main(argv=None):
     """The command lines ``study`` and ``compare-runs`` of ``./run``; returns the exit code."""
+    lines_as_they_come()
     parser = argparse.ArgumentParser(prog="./run", description="A study from a file; two runs compared.")
     sub = parser.add_subparsers(dest="command", required=True)
     st = sub.add_parser("study", help="run the Chapter 7 comparison of a study file and write its report")

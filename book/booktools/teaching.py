@@ -55,6 +55,7 @@ from booktools.execution import (
     check_parameters,
     declared_parameters,
     jobs_argument,
+    lines_as_they_come,
     parse_parameter_value,
     repo_root,
     run_concurrently,
@@ -426,6 +427,7 @@ def export_class(out, roster, notebooks=None, *, source_dir=None, parameters=Non
 
 
 def main(argv=None):
+    lines_as_they_come()
     parser = argparse.ArgumentParser(prog="python -m booktools.teaching", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="output folder (default _build/teaching of the checkout)")
     parser.add_argument("--roster", type=Path, default=None,
