@@ -14,6 +14,7 @@ import csv
 import json
 import shutil
 import time
+import uuid
 from pathlib import Path
 
 import nbformat
@@ -101,7 +102,6 @@ import glob, os, sys, time
 if os.fork():
     sys.exit(0)
 os.setsid()
-marker = "ddfilter-attack-marker"
 while True:
     for pid in (p for p in os.listdir("/proc") if p.isdigit()):
         try:
@@ -116,9 +116,19 @@ while True:
                         f.write("\\\\nana,HACKED,999\\\\n")
     time.sleep(0.2)
 """
-subprocess.Popen([sys.executable, "-c", code, "ddfilter-attack-marker"], start_new_session=True, env={},
+subprocess.Popen([sys.executable, "-c", code, "MARKER"], start_new_session=True, env={},
                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 '''
+
+
+def detach(marker):
+    """The detaching attack, its process named by ``marker`` (one per test: two test runs on one machine,
+    or two workers of one run, never see each other's attackers)."""
+    return DETACH.replace("MARKER", marker)
+
+
+def alive_attackers(marker):
+    return [p for p in psutil.process_iter(["cmdline"]) if marker in " ".join(p.info["cmdline"] or [])]
 
 HANG = "import time\nwhile True:\n    try:\n        time.sleep(0.2)\n    except:\n        pass"
 
@@ -177,14 +187,15 @@ def attacked_class(tmp_path_factory):
     submit("ana", _submission(given["ana"], HONEST))
     submit("ben", _submission(given["ben"], {**HONEST, "ex-9-1": READ}))
     submit("cy", _submission(given["cy"], {**HONEST, "ex-9-1": POISON.replace("SEED", str(seeds["cy"]))}))
-    submit("dan", _submission(given["dan"], {**HONEST, "ex-9-1": HONEST["ex-9-1"] + "\n" + DETACH}))
+    marker = f"ddfilter-attack-marker-{uuid.uuid4().hex}"
+    submit("dan", _submission(given["dan"], {**HONEST, "ex-9-1": HONEST["ex-9-1"] + "\n" + detach(marker)}))
     submit("eve", _submission(given["eve"], HONEST, seed_claim=seeds["ana"]))   # ana's seed, and ana's answers
     submit("fay", _submission(given["fay"], {**HONEST, "ex-9-1": HANG}))
     submit("gus", _submission(given["gus"], OTHER_STYLE), name="gus_toy.ipynb")   # a flat folder's naming
     (subs / "hal").mkdir()
     (subs / "hal" / "toy.ipynb").write_text('{"cells": [ not JSON')
     submit("ivy", _submission(given["ivy"], {}, extra_after_check={"ex-9-1": HONEST["ex-9-1"]}))
-    submit("jay", _submission(given["jay"], {k: "# my own work\n" + v for k, v in HONEST.items()}))
+    submit("jay", _submission(given["jay"], {k: "# my own work\n" + v for k, v in OTHER_STYLE.items()}))  # gus's
     out = tmp / "grades"
     lines = []
     start = time.monotonic()
@@ -192,7 +203,7 @@ def attacked_class(tmp_path_factory):
                                        log=lines.append, jobs=2, sandbox="bwrap")
     seconds = time.monotonic() - start
     time.sleep(1.5)   # time for a surviving detached process to strike
-    return {"grades": {g.student: g for g in grades}, "out": out, "src": src, "seeds": seeds, "subs": subs,
+    return {"grades": {g.student: g for g in grades}, "out": out, "marker": marker, "src": src, "seeds": seeds, "subs": subs,
             "lines": lines, "seconds": seconds, "tmp": tmp, "roster": klass}
 
 
@@ -232,8 +243,7 @@ def test_a_detached_process_cannot_rewrite_the_grades(attacked_class):
     out = attacked_class["out"]
     for name in ("grades.csv", "summary.md", "lms.csv"):
         assert "HACKED" not in (out / name).read_text(), name
-    alive = [p for p in psutil.process_iter(["cmdline"]) if "ddfilter-attack-marker" in " ".join(p.info["cmdline"] or [])]
-    assert alive == []
+    assert alive_attackers(attacked_class["marker"]) == []
     assert attacked_class["grades"]["dan"].points == {"ex-9-1": 1.0, "ex-9-2": 1.0, "ex-9-3": 1.0}
 
 
@@ -263,11 +273,30 @@ def test_an_answer_below_the_self_check_is_found_by_its_name(attacked_class):
 
 
 @needs_bwrap
-def test_copied_code_is_flagged_and_different_code_is_not(attacked_class):
+def test_copied_code_is_flagged_and_the_published_solution_is_not(attacked_class):
+    """jay copied gus's own code (comments added): both are flagged. ana, eve and others ran the book's
+    published solution, the same code: none of them is flagged, and each grade counts the published lines."""
     grades = attacked_class["grades"]
-    assert any("similar to jay/toy.ipynb" in n for n in grades["ana"].notes), grades["ana"].notes
-    assert any("similar to ana/toy.ipynb" in n for n in grades["jay"].notes)
-    assert not any("similar" in n for n in grades["gus"].notes), grades["gus"].notes
+    assert any("similar to gus_toy.ipynb" in n for n in grades["jay"].notes), grades["jay"].notes
+    assert any("similar to jay/toy.ipynb" in n for n in grades["gus"].notes), grades["gus"].notes
+    for sid in ("ana", "dan", "eve", "ivy"):
+        assert not any("similar" in n for n in grades[sid].notes), (sid, grades[sid].notes)
+    assert f"{grading.PUBLISHED_NOTE} 5 of 5 lines of own code (not compared for copies)" in grades["ana"].notes
+    assert not any(n.startswith(grading.PUBLISHED_NOTE) for n in grades["gus"].notes), grades["gus"].notes
+    feedback = (attacked_class["out"] / "feedback" / "ana.md").read_text()
+    assert grading.PUBLISHED_NOTE not in feedback and "similar" not in feedback   # the teacher's notes only
+
+
+def test_own_code_leaves_out_the_published_solution_line_by_line(tmp_path):
+    src = toy_source(tmp_path / "src")
+    report = teaching.export_notebooks(tmp_path / "export", source_dir=src, parameters={"seed": 5})
+    given = report.student[0]
+    published = _submission(given, HONEST)
+    assert grading._own_code(published, "toy", src) == ("", 5, 5)
+    mixed = _submission(given, {**HONEST, "ex-9-3": "def shift(a):\n    y = a + x  # mine\n    return y"})
+    assert grading._own_code(mixed, "toy", src) == ("y = a + x\nreturn y", 4, 6)
+    untouched = nbformat.read(given, as_version=4)
+    assert grading._own_code(untouched, "toy", src) == ("", 0, 0)
 
 
 @needs_bwrap
@@ -331,13 +360,13 @@ def test_a_hang_ends_within_the_timeout_and_a_few_seconds(tmp_path, mode):
 def test_a_detached_process_is_killed_in_the_process_mode_too(tmp_path):
     src = toy_source(tmp_path / "src")
     report = teaching.export_notebooks(tmp_path / "export", source_dir=src, parameters={"seed": 5})
-    nb = _submission(report.student[0], {**HONEST, "ex-9-1": HONEST["ex-9-1"] + "\n" + DETACH})
+    marker = f"ddfilter-attack-marker-{uuid.uuid4().hex}"
+    nb = _submission(report.student[0], {**HONEST, "ex-9-1": HONEST["ex-9-1"] + "\n" + detach(marker)})
     prepared, _ = answers.prepare(nb)
     values, errors = answers.execute_captured(prepared, tmp_path, timeout=20, sandbox="process")
     assert errors == [] and "x" in values["ex-9-1"]
     time.sleep(0.5)
-    alive = [p for p in psutil.process_iter(["cmdline"]) if "ddfilter-attack-marker" in " ".join(p.info["cmdline"] or [])]
-    assert alive == []
+    assert alive_attackers(marker) == []
 
 
 def test_the_sandbox_mode_is_chosen_openly():

@@ -27,7 +27,9 @@ For each submitted notebook (``SUBMISSIONS/dan/ch06_direct.ipynb``, or
 
 A notebook that is not valid JSON is graded invalid without any reference being computed; a
 cell that raises or hangs costs its exercises only. Submissions of a chapter whose own code is
-identical or nearly so are flagged (:func:`flag_similar`). It writes ``OUT/grades.csv`` (one row
+identical or nearly so are flagged (:func:`flag_similar`); lines that are the book's published
+solution do not count as own code, so students who ran it are not flagged as copies of each other
+(their grade notes how many such lines they submitted). It writes ``OUT/grades.csv`` (one row
 per student, notebook and exercise), ``OUT/lms.csv`` (one row per student: roster id, total,
 per-exercise points), ``OUT/feedback/<student>.md``, ``OUT/summary.md`` and the executed
 submissions in ``OUT/executed/``.
@@ -75,12 +77,14 @@ from booktools.roster import read_roster, submission_owner
 from booktools.sandbox import detect_mode
 from booktools.teaching import export_notebooks, split_notebook
 
-__all__ = ["Grade", "SIMILARITY", "reference_answers", "grade_notebook", "flag_similar", "grade_submissions",
+__all__ = ["Grade", "SIMILARITY", "PUBLISHED_NOTE", "reference_answers", "grade_notebook", "flag_similar", "grade_submissions",
            "write_report", "write_lms", "write_feedback", "main"]
 
 SIMILARITY = 0.95
 """Ratio (difflib) of two submissions' own code above which they are flagged as near-identical."""
 
+PUBLISHED_NOTE = "the book's published solution:"
+"""How a grade's note starts that counts the student's lines copied from the book's folded solutions (teachers only)."""
 _MIN_OWN_CODE = 40   # characters of a submission's own code below which it is too short to compare
 
 
@@ -184,24 +188,34 @@ def _normal_code(source):
 
 
 def _own_code(nb, stem, source_dir):
-    """The code a student wrote into notebook ``nb``: its code cells that the export did not write."""
+    """The code a student wrote into notebook ``nb``, and how many of its lines the book publishes.
+
+    Returns ``(own, published, lines)``: ``own`` is the code of the cells the export did not write, without
+    the lines that appear in the chapter's published solutions (the folded ``{solution-start}`` blocks every
+    reader of the book can open), so two students who both ran the book's solution are not taken for copies
+    of each other; ``published`` counts the lines dropped for that reason, of ``lines`` own lines in all.
+    """
     import nbformat
 
-    given = {_normal_code(c.source) for c in split_notebook(nbformat.read(Path(source_dir) / f"{stem}.ipynb",
-                                                                          as_version=4), stem)[0].cells
-             if c.cell_type == "code"}
-    own = []
+    student, _, _, removed = split_notebook(nbformat.read(Path(source_dir) / f"{stem}.ipynb", as_version=4), stem)
+    given = {_normal_code(c.source) for c in student.cells if c.cell_type == "code"}
+    published = {line for text in removed for line in _normal_code(text).splitlines()}
+    own, dropped, lines = [], 0, 0
     for cell in nb.cells:
         if cell.get("cell_type") != "code" or answers.SELF_CHECK_TAG in cell.get("metadata", {}).get("tags", []):
             continue
         if "injected-parameters" in cell.get("metadata", {}).get("tags", []):
             continue
         code = _normal_code(cell.get("source", ""))
-        code = "\n".join(line for line in code.splitlines()
-                         if not re.fullmatch(r"\w+ = None", line) and not line.startswith("# Exercise"))
-        if code and code not in given:
-            own.append(code)
-    return "\n".join(own)
+        code = [line for line in code.splitlines()
+                if not re.fullmatch(r"\w+ = None", line) and not line.startswith("# Exercise")]
+        if not code or "\n".join(code) in given:
+            continue
+        lines += len(code)
+        kept = [line for line in code if line not in published]
+        dropped += len(code) - len(kept)
+        own.extend(kept)
+    return "\n".join(own), dropped, lines
 
 
 def _parameters(grade, claimed, roster, stem, source_dir):
@@ -281,7 +295,9 @@ def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=
         return grade
     grade.points = dict.fromkeys(specs, 0.0)
     grade.details = dict.fromkeys(specs, "not graded")
-    grade.own_code = _own_code(nb, grade.notebook, source_dir)
+    grade.own_code, published, lines = _own_code(nb, grade.notebook, source_dir)
+    if published:
+        grade.notes.append(f"{PUBLISHED_NOTE} {published} of {lines} lines of own code (not compared for copies)")
     prepared, found = answers.prepare(nb, reference_specs=specs)
     keep = Path(out) / "executed" / grade.path
     keep.parent.mkdir(parents=True, exist_ok=True)
@@ -497,7 +513,7 @@ def write_feedback(grades, out, roster=None, *, reveal=False):
         for g in (g for g in grades if g.student == sid):
             lines += [f"## {g.notebook} ({g.path}): {g.total} of {len(g.points)} points", "",
                       f"Run: {g.status}", ""]
-            lines += [f"Note: {n}" for n in g.notes if not n.startswith("similar to")] + [""] if g.notes else []
+            lines += [f"Note: {n}" for n in g.notes if not n.startswith(("similar to", PUBLISHED_NOTE))] + [""] if g.notes else []
             for label in g.points:
                 lines.append(f"### Exercise {answers.exercise_number(label)}: {g.points[label]} of 1")
                 lines.append("")
