@@ -82,6 +82,7 @@ Modules, by subpackage (one concept each):
 - :mod:`~ddfilter_lite.comparison.study_files` -- a Chapter 7 comparison described by a TOML file: the loader
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 - :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
+- :mod:`~ddfilter_lite.comparison.residual_replicas` -- the residual analysis of the direct filter over replicas (7.1.6, 7.2.2), stored
 - :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata
 """
 

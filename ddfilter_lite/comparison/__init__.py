@@ -13,6 +13,8 @@ Modules:
 - :mod:`~ddfilter_lite.comparison.study_files` -- a Chapter 7 comparison described by a TOML file: the loader
 - :mod:`~ddfilter_lite.comparison.paired` -- summaries and paired comparisons of Monte-Carlo results
 - :mod:`~ddfilter_lite.comparison.evidence_univariate` -- the evidence numbers of the Section 7.1 and N_ID-sweep claims
+- :mod:`~ddfilter_lite.comparison.residual_replicas` -- the direct filter's residual analysis over replicas (Sections
+  7.1.6, 7.2.2), one replica at a time, stored and reused through the results store
 - :mod:`~ddfilter_lite.comparison.evidence_multivariate` -- evidence for Section 7.2's claims and the errata: outliers,
   estimates on the bound, failures counted against the failing solution, the feedback lag sign, constrained ALS bias
 - :mod:`~ddfilter_lite.comparison.evidence_headline` -- the direct solution against each rival over every study's
@@ -114,6 +116,11 @@ from ddfilter_lite.comparison.paired import (  # noqa: F401
     paired_difference,
     summary_rows,
 )
+from ddfilter_lite.comparison.residual_replicas import (  # noqa: F401
+    oe_arx_residual_replica,
+    oe_residual_replica,
+    stacked_replica_rows,
+)
 from ddfilter_lite.comparison.solutions import (  # noqa: F401
     REGISTRY,
     ReplicaData,
@@ -162,6 +169,9 @@ __all__ = [
     "results_replicas",
     "residual_outside",
     "replica_share",
+    "oe_arx_residual_replica",
+    "oe_residual_replica",
+    "stacked_replica_rows",
     "ESTIMATE_B_SOLUTIONS",
     "STORED_KINDS",
     "stored_name",

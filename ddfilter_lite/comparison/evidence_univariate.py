@@ -410,12 +410,14 @@ def results_replicas(results, evidence, seed=None):
     return Replicas(samples, rebuilt, seed=seed)
 
 
-def residual_outside(experiment, seed, n, max_lag=25, level=0.99):
+def residual_outside(experiment, seed, n, max_lag=25, level=0.99, results_dir=None, n_workers=1):
     """Which lags leave the bounds of the residual analysis, for the OE and the ARX direct filter, on the
     identification sets of the first ``n`` replicas of ``experiment`` (Section 7.1.6, Figs. 7.5-7.6 over replicas).
 
     Replica ``i`` uses the ``i``-th generator of ``replica_rngs(seed, n)``, the stream the page's one-record
-    figures use for replica 0.
+    figures use for replica 0 (:func:`~ddfilter_lite.comparison.residual_replicas.oe_arx_residual_replica`). With
+    ``results_dir`` the replicas are stored and reused
+    (:func:`~ddfilter_lite.comparison.residual_replicas.stacked_replica_rows`); the arrays are the same either way.
 
     Returns
     -------
@@ -431,23 +433,14 @@ def residual_outside(experiment, seed, n, max_lag=25, level=0.99):
     >>> sorted(out), out["OE auto"].shape, out["OE cross"].shape, bool(out["OE cross"][:, 5].any())
     (['ARX auto', 'ARX cross', 'OE auto', 'OE cross'], (3, 5), (3, 11), False)
     """
-    from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct.arx import fit_arx
-    from ddfilter_lite.direct.oe import fit_oe
-    from ddfilter_lite.direct.residuals import residual_analysis
-
     n = int(n)
     if n < 1 or int(max_lag) < 1:
         raise ValueError(f"n and max_lag must be positive; got {n} and {max_lag}")
-    out = {f"{s} {k}": np.zeros((n, max_lag if k == "auto" else 2 * max_lag + 1), bool)
-           for s in ("OE", "ARX") for k in ("auto", "cross")}
-    for i, rng in enumerate(replica_rngs(seed, n)):
-        d = experiment.identification(rng).data
-        for fit in (fit_oe(d), fit_arx(d)):
-            lags = residual_violation_lags(residual_analysis(fit.residuals, d.y[1:], max_lag=max_lag, level=level))
-            out[f"{fit.structure} auto"][i, [lag - 1 for lag in lags["auto"]]] = True
-            out[f"{fit.structure} cross"][i, [lag + max_lag for lag in lags["cross"]]] = True
-    return out
+    from ddfilter_lite.comparison.residual_replicas import oe_arx_residual_replica, stacked_replica_rows
+
+    rows = stacked_replica_rows(f"residuals-{experiment.name}", oe_arx_residual_replica,
+                        (experiment, int(max_lag), float(level)), seed, n, results_dir, n_workers)
+    return {key: np.asarray(value, bool) for key, value in rows.items()}
 
 
 def replica_share(outside, at=None, max_lag=None):

@@ -354,12 +354,15 @@ def behind_ahead(behind, ahead, n):
     return f"at {count_of_sizes(behind, n)}, " + ("never ahead" if ahead == 0 else f"ahead at {count_of_sizes(ahead, n)}")
 
 
-def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99):
+def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99, results_dir=None, n_workers=1):
     """Which lags leave the bounds of the OE direct filter's residual analysis on the identification sets of the
     first ``n`` replicas of the multivariate ``experiment`` (Section 7.2.2 over replicas, not one record).
 
     Replica ``i`` uses the ``i``-th generator of ``replica_rngs(seed, n)``, the stream of the page's one-record
-    figure (replica 0). The filter's inputs are the output ``y_k`` and the exogenous input ``u_(k-1)``.
+    figure (replica 0). The filter's inputs are the output ``y_k`` and the exogenous input ``u_(k-1)``
+    (:func:`~ddfilter_lite.comparison.residual_replicas.oe_residual_replica`). With ``results_dir`` the replicas
+    are stored and reused (:func:`~ddfilter_lite.comparison.residual_replicas.stacked_replica_rows`); the arrays are the
+    same either way.
 
     Returns
     -------
@@ -370,6 +373,11 @@ def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99):
         False; a positive lag means the residual comes after the input); ``"failed"``: boolean array (n,), the
         replicas whose OE fit failed (their rows are False and are left out of every count).
 
+    Raises
+    ------
+    ValueError
+        When ``n`` or ``max_lag`` is not positive, or every fit failed.
+
     Examples
     --------
     >>> from ddfilter_lite.comparison.experiments import aerospace_experiment
@@ -377,36 +385,17 @@ def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99):
     >>> out["auto"].shape, out["cross"].shape, bool(out["cross"][..., 4].any()), out["failed"].tolist()
     ((2, 3, 4), (2, 3, 2, 9), False, [False, False])
     """
-    from ddfilter_lite.comparison.montecarlo import replica_rngs
-    from ddfilter_lite.direct import fit_oe
-    from ddfilter_lite.direct.residuals import residual_analysis
+    from ddfilter_lite.comparison.residual_replicas import oe_residual_replica, stacked_replica_rows
 
     n, max_lag = int(n), int(max_lag)
     if n < 1 or max_lag < 1:
         raise ValueError(f"n and max_lag must be positive; got {n} and {max_lag}")
-    auto = cross = None
-    failed = np.zeros(n, bool)
-    for i, rng in enumerate(replica_rngs(seed, n)):
-        d = experiment.identification(rng).data
-        inputs = np.hstack([d.y[1:], d.u[:-1]])
-        try:
-            fit = fit_oe(d)
-        except Exception:   # a failed fit (convergence, instability) shows nothing; it is counted apart
-            failed[i] = True
-            continue
-        ra = residual_analysis(fit.residuals, inputs, max_lag=max_lag, level=level)
-        if auto is None:
-            nc, ni = ra.acf.shape[1], ra.ccf.shape[2]
-            auto = np.zeros((n, nc, max_lag), bool)
-            cross = np.zeros((n, nc, ni, 2 * max_lag + 1), bool)
-        for comp, lag in ra.auto_violations:
-            auto[i, comp, lag - 1] = True
-        for comp, j, lag in ra.cross_violations:
-            if lag:
-                cross[i, comp, j, lag + max_lag] = True
-    if auto is None:
+    rows = stacked_replica_rows(f"residuals-{experiment.name}", oe_residual_replica, (experiment, max_lag, float(level)),
+                        seed, n, results_dir, n_workers)
+    out = {key: np.asarray(value, bool) for key, value in rows.items()}
+    if out["failed"].all():
         raise ValueError(f"every one of the {n} OE fits failed")
-    return {"auto": auto, "cross": cross, "failed": failed}
+    return out
 
 
 def multivariate_residual_shares(outside, max_lag):
