@@ -147,7 +147,7 @@ def test_the_chapter_7_notebook_runs_on_the_cluster_with_the_local_results(tmp_p
     # ./run book --only ch07_univariate -p scheduler tcp://127.0.0.1:PORT -p n_mc N, as the Reproduce page says
     from booktools import build
 
-    params = {"scheduler": cluster.address, "n_mc": 8}
+    params = {"scheduler": cluster.address, "n_mc": 8, "n_residual": 8}
     report = build.build_book(out=tmp_path, only=["ch07_univariate"], parameters=params, html=False,
                               log=lambda *a: None)
     assert [r.error for r in report.notebooks] == [None]

@@ -308,7 +308,7 @@ def test_every_chapter_has_three_graded_exercises():
 # that execution stored (the grader computes none again)
 SMALL = {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000, "n_readings": 500, "neurons": [2, 3],
          "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20, "n_mc": 12, "sample_sizes": [200, 1000],
-         "icm_mc": 12, "icm_sizes": [250, 1000], "n_selection": 12, "n_workers": 1}
+         "icm_mc": 12, "icm_sizes": [250, 1000], "n_selection": 12, "n_residual": 12, "n_workers": 1}
 CHAPTERS = ["ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct",
             "ch07_multivariate", "ch07_univariate"]  # sorted
 

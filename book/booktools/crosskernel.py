@@ -24,7 +24,7 @@ boundary rounds either way), and every stability share within its own sampling e
 Usage::
 
     python -m booktools.crosskernel --out _build/crosskernel --kernels default Prescott \\
-        --only ch07_univariate ch07_multivariate -p n_mc 300
+        --only ch07_univariate ch07_multivariate -p n_mc 300 -p n_residual 300
 """
 
 from __future__ import annotations
@@ -43,9 +43,10 @@ __all__ = ["CHECKED", "REDUCED", "KernelRun", "Difference", "agree", "stability_
            "verdicts", "run_under_kernels", "compare", "main"]
 
 #: The notebooks the test suite checks across kernel types, and their reduced parameters: both
-#: Chapter 7 studies, at a few hundred replicas and one worker per notebook (two run at once).
+#: Chapter 7 studies, at a few hundred replicas (the residual analyses of 7.1.6 and 7.2.2 too) and one
+#: worker per notebook (two run at once).
 CHECKED = ("ch07_univariate", "ch07_multivariate")
-REDUCED = {"n_mc": 200, "n_workers": 1}
+REDUCED = {"n_mc": 200, "n_residual": 200, "n_workers": 1}
 
 # {glue}`name`, {glue:text}`name:.2f`, {glue:md}`name` in markdown cells; the optional format spec
 # after the last colon (myst-nb's PasteTextRole); only the text role takes one
