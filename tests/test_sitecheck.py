@@ -77,9 +77,9 @@ def _break_solution(site):
     return "solution", r"is not a dropdown: it is shown unfolded"
 
 
-def _break_alt(site):
-    _edit(site / PAGE, r'<img alt="[^"]*" src="([^"]*fig-3-1\.png)"', r'<img alt="\1" src="\1"')
-    return "alt", r"fig-3-1\.png has no alt text"
+def _break_alt(site):   # on another figure than _break_image's: the two share a copy
+    _edit(site / PAGE, r'<img alt="[^"]*" src="([^"]*fig-3-3\.png)"', r'<img alt="\1" src="\1"')
+    return "alt", r"fig-3-3\.png has no alt text"
 
 
 def _break_title_click(site):
@@ -99,22 +99,32 @@ BREAKS = {
 }
 
 
+#: The copies of the site the defects go into. MathJax missing leaves every equation unrendered, so it
+#: has a copy of its own; the others sit together on one page, each a problem of its own kind or with a
+#: message only it produces (the solution defects: the first dropdown unfolded, the other dropdowns'
+#: titles swallowing the click), so none can hide another or be found because of another.
+COPIES = [["MathJax missing"], [d for d in BREAKS if d != "MathJax missing"]]
+
+
 @pytest.fixture(scope="module")
 def broken_copies(book, tmp_path_factory):
-    """Each defect of BREAKS in a copy of the built site of its own, all checked in one browser session.
+    """Every defect of BREAKS in a copy of the built site (:data:`COPIES`), all checked in one browser session.
 
     The copies sit side by side under one folder (each with its own ``_static`` and images), so
     one Chromium start serves them all; the check reports every problem with its page, so each
-    defect is looked for on its own copy's page.
+    defect is looked for on its copy's page. Two page checks, not one per defect: each costs
+    seconds of Chromium on a busy machine.
     """
+    assert sorted(d for copy in COPIES for d in copy) == sorted(BREAKS)
     root = tmp_path_factory.mktemp("broken")
     expected = {}
-    for i, (defect, make) in enumerate(BREAKS.items()):
+    for i, defects in enumerate(COPIES):
         site = root / f"copy{i}"
         shutil.copytree(html_of(book), site)
-        expected[defect] = (f"copy{i}/{PAGE}", *make(site))
+        for defect in defects:
+            expected[defect] = (f"copy{i}/{PAGE}", *BREAKS[defect](site))
     (root / "index.html").write_text("<html><body>broken copies of the book</body></html>")
-    report = sitecheck.check_site(root, pages=[page for page, _, _ in expected.values()], site_checks=False)
+    report = sitecheck.check_site(root, pages=sorted({page for page, _, _ in expected.values()}), site_checks=False)
     return expected, report
 
 
