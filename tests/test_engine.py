@@ -190,6 +190,22 @@ run_experiment(spec, 2, [41, 3], sys.argv[1], chunk_size=2, solutions=("Baseline
 """
 
 
+_DIGEST = "from ddfilter_lite.engine.environment import environment_digest as d, numeric_environment as e; " \
+          "print(d(), sorted(b['library'] for b in e()['blas']))"
+
+
+@pytest.mark.parametrize("first", ["import cvxpy", "import scs", "import control"])
+def test_the_numeric_environment_does_not_depend_on_what_was_imported_first(first):
+    """cvxpy loads SCS's own OpenBLAS when it is imported. A process that imported it before its first
+    numeric_environment() call (a notebook after an ALS cell, a test after test_standard) saw one more BLAS
+    than its worker processes: another digest, so its workers' blocks were refused as computed elsewhere
+    and computed again (found under OPENBLAS_CORETYPE=Haswell, one test file after another)."""
+    plain = subprocess.run([sys.executable, "-c", _DIGEST], capture_output=True, text=True, check=True).stdout
+    after = subprocess.run([sys.executable, "-c", f"{first}; {_DIGEST}"], capture_output=True, text=True,
+                           check=True).stdout
+    assert plain == after, (plain, after)
+
+
 def test_a_block_of_another_openblas_kernel_is_refused_unless_asked(tmp_path, clean):
     kernels = {b["kernel"] for b in numeric_environment()["blas"]}
     other = "Haswell" if kernels & {"Katmai", "Prescott"} else "Prescott"

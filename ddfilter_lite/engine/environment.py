@@ -46,7 +46,10 @@ def numeric_environment():
     library loaded, from ``threadpoolctl.threadpool_info()``: its API, version, the kernel
     type it uses, e.g. ``"Haswell"``, and its file name, sorted), ``openblas_coretype`` (the
     environment variable, or ``None``) and ``llvm_cpu`` (numba's compile target). Computed once
-    per process (numpy's and scipy's BLAS are loaded first, so both are seen).
+    per process. Every BLAS a replica can use is loaded first: numpy's, scipy's and the one SCS
+    brings (cvxpy loads it on import, for the ALS problems), so the answer does not depend on what
+    the process imported before its first call (a worker process and the notebook that started it
+    see the same environment).
 
     Examples
     --------
@@ -61,6 +64,11 @@ def numeric_environment():
     import numpy  # noqa: F401  (loads numpy's BLAS)
     import scipy.linalg  # noqa: F401  (loads scipy's)
     from threadpoolctl import threadpool_info
+
+    try:
+        import scs  # noqa: F401  (loads SCS's own OpenBLAS, as importing cvxpy does)
+    except ImportError:   # without the convex solvers no replica loads it either
+        pass
 
     packages = {}
     for name in _PACKAGES:
