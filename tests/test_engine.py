@@ -197,7 +197,7 @@ _DIGEST = "from ddfilter_lite.engine.environment import environment_digest as d,
 @pytest.mark.parametrize("first", ["import cvxpy", "import scs", "import control"])
 def test_the_numeric_environment_does_not_depend_on_what_was_imported_first(first):
     """cvxpy loads SCS's own OpenBLAS when it is imported. A process that imported it before its first
-    numeric_environment() call (a notebook after an ALS cell, a test after test_standard) saw one more BLAS
+    numeric_environment() call (a test process after test_covariance's cvxpy checks) saw one more BLAS
     than its worker processes: another digest, so its workers' blocks were refused as computed elsewhere
     and computed again (found under OPENBLAS_CORETYPE=Haswell, one test file after another)."""
     plain = subprocess.run([sys.executable, "-c", _DIGEST], capture_output=True, text=True, check=True).stdout

@@ -94,8 +94,9 @@ def test_every_third_party_import_of_the_package_is_a_base_dependency():
     base, _ = _declared()
     declared = {Requirement(r).name.lower().replace("_", "-") for r in base}
     owners = metadata.packages_distributions()
-    # imported only for a Dask scheduler (the cluster extra) or a Parquet export (the parquet extra)
-    optional = {"distributed", "pyarrow"}
+    # imported only for a Dask scheduler (the cluster extra) or a Parquet export (the parquet extra); scs
+    # only where installed (cvxpy brings it), for numeric_environment to see its BLAS whatever was imported first
+    optional = {"distributed", "pyarrow", "scs"}
     stdlib = set(sys.stdlib_module_names)
     missing = set()
     for path in (ROOT / "ddfilter_lite").rglob("*.py"):

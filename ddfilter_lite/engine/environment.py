@@ -46,10 +46,10 @@ def numeric_environment():
     library loaded, from ``threadpoolctl.threadpool_info()``: its API, version, the kernel
     type it uses, e.g. ``"Haswell"``, and its file name, sorted), ``openblas_coretype`` (the
     environment variable, or ``None``) and ``llvm_cpu`` (numba's compile target). Computed once
-    per process. Every BLAS a replica can use is loaded first: numpy's, scipy's and the one SCS
-    brings (cvxpy loads it on import, for the ALS problems), so the answer does not depend on what
-    the process imported before its first call (a worker process and the notebook that started it
-    see the same environment).
+    per process. The BLAS libraries are loaded before it looks: numpy's, scipy's and, where SCS is
+    installed, SCS's own (importing cvxpy loads it, as the tests' second methods do; no replica uses
+    it), so the answer does not depend on what the process imported before its first call (a worker
+    process and the process that started it see the same environment).
 
     Examples
     --------
@@ -67,7 +67,7 @@ def numeric_environment():
 
     try:
         import scs  # noqa: F401  (loads SCS's own OpenBLAS, as importing cvxpy does)
-    except ImportError:   # without the convex solvers no replica loads it either
+    except ImportError:   # not installed: no process can load it
         pass
 
     packages = {}
