@@ -90,10 +90,16 @@ REFERENCE = {
 
 
 def _kernel():
+    """The kernel type of numpy's own OpenBLAS (the one the replicas' numbers come from).
+
+    Not the first OpenBLAS loaded: the process may hold SCS's too (numeric_environment loads it, and
+    cvxpy does), whose older OpenBLAS names this CPU otherwise ('Barcelona' where numpy's says 'SkylakeX').
+    """
     import threadpoolctl
 
-    return next((i.get("architecture") for i in threadpoolctl.threadpool_info() if i.get("internal_api") == "openblas"),
-                None)
+    blas = [i for i in threadpoolctl.threadpool_info() if i.get("internal_api") == "openblas"]
+    mine = [i for i in blas if "numpy" in str(i.get("filepath", ""))] or blas
+    return mine[0].get("architecture") if mine else None
 
 
 @pytest.mark.parametrize("make", [lambda: univariate_experiment("E1"), aerospace_experiment], ids=["E1", "aerospace"])
