@@ -398,3 +398,27 @@ def test_a_process_killed_while_it_claims_a_lock_leaves_none_or_a_complete_one(t
             started = time.monotonic()
             assert claim_lock(lock) is None          # the dead holder's lock is taken over at once
             assert time.monotonic() - started < 1.0
+
+
+def test_a_lock_held_by_an_exited_but_unreaped_process_is_taken_over(tmp_path):
+    """A holder that has exited but whose parent has not waited for it yet (a zombie) still answers
+    os.kill(pid, 0); its lock must count as stale, or a run that resumes before the reap waits forever."""
+    import socket
+
+    from ddfilter_lite.engine.store import claim_lock, release_lock
+
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        deadline = time.monotonic() + 30
+        while Path(f"/proc/{proc.pid}/stat").read_text().rpartition(")")[2].split()[0] != "Z":
+            assert time.monotonic() < deadline, "the child never exited"
+            time.sleep(0.05)
+        os.kill(proc.pid, 0)   # no error: the zombie still has its pid
+        lock = tmp_path / "block.lock"
+        lock.write_text(json.dumps({"pid": proc.pid, "host": socket.gethostname(), "started": "then"}))
+        started = time.monotonic()
+        assert claim_lock(lock) is None
+        assert time.monotonic() - started < 1.0 and json.loads(lock.read_text())["pid"] == os.getpid()
+        release_lock(lock)
+    finally:
+        proc.wait()

@@ -302,4 +302,15 @@ def _stale(path):
         return True
     except PermissionError:   # alive, another user's
         return False
-    return False
+    return _zombie(pid)
+
+
+def _zombie(pid):
+    """Whether ``pid`` has exited but is not yet reaped by its parent (Linux's state ``Z``): ``os.kill(pid, 0)``
+    still succeeds then, yet the process holds nothing; a lock naming it is stale. ``False`` where
+    ``/proc`` is not there to say."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rpartition(")")[2].split()[:1] == ["Z"]
