@@ -422,3 +422,61 @@ def test_a_lock_held_by_an_exited_but_unreaped_process_is_taken_over(tmp_path):
         release_lock(lock)
     finally:
         proc.wait()
+
+
+# -- the local worker pool never waits for ever -----------------------------------------------------------------------
+
+_RACE = """
+import os, random, sys, time
+import numpy as np
+from ddfilter_lite.engine import backends
+if sys.argv[1] != "shipped":
+    backends.IDLE_TIMEOUT = float(sys.argv[1])
+pause = float(sys.argv[2])
+def norm(x):
+    return float(np.linalg.norm(np.random.default_rng(x).normal(size=(100, 100))))
+expected = sorted(norm(i) for i in range(4))
+died = 0
+for k in range(int(sys.argv[3])):
+    try:
+        assert sorted(backends.run_tasks(norm, [(i,) for i in range(4)], 2)) == expected
+    except backends.WorkerDied as exc:
+        died += 1
+        print("WorkerDied:", exc, flush=True)
+        backends.IDLE_TIMEOUT = None   # the next call starts a fresh pool, which must work
+        assert sorted(backends.run_tasks(norm, [(i,) for i in range(4)], 2)) == expected
+        print("the next call worked", flush=True)
+        break
+    time.sleep(pause + random.uniform(-0.05, 0.05))
+print("calls that raised:", died, flush=True)
+os._exit(0)   # a worker whose manager died waits 30 s for it at exit; each worker exits with this process
+"""
+
+
+def _race(idle_timeout, calls, pause=0.2):
+    """Up to 40 two-worker runs under -W error (as this suite's filterwarnings), each started as the last one's
+    workers reach the idle timeout: loky then warns in its manager thread, and the warning, an error here,
+    kills that thread. Run in a subprocess so that a hang is a timeout, not a stopped suite."""
+    return subprocess.run([sys.executable, "-W", "error", "-c", _RACE, str(idle_timeout), str(pause), str(calls)], capture_output=True,
+                          text=True, timeout=240, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def test_a_pool_whose_manager_thread_died_raises_instead_of_waiting_for_ever():
+    """The Prescott bare-machine run that stopped at 1455 of 1458 tests: a two-worker study waited for ever on a
+    pool whose manager thread had died of loky's 'A worker stopped while some jobs were given' warning (an error
+    under this suite's filterwarnings). With a short idle timeout that race happens within a few calls: each
+    call must raise WorkerDied (within seconds), and the next call must work on a fresh pool."""
+    out = _race(0.2, calls=40)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "calls that raised: 1" in out.stdout, "the race did not happen in 40 calls: this test no longer checks " \
+                                                 "what it names"
+    assert "manager thread stopped" in out.stdout and "the next call worked" in out.stdout, out.stdout[-2000:]
+
+
+def test_the_shipped_pool_has_no_idle_timeout_and_no_such_race():
+    from ddfilter_lite.engine import backends
+
+    assert backends.IDLE_TIMEOUT is None
+    out = _race("shipped", calls=15)   # the race above happens within 3 calls
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "calls that raised: 0" in out.stdout, out.stdout[-2000:]

@@ -740,7 +740,7 @@ def refilter(experiment, results, seed, filter_start, n_workers=1):
     filter_start : str
         One of :data:`FILTER_STARTS`.
     n_workers : int, default 1
-        Processes (joblib's loky backend); the result is the same for any count.
+        Worker processes (:mod:`~ddfilter_lite.engine.backends`); the result is the same for any count.
 
     Returns
     -------

@@ -110,7 +110,7 @@ def run_study(name, replica, n_mc, seed, results_dir, *, args=(), n_workers=1, c
     args : tuple
         Leading arguments of ``replica``; they enter the fingerprint.
     n_workers : int, default 1
-        Processes (joblib's loky backend); 1 runs in this process.
+        Worker processes (:mod:`~ddfilter_lite.engine.backends`); 1 runs in this process.
     chunk_size : int, optional
         Replicas per stored block (any size reuses the stored replicas). Default: it scales with
         ``n_mc`` and the workers (:func:`~ddfilter_lite.engine.blocks.default_block_size`).

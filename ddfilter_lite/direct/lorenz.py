@@ -34,6 +34,7 @@ from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
+from ddfilter_lite.engine.backends import one_blas_thread, run_tasks
 
 __all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "scan_lags", "Network",
            "fit_network", "select_network", "ekf_lorenz"]
@@ -350,6 +351,12 @@ def ekf_lorenz(y, sd_v=0.02, q=1e-4, x0=None, P0=None, **params):
     return out
 
 
+def _at(i, fn, args):
+    """``(i, fn(*args))`` with one BLAS thread: a worker's result with its position (workers finish in any order)."""
+    with one_blas_thread():
+        return i, fn(*args)
+
+
 def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev, holdout, patience):
     net, rep = fit_network(X_id, z_id, r, np.random.default_rng(seed), restarts=restarts, max_nfev=max_nfev,
                            holdout=holdout, patience=patience)
@@ -383,18 +390,16 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
     >>> sorted(table), best.r == min(table, key=lambda r: table[r][0])
     ([1, 4], True)
     """
-    from joblib import Parallel, delayed
-
     rs = [int(r) for r in rs]
+    n_workers = _checks.worker_count(n_workers)
     seeds = dict(zip(rs, np.random.SeedSequence(seed).spawn(len(rs))))
     args = [(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev, holdout, patience) for r in rs]
     if n_workers == 1:
         fits = [_fit_one(*a) for a in args]
     else:  # the largest networks (the longest fits) first, so that no worker is left with one at the end
         order = sorted(range(len(args)), key=lambda i: -rs[i])
-        done = Parallel(n_jobs=n_workers)(delayed(_fit_one)(*args[i]) for i in order)
         fits = [None] * len(args)
-        for i, fit in zip(order, done):
+        for i, fit in run_tasks(_at, ((i, _fit_one, args[i]) for i in order), n_workers):
             fits[i] = fit
     table = {r: (mse, rep) for r, _, mse, rep in fits}
     best_r = min(table, key=lambda r: table[r][0])
@@ -428,7 +433,7 @@ def scan_lags(data, n_id, lags, r, seed=0, restarts=2, max_nfev=1000, n_workers=
     seed, restarts, max_nfev
         As for :func:`select_network`.
     n_workers : int, default 1
-        Processes (joblib), one ``n`` each; the result does not depend on the count.
+        Worker processes (:func:`~ddfilter_lite.engine.backends.run_tasks`), one ``n`` each; the result does not depend on the count.
 
     Returns
     -------
@@ -443,8 +448,6 @@ def scan_lags(data, n_id, lags, r, seed=0, restarts=2, max_nfev=1000, n_workers=
     >>> [row[:2] for row in rows], all(row[2] > 0 and row[3] > 0 for row in rows)
     ([(1, 2), (2, 2)], True)
     """
-    from joblib import Parallel, delayed
-
     lags = [int(n) for n in lags]
     n_workers = _checks.worker_count(n_workers)
     n_samples = len(data.y)
@@ -454,4 +457,7 @@ def scan_lags(data, n_id, lags, r, seed=0, restarts=2, max_nfev=1000, n_workers=
     jobs = [(data, int(n_id), n, int(r), seed, restarts, max_nfev) for n in lags]
     if n_workers == 1:
         return [_scan_lags_one(*job) for job in jobs]
-    return list(Parallel(n_jobs=n_workers)(delayed(_scan_lags_one)(*job) for job in jobs))
+    rows = [None] * len(jobs)
+    for i, row in run_tasks(_at, ((i, _scan_lags_one, job) for i, job in enumerate(jobs)), n_workers):
+        rows[i] = row
+    return rows

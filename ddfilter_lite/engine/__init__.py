@@ -16,7 +16,7 @@ and 6 (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`) are thin adapt
 - :mod:`~ddfilter_lite.engine.export` -- a stored run as CSV (and Parquet) with its seed and definition; two runs compared
 """
 
-from ddfilter_lite.engine.backends import one_blas_thread, run_tasks, watch_parent  # noqa: F401
+from ddfilter_lite.engine.backends import IDLE_TIMEOUT, WorkerDied, one_blas_thread, run_tasks, watch_parent  # noqa: F401
 from ddfilter_lite.engine.blocks import (  # noqa: F401
     BLOCK_FORMAT,
     BLOCKS_PER_WORKER,
@@ -60,7 +60,7 @@ from ddfilter_lite.engine.store import (  # noqa: F401
 )
 
 __all__ = [
-    "one_blas_thread", "run_tasks", "watch_parent",
+    "one_blas_thread", "run_tasks", "watch_parent", "WorkerDied",
     "BLOCK_FORMAT", "Block", "BlockError", "array_checksum", "block_name", "parse_block_name", "read_block",
     "write_block", "MAX_BLOCK", "BLOCKS_PER_WORKER", "default_block_size", "run_sizes",
     "ENV_NOTICE", "cache_location", "compile_notice", "compile_seconds", "kernel_array",

@@ -6,10 +6,18 @@ processes (loky, the executor joblib uses), at most ``2 * n_workers`` submitted 
 lazy ``tasks`` (one that takes a block's lock as it yields it) is consumed only as workers free
 up; with a Dask ``client``, on the cluster's workers.
 
+The local workers are kept for the process's next run and have no idle timeout, and loky's
+memory-growth restart is off in them. Either made a worker exit on its own; when one did so just as
+new work arrived, loky's manager thread *warned*, and under ``-W error`` (this project's tests) the
+warning killed that thread: the run then waited for ever (a whole test run stopped at 1455 of 1458
+tests, in a two-worker study, with the exited worker never reaped). :func:`run_tasks` also checks
+that thread while it waits: if it has stopped with work outstanding, or a worker dies, the run
+raises :class:`WorkerDied` (blocks already stored are kept) instead of waiting.
+
 Every local worker watches the process that started it: when that process dies (even by
-SIGKILL), the worker exits within about a second, instead of living on until loky's idle
-timeout (five minutes). Every block runs with one BLAS thread (:func:`one_blas_thread`): the
-same bits in any process, and no oversubscription beside the worker processes.
+SIGKILL), the worker exits within about a second. Every block runs with one BLAS thread
+(:func:`one_blas_thread`): the same bits in any process, and no oversubscription beside the
+worker processes.
 """
 
 from __future__ import annotations
@@ -21,9 +29,28 @@ import threading
 import time
 from collections import deque
 
-__all__ = ["run_tasks", "one_blas_thread", "watch_parent"]
+__all__ = ["run_tasks", "one_blas_thread", "watch_parent", "WorkerDied", "IDLE_TIMEOUT"]
 
 _WATCH_SECONDS = 0.5
+#: Seconds an idle local worker waits for work before it exits (``None``: it waits for ever).
+IDLE_TIMEOUT = None
+# how often a waiting run checks that the local pool's manager thread is alive
+_CHECK_SECONDS = 2.0
+
+
+class WorkerDied(RuntimeError):
+    """The local worker pool stopped with work outstanding: a worker was killed, ran out of memory or crashed,
+    or the pool's manager thread stopped. The blocks a stored run had finished are kept.
+
+    Examples
+    --------
+    >>> import os
+    >>> try:
+    ...     list(run_tasks(os._exit, [(3,), (3,)], n_workers=2))
+    ... except WorkerDied as exc:
+    ...     print(str(exc).split(":")[0])
+    a local worker process stopped without returning its result
+    """
 
 
 def watch_parent(parent_pid):
@@ -67,6 +94,12 @@ def _init_worker(parent_pid):
     # and the worker, which ignores it, exits with its parent (no "worker unexpectedly terminated" report)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(parent_pid)
+    # loky restarts a worker whose memory grew by 300 MB since its first task: an exit like an idle
+    # timeout's, with the same warning race (module docstring); a run's memory is the caller's to size
+    with contextlib.suppress(ImportError, AttributeError):
+        from joblib.externals.loky import process_executor
+
+        process_executor._USE_PSUTIL = False
 
 
 def _executor(n_workers):
@@ -76,7 +109,13 @@ def _executor(n_workers):
     # the Lorenz network selection after a Monte-Carlo run)
     from joblib.executor import get_memmapping_executor
 
-    return get_memmapping_executor(n_workers, timeout=60, initializer=_init_worker, initargs=(os.getpid(),))
+    return get_memmapping_executor(n_workers, timeout=IDLE_TIMEOUT, initializer=_init_worker,
+                                   initargs=(os.getpid(),))
+
+
+def _manager_stopped(executor):
+    thread = getattr(executor, "_executor_manager_thread", None)
+    return thread is not None and not thread.is_alive()
 
 
 def run_tasks(fn, tasks, n_workers=1, client=None):
@@ -110,6 +149,7 @@ def run_tasks(fn, tasks, n_workers=1, client=None):
             yield fn(*args)
         return
     from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     executor = _executor(n_workers)
     pending, queue = set(), iter(tasks)
@@ -125,10 +165,20 @@ def run_tasks(fn, tasks, n_workers=1, client=None):
     top_up()
     try:
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            done, _ = wait(pending, timeout=_CHECK_SECONDS, return_when=FIRST_COMPLETED)
+            if not done and _manager_stopped(executor):
+                executor.shutdown(wait=False, kill_workers=True)   # the next run starts a fresh pool
+                raise WorkerDied(f"the local worker pool's manager thread stopped with {len(pending)} tasks "
+                                 "outstanding (an exception in it is printed above); stored blocks are kept: run "
+                                 "again to resume")
             for future in done:
                 pending.discard(future)
-                ahead.append(future.result())
+                try:
+                    ahead.append(future.result())
+                except BrokenProcessPool as exc:
+                    raise WorkerDied(f"a local worker process stopped without returning its result: {exc}; "
+                                     "stored blocks are kept: run again to resume, or with n_workers=1 to see "
+                                     "the error in this process") from exc
             top_up()
             while ahead:
                 yield ahead.popleft()
