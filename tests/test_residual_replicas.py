@@ -43,6 +43,28 @@ def test_stored_rows_are_the_computed_ones_bit_for_bit_and_reused(tmp_path):
     assert set(np.unique(np.concatenate([v.ravel() for v in here.values()]))) <= {0.0, 1.0}
 
 
+def test_on_a_dask_cluster_the_rows_are_computed_there_and_are_the_same_bits(tmp_path):
+    """The Dask route of the Chapter 7 pages reaches their residual analyses too: every replica's row is computed by
+    a cluster task (counted in the task stream), stored or in memory, and the rows are the local ones, bit for bit."""
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster, get_task_stream
+
+    args = (E6, 6, 0.99)
+    here = rr.stacked_replica_rows("residuals-E6", rr.oe_arx_residual_replica, args, [2022, 6], 6)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                      silence_logs=50) as cluster, Client(cluster) as client:
+        with get_task_stream(client) as in_memory:
+            remote = rr.stacked_replica_rows("residuals-E6", rr.oe_arx_residual_replica, args, [2022, 6], 6,
+                                             client=client)
+        with get_task_stream(client) as stored_run:
+            stored = rr.stacked_replica_rows("residuals-E6", rr.oe_arx_residual_replica, args, [2022, 6], 6,
+                                             tmp_path, client=client)
+    assert in_memory.data and stored_run.data   # the work went to the cluster
+    assert list(tmp_path.glob("residuals-E6-*/replicas_*.npz"))
+    for other in (remote, stored):
+        _same(here, other)
+
+
 def test_each_row_is_that_replicas_residual_analysis_done_by_hand():
     max_lag = 10
     rows = rr.stacked_replica_rows("residuals-E6", rr.oe_arx_residual_replica, (E6, max_lag, 0.99), [2022, 6], 5)

@@ -410,14 +410,15 @@ def results_replicas(results, evidence, seed=None):
     return Replicas(samples, rebuilt, seed=seed)
 
 
-def residual_outside(experiment, seed, n, max_lag=25, level=0.99, results_dir=None, n_workers=1):
+def residual_outside(experiment, seed, n, max_lag=25, level=0.99, results_dir=None, n_workers=1, client=None):
     """Which lags leave the bounds of the residual analysis, for the OE and the ARX direct filter, on the
     identification sets of the first ``n`` replicas of ``experiment`` (Section 7.1.6, Figs. 7.5-7.6 over replicas).
 
     Replica ``i`` uses the ``i``-th generator of ``replica_rngs(seed, n)``, the stream the page's one-record
     figures use for replica 0 (:func:`~ddfilter_lite.comparison.residual_replicas.oe_arx_residual_replica`). With
     ``results_dir`` the replicas are stored and reused
-    (:func:`~ddfilter_lite.comparison.residual_replicas.stacked_replica_rows`); the arrays are the same either way.
+    (:func:`~ddfilter_lite.comparison.residual_replicas.stacked_replica_rows`); with a Dask ``client`` they run on
+    its cluster, else on ``n_workers`` local processes; the arrays are the same either way.
 
     Returns
     -------
@@ -439,7 +440,7 @@ def residual_outside(experiment, seed, n, max_lag=25, level=0.99, results_dir=No
     from ddfilter_lite.comparison.residual_replicas import oe_arx_residual_replica, stacked_replica_rows
 
     rows = stacked_replica_rows(f"residuals-{experiment.name}", oe_arx_residual_replica,
-                        (experiment, int(max_lag), float(level)), seed, n, results_dir, n_workers)
+                        (experiment, int(max_lag), float(level)), seed, n, results_dir, n_workers, client)
     return {key: np.asarray(value, bool) for key, value in rows.items()}
 
 

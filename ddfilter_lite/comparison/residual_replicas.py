@@ -15,6 +15,8 @@ Chapter 7 run with the same seed draws its identification set from.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 __all__ = ["oe_arx_residual_replica", "oe_residual_replica", "stacked_replica_rows"]
@@ -102,14 +104,19 @@ def oe_residual_replica(experiment, max_lag, level, rng):
     return {"auto": auto, "cross": cross, "failed": np.False_}
 
 
-def stacked_replica_rows(name, replica, args, seed, n, results_dir=None, n_workers=1):
+def _one_row(replica, args, rng, i):
+    return replica(*args, rng)
+
+
+def stacked_replica_rows(name, replica, args, seed, n, results_dir=None, n_workers=1, client=None):
     """The rows ``replica(*args, rng)`` gives for replicas ``0..n-1`` of ``seed``, stacked per key as float64
     (the store's type: a flag is 0.0 or 1.0; no row is NaN, since a replica that raised raises here).
 
     With ``results_dir`` they go through the results store
     (:func:`~ddfilter_lite.comparison.studies.run_study`, study ``name``): computed once, verified, and
     reused by every later run with the same code, data and numeric environment. Without it they are
-    computed here, one after the other. Either way replica ``i`` draws from the ``i``-th generator of
+    computed and kept in memory. They run on ``n_workers`` local processes, or on the Dask cluster of
+    ``client`` when one is given. Either way replica ``i`` draws from the ``i``-th generator of
     ``replica_rngs(seed, n)``, so the rows are the same, bit for bit.
 
     Raises
@@ -125,14 +132,16 @@ def stacked_replica_rows(name, replica, args, seed, n, results_dir=None, n_worke
     >>> rows["OE auto"].shape, rows["ARX cross"].dtype, sorted(set(rows["OE cross"].ravel().tolist()))
     ((3, 5), dtype('float64'), [0.0, 1.0])
     """
-    from ddfilter_lite.comparison.montecarlo import replica_rngs
-
     if results_dir is None:
-        rows = [replica(*args, rng) for rng in replica_rngs(seed, n)]
+        from ddfilter_lite.engine.runner import map_replicas
+
+        rows, _, _ = map_replicas(partial(_one_row, replica, args), n, seed, n_workers=n_workers, client=client,
+                                  catch=False)
         return {key: np.stack([np.asarray(row[key], float) for row in rows]) for key in rows[0]}
     from ddfilter_lite.comparison.studies import run_study
 
-    res = run_study(name, replica, n, seed, results_dir, args=args, n_workers=n_workers, progress=False)
+    res = run_study(name, replica, n, seed, results_dir, args=args, n_workers=n_workers, client=client,
+                    progress=False)
     if res.n_failed:
         first = int(np.flatnonzero(res.failed)[0])
         raise RuntimeError(f"{res.n_failed} of {n} replicas of {name!r} raised; replica {first}: {res.messages[first]}")

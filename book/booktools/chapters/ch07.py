@@ -354,15 +354,16 @@ def behind_ahead(behind, ahead, n):
     return f"at {count_of_sizes(behind, n)}, " + ("never ahead" if ahead == 0 else f"ahead at {count_of_sizes(ahead, n)}")
 
 
-def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99, results_dir=None, n_workers=1):
+def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99, results_dir=None, n_workers=1,
+                                  client=None):
     """Which lags leave the bounds of the OE direct filter's residual analysis on the identification sets of the
     first ``n`` replicas of the multivariate ``experiment`` (Section 7.2.2 over replicas, not one record).
 
     Replica ``i`` uses the ``i``-th generator of ``replica_rngs(seed, n)``, the stream of the page's one-record
     figure (replica 0). The filter's inputs are the output ``y_k`` and the exogenous input ``u_(k-1)``
     (:func:`~ddfilter_lite.comparison.residual_replicas.oe_residual_replica`). With ``results_dir`` the replicas
-    are stored and reused (:func:`~ddfilter_lite.comparison.residual_replicas.stacked_replica_rows`); the arrays are the
-    same either way.
+    are stored and reused (:func:`~ddfilter_lite.comparison.residual_replicas.stacked_replica_rows`); with a Dask
+    ``client`` they run on its cluster, else on ``n_workers`` local processes; the arrays are the same either way.
 
     Returns
     -------
@@ -391,7 +392,7 @@ def residual_outside_multivariate(experiment, seed, n, max_lag=20, level=0.99, r
     if n < 1 or max_lag < 1:
         raise ValueError(f"n and max_lag must be positive; got {n} and {max_lag}")
     rows = stacked_replica_rows(f"residuals-{experiment.name}", oe_residual_replica, (experiment, max_lag, float(level)),
-                        seed, n, results_dir, n_workers)
+                        seed, n, results_dir, n_workers, client)
     out = {key: np.asarray(value, bool) for key, value in rows.items()}
     if out["failed"].all():
         raise ValueError(f"every one of the {n} OE fits failed")
