@@ -60,9 +60,11 @@ def fresh_env(tmp_path_factory):
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(env_dir)], check=True)
     py = env_dir / "bin" / "python"
-    # the project's pip installs into the fresh environment (--python): no pip of its own is needed there
+    # the project's pip installs into the fresh environment (--python): no pip of its own is needed there.
+    # --no-compile: the same files, and Python compiles what the notebooks import when they import it
+    # (measured: 19 s against 33 s to install, 3.4 s more at the first import)
     proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                           "--disable-pip-version-check",
+                           "--disable-pip-version-check", "--no-compile",
                            "-c", str(ROOT / "environment.txt"), f"{wheel}[book,cluster,parquet]"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
