@@ -473,10 +473,24 @@ def test_a_pool_whose_manager_thread_died_raises_instead_of_waiting_for_ever():
     assert "manager thread stopped" in out.stdout and "the next call worked" in out.stdout, out.stdout[-2000:]
 
 
-def test_the_shipped_pool_has_no_idle_timeout_and_no_such_race():
+def test_the_shipped_pool_has_no_idle_timeout():
+    """The pool the runs use is built with no idle timeout: no worker exits on its own, so the race above cannot
+    start (the 15 calls this test once made could not have failed with the old 60 s timeout either)."""
     from ddfilter_lite.engine import backends
 
     assert backends.IDLE_TIMEOUT is None
-    out = _race("shipped", calls=15)   # the race above happens within 3 calls
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert "calls that raised: 0" in out.stdout, out.stdout[-2000:]
+    assert backends._executor(2)._timeout is None
+
+
+def _blas_threads_after_loading_scipy():
+    import scipy.linalg  # noqa: F401  (loaded in the worker after it started)
+    from threadpoolctl import threadpool_info
+
+    return [info["num_threads"] for info in threadpool_info()]
+
+
+def test_every_local_worker_runs_one_blas_thread_even_in_a_library_it_loads_later():
+    from ddfilter_lite.engine import run_tasks
+
+    counts = list(run_tasks(_blas_threads_after_loading_scipy, [(), (), ()], n_workers=2))
+    assert all(counts) and {n for row in counts for n in row} == {1}, counts

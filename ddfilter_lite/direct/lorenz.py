@@ -34,7 +34,7 @@ from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
-from ddfilter_lite.engine.backends import one_blas_thread, run_tasks
+from ddfilter_lite.engine.backends import run_tasks
 
 __all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "scan_lags", "Network",
            "fit_network", "select_network", "ekf_lorenz"]
@@ -352,9 +352,8 @@ def ekf_lorenz(y, sd_v=0.02, q=1e-4, x0=None, P0=None, **params):
 
 
 def _at(i, fn, args):
-    """``(i, fn(*args))`` with one BLAS thread: a worker's result with its position (workers finish in any order)."""
-    with one_blas_thread():
-        return i, fn(*args)
+    """``(i, fn(*args))``: a worker's result with its position (workers finish in any order)."""
+    return i, fn(*args)
 
 
 def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev, holdout, patience):

@@ -16,7 +16,7 @@ and 6 (:func:`~ddfilter_lite.comparison.montecarlo.run_replicas`) are thin adapt
 - :mod:`~ddfilter_lite.engine.export` -- a stored run as CSV (and Parquet) with its seed and definition; two runs compared
 """
 
-from ddfilter_lite.engine.backends import IDLE_TIMEOUT, WorkerDied, one_blas_thread, run_tasks, watch_parent  # noqa: F401
+from ddfilter_lite.engine.backends import WorkerDied, one_blas_thread, run_tasks, watch_parent  # noqa: F401
 from ddfilter_lite.engine.blocks import (  # noqa: F401
     BLOCK_FORMAT,
     BLOCKS_PER_WORKER,

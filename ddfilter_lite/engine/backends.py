@@ -15,9 +15,10 @@ that thread while it waits: if it has stopped with work outstanding, or a worker
 raises :class:`WorkerDied` (blocks already stored are kept) instead of waiting.
 
 Every local worker watches the process that started it: when that process dies (even by
-SIGKILL), the worker exits within about a second. Every block runs with one BLAS thread
-(:func:`one_blas_thread`): the same bits in any process, and no oversubscription beside the
-worker processes.
+SIGKILL), the worker exits within about a second. The workers start with one BLAS and OpenMP
+thread (:data:`ONE_THREAD`, in their environment, so a library they load later obeys it too):
+no oversubscription beside the worker processes. A Monte-Carlo block also runs inside
+:func:`one_blas_thread` wherever it runs, this process included: the same bits in any process.
 """
 
 from __future__ import annotations
@@ -29,13 +30,15 @@ import threading
 import time
 from collections import deque
 
-__all__ = ["run_tasks", "one_blas_thread", "watch_parent", "WorkerDied", "IDLE_TIMEOUT"]
+__all__ = ["run_tasks", "one_blas_thread", "watch_parent", "WorkerDied"]
 
 _WATCH_SECONDS = 0.5
 #: Seconds an idle local worker waits for work before it exits (``None``: it waits for ever).
 IDLE_TIMEOUT = None
 # how often a waiting run checks that the local pool's manager thread is alive
 _CHECK_SECONDS = 2.0
+#: The environment every local worker starts with: one thread for each BLAS and for OpenMP.
+ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")}
 
 
 class WorkerDied(RuntimeError):
@@ -110,7 +113,7 @@ def _executor(n_workers):
     from joblib.executor import get_memmapping_executor
 
     return get_memmapping_executor(n_workers, timeout=IDLE_TIMEOUT, initializer=_init_worker,
-                                   initargs=(os.getpid(),))
+                                   initargs=(os.getpid(),), env=ONE_THREAD)
 
 
 def _manager_stopped(executor):
