@@ -310,16 +310,21 @@ def test_key_equations_carry_thesis_numbers_and_are_linked(book):
 def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path):
     # three notebooks of about 1.5 s run three at a time: each sees its own name and run id, and
     # the build process's environment is left as it was
-    cell = ("import os, time\ntime.sleep({s})\n"
-            "print(os.environ['DDFILTER_NOTEBOOK'], os.environ['DDFILTER_RUN_ID'][:8], os.environ.get('MPLBACKEND'))")
+    # and BLAS on one thread (booktools.build.kernel_threads: two kernels share the cores)
+    cell = ("import os, time\nimport numpy\nfrom threadpoolctl import threadpool_info\ntime.sleep({s})\n"
+            "print(os.environ['DDFILTER_NOTEBOOK'], os.environ['DDFILTER_RUN_ID'][:8], os.environ.get('MPLBACKEND'),\n"
+            "      *sorted({{i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}}))")
     root = fake_repo(tmp_path, {"a": [cell.format(s=1.5)], "b": [cell.format(s=1.6)], "c": [cell.format(s=1.7)]})
+    import threadpoolctl  # noqa: F401  (its import sets KMP_DUPLICATE_LIB_OK: before the snapshot, whatever ran first)
+
     before = dict(os.environ)
     report = build.build_book(root=root, out=tmp_path, html=False, log=lambda *a: None, jobs=3)
     assert dict(os.environ) == before
     assert [r.notebook for r in report.notebooks] == ["a", "b", "c"]     # in the order of the sources
     for name in "abc":
         nb = nbformat.read(report.site / "notebooks" / f"{name}.ipynb", as_version=4)
-        assert nb.cells[1].outputs[0].text.split() == [name, report.run_id[:8], "module://matplotlib_inline.backend_inline"]
+        assert nb.cells[1].outputs[0].text.split() == [name, report.run_id[:8], "module://matplotlib_inline.backend_inline",
+                                                       build.kernel_threads()["OPENBLAS_NUM_THREADS"]]
     total = sum(r.seconds for r in report.notebooks)
     assert report.jobs == 3 and report.notebook_seconds < total - 2    # they overlapped
     manifest = json.loads((tmp_path / "_build" / "figure-manifest.json").read_text())

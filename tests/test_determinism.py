@@ -314,6 +314,6 @@ def test_the_build_report_records_the_blas_and_the_cpu_beside_the_versions(tmp_p
     if models:  # /proc/cpuinfo names the model on x86 Linux; elsewhere only a non-empty row is checked
         assert rows["CPU"][0] == models[0]
     assert rows["numpy SIMD found"][0]
-    threads = [f"{k}={os.environ[k]}" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-               if k in os.environ]
-    assert rows["BLAS thread settings"] == [", ".join(threads) or "defaults"]
+    threads = [f"{k}={os.environ.get(k, '1')}" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                                                         "BLIS_NUM_THREADS")]
+    assert rows["BLAS threads in every notebook's kernel"] == [", ".join(threads)]

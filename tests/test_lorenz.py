@@ -1,5 +1,10 @@
 """The Lorenz example (Section 4.2.5): simulator, network gradient, trainer, EKF."""
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -76,6 +81,40 @@ def test_selection_is_independent_of_workers():
     np.testing.assert_array_equal(a.params, b.params)
     assert {r: v[0] for r, v in ta.items()} == {r: v[0] for r, v in tb.items()}
     assert list(tb) == [2, 3]  # the table in the order of rs, though the workers took the largest first
+
+
+_THREADS_SCRIPT = """
+import hashlib, json
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
+from ddfilter_lite.direct.lorenz import fit_network, lag_matrix, simulate_lorenz
+
+blas = lambda: sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
+d = simulate_lorenz(8100, np.random.default_rng(2022), burn_in=100)
+X, z = lag_matrix(d.y, 3), d.z[2:]
+out = {}
+for threads in (2, 1):
+    with threadpool_limits(threads):
+        before = blas()
+        net, rep = fit_network(X, z, 15, np.random.default_rng(3), restarts=1, max_nfev=40)
+        digest = hashlib.sha256(net.params.tobytes() + net(X).tobytes()).hexdigest()
+        out[threads] = {"before": before, "after": blas(), "nfev": rep["nfev"], "digest": digest}
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: OpenBLAS cannot run a second thread here")
+def test_training_gives_the_same_bits_whatever_blas_threads_the_caller_has():
+    # Chapter 4's size, where OpenBLAS's LAPACK gives other last bits on two threads than on one
+    # (a network trained in a notebook with two BLAS threads took another path than in a one-thread
+    # worker). In a fresh process without ./run's one-thread settings, so that two threads are possible.
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    done = subprocess.run([sys.executable, "-c", _THREADS_SCRIPT], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert [out[t]["before"] for t in ("2", "1")] == [[2], [1]]   # the caller's setting, reached
+    assert [out[t]["after"] for t in ("2", "1")] == [[2], [1]]    # and restored after the fit
+    assert out["2"]["digest"] == out["1"]["digest"] and out["2"]["nfev"] == out["1"]["nfev"]
 
 
 def test_ekf_with_the_exact_model_beats_a_trivial_predictor():

@@ -55,6 +55,7 @@ from booktools.execution import (
     repo_root,
     run_notebook,
 )
+from ddfilter_lite.engine.backends import ONE_THREAD
 from ddfilter_lite.engine.store import claim_lock, release_lock
 
 __all__ = ["BuildError", "BuildReport", "DEFAULT_JOBS", "LOCK_NAME", "build_book", "interrupted_line",
@@ -180,8 +181,7 @@ def _warm_up_kernels(env, sources, jobs, log):
     code = ("import json; from ddfilter_lite.comparison.warmup import warm_up; "
             f"print(json.dumps(warm_up({max(1, int(jobs))})))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={**_with_tools(env), "DDFILTER_COMPILE_NOTICE": "0",
-                               "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")})
+                          env={**_with_tools(env), "DDFILTER_COMPILE_NOTICE": "0", **kernel_threads()})
     if done.returncode:
         raise BuildError(f"compiling the package's numba kernels failed:\n{done.stderr.strip()[-3000:]}")
     groups = json.loads(done.stdout.strip().splitlines()[-1])
@@ -189,6 +189,29 @@ def _warm_up_kernels(env, sources, jobs, log):
     log(f"numba kernels ready in {seconds:.1f} s ("
         + ", ".join(f"{name} {t:.1f} s" for name, t in groups.items()) + ")")
     return seconds
+
+
+def kernel_threads():
+    """The BLAS and OpenMP thread counts every notebook's kernel starts with: one each, unless this
+    process's environment sets them (then those).
+
+    ``./run`` sets the same defaults; this covers a build started any other way (``python -m
+    booktools.build``), whose kernels used to start with a BLAS thread per core. Two notebooks run
+    at once on the cores, with one-thread Monte-Carlo workers beside them, so a second BLAS thread
+    only competes: Chapter 4's grid of 14 networks, alone on an idle two-core machine, trains in
+    4.2 s on one thread against 6.4 s on two. The package's fits pin one thread themselves (the
+    same bits anywhere: :func:`ddfilter_lite.engine.backends.one_blas_thread`); this covers a
+    notebook's own arithmetic too, so its numbers do not depend on the machine's core count.
+
+    Examples
+    --------
+    >>> import os
+    >>> sorted(kernel_threads()) == sorted(ONE_THREAD)
+    True
+    >>> "OPENBLAS_NUM_THREADS" in os.environ or kernel_threads()["OPENBLAS_NUM_THREADS"] == "1"
+    True
+    """
+    return {name: os.environ.get(name, one) for name, one in ONE_THREAD.items()}
 
 
 def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1, results_dir=None):
@@ -228,6 +251,7 @@ def execute_notebooks(sources, site, run_id, parameters=None, log=print, jobs=1,
                 "DDFILTER_RESULTS_DIR": Path(results_dir or site.parent / "montecarlo").resolve(),
                 # stderr in a cell fails the book: a cold numba cache is not announced inside notebooks here
                 "DDFILTER_COMPILE_NOTICE": "0",
+                **kernel_threads(),
             }
             start = time.perf_counter()
             _RUNNING[src.stem] = start   # left there when Ctrl-C interrupts it, for the line main() prints
@@ -415,9 +439,8 @@ def blas_info():
     simd = np.show_config(mode="dicts").get("SIMD Extensions", {})
     rows.append(("CPU", _cpu_model()))
     rows.append(("numpy SIMD found", ", ".join(simd.get("found", [])) or "none"))
-    threads = {k: os.environ[k] for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-               if k in os.environ}
-    rows.append(("BLAS thread settings", ", ".join(f"{k}={v}" for k, v in threads.items()) or "defaults"))
+    rows.append(("BLAS threads in every notebook's kernel",
+                 ", ".join(f"{k}={v}" for k, v in kernel_threads().items())))
     return rows
 
 

@@ -23,6 +23,12 @@ when :math:`\\omega \\le` ``gtol``; stopping for any other reason (the evaluatio
 step too small to change the cost, a callback) is reported as such. The raw gradient
 :math:`J^\\top r` is reported too.
 
+**One BLAS thread.** The solver runs inside
+:func:`~ddfilter_lite.engine.backends.one_blas_thread`: with two threads OpenBLAS's LAPACK
+returns other last bits, and an iteration that many steps long turns them into another path (a
+network of Chapter 4 ended about 1 % away in validation MSE). Run anywhere, the same fit gives the
+same bits.
+
 References: D. M. Bates and D. G. Watts, "A relative offset orthogonality convergence
 criterion for nonlinear least squares", *Technometrics* 23 (1981) 179-183; H. B. Nielsen,
 "Damping parameter in Marquardt's method", IMM-REP-1999-05 (the damping update).
@@ -34,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from ddfilter_lite.engine.backends import one_blas_thread
 
 __all__ = ["LMResult", "levenberg_marquardt", "relative_offset", "OPTIMALITY_TOL"]
 
@@ -229,6 +237,12 @@ def levenberg_marquardt(fun, x0, gtol=OPTIMALITY_TOL, max_nfev=400, callback=Non
     >>> res.status, np.round(res.x, 6), res.cost < 1e-20
     ('converged', array([1., 1.]), True)
     """
+    with one_blas_thread():   # the same bits whatever BLAS threads the caller has (module docstring)
+        return _solve(fun, x0, gtol, max_nfev, callback, normal_equations)
+
+
+def _solve(fun, x0, gtol, max_nfev, callback, normal_equations):
+    """:func:`levenberg_marquardt`'s iteration, run on one BLAS thread."""
     x = np.array(x0, dtype=float).ravel()
     max_nfev = int(max_nfev)
     if max_nfev < 1:

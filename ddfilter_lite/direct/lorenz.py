@@ -34,7 +34,7 @@ from numba import njit
 
 from ddfilter_lite import _checks
 from ddfilter_lite.direct.levenberg import OPTIMALITY_TOL, levenberg_marquardt
-from ddfilter_lite.engine.backends import run_tasks
+from ddfilter_lite.engine.backends import one_blas_thread, run_tasks
 
 __all__ = ["LORENZ_PARAMETERS", "LorenzData", "lorenz_step", "simulate_lorenz", "lag_matrix", "scan_lags", "Network",
            "fit_network", "select_network", "ekf_lorenz"]
@@ -276,33 +276,34 @@ def fit_network(X, z, r, rng, restarts=3, max_nfev=1000, holdout=0.2, patience=1
         return (res, template.jacobian(Xs, q, h=last["h"])) if jac else res
 
     best, costs, held, stops, nfev = None, [], [], [], 0
-    for _ in range(int(restarts)):
-        start = np.concatenate([rng.normal(0, 1 / np.sqrt(r), r), rng.normal(0, 1 / np.sqrt(n), r * n),
-                                rng.normal(0, 1, r), [0.0]])
-        track = {"best": np.inf, "x": start, "since": 0}
+    with one_blas_thread():   # the same bits wherever it is trained (levenberg's module docstring)
+        for _ in range(int(restarts)):
+            start = np.concatenate([rng.normal(0, 1 / np.sqrt(r), r), rng.normal(0, 1 / np.sqrt(n), r * n),
+                                    rng.normal(0, 1, r), [0.0]])
+            track = {"best": np.inf, "x": start, "since": 0}
 
-        def callback(q, cost, track=track):
-            mse = float(np.mean((template.raw_output(Xh, q) - target_h) ** 2))
-            if mse < track["best"]:
-                track.update(best=mse, x=q.copy(), since=0)
+            def callback(q, cost, track=track):
+                mse = float(np.mean((template.raw_output(Xh, q) - target_h) ** 2))
+                if mse < track["best"]:
+                    track.update(best=mse, x=q.copy(), since=0)
+                else:
+                    track["since"] += 1
+                return track["since"] >= patience
+
+            sol = levenberg_marquardt(fun, start, gtol=gtol, max_nfev=max_nfev, normal_equations=True,
+                                      callback=callback if n_fit < X.shape[0] else None)
+            if n_fit < X.shape[0]:
+                callback(sol.x, sol.cost)  # the last iterate competes too
+                x, h = track["x"], track["best"]
             else:
-                track["since"] += 1
-            return track["since"] >= patience
-
-        sol = levenberg_marquardt(fun, start, gtol=gtol, max_nfev=max_nfev, normal_equations=True,
-                                  callback=callback if n_fit < X.shape[0] else None)
-        if n_fit < X.shape[0]:
-            callback(sol.x, sol.cost)  # the last iterate competes too
-            x, h = track["x"], track["best"]
-        else:
-            x, h = sol.x, float(np.mean(sol.residuals**2))
-        stop = "early stop" if sol.status == "stopped" else sol.status
-        costs.append(float(np.mean((template.raw_output(Xs, x) - target) ** 2)))
-        held.append(h)
-        stops.append(stop)
-        nfev += int(sol.nfev)
-        if best is None or h < best[0]:
-            best = (h, x, stop, sol.optimality)
+                x, h = sol.x, float(np.mean(sol.residuals**2))
+            stop = "early stop" if sol.status == "stopped" else sol.status
+            costs.append(float(np.mean((template.raw_output(Xs, x) - target) ** 2)))
+            held.append(h)
+            stops.append(stop)
+            nfev += int(sol.nfev)
+            if best is None or h < best[0]:
+                best = (h, x, stop, sol.optimality)
     net = Network(best[1], r, n, template.mu_in, template.sd_in, template.mu_out, template.sd_out)
     return net, {"costs": costs, "holdout_mse": held, "stops": stops, "stop": best[2], "nfev": nfev,
                  "optimality": best[3]}
@@ -357,9 +358,10 @@ def _at(i, fn, args):
 
 
 def _fit_one(X_id, z_id, X_vl, z_vl, r, seed, restarts, max_nfev, holdout, patience):
-    net, rep = fit_network(X_id, z_id, r, np.random.default_rng(seed), restarts=restarts, max_nfev=max_nfev,
-                           holdout=holdout, patience=patience)
-    return r, net, float(np.mean((net(X_vl) - z_vl) ** 2)), rep
+    with one_blas_thread():
+        net, rep = fit_network(X_id, z_id, r, np.random.default_rng(seed), restarts=restarts, max_nfev=max_nfev,
+                               holdout=holdout, patience=patience)
+        return r, net, float(np.mean((net(X_vl) - z_vl) ** 2)), rep
 
 
 def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, max_nfev=1000, n_workers=1,

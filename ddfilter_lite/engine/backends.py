@@ -18,7 +18,8 @@ Every local worker watches the process that started it: when that process dies (
 SIGKILL), the worker exits within about a second. The workers start with one BLAS and OpenMP
 thread (:data:`ONE_THREAD`, in their environment, so a library they load later obeys it too):
 no oversubscription beside the worker processes. A Monte-Carlo block also runs inside
-:func:`one_blas_thread` wherever it runs, this process included: the same bits in any process.
+:func:`one_blas_thread` wherever it runs, this process included: the same bits in any process
+(and so do the direct fits, :mod:`ddfilter_lite.direct.levenberg`).
 """
 
 from __future__ import annotations
@@ -77,19 +78,48 @@ def watch_parent(parent_pid):
     threading.Thread(target=watch, name="ddfilter-watch-parent", daemon=True).start()
 
 
+_ONE_THREAD_LOCK = threading.Lock()
+_one_thread_depth = 0
+_one_thread_limits = None
+
+
 @contextlib.contextmanager
 def one_blas_thread():
     """A context in which BLAS and OpenMP use one thread (threadpoolctl), restored after.
 
+    The package's fits run inside it wherever they are called (a Monte-Carlo block, the
+    Levenberg-Marquardt solver, the Lorenz network's training), because OpenBLAS's LAPACK
+    gives different last bits with one thread and with two: a network of Chapter 4 trained
+    in a notebook with two BLAS threads took another path than the same network trained in a
+    one-thread worker. Nested and concurrent uses share one limit, set by the first to enter
+    (about 1.5 ms: threadpoolctl looks up the loaded libraries) and restored by the last to
+    leave, so a fit inside a block costs nothing more.
+
     Examples
     --------
+    >>> from threadpoolctl import threadpool_info
     >>> with one_blas_thread():
-    ...     pass
+    ...     with one_blas_thread():
+    ...         pass
+    ...     inside = {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+    >>> inside
+    {1}
     """
+    global _one_thread_depth, _one_thread_limits
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(1):
+    with _ONE_THREAD_LOCK:
+        if _one_thread_depth == 0:
+            _one_thread_limits = threadpool_limits(1)
+        _one_thread_depth += 1
+    try:
         yield
+    finally:
+        with _ONE_THREAD_LOCK:
+            _one_thread_depth -= 1
+            if _one_thread_depth == 0:
+                _one_thread_limits.restore_original_limits()
+                _one_thread_limits = None
 
 
 def _init_worker(parent_pid):
