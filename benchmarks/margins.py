@@ -61,6 +61,8 @@ ACCEPTED = {
         "not a tolerance: a hang guard's deadline (the clock's value)",
     "test_engine.py:test_no_worker_outlives_a_sigkilled_two_worker_run_by_10_s":
         "not a tolerance: a count of worker processes and a deadline",
+    "test_engine.py:test_a_lock_held_by_an_exited_but_unreaped_process_is_taken_over":
+        "not a tolerance: a hang guard's deadline (the clock's value)",
     "test_equations_ch03.py:test_eq_3_2_to_3_11_simulated_noises_and_initial_state_have_the_assumed_moments":
         _SAMPLING,
     "test_crosskernel.py:test_chapter_7_gives_the_same_verdicts_and_printed_numbers_under_two_kernel_types":

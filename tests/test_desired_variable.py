@@ -74,18 +74,21 @@ def test_table_7_1_values_are_squared_standard_deviations():
 
 
 # The hashes of 3 replicas (seed 2027) of every array and failure flag of run_experiment, all solutions,
-# computed on the code of commit 5645a0b (before C2 existed) in this environment, once per OpenBLAS kernel
-# type (the last bits of a fit depend on it; threadpoolctl's name for it is the key): run_experiment(
-# univariate_experiment("E1"), 3, 2027, dir) and the same for aerospace_experiment(); sha256 over
-# sorted(array name, array bytes) then failed.tobytes() (_digest above). Recorded under OPENBLAS_CORETYPE=Haswell
-# and =Prescott (which OpenBLAS reports as "Katmai"), and unset on a CPU where OpenBLAS picks SkylakeX.
+# once per OpenBLAS kernel type (the last bits of a fit depend on it; threadpoolctl's name for it is the key):
+# run_experiment(univariate_experiment("E1"), 3, 2027, dir) and the same for aerospace_experiment(); sha256
+# over sorted(array name, array bytes) then failed.tobytes() (_digest above). Recorded under
+# OPENBLAS_CORETYPE=Haswell and =Prescott (which OpenBLAS reports as "Katmai"), and unset on a CPU where
+# OpenBLAS picks SkylakeX. First recorded on the code of commit 5645a0b (before C2 existed); recorded again
+# when the OE fit's Gram matrix J'J moved from a general product inside numba to numpy's symmetric rank-k
+# update (levenberg._normal_model), which changed the last bits of the fits: E1 under Haswell and Prescott
+# kept its hashes, the other four changed. Every other array and flag is checked against C2 = I above.
 REFERENCE = {
     "Haswell": {"E1": "73aa5d52063198bfee35cff49579054142253a9503324b603a8a21296ad8e4ec",
-                "aerospace": "6d2548b6f12f7f3b41d4d39cd476b56172e7bee7cfd6f1578556c26f88e39595"},
+                "aerospace": "992304d8061954c4eeda140aa3cc9e4958ea756c23ddaaebcc8f30c7524eb23e"},
     "Katmai": {"E1": "f6177c5d165e94e58ce9f7ecdabac7a481334c478708010713fd5ad3480f4b8a",
-               "aerospace": "1925be2727f6f25e940d1f69f562c3e838ce45f4a8424acf92701e3ab117c31f"},
-    "SkylakeX": {"E1": "85265b8b8dc5fb57ef5d86d8a66adf2333a76bb7110d95db06fe8840fbc3bed3",
-                 "aerospace": "0cb0ef95dd9711d890a1b722b137d0306bf36d901054d63a7a66e9200ea91868"},
+               "aerospace": "ef501ed37df061664936da8345cba25adffd57ff3660dec8d6b9ce77f1c5e3f7"},
+    "SkylakeX": {"E1": "2aecbad61b237d13e8aec2f1c0a94ad39b9317296a7747ceb8dc98361635ad5d",
+                 "aerospace": "097525e7f3ae4bf3224e490461f429fa8602fc748ffbfa1dec48443472f877ec"},
 }
 
 

@@ -126,18 +126,21 @@ def relative_offset(r, J):
 
 
 @njit(cache=True, nogil=True)
-def _normal_model(J, r, d, cost, S2, use_s2):  # pragma: no cover - compiled; tested against the SVD path
+def _normal_model(gram, grad, d, cost, S2, use_s2):  # pragma: no cover - compiled; tested against the SVD path
     """The local model of one iteration from the normal equations (``normal_equations=True``).
 
-    Marquardt's scaling ``d`` (running maximum of the column norms, the square roots of the
-    diagonal of ``J'J``), the eigen-decomposition ``lam, V`` of the scaled ``J'J`` (or of the
+    ``gram`` is :math:`J^\\top J` and ``grad`` is :math:`J^\\top r`, formed by the caller with numpy, whose
+    ``J.T @ J`` is a symmetric rank-k update (half the flops of a general product, and exactly
+    symmetric): the product inside the compiled function took twice as long on OpenBLAS's older
+    kernels and was most of an iteration of Chapter 4's network training.
+
+    Returns Marquardt's scaling ``d`` (running maximum of the column norms, the square roots of
+    the diagonal of ``J'J``), the eigen-decomposition ``lam, V`` of the scaled ``J'J`` (or of the
     scaled Newton matrix ``J'J + S2`` when ``use_s2`` and it is positive definite), the
     coordinates ``c = V' D^-1 J'r``, the directions kept, the relative offset and the smallest
     kept eigenvalue. The same arithmetic as the SVD path, on a ``p x p`` matrix.
     """
-    p = J.shape[1]
-    gram = J.T @ J
-    grad = J.T @ r
+    p = gram.shape[0]
     d_new = np.empty(p)
     dd = np.empty(p)
     for j in range(p):
@@ -262,7 +265,7 @@ def _solve(fun, x0, gtol, max_nfev, callback, normal_equations):
     while True:
         if normal_equations:  # one compiled call: J'J, J'r, the scaling, the eigen-decompositions
             d, dd, omega, lam, V, c, keep, lam_min = _normal_model(
-                J, r, d, cost, S2 if S2 is not None else np.zeros((0, 0)), S2 is not None)
+                J.T @ J, J.T @ r, d, cost, S2 if S2 is not None else np.zeros((0, 0)), S2 is not None)
         else:
             d = np.maximum(d, np.linalg.norm(J, axis=0))
             dd = np.where(d > 0, d, 1.0)
