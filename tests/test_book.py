@@ -7,6 +7,7 @@ did not write, and a Sphinx warning each fail the build.
 
 import json
 import os
+import re
 import shutil
 import struct
 from datetime import datetime
@@ -153,6 +154,21 @@ def test_no_page_displays_a_stray_verdict_path_or_artist_and_papermill_cell_is_r
     # on the page: no injected "# Parameters" cell, and the folded cells folded
     page = (out / "_build" / "html" / "notebooks" / "ch05_standard.html").read_text()
     assert "tag_injected-parameters" not in page and "tag_hide-input" in page
+
+
+def test_no_glued_value_reads_as_a_numpy_repr(book):
+    # {glue:text} prints a value's repr: a numpy scalar glued as it is reads "np.int64(3)" in a sentence
+    report, _, _ = book
+    numpy_repr = re.compile(r"\bnp\.[A-Za-z_]+\d*\(|\barray\(|\bnp\.(True|False)_")
+    found = []
+    for path in sorted((report.site / "notebooks").glob("*.ipynb")):
+        for cell in json.loads(path.read_text(encoding="utf-8"))["cells"]:
+            for out in cell.get("outputs", []):
+                name = out.get("metadata", {}).get("scrapbook", {}).get("name")
+                text = out.get("data", {}).get("application/papermill.record/text/plain", "")
+                if name and numpy_repr.search(text):
+                    found.append(f"{path.stem}: {name} = {text[:60]}")
+    assert found == [], found
 
 
 # --- the build fails when it should -------------------------------------------------
