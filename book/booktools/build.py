@@ -198,10 +198,11 @@ def kernel_threads():
     ``./run`` sets the same defaults; this covers a build started any other way (``python -m
     booktools.build``), whose kernels used to start with a BLAS thread per core. Two notebooks run
     at once on the cores, with one-thread Monte-Carlo workers beside them, so a second BLAS thread
-    only competes: Chapter 4's grid of 14 networks, alone on an idle two-core machine, trains in
-    4.2 s on one thread against 6.4 s on two. The package's fits pin one thread themselves (the
-    same bits anywhere: :func:`ddfilter_lite.engine.backends.one_blas_thread`); this covers a
-    notebook's own arithmetic too, so its numbers do not depend on the machine's core count.
+    only competes (before the fits pinned one thread themselves, Chapter 4's grid of 14 networks,
+    alone on an idle two-core machine, trained in 4.2 s on one thread against 6.4 s on two, and to
+    other bits). The package's fits pin one thread themselves (the same bits anywhere:
+    :func:`ddfilter_lite.engine.backends.one_blas_thread`); this covers a notebook's own arithmetic
+    too, so its numbers do not depend on the machine's core count.
 
     Examples
     --------
