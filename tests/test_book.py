@@ -17,6 +17,7 @@ import nbformat
 import pytest
 
 from booktools import build, figures
+from ddfilter_lite.engine.backends import ONE_THREAD
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTER_2 = ["2.1a", "2.1b", "2.1c", "2.2", "2.3a", "2.3b", "2.4", "2.5a", "2.5b", "2.5c"]
@@ -323,10 +324,13 @@ def test_key_equations_carry_thesis_numbers_and_are_linked(book):
         assert 'href="ch03_kalman.html#eq-6-18"' in (html / f"{page}.html").read_text(), page
 
 
-def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path):
+def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path, monkeypatch):
     # three notebooks of about 1.5 s run three at a time: each sees its own name and run id, and
-    # the build process's environment is left as it was
-    # and BLAS on one thread (booktools.build.kernel_threads: two kernels share the cores)
+    # the build process's environment is left as it was; and BLAS on one thread in each kernel
+    # although this process sets no thread count (./run's do; a build started otherwise gave the
+    # kernels a BLAS thread per core: booktools.build.kernel_threads)
+    for name in ONE_THREAD:
+        monkeypatch.delenv(name, raising=False)
     cell = ("import os, time\nimport numpy\nfrom threadpoolctl import threadpool_info\ntime.sleep({s})\n"
             "print(os.environ['DDFILTER_NOTEBOOK'], os.environ['DDFILTER_RUN_ID'][:8], os.environ.get('MPLBACKEND'),\n"
             "      *sorted({{i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}}))")
@@ -340,7 +344,7 @@ def test_notebooks_run_at_once_each_with_its_own_environment(tmp_path):
     for name in "abc":
         nb = nbformat.read(report.site / "notebooks" / f"{name}.ipynb", as_version=4)
         assert nb.cells[1].outputs[0].text.split() == [name, report.run_id[:8], "module://matplotlib_inline.backend_inline",
-                                                       build.kernel_threads()["OPENBLAS_NUM_THREADS"]]
+                                                       "1"]
     total = sum(r.seconds for r in report.notebooks)
     assert report.jobs == 3 and report.notebook_seconds < total - 2    # they overlapped
     manifest = json.loads((tmp_path / "_build" / "figure-manifest.json").read_text())
