@@ -134,7 +134,10 @@ def test_the_wheel_carries_the_package_and_the_data(fresh_env):
     assert where["n_equations"] == len(list((ROOT / "data").glob("equations/*.json"))) > 0
     assert where["n_studies"] == len(list((ROOT / "data").glob("studies/*.toml"))) > 0   # ./run study's files
     assert where["n_coverage"] == len(list((ROOT / "data").glob("claim_coverage/*.json"))) > 0   # the ledger's coverage
-    assert str(ROOT) not in out.stdout
+    # no path inside the checkout (a path test, not a substring one: a temporary folder beside a
+    # checkout at /tmp/q1, say /tmp/q1_bt, shares its prefix)
+    inside = [k for k in ("ddfilter_lite", "booktools", "data") if Path(where[k]).resolve().is_relative_to(ROOT)]
+    assert not inside, {k: where[k] for k in inside}
 
 
 @pytest.mark.parametrize("which", ["student", "teacher"])
