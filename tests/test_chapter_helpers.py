@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from booktools.chapters import ch05, ch06, ch07  # noqa: E402
+from booktools.chapters import ch04, ch05, ch06, ch07  # noqa: E402
 from ddfilter_lite.comparison.experiments import (  # noqa: E402
     aerospace_experiment,
     array_name,
@@ -441,3 +441,21 @@ def test_multivariate_residual_shares_and_the_evidence_they_give():
     assert v.verdict == "refuted"          # 50 % and 0 %: no more often than the 70 % of chance over 120 lags
     out["failed"][:10] = True              # failed fits are left out of every count
     assert multivariate_residual_shares(out, L)["e1: lag 1"] == (180, n - 10)
+
+
+def test_the_lag_scan_repeats_the_table_network_of_its_r_and_the_phrase_says_so():
+    import doctest
+
+    from ddfilter_lite.direct.lorenz import lag_matrix, scan_lags, select_network, simulate_lorenz
+
+    result = doctest.DocTestRunner().run(doctest.DocTestFinder().find(ch04.scan_table_agreement)[0])
+    assert result.attempted == 3 and result.failed == 0
+    d = simulate_lorenz(700, np.random.default_rng(5), burn_in=100)
+    X, off = lag_matrix(d.y, 2), 1
+    cut = 500 - off
+    _, table = select_network(X[:cut], d.z[off:][:cut], X[cut:], d.z[off:][cut:], rs=[2, 3], seed=4, restarts=1,
+                              max_nfev=25)
+    scan = scan_lags(d, 500, [1, 2], r=3, seed=4, restarts=1, max_nfev=25)
+    assert scan[1][2] == np.sqrt(table[3][0])   # the same network, to the bit
+    assert ch04.scan_table_agreement(scan, table, 2) == f"here n = 2, r = 3: a validation RMSE of {scan[1][2]:.2f} in both"
+    assert ch04.scan_table_agreement(scan, table, 4) == "here they share none"

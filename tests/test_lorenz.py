@@ -160,6 +160,25 @@ def test_every_network_reports_how_it_stopped():
     assert "converged" in rep["stops"]
 
 
+def test_a_network_is_trained_the_same_whatever_other_r_are_in_the_list():
+    # select_network's promise: the generator of r is child r of SeedSequence(seed), so a network's
+    # starts depend on the seed and its r alone (the lag scan's one network, rs=[r], is the grid's)
+    X = np.random.default_rng(6).uniform(-1, 1, size=(400, 2))
+    z = np.tanh(2 * X[:, 0]) * X[:, 1] + 0.05 * np.random.default_rng(7).normal(size=400)
+    _, grid = select_network(X[:300], z[:300], X[300:], z[300:], rs=[2, 3, 4], seed=9, restarts=1, max_nfev=40)
+    for r in (2, 3, 4):
+        _, alone = select_network(X[:300], z[:300], X[300:], z[300:], rs=[r], seed=9, restarts=1, max_nfev=40)
+        assert alone[r][0] == grid[r][0] and alone[r][1]["costs"] == grid[r][1]["costs"], r
+    # and child r literally: r's network trained by fit_network from SeedSequence(9).spawn(r + 1)[r]
+    from ddfilter_lite.direct.lorenz import fit_network
+    net, rep = fit_network(X[:300], z[:300], 4, np.random.default_rng(np.random.SeedSequence(9).spawn(5)[4]),
+                           restarts=1, max_nfev=40, holdout=0.2, patience=10)
+    assert rep["costs"] == grid[4][1]["costs"]
+    for bad in ([], [0], [3, -1]):
+        with pytest.raises(ValueError, match="rs must list at least one neuron count, each at least 1"):
+            select_network(X[:300], z[:300], X[300:], z[300:], rs=bad)
+
+
 def test_scan_lags_trains_and_scores_each_lag_count_as_select_network_does():
     d = simulate_lorenz(700, np.random.default_rng(5), burn_in=100)
     rows = scan_lags(d, 500, [1, 3], r=2, seed=4, restarts=1, max_nfev=25)

@@ -373,8 +373,10 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
     ``r`` and nothing else. The report of each ``r`` says how its network stopped
     (``rep["stop"]``: converged, early stop, cap or stalled).
 
-    Each ``r`` gets its own seeded generator (child ``r`` of ``SeedSequence(seed)``), so the
-    result does not depend on ``n_workers``.
+    Each ``r`` gets its own seeded generator, child ``r`` of ``SeedSequence(seed)`` (spawn key
+    ``(r,)``), so a network's starts depend on ``seed`` and its ``r`` alone: the result does not
+    depend on ``n_workers``, nor on which other ``r`` are in ``rs`` (``rs=[8]`` trains the network
+    that ``rs=range(2, 16)`` trains for ``r = 8``).
 
     Returns
     -------
@@ -392,8 +394,12 @@ def select_network(X_id, z_id, X_vl, z_vl, rs=range(2, 16), seed=0, restarts=2, 
     ([1, 4], True)
     """
     rs = [int(r) for r in rs]
+    if not rs or min(rs) < 1:
+        raise ValueError(f"rs must list at least one neuron count, each at least 1; got {rs}")
     n_workers = _checks.worker_count(n_workers)
-    seeds = dict(zip(rs, np.random.SeedSequence(seed).spawn(len(rs))))
+    root = np.random.SeedSequence(seed)
+    # child r (what root.spawn(r + 1)[r] would give), not the child at r's place in rs
+    seeds = {r: np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, r)) for r in rs}
     args = [(X_id, z_id, X_vl, z_vl, r, seeds[r], restarts, max_nfev, holdout, patience) for r in rs]
     if n_workers == 1:
         fits = [_fit_one(*a) for a in args]

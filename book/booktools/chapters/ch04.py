@@ -1,5 +1,6 @@
 """Chapter 4's figures: the schemes of the two paradigms (Figs. 4.1-4.3), the Lorenz attractor
-(Fig. 4.4), the direct filter on the validation set (Fig. 4.5) and its network selection (Fig. B4.1)."""
+(Fig. 4.4), the direct filter on the validation set (Fig. 4.5) and its network selection (Fig. B4.1);
+and the phrase that says where the lag scan repeats a network of the selection table."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 from booktools import diagrams, plots
 
 __all__ = ["paradigms_figure", "feedback_figure", "feedback_free_figure", "attractor_figure", "validation_figure",
-           "selection_figure"]
+           "selection_figure", "scan_table_agreement"]
 
 
 def _scheme(width=7.4, height=3.6):
@@ -109,3 +110,33 @@ def selection_figure(table, thesis_rmse, err):
     axes[0, 1].set_title(f"mean {err.mean():+.2f}, sd {err.std():.2f}", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def scan_table_agreement(scan, table, n_lags):
+    """Where the lag scan and the selection table train the same network: the phrase the page glues.
+
+    ``scan`` is :func:`~ddfilter_lite.direct.lorenz.scan_lags`'s rows ``(n, r, RMSE, RMSE
+    noise-free)``; ``table`` is :func:`~ddfilter_lite.direct.lorenz.select_network`'s ``r ->
+    (validation MSE, report)``, trained with ``n_lags`` lags on the same rows and seed. A network's
+    seeded starts depend on the seed and its ``r`` alone, so the scan's row for ``n_lags`` and the
+    table's row of its ``r`` are one network, and their RMSEs agree to the two decimals both
+    tables print. The phrase names the pair and the RMSE, says that they share none, or gives
+    both numbers when they differ (which that seeding rules out).
+
+    Examples
+    --------
+    >>> scan_table_agreement([(1, 8, 93.1, 90.6), (3, 8, 24.234, 12.8)], {8: (24.234 ** 2, {})}, 3)
+    'here n = 3, r = 8: a validation RMSE of 24.23 in both'
+    >>> scan_table_agreement([(1, 8, 93.1, 90.6)], {8: (24.234 ** 2, {})}, 3)
+    'here they share none'
+    >>> scan_table_agreement([(3, 8, 24.5, 12.8)], {8: (24.234 ** 2, {})}, 3)
+    'here n = 3, r = 8: 24.50 against 24.23, which that seeding rules out'
+    """
+    shared = [(n, r, e) for n, r, e, _ in scan if n == n_lags and r in table]
+    if not shared:
+        return "here they share none"
+    n, r, e_scan = shared[0]
+    e_table = float(np.sqrt(table[r][0]))
+    if f"{e_scan:.2f}" == f"{e_table:.2f}":
+        return f"here n = {n}, r = {r}: a validation RMSE of {e_scan:.2f} in both"
+    return f"here n = {n}, r = {r}: {e_scan:.2f} against {e_table:.2f}, which that seeding rules out"
