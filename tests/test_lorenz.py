@@ -171,8 +171,8 @@ def test_a_network_is_trained_the_same_whatever_other_r_are_in_the_list():
         assert alone[r][0] == grid[r][0] and alone[r][1]["costs"] == grid[r][1]["costs"], r
     # and child r literally: r's network trained by fit_network from SeedSequence(9).spawn(r + 1)[r]
     from ddfilter_lite.direct.lorenz import fit_network
-    net, rep = fit_network(X[:300], z[:300], 4, np.random.default_rng(np.random.SeedSequence(9).spawn(5)[4]),
-                           restarts=1, max_nfev=40, holdout=0.2, patience=10)
+    _, rep = fit_network(X[:300], z[:300], 4, np.random.default_rng(np.random.SeedSequence(9).spawn(5)[4]),
+                         restarts=1, max_nfev=40, holdout=0.2, patience=10)
     assert rep["costs"] == grid[4][1]["costs"]
     for bad in ([], [0], [3, -1]):
         with pytest.raises(ValueError, match="rs must list at least one neuron count, each at least 1"):
