@@ -22,7 +22,7 @@ import psutil
 import pytest
 from test_grading import answer_cell, toy_source
 
-from booktools import answers, carry, grading, roster, sandbox, teaching
+from booktools import answers, carry, figures, grading, roster, sandbox, teaching
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -355,6 +355,37 @@ def test_a_hang_ends_within_the_timeout_and_a_few_seconds(tmp_path, mode):
     seconds = time.monotonic() - start
     assert any("TimeoutError" in e for _, e, _ in errors), errors
     assert seconds < 4 + sandbox.KILL_GRACE + 12, seconds   # the kernel's start included
+
+
+def _toy_that_reports_its_figures(folder):
+    """The toy chapter, with Exercise 9.1 also reporting whether its kernel draws figures."""
+    src = toy_source(folder)
+    nb = nbformat.read(src / "toy.ipynb", as_version=4)
+    cell = answer_cell(nb, "ex-9-1")
+    cell.source += f"\nimport os\nundrawn = os.environ.get({figures.ENV_FIGURES_UNDRAWN!r}, 'drawn')"
+    cell.metadata["ddfilter_lite"]["answers"]["undrawn"] = {}
+    nbformat.write(nb, src / "toy.ipynb")
+    return src
+
+
+@pytest.mark.parametrize("mode", ["process", pytest.param("bwrap", marks=needs_bwrap)])
+def test_the_graders_runs_draw_no_figure_and_the_export_s_run_draws_them(tmp_path, mode):
+    """The reference run and the sandboxed submission read answers: their figures are made, not drawn."""
+    src = _toy_that_reports_its_figures(tmp_path / "src")
+    report = teaching.export_notebooks(tmp_path / "export", source_dir=src, parameters={"seed": 5})
+    subs = tmp_path / "subs" / "ann"
+    subs.mkdir(parents=True)
+    shutil.copy(report.teacher[0], subs / "toy.ipynb")
+    grades = grading.grade_submissions(subs.parent, tmp_path / "grades", timeout=60, source_dir=src,
+                                       log=lambda *a: None, sandbox=mode)
+    stored, _ = answers.load_reference(tmp_path / "grades" / "references", "toy", {"seed": 5})
+    assert stored["ex-9-1"]["undrawn"] == "1"                    # the teacher's reference run
+    assert grades[0].points["ex-9-1"] == 1.0, grades[0].details  # the student's sandboxed run: the same "1"
+    executed = nbformat.read(tmp_path / "grades" / "executed" / "ann" / "toy.ipynb", as_version=4)
+    assert "undrawn" in answer_cell(executed, "ex-9-1").source
+    teaching.execute_exported(report, log=lambda *a: None)      # ./run export --execute: the teacher's notebook
+    kept, _ = answers.load_reference(report.out / "references", "toy", {"seed": 5})
+    assert kept["ex-9-1"]["undrawn"] == "drawn"                  # keeps its figures for the teacher to read
 
 
 def test_a_detached_process_is_killed_in_the_process_mode_too(tmp_path):

@@ -353,7 +353,7 @@ def cell_errors(nb):
     return errors
 
 
-def execute_captured(nb, cwd, *, timeout=600, keep=None, sandbox=None, total_timeout=None):
+def execute_captured(nb, cwd, *, timeout=600, keep=None, sandbox=None, total_timeout=None, env=None):
     """Execute ``nb`` (from :func:`prepare`) in a fresh kernel; every cell has ``timeout`` seconds.
 
     A cell that raises does not stop the run; a cell that runs out of time is interrupted
@@ -377,6 +377,10 @@ def execute_captured(nb, cwd, *, timeout=600, keep=None, sandbox=None, total_tim
         kernel in ``cwd`` (the teacher's trusted notebooks).
     total_timeout : float, optional
         Seconds the whole notebook may run before its kernel is killed.
+    env : mapping, optional
+        Variables added to the kernel's environment (:func:`booktools.execution.kernel_config`;
+        in a sandbox, to the sandbox's own minimal environment). The grader gives
+        :data:`booktools.figures.ENV_FIGURES_UNDRAWN`: its runs read answers, not figures.
 
     Returns
     -------
@@ -402,7 +406,7 @@ def execute_captured(nb, cwd, *, timeout=600, keep=None, sandbox=None, total_tim
                 nbformat.write(nb, box.work / "submission.ipynb")   # the kernel's own copy, nothing else
                 box.seed_caches()
                 cwd = box.work
-            config = kernel_config(sockets)
+            config = kernel_config(sockets, env)
             if box is not None:
                 config.NotebookClient.kernel_manager_class = "booktools.sandbox.SandboxKernelManager"
                 config.SandboxKernelManager.sandbox = box

@@ -358,7 +358,9 @@ def lint_figure(fig, *, diagram=False, display_px=COLUMN_PX, min_text_px=MIN_TEX
     from matplotlib.text import Text
 
     problems = []
-    fig.canvas.draw()  # tick labels, legend handles and extents exist only once drawn
+    # tick labels, legend handles and extents exist only once drawn; the extents are all the checks
+    # read, so the figure is laid out without rasterizing a pixel (savefig rasterizes it once, later)
+    fig.draw_without_rendering()
     renderer = fig.canvas.get_renderer()
     axes = [ax for ax in fig.axes if ax.get_visible()]
 

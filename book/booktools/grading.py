@@ -25,6 +25,9 @@ For each submitted notebook (``SUBMISSIONS/dan/ch06_direct.ipynb``, or
    the student's own wrong upstream answer included where the exercise defines that
    dependency (:mod:`booktools.carry`).
 
+Neither run of step 2 and 3 draws its figures (:data:`RUN_ENV`): the figures are made, but not
+drawn, linted or saved, since a grade reads answers; a figure's pixels are the book build's check.
+
 A notebook that is not valid JSON is graded invalid without any reference being computed; a
 cell that raises or hangs costs its exercises only. Submissions of a chapter whose own code is
 identical or nearly so are flagged (:func:`flag_similar`); lines that are the book's published
@@ -73,11 +76,12 @@ from booktools.execution import (
     repo_root,
     run_concurrently,
 )
+from booktools.figures import ENV_FIGURES_UNDRAWN
 from booktools.roster import read_roster, submission_owner
 from booktools.sandbox import detect_mode
 from booktools.teaching import export_notebooks, split_notebook
 
-__all__ = ["Grade", "SIMILARITY", "PUBLISHED_NOTE", "reference_answers", "grade_notebook", "flag_similar", "grade_submissions",
+__all__ = ["Grade", "SIMILARITY", "PUBLISHED_NOTE", "RUN_ENV", "reference_answers", "grade_notebook", "flag_similar", "grade_submissions",
            "write_report", "write_lms", "write_feedback", "main"]
 
 SIMILARITY = 0.95
@@ -85,6 +89,10 @@ SIMILARITY = 0.95
 
 PUBLISHED_NOTE = "the book's published solution:"
 """How a grade's note starts that counts the student's lines copied from the book's folded solutions (teachers only)."""
+RUN_ENV = {ENV_FIGURES_UNDRAWN: "1"}
+"""Added to the environment of the grader's kernels (the teacher's reference runs, the sandboxed submissions):
+their figures are made but not drawn, linted or saved, since a grade reads answers, not pictures."""
+
 _MIN_OWN_CODE = 40   # characters of a submission's own code below which it is too short to compare
 
 
@@ -159,7 +167,7 @@ def _compute_reference(stem, parameters, source_dir, timeout):
         report = export_notebooks(tmp, [stem], source_dir=source_dir, parameters=parameters)
         path = report.teacher[0]
         prepared, specs = answers.prepare(nbformat.read(path, as_version=4))
-        values, errors = answers.execute_captured(prepared, path.parent, timeout=timeout)
+        values, errors = answers.execute_captured(prepared, path.parent, timeout=timeout, env=RUN_ENV)
     missing = [label for label in specs if label not in values]
     if missing or errors:
         raise RuntimeError(f"the teacher's {stem} with {parameters} did not compute {missing or 'every answer'}: {errors}")
@@ -302,7 +310,7 @@ def grade_notebook(path, root, *, out, timeout=600, source_dir=None, references=
     keep = Path(out) / "executed" / grade.path
     keep.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    values, errors = answers.execute_captured(prepared, keep.parent, timeout=timeout, keep=keep,
+    values, errors = answers.execute_captured(prepared, keep.parent, timeout=timeout, keep=keep, env=RUN_ENV,
                                               sandbox=sandbox or detect_mode()[0], total_timeout=total_timeout)
     grade.status = answers.error_text(errors) or f"ok ({time.perf_counter() - start:.0f} s)"
     for label, names in specs.items():

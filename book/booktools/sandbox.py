@@ -448,7 +448,8 @@ class SandboxKernelManager(EnvKernelManager):
 
     The kernel's interrupt is a message on its control channel (a signal cannot reach into
     the PID namespace); its command is wrapped by :meth:`Sandbox.wrap`; its environment is the
-    sandbox's alone (:meth:`Sandbox.environment`), not the grader's.
+    sandbox's (:meth:`Sandbox.environment`), not the grader's, with only the variables the grader
+    names in ``extra_env`` (:func:`booktools.execution.kernel_config`) added.
     """
 
     sandbox = AnyTrait(None, allow_none=True, config=True, help="The Sandbox the kernel runs in.")
@@ -460,7 +461,10 @@ class SandboxKernelManager(EnvKernelManager):
         self.kernel_spec.interrupt_mode = "message"
         if box.as_nobody:   # the kernel (nobody) reads its connection file and binds its sockets
             os.chown(self.connection_file, SANDBOX_UID, SANDBOX_UID)
-        kw["env"] = box.environment()
+        # the sandbox's own environment, with what the grader adds or removes (extra_env, the grader's own
+        # setting, never the student's)
+        env = {**box.environment(), **self.extra_env}
+        kw["env"] = {k: v for k, v in env.items() if v is not None}
         log = open(box.root / "kernel.log", "ab")   # the kernel's own prints stay off the grader's terminal
         kw["stdout"] = kw["stderr"] = log
         kw["cwd"] = str(box.work) if box.mode == "process" else str(box.root)
