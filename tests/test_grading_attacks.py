@@ -364,6 +364,8 @@ def _toy_that_reports_its_figures(folder):
     cell = answer_cell(nb, "ex-9-1")
     cell.source += f"\nimport os\nundrawn = os.environ.get({figures.ENV_FIGURES_UNDRAWN!r}, 'drawn')"
     cell.metadata["ddfilter_lite"]["answers"]["undrawn"] = {}
+    nb.cells.append(nbformat.v4.new_code_cell(f"import os\nprint('figures:', os.environ.get("
+                                              f"{figures.ENV_FIGURES_UNDRAWN!r}, 'drawn'))"))
     nbformat.write(nb, src / "toy.ipynb")
     return src
 
@@ -386,6 +388,20 @@ def test_the_graders_runs_draw_no_figure_and_the_export_s_run_draws_them(tmp_pat
     teaching.execute_exported(report, log=lambda *a: None)      # ./run export --execute: the teacher's notebook
     kept, _ = answers.load_reference(report.out / "references", "toy", {"seed": 5})
     assert kept["ex-9-1"]["undrawn"] == "drawn"                  # keeps its figures for the teacher to read
+
+
+def test_a_class_export_draws_the_students_figures_and_not_those_of_the_teachers_runs(tmp_path):
+    """A class's export keeps only the answers of its teacher runs, and hands the students executed notebooks."""
+    src = _toy_that_reports_its_figures(tmp_path / "src")
+    (tmp_path / "class.csv").write_text("id,name\nana,Ana Lima\nben,Ben Okafor\n")
+    klass = roster.read_roster(tmp_path / "class.csv", class_seed=17)
+    teaching.export_class(tmp_path / "handout", klass, source_dir=src, execute=True, log=lambda *a: None)
+    for student in klass.students:
+        stored, _ = answers.load_reference(tmp_path / "handout" / "references", "toy", {"seed": student.seed})
+        assert stored["ex-9-1"]["undrawn"] == "1"               # the teacher's run: answers only
+        nb = nbformat.read(tmp_path / "handout" / "students" / student.id / "toy.ipynb", as_version=4)
+        printed = "".join(o.get("text", "") for o in nb.cells[-1].get("outputs", []))
+        assert printed == "figures: drawn\n", printed          # the student's notebook, handed out executed
 
 
 def test_a_detached_process_is_killed_in_the_process_mode_too(tmp_path):

@@ -61,6 +61,7 @@ from booktools.execution import (
     run_concurrently,
     run_notebook,
 )
+from booktools.figures import ENV_FIGURES_UNDRAWN
 
 __all__ = ["TEACHER_ONLY_TAG", "wheel_name", "install_command", "install_note", "ExerciseError", "ExportReport", "split_notebook", "export_notebooks", "execute_exported", "export_class", "main"]
 
@@ -308,7 +309,7 @@ def export_notebooks(out, notebooks=None, *, source_dir=None, parameters=None, i
     return report
 
 
-def execute_exported(report, *, log=print, jobs=1, references=None):
+def execute_exported(report, *, log=print, jobs=1, references=None, teacher_figures=True):
     """Execute every notebook of ``report`` in place; errors go to ``report.executed``.
 
     The teacher notebooks run first, with their answers captured
@@ -323,13 +324,18 @@ def execute_exported(report, *, log=print, jobs=1, references=None):
     line per notebook as it ends (``[3/16] teacher/ch02_intuition.ipynb: ok (12.3 s)``), and
     ``report.executed`` comes out the same, in the order of ``report.teacher + report.student``.
     ``references``: the folder the teacher's answers go to (default ``OUT/references``).
+    ``teacher_figures``: False when the executed teacher notebooks are thrown away (a class's
+    export keeps only their answers, :func:`export_class`): their figures are then made but
+    not drawn (:data:`booktools.figures.ENV_FIGURES_UNDRAWN`). The student notebooks, handed
+    out executed, always draw theirs.
     """
     jobs = check_jobs(jobs)
     paths = report.teacher + report.student
     waiting = {path.name: path for path in report.student}   # a student waits for its teacher of that name
     teachers = {path.name for path in report.teacher}
     references = Path(references) if references is not None else report.out / "references"
-    tasks = {path: partial(_timed, _execute_teacher, report.out, path, references) for path in report.teacher}
+    env = None if teacher_figures else {ENV_FIGURES_UNDRAWN: "1"}
+    tasks = {path: partial(_timed, _execute_teacher, report.out, path, references, env) for path in report.teacher}
     tasks.update({path: partial(_timed, run_notebook, path, path, path.parent)
                   for name, path in waiting.items() if name not in teachers})
 
@@ -351,7 +357,7 @@ def _timed(fn, *args):
     return fn(*args), time.perf_counter() - start
 
 
-def _execute_teacher(out, path, references):
+def _execute_teacher(out, path, references, env=None):
     """Run teacher notebook ``path`` with its answers captured; store them and fill its student's self-checks."""
     import nbformat
 
@@ -359,7 +365,8 @@ def _execute_teacher(out, path, references):
     export = nb.metadata.get("ddfilter_lite", {}).get("export", {})
     prepared, specs = _answers.prepare(nb)
     # a cell may take as long as the grader allows the teacher's reference run
-    values, errors = _answers.execute_captured(prepared, path.parent, keep=path, timeout=_answers.REFERENCE_TIMEOUT)
+    values, errors = _answers.execute_captured(prepared, path.parent, keep=path, timeout=_answers.REFERENCE_TIMEOUT,
+                                               env=env)
     error = _answers.error_text(errors)
     if error is None and all(label in values for label in specs):
         # one file per chapter and parameter set: teacher notebooks running at once never share one
@@ -412,8 +419,9 @@ def export_class(out, roster, notebooks=None, *, source_dir=None, parameters=Non
         work = out / ".class-work" / student.id
         report = export_notebooks(work, stems, source_dir=source_dir, parameters={**parameters, "seed": student.seed})
         if execute:
+            # the teacher's runs give answers only (their notebooks are not kept): no figure drawn
             execute_exported(report, log=lambda line, sid=student.id: log(f"{sid} {line}"), jobs=jobs,
-                             references=out / "references")
+                             references=out / "references", teacher_figures=False)
         target = out / "students" / student.id
         target.mkdir(parents=True, exist_ok=True)
         for path in report.student:
