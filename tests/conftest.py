@@ -39,6 +39,31 @@ def book(tmp_path_factory):
     return report, out, started
 
 
+@pytest.fixture(scope="session")
+def executed_export(tmp_path_factory):
+    """Every chapter's export at the small parameters of ``test_grading.SMALL``, executed as
+    ``./run export --execute`` runs it; returns the report and a pristine copy of both sets.
+
+    Shared by the grading tests (both sets execute, the teacher's grades full marks) and the
+    personal-answers test (whose first seed is this export's: its teacher answers are kept).
+    """
+    import shutil
+
+    from test_grading import SMALL
+
+    from booktools import teaching
+
+    out = tmp_path_factory.mktemp("export")
+    report = teaching.export_notebooks(out / "export", parameters=SMALL)
+    pristine = out / "submissions"
+    for who, paths in (("teacher", report.teacher), ("student", report.student)):
+        (pristine / who).mkdir(parents=True)
+        for path in paths:
+            shutil.copy(path, pristine / who / path.name)
+    teaching.execute_exported(report, log=lambda *a: None, jobs=2)
+    return report, pristine
+
+
 def pytest_collection_modifyitems(config, items):
     """Keep the tests that share an expensive fixture on one pytest-xdist worker.
 
@@ -46,16 +71,20 @@ def pytest_collection_modifyitems(config, items):
     module fixture (the book build, the executed export, a fresh environment) is built once
     per worker that needs it, so every test using one of them joins the group named after
     it: the book's group is one worker's, while the other tests share both workers. The
-    book wins over any other shared fixture a test also uses. No effect without xdist.
+    book wins over any other shared fixture a test also uses, and a session fixture (one that
+    tests of several modules share, such as the executed export) over a module's. No effect
+    without xdist.
     """
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
             continue
-        shared = sorted(name for name, defs in info.name2fixturedefs.items()
+        # the book first, then a session fixture (shared by several modules), then a module's
+        shared = sorted((name != "book", defs[-1].scope != "session", name)
+                        for name, defs in info.name2fixturedefs.items()
                         if defs and defs[-1].scope in ("session", "module") and defs[-1].baseid.startswith("tests"))
         if shared:
-            item.add_marker(pytest.mark.xdist_group("book" if "book" in shared else shared[0]))
+            item.add_marker(pytest.mark.xdist_group(shared[0][2]))
 
 
 @pytest.fixture

@@ -303,27 +303,15 @@ def test_every_chapter_has_three_graded_exercises():
 
 
 # one small-parameter export of every chapter with exercises, executed once as ``./run export
-# --execute`` runs it, serves the tests below: both sets execute, the untouched student set
-# self-checks nothing right, and the teacher's set grades full marks against the references
-# that execution stored (the grader computes none again)
+# --execute`` runs it (conftest.py's session fixture ``executed_export``), serves the tests
+# below: both sets execute, the untouched student set self-checks nothing right, and the
+# teacher's set grades full marks against the references that execution stored (the grader
+# computes none again)
 SMALL = {"seed": 7, "n_runs": 2000, "n_long": 2000, "n_draws": 20_000, "n_readings": 500, "neurons": [2, 3],
          "lag_scan": [1, 3], "r_scan": 3, "restarts": 1, "max_nfev": 20, "n_mc": 12, "sample_sizes": [200, 1000],
          "icm_mc": 12, "icm_sizes": [250, 1000], "n_selection": 12, "n_residual": 12, "n_workers": 1}
 CHAPTERS = ["ch01_history", "ch02_intuition", "ch03_kalman", "ch04_lorenz", "ch05_standard", "ch06_direct",
             "ch07_multivariate", "ch07_univariate"]  # sorted
-
-
-@pytest.fixture(scope="module")
-def executed_export(tmp_path_factory):
-    out = tmp_path_factory.mktemp("export")
-    report = teaching.export_notebooks(out / "export", parameters=SMALL)
-    pristine = out / "submissions"
-    for who, paths in (("teacher", report.teacher), ("student", report.student)):
-        (pristine / who).mkdir(parents=True)
-        for path in paths:
-            shutil.copy(path, pristine / who / path.name)
-    teaching.execute_exported(report, log=lambda *a: None, jobs=2)
-    return report, pristine
 
 
 @pytest.mark.book

@@ -1,7 +1,9 @@
 """Personal answers: the teacher's answers of three students' seeds differ, value by value.
 
-The teacher's notebooks of Chapters 2, 3, 5 and 6 are executed (at small parameters) for seeds
-101, 202 and 303, as the grader computes its references; an answer value that is the same
+The teacher's notebooks of Chapters 2, 3, 5 and 6 are executed (at small parameters) for three
+seeds, as the grader computes its references: the first is the seed of the executed export
+(conftest.py's ``executed_export``), whose teacher answers are kept and read here, the others
+202 and 303; an answer value that is the same
 for all three is a value one student can hand another. The allowlist names the few that must
 be the same for everyone, each with its reason. Every other answer value must differ across
 the three seeds (issue 26, item 4): the exercises whose page works on the thesis's fixed system
@@ -9,15 +11,16 @@ or data give each student their own (their own A, Q, R, readings or record lengt
 claims rows keep the page's system.
 """
 
+import shutil
 from functools import partial
 
 import pytest
 from test_grading import SMALL
 
-from booktools import grading
+from booktools import answers, grading
 from booktools.execution import declared_parameters, repo_root, run_concurrently
 
-SEEDS = (101, 202, 303)
+SEEDS = (SMALL["seed"], 202, 303)   # the first: the executed export's
 CHAPTERS = ["ch02_intuition", "ch03_kalman", "ch05_standard", "ch06_direct"]
 
 ALLOWED = {
@@ -33,14 +36,21 @@ ALLOWED = {
 
 
 @pytest.fixture(scope="module")
-def answers_by_seed(tmp_path_factory):
+def answers_by_seed(tmp_path_factory, executed_export):
+    report, _ = executed_export
     cache = tmp_path_factory.mktemp("references")
-    tasks = {}
+    tasks, events = {}, []
     for stem in CHAPTERS:
         for seed in SEEDS:
             params = declared_parameters(repo_root() / "notebooks" / f"{stem}.ipynb", {**SMALL, "seed": seed})
-            tasks[stem, seed] = partial(grading.reference_answers, stem, params, cache=cache)
-    return {key: values for key, (values, _) in run_concurrently(tasks, 2)}
+            if seed == SMALL["seed"]:   # the export's teacher run: its answers are read, not computed again
+                kept = answers.reference_path(report.out / "references", stem, params)
+                assert kept.exists(), f"the executed export kept no answers of {stem} for {params}"
+                shutil.copy(kept, answers.reference_path(cache, stem, params))
+            tasks[stem, seed] = partial(grading.reference_answers, stem, params, cache=cache, events=events)
+    computed = {key: values for key, (values, _) in run_concurrently(tasks, 2)}
+    assert not events, events   # the export's answers were read as they were kept, none found stale or altered
+    return computed
 
 
 @pytest.mark.book
