@@ -384,7 +384,8 @@ def test_the_graders_runs_draw_no_figure_and_the_export_s_run_draws_them(tmp_pat
     assert stored["ex-9-1"]["undrawn"] == "1"                    # the teacher's reference run
     assert grades[0].points["ex-9-1"] == 1.0, grades[0].details  # the student's sandboxed run: the same "1"
     executed = nbformat.read(tmp_path / "grades" / "executed" / "ann" / "toy.ipynb", as_version=4)
-    assert "undrawn" in answer_cell(executed, "ex-9-1").source
+    printed = "".join(o.get("text", "") for o in executed.cells[-1].get("outputs", []))
+    assert printed == "figures: 1\n", printed                   # the sandboxed kernel's own environment
     teaching.execute_exported(report, log=lambda *a: None)      # ./run export --execute: the teacher's notebook
     kept, _ = answers.load_reference(report.out / "references", "toy", {"seed": 5})
     assert kept["ex-9-1"]["undrawn"] == "drawn"                  # keeps its figures for the teacher to read

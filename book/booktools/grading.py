@@ -25,8 +25,10 @@ For each submitted notebook (``SUBMISSIONS/dan/ch06_direct.ipynb``, or
    the student's own wrong upstream answer included where the exercise defines that
    dependency (:mod:`booktools.carry`).
 
-Neither run of step 2 and 3 draws its figures (:data:`RUN_ENV`): the figures are made, but not
-drawn, linted or saved, since a grade reads answers; a figure's pixels are the book build's check.
+Neither run the grader makes (the teacher's of step 2, the student's of step 3) draws its figures
+(:data:`RUN_ENV`): the figures are made, but not drawn, linted or saved, since a grade reads
+answers; a figure's pixels are the book build's check. So a figure that would fail the figure
+lint costs a submission nothing.
 
 A notebook that is not valid JSON is graded invalid without any reference being computed; a
 cell that raises or hangs costs its exercises only. Submissions of a chapter whose own code is

@@ -296,7 +296,8 @@ class Sandbox:
         return self.root / "sockets"
 
     def environment(self):
-        """The kernel's whole environment: nothing of the grader's but what a kernel needs."""
+        """The kernel's base environment: nothing of the grader's but what a kernel needs (the kernel
+        manager adds only the variables the grader names in its ``extra_env``)."""
         home = "/home/student" if self.mode == "bwrap" else str(self.home)
         env = {"PATH": f"{Path(sys.executable).parent}:/usr/local/bin:/usr/bin:/bin", "HOME": home,
                "USER": "student", "LOGNAME": "student", "LANG": "C.UTF-8", "LC_ALL": "C.UTF-8",

@@ -326,8 +326,8 @@ def execute_exported(report, *, log=print, jobs=1, references=None, teacher_figu
     ``references``: the folder the teacher's answers go to (default ``OUT/references``).
     ``teacher_figures``: False when the executed teacher notebooks are thrown away (a class's
     export keeps only their answers, :func:`export_class`): their figures are then made but
-    not drawn (:data:`booktools.figures.ENV_FIGURES_UNDRAWN`). The student notebooks, handed
-    out executed, always draw theirs.
+    not drawn (:data:`booktools.figures.ENV_FIGURES_UNDRAWN`), so the figure lint does not run
+    on them either. The student notebooks, handed out executed, always draw theirs.
     """
     jobs = check_jobs(jobs)
     paths = report.teacher + report.student
