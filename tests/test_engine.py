@@ -278,6 +278,8 @@ def test_a_block_size_change_reuses_every_stored_replica(tmp_path, clean):
     (dict(chunk_size=1.5), ValueError, "chunk_size must be a whole number"),
     (dict(n_workers=0), ValueError, "n_workers must be at least 1"),
     (dict(seed=None), ValueError, "seed must be"),
+    (dict(results_dir=None), TypeError, "results_dir must be the folder to store the run in"),
+    (dict(results_dir=""), TypeError, "results_dir must be the folder"),
 ])
 def test_bad_arguments_fail_before_any_work(tmp_path, kwargs, kind, match):
     args = dict(experiment=small(), n_mc=4, seed=1, results_dir=tmp_path / "r", chunk_size=2, solutions=SOLS,

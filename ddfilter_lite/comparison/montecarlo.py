@@ -153,7 +153,8 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
         Replicas, a whole number of at least 1.
     seed : int or sequence of int
         Not ``None`` (a stored run must be reproducible).
-    results_dir : path
+    results_dir : str or path
+        The folder the run is stored in (not ``None``), in ``<experiment>-<fingerprint>/``.
     n_workers : int, default 1
         Worker processes; 1 runs in this process.
     chunk_size : int, optional
@@ -179,7 +180,7 @@ def run_experiment(experiment, n_mc, seed, results_dir, n_workers=1, chunk_size=
     TypeError, ValueError
         Before any work: for an ``experiment`` that is not an :class:`Experiment`, an unknown
         solution, an ``n_mc``, ``chunk_size`` or ``n_workers`` that is not a whole number of at
-        least 1, or ``seed=None``.
+        least 1, ``seed=None``, or a ``results_dir`` that is not a str or path.
 
     Examples
     --------

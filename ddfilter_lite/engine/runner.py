@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -142,8 +143,8 @@ def run_stored(kernel, n_mc, seed, results_dir, *, name, definition, extra=b"", 
         Replicas (at least 1).
     seed : int or sequence of int
         Not ``None``: a stored run must be reproducible.
-    results_dir : path
-        The run is stored in ``results_dir/<name>-<fingerprint>/`` (:func:`run_fingerprint`).
+    results_dir : str or path
+        Not ``None``. The run is stored in ``results_dir/<name>-<fingerprint>/`` (:func:`run_fingerprint`).
     name : str
     definition : dict
         JSON-ready description of what the kernel computes (it enters the fingerprint and the manifest).
@@ -179,6 +180,9 @@ def run_stored(kernel, n_mc, seed, results_dir, *, name, definition, extra=b"", 
     """
     n_mc, block_size, n_workers = run_sizes(n_mc, block_size, n_workers, client)
     entropy = seed_entropy(seed)
+    if not isinstance(results_dir, (str, os.PathLike)) or not str(results_dir):
+        raise TypeError(f"results_dir must be the folder to store the run in (a str or path, e.g. "
+                        f"'montecarlo_results'); got {results_dir!r}")
     solutions = tuple(kernel.solutions)
     science, fingerprint = run_fingerprint(name, entropy, solutions, definition, extra)
     folder = Path(results_dir) / f"{name}-{fingerprint}"
