@@ -146,12 +146,13 @@ def test_paired_medians_print_to_their_interval():
     +5.67] against +3.07 [+0.39, +5.26], and the counted ones with an interval that failures made infinite."""
     skx = {"median": 3.16, "ci": (0.16, 5.67)}
     prescott = {"median": 3.07, "ci": (0.39, 5.26)}
-    assert median_interval_text(skx) == "+3 [+0, +6]" and median_interval_text(prescott) == "+3 [+0, +5]"
+    # ends rounded outward: the printed interval holds the computed one
+    assert median_interval_text(skx) == "+3 [+0, +6]" and median_interval_text(prescott) == "+3 [+0, +6]"
     assert agree(median_interval_text(skx), median_interval_text(prescott))
     # an interval a fifth as wide (25 times the replicas) gives a decimal
-    assert median_interval_text({"median": 3.12, "ci": (2.6, 3.6)}) == "+3.1 [+2.6, +3.6]"
+    assert median_interval_text({"median": 3.12, "ci": (2.61, 3.58)}) == "+3.1 [+2.6, +3.6]"
     counted = {"median": -1.72, "ci": (-np.inf, 2.25)}
-    assert median_text(counted) == "-2" and median_ci_text(counted) == "[-inf, +2]"
+    assert median_text(counted) == "-2" and median_ci_text(counted) == "[-inf, +3]"   # 2.25 rounded up
     # the ALS-selection medians (100 replicas): the solver's pick moved one replica from a fit to a failure
     assert interval_text_to_error((31.23, 58.93), signed=False) == interval_text_to_error((32.64, 58.93), signed=False)
 

@@ -96,19 +96,21 @@ def quantile_text(values, q, most=4):
 def median_interval_text(d, signed=True, most=4):
     """``"median [lo, hi]"`` of a paired difference (a dict with ``median`` and ``ci``, as
     :func:`ddfilter_lite.comparison.paired.paired_difference` returns), all three to the digits the
-    interval's width determines (:func:`ddfilter_lite.claims.digits.interval_se`), e.g. ``"+3 [+0, +6]"``.
+    interval's width determines (:func:`ddfilter_lite.claims.digits.interval_se`), its ends rounded outward so the
+    printed interval holds the computed one, e.g. ``"+3 [+0, +6]"``.
 
     Examples
     --------
-    >>> median_interval_text({"median": 3.16, "ci": (0.16, 5.67)}), median_interval_text({"median": 3.1, "ci": (2.6, 3.5)})
-    ('+3 [+0, +6]', '+3.1 [+2.6, +3.5]')
+    >>> median_interval_text({"median": 3.16, "ci": (0.16, 5.67)}), median_interval_text({"median": 3.1, "ci": (2.61, 3.58)})
+    ('+3 [+0, +6]', '+3.1 [+2.6, +3.6]')
     """
     return f"{median_text(d, signed, most)} {median_ci_text(d, signed, most)}"
 
 
 def median_ci_text(d, signed=True, most=4):
     """The interval of a paired difference (``median`` and ``ci`` as in :func:`median_interval_text`) to the
-    digits its width determines, e.g. ``"[+0, +6]"``; an infinite end (failures counted) is read from the median."""
+    digits its width determines, e.g. ``"[+2.6, +3.6]"``, rounded outward
+    (:func:`ddfilter_lite.claims.digits.interval_text_to_error`); an infinite end (failures counted) is read from the median."""
     from ddfilter_lite.claims.digits import interval_text_to_error
 
     return interval_text_to_error(d["ci"], signed, most, center=d["median"])

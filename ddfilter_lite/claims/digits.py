@@ -9,13 +9,20 @@ last printed digit is the power of ten nearest the standard error (within a fact
 
 Two runs that differ by less than that unit print numbers at most one unit apart, which is what
 a rounding boundary can do and what :func:`booktools.crosskernel.agree` allows.
+
+An interval is printed *outward* (its low end rounded down, its high end up), so the printed
+interval always holds the computed one. Where a sentence names the side of zero an interval lies
+on, :func:`interval_decimals` gives the digits that show that side (more than the error
+determines when an end lies within a unit of zero; such an end can move across the unit on
+another machine, so the pages checked across kernels print to the error only).
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["Z95", "sampling_decimals", "rounded_text", "interval_se", "interval_text_to_error"]
+__all__ = ["Z95", "SIDE_DECIMALS", "sampling_decimals", "rounded_text", "rounded_end", "interval_se", "interval_decimals",
+           "interval_text_to_error"]
 
 #: The normal quantile of a two-sided 95 % interval: an interval of width ``w`` around a roughly
 #: normal estimate has standard error ``w / (2 Z95)``.
@@ -85,14 +92,78 @@ def interval_se(ci, center=None):
     return ends[0] / Z95 if ends else math.nan
 
 
+#: The most decimals :func:`interval_decimals` goes to for an interval's side of zero to show (an end
+#: closer to zero than that prints as zero).
+SIDE_DECIMALS = 12
+
+
+def rounded_end(value, decimals, up, signed=False):
+    """An interval's end ``value`` rounded *outward* to ``decimals`` (negative: to tens, hundreds, ...): up for a
+    high end (``up=True``), down for a low one, so the printed interval holds the computed one.
+
+    A value on the grid already (within floating-point noise of it) is not moved. Never prints ``-0``;
+    infinite values print as ``inf``/``-inf``.
+
+    Examples
+    --------
+    >>> rounded_end(0.16, 0, up=False), rounded_end(5.67, 0, up=True), rounded_end(-0.004, 2, up=True, signed=True)
+    ('0', '6', '+0.00')
+    >>> rounded_end(0.29, 2, up=False), rounded_end(31.23, -1, up=False), rounded_end(58.93, -1, up=True)
+    ('0.29', '30', '60')
+    """
+    value = float(value)
+    if not math.isfinite(value):
+        return rounded_text(value, decimals, signed)
+    d = int(decimals)
+    scaled = value * 10.0 ** d
+    near = round(scaled)
+    if abs(scaled - near) <= 1e-9 * max(1.0, abs(scaled)):
+        k = near
+    else:
+        k = math.ceil(scaled) if up else math.floor(scaled)
+    return rounded_text(k / 10.0 ** d if d >= 0 else k * 10.0 ** -d, d, signed)
+
+
+def _side(lo, hi):
+    return "above" if lo > 0 else "below" if hi < 0 else "contains"
+
+
+def interval_decimals(ci, center=None, most=4):
+    """Decimals to print the interval ``ci = (lo, hi)`` (and its centre) with, where the words beside it name its side of zero.
+
+    :func:`sampling_decimals` of the interval's standard error (:func:`interval_se`, at most ``most``),
+    then one more at a time while the interval printed outward (:func:`rounded_end`) lies on another
+    side of zero than the computed one, up to :data:`SIDE_DECIMALS`: an interval above zero is not
+    printed with a low end of zero. ``most`` where the width says nothing.
+
+    Examples
+    --------
+    >>> interval_decimals((0.16, 5.67)), interval_decimals((4.1, 22.4)), interval_decimals((-14.6, 1.6))
+    (1, 0, -1)
+    >>> interval_decimals((-0.0109, -0.0049)), interval_decimals((-0.30, -0.004))
+    (3, 3)
+    """
+    d = sampling_decimals(interval_se(ci, center), most)
+    lo, hi = (float(v) for v in ci)
+    while d < max(most, SIDE_DECIMALS):
+        shown = (float(rounded_end(lo, d, up=False)), float(rounded_end(hi, d, up=True)))
+        if _side(*shown) == _side(lo, hi):
+            break
+        d += 1
+    return d
+
+
 def interval_text_to_error(ci, signed=True, most=4, center=None):
-    """``"[lo, hi]"`` with both ends to the digits the interval's own width determines (:func:`interval_se`).
+    """``"[lo, hi]"`` with both ends to the digits the interval's own width determines (:func:`interval_se`),
+    rounded outward (:func:`rounded_end`): the printed interval holds the computed one.
 
     Examples
     --------
     >>> interval_text_to_error((0.16, 5.67)), interval_text_to_error((31.23, 58.93), signed=False)
     ('[+0, +6]', '[30, 60]')
+    >>> interval_text_to_error((2.61, 3.58)), interval_text_to_error((-14.6, 1.6))
+    ('[+2.6, +3.6]', '[-20, +10]')
     """
     d = sampling_decimals(interval_se(ci, center), most)
     lo, hi = ci
-    return f"[{rounded_text(lo, d, signed)}, {rounded_text(hi, d, signed)}]"
+    return f"[{rounded_end(lo, d, False, signed)}, {rounded_end(hi, d, True, signed)}]"

@@ -4,25 +4,27 @@ from __future__ import annotations
 
 from booktools.report import and_list, markdown_table, zero_side
 from ddfilter_lite.claims import SAME_TOL
-from ddfilter_lite.claims.digits import interval_se, rounded_text, sampling_decimals
+from ddfilter_lite.claims.digits import interval_decimals, rounded_end, rounded_text
 
-__all__ = ["paired_decimals", "paired_text", "comparison_table", "printed_side", "SIDE_WORDS", "side_words", "sides_by_study",
-           "answer_sentence"]
+__all__ = ["paired_decimals", "paired_text", "comparison_table", "printed_side", "paired_side", "SIDE_WORDS", "side_words",
+           "sides_by_study", "answer_sentence"]
 
 
 def paired_decimals(d, most=4):
-    """Decimals to print a paired result ``d`` with: the unit its interval's width determines.
-
-    :func:`ddfilter_lite.claims.digits.sampling_decimals` of the standard error read off ``d["ci"]``
-    (:func:`~ddfilter_lite.claims.digits.interval_se`, about the median where an end is infinite), at most ``most``.
-    A wide interval prints to whole points, a narrow one to thousandths; no digit below what the replicas determine.
+    """Decimals to print a paired result ``d`` with: the unit its interval's width determines, more where the
+    interval would otherwise print on another side of zero than it lies
+    (:func:`ddfilter_lite.claims.digits.interval_decimals`, about the median where an end is infinite), at most ``most``.
+    A wide interval prints to whole points, a narrow one to thousandths; no digit below what the replicas determine
+    unless zero needs it.
 
     Examples
     --------
     >>> paired_decimals({"median": 42.7, "ci": (38.3, 45.5)}), paired_decimals({"median": -0.008, "ci": (-0.0109, -0.0050)})
     (0, 3)
+    >>> paired_decimals({"median": 13.6, "ci": (4.1, 22.4)})   # to tens the low end would print as 0
+    0
     """
-    return sampling_decimals(interval_se(d["ci"], d.get("median")), most)
+    return interval_decimals(d["ci"], d.get("median"), most)
 
 
 def _decimals(d, digits):
@@ -31,19 +33,19 @@ def _decimals(d, digits):
 
 def paired_text(d, digits=None):
     """``"+0.40 [+0.31, +0.54]"``: a paired median with its interval, to ``digits`` decimals
-    (``None``: :func:`paired_decimals`, the digits its interval determines).
+    (``None``: :func:`paired_decimals`), the interval's ends rounded outward so it holds the computed one.
 
     Examples
     --------
     >>> paired_text({"median": 0.4, "ci": (0.31, 0.54)}, digits=2), paired_text({"median": 0.4, "ci": (0.31, 0.54)})
-    ('+0.40 [+0.31, +0.54]', '+0.4 [+0.3, +0.5]')
-    >>> paired_text({"median": -0.008, "ci": (-0.0109, -0.0050)})
-    '-0.008 [-0.011, -0.005]'
+    ('+0.40 [+0.31, +0.54]', '+0.4 [+0.3, +0.6]')
+    >>> paired_text({"median": -0.008, "ci": (-0.0109, -0.0050)}), paired_text({"median": 13.6, "ci": (4.1, 22.4)})
+    ('-0.008 [-0.011, -0.005]', '+14 [+4, +23]')
     """
     k = _decimals(d, digits)
     lo, hi = d["ci"]
     return (f"{rounded_text(d['median'], k, signed=True)} "
-            f"[{rounded_text(lo, k, signed=True)}, {rounded_text(hi, k, signed=True)}]")
+            f"[{rounded_end(lo, k, up=False, signed=True)}, {rounded_end(hi, k, up=True, signed=True)}]")
 
 
 def comparison_table(columns, first_header="part"):
@@ -64,28 +66,42 @@ def comparison_table(columns, first_header="part"):
 
 
 def printed_side(ci, digits=2):
-    """Where an interval lies against zero *as printed* with ``digits`` decimals: ``"above"``, ``"below"`` or
-    ``"contains"``. An end that rounds to zero counts as zero, so an interval printed ``[-0.00, -0.00]`` is not
-    called below zero.
+    """Where an interval lies against zero as :func:`paired_text` prints it with ``digits`` decimals (ends
+    rounded outward): ``"above"``, ``"below"`` or ``"contains"``. An end that prints as zero counts as zero.
 
     Examples
     --------
-    >>> printed_side((-0.004, -0.001)), printed_side((-0.02, -0.006)), printed_side((0.004, 0.3))
+    >>> printed_side((-0.004, -0.001)), printed_side((-0.02, -0.011)), printed_side((0.004, 0.3))
     ('contains', 'below', 'contains')
     >>> printed_side((-0.004, -0.001), digits=3), printed_side((0.31, 0.54))
     ('below', 'above')
     """
-    lo, hi = (float(rounded_text(v, int(digits))) for v in ci)
-    return zero_side((lo, hi))
+    lo, hi = ci
+    return zero_side((float(rounded_end(lo, int(digits), up=False)), float(rounded_end(hi, int(digits), up=True))))
+
+
+def paired_side(d, digits=None):
+    """Where the interval of a paired result ``d`` lies against zero: ``"above"``, ``"below"`` or ``"contains"``.
+
+    The interval as :func:`paired_text` prints it with ``digits`` decides (:func:`printed_side`). With
+    ``digits=None`` (:func:`paired_decimals`) that is the side the computed interval lies on, as the
+    ledger's rules decide (its low end above zero: ahead): the digits are chosen to show it.
+
+    Examples
+    --------
+    >>> paired_side({"median": 13.6, "ci": (4.1, 22.4)}), paired_side({"median": -0.002, "ci": (-0.004, -0.001)}, digits=2)
+    ('above', 'contains')
+    """
+    return printed_side(d["ci"], _decimals(d, digits))
 
 
 SIDE_WORDS = {"above": "ahead of", "below": "behind", "contains": "not told apart from"}
-"""The words of :func:`printed_side`'s answers: Direct is *ahead of*, *behind* or *not told apart from* a rival."""
+"""The words of :func:`paired_side`'s answers: Direct is *ahead of*, *behind* or *not told apart from* a rival."""
 
 
 def side_words(d, digits=None):
-    """``"ahead of"``, ``"behind"`` or ``"not told apart from"`` for a paired result ``d`` (its ``ci``) as
-    :func:`paired_text` prints it with ``digits`` decimals (``None``: :func:`paired_decimals`); see :func:`printed_side`.
+    """``"ahead of"``, ``"behind"`` or ``"not told apart from"`` for a paired result ``d`` (:func:`paired_side`),
+    which is where :func:`paired_text` with the same ``digits`` prints its interval.
 
     Examples
     --------
@@ -94,13 +110,12 @@ def side_words(d, digits=None):
     >>> side_words({"median": -0.008, "ci": (-0.0109, -0.0050)})   # printed [-0.011, -0.005]
     'behind'
     """
-    return SIDE_WORDS[printed_side(d["ci"], _decimals(d, digits))]
+    return SIDE_WORDS[paired_side(d, digits)]
 
 
 def sides_by_study(paired, digits=None):
     """``{study: {"above": [parts], "below": [...], "contains": [...]}}`` of paired results keyed by ledger part
-    names (``"univariate: E6"``; a part without ``": "`` is its own study), each part placed by its interval as
-    :func:`paired_text` prints it with ``digits`` decimals (``None``: :func:`paired_decimals`; :func:`printed_side`).
+    names (``"univariate: E6"``; a part without ``": "`` is its own study), each part placed by :func:`paired_side`.
 
     Examples
     --------
@@ -113,17 +128,16 @@ def sides_by_study(paired, digits=None):
     out = {}
     for part, d in paired.items():
         study, _, name = part.partition(": ")
-        side = printed_side(d["ci"], _decimals(d, digits))
-        out.setdefault(study, {"above": [], "below": [], "contains": []})[side].append(name or study)
+        out.setdefault(study, {"above": [], "below": [], "contains": []})[paired_side(d, digits)].append(name or study)
     return out
 
 
 def answer_sentence(paired, study, rival, noun, band=SAME_TOL, digits=None):
     """One sentence: where Direct is ahead of ``rival`` (interval above zero), behind, or not told apart, in one
     study of :func:`sides_by_study`, with the largest and smallest median difference, and whether every interval
-    lies inside the ``band`` of points the ledger reads as "the same". Sides are decided on the intervals as
-    printed with ``digits`` decimals (``None``: each to the digits its own interval determines,
-    :func:`paired_decimals`): a difference that rounds to zero is never called ahead or behind.
+    lies inside the ``band`` of points the ledger reads as "the same". Sides are :func:`paired_side`'s: with
+    ``digits=None`` the computed intervals decide, as the ledger's rules do, and each is printed to digits
+    that show that side (:func:`paired_decimals`); with ``digits`` given, the intervals as printed to them.
 
     Examples
     --------
@@ -133,7 +147,9 @@ def answer_sentence(paired, study, rival, noun, band=SAME_TOL, digits=None):
     >>> answer_sentence({"multivariate": {"median": 42.7, "ci": (38.3, 45.5)}}, "multivariate", "X", "study")
     'In the multivariate study Direct is ahead of X: +43 [+38, +46] points (median difference and 95 % interval).'
     >>> answer_sentence({"sweep: N = 6000": {"median": -0.002, "ci": (-0.004, -0.001)}}, "sweep", "X", "size", digits=2)
-    'In the sweep study Direct is not told apart from X: +0.00 [+0.00, +0.00] points (median difference and 95 % interval).'
+    'In the sweep study Direct is not told apart from X: +0.00 [-0.01, +0.00] points (median difference and 95 % interval).'
+    >>> answer_sentence({"sweep: N = 6000": {"median": -0.002, "ci": (-0.004, -0.001)}}, "sweep", "X", "size")
+    'In the sweep study Direct is behind X: -0.002 [-0.004, -0.001] points (median difference and 95 % interval).'
     """
     sides = sides_by_study(paired, digits)[study]
     parts = [p for p in paired if p.partition(": ")[0] == study]
