@@ -34,6 +34,16 @@ def test_correlation_variance_figure_draws_each_methods_variance_per_element():
                 np.testing.assert_allclose(line.get_ydata(), [st.variance(meth, n)[j] for n in st.sizes])
 
 
+def test_element_names_count_from_one_in_the_legend_tables_and_text():
+    # the package names elements from zero ("Q[0,1]"); the page, like the thesis, from one
+    st = CorrelationStudy(names=["Q[0,0]", "Q[0,1]", "R[0,0]"], truth=np.zeros(3), sizes=(100, 400),
+                          estimates=_study(2, 3).estimates)
+    fig = ch05.correlation_variance_figure({"one": st})
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["$Q_{11}$", "$Q_{12}$", "$R_{11}$"]
+    assert ch05.one_based("rank 3; not determined: Q[0,0], Q[1, 2]; x[3]") == "rank 3; not determined: Q_11, Q_23; x[3]"
+    assert ch05.one_based("Q[2,2]", math=True) == "$Q_{33}$" and ch05.one_based("R") == "R"
+
+
 # -- the evidence of (5.5d): the regression noise's variance, with a batch-means error (issue 24 coverage) ---------------
 
 def test_regression_noise_covariance_matches_a_simulation_of_its_definition():

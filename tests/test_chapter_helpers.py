@@ -151,7 +151,8 @@ def test_barrier_replica_is_both_hand_fits():
     d = simulate_identification(model, 200, 0.02 * np.eye(3), _rng(8), u=u).data
     free, kept = fit_oe(d, stable=False, raise_on_failure=False), fit_oe(d, raise_on_failure=False)
     assert got == {"rho_free": free.filter.spectral_radius(), "rho_kept": kept.filter.spectral_radius(),
-                   "barrier": kept.constrained, "nfev": kept.n_iterations}
+                   "barrier": kept.constrained, "nfev": kept.n_iterations, "nfev_free": free.n_iterations,
+                   "converged": kept.converged, "converged_free": free.converged}
     with pytest.raises(TypeError, match="LinearStateSpace"):
         barrier_replica(_rng(8), 0, None, 0.02 * np.eye(3), u)
 
@@ -328,8 +329,8 @@ def test_variance_ratio_rows_print_each_element_and_compute_each_interval_once()
 
     st = Study()
     rows = ch05.variance_ratio_rows({"demo": st}, [1, 10])
-    assert rows == [("demo", "Q[0,0]", "0.5", "1.000 [0.500, 1.500]", "10.000 [5.000, 15.000]"),
-                    ("demo", "R[0,0]", "0.25", "2.000 [1.500, 2.500]", "20.000 [15.000, 25.000]")]
+    assert rows == [("demo", "Q_11", "0.5", "1.000 [0.500, 1.500]", "10.000 [5.000, 15.000]"),
+                    ("demo", "R_11", "0.25", "2.000 [1.500, 2.500]", "20.000 [15.000, 25.000]")]
     assert st.calls == [1, 10]
 
 

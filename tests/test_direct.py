@@ -237,6 +237,12 @@ def test_compiled_kernel_matches_the_lfilter_reference(rng):
 def test_lyapunov_radius_closed_forms_and_gradient(rng):
     assert lyapunov_radius(np.array([[-0.9]])) == pytest.approx(0.9, rel=1e-12)  # scalar: |a|
     assert lyapunov_radius(np.array([[0.9996]])) == np.inf  # past rho_max
+    # at rho_max exactly (a singular Lyapunov equation) it is infinite too, not a LinAlgError
+    assert lyapunov_radius(np.diag([0.9995, 0.0])) == lyapunov_radius(np.array([[0.9995]])) == np.inf
+    # not an upper bound on the spectral radius: diag(0.9, 0) has rho = 0.9 and, by the closed form below,
+    # rho_L = 0.9995 sqrt(1 - 2 / (1 / (1 - (0.9 / 0.9995)^2) + 1)) = 0.8253
+    assert lyapunov_radius(np.diag([0.9, 0.0])) == pytest.approx(
+        0.9995 * np.sqrt(1 - 2 / (1 / (1 - (0.9 / 0.9995) ** 2) + 1)), rel=1e-12) and lyapunov_radius(np.diag([0.9, 0.0])) < 0.83
     # diagonal: tr P = sum 1 / (1 - (a_i / rho_max)^2)
     a = np.array([0.99, 0.5, -0.3])
     tau = np.sum(1 / (1 - (a / 0.9995) ** 2))

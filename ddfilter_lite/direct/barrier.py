@@ -56,14 +56,18 @@ def lyapunov_radius(A, rho_max=RHO_MAX):
     --------
     For a scalar the Lyapunov radius is :math:`|a|`; at or past ``rho_max`` it is infinite:
 
-    >>> round(lyapunov_radius([[-0.7]]), 10), lyapunov_radius([[1.2]])
-    (0.7, inf)
+    >>> round(lyapunov_radius([[-0.7]]), 10), lyapunov_radius([[1.2]]), lyapunov_radius(np.diag([RHO_MAX, 0.0]))
+    (0.7, inf, inf)
     >>> import numpy as np
     >>> A = np.array([[0.5, 1.0], [0.0, 0.5]])
     >>> bool(max(abs(np.linalg.eigvals(A))) <= lyapunov_radius(A) < 1)
     True
     """
-    value, _ = _lyapunov_kernel(np.ascontiguousarray(A, dtype=float), float(rho_max), False)
+    A = np.ascontiguousarray(A, dtype=float)
+    # at rho(A) = rho_max exactly the Lyapunov equation is singular (its solve raises): infinite, as past it
+    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= rho_max:
+        return np.inf
+    value, _ = _lyapunov_kernel(A, float(rho_max), False)
     return value
 
 

@@ -31,8 +31,8 @@ inputs). With ``n = 1`` it is the structure (6.18) for a scalar ``z`` and the cr
   residual :math:`\\sqrt{\\mu}\\,t^2/\\sqrt{1 - t}`, acting in ``(rho_max - barrier_width, rho_max)``,
   trial steps past ``rho_max`` rejected), since with few samples the unconstrained optimum can sit
   on or past the unit circle. It acts on the largest pole modulus of the denominator, where
-  ``fit_oe`` uses the Lyapunov radius (an upper bound on the spectral radius); at ``n = 1`` the two
-  coincide.
+  ``fit_oe`` uses the Lyapunov radius (a smooth stand-in for the spectral radius: it can lie above
+  or below it, and reaches ``rho_max`` together with it); at ``n = 1`` the two coincide.
 
 :meth:`RationalFilter.apply`, what the estimate is scored with, runs from rest over the whole record.
 """

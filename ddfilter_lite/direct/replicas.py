@@ -136,8 +136,10 @@ def barrier_replica(rng, i, model, Sigma_e, u):
     dict
         ``rho_free`` and ``rho_kept`` (float): the spectral radius of the fitted :math:`A^{[1]}`
         without (``stable=False``) and with the barrier; ``barrier`` (bool): whether the barrier
-        was active in the kept fit; ``nfev`` (int): the kept fit's iterations. Neither fit
-        raises when it does not converge (``raise_on_failure=False``).
+        was active in the kept fit; ``nfev`` and ``nfev_free`` (int): the kept and the free fit's
+        iterations (:attr:`~ddfilter_lite.direct.structure.DirectFit.n_iterations`);
+        ``converged`` and ``converged_free`` (bool): whether each passed the optimality test.
+        Neither fit raises when it does not converge (``raise_on_failure=False``).
 
     Raises
     ------
@@ -153,7 +155,7 @@ def barrier_replica(rng, i, model, Sigma_e, u):
     >>> u = np.random.default_rng(2).normal(size=(300, 1))
     >>> out = barrier_replica(np.random.default_rng(0), 0, model, 0.02 * np.eye(2), u)
     >>> sorted(out), out["rho_kept"] < 1
-    (['barrier', 'nfev', 'rho_free', 'rho_kept'], True)
+    (['barrier', 'converged', 'converged_free', 'nfev', 'nfev_free', 'rho_free', 'rho_kept'], True)
     """
     model = check_model(model)
     u = np.asarray(u, dtype=float)
@@ -161,4 +163,5 @@ def barrier_replica(rng, i, model, Sigma_e, u):
     free = fit_oe(d, stable=False, raise_on_failure=False)
     kept = fit_oe(d, raise_on_failure=False)
     return {"rho_free": float(free.filter.spectral_radius()), "rho_kept": float(kept.filter.spectral_radius()),
-            "barrier": bool(kept.constrained), "nfev": int(kept.n_iterations)}
+            "barrier": bool(kept.constrained), "nfev": int(kept.n_iterations), "nfev_free": int(free.n_iterations),
+            "converged": bool(kept.converged), "converged_free": bool(free.converged)}

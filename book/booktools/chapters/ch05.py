@@ -16,8 +16,11 @@ from matplotlib.ticker import MaxNLocator, NullFormatter
 from booktools import plots
 
 __all__ = ["identification_figure", "als_figure", "constraint_figure", "correlation_variance_figure",
-           "variance_ratio_rows", "regression_noise_covariance", "output_noise_covariance",
+           "variance_ratio_rows", "one_based", "regression_noise_covariance", "output_noise_covariance",
            "mean_with_batch_error"]
+
+# a package element name, "Q[0,1]": the matrix letter and two indices from zero
+_ELEMENT = re.compile(r"\b([A-Za-z]+)\[(\d+),\s*(\d+)\]")
 
 
 def _by_size(runs, name):
@@ -116,12 +119,34 @@ def correlation_variance_figure(studies, methods=("ICM", "DCM (ALS, 5.42)")):
 
 def _element_label(name):
     """``"Q[0,1]"`` -> ``"$Q_{12}$"`` (indices from 1, as in the text); any other name unchanged."""
-    m = re.fullmatch(r"([A-Za-z]+)\[(\d+),\s*(\d+)\]", name)
-    return f"${m.group(1)}_{{{int(m.group(2)) + 1}{int(m.group(3)) + 1}}}$" if m else name
+    return one_based(name, math=True) if _ELEMENT.fullmatch(name) else name
+
+
+def one_based(text, math=False):
+    """Every package element name in ``text`` (``"Q[0,1]"``, indices from zero) written with the thesis's
+    indices from one: ``"Q_12"``, or ``"$Q_{12}$"`` with ``math``; the rest of ``text`` unchanged.
+
+    The package names the free elements of ``Q`` and ``R`` as Python indexes them
+    (:func:`ddfilter_lite.standard.covariance.structure_basis`); the book's prose, tables and figures
+    count from one, as the thesis does.
+
+    Examples
+    --------
+    >>> one_based("not determined by the data: Q[0,0], Q[1,2]; R[0,0] is")
+    'not determined by the data: Q_11, Q_23; R_11 is'
+    >>> one_based("Q[0,1]", math=True)
+    '$Q_{12}$'
+    """
+    def name(m):
+        i, j = int(m.group(2)) + 1, int(m.group(3)) + 1
+        return f"${m.group(1)}_{{{i}{j}}}$" if math else f"{m.group(1)}_{i}{j}"
+
+    return _ELEMENT.sub(name, str(text))
 
 
 def variance_ratio_rows(studies, sizes):
-    """Rows of the ICM-against-DCM table: example, element, truth, then ``ratio [low, high]`` per size.
+    """Rows of the ICM-against-DCM table: example, element (indices from one, :func:`one_based`), truth, then
+    ``ratio [low, high]`` per size.
 
     ``studies`` maps an example's name to its
     :class:`~ddfilter_lite.comparison.correlation_methods.CorrelationStudy`. Each bootstrap
@@ -133,7 +158,7 @@ def variance_ratio_rows(studies, sizes):
         ratio = {n: st.variance_ratio(n) for n in sizes}
         interval = {n: st.variance_ratio_interval(n) for n in sizes}
         for j, element in enumerate(st.names):
-            rows.append((name, element, f"{st.truth[j]:g}",
+            rows.append((name, one_based(element), f"{st.truth[j]:g}",
                          *(f"{ratio[n][j]:.3f} [{interval[n][0][j]:.3f}, {interval[n][1][j]:.3f}]" for n in sizes)))
     return rows
 

@@ -1,5 +1,6 @@
-"""Chapter 6's figure: the OE and ARX estimates of the univariate direct filter against N (Fig. B6.1), and the
-full parameter (6.27) of a direct filter (:func:`full_parameter`).
+"""Chapter 6's figure: the OE and ARX estimates of the univariate direct filter against N (Fig. B6.1), the
+full parameter (6.27) of a direct filter (:func:`full_parameter`) and its free parameter as a table with labelled
+blocks (:func:`theta_table`).
 
 ``fits`` is ``{N: {"A1_OE": (n_mc,), "By0_OE": (n_mc,), "A1_ARX": ..., "By0_ARX": ..., ...}}``:
 the two parameters ``A^[1]`` and ``B_y^[0]`` of each structure, replica by replica
@@ -13,7 +14,7 @@ import numpy as np
 
 from booktools import plots
 
-__all__ = ["PARAMETERS", "PARAMETER_LABELS", "estimates_figure", "full_parameter"]
+__all__ = ["PARAMETERS", "PARAMETER_LABELS", "estimates_figure", "full_parameter", "theta_table"]
 
 #: The univariate direct filter's parameters, by name: ``theta = [A^[1], B_y^[0]]`` (7.11).
 PARAMETERS = {"A1": "A^[1]", "By0": "B_y^[0]"}
@@ -52,3 +53,27 @@ def full_parameter(flt):
     nx = A1.shape[0]
     Bu1 = Bu1.reshape(nx, -1) if Bu1.size else np.zeros((nx, 0))
     return np.hstack([np.eye(nx), A1, By0, np.zeros_like(Bu1), Bu1])
+
+
+def theta_table(flt, digits=4):
+    """The free parameter :math:`\\theta = [A^{[1]}, B_y^{[0]}, B_u^{[1]}]` (6.39a) of a direct filter as a table:
+    ``(rows, headers)`` for :func:`booktools.report.markdown_table`, one row per filtered state, each column
+    headed by its block and, in a block of several columns, its column number.
+
+    Examples
+    --------
+    >>> from ddfilter_lite.foundations.kalman import SteadyStateFilter
+    >>> rows, headers = theta_table(SteadyStateFilter(A1=[[0.5]], By0=[[0.25]]))
+    >>> headers, rows
+    (['state', 'A^[1]', 'B_y^[0]'], [('1', '0.5000', '0.2500')])
+    """
+    blocks = {"A^[1]": flt.A1, "B_y^[0]": flt.By0, "B_u^[1]": flt.Bu1}
+    nx = np.atleast_2d(np.asarray(flt.A1, dtype=float)).shape[0]
+    columns, headers = [], ["state"]
+    for name, block in blocks.items():
+        block = np.asarray(block, dtype=float).reshape(nx, -1) if np.size(block) else np.zeros((nx, 0))
+        for j in range(block.shape[1]):
+            headers.append(name if block.shape[1] == 1 else f"{name} col {j + 1}")
+            columns.append(block[:, j])
+    rows = [(str(i + 1), *(f"{c[i]:.{digits}f}" for c in columns)) for i in range(nx)]
+    return rows, headers
