@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ddfilter_lite import _checks
+
 __all__ = ["lyapunov_radius", "RHO_MAX", "BARRIER_WIDTH"]
 
 #: Default bound on the spectral radius of an OE filter's ``A1`` (:func:`~ddfilter_lite.direct.oe.fit_oe`).
@@ -65,7 +67,7 @@ def lyapunov_radius(A, rho_max=RHO_MAX):
     """
     A = np.ascontiguousarray(A, dtype=float)
     # at rho(A) = rho_max exactly the Lyapunov equation is singular (its solve raises): infinite, as past it
-    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= rho_max:
+    if A.size and _checks.spectral_radius(A) >= rho_max:
         return np.inf
     value, _ = _lyapunov_kernel(A, float(rho_max), False)
     return value
