@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["Z95", "SIDE_DECIMALS", "sampling_decimals", "rounded_text", "rounded_end", "interval_se", "interval_decimals",
+__all__ = ["Z95", "SIDE_DECIMALS", "sampling_decimals", "rounded_text", "rounded_end", "outward_ends", "interval_se",
+           "interval_decimals",
            "interval_text_to_error"]
 
 #: The normal quantile of a two-sided 95 % interval: an interval of width ``w`` around a roughly
@@ -124,6 +125,18 @@ def rounded_end(value, decimals, up, signed=False):
     return rounded_text(k / 10.0 ** d if d >= 0 else k * 10.0 ** -d, d, signed)
 
 
+def outward_ends(ci, decimals, signed=False):
+    """The ends of the interval ``ci = (lo, hi)`` as text, rounded outward to ``decimals`` (:func:`rounded_end`).
+
+    Examples
+    --------
+    >>> outward_ends((0.16, 5.67), 0), outward_ends((-0.0109, -0.0049), 3, signed=True)
+    (('0', '6'), ('-0.011', '-0.004'))
+    """
+    lo, hi = ci
+    return rounded_end(lo, decimals, up=False, signed=signed), rounded_end(hi, decimals, up=True, signed=signed)
+
+
 def _side(lo, hi):
     return "above" if lo > 0 else "below" if hi < 0 else "contains"
 
@@ -146,8 +159,7 @@ def interval_decimals(ci, center=None, most=4):
     d = sampling_decimals(interval_se(ci, center), most)
     lo, hi = (float(v) for v in ci)
     while d < max(most, SIDE_DECIMALS):
-        shown = (float(rounded_end(lo, d, up=False)), float(rounded_end(hi, d, up=True)))
-        if _side(*shown) == _side(lo, hi):
+        if _side(*(float(t) for t in outward_ends((lo, hi), d))) == _side(lo, hi):
             break
         d += 1
     return d
@@ -164,6 +176,5 @@ def interval_text_to_error(ci, signed=True, most=4, center=None):
     >>> interval_text_to_error((2.61, 3.58)), interval_text_to_error((-14.6, 1.6))
     ('[+2.6, +3.6]', '[-20, +10]')
     """
-    d = sampling_decimals(interval_se(ci, center), most)
-    lo, hi = ci
-    return f"[{rounded_end(lo, d, False, signed)}, {rounded_end(hi, d, True, signed)}]"
+    lo, hi = outward_ends(ci, sampling_decimals(interval_se(ci, center), most), signed)
+    return f"[{lo}, {hi}]"

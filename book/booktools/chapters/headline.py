@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from booktools.report import and_list, markdown_table, zero_side
 from ddfilter_lite.claims import SAME_TOL
-from ddfilter_lite.claims.digits import interval_decimals, rounded_end, rounded_text
+from ddfilter_lite.claims.digits import interval_decimals, outward_ends, rounded_text
 
 __all__ = ["paired_decimals", "paired_text", "comparison_table", "printed_side", "paired_side", "SIDE_WORDS", "side_words",
            "sides_by_study", "answer_sentence"]
@@ -33,7 +33,8 @@ def _decimals(d, digits):
 
 def paired_text(d, digits=None):
     """``"+0.40 [+0.31, +0.54]"``: a paired median with its interval, to ``digits`` decimals
-    (``None``: :func:`paired_decimals`), the interval's ends rounded outward so it holds the computed one.
+    (``None``: :func:`paired_decimals`), the interval's ends rounded outward so it holds the computed one
+    (:func:`~ddfilter_lite.claims.digits.outward_ends`).
 
     Examples
     --------
@@ -43,9 +44,8 @@ def paired_text(d, digits=None):
     ('-0.008 [-0.011, -0.005]', '+14 [+4, +23]')
     """
     k = _decimals(d, digits)
-    lo, hi = d["ci"]
-    return (f"{rounded_text(d['median'], k, signed=True)} "
-            f"[{rounded_end(lo, k, up=False, signed=True)}, {rounded_end(hi, k, up=True, signed=True)}]")
+    lo, hi = outward_ends(d["ci"], k, signed=True)
+    return f"{rounded_text(d['median'], k, signed=True)} [{lo}, {hi}]"
 
 
 def comparison_table(columns, first_header="part"):
@@ -76,8 +76,7 @@ def printed_side(ci, digits=2):
     >>> printed_side((-0.004, -0.001), digits=3), printed_side((0.31, 0.54))
     ('below', 'above')
     """
-    lo, hi = ci
-    return zero_side((float(rounded_end(lo, int(digits), up=False)), float(rounded_end(hi, int(digits), up=True))))
+    return zero_side(tuple(float(t) for t in outward_ends(ci, int(digits))))
 
 
 def paired_side(d, digits=None):
